@@ -1,0 +1,146 @@
+//! The `wmps` command line (INTERFACE.md): `calibrate`, `compensate`, `simulate`,
+//! `montecarlo`, `demo`.
+//!
+//! Every error ends the command with a non-zero status and one line on stderr naming
+//! the item and the reason; nothing panics.
+
+use clap::{Args, Parser, Subcommand};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+mod calibrate;
+mod compensate;
+mod demo;
+mod montecarlo;
+mod simulate;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "wmps",
+    version,
+    about = "Rotary-laser scanning measurement: resection, transmitter-to-inclinometer calibration, orientation compensation, simulation"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Resection of every posture of DATASET, then the rotation calibration; JSON on stdout.
+    Calibrate(CalibrateArgs),
+    /// Compensated R_HT for each inclinometer reading of a CSV; CSV on stdout.
+    Compensate(CompensateArgs),
+    /// Writes a simulated dataset and its truth.
+    Simulate(SimulateArgs),
+    /// Monte Carlo of the calibration (paper section 5): CSV table and plots.
+    Montecarlo(MontecarloArgs),
+    /// The whole pipeline on the built-in rig, as a readable report with plots.
+    Demo(DemoArgs),
+}
+
+/// `wmps calibrate DATASET [--backend B]`
+#[derive(Args, Debug)]
+pub struct CalibrateArgs {
+    /// The calibration dataset (INTERFACE.md JSON).
+    pub dataset: PathBuf,
+    /// linear | penalty-lm | constrained | optimal
+    #[arg(long, default_value = "optimal")]
+    pub backend: String,
+}
+
+/// `wmps compensate --calibration CAL --reference REF --readings CSV [options]`
+#[derive(Args, Debug)]
+pub struct CompensateArgs {
+    /// `calibrate`'s output (only `rotation` is needed).
+    #[arg(long)]
+    pub calibration: PathBuf,
+    /// `{ "rotation": R_HT_old, "inclinometer": [alpha, beta] }`.
+    #[arg(long)]
+    pub reference: PathBuf,
+    /// CSV with header `time,alpha,beta`.
+    #[arg(long)]
+    pub readings: PathBuf,
+    /// Stable threshold on the tilt change, arc-seconds (default: from the noise).
+    #[arg(long)]
+    pub stable: Option<f64>,
+    /// Recalibration limit on the tilt change, arc-seconds.
+    #[arg(long)]
+    pub limit: Option<f64>,
+    /// Reading filter: none | median (default) | …
+    #[arg(long)]
+    pub filter: Option<String>,
+}
+
+/// `wmps simulate --postures N --seed S [--no-mechanical] --out DATASET --truth TRUTH`
+#[derive(Args, Debug)]
+pub struct SimulateArgs {
+    /// Number of postures.
+    #[arg(long)]
+    pub postures: usize,
+    /// Random seed.
+    #[arg(long)]
+    pub seed: u64,
+    /// Leave out the mechanical adjustment.
+    #[arg(long)]
+    pub no_mechanical: bool,
+    /// Where to write the dataset.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Where to write the truth.
+    #[arg(long)]
+    pub truth: PathBuf,
+}
+
+/// `wmps montecarlo --trials M [--postures 4..14] [--backend B] --out DIR`
+#[derive(Args, Debug)]
+pub struct MontecarloArgs {
+    /// Trials per (N, mechanical, backend).
+    #[arg(long)]
+    pub trials: usize,
+    /// Range of posture counts, `A..B` inclusive.
+    #[arg(long, default_value = "4..14")]
+    pub postures: String,
+    /// Backend (default optimal); `all` runs every backend.
+    #[arg(long, default_value = "optimal")]
+    pub backend: String,
+    /// Output folder.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Random seed.
+    #[arg(long, default_value_t = 2017)]
+    pub seed: u64,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// `wmps demo [--out DIR]`
+#[derive(Args, Debug)]
+pub struct DemoArgs {
+    /// Folder for the plots.
+    #[arg(long, default_value = "wmps-demo")]
+    pub out: PathBuf,
+    /// Random seed.
+    #[arg(long, default_value_t = 2017)]
+    pub seed: u64,
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match &cli.command {
+        Command::Calibrate(a) => calibrate::run(a),
+        Command::Compensate(a) => compensate::run(a),
+        Command::Simulate(a) => simulate::run(a),
+        Command::Montecarlo(a) => montecarlo::run(a),
+        Command::Demo(a) => demo::run(a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(msg) => {
+            let line = msg.replace('\n', " ");
+            eprintln!("wmps: {line}");
+            ExitCode::FAILURE
+        }
+    }
+}

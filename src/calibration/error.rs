@@ -1,0 +1,79 @@
+use super::resection::ResectionError;
+use crate::frames::FrameError;
+use crate::sensors::SensorError;
+use thiserror::Error;
+
+/// Errors of the rotation calibration: the solve could not run. Each names the item and
+/// the reason.
+#[derive(Debug, Clone, PartialEq, Error)]
+#[non_exhaustive]
+pub enum CalibrationError {
+    /// Fewer postures than the backend needs.
+    #[error("calibration: {got} postures given, the {backend} backend needs at least {needed}")]
+    TooFewPostures {
+        /// The backend.
+        backend: &'static str,
+        /// Needed.
+        needed: usize,
+        /// Given.
+        got: usize,
+    },
+    /// The postures' tilts do not determine the rotation.
+    #[error("calibration: {reason}")]
+    Degenerate {
+        /// Why (with the measured spread and its threshold).
+        reason: String,
+    },
+    /// The backend needs the mechanical-adjustment reading and there is none.
+    #[error("calibration: the {backend} backend needs the mechanical-adjustment reading")]
+    MissingMechanicalAdjustment {
+        /// The backend.
+        backend: &'static str,
+    },
+    /// A posture's input is unusable.
+    #[error("posture {posture}: {reason}")]
+    BadPosture {
+        /// Index of the posture (0-based).
+        posture: usize,
+        /// Why.
+        reason: String,
+    },
+    /// A posture's inclinometer reading is unusable.
+    #[error("posture {posture}: {source}")]
+    Reading {
+        /// Index of the posture (0-based).
+        posture: usize,
+        /// The sensor's reason.
+        source: SensorError,
+    },
+    /// The mechanical-adjustment reading is unusable.
+    #[error("mechanical adjustment: {0}")]
+    MechanicalReading(SensorError),
+    /// Resection of a posture failed.
+    #[error("posture {posture}: {source}")]
+    Resection {
+        /// Index of the posture (0-based).
+        posture: usize,
+        /// Why.
+        source: ResectionError,
+    },
+    /// A setting is out of its domain.
+    #[error("calibration setting {item}: {reason}")]
+    BadSetting {
+        /// The setting.
+        item: &'static str,
+        /// Why.
+        reason: String,
+    },
+    /// A linear-algebra step failed (singular system).
+    #[error("calibration: {0}")]
+    Frame(#[from] FrameError),
+    /// The external conic solver failed to produce a solution.
+    #[error("calibration ({backend}): conic solver ended with status {status}")]
+    Solver {
+        /// The backend.
+        backend: &'static str,
+        /// The solver's status.
+        status: String,
+    },
+}

@@ -1,0 +1,23 @@
+//! Space resection, and calibration of the transmitter-to-inclinometer rotation R_TI
+//! (paper sections 3.1–3.4).
+//!
+//! Data flows: scan angles of known targets → [`resection`] → `R_HT,n` with covariance,
+//! one per posture; with the inclinometer readings they make a [`CalibrationProblem`],
+//! which any [`CalibrationBackend`] solves into a [`CalibrationReport`].
+
+pub mod backends;
+pub mod data;
+mod error;
+mod problem;
+mod report;
+pub mod resection;
+
+pub use backends::{calibrate, Backend, CalibrationBackend};
+pub use data::{CalibrationDataset, NoiseModel, Observation, Posture, Target};
+pub use error::CalibrationError;
+pub use problem::{
+    CalibrationProblem, CommonErrors, Observability, PostureData, PostureEstimate, MIN_TILT_SPREAD,
+    WARN_TILT_SPREAD,
+};
+pub use report::{CalibrationReport, EulerSigma};
+pub use resection::{resect, ResectionError, ResectionOptions, ResectionReport};

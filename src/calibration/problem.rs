@@ -1,0 +1,396 @@
+//! The calibration problem: what every backend solves.
+
+use super::data::{CalibrationDataset, NoiseModel};
+use super::error::CalibrationError;
+use super::resection::{resect, ResectionOptions, ResectionReport};
+use crate::frames::{skew, Rotation, H, T};
+use crate::sensors::{Inclinometer, TiltReading, TiltSensor, UpVector};
+use nalgebra::{DMatrix, Matrix3, SymmetricEigen, Vector3};
+
+/// One posture as the calibration sees it: `R_HT` with the 3×3 covariance of its
+/// rotation (left perturbation `R ← exp([δ]×) R`, δ in T) and the inclinometer reading
+/// taken there.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PostureEstimate {
+    /// `R_HT,n`, typically from resection.
+    pub r_ht: Rotation<H, T>,
+    /// Covariance of δ (rad²), the part independent between postures.
+    pub covariance: Matrix3<f64>,
+    /// The inclinometer reading `(α_n, β_n)`.
+    pub reading: TiltReading,
+}
+
+/// Errors shared by all postures (the targets' positions, the tilt of H): a vector `e`
+/// with covariance `Σ_e`, and for each posture the sensitivity `∂δ_n / ∂e` (3 × m).
+///
+/// They cannot be averaged away by more postures; they enter the covariance of the
+/// result (and, in the `optimal` backend, its weights).
+#[derive(Debug, Clone, PartialEq)]
+pub struct CommonErrors {
+    /// `Σ_e`, m × m.
+    pub covariance: DMatrix<f64>,
+    /// `∂δ_n / ∂e`, one 3 × m matrix per posture, in posture order.
+    pub sensitivities: Vec<DMatrix<f64>>,
+}
+
+/// A posture with its derived quantities.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PostureData {
+    /// The input.
+    pub estimate: PostureEstimate,
+    /// `u_T,n = R_HT,n e_z` (paper eq. 9's left factor).
+    pub u_t: Vector3<f64>,
+    /// Covariance of `u_T,n`: `[u_T]× Σ_δ [u_T]×ᵀ`.
+    pub u_t_covariance: Matrix3<f64>,
+    /// `u_I(α_n, β_n)` with its covariance.
+    pub u_i: UpVector,
+}
+
+/// How well the postures determine R_TI, computed from the tilts alone.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Observability {
+    /// The rms angle (rad) of the postures' spin axes `u_T,n` about their mean
+    /// direction: the tilt spread that determines the rotation about the vertical.
+    pub tilt_spread: f64,
+    /// The smaller and larger principal rms spreads (rad) of `u_T,n`.
+    pub principal_spreads: [f64; 2],
+    /// Condition number of `Σ (I − u_T,n u_T,nᵀ)` (with the mechanical pair if any):
+    /// the Fisher information of R_TI up to the noise scale. Near 2/spread² for small
+    /// tilts.
+    pub condition: f64,
+    /// The yaw 1σ (rad) that the inclinometer noise alone implies with this geometry,
+    /// `σ_I / √λ_min`.
+    pub yaw_sigma_floor: f64,
+}
+
+/// Below this rms tilt spread (rad, ≈ 20″) the postures are "all at one tilt" and the
+/// rotation about the vertical is not determined: refused.
+pub const MIN_TILT_SPREAD: f64 = 1e-4;
+
+/// Below this rms tilt spread (rad, 0.25°) the report warns that yaw is poorly
+/// determined.
+pub const WARN_TILT_SPREAD: f64 = 0.25 * std::f64::consts::PI / 180.0;
+
+/// The calibration problem: postures (each `R_HT` with covariance and a reading), the
+/// optional mechanical-adjustment reading, and the noise model. It owns the data; a
+/// backend owns only its settings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CalibrationProblem {
+    postures: Vec<PostureData>,
+    mechanical: Option<UpVector>,
+    mechanical_reading: Option<TiltReading>,
+    inclinometer: Inclinometer,
+    noise: NoiseModel,
+    common: Option<CommonErrors>,
+    resection: Vec<ResectionReport>,
+}
+
+impl CalibrationProblem {
+    /// A problem from postures a caller already has.
+    ///
+    /// `inclinometer` gives the reading range and noise; `noise.mechanical_adjustment`
+    /// the σ of the mechanical reading.
+    ///
+    /// # Errors
+    /// A reading outside the inclinometer's range or non-finite (naming the posture); a
+    /// non-finite or negative covariance.
+    pub fn new(
+        postures: Vec<PostureEstimate>,
+        mechanical_adjustment: Option<TiltReading>,
+        inclinometer: Inclinometer,
+        noise: NoiseModel,
+    ) -> Result<Self, CalibrationError> {
+        for (name, v) in [
+            ("noise.inclinometer", noise.inclinometer),
+            ("noise.mechanical_adjustment", noise.mechanical_adjustment),
+            ("noise.scan_angle", noise.scan_angle),
+            ("noise.target", noise.target),
+        ] {
+            if !(v >= 0.0) || !v.is_finite() {
+                return Err(CalibrationError::BadSetting {
+                    item: name,
+                    reason: format!("{v} is not a non-negative finite σ"),
+                });
+            }
+        }
+        let mut inc = inclinometer;
+        inc.sigma = noise.inclinometer;
+        let mut data = Vec::with_capacity(postures.len());
+        for (n, p) in postures.into_iter().enumerate() {
+            if p.covariance.iter().any(|x| !x.is_finite()) {
+                return Err(CalibrationError::BadPosture {
+                    posture: n,
+                    reason: "covariance is not finite".into(),
+                });
+            }
+            let u_i = inc
+                .up_vector(&p.reading)
+                .map_err(|source| CalibrationError::Reading { posture: n, source })?;
+            let u_t = p.r_ht.z_image();
+            let k = skew(&u_t);
+            data.push(PostureData {
+                estimate: p,
+                u_t,
+                u_t_covariance: k * p.covariance * k.transpose(),
+                u_i,
+            });
+        }
+        let (mechanical, mechanical_reading) = match mechanical_adjustment {
+            None => (None, None),
+            Some(r) => {
+                let mut m = inc;
+                m.sigma = noise.mechanical_adjustment;
+                let u = m
+                    .up_vector(&r)
+                    .map_err(CalibrationError::MechanicalReading)?;
+                (Some(u), Some(r))
+            }
+        };
+        Ok(Self {
+            postures: data,
+            mechanical,
+            mechanical_reading,
+            inclinometer: inc,
+            noise,
+            common: None,
+            resection: Vec::new(),
+        })
+    }
+
+    /// Adds errors common to all postures (e.g. target positions), which then enter the
+    /// covariance of the result.
+    ///
+    /// # Errors
+    /// Dimensions that do not match the postures, or a non-finite entry.
+    pub fn with_common_errors(mut self, common: CommonErrors) -> Result<Self, CalibrationError> {
+        let m = common.covariance.nrows();
+        if common.covariance.ncols() != m || common.sensitivities.len() != self.postures.len() {
+            return Err(CalibrationError::BadSetting {
+                item: "common errors",
+                reason: format!(
+                    "covariance {}×{} and {} sensitivities for {} postures",
+                    m,
+                    common.covariance.ncols(),
+                    common.sensitivities.len(),
+                    self.postures.len()
+                ),
+            });
+        }
+        for (n, s) in common.sensitivities.iter().enumerate() {
+            if s.nrows() != 3 || s.ncols() != m || s.iter().any(|x| !x.is_finite()) {
+                return Err(CalibrationError::BadPosture {
+                    posture: n,
+                    reason: format!(
+                        "common-error sensitivity is {}×{}, not 3×{m} finite",
+                        s.nrows(),
+                        s.ncols()
+                    ),
+                });
+            }
+        }
+        if common.covariance.iter().any(|x| !x.is_finite()) {
+            return Err(CalibrationError::BadSetting {
+                item: "common errors",
+                reason: "covariance is not finite".into(),
+            });
+        }
+        self.common = Some(common);
+        Ok(self)
+    }
+
+    /// A problem from a dataset: resection of every posture (with the dataset's noise),
+    /// then the postures' rotations with their covariances. The targets' position
+    /// errors, common to all postures, are carried as [`CommonErrors`].
+    ///
+    /// # Errors
+    /// The first posture whose resection fails, or whose reading is unusable.
+    pub fn from_dataset(dataset: &CalibrationDataset) -> Result<Self, CalibrationError> {
+        let opts = ResectionOptions {
+            scan_angle_sigma: dataset.noise.scan_angle,
+            target_sigma: dataset.noise.target,
+            ..ResectionOptions::default()
+        };
+        let mut reports = Vec::with_capacity(dataset.postures.len());
+        for (n, p) in dataset.postures.iter().enumerate() {
+            let r = resect(
+                &dataset.transmitter,
+                &dataset.targets,
+                &p.observations,
+                &opts,
+            )
+            .map_err(|source| CalibrationError::Resection { posture: n, source })?;
+            reports.push(r);
+        }
+        let estimates = reports
+            .iter()
+            .zip(&dataset.postures)
+            .map(|(r, p)| PostureEstimate {
+                r_ht: r.pose.rotation,
+                covariance: r.covariance_scan.fixed_view::<3, 3>(0, 0).into_owned(),
+                reading: p.inclinometer,
+            })
+            .collect();
+        let mut problem = Self::new(
+            estimates,
+            dataset.mechanical_adjustment,
+            Inclinometer::default(),
+            dataset.noise,
+        )?;
+        let k3 = 3 * dataset.targets.len();
+        if dataset.noise.target > 0.0 && k3 > 0 {
+            let sens = reports
+                .iter()
+                .map(|r| r.target_sensitivity.rows(0, 3).into_owned())
+                .collect();
+            let cov = DMatrix::identity(k3, k3) * dataset.noise.target.powi(2);
+            problem = problem.with_common_errors(CommonErrors {
+                covariance: cov,
+                sensitivities: sens,
+            })?;
+        }
+        problem.resection = reports;
+        Ok(problem)
+    }
+
+    /// The postures.
+    pub fn postures(&self) -> &[PostureData] {
+        &self.postures
+    }
+    /// The mechanical-adjustment up vector `u_I(α_ca, β_ca)` with its covariance.
+    pub fn mechanical(&self) -> Option<&UpVector> {
+        self.mechanical.as_ref()
+    }
+    /// The mechanical-adjustment reading.
+    pub fn mechanical_reading(&self) -> Option<TiltReading> {
+        self.mechanical_reading
+    }
+    /// The same problem without the mechanical adjustment.
+    pub fn without_mechanical(&self) -> Self {
+        let mut p = self.clone();
+        p.mechanical = None;
+        p.mechanical_reading = None;
+        p
+    }
+    /// The inclinometer model (range, and σ from the noise model).
+    pub fn inclinometer(&self) -> &Inclinometer {
+        &self.inclinometer
+    }
+    /// The noise model.
+    pub fn noise(&self) -> &NoiseModel {
+        &self.noise
+    }
+    /// The common errors, if any.
+    pub fn common_errors(&self) -> Option<&CommonErrors> {
+        self.common.as_ref()
+    }
+    /// The resection reports, when built by [`from_dataset`](Self::from_dataset).
+    pub fn resection_reports(&self) -> &[ResectionReport] {
+        &self.resection
+    }
+    /// The same problem with its postures in another order (`order[k]` is the old index
+    /// of the new k-th posture); used to check order independence.
+    pub fn reordered(&self, order: &[usize]) -> Result<Self, CalibrationError> {
+        let n = self.postures.len();
+        let mut seen = vec![false; n];
+        if order.len() != n
+            || order
+                .iter()
+                .any(|&i| i >= n || std::mem::replace(&mut seen[i], true))
+        {
+            return Err(CalibrationError::BadSetting {
+                item: "order",
+                reason: "not a permutation of the postures".into(),
+            });
+        }
+        let mut p = self.clone();
+        p.postures = order.iter().map(|&i| self.postures[i]).collect();
+        if let Some(c) = &self.common {
+            p.common = Some(CommonErrors {
+                covariance: c.covariance.clone(),
+                sensitivities: order.iter().map(|&i| c.sensitivities[i].clone()).collect(),
+            });
+        }
+        if !self.resection.is_empty() {
+            p.resection = order.iter().map(|&i| self.resection[i].clone()).collect();
+        }
+        Ok(p)
+    }
+
+    /// The tilt geometry ([`Observability`]).
+    pub fn observability(&self) -> Observability {
+        let n = self.postures.len().max(1) as f64;
+        let mean = self
+            .postures
+            .iter()
+            .fold(Vector3::zeros(), |a, p| a + p.u_t)
+            .try_normalize(0.0)
+            .unwrap_or_else(Vector3::z);
+        let mut scatter = Matrix3::zeros();
+        let mut sum_sq = 0.0;
+        let mut info = Matrix3::zeros();
+        for p in &self.postures {
+            let d = p.u_t - mean * mean.dot(&p.u_t);
+            scatter += d * d.transpose();
+            sum_sq += d.norm_squared();
+            info += Matrix3::identity() - p.u_t * p.u_t.transpose();
+        }
+        if self.mechanical.is_some() {
+            // The mechanical pair carries u_T = e_z with weight σ_I² / σ_ca².
+            let w = if self.noise.mechanical_adjustment > 0.0 {
+                (self.noise.inclinometer / self.noise.mechanical_adjustment).powi(2)
+            } else {
+                1e6
+            };
+            let e = Vector3::z();
+            info += (Matrix3::identity() - e * e.transpose()) * w;
+        }
+        let ev = SymmetricEigen::new(scatter).eigenvalues;
+        let mut e: Vec<f64> = ev.iter().map(|x| (x.max(0.0) / n).sqrt()).collect();
+        e.sort_by(|a, b| b.total_cmp(a));
+        let iev = SymmetricEigen::new(info).eigenvalues;
+        let lmax = iev.max();
+        let lmin = iev.min().max(0.0);
+        let condition = if lmin > 0.0 {
+            lmax / lmin
+        } else {
+            f64::INFINITY
+        };
+        let yaw_sigma_floor = if lmin > 0.0 {
+            self.noise.inclinometer / lmin.sqrt()
+        } else {
+            f64::INFINITY
+        };
+        Observability {
+            tilt_spread: (sum_sq / n).sqrt(),
+            principal_spreads: [e[1], e[0]],
+            condition,
+            yaw_sigma_floor,
+        }
+    }
+
+    /// Refuses problems whose postures cannot determine R_TI at all.
+    pub(crate) fn check_common(
+        &self,
+        backend: &'static str,
+        needed: usize,
+    ) -> Result<Observability, CalibrationError> {
+        if self.postures.len() < needed {
+            return Err(CalibrationError::TooFewPostures {
+                backend,
+                needed,
+                got: self.postures.len(),
+            });
+        }
+        let obs = self.observability();
+        if !(obs.tilt_spread >= MIN_TILT_SPREAD) {
+            return Err(CalibrationError::Degenerate {
+                reason: format!(
+                    "the postures are all at one tilt (rms spread of the spin axis {:.2}″ below {:.1}″): the rotation about the vertical is not determined",
+                    obs.tilt_spread / crate::sensors::ARCSEC,
+                    MIN_TILT_SPREAD / crate::sensors::ARCSEC
+                ),
+            });
+        }
+        Ok(obs)
+    }
+}

@@ -1,0 +1,1 @@
+//! Online compensation of transmitter orientation (paper section 4). To be written.

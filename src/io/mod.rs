@@ -1,0 +1,1 @@
+//! File formats of INTERFACE.md. To be written.

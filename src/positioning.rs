@@ -1,0 +1,1 @@
+//! Receiver positioning from several transmitters (the calculation engine). To be written.
