@@ -198,6 +198,45 @@ impl CalibrationProblem {
         Ok(self)
     }
 
+    /// Adds a tilt error of H common to all postures (the levelled plane's error,
+    /// MODEL.md): if the H used is rotated from the true one by a small `ε`
+    /// (`p_Ĥ = exp([ε]×) p_H`), every posture's rotation is off by `δ_n = −R_HT,n ε`.
+    /// `covariance` is the 2×2 covariance of `(ε_x, ε_y)` (rotation about the vertical
+    /// does not affect the calibration).
+    ///
+    /// # Errors
+    /// A non-finite covariance.
+    pub fn with_horizontal_tilt(self, covariance: &nalgebra::Matrix2<f64>) -> Result<Self, CalibrationError> {
+        if covariance.iter().any(|x| !x.is_finite()) {
+            return Err(CalibrationError::BadSetting {
+                item: "horizontal tilt covariance",
+                reason: "not finite".into(),
+            });
+        }
+        let (mut cov, mut sens) = match &self.common {
+            Some(c) => (c.covariance.clone(), c.sensitivities.clone()),
+            None => (DMatrix::zeros(0, 0), vec![DMatrix::zeros(3, 0); self.postures.len()]),
+        };
+        let m = cov.nrows();
+        let mut big = DMatrix::zeros(m + 2, m + 2);
+        big.view_mut((0, 0), (m, m)).copy_from(&cov);
+        big.view_mut((m, m), (2, 2)).copy_from(covariance);
+        cov = big;
+        for (s, p) in sens.iter_mut().zip(&self.postures) {
+            let mut ns = DMatrix::zeros(3, m + 2);
+            ns.view_mut((0, 0), (3, m)).copy_from(s);
+            let r = p.estimate.r_ht.matrix();
+            ns.view_mut((0, m), (3, 2)).copy_from(&(-r.fixed_view::<3, 2>(0, 0)));
+            *s = ns;
+        }
+        let mut p = self;
+        p.common = None;
+        p.with_common_errors(CommonErrors {
+            covariance: cov,
+            sensitivities: sens,
+        })
+    }
+
     /// A problem from a dataset: resection of every posture (with the dataset's noise),
     /// then the postures' rotations with their covariances. The targets' position
     /// errors, common to all postures, are carried as [`CommonErrors`].

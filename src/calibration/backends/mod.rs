@@ -47,6 +47,11 @@ impl Backend {
         Backend::Optimal,
     ];
 
+    /// The backend with its default settings.
+    pub fn instance(&self) -> Box<dyn CalibrationBackend> {
+        todo_backend(*self)
+    }
+
     /// The name used on the command line and in reports.
     pub fn name(&self) -> &'static str {
         match self {
@@ -75,4 +80,20 @@ impl FromStr for Backend {
                 format!("unknown backend \"{s}\" (linear, penalty-lm, constrained, optimal)")
             })
     }
+}
+
+fn todo_backend(b: Backend) -> Box<dyn CalibrationBackend> {
+    struct Pending(&'static str);
+    impl CalibrationBackend for Pending {
+        fn name(&self) -> &'static str {
+            self.0
+        }
+        fn solve(&self, _p: &CalibrationProblem) -> Result<CalibrationReport, CalibrationError> {
+            Err(CalibrationError::BadSetting {
+                item: "backend",
+                reason: format!("{} is not yet available", self.0),
+            })
+        }
+    }
+    Box::new(Pending(b.name()))
 }
