@@ -1,0 +1,546 @@
+//! Monte Carlo study of the calibration of R_TI (paper section 5, figure 4; MODEL.md,
+//! "Monte Carlo").
+//!
+//! For every posture count N, with and without the mechanical adjustment, each trial
+//! draws every error source afresh ([`simulate`](super::simulate): the levelled plane —
+//! hence the tilt of H — once per trial, common to its postures), runs resection of
+//! every posture ([`CalibrationProblem::from_dataset`]), adds the tilt of H as a common
+//! error ([`CalibrationProblem::with_horizontal_tilt`], with the rig's analytic
+//! covariance), calibrates with each requested backend, and records the errors of the
+//! ZYX roll, pitch and yaw of R_TI against the truth (differences wrapped to (−π, π]).
+//!
+//! Each row of the result gives the spread (sample standard deviation) and mean of
+//! those errors, the mean σ the backend predicted, and the Cramér–Rao bound: the
+//! covariance of the maximum-likelihood estimate of the same model evaluated at the
+//! true R_TI for the trial's geometry (with the real noise levels and common errors),
+//! averaged over trials.
+//!
+//! # Determinism
+//! Trial `k` of cell `(N, mechanical)` draws from a [`ChaCha8Rng`] seeded by
+//! [`trial_seed`]`(seed, N, mechanical, k)`; all backends of a trial see the same data.
+//! Trials run in parallel (rayon) and are reduced in a fixed order, so a seed gives
+//! bit-identical numbers whatever the thread count.
+
+use super::rig::{simulate, RigConfig};
+use super::SimError;
+use crate::calibration::{
+    calibrate, Backend, CalibrationBackend, CalibrationError, CalibrationProblem,
+};
+use crate::frames::{Rotation, I, T};
+use crate::sensors::ARCSEC;
+use nalgebra::Matrix3;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use std::f64::consts::{PI, TAU};
+use std::fmt::Write as _;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// Three angles (roll, pitch, yaw), radians: a spread, a mean or a σ of the ZYX Euler
+/// angles of R_TI.
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+pub struct Rpy {
+    /// About x.
+    pub roll: f64,
+    /// About y.
+    pub pitch: f64,
+    /// About z.
+    pub yaw: f64,
+}
+
+impl Rpy {
+    /// The three values.
+    pub fn new(roll: f64, pitch: f64, yaw: f64) -> Self {
+        Self { roll, pitch, yaw }
+    }
+    /// As an array `[roll, pitch, yaw]`.
+    pub fn to_array(&self) -> [f64; 3] {
+        [self.roll, self.pitch, self.yaw]
+    }
+    /// From an array `[roll, pitch, yaw]`.
+    pub fn from_array(a: [f64; 3]) -> Self {
+        Self::new(a[0], a[1], a[2])
+    }
+    /// Scaled to arc-seconds.
+    pub fn to_arcsec(&self) -> Self {
+        Self::new(self.roll / ARCSEC, self.pitch / ARCSEC, self.yaw / ARCSEC)
+    }
+}
+
+/// The settings of a Monte Carlo run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MonteCarloConfig {
+    /// The rig (its `postures` and `mechanical` are overridden per cell). Default: the
+    /// rig of MODEL.md with the paper's noise.
+    pub rig: RigConfig,
+    /// The posture counts N. Default 4..=14 (the paper's figure 4).
+    pub postures: Vec<usize>,
+    /// With and/or without the mechanical adjustment. Default `[false, true]`.
+    pub mechanical: Vec<bool>,
+    /// The backends, each run on the same trials. Default `[Optimal]`.
+    pub backends: Vec<Backend>,
+    /// Trials per (N, mechanical). Default 1000: the spread is then known to about
+    /// 2 % (1/√(2M)).
+    pub trials: usize,
+    /// The seed. Default 2017 (the paper's year).
+    pub seed: u64,
+    /// Whether to evaluate the Cramér–Rao bound in each trial. Default true.
+    pub crlb: bool,
+}
+
+impl Default for MonteCarloConfig {
+    fn default() -> Self {
+        Self {
+            rig: RigConfig::default(),
+            postures: (4..=14).collect(),
+            mechanical: vec![false, true],
+            backends: vec![Backend::Optimal],
+            trials: 1000,
+            seed: 2017,
+            crlb: true,
+        }
+    }
+}
+
+impl MonteCarloConfig {
+    /// Checks the settings.
+    ///
+    /// # Errors
+    /// [`SimError::BadConfig`] naming the setting: no posture counts, or one below 3 or
+    /// above 1000; no backend; no mechanical choice; fewer than 2 trials; an invalid rig.
+    pub fn validate(&self) -> Result<(), SimError> {
+        if self.postures.is_empty() {
+            return Err(SimError::config("montecarlo.postures", "no posture count"));
+        }
+        if let Some(&n) = self.postures.iter().find(|&&n| !(3..=1000).contains(&n)) {
+            return Err(SimError::config(
+                "montecarlo.postures",
+                format!("{n} postures: must lie in 3..=1000"),
+            ));
+        }
+        if self.backends.is_empty() {
+            return Err(SimError::config("montecarlo.backends", "no backend"));
+        }
+        if self.mechanical.is_empty() {
+            return Err(SimError::config(
+                "montecarlo.mechanical",
+                "neither with nor without the mechanical adjustment",
+            ));
+        }
+        if self.trials < 2 {
+            return Err(SimError::config(
+                "montecarlo.trials",
+                format!("{} trials: at least 2 are needed for a spread", self.trials),
+            ));
+        }
+        self.rig.validate()
+    }
+}
+
+/// One row of the table: one (N, mechanical, backend).
+#[derive(Debug, Clone, PartialEq)]
+pub struct MonteCarloRow {
+    /// N, the number of postures.
+    pub postures: usize,
+    /// With the mechanical adjustment.
+    pub mechanical: bool,
+    /// The backend.
+    pub backend: Backend,
+    /// Trials that produced an estimate.
+    pub trials: usize,
+    /// Trials that failed (simulation, resection or this backend), with the first
+    /// failure's message.
+    pub failures: usize,
+    /// The first failure, if any.
+    pub first_failure: Option<String>,
+    /// Mean error (estimate − truth) of roll, pitch, yaw, radians.
+    pub mean: Rpy,
+    /// Sample standard deviation of the errors, radians.
+    pub std: Rpy,
+    /// Mean of the σ the backend predicted, radians (`None` for a backend without
+    /// covariance).
+    pub mean_sigma: Option<Rpy>,
+    /// The Cramér–Rao bound (1σ, radians): `√` of the trial-averaged variances of the
+    /// ML estimate at the truth. `None` when not computed.
+    pub crlb: Option<Rpy>,
+}
+
+/// The result of [`run`]: one row per (N, mechanical, backend), in the order N,
+/// then mechanical (as configured), then backend.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MonteCarloTable {
+    /// The rows.
+    pub rows: Vec<MonteCarloRow>,
+    /// The seed used.
+    pub seed: u64,
+}
+
+/// The CSV header of INTERFACE.md.
+pub const CSV_HEADER: &str =
+    "postures,mechanical,backend,trials,std_roll,std_pitch,std_yaw,crlb_roll,crlb_pitch,crlb_yaw";
+
+impl MonteCarloTable {
+    /// The row of `(postures, mechanical, backend)`.
+    pub fn row(&self, postures: usize, mechanical: bool, backend: Backend) -> Option<&MonteCarloRow> {
+        self.rows
+            .iter()
+            .find(|r| r.postures == postures && r.mechanical == mechanical && r.backend == backend)
+    }
+
+    /// The table as the CSV of INTERFACE.md: header [`CSV_HEADER`], one row per
+    /// (N, mechanical, backend), angles in arc-seconds; an empty field where the bound
+    /// was not computed.
+    pub fn to_csv(&self) -> String {
+        let mut s = String::new();
+        s.push_str(CSV_HEADER);
+        s.push('\n');
+        for r in &self.rows {
+            let std = r.std.to_arcsec();
+            let _ = write!(
+                s,
+                "{},{},{},{},{:.6},{:.6},{:.6}",
+                r.postures,
+                r.mechanical,
+                r.backend.name(),
+                r.trials,
+                std.roll,
+                std.pitch,
+                std.yaw
+            );
+            match r.crlb {
+                Some(c) => {
+                    let c = c.to_arcsec();
+                    let _ = writeln!(s, ",{:.6},{:.6},{:.6}", c.roll, c.pitch, c.yaw);
+                }
+                None => s.push_str(",,,\n"),
+            }
+        }
+        s
+    }
+}
+
+/// The seed of trial `trial` of cell `(postures, mechanical)`: SplitMix64 mixing of the
+/// four numbers, so neighbouring trials and cells get unrelated streams.
+pub fn trial_seed(seed: u64, postures: usize, mechanical: bool, trial: usize) -> u64 {
+    let mut h = splitmix(seed ^ 0x5745_4d50_5331_3730); // "WEMPS170"
+    h = splitmix(h ^ postures as u64);
+    h = splitmix(h ^ u64::from(mechanical));
+    splitmix(h ^ trial as u64)
+}
+
+fn splitmix(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
+/// `a − b` wrapped to (−π, π].
+pub fn wrap_angle(d: f64) -> f64 {
+    let w = (d + PI).rem_euclid(TAU) - PI;
+    if w <= -PI {
+        w + TAU
+    } else {
+        w
+    }
+}
+
+/// The errors of one estimate: ZYX Euler angles of `estimate` minus those of `truth`,
+/// wrapped.
+pub fn euler_errors(estimate: &Rotation<T, I>, truth: &Rotation<T, I>) -> Rpy {
+    let e = estimate.euler_zyx();
+    let t = truth.euler_zyx();
+    Rpy::new(
+        wrap_angle(e.roll - t.roll),
+        wrap_angle(e.pitch - t.pitch),
+        wrap_angle(e.yaw - t.yaw),
+    )
+}
+
+/// What one backend gave in one trial.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BackendOutcome {
+    /// The backend.
+    pub backend: Backend,
+    /// The errors (estimate − truth), or why the backend failed.
+    pub result: Result<BackendEstimate, String>,
+}
+
+/// One backend's estimate in one trial.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BackendEstimate {
+    /// Estimate − truth of roll, pitch, yaw (wrapped), radians.
+    pub error: Rpy,
+    /// The σ the backend predicted, if it gives one.
+    pub sigma: Option<Rpy>,
+}
+
+/// One trial: each backend's outcome and the Cramér–Rao variances.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrialOutcome {
+    /// Per backend, in the order requested; empty if the trial itself failed.
+    pub backends: Vec<BackendOutcome>,
+    /// Variances (rad²) of roll, pitch, yaw of the ML estimate at the truth, if
+    /// computed.
+    pub crlb_variance: Option<Rpy>,
+    /// Why the trial failed before any backend ran (simulation or resection).
+    pub failure: Option<String>,
+}
+
+/// Runs one trial: simulates `rig` from `seed`, resects, adds the tilt of H, and
+/// calibrates with each backend.
+///
+/// Failures of a backend are recorded in the outcome, not returned: an `Err` is only
+/// for an invalid configuration.
+///
+/// # Errors
+/// [`SimError::BadConfig`] for an invalid rig.
+pub fn run_trial(
+    rig: &RigConfig,
+    backends: &[(Backend, Box<dyn CalibrationBackend>)],
+    seed: u64,
+    crlb: bool,
+) -> Result<TrialOutcome, SimError> {
+    rig.validate()?;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let fail = |msg: String| TrialOutcome {
+        backends: Vec::new(),
+        crlb_variance: None,
+        failure: Some(msg),
+    };
+    let sim = match simulate(rig, &mut rng) {
+        Ok(s) => s,
+        Err(e) => return Ok(fail(format!("simulation: {e}"))),
+    };
+    let problem = match CalibrationProblem::from_dataset(&sim.dataset)
+        .and_then(|p| p.with_horizontal_tilt(&sim.horizontal_tilt_covariance))
+    {
+        Ok(p) => p,
+        Err(e) => return Ok(fail(format!("resection: {e}"))),
+    };
+    let truth = sim.truth.r_ti;
+    let outcomes = backends
+        .iter()
+        .map(|(b, inst)| BackendOutcome {
+            backend: *b,
+            result: calibrate(&problem, inst.as_ref())
+                .map(|rep| BackendEstimate {
+                    error: euler_errors(&rep.rotation, &truth),
+                    sigma: rep.sigma.map(|s| Rpy::new(s.roll, s.pitch, s.yaw)),
+                })
+                .map_err(|e| e.to_string()),
+        })
+        .collect();
+    let crlb_variance = if crlb {
+        crlb_covariance(&problem, &truth)
+            .ok()
+            .and_then(|c| euler_variances(&truth, &c))
+    } else {
+        None
+    };
+    Ok(TrialOutcome {
+        backends: outcomes,
+        crlb_variance,
+        failure: None,
+    })
+}
+
+/// Variances of the Euler angles of `r` from the covariance of its left perturbation.
+fn euler_variances(r: &Rotation<T, I>, c: &Matrix3<f64>) -> Option<Rpy> {
+    let j = r.euler_zyx().jacobian_left()?;
+    let v = j * c * j.transpose();
+    let d = [v[(0, 0)], v[(1, 1)], v[(2, 2)]];
+    d.iter()
+        .all(|x| x.is_finite() && *x >= 0.0)
+        .then(|| Rpy::from_array(d))
+}
+
+/// The covariance of the ML estimate of `problem` evaluated at `r_ti` (the CRLB).
+// SWAP: replace with `crate::calibration::backends::optimal::covariance_at` once the
+// optimal backend has landed on main.
+fn crlb_covariance(
+    _problem: &CalibrationProblem,
+    _r_ti: &Rotation<T, I>,
+) -> Result<Matrix3<f64>, CalibrationError> {
+    Err(CalibrationError::BadSetting {
+        item: "crlb",
+        reason: "the optimal backend's covariance_at is not yet available".into(),
+    })
+}
+
+/// Runs the Monte Carlo study on all cores (rayon's current pool), calling
+/// `progress(done, total)` after every trial (from worker threads; `total` = number of
+/// posture counts × mechanical choices × trials).
+///
+/// ```no_run
+/// use wmps::sim::montecarlo::{run, MonteCarloConfig};
+/// let cfg = MonteCarloConfig { trials: 200, ..MonteCarloConfig::default() };
+/// let table = run(&cfg, &|_, _| {})?;
+/// print!("{}", table.to_csv());
+/// # Ok::<(), wmps::sim::SimError>(())
+/// ```
+///
+/// # Errors
+/// An invalid configuration ([`MonteCarloConfig::validate`]). Failing trials are
+/// counted in [`MonteCarloRow::failures`], not returned.
+pub fn run(
+    config: &MonteCarloConfig,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<MonteCarloTable, SimError> {
+    config.validate()?;
+    let instances: Vec<(Backend, Box<dyn CalibrationBackend>)> =
+        config.backends.iter().map(|b| (*b, b.instance())).collect();
+    let cells: Vec<(usize, bool)> = config
+        .postures
+        .iter()
+        .flat_map(|&n| config.mechanical.iter().map(move |&m| (n, m)))
+        .collect();
+    let rigs: Vec<RigConfig> = cells
+        .iter()
+        .map(|&(n, m)| config.rig.clone().with_postures(n).with_mechanical(m))
+        .collect();
+    let m = config.trials;
+    let total = cells.len() * m;
+    let done = AtomicUsize::new(0);
+    let outcomes: Vec<Result<TrialOutcome, SimError>> = (0..total)
+        .into_par_iter()
+        .map(|i| {
+            let (c, k) = (i / m, i % m);
+            let (n, mech) = cells[c];
+            let r = run_trial(
+                &rigs[c],
+                &instances,
+                trial_seed(config.seed, n, mech, k),
+                config.crlb,
+            );
+            let d = done.fetch_add(1, Ordering::Relaxed) + 1;
+            progress(d, total);
+            r
+        })
+        .collect();
+    let mut rows = Vec::with_capacity(cells.len() * config.backends.len());
+    for (c, &(n, mech)) in cells.iter().enumerate() {
+        let trials = &outcomes[c * m..(c + 1) * m];
+        let mut crlb_sum = [0.0f64; 3];
+        let mut crlb_count = 0usize;
+        let mut oks: Vec<&TrialOutcome> = Vec::with_capacity(m);
+        for t in trials {
+            let t = match t {
+                Ok(t) => t,
+                Err(e) => return Err(e.clone()),
+            };
+            if let Some(v) = t.crlb_variance {
+                for (s, x) in crlb_sum.iter_mut().zip(v.to_array()) {
+                    *s += x;
+                }
+                crlb_count += 1;
+            }
+            oks.push(t);
+        }
+        let crlb = (crlb_count > 0).then(|| {
+            Rpy::from_array(crlb_sum.map(|s| (s / crlb_count as f64).sqrt()))
+        });
+        for (bi, &b) in config.backends.iter().enumerate() {
+            let mut errs: Vec<BackendEstimate> = Vec::with_capacity(m);
+            let mut failures = 0usize;
+            let mut first_failure = None;
+            for t in &oks {
+                let res = match &t.failure {
+                    Some(f) => Err(f.clone()),
+                    None => match t.backends.get(bi) {
+                        Some(o) => o.result.clone(),
+                        None => Err("no outcome".to_string()),
+                    },
+                };
+                match res {
+                    Ok(e) => errs.push(e),
+                    Err(msg) => {
+                        failures += 1;
+                        first_failure.get_or_insert(msg);
+                    }
+                }
+            }
+            let (mean, std) = mean_std(errs.iter().map(|e| e.error.to_array()));
+            let sig: Vec<[f64; 3]> = errs
+                .iter()
+                .filter_map(|e| e.sigma.map(|s| s.to_array()))
+                .collect();
+            let mean_sigma = (!sig.is_empty() && sig.len() == errs.len()).then(|| {
+                let mut a = [0.0; 3];
+                for s in &sig {
+                    for k in 0..3 {
+                        a[k] += s[k];
+                    }
+                }
+                Rpy::from_array(a.map(|x| x / sig.len() as f64))
+            });
+            rows.push(MonteCarloRow {
+                postures: n,
+                mechanical: mech,
+                backend: b,
+                trials: errs.len(),
+                failures,
+                first_failure,
+                mean: Rpy::from_array(mean),
+                std: Rpy::from_array(std),
+                mean_sigma,
+                crlb,
+            });
+        }
+    }
+    Ok(MonteCarloTable {
+        rows,
+        seed: config.seed,
+    })
+}
+
+/// Mean and sample standard deviation (two-pass) of each of three components; NaN
+/// where fewer than two values.
+fn mean_std(values: impl Iterator<Item = [f64; 3]> + Clone) -> ([f64; 3], [f64; 3]) {
+    let mut n = 0usize;
+    let mut sum = [0.0; 3];
+    for v in values.clone() {
+        n += 1;
+        for k in 0..3 {
+            sum[k] += v[k];
+        }
+    }
+    if n == 0 {
+        return ([f64::NAN; 3], [f64::NAN; 3]);
+    }
+    let mean = sum.map(|s| s / n as f64);
+    let mut ss = [0.0; 3];
+    for v in values {
+        for k in 0..3 {
+            ss[k] += (v[k] - mean[k]).powi(2);
+        }
+    }
+    let std = if n > 1 {
+        ss.map(|s| (s / (n - 1) as f64).sqrt())
+    } else {
+        [f64::NAN; 3]
+    };
+    (mean, std)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wrap_is_in_range() {
+        assert!((wrap_angle(3.0 * PI) - PI).abs() < 1e-12);
+        assert!((wrap_angle(-PI) - PI).abs() < 1e-12);
+        assert!((wrap_angle(0.1) - 0.1).abs() < 1e-15);
+        assert!((wrap_angle(TAU - 0.1) + 0.1).abs() < 1e-12);
+    }
+
+    #[test]
+    fn seeds_differ() {
+        let a = trial_seed(1, 4, false, 0);
+        assert_ne!(a, trial_seed(1, 4, true, 0));
+        assert_ne!(a, trial_seed(1, 5, false, 0));
+        assert_ne!(a, trial_seed(1, 4, false, 1));
+        assert_ne!(a, trial_seed(2, 4, false, 0));
+    }
+}

@@ -1,0 +1,380 @@
+//! Plots of the Monte Carlo study (paper figure 4) and the verification experiment
+//! (paper figure 7), in PNG and SVG, with pure-Rust plotters.
+//!
+//! Bitmap text needs a font: the bundled DejaVu Sans (`assets/fonts/DejaVuSans.ttf`,
+//! free licence) is registered with plotters under the family `"sans-serif"` before
+//! anything is drawn, so no system font is needed.
+
+use super::montecarlo::{MonteCarloTable, Rpy};
+use super::verification::VerificationTable;
+use super::SimError;
+use crate::sensors::ARCSEC;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use plotters::style::register_font;
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+/// The font family every plot uses.
+pub const FONT_FAMILY: &str = "sans-serif";
+
+static FONT_BYTES: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
+static FONT_REGISTERED: OnceLock<bool> = OnceLock::new();
+
+/// Registers the bundled font with plotters (once per process).
+///
+/// # Errors
+/// [`SimError::Plot`] if the bundled font cannot be parsed.
+pub fn register_bundled_font() -> Result<(), SimError> {
+    let ok = *FONT_REGISTERED
+        .get_or_init(|| register_font(FONT_FAMILY, FontStyle::Normal, FONT_BYTES).is_ok());
+    if ok {
+        Ok(())
+    } else {
+        Err(SimError::Plot {
+            path: "assets/fonts/DejaVuSans.ttf".into(),
+            reason: "the bundled font could not be registered".into(),
+        })
+    }
+}
+
+struct Series {
+    label: String,
+    points: Vec<(f64, f64)>,
+    color: RGBColor,
+    dashed: bool,
+}
+
+struct Panel {
+    title: String,
+    x_desc: String,
+    y_desc: String,
+    series: Vec<Series>,
+    /// Whether the y range starts at zero.
+    from_zero: bool,
+}
+
+const COLORS: [RGBColor; 8] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(255, 127, 14),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(23, 190, 207),
+];
+
+fn range(values: impl Iterator<Item = f64>, from_zero: bool) -> (f64, f64) {
+    let mut lo = f64::INFINITY;
+    let mut hi = f64::NEG_INFINITY;
+    for v in values.filter(|v| v.is_finite()) {
+        lo = lo.min(v);
+        hi = hi.max(v);
+    }
+    if !lo.is_finite() || !hi.is_finite() {
+        return (0.0, 1.0);
+    }
+    if from_zero {
+        lo = lo.min(0.0);
+    }
+    let span = (hi - lo).max(1e-9 * hi.abs().max(1.0)).max(1e-12);
+    let pad = 0.08 * span;
+    let lo = if from_zero && lo >= 0.0 { 0.0 } else { lo - pad };
+    (lo, hi + pad)
+}
+
+fn draw<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    title: &str,
+    panels: &[Panel],
+) -> Result<(), String> {
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let root = root
+        .titled(title, (FONT_FAMILY, 24))
+        .map_err(|e| e.to_string())?;
+    let areas = root.split_evenly((1, panels.len().max(1)));
+    for (area, panel) in areas.iter().zip(panels) {
+        let xs = panel
+            .series
+            .iter()
+            .flat_map(|s| s.points.iter().map(|p| p.0));
+        let (x0, x1) = range(xs, false);
+        let ys = panel
+            .series
+            .iter()
+            .flat_map(|s| s.points.iter().map(|p| p.1));
+        let (y0, y1) = range(ys, panel.from_zero);
+        let mut chart = ChartBuilder::on(area)
+            .caption(&panel.title, (FONT_FAMILY, 20))
+            .margin(12)
+            .x_label_area_size(45)
+            .y_label_area_size(65)
+            .build_cartesian_2d(x0..x1, y0..y1)
+            .map_err(|e| e.to_string())?;
+        let span = (x1 - x0).max(1.0);
+        let x_fmt = |x: &f64| format!("{x:.0}");
+        chart
+            .configure_mesh()
+            .x_labels((span as usize + 1).min(16))
+            .x_label_formatter(&x_fmt)
+            .x_desc(panel.x_desc.as_str())
+            .y_desc(panel.y_desc.as_str())
+            .label_style((FONT_FAMILY, 14))
+            .axis_desc_style((FONT_FAMILY, 16))
+            .light_line_style(RGBColor(235, 235, 235))
+            .draw()
+            .map_err(|e| e.to_string())?;
+        for s in &panel.series {
+            let pts: Vec<(f64, f64)> = s
+                .points
+                .iter()
+                .copied()
+                .filter(|p| p.0.is_finite() && p.1.is_finite())
+                .collect();
+            let color = s.color;
+            let style = color.stroke_width(2);
+            let anno = if s.dashed {
+                chart
+                    .draw_series(DashedLineSeries::new(pts.clone(), 8, 5, style))
+                    .map_err(|e| e.to_string())?
+            } else {
+                chart
+                    .draw_series(LineSeries::new(pts.clone(), style))
+                    .map_err(|e| e.to_string())?;
+                chart
+                    .draw_series(pts.iter().map(|&p| Circle::new(p, 3, color.filled())))
+                    .map_err(|e| e.to_string())?
+            };
+            let dashed = s.dashed;
+            anno.label(s.label.as_str()).legend(move |(x, y)| {
+                let st = color.stroke_width(2);
+                if dashed {
+                    PathElement::new(vec![(x, y), (x + 8, y), (x + 12, y), (x + 20, y)], st)
+                } else {
+                    PathElement::new(vec![(x, y), (x + 20, y)], st)
+                }
+            });
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font((FONT_FAMILY, 13))
+            .draw()
+            .map_err(|e| e.to_string())?;
+    }
+    root.present().map_err(|e| e.to_string())
+}
+
+/// Draws the panels into `stem.png` and `stem.svg`.
+fn render(stem: &Path, size: (u32, u32), title: &str, panels: &[Panel]) -> Result<Vec<PathBuf>, SimError> {
+    register_bundled_font()?;
+    let png = stem.with_extension("png");
+    let svg = stem.with_extension("svg");
+    let err = |p: &Path, reason: String| SimError::Plot {
+        path: p.display().to_string(),
+        reason,
+    };
+    if let Some(dir) = stem.parent() {
+        if !dir.as_os_str().is_empty() && !dir.is_dir() {
+            return Err(err(stem, "the folder does not exist".into()));
+        }
+    }
+    // The bitmap backend writes on present(); catch a panic-free failure as an error.
+    draw(BitMapBackend::new(&png, size).into_drawing_area(), title, panels)
+        .map_err(|r| err(&png, r))?;
+    draw(SVGBackend::new(&svg, size).into_drawing_area(), title, panels)
+        .map_err(|r| err(&svg, r))?;
+    Ok(vec![png, svg])
+}
+
+/// Plots the Monte Carlo table (paper figure 4): three panels — roll, pitch, yaw of
+/// R_TI — each the spread (1σ, arc-seconds) against the number of postures N, one line
+/// per backend with and without the mechanical adjustment, and the Cramér–Rao bound
+/// dashed. Writes `stem.png` and `stem.svg` (e.g. `DIR/montecarlo`), and returns their
+/// paths.
+///
+/// # Errors
+/// [`SimError::Plot`] naming the file: a missing folder, a write or drawing failure.
+pub fn plot_montecarlo(table: &MonteCarloTable, stem: &Path) -> Result<Vec<PathBuf>, SimError> {
+    let mut keys: Vec<(String, bool)> = Vec::new();
+    for r in &table.rows {
+        let k = (r.backend.name().to_string(), r.mechanical);
+        if !keys.contains(&k) {
+            keys.push(k);
+        }
+    }
+    let mut mechs: Vec<bool> = Vec::new();
+    for r in &table.rows {
+        if !mechs.contains(&r.mechanical) {
+            mechs.push(r.mechanical);
+        }
+    }
+    let label = |m: bool| if m { "with mech. adj." } else { "without mech. adj." };
+    let pick = |v: &Rpy, k: usize| v.to_array()[k] / ARCSEC;
+    let names = ["roll", "pitch", "yaw"];
+    let panels: Vec<Panel> = (0..3)
+        .map(|k| {
+            let mut series = Vec::new();
+            for (i, (b, m)) in keys.iter().enumerate() {
+                let pts = table
+                    .rows
+                    .iter()
+                    .filter(|r| r.backend.name() == b && r.mechanical == *m)
+                    .map(|r| (r.postures as f64, pick(&r.std, k)))
+                    .collect();
+                series.push(Series {
+                    label: format!("{b}, {}", label(*m)),
+                    points: pts,
+                    color: COLORS[i % COLORS.len()],
+                    dashed: false,
+                });
+            }
+            for (j, m) in mechs.iter().enumerate() {
+                let mut seen = Vec::new();
+                let pts: Vec<(f64, f64)> = table
+                    .rows
+                    .iter()
+                    .filter(|r| r.mechanical == *m && r.crlb.is_some())
+                    .filter(|r| {
+                        let new = !seen.contains(&r.postures);
+                        seen.push(r.postures);
+                        new
+                    })
+                    .filter_map(|r| r.crlb.map(|c| (r.postures as f64, pick(&c, k))))
+                    .collect();
+                if !pts.is_empty() {
+                    series.push(Series {
+                        label: format!("Cramér–Rao bound, {}", label(*m)),
+                        points: pts,
+                        color: if j == 0 {
+                            RGBColor(0, 0, 0)
+                        } else {
+                            RGBColor(120, 120, 120)
+                        },
+                        dashed: true,
+                    });
+                }
+            }
+            Panel {
+                title: format!("{} of R_TI", names[k]),
+                x_desc: "number of postures N".into(),
+                y_desc: format!("1σ spread of {} (arc-seconds)", names[k]),
+                series,
+                from_zero: true,
+            }
+        })
+        .collect();
+    let trials = table.rows.first().map(|r| r.trials + r.failures).unwrap_or(0);
+    render(
+        stem,
+        (1650, 560),
+        &format!("Monte Carlo of the R_TI calibration ({trials} trials per point, seed {})", table.seed),
+        &panels,
+    )
+}
+
+/// Plots the verification experiment (paper figure 7): three panels — roll, pitch,
+/// yaw of R_HT — each against the posture index, as the change from the initial
+/// posture (arc-seconds): the reference from resection, the compensation by eq. 15,
+/// and the initial angle. Writes `stem.png` and `stem.svg`.
+///
+/// # Errors
+/// [`SimError::Plot`] naming the file.
+pub fn plot_verification(table: &VerificationTable, stem: &Path) -> Result<Vec<PathBuf>, SimError> {
+    let init = [table.initial.roll, table.initial.pitch, table.initial.yaw];
+    let names = ["roll", "pitch", "yaw"];
+    let panels: Vec<Panel> = (0..3)
+        .map(|k| {
+            let get = |e: &crate::frames::EulerZyx| [e.roll, e.pitch, e.yaw][k];
+            let rel =
+                |v: f64| super::montecarlo::wrap_angle(v - init[k]) / ARCSEC;
+            let reference = table
+                .rows
+                .iter()
+                .map(|r| (r.step as f64, rel(get(&r.reference))))
+                .collect();
+            let compensated = table
+                .rows
+                .iter()
+                .map(|r| (r.step as f64, rel(get(&r.compensated))))
+                .collect();
+            let initial = table.rows.iter().map(|r| (r.step as f64, 0.0)).collect();
+            Panel {
+                title: format!("{} of R_HT", names[k]),
+                x_desc: "posture".into(),
+                y_desc: format!("{} − initial (arc-seconds)", names[k]),
+                series: vec![
+                    Series {
+                        label: "reference (resection)".into(),
+                        points: reference,
+                        color: RGBColor(214, 39, 40),
+                        dashed: false,
+                    },
+                    Series {
+                        label: "compensated (eq. 15)".into(),
+                        points: compensated,
+                        color: RGBColor(31, 119, 180),
+                        dashed: false,
+                    },
+                    Series {
+                        label: "initial".into(),
+                        points: initial,
+                        color: RGBColor(0, 0, 0),
+                        dashed: true,
+                    },
+                ],
+                from_zero: false,
+            }
+        })
+        .collect();
+    render(
+        stem,
+        (1650, 560),
+        "Verification: R_HT from resection vs compensation by the inclinometer",
+        &panels,
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::calibration::Backend;
+    use crate::sim::montecarlo::MonteCarloRow;
+
+    #[test]
+    fn plots_a_synthetic_table_and_refuses_a_missing_folder() {
+        let mut rows = Vec::new();
+        for n in 4..=14 {
+            for mech in [false, true] {
+                let f = if mech { 0.7 } else { 1.0 };
+                let s = |x: f64| x * ARCSEC * f / (n as f64).sqrt();
+                rows.push(MonteCarloRow {
+                    postures: n,
+                    mechanical: mech,
+                    backend: Backend::Optimal,
+                    trials: 100,
+                    failures: 0,
+                    first_failure: None,
+                    mean: Rpy::default(),
+                    std: Rpy::new(s(3.0), s(3.5), s(60.0)),
+                    mean_sigma: None,
+                    crlb: Some(Rpy::new(s(2.9), s(3.4), s(58.0))),
+                });
+            }
+        }
+        let table = MonteCarloTable { rows, seed: 1 };
+        let dir = std::env::temp_dir().join(format!("wmps-plot-test-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let files = plot_montecarlo(&table, &dir.join("montecarlo")).unwrap();
+        for f in &files {
+            assert!(std::fs::metadata(f).unwrap().len() > 1000);
+        }
+        assert!(matches!(
+            plot_montecarlo(&table, &dir.join("missing/montecarlo")),
+            Err(SimError::Plot { .. })
+        ));
+    }
+}

@@ -1,0 +1,239 @@
+//! The verification experiment of the paper (section 6, figure 7), simulated.
+//!
+//! R_TI is first calibrated on the rig ([`RigConfig`]: resection of every calibration
+//! posture, the tilt of H as a common error, the chosen backend). Then the transmitter
+//! is set up in an initial posture; resection gives `R_HT,old` and the inclinometer
+//! `(α, β)_old`. The stand is tilted through the levelling base into several postures
+//! (heading unchanged); in each, resection gives the **reference** `R_HT` and the
+//! inclinometer's reading gives the **compensated** one by the paper's eq. 15:
+//!
+//! `R_HT,new = R_TIᵀ · ΔR_I · R_TI · R_HT,old`, `ΔR_I = R_HI,new(0) · R_HI,old(0)ᵀ`,
+//!
+//! with `R_HI(ψ)` the inclinometer's attitude family (eq. 2–3). As in the paper, roll
+//! and pitch follow the reference and yaw stays at its initial value (the inclinometer
+//! cannot see heading); MODEL.md's measure of what compensation gets right is the
+//! direction of the spin axis, reported as [`VerificationRow::tilt_error`].
+
+use super::montecarlo::wrap_angle;
+use super::rig::{Rig, RigConfig};
+use super::SimError;
+use crate::calibration::{
+    calibrate, resect, Backend, CalibrationDataset, CalibrationError, CalibrationProblem,
+    EulerSigma, ResectionOptions,
+};
+use crate::frames::{EulerZyx, Pose, Rotation, H, I, T};
+use crate::sensors::{Inclinometer, TiltReading, TiltSensor};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::f64::consts::{PI, TAU};
+
+const DEG: f64 = PI / 180.0;
+
+/// Settings of the simulated verification experiment.
+#[derive(Debug, Clone, PartialEq)]
+pub struct VerificationConfig {
+    /// The calibration rig (its postures calibrate R_TI). Default: the rig of
+    /// MODEL.md, 14 postures, with the mechanical adjustment.
+    pub rig: RigConfig,
+    /// The backend that calibrates R_TI. Default `Optimal`.
+    pub backend: Backend,
+    /// Number of postures after the initial one. Default 8.
+    pub steps: usize,
+    /// Tilt of the spin axis from the vertical in the initial posture, radians.
+    /// Default 0.2°.
+    pub initial_tilt: f64,
+    /// Range of the tilts of the later postures, radians (direction random). Default
+    /// 0.1°–1°: a levelling base turned by its screws.
+    pub tilt_range: [f64; 2],
+    /// The transmitter's heading (kept through all postures), radians. Default 30°.
+    pub heading: f64,
+    /// The seed. Default 2017.
+    pub seed: u64,
+}
+
+impl Default for VerificationConfig {
+    fn default() -> Self {
+        Self {
+            rig: RigConfig::default(),
+            backend: Backend::Optimal,
+            steps: 8,
+            initial_tilt: 0.2 * DEG,
+            tilt_range: [0.1 * DEG, 1.0 * DEG],
+            heading: 30.0 * DEG,
+            seed: 2017,
+        }
+    }
+}
+
+/// One posture of the verification: ZYX Euler angles of `R_HT` (radians) by each
+/// method.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VerificationRow {
+    /// Posture index (1-based; 0 is the initial posture).
+    pub step: usize,
+    /// The truth (true H).
+    pub truth: EulerZyx,
+    /// From resection: the reference (estimated H).
+    pub reference: EulerZyx,
+    /// From compensation (eq. 15) of the initial `R_HT` with the inclinometer.
+    pub compensated: EulerZyx,
+    /// The angle (rad) between the initial and this posture's spin axis in H, from
+    /// resection: how far the stand was tilted.
+    pub tilt_change: f64,
+    /// The angle (rad) between the spin axes in H of the compensated and the reference
+    /// `R_HT`: what the compensation got wrong in what the tilt sensor can see.
+    pub tilt_error: f64,
+}
+
+impl VerificationRow {
+    /// Compensated − reference of roll, pitch, yaw (wrapped), radians.
+    pub fn deviation(&self) -> [f64; 3] {
+        [
+            wrap_angle(self.compensated.roll - self.reference.roll),
+            wrap_angle(self.compensated.pitch - self.reference.pitch),
+            wrap_angle(self.compensated.yaw - self.reference.yaw),
+        ]
+    }
+}
+
+/// The result of [`verification`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct VerificationTable {
+    /// The calibrated `R_TI`.
+    pub r_ti: Rotation<T, I>,
+    /// Its σ, if the backend gives one.
+    pub r_ti_sigma: Option<EulerSigma>,
+    /// The true `R_TI`.
+    pub r_ti_truth: Rotation<T, I>,
+    /// ZYX Euler angles of the initial `R_HT` from resection (the paper's "initial
+    /// angle").
+    pub initial: EulerZyx,
+    /// One row per posture after the initial one.
+    pub rows: Vec<VerificationRow>,
+}
+
+/// Eq. 15 (paper section 4): `R_HT,new = R_TIᵀ · ΔR_I · R_TI · R_HT,old` with
+/// `ΔR_I = R_HI,new(0) · R_HI,old(0)ᵀ`.
+// SWAP: use `crate::compensation` once it has landed on main.
+fn compensate_eq15(
+    inclinometer: &Inclinometer,
+    r_ti: &Rotation<T, I>,
+    r_ht_old: &Rotation<H, T>,
+    old: &TiltReading,
+    new: &TiltReading,
+) -> Result<Rotation<H, T>, SimError> {
+    let sensor = |e| SimError::Sensor {
+        item: "compensation".into(),
+        source: e,
+    };
+    let a_old = inclinometer.attitude(old, 0.0).map_err(sensor)?;
+    let a_new = inclinometer.attitude(new, 0.0).map_err(sensor)?;
+    let delta: Rotation<I, I> = a_new * a_old.inverse();
+    Ok(r_ti.inverse() * (delta * *r_ti) * *r_ht_old)
+}
+
+fn spin_axis_in_h(r: &Rotation<H, T>) -> nalgebra::Vector3<f64> {
+    r.inverse().z_image()
+}
+
+fn angle(a: &nalgebra::Vector3<f64>, b: &nalgebra::Vector3<f64>) -> f64 {
+    a.cross(b).norm().atan2(a.dot(b))
+}
+
+fn resect_pose(
+    ds: &CalibrationDataset,
+    posture: &crate::calibration::Posture,
+    index: usize,
+) -> Result<Pose<H, T>, SimError> {
+    // Struct update: resection may grow settings of its own.
+    #[allow(clippy::needless_update)]
+    let opts = ResectionOptions {
+        scan_angle_sigma: ds.noise.scan_angle,
+        target_sigma: ds.noise.target,
+        ..ResectionOptions::default()
+    };
+    resect(&ds.transmitter, &ds.targets, &posture.observations, &opts)
+        .map(|r| r.pose)
+        .map_err(|source| SimError::Calibration {
+            item: format!("verification posture {index}"),
+            source: CalibrationError::Resection {
+                posture: index,
+                source,
+            },
+        })
+}
+
+/// Runs the simulated verification experiment.
+///
+/// # Errors
+/// An invalid configuration; a failed resection or calibration (naming the posture).
+pub fn verification(config: &VerificationConfig) -> Result<VerificationTable, SimError> {
+    let [lo, hi] = config.tilt_range;
+    if !(lo >= 0.0 && lo <= hi && hi < 5.0 * DEG) || !(config.initial_tilt.abs() < 5.0 * DEG) {
+        return Err(SimError::config(
+            "verification.tilt_range",
+            "tilts must satisfy 0 ≤ min ≤ max < 5° and |initial| < 5°",
+        ));
+    }
+    if config.steps == 0 || config.steps > 10_000 {
+        return Err(SimError::config(
+            "verification.steps",
+            format!("{} steps: must lie in 1..=10000", config.steps),
+        ));
+    }
+    if !config.heading.is_finite() {
+        return Err(SimError::config("verification.heading", "not finite"));
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
+    let rig = Rig::sample(&config.rig, &mut rng)?;
+    // 1. Calibration of R_TI.
+    let poses: Vec<_> = (0..config.rig.postures)
+        .map(|_| rig.random_stand_pose(&mut rng))
+        .collect();
+    let ds = rig.dataset(&poses, &mut rng)?;
+    let cal_err = |source| SimError::Calibration {
+        item: format!("verification calibration ({})", config.backend),
+        source,
+    };
+    let problem = CalibrationProblem::from_dataset(&ds)
+        .and_then(|p| p.with_horizontal_tilt(&rig.horizontal_tilt_covariance()))
+        .map_err(cal_err)?;
+    let report = calibrate(&problem, config.backend.instance().as_ref()).map_err(cal_err)?;
+    // 2. The experiment.
+    let inc = config.rig.inclinometer;
+    let initial_pose = rig.stand_pose(config.initial_tilt, 0.0, config.heading);
+    let initial_obs = rig.observe(&initial_pose, &mut rng)?;
+    let r_old = resect_pose(&ds, &initial_obs, 0)?.rotation;
+    let axis_old = spin_axis_in_h(&r_old);
+    let mut rows = Vec::with_capacity(config.steps);
+    for step in 1..=config.steps {
+        let u1: f64 = rng.random();
+        let u2: f64 = rng.random();
+        let pose = rig.stand_pose(lo + (hi - lo) * u1, TAU * u2, config.heading);
+        let obs = rig.observe(&pose, &mut rng)?;
+        let reference = resect_pose(&ds, &obs, step)?.rotation;
+        let compensated = compensate_eq15(
+            &inc,
+            &report.rotation,
+            &r_old,
+            &initial_obs.inclinometer,
+            &obs.inclinometer,
+        )?;
+        let axis_ref = spin_axis_in_h(&reference);
+        rows.push(VerificationRow {
+            step,
+            truth: pose.rotation.euler_zyx(),
+            reference: reference.euler_zyx(),
+            compensated: compensated.euler_zyx(),
+            tilt_change: angle(&axis_old, &axis_ref),
+            tilt_error: angle(&spin_axis_in_h(&compensated), &axis_ref),
+        });
+    }
+    Ok(VerificationTable {
+        r_ti: report.rotation,
+        r_ti_sigma: report.sigma,
+        r_ti_truth: rig.r_ti(),
+        initial: r_old.euler_zyx(),
+        rows,
+    })
+}
