@@ -1,1 +1,62 @@
-fn main() {}
+//! One full Monte Carlo trial (paper section 5): the rig of MODEL.md with 10 targets and
+//! 14 postures with the mechanical adjustment — simulation, resection of every posture,
+//! calibration with the `optimal` backend, and the Cramér–Rao bound — then a batch of
+//! 2000 trials through rayon on all cores, reported as trials per second.
+//!
+//! `cargo bench --bench montecarlo`
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use rayon::prelude::*;
+use std::hint::black_box;
+use std::time::Instant;
+use wmps::calibration::Backend;
+use wmps::sim::montecarlo::{run_trial, trial_seed};
+use wmps::sim::RigConfig;
+
+fn bench(c: &mut Criterion) {
+    let rig = RigConfig::default().with_postures(14).with_mechanical(true);
+    let backends = vec![(Backend::Optimal, Backend::Optimal.instance())];
+    let mut k = 0usize;
+    c.bench_function("montecarlo trial (14 postures, optimal, with CRLB)", |b| {
+        b.iter(|| {
+            k += 1;
+            black_box(run_trial(&rig, &backends, trial_seed(1, 14, true, k), true))
+        })
+    });
+    c.bench_function("montecarlo trial (14 postures, optimal, no CRLB)", |b| {
+        b.iter(|| {
+            k += 1;
+            black_box(run_trial(
+                &rig,
+                &backends,
+                trial_seed(1, 14, true, k),
+                false,
+            ))
+        })
+    });
+
+    // A batch through rayon, on every core.
+    let n = 2000usize;
+    for crlb in [true, false] {
+        let t0 = Instant::now();
+        let ok = (0..n)
+            .into_par_iter()
+            .map(|i| {
+                run_trial(&rig, &backends, trial_seed(2, 14, true, i), crlb)
+                    .map(|o| o.failure.is_none())
+                    .unwrap_or(false)
+            })
+            .filter(|&ok| ok)
+            .count();
+        let dt = t0.elapsed().as_secs_f64();
+        println!(
+            "batch: {n} trials (crlb = {crlb}) on {} threads in {:.3} s: {:.0} trials/s ({ok} succeeded)",
+            rayon::current_num_threads(),
+            dt,
+            n as f64 / dt
+        );
+    }
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

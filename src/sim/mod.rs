@@ -21,8 +21,8 @@ pub mod verification;
 
 pub use error::SimError;
 pub use montecarlo::{MonteCarloConfig, MonteCarloRow, MonteCarloTable, Rpy};
-pub use verification::{verification, VerificationConfig, VerificationRow, VerificationTable};
 pub use rig::{
     simulate, simulate_seeded, LevelConfig, Rig, RigConfig, RotationTruth, SimulatedCalibration,
     StandConfig, TargetSpec, TrackerConfig, Truth,
 };
+pub use verification::{verification, VerificationConfig, VerificationRow, VerificationTable};

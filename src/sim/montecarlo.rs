@@ -181,7 +181,12 @@ pub const CSV_HEADER: &str =
 
 impl MonteCarloTable {
     /// The row of `(postures, mechanical, backend)`.
-    pub fn row(&self, postures: usize, mechanical: bool, backend: Backend) -> Option<&MonteCarloRow> {
+    pub fn row(
+        &self,
+        postures: usize,
+        mechanical: bool,
+        backend: Backend,
+    ) -> Option<&MonteCarloRow> {
         self.rows
             .iter()
             .find(|r| r.postures == postures && r.mechanical == mechanical && r.backend == backend)
@@ -437,9 +442,8 @@ pub fn run(
             }
             oks.push(t);
         }
-        let crlb = (crlb_count > 0).then(|| {
-            Rpy::from_array(crlb_sum.map(|s| (s / crlb_count as f64).sqrt()))
-        });
+        let crlb = (crlb_count > 0)
+            .then(|| Rpy::from_array(crlb_sum.map(|s| (s / crlb_count as f64).sqrt())));
         for (bi, &b) in config.backends.iter().enumerate() {
             let mut errs: Vec<BackendEstimate> = Vec::with_capacity(m);
             let mut failures = 0usize;

@@ -80,7 +80,11 @@ fn range(values: impl Iterator<Item = f64>, from_zero: bool) -> (f64, f64) {
     }
     let span = (hi - lo).max(1e-9 * hi.abs().max(1.0)).max(1e-12);
     let pad = 0.08 * span;
-    let lo = if from_zero && lo >= 0.0 { 0.0 } else { lo - pad };
+    let lo = if from_zero && lo >= 0.0 {
+        0.0
+    } else {
+        lo - pad
+    };
     (lo, hi + pad)
 }
 
@@ -169,7 +173,12 @@ fn draw<DB: DrawingBackend>(
 }
 
 /// Draws the panels into `stem.png` and `stem.svg`.
-fn render(stem: &Path, size: (u32, u32), title: &str, panels: &[Panel]) -> Result<Vec<PathBuf>, SimError> {
+fn render(
+    stem: &Path,
+    size: (u32, u32),
+    title: &str,
+    panels: &[Panel],
+) -> Result<Vec<PathBuf>, SimError> {
     register_bundled_font()?;
     let png = stem.with_extension("png");
     let svg = stem.with_extension("svg");
@@ -183,10 +192,18 @@ fn render(stem: &Path, size: (u32, u32), title: &str, panels: &[Panel]) -> Resul
         }
     }
     // The bitmap backend writes on present(); catch a panic-free failure as an error.
-    draw(BitMapBackend::new(&png, size).into_drawing_area(), title, panels)
-        .map_err(|r| err(&png, r))?;
-    draw(SVGBackend::new(&svg, size).into_drawing_area(), title, panels)
-        .map_err(|r| err(&svg, r))?;
+    draw(
+        BitMapBackend::new(&png, size).into_drawing_area(),
+        title,
+        panels,
+    )
+    .map_err(|r| err(&png, r))?;
+    draw(
+        SVGBackend::new(&svg, size).into_drawing_area(),
+        title,
+        panels,
+    )
+    .map_err(|r| err(&svg, r))?;
     Ok(vec![png, svg])
 }
 
@@ -212,7 +229,13 @@ pub fn plot_montecarlo(table: &MonteCarloTable, stem: &Path) -> Result<Vec<PathB
             mechs.push(r.mechanical);
         }
     }
-    let label = |m: bool| if m { "with mech. adj." } else { "without mech. adj." };
+    let label = |m: bool| {
+        if m {
+            "with mech. adj."
+        } else {
+            "without mech. adj."
+        }
+    };
     let pick = |v: &Rpy, k: usize| v.to_array()[k] / ARCSEC;
     let names = ["roll", "pitch", "yaw"];
     let panels: Vec<Panel> = (0..3)
@@ -267,11 +290,18 @@ pub fn plot_montecarlo(table: &MonteCarloTable, stem: &Path) -> Result<Vec<PathB
             }
         })
         .collect();
-    let trials = table.rows.first().map(|r| r.trials + r.failures).unwrap_or(0);
+    let trials = table
+        .rows
+        .first()
+        .map(|r| r.trials + r.failures)
+        .unwrap_or(0);
     render(
         stem,
         (1650, 560),
-        &format!("Monte Carlo of the R_TI calibration ({trials} trials per point, seed {})", table.seed),
+        &format!(
+            "Monte Carlo of the R_TI calibration ({trials} trials per point, seed {})",
+            table.seed
+        ),
         &panels,
     )
 }
@@ -289,8 +319,7 @@ pub fn plot_verification(table: &VerificationTable, stem: &Path) -> Result<Vec<P
     let panels: Vec<Panel> = (0..3)
         .map(|k| {
             let get = |e: &crate::frames::EulerZyx| [e.roll, e.pitch, e.yaw][k];
-            let rel =
-                |v: f64| super::montecarlo::wrap_angle(v - init[k]) / ARCSEC;
+            let rel = |v: f64| super::montecarlo::wrap_angle(v - init[k]) / ARCSEC;
             let reference = table
                 .rows
                 .iter()

@@ -346,7 +346,7 @@ impl RigConfig {
                 return Err(SimError::config(item, "not a finite number"));
             }
         }
-        if !(self.stand.heading_spread >= 0.0) {
+        if self.stand.heading_spread < 0.0 {
             return Err(SimError::config(
                 "rig.stand.heading_spread",
                 "must not be negative",
@@ -367,7 +367,7 @@ impl RigConfig {
                 }
             }
             RotationTruth::Random { max_tilt } => {
-                if !(max_tilt >= 0.0 && max_tilt < 5.0 * DEG) {
+                if !(0.0..5.0 * DEG).contains(&max_tilt) {
                     return Err(SimError::config(
                         "rig.r_ti.max_tilt",
                         format!("{max_tilt} rad is not in [0, 5°)"),
@@ -694,7 +694,8 @@ impl Rig {
         let u3: f64 = rng.random();
         let tilt = lo + (hi - lo) * u1;
         let dir = TAU * u2;
-        let heading = self.config.stand.heading + self.config.stand.heading_spread * (2.0 * u3 - 1.0);
+        let heading =
+            self.config.stand.heading + self.config.stand.heading_spread * (2.0 * u3 - 1.0);
         self.stand_pose(tilt, dir, heading)
     }
 
@@ -726,7 +727,8 @@ impl Rig {
             observations.push(Observation { target: k, angles });
         }
         let r_hi = self.r_ti * pose.rotation;
-        let inclinometer = self.noisy_reading(&r_hi.z_image(), self.config.inclinometer.sigma, rng)?;
+        let inclinometer =
+            self.noisy_reading(&r_hi.z_image(), self.config.inclinometer.sigma, rng)?;
         Ok(Posture {
             observations,
             inclinometer,
@@ -739,7 +741,10 @@ impl Rig {
     ///
     /// # Errors
     /// A reading outside the inclinometer's range.
-    pub fn mechanical_reading<R: Rng + ?Sized>(&self, rng: &mut R) -> Result<TiltReading, SimError> {
+    pub fn mechanical_reading<R: Rng + ?Sized>(
+        &self,
+        rng: &mut R,
+    ) -> Result<TiltReading, SimError> {
         self.noisy_reading(&self.r_ti.z_image(), self.config.mechanical_sigma, rng)
     }
 
@@ -910,7 +915,10 @@ mod tests {
         for p in &s.truth.postures {
             let up_t = p.rotation.z_image();
             let tilt = up_t.z.acos();
-            assert!(tilt >= 0.5 * DEG - 1e-9 && tilt <= 2.0 * DEG + 1e-9, "{tilt}");
+            assert!(
+                (0.5 * DEG - 1e-9..=2.0 * DEG + 1e-9).contains(&tilt),
+                "{tilt}"
+            );
             let o = p.inverse().translation;
             assert!((o - o0).norm() < 0.01);
         }
@@ -934,7 +942,14 @@ mod tests {
             let ratio = (acc[(k, k)] / cov[(k, k)]).sqrt();
             assert!((ratio - 1.0).abs() < 0.05, "axis {k}: ratio {ratio}");
         }
-        eprintln!("tilt sigma {:?}″", (cov[(0, 0)].sqrt() / ARCSEC, cov[(1, 1)].sqrt() / ARCSEC, acc[(0,0)].sqrt()/ARCSEC));
+        eprintln!(
+            "tilt sigma {:?}″",
+            (
+                cov[(0, 0)].sqrt() / ARCSEC,
+                cov[(1, 1)].sqrt() / ARCSEC,
+                acc[(0, 0)].sqrt() / ARCSEC
+            )
+        );
         assert!(cov[(0, 0)].sqrt() / ARCSEC > 0.05 && cov[(0, 0)].sqrt() / ARCSEC < 5.0);
     }
 }

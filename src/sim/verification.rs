@@ -169,7 +169,8 @@ fn resect_pose(
 /// An invalid configuration; a failed resection or calibration (naming the posture).
 pub fn verification(config: &VerificationConfig) -> Result<VerificationTable, SimError> {
     let [lo, hi] = config.tilt_range;
-    if !(lo >= 0.0 && lo <= hi && hi < 5.0 * DEG) || !(config.initial_tilt.abs() < 5.0 * DEG) {
+    let ok = lo >= 0.0 && lo <= hi && hi < 5.0 * DEG && config.initial_tilt.abs() < 5.0 * DEG;
+    if !ok {
         return Err(SimError::config(
             "verification.tilt_range",
             "tilts must satisfy 0 ≤ min ≤ max < 5° and |initial| < 5°",

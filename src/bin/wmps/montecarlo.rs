@@ -54,8 +54,12 @@ pub fn run(args: &MontecarloArgs) -> Result<(), String> {
             args.trials
         ));
     }
-    std::fs::create_dir_all(&args.out)
-        .map_err(|e| format!("--out {}: cannot create the folder: {e}", args.out.display()))?;
+    std::fs::create_dir_all(&args.out).map_err(|e| {
+        format!(
+            "--out {}: cannot create the folder: {e}",
+            args.out.display()
+        )
+    })?;
     let config = MonteCarloConfig {
         postures,
         backends,

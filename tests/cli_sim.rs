@@ -1,0 +1,153 @@
+//! The `simulate` and `montecarlo` commands, run as a user would.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn wmps() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_wmps"))
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("wmps-cli-sim-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+#[test]
+fn simulate_same_seed_same_files() {
+    let d = tmp("simulate");
+    let run = |tag: &str, seed: &str| {
+        let out = d.join(format!("{tag}.json"));
+        let truth = d.join(format!("{tag}.truth.json"));
+        let st = wmps()
+            .args(["simulate", "--postures", "6", "--seed", seed, "--out"])
+            .arg(&out)
+            .arg("--truth")
+            .arg(&truth)
+            .output()
+            .unwrap();
+        assert!(
+            st.status.success(),
+            "{}",
+            String::from_utf8_lossy(&st.stderr)
+        );
+        (std::fs::read(out).unwrap(), std::fs::read(truth).unwrap())
+    };
+    let a = run("a", "11");
+    let b = run("b", "11");
+    let c = run("c", "12");
+    assert_eq!(a, b);
+    assert_ne!(a.0, c.0);
+    let v: serde_json::Value = serde_json::from_slice(&a.0).unwrap();
+    assert_eq!(v["postures"].as_array().unwrap().len(), 6);
+    assert_eq!(v["targets"].as_array().unwrap().len(), 10);
+    assert_eq!(v["transmitter"]["planes"].as_array().unwrap().len(), 2);
+    assert!(v["mechanical_adjustment"].is_array());
+    assert_eq!(v["postures"][0]["observations"][0]["target"], "P01");
+    let t: serde_json::Value = serde_json::from_slice(&a.1).unwrap();
+    assert_eq!(t["rotation"].as_array().unwrap().len(), 3);
+    assert_eq!(t["postures"].as_array().unwrap().len(), 6);
+
+    let out = d.join("n.json");
+    let st = wmps()
+        .args([
+            "simulate",
+            "--postures",
+            "4",
+            "--seed",
+            "1",
+            "--no-mechanical",
+            "--out",
+        ])
+        .arg(&out)
+        .arg("--truth")
+        .arg(d.join("n.truth.json"))
+        .output()
+        .unwrap();
+    assert!(st.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&std::fs::read(out).unwrap()).unwrap();
+    assert!(v.get("mechanical_adjustment").is_none());
+}
+
+#[test]
+fn simulate_errors_are_one_line() {
+    let d = tmp("simulate-err");
+    let st = wmps()
+        .args(["simulate", "--postures", "3", "--seed", "1", "--out"])
+        .arg(d.join("no/such/dir/x.json"))
+        .arg("--truth")
+        .arg(d.join("t.json"))
+        .output()
+        .unwrap();
+    assert!(!st.status.success());
+    assert_ne!(st.status.code(), Some(101));
+    let err = String::from_utf8_lossy(&st.stderr);
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    assert!(err.contains("x.json"), "{err}");
+}
+
+#[test]
+fn montecarlo_writes_the_table_and_plots() {
+    let d = tmp("montecarlo");
+    let st = wmps()
+        .args([
+            "montecarlo",
+            "--trials",
+            "6",
+            "--postures",
+            "4..5",
+            "--backend",
+            "all",
+            "--quiet",
+            "--out",
+        ])
+        .arg(&d)
+        .output()
+        .unwrap();
+    assert!(
+        st.status.success(),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
+    let csv = std::fs::read_to_string(d.join("montecarlo.csv")).unwrap();
+    let mut lines = csv.lines();
+    assert_eq!(
+        lines.next().unwrap(),
+        "postures,mechanical,backend,trials,std_roll,std_pitch,std_yaw,crlb_roll,crlb_pitch,crlb_yaw"
+    );
+    let rows: Vec<&str> = lines.collect();
+    assert_eq!(rows.len(), 2 * 2 * 4);
+    assert!(rows[0].starts_with("4,false,linear,"), "{}", rows[0]);
+    assert!(rows.iter().any(|r| r.starts_with("5,true,optimal,")));
+    for r in &rows {
+        assert_eq!(r.split(',').count(), 10, "{r}");
+    }
+    for f in ["montecarlo.png", "montecarlo.svg"] {
+        assert!(std::fs::metadata(d.join(f)).unwrap().len() > 1000, "{f}");
+    }
+}
+
+#[test]
+fn montecarlo_bad_arguments_are_one_line_errors() {
+    let d = tmp("montecarlo-err");
+    for (args, word) in [
+        (vec!["--postures", "9..4"], "--postures"),
+        (vec!["--postures", "x..4"], "--postures"),
+        (vec!["--postures", "2..4"], "--postures"),
+        (vec!["--backend", "magic"], "--backend"),
+        (vec!["--trials", "1"], "--trials"),
+    ] {
+        let mut c = wmps();
+        c.args(["montecarlo", "--quiet", "--out"]).arg(&d);
+        if !args.contains(&"--trials") {
+            c.args(["--trials", "3"]);
+        }
+        let st = c.args(&args).output().unwrap();
+        assert!(!st.status.success(), "{args:?}");
+        assert_ne!(st.status.code(), Some(101), "{args:?}");
+        let err = String::from_utf8_lossy(&st.stderr);
+        assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+        assert!(err.contains(word), "{args:?}: {err}");
+    }
+}

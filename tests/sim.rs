@@ -1,0 +1,176 @@
+//! The simulated rig, through the public API only.
+
+use wmps::calibration::{calibrate, resect, Backend, CalibrationProblem, ResectionOptions};
+use wmps::sensors::ARCSEC;
+use wmps::sim::{simulate_seeded, Rig, RigConfig, SimError};
+
+#[test]
+fn same_seed_same_dataset_other_seed_other_dataset() {
+    let cfg = RigConfig::default().with_postures(8);
+    let a = simulate_seeded(&cfg, 42).unwrap();
+    let b = simulate_seeded(&cfg, 42).unwrap();
+    let c = simulate_seeded(&cfg, 43).unwrap();
+    assert_eq!(a, b);
+    assert_ne!(a.dataset, c.dataset);
+    assert_eq!(a.dataset.targets.len(), 10);
+    assert_eq!(a.dataset.postures.len(), 8);
+    assert!(a.dataset.mechanical_adjustment.is_some());
+    let n = simulate_seeded(&cfg.clone().with_mechanical(false), 42).unwrap();
+    assert!(n.dataset.mechanical_adjustment.is_none());
+    // Without the mechanical reading, the postures are the same draws.
+    assert_eq!(n.dataset.postures, a.dataset.postures);
+}
+
+#[test]
+fn rig_geometry_mimics_the_shared_datasets() {
+    let s = simulate_seeded(&RigConfig::default().with_postures(30), 1).unwrap();
+    for pose in &s.truth.postures {
+        let origin = pose.inverse().translation;
+        for t in &s.dataset.targets {
+            let d = t.position.coords() - origin;
+            let horizontal = (d.x * d.x + d.y * d.y).sqrt();
+            assert!(
+                (2.9..=8.1).contains(&horizontal),
+                "{}: {horizontal} m",
+                t.id
+            );
+        }
+        let tilt = pose.rotation.z_image().z.acos().to_degrees();
+        assert!((0.5 - 1e-9..=2.0 + 1e-9).contains(&tilt), "tilt {tilt}°");
+    }
+    // Levelled targets (P01, P04, P06, P09) at the height of H's origin, within the
+    // level's and tracker's errors.
+    for id in ["P01", "P04", "P06", "P09"] {
+        let t = s.dataset.targets.iter().find(|t| t.id == id).unwrap();
+        assert!(t.position.coords().z.abs() < 1e-4, "{id}");
+    }
+    // The tilt of H is sub-arc-second (0.3″ level, 20–40 µm tracker over ~10 m).
+    let c = s.horizontal_tilt_covariance;
+    for k in 0..2 {
+        let sd = c[(k, k)].sqrt() / ARCSEC;
+        assert!(sd > 0.1 && sd < 3.0, "σ_ε{k} = {sd}″");
+    }
+}
+
+#[test]
+fn analytic_horizontal_tilt_covariance_matches_the_spread() {
+    let cfg = RigConfig::default().with_postures(0);
+    let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(5);
+    let n = 4000;
+    let mut s = nalgebra::Matrix2::zeros();
+    let mut cov = nalgebra::Matrix2::zeros();
+    for _ in 0..n {
+        let rig = Rig::sample(&cfg, &mut rng).unwrap();
+        let e = rig.horizontal_tilt();
+        s += e * e.transpose();
+        cov = rig.horizontal_tilt_covariance();
+    }
+    s /= n as f64;
+    for k in 0..2 {
+        let ratio = (s[(k, k)] / cov[(k, k)]).sqrt();
+        assert!(
+            (ratio - 1.0).abs() < 0.05,
+            "axis {k}: sampled/analytic {ratio}"
+        );
+    }
+    let corr = s[(0, 1)] / (s[(0, 0)] * s[(1, 1)]).sqrt();
+    let corr_a = cov[(0, 1)] / (cov[(0, 0)] * cov[(1, 1)]).sqrt();
+    assert!(
+        (corr - corr_a).abs() < 0.06,
+        "correlation {corr} vs {corr_a}"
+    );
+}
+
+#[test]
+fn noise_free_rig_is_recovered_exactly() {
+    let cfg = RigConfig::default().noise_free().with_postures(8);
+    let s = simulate_seeded(&cfg, 9).unwrap();
+    assert_eq!(s.horizontal_tilt_covariance, nalgebra::Matrix2::zeros());
+    #[allow(clippy::needless_update)]
+    let opts = ResectionOptions {
+        scan_angle_sigma: s.dataset.noise.scan_angle,
+        target_sigma: s.dataset.noise.target,
+        ..ResectionOptions::default()
+    };
+    for (n, (p, truth)) in s.dataset.postures.iter().zip(&s.truth.postures).enumerate() {
+        let r = resect(
+            &s.dataset.transmitter,
+            &s.dataset.targets,
+            &p.observations,
+            &opts,
+        )
+        .unwrap_or_else(|e| panic!("posture {n}: {e}"));
+        let dr = r.pose.rotation.angle_to(&truth.rotation);
+        let dt = (r.pose.translation - truth.translation).norm();
+        assert!(dr < 1e-9 && dt < 1e-9, "posture {n}: {dr} rad, {dt} m");
+    }
+    let problem = CalibrationProblem::from_dataset(&s.dataset)
+        .unwrap()
+        .with_horizontal_tilt(&s.horizontal_tilt_covariance)
+        .unwrap();
+    for backend in Backend::ALL {
+        for p in [problem.clone(), problem.without_mechanical()] {
+            match calibrate(&p, backend.instance().as_ref()) {
+                Ok(rep) => {
+                    let d = rep.rotation.angle_to(&s.truth.r_ti);
+                    assert!(d < 1e-9, "{backend}: {d} rad");
+                }
+                // A backend may require the mechanical adjustment.
+                Err(e) => assert!(
+                    p.mechanical().is_none(),
+                    "{backend} failed with the mechanical adjustment: {e}"
+                ),
+            }
+        }
+    }
+}
+
+#[test]
+fn bad_configurations_are_errors_naming_the_item() {
+    let mut cfg = RigConfig::default();
+    cfg.stand.tilt_range = [2.0f64.to_radians(), 1.0f64.to_radians()];
+    let e = simulate_seeded(&cfg, 1).unwrap_err();
+    assert!(matches!(e, SimError::BadConfig { .. }));
+    assert!(e.to_string().contains("tilt_range"), "{e}");
+
+    let mut cfg = RigConfig::default();
+    cfg.inclinometer.sigma = f64::NAN;
+    assert!(simulate_seeded(&cfg, 1)
+        .unwrap_err()
+        .to_string()
+        .contains("inclinometer"));
+
+    let mut cfg = RigConfig::default();
+    for t in cfg.targets.iter_mut().skip(1) {
+        t.levelled = false;
+    }
+    assert!(simulate_seeded(&cfg, 1)
+        .unwrap_err()
+        .to_string()
+        .contains("levelled"));
+
+    let mut cfg = RigConfig::default();
+    cfg.targets[1].id = "P01".into();
+    assert!(simulate_seeded(&cfg, 1)
+        .unwrap_err()
+        .to_string()
+        .contains("duplicate"));
+
+    // A target straight above the transmitter cannot be reached by the fans.
+    let mut cfg = RigConfig::default();
+    cfg.targets[1].position = nalgebra::Vector3::new(0.0, 0.1, 5.0);
+    let e = simulate_seeded(&cfg, 1).unwrap_err();
+    assert!(matches!(e, SimError::Sensor { .. }), "{e}");
+    assert!(e.to_string().contains("P02"), "{e}");
+}
+
+#[test]
+fn truth_serialises_as_interface_md() {
+    let s = simulate_seeded(&RigConfig::default().with_postures(2), 3).unwrap();
+    let v: serde_json::Value = serde_json::to_value(&s.truth).unwrap();
+    assert_eq!(v["rotation"].as_array().unwrap().len(), 3);
+    assert_eq!(v["postures"].as_array().unwrap().len(), 2);
+    assert_eq!(v["postures"][0]["translation"].as_array().unwrap().len(), 3);
+    let back: wmps::sim::Truth = serde_json::from_value(v).unwrap();
+    assert_eq!(back, s.truth);
+}
