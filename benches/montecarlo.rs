@@ -9,14 +9,36 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use rayon::prelude::*;
 use std::hint::black_box;
 use std::time::Instant;
-use wmps::calibration::Backend;
+use wmps::calibration::{calibrate, Backend, CalibrationProblem};
 use wmps::sim::montecarlo::{run_trial, trial_seed};
-use wmps::sim::RigConfig;
+use wmps::sim::{simulate_seeded, RigConfig};
 
 fn bench(c: &mut Criterion) {
     let rig = RigConfig::default().with_postures(14).with_mechanical(true);
     let backends = vec![(Backend::Optimal, Backend::Optimal.instance())];
     let mut k = 0usize;
+    // The parts, to see where the time goes.
+    c.bench_function("simulate only (10 targets, 14 postures)", |b| {
+        b.iter(|| {
+            k += 1;
+            black_box(simulate_seeded(&rig, trial_seed(1, 14, true, k)))
+        })
+    });
+    let sim = simulate_seeded(&rig, 3).ok();
+    if let Some(sim) = &sim {
+        c.bench_function(
+            "resection of 14 postures (CalibrationProblem::from_dataset)",
+            |b| b.iter(|| black_box(CalibrationProblem::from_dataset(&sim.dataset))),
+        );
+        if let Ok(problem) = CalibrationProblem::from_dataset(&sim.dataset)
+            .and_then(|p| p.with_horizontal_tilt(&sim.horizontal_tilt_covariance))
+        {
+            let optimal = Backend::Optimal.instance();
+            c.bench_function("calibration, optimal (14 postures)", |b| {
+                b.iter(|| black_box(calibrate(&problem, optimal.as_ref())))
+            });
+        }
+    }
     c.bench_function("montecarlo trial (14 postures, optimal, with CRLB)", |b| {
         b.iter(|| {
             k += 1;

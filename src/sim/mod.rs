@@ -7,7 +7,7 @@
 //! - [`montecarlo`]: the paper's figure 4 — spread of roll, pitch and yaw of R_TI
 //!   against the number of postures, with and without the mechanical adjustment, for
 //!   any backend, beside the Cramér–Rao bound; parallel and deterministic.
-//! - [`verification`]: the paper's section 6 and figure 7, simulated — R_HT from
+//! - [`verification`](mod@verification): the paper's section 6 and figure 7, simulated — R_HT from
 //!   resection beside its compensation by eq. 15.
 //! - [`plot`]: PNG and SVG figures of both.
 //!

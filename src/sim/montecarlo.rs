@@ -2,7 +2,7 @@
 //! "Monte Carlo").
 //!
 //! For every posture count N, with and without the mechanical adjustment, each trial
-//! draws every error source afresh ([`simulate`](super::simulate): the levelled plane —
+//! draws every error source afresh ([`simulate`]: the levelled plane —
 //! hence the tilt of H — once per trial, common to its postures), runs resection of
 //! every posture ([`CalibrationProblem::from_dataset`]), adds the tilt of H as a common
 //! error ([`CalibrationProblem::with_horizontal_tilt`], with the rig's analytic
