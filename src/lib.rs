@@ -2,6 +2,10 @@
 //!
 //! (crate documentation: see below)
 
+// `!(x > 0.0)` is how this crate refuses NaN together with the out-of-domain values;
+// clippy's suggestion (partial_cmp) would hide that intent.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod calibration;
 pub mod compensation;
 pub mod frames;

@@ -12,7 +12,9 @@ mod problem;
 mod report;
 pub mod resection;
 
-pub use backends::{calibrate, Backend, CalibrationBackend};
+pub use backends::{
+    calibrate, covariance_at, Backend, CalibrationBackend, Constrained, Linear, Optimal, PenaltyLm,
+};
 pub use data::{CalibrationDataset, NoiseModel, Observation, Posture, Target};
 pub use error::CalibrationError;
 pub use problem::{

@@ -206,7 +206,10 @@ impl CalibrationProblem {
     ///
     /// # Errors
     /// A non-finite covariance.
-    pub fn with_horizontal_tilt(self, covariance: &nalgebra::Matrix2<f64>) -> Result<Self, CalibrationError> {
+    pub fn with_horizontal_tilt(
+        self,
+        covariance: &nalgebra::Matrix2<f64>,
+    ) -> Result<Self, CalibrationError> {
         if covariance.iter().any(|x| !x.is_finite()) {
             return Err(CalibrationError::BadSetting {
                 item: "horizontal tilt covariance",
@@ -215,7 +218,10 @@ impl CalibrationProblem {
         }
         let (mut cov, mut sens) = match &self.common {
             Some(c) => (c.covariance.clone(), c.sensitivities.clone()),
-            None => (DMatrix::zeros(0, 0), vec![DMatrix::zeros(3, 0); self.postures.len()]),
+            None => (
+                DMatrix::zeros(0, 0),
+                vec![DMatrix::zeros(3, 0); self.postures.len()],
+            ),
         };
         let m = cov.nrows();
         let mut big = DMatrix::zeros(m + 2, m + 2);
@@ -226,7 +232,8 @@ impl CalibrationProblem {
             let mut ns = DMatrix::zeros(3, m + 2);
             ns.view_mut((0, 0), (3, m)).copy_from(s);
             let r = p.estimate.r_ht.matrix();
-            ns.view_mut((0, m), (3, 2)).copy_from(&(-r.fixed_view::<3, 2>(0, 0)));
+            ns.view_mut((0, m), (3, 2))
+                .copy_from(&(-r.fixed_view::<3, 2>(0, 0)));
             *s = ns;
         }
         let mut p = self;
@@ -244,6 +251,7 @@ impl CalibrationProblem {
     /// # Errors
     /// The first posture whose resection fails, or whose reading is unusable.
     pub fn from_dataset(dataset: &CalibrationDataset) -> Result<Self, CalibrationError> {
+        #[allow(clippy::needless_update)]
         let opts = ResectionOptions {
             scan_angle_sigma: dataset.noise.scan_angle,
             target_sigma: dataset.noise.target,

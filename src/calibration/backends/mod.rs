@@ -1,5 +1,16 @@
 //! The backends of the rotation calibration, behind one trait.
 
+mod constrained;
+pub(crate) mod influence;
+mod linear;
+pub mod optimal;
+mod penalty_lm;
+
+pub use constrained::Constrained;
+pub use linear::Linear;
+pub use optimal::{covariance_at, Optimal};
+pub use penalty_lm::PenaltyLm;
+
 use super::error::CalibrationError;
 use super::problem::CalibrationProblem;
 use super::report::CalibrationReport;
@@ -49,7 +60,12 @@ impl Backend {
 
     /// The backend with its default settings.
     pub fn instance(&self) -> Box<dyn CalibrationBackend> {
-        todo_backend(*self)
+        match self {
+            Backend::Linear => Box::new(Linear::default()),
+            Backend::PenaltyLm => Box::new(PenaltyLm::default()),
+            Backend::Constrained => Box::new(Constrained::default()),
+            Backend::Optimal => Box::new(Optimal::default()),
+        }
     }
 
     /// The name used on the command line and in reports.
@@ -80,20 +96,4 @@ impl FromStr for Backend {
                 format!("unknown backend \"{s}\" (linear, penalty-lm, constrained, optimal)")
             })
     }
-}
-
-fn todo_backend(b: Backend) -> Box<dyn CalibrationBackend> {
-    struct Pending(&'static str);
-    impl CalibrationBackend for Pending {
-        fn name(&self) -> &'static str {
-            self.0
-        }
-        fn solve(&self, _p: &CalibrationProblem) -> Result<CalibrationReport, CalibrationError> {
-            Err(CalibrationError::BadSetting {
-                item: "backend",
-                reason: format!("{} is not yet available", self.0),
-            })
-        }
-    }
-    Box::new(Pending(b.name()))
 }

@@ -1,0 +1,140 @@
+//! The `linear` backend: the closed-form initializer.
+//!
+//! # Method
+//! Paper eq. 9, `R_TI u_T,n = u_I,n`, is linear in the nine entries of R_TI. Stacked over
+//! the postures it is `(I₃ ⊗ U) vec(R) = vec(U_I)` with `U` the N×3 matrix of the
+//! `u_T,nᵀ`: three least-squares problems sharing `U`, whose solution is
+//!
+//! ```text
+//!   R_lin = (Σ w_n u_I,n u_T,nᵀ) (Σ w_n u_T,n u_T,nᵀ)⁻¹
+//! ```
+//!
+//! The mechanical adjustment adds its rows, the pair `(e_z, u_I,ca)` (paper eq. 5) with
+//! weight `σ_I² / σ_ca²` relative to a posture. `R_TI` is the rotation nearest to
+//! `R_lin` (polar decomposition).
+//!
+//! # Uncertainty
+//! First-order: `δR_lin = Σ w_n e_n u_T,nᵀ M⁻¹` with `e_n = δu_I,n − R δu_T,n`, and the
+//! polar factor takes its antisymmetric part, so `δ = Σ ½ [q_n]× e_n`,
+//! `q_n = w_n R M⁻¹ u_T,n` (see [`influence`](super::influence)).
+//!
+//! # Requirements
+//! At least three postures whose `u_T,n` (with `e_z` of the mechanical pair) span R³:
+//! with small tilts `M` is ill-conditioned in the two horizontal directions, which is why
+//! the paper calls this solution "sensitive to the error introduced by space resection".
+//!
+//! # Reference
+//! Paper eq. 9 and the text after it (section 3.4).
+//!
+//! # Errors
+//! [`CalibrationError::TooFewPostures`], [`CalibrationError::Degenerate`].
+
+use super::influence::{covariance, Influence};
+use super::CalibrationBackend;
+use crate::calibration::error::CalibrationError;
+use crate::calibration::problem::CalibrationProblem;
+use crate::calibration::report::CalibrationReport;
+use crate::frames::{skew, Rotation, I, T};
+use crate::termination::Termination;
+use nalgebra::{Matrix3, SymmetricEigen, Vector3};
+
+/// The `linear` backend (no settings but the conditioning limit).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Linear {
+    /// Refuse when `λ_min / λ_max` of `Σ w u_T u_Tᵀ` is below this. Default 1e-14:
+    /// beyond it the solution carries no significant digit in some direction.
+    pub min_reciprocal_condition: f64,
+}
+
+impl Default for Linear {
+    fn default() -> Self {
+        Self {
+            min_reciprocal_condition: 1e-14,
+        }
+    }
+}
+
+/// The weight of the mechanical pair relative to a posture: `σ_I² / σ_ca²`.
+pub(crate) fn mechanical_weight(problem: &CalibrationProblem) -> f64 {
+    let n = problem.noise();
+    if n.mechanical_adjustment > 0.0 && n.inclinometer > 0.0 {
+        (n.inclinometer / n.mechanical_adjustment).powi(2)
+    } else {
+        1.0
+    }
+}
+
+/// The linear solution: (R_lin, M⁻¹) or an error.
+pub(crate) fn solve_linear(
+    problem: &CalibrationProblem,
+    min_rcond: f64,
+) -> Result<(Matrix3<f64>, Matrix3<f64>), CalibrationError> {
+    let mut m = Matrix3::zeros();
+    let mut b = Matrix3::zeros();
+    for p in problem.postures() {
+        m += p.u_t * p.u_t.transpose();
+        b += p.u_i.direction * p.u_t.transpose();
+    }
+    if let Some(ca) = problem.mechanical() {
+        let w = mechanical_weight(problem);
+        let e = Vector3::z();
+        m += e * e.transpose() * w;
+        b += ca.direction * e.transpose() * w;
+    }
+    let ev = SymmetricEigen::new(m).eigenvalues;
+    let rc = ev.min() / ev.max();
+    if !(rc >= min_rcond) {
+        return Err(CalibrationError::Degenerate {
+            reason: format!(
+                "linear: the spin axes u_T do not span R³ (reciprocal condition {rc:.3e} below {min_rcond:.1e}); tilt the postures in two directions"
+            ),
+        });
+    }
+    let mi = m
+        .try_inverse()
+        .ok_or_else(|| CalibrationError::Degenerate {
+            reason: "linear: singular normal matrix".into(),
+        })?;
+    Ok((b * mi, mi))
+}
+
+impl CalibrationBackend for Linear {
+    fn name(&self) -> &'static str {
+        "linear"
+    }
+
+    fn solve(&self, problem: &CalibrationProblem) -> Result<CalibrationReport, CalibrationError> {
+        let obs = problem.check_common("linear", 3)?;
+        let (r_lin, mi) = solve_linear(problem, self.min_reciprocal_condition)?;
+        let r: Rotation<T, I> = Rotation::nearest(&r_lin, "linear solution")?;
+        let rm = r.matrix();
+        let postures = problem
+            .postures()
+            .iter()
+            .map(|p| skew(&(rm * mi * p.u_t)) * 0.5)
+            .collect();
+        let mechanical = problem
+            .mechanical()
+            .map(|_| skew(&(rm * mi * Vector3::z() * mechanical_weight(problem))) * 0.5);
+        let inf = Influence {
+            postures,
+            mechanical,
+        };
+        let cov = covariance(problem, &r, &inf);
+        let cost = problem
+            .postures()
+            .iter()
+            .map(|p| (rm * p.u_t - p.u_i.direction).norm_squared())
+            .sum();
+        Ok(CalibrationReport::assemble(
+            "linear",
+            problem,
+            r,
+            Some(cov),
+            0,
+            cost,
+            Termination::Direct,
+            obs,
+        ))
+    }
+}

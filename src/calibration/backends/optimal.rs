@@ -1,0 +1,291 @@
+//! The `optimal` backend: maximum-likelihood R_TI.
+//!
+//! # Model
+//! Each posture gives the pair `(u_T,n, u_I,n)` with `u_I,n = R_TI u_T,n` (paper eq. 9)
+//! and independent errors: `u_T,n` from resection (`Σ_uT,n = [u_T]× Σ_δ,n [u_T]×ᵀ`),
+//! `u_I,n` from the reading (`Σ_uI,n = J Σ_αβ Jᵀ`). The misfit `r_n = R u_T,n − u_I,n`
+//! has covariance `C_n = Σ_uI,n + R Σ_uT,n Rᵀ` (rank 2, in the plane orthogonal to
+//! `u_I,n`). The mechanical adjustment is one more pair, `(e_z, u_I,ca)`, weighted by its
+//! own σ — never a hard constraint.
+//!
+//! 1. **Closed form** — the weighted Wahba problem
+//!    `max_R tr(Rᵀ Σ w_n u_I,n u_T,nᵀ)`, `w_n = 2 / tr C_n`, solved by the polar
+//!    decomposition (SVD) of the attitude profile matrix.
+//! 2. **Maximum likelihood on SO(3)** — Gauss–Newton on `R ← exp([δ]×) R` minimising
+//!    `ρᵀ C⁻¹ ρ`, `ρ_n = B_nᵀ r_n` the 2-vector misfit in a basis `B_n` of the plane
+//!    orthogonal to `u_I,n`, `C` the covariance of the stacked `ρ` — block diagonal, or
+//!    full when the problem has [`CommonErrors`](crate::calibration::CommonErrors)
+//!    (target positions, tilt of H), which correlate all postures.
+//! 3. **Covariance** — `(Jᵀ C⁻¹ J)⁻¹`, `J_n = −B_nᵀ [R u_T,n]×`: the Cramér–Rao bound of
+//!    this model at the estimate ([`covariance_at`] evaluates it at any rotation).
+//!
+//! # Requirements
+//! At least two postures whose spin axes differ (tilt spread above
+//! [`MIN_TILT_SPREAD`](crate::calibration::MIN_TILT_SPREAD)).
+//!
+//! # Reference
+//! Paper eq. 9 (the pairs), eq. 5 and 12 (the mechanical adjustment, here weighted);
+//! Wahba (1965); Markley, "Attitude determination using vector observations and the
+//! singular value decomposition" (1988).
+//!
+//! # Errors
+//! [`CalibrationError::TooFewPostures`], [`CalibrationError::Degenerate`].
+
+use super::CalibrationBackend;
+use crate::calibration::error::CalibrationError;
+use crate::calibration::problem::CalibrationProblem;
+use crate::calibration::report::CalibrationReport;
+use crate::frames::{skew, Rotation, I, T};
+use crate::termination::Termination;
+use nalgebra::{DMatrix, DVector, Matrix2, Matrix3, Matrix3x2, Vector3};
+
+/// Settings of the `optimal` backend.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Optimal {
+    /// Gauss–Newton iterations at most. Default 20: it converges in 2–4 from the closed
+    /// form (the misfits are tiny).
+    pub max_iterations: usize,
+    /// Stop when the step is below this (rad). Default 1e-13, near the round-off of a
+    /// rotation matrix.
+    pub step_tolerance: f64,
+    /// Variance floor (rad²) for a misfit whose covariance is zero (noise-free data).
+    /// Default 1e-24 (σ = 1e-12 rad): keeps the weights finite without changing any
+    /// real noise model.
+    pub variance_floor: f64,
+}
+
+impl Default for Optimal {
+    fn default() -> Self {
+        Self {
+            max_iterations: 20,
+            step_tolerance: 1e-13,
+            variance_floor: 1e-24,
+        }
+    }
+}
+
+/// A basis of the plane orthogonal to unit `u` (3×2, orthonormal columns).
+pub(crate) fn tangent_basis(u: &Vector3<f64>) -> Matrix3x2<f64> {
+    let a = if u.x.abs() < 0.9 {
+        Vector3::x()
+    } else {
+        Vector3::y()
+    };
+    let b1 = u.cross(&a).normalize();
+    let b2 = u.cross(&b1);
+    Matrix3x2::from_columns(&[b1, b2])
+}
+
+/// One pair of the weighted problem.
+struct Pair {
+    u_t: Vector3<f64>,
+    u_i: Vector3<f64>,
+    basis: Matrix3x2<f64>,
+    sigma_t: Matrix3<f64>,
+    sigma_i: Matrix3<f64>,
+}
+
+fn pairs(problem: &CalibrationProblem) -> Vec<Pair> {
+    let mut v: Vec<Pair> = problem
+        .postures()
+        .iter()
+        .map(|p| Pair {
+            u_t: p.u_t,
+            u_i: p.u_i.direction,
+            basis: tangent_basis(&p.u_i.direction),
+            sigma_t: p.u_t_covariance,
+            sigma_i: p.u_i.covariance,
+        })
+        .collect();
+    if let Some(m) = problem.mechanical() {
+        v.push(Pair {
+            u_t: Vector3::z(),
+            u_i: m.direction,
+            basis: tangent_basis(&m.direction),
+            sigma_t: Matrix3::zeros(),
+            sigma_i: m.covariance,
+        });
+    }
+    v
+}
+
+/// The weighted Wahba solution: the rotation maximising `tr(Rᵀ Σ w u_I u_Tᵀ)`.
+fn wahba(pairs: &[Pair], floor: f64) -> Result<Rotation<T, I>, CalibrationError> {
+    let mut b = Matrix3::zeros();
+    for p in pairs {
+        let var = ((p.sigma_t.trace() + p.sigma_i.trace()) / 2.0).max(floor);
+        b += p.u_i * p.u_t.transpose() / var;
+    }
+    Ok(Rotation::nearest(&b, "attitude profile matrix")?)
+}
+
+/// Gauss–Newton normal equations at `r`: (H, g, cost).
+fn normal_equations(
+    problem: &CalibrationProblem,
+    pairs: &[Pair],
+    r: &Rotation<T, I>,
+    floor: f64,
+) -> Result<(Matrix3<f64>, Vector3<f64>, f64), CalibrationError> {
+    let m = r.matrix();
+    let np = pairs.len();
+    let mut rho = Vec::with_capacity(np);
+    let mut jac = Vec::with_capacity(np);
+    let mut blocks = Vec::with_capacity(np);
+    for p in pairs {
+        let v = m * p.u_t;
+        rho.push(p.basis.transpose() * (v - p.u_i));
+        jac.push(-(p.basis.transpose() * skew(&v)));
+        let c = p.sigma_i + m * p.sigma_t * m.transpose();
+        let mut c2: Matrix2<f64> = p.basis.transpose() * c * p.basis;
+        c2[(0, 0)] += floor;
+        c2[(1, 1)] += floor;
+        blocks.push(c2);
+    }
+    match problem.common_errors() {
+        None => {
+            let mut h = Matrix3::zeros();
+            let mut g = Vector3::zeros();
+            let mut cost = 0.0;
+            for ((rh, j), c2) in rho.iter().zip(&jac).zip(&blocks) {
+                let w = c2
+                    .try_inverse()
+                    .ok_or_else(|| CalibrationError::Degenerate {
+                        reason: "a pair's covariance is singular".into(),
+                    })?;
+                h += j.transpose() * w * j;
+                g += j.transpose() * w * rh;
+                cost += (rh.transpose() * w * rh)[(0, 0)];
+            }
+            Ok((h, g, cost))
+        }
+        Some(common) => {
+            // Full covariance of the stacked 2-vectors: block diagonal + G Σ_e Gᵀ.
+            let dim = 2 * np;
+            let ne = common.covariance.nrows();
+            let mut c = DMatrix::<f64>::zeros(dim, dim);
+            let mut gmat = DMatrix::<f64>::zeros(dim, ne);
+            for (k, c2) in blocks.iter().enumerate() {
+                c.view_mut((2 * k, 2 * k), (2, 2)).copy_from(c2);
+            }
+            for (k, (p, s)) in problem
+                .postures()
+                .iter()
+                .zip(&common.sensitivities)
+                .enumerate()
+            {
+                // ρ_n error from common e: B_nᵀ (R δu_T) = −B_nᵀ R [u_T]× S_n e … sign
+                // irrelevant for the covariance.
+                let k3 = pairs[k].basis.transpose() * m * skew(&p.u_t);
+                let k3d = DMatrix::from_column_slice(2, 3, k3.as_slice());
+                gmat.view_mut((2 * k, 0), (2, ne)).copy_from(&(k3d * s));
+            }
+            c += &gmat * &common.covariance * gmat.transpose();
+            let chol = c.cholesky().ok_or_else(|| CalibrationError::Degenerate {
+                reason: "the covariance of the pairs is not positive definite".into(),
+            })?;
+            let mut jd = DMatrix::<f64>::zeros(dim, 3);
+            let mut rd = DVector::<f64>::zeros(dim);
+            for k in 0..np {
+                jd.view_mut((2 * k, 0), (2, 3)).copy_from(&jac[k]);
+                rd.rows_mut(2 * k, 2).copy_from(&rho[k]);
+            }
+            let wj = chol.solve(&jd);
+            let wr = chol.solve(&rd);
+            let h = jd.transpose() * &wj;
+            let g = jd.transpose() * &wr;
+            let cost = rd.dot(&wr);
+            Ok((
+                Matrix3::from_iterator(h.iter().copied()),
+                Vector3::new(g[0], g[1], g[2]),
+                cost,
+            ))
+        }
+    }
+}
+
+fn invert(h: &Matrix3<f64>) -> Result<Matrix3<f64>, CalibrationError> {
+    h.try_inverse()
+        .filter(|x| x.iter().all(|v| v.is_finite()))
+        .ok_or_else(|| CalibrationError::Degenerate {
+            reason: "the information matrix of R_TI is singular: the postures do not determine it"
+                .into(),
+        })
+}
+
+/// The covariance `(Jᵀ C⁻¹ J)⁻¹` of the maximum-likelihood R_TI at `rotation`, for the
+/// geometry and noise of `problem` (common errors included). Evaluated at the true
+/// rotation with the true geometry, it is the Cramér–Rao bound of this model.
+///
+/// # Errors
+/// A singular information matrix (postures that do not determine R_TI).
+pub fn covariance_at(
+    problem: &CalibrationProblem,
+    rotation: &Rotation<T, I>,
+) -> Result<Matrix3<f64>, CalibrationError> {
+    let pairs = pairs(problem);
+    let (h, _, _) = normal_equations(problem, &pairs, rotation, Optimal::default().variance_floor)?;
+    invert(&h)
+}
+
+impl CalibrationBackend for Optimal {
+    fn name(&self) -> &'static str {
+        "optimal"
+    }
+
+    fn solve(&self, problem: &CalibrationProblem) -> Result<CalibrationReport, CalibrationError> {
+        let obs = problem.check_common("optimal", 2)?;
+        if !(self.variance_floor > 0.0) || !(self.step_tolerance > 0.0) {
+            return Err(CalibrationError::BadSetting {
+                item: "optimal",
+                reason: "variance_floor and step_tolerance must be positive".into(),
+            });
+        }
+        let pairs = pairs(problem);
+        let mut r = wahba(&pairs, self.variance_floor)?;
+        let mut termination = Termination::MaxIterations {
+            limit: self.max_iterations,
+        };
+        let mut iterations = 0;
+        let (mut h, mut g, mut cost) = normal_equations(problem, &pairs, &r, self.variance_floor)?;
+        while iterations < self.max_iterations {
+            let step = -(invert(&h)? * g);
+            let candidate = r.retract(&step);
+            let (h2, g2, cost2) =
+                normal_equations(problem, &pairs, &candidate, self.variance_floor)?;
+            iterations += 1;
+            let size = step.norm();
+            if cost2 <= cost * (1.0 + 1e-12) + 1e-300 {
+                r = candidate;
+                h = h2;
+                g = g2;
+                cost = cost2;
+            } else {
+                // Gauss–Newton overshot (cannot happen near the optimum); stop at the
+                // better point.
+                termination = Termination::CostStalled {
+                    relative_decrease: (cost - cost2) / cost.max(f64::MIN_POSITIVE),
+                    threshold: 0.0,
+                };
+                break;
+            }
+            if size < self.step_tolerance {
+                termination = Termination::StepSmall {
+                    step: size,
+                    threshold: self.step_tolerance,
+                };
+                break;
+            }
+        }
+        let cov = invert(&h)?;
+        Ok(CalibrationReport::assemble(
+            "optimal",
+            problem,
+            r,
+            Some(cov),
+            iterations,
+            cost,
+            termination,
+            obs,
+        ))
+    }
+}

@@ -1,0 +1,356 @@
+//! The `penalty-lm` backend: the paper's eq. 13 by Levenberg–Marquardt.
+//!
+//! # Objective (paper eq. 13)
+//! Over the nine entries `x = vec(R)` (row-major, `r_i1 … r_i9`):
+//!
+//! ```text
+//!   E(x) = Σ_n ‖F_n‖² + M Σ_{j=1..6} f_j² + N Σ_j h_j²
+//! ```
+//!
+//! - `F_n = R u_T,n − u_I,n` — eq. 10, the misfit of eq. 9 (MODEL.md's form: eq. 10's
+//!   `−cos θ sin γ`, `sin θ`, `cos θ cos γ` are the components of `u_I,n`);
+//! - `f_1..3 = ‖row_i‖² − 1`, `f_4..6 = row_i · row_k` — eq. 11, orthonormality;
+//! - `h = R e_z − u_I,ca` — eq. 12, the mechanical adjustment, in MODEL.md's
+//!   convention (eq. 12's `arcsin(r_i6) = θ_ca`, `arctan(−r_i3/r_i9) = γ_ca` fix the same
+//!   third column; the component form is smooth and needs no branch of arctan).
+//!
+//! Minimised by Levenberg–Marquardt with Marquardt's diagonal scaling and Nielsen's
+//! damping update (Moré 1978, the paper's ref. 12), started from [`Linear`](super::Linear).
+//! The result is projected onto SO(3) (it is within `O(1/M)` of it).
+//!
+//! # Penalty factors
+//! `M = 1e6` and `N = 1e6` by default. The misfits are of the order of the noise
+//! (1e-5 rad), so these make the orthonormality error `O(1e-16)` and hold the mechanical
+//! constraint to `O(1e-11)` rad — the paper's intent (constraints) without the condition
+//! number (≈ M / (N_postures · tilt²) ≈ 1e10) losing the solution's digits. As `M, N`
+//! grow the estimate approaches the exact constrained minimiser of
+//! [`Constrained`](super::Constrained).
+//!
+//! Held this hard, the mechanical adjustment pins roll and pitch of R_TI to that one
+//! reading's own error (≈ 2″): the report's σ shows it, and a warning says so.
+//!
+//! # Uncertainty
+//! First-order, by the implicit-function theorem on the Gauss–Newton normal equations:
+//! `δx = (JᵀJ)⁻¹ Jᵀ (∂ρ/∂data) δdata`, projected onto the rotation's tangent space.
+//!
+//! # Requirements
+//! Those of [`Linear`](super::Linear) (its start).
+//!
+//! # Errors
+//! As [`Linear`](super::Linear); [`CalibrationError::BadSetting`] for non-positive
+//! factors.
+
+use super::influence::{covariance, Influence};
+use super::linear::{solve_linear, Linear};
+use super::CalibrationBackend;
+use crate::calibration::error::CalibrationError;
+use crate::calibration::problem::CalibrationProblem;
+use crate::calibration::report::CalibrationReport;
+use crate::frames::{Rotation, I, T};
+use crate::sensors::ARCSEC;
+use crate::termination::Termination;
+use nalgebra::{DMatrix, DVector, Matrix3, SVector, Vector3};
+
+type V9 = SVector<f64, 9>;
+
+/// Settings of the `penalty-lm` backend.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PenaltyLm {
+    /// M, the orthonormality penalty (eq. 13). Default 1e6 (see the module docs).
+    pub orthonormality_penalty: f64,
+    /// N, the mechanical-adjustment penalty (eq. 13). Default 1e6.
+    pub mechanical_penalty: f64,
+    /// Iteration limit. Default 200.
+    pub max_iterations: usize,
+    /// Relative step tolerance (MINPACK's xtol). Default 1e-15.
+    pub step_tolerance: f64,
+    /// Relative cost-decrease tolerance (MINPACK's ftol). Default 1e-20: below round-off,
+    /// so the step test ends the iteration.
+    pub cost_tolerance: f64,
+    /// Gradient tolerance on `‖Jᵀρ‖∞` (MINPACK's gtol). Default 1e-30.
+    pub gradient_tolerance: f64,
+}
+
+impl Default for PenaltyLm {
+    fn default() -> Self {
+        Self {
+            orthonormality_penalty: 1e6,
+            mechanical_penalty: 1e6,
+            max_iterations: 200,
+            step_tolerance: 1e-15,
+            cost_tolerance: 1e-20,
+            gradient_tolerance: 1e-30,
+        }
+    }
+}
+
+fn mat(x: &V9) -> Matrix3<f64> {
+    Matrix3::new(x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7], x[8])
+}
+
+impl PenaltyLm {
+    /// The residual vector ρ (eq. 10, √M·eq. 11, √N·eq. 12) and its Jacobian at `x`.
+    fn residuals(&self, problem: &CalibrationProblem, x: &V9) -> (DMatrix<f64>, DVector<f64>) {
+        let np = problem.postures().len();
+        let nm = if problem.mechanical().is_some() { 3 } else { 0 };
+        let rows = 3 * np + 6 + nm;
+        let mut j = DMatrix::<f64>::zeros(rows, 9);
+        let mut r = DVector::<f64>::zeros(rows);
+        let m = mat(x);
+        // eq. 10: F_n,i = Σ_j R_ij u_j − u_I,i ; ∂F_n,i/∂x_{3i+j} = u_j
+        for (n, p) in problem.postures().iter().enumerate() {
+            let f = m * p.u_t - p.u_i.direction;
+            for i in 0..3 {
+                r[3 * n + i] = f[i];
+                for k in 0..3 {
+                    j[(3 * n + i, 3 * i + k)] = p.u_t[k];
+                }
+            }
+        }
+        // eq. 11
+        let sm = self.orthonormality_penalty.sqrt();
+        let row = |i: usize| m.row(i).transpose();
+        let mut k = 3 * np;
+        for i in 0..3 {
+            r[k] = sm * (row(i).norm_squared() - 1.0);
+            for c in 0..3 {
+                j[(k, 3 * i + c)] = 2.0 * sm * row(i)[c];
+            }
+            k += 1;
+        }
+        for (i, l) in [(0usize, 1usize), (0, 2), (1, 2)] {
+            r[k] = sm * row(i).dot(&row(l));
+            for c in 0..3 {
+                j[(k, 3 * i + c)] = sm * row(l)[c];
+                j[(k, 3 * l + c)] = sm * row(i)[c];
+            }
+            k += 1;
+        }
+        // eq. 12 (MODEL.md form): h = R e_z − u_I,ca
+        if let Some(ca) = problem.mechanical() {
+            let sn = self.mechanical_penalty.sqrt();
+            for i in 0..3 {
+                r[k] = sn * (m[(i, 2)] - ca.direction[i]);
+                j[(k, 3 * i + 2)] = sn;
+                k += 1;
+            }
+        }
+        (j, r)
+    }
+
+    /// The Levenberg–Marquardt step for damping λ with Marquardt's scaling `D`:
+    /// the least-squares solution of `[J; √λ D] dx = −[ρ; 0]`, by QR (Moré 1978), so the
+    /// conditioning of `J`, not of `JᵀJ`, governs its accuracy.
+    fn step(j: &DMatrix<f64>, r: &DVector<f64>, d: &V9, lambda: f64) -> Option<V9> {
+        let m = j.nrows();
+        let mut a = DMatrix::<f64>::zeros(m + 9, 9);
+        a.rows_mut(0, m).copy_from(j);
+        let sl = lambda.sqrt();
+        for i in 0..9 {
+            a[(m + i, i)] = sl * d[i];
+        }
+        let mut rhs = DVector::<f64>::zeros(m + 9);
+        rhs.rows_mut(0, m).copy_from(&(-r));
+        let qr = a.qr();
+        let qtb = qr.q().transpose() * rhs;
+        let rr = qr.r();
+        let sol = rr.solve_upper_triangular(&qtb.rows(0, 9).into_owned())?;
+        let v = V9::from_iterator(sol.iter().copied());
+        v.iter().all(|x| x.is_finite()).then_some(v)
+    }
+}
+
+impl CalibrationBackend for PenaltyLm {
+    fn name(&self) -> &'static str {
+        "penalty-lm"
+    }
+
+    fn solve(&self, problem: &CalibrationProblem) -> Result<CalibrationReport, CalibrationError> {
+        let obs = problem.check_common("penalty-lm", 3)?;
+        for (item, v) in [
+            ("penalty-lm M", self.orthonormality_penalty),
+            ("penalty-lm N", self.mechanical_penalty),
+        ] {
+            if !(v > 0.0) || !v.is_finite() {
+                return Err(CalibrationError::BadSetting {
+                    item,
+                    reason: format!("{v} is not a positive finite penalty factor"),
+                });
+            }
+        }
+        // Start: the linear solution, projected (paper: "the linear solution to eq. 9").
+        let (r_lin, _) = solve_linear(problem, Linear::default().min_reciprocal_condition)?;
+        let r0: Rotation<T, I> = Rotation::nearest(&r_lin, "linear start")?;
+        let m0 = r0.matrix();
+        let mut x = V9::from_row_slice(&[
+            m0[(0, 0)],
+            m0[(0, 1)],
+            m0[(0, 2)],
+            m0[(1, 0)],
+            m0[(1, 1)],
+            m0[(1, 2)],
+            m0[(2, 0)],
+            m0[(2, 1)],
+            m0[(2, 2)],
+        ]);
+        let (mut j, mut r) = self.residuals(problem, &x);
+        let mut cost = r.norm_squared();
+        // Marquardt/Moré scaling: D_i = max over iterations of the column norms of J.
+        let mut d = V9::from_iterator((0..9).map(|c| j.column(c).norm().max(1e-12)));
+        let mut lambda = 1e-3;
+        let mut nu = 2.0;
+        let mut iterations = 0;
+        let mut termination = Termination::MaxIterations {
+            limit: self.max_iterations,
+        };
+        const DAMPING_LIMIT: f64 = 1e30;
+        while iterations < self.max_iterations {
+            iterations += 1;
+            let g = j.transpose() * &r;
+            let g_inf = g.amax();
+            if g_inf <= self.gradient_tolerance {
+                termination = Termination::GradientSmall {
+                    gradient: g_inf,
+                    threshold: self.gradient_tolerance,
+                };
+                break;
+            }
+            let Some(dx) = Self::step(&j, &r, &d, lambda) else {
+                lambda *= nu;
+                nu *= 2.0;
+                continue;
+            };
+            let xn = x + dx;
+            let (j2, r2) = self.residuals(problem, &xn);
+            let cost2 = r2.norm_squared();
+            let model = (&r + &j * DVector::from_column_slice(dx.as_slice())).norm_squared();
+            let pred = cost - model;
+            let actual = cost - cost2;
+            let step = dx.norm();
+            if !(pred > f64::EPSILON * cost) && !(actual > 0.0) {
+                // The model predicts no decrease beyond round-off: converged.
+                termination = Termination::CostStalled {
+                    relative_decrease: pred / cost.max(f64::MIN_POSITIVE),
+                    threshold: f64::EPSILON,
+                };
+                break;
+            }
+            let rho = if pred > 0.0 { actual / pred } else { -1.0 };
+            if rho > 1e-4 {
+                let rel = actual / cost.max(f64::MIN_POSITIVE);
+                x = xn;
+                j = j2;
+                r = r2;
+                cost = cost2;
+                for c in 0..9 {
+                    d[c] = d[c].max(j.column(c).norm());
+                }
+                lambda *= (1.0f64 / 3.0).max(1.0 - (2.0 * rho - 1.0).powi(3));
+                nu = 2.0;
+                if step <= self.step_tolerance * (x.norm() + self.step_tolerance) {
+                    termination = Termination::StepSmall {
+                        step,
+                        threshold: self.step_tolerance,
+                    };
+                    break;
+                }
+                if rel.abs() <= self.cost_tolerance {
+                    termination = Termination::CostStalled {
+                        relative_decrease: rel,
+                        threshold: self.cost_tolerance,
+                    };
+                    break;
+                }
+            } else {
+                lambda *= nu;
+                nu *= 2.0;
+                if lambda > DAMPING_LIMIT {
+                    termination = Termination::NoProgress {
+                        damping: lambda,
+                        limit: DAMPING_LIMIT,
+                    };
+                    break;
+                }
+            }
+        }
+        let rot: Rotation<T, I> = Rotation::nearest(&mat(&x), "penalty-lm solution")?;
+        // First-order influence: δx = (JᵀJ)⁻¹ Jᵀ_data e (through the QR factor of J),
+        // then δ = vex(asym(δX Rᵀ)).
+        let qr = j.clone().qr();
+        let rr = qr.r();
+        let solve_h = |g: &V9| -> Option<V9> {
+            let gd = DVector::from_column_slice(g.as_slice());
+            let y = rr.transpose().solve_lower_triangular(&gd)?;
+            let z = rr.solve_upper_triangular(&y)?;
+            Some(V9::from_iterator(z.iter().copied()))
+        };
+        let rm = *rot.matrix();
+        let to_delta = |dx: &V9| {
+            let e = mat(dx) * rm.transpose();
+            let a = (e - e.transpose()) * 0.5;
+            Vector3::new(a[(2, 1)], a[(0, 2)], a[(1, 0)])
+        };
+        let singular = || CalibrationError::Degenerate {
+            reason: "penalty-lm: singular Jacobian at the solution".into(),
+        };
+        let column_map = |grad: &dyn Fn(usize) -> V9| -> Result<Matrix3<f64>, CalibrationError> {
+            let mut a = Matrix3::zeros();
+            for k in 0..3 {
+                a.set_column(k, &to_delta(&solve_h(&grad(k)).ok_or_else(singular)?));
+            }
+            Ok(a)
+        };
+        let postures = problem
+            .postures()
+            .iter()
+            .map(|p| {
+                column_map(&|k| {
+                    // Jᵀ of F_n for a unit error e_k: entries (k, j) = u_j
+                    let mut g = V9::zeros();
+                    for c in 0..3 {
+                        g[3 * k + c] = p.u_t[c];
+                    }
+                    g
+                })
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let mechanical = match problem.mechanical() {
+            None => None,
+            Some(_) => {
+                let n = self.mechanical_penalty;
+                Some(column_map(&|k| {
+                    let mut g = V9::zeros();
+                    g[3 * k + 2] = n;
+                    g
+                })?)
+            }
+        };
+        let inf = Influence {
+            postures,
+            mechanical,
+        };
+        let cov = covariance(problem, &rot, &inf);
+        let mut report = CalibrationReport::assemble(
+            "penalty-lm",
+            problem,
+            rot,
+            Some(cov),
+            iterations,
+            cost,
+            termination,
+            obs,
+        );
+        if problem.mechanical().is_some() && self.mechanical_penalty >= 1e2 {
+            warn_hard_mechanical(&mut report, problem);
+        }
+        Ok(report)
+    }
+}
+
+/// The warning for backends that hold the mechanical adjustment (nearly) exactly.
+pub(crate) fn warn_hard_mechanical(report: &mut CalibrationReport, problem: &CalibrationProblem) {
+    report.warnings.push(format!(
+        "the mechanical adjustment is held as a constraint: roll and pitch are pinned to that one reading's error (σ {:.1}″ per axis) whatever the postures give; the optimal backend weights it instead",
+        problem.noise().mechanical_adjustment / ARCSEC
+    ));
+}
