@@ -360,17 +360,13 @@ fn euler_variances(r: &Rotation<T, I>, c: &Matrix3<f64>) -> Option<Rpy> {
         .then(|| Rpy::from_array(d))
 }
 
-/// The covariance of the ML estimate of `problem` evaluated at `r_ti` (the CRLB).
-// SWAP: replace with `crate::calibration::backends::optimal::covariance_at` once the
-// optimal backend has landed on main.
+/// The covariance of the ML estimate of `problem` evaluated at `r_ti`: with the true
+/// rotation and the trial's geometry and noise, the Cramér–Rao bound of the model.
 fn crlb_covariance(
-    _problem: &CalibrationProblem,
-    _r_ti: &Rotation<T, I>,
+    problem: &CalibrationProblem,
+    r_ti: &Rotation<T, I>,
 ) -> Result<Matrix3<f64>, CalibrationError> {
-    Err(CalibrationError::BadSetting {
-        item: "crlb",
-        reason: "the optimal backend's covariance_at is not yet available".into(),
-    })
+    crate::calibration::backends::optimal::covariance_at(problem, r_ti)
 }
 
 /// Runs the Monte Carlo study on all cores (rayon's current pool), calling
