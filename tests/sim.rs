@@ -174,3 +174,34 @@ fn truth_serialises_as_interface_md() {
     let back: wmps::sim::Truth = serde_json::from_value(v).unwrap();
     assert_eq!(back, s.truth);
 }
+
+#[test]
+fn verification_experiment_compensates_tilt_not_heading() {
+    use wmps::sim::{verification, VerificationConfig};
+    let cfg = VerificationConfig::default();
+    let t = verification(&cfg).unwrap();
+    assert_eq!(t.rows.len(), cfg.steps);
+    // R_TI calibrated to about its σ.
+    let d = t.r_ti.angle_to(&t.r_ti_truth) / ARCSEC;
+    assert!(d < 200.0, "R_TI off by {d}″");
+    for r in &t.rows {
+        // The stand really moved (0.1°–1° from a 0.2° start)…
+        assert!(r.tilt_change > 30.0 * ARCSEC, "{r:?}");
+        // …and compensation puts the spin axis where resection sees it, to a few ″.
+        assert!(
+            r.tilt_error < 6.0 * ARCSEC,
+            "step {}: {}″",
+            r.step,
+            r.tilt_error / ARCSEC
+        );
+        let dev = r.deviation();
+        assert!(
+            dev[0].abs() < 10.0 * ARCSEC && dev[1].abs() < 10.0 * ARCSEC,
+            "{dev:?}"
+        );
+    }
+    let dir = std::env::temp_dir().join(format!("wmps-verif-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let files = wmps::sim::plot::plot_verification(&t, &dir.join("verification")).unwrap();
+    assert_eq!(files.len(), 2);
+}
