@@ -10,6 +10,7 @@ pub mod calibration;
 pub mod compensation;
 pub mod frames;
 pub mod io;
+mod linalg;
 pub mod positioning;
 pub mod sensors;
 pub mod sim;

@@ -4,8 +4,9 @@ use super::data::{CalibrationDataset, NoiseModel};
 use super::error::CalibrationError;
 use super::resection::{resect, ResectionOptions, ResectionReport};
 use crate::frames::{skew, Rotation, H, T};
+use crate::linalg::sym3_eigenvalues;
 use crate::sensors::{Inclinometer, TiltReading, TiltSensor, UpVector};
-use nalgebra::{DMatrix, Matrix3, SymmetricEigen, Vector3};
+use nalgebra::{DMatrix, Matrix3, Vector3};
 
 /// One posture as the calibration sees it: `R_HT` with the 3×3 covariance of its
 /// rotation (left perturbation `R ← exp([δ]×) R`, δ in T) and the inclinometer reading
@@ -391,12 +392,11 @@ impl CalibrationProblem {
             let e = Vector3::z();
             info += (Matrix3::identity() - e * e.transpose()) * w;
         }
-        let ev = SymmetricEigen::new(scatter).eigenvalues;
-        let mut e: Vec<f64> = ev.iter().map(|x| (x.max(0.0) / n).sqrt()).collect();
-        e.sort_by(|a, b| b.total_cmp(a));
-        let iev = SymmetricEigen::new(info).eigenvalues;
-        let lmax = iev.max();
-        let lmin = iev.min().max(0.0);
+        let ev = sym3_eigenvalues(&scatter);
+        let e = [(ev[2].max(0.0) / n).sqrt(), (ev[1].max(0.0) / n).sqrt()];
+        let iev = sym3_eigenvalues(&info);
+        let lmax = iev[2];
+        let lmin = iev[0].max(0.0);
         let condition = if lmin > 0.0 {
             lmax / lmin
         } else {

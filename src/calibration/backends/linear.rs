@@ -35,8 +35,9 @@ use crate::calibration::error::CalibrationError;
 use crate::calibration::problem::CalibrationProblem;
 use crate::calibration::report::CalibrationReport;
 use crate::frames::{skew, Rotation, I, T};
+use crate::linalg::sym3_eigenvalues;
 use crate::termination::Termination;
-use nalgebra::{Matrix3, SymmetricEigen, Vector3};
+use nalgebra::{Matrix3, Vector3};
 
 /// The `linear` backend (no settings but the conditioning limit).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -81,8 +82,8 @@ pub(crate) fn solve_linear(
         m += e * e.transpose() * w;
         b += ca.direction * e.transpose() * w;
     }
-    let ev = SymmetricEigen::new(m).eigenvalues;
-    let rc = ev.min() / ev.max();
+    let ev = sym3_eigenvalues(&m);
+    let rc = ev[0] / ev[2];
     if !(rc >= min_rcond) {
         return Err(CalibrationError::Degenerate {
             reason: format!(

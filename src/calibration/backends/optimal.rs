@@ -45,8 +45,9 @@ pub struct Optimal {
     /// Gauss–Newton iterations at most. Default 20: it converges in 2–4 from the closed
     /// form (the misfits are tiny).
     pub max_iterations: usize,
-    /// Stop when the step is below this (rad). Default 1e-13, near the round-off of a
-    /// rotation matrix.
+    /// Stop when the step is below this (rad). Default 1e-10: Gauss–Newton converges
+    /// quadratically here (tiny misfits), so the step after one of 1e-10 would be below
+    /// round-off.
     pub step_tolerance: f64,
     /// Variance floor (rad²) for a misfit whose covariance is zero (noise-free data).
     /// Default 1e-24 (σ = 1e-12 rad): keeps the weights finite without changing any
@@ -58,7 +59,7 @@ impl Default for Optimal {
     fn default() -> Self {
         Self {
             max_iterations: 20,
-            step_tolerance: 1e-13,
+            step_tolerance: 1e-10,
             variance_floor: 1e-24,
         }
     }

@@ -152,9 +152,9 @@ impl PenaltyLm {
         let mut rhs = DVector::<f64>::zeros(m + 9);
         rhs.rows_mut(0, m).copy_from(&(-r));
         let qr = a.qr();
-        let qtb = qr.q().transpose() * rhs;
+        qr.q_tr_mul(&mut rhs);
         let rr = qr.r();
-        let sol = rr.solve_upper_triangular(&qtb.rows(0, 9).into_owned())?;
+        let sol = rr.solve_upper_triangular(&rhs.rows(0, 9).into_owned())?;
         let v = V9::from_iterator(sol.iter().copied());
         v.iter().all(|x| x.is_finite()).then_some(v)
     }
@@ -197,7 +197,7 @@ impl CalibrationBackend for PenaltyLm {
         let mut cost = r.norm_squared();
         // Marquardt/Moré scaling: D_i = max over iterations of the column norms of J.
         let mut d = V9::from_iterator((0..9).map(|c| j.column(c).norm().max(1e-12)));
-        let mut lambda = 1e-3;
+        let mut lambda = 1e-9;
         let mut nu = 2.0;
         let mut iterations = 0;
         let mut termination = Termination::MaxIterations {
