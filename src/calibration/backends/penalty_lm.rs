@@ -49,9 +49,18 @@ use crate::calibration::report::CalibrationReport;
 use crate::frames::{Rotation, I, T};
 use crate::sensors::ARCSEC;
 use crate::termination::Termination;
-use nalgebra::{DMatrix, DVector, Matrix3, SVector, Vector3};
+use nalgebra::{DMatrix, Matrix3, SMatrix, SVector, Vector3};
 
 type V9 = SVector<f64, 9>;
+type V15 = SVector<f64, 15>;
+type J15 = SMatrix<f64, 15, 9>;
+
+/// The data rows reduced by one QR (see `PenaltyLm::reduce`).
+struct Reduced {
+    r_u: Matrix3<f64>,
+    c: Matrix3<f64>,
+    rest: f64,
+}
 
 /// Settings of the `penalty-lm` backend.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -89,28 +98,66 @@ fn mat(x: &V9) -> Matrix3<f64> {
 }
 
 impl PenaltyLm {
-    /// The residual vector ρ (eq. 10, √M·eq. 11, √N·eq. 12) and its Jacobian at `x`.
-    fn residuals(&self, problem: &CalibrationProblem, x: &V9) -> (DMatrix<f64>, DVector<f64>) {
+    /// The data rows (eq. 10 and √N·eq. 12) are linear in `x` and share, for each row
+    /// `x_i` of R, the matrix `U = [u_T,1ᵀ; …; u_T,Nᵀ; √N e_zᵀ]`: one QR of `U` reduces them
+    /// to `‖R_U x_i − c_i‖² + rest_i` (`R_U` 3×3, `c_i = (Q_Uᵀ b_i)₁..₃`), so each
+    /// iteration works on 15 rows whatever the number of postures.
+    fn reduce(&self, problem: &CalibrationProblem) -> Result<Reduced, CalibrationError> {
         let np = problem.postures().len();
-        let nm = if problem.mechanical().is_some() { 3 } else { 0 };
-        let rows = 3 * np + 6 + nm;
-        let mut j = DMatrix::<f64>::zeros(rows, 9);
-        let mut r = DVector::<f64>::zeros(rows);
-        let m = mat(x);
-        // eq. 10: F_n,i = Σ_j R_ij u_j − u_I,i ; ∂F_n,i/∂x_{3i+j} = u_j
+        let nm = usize::from(problem.mechanical().is_some());
+        let rows = np + nm;
+        let mut u = DMatrix::<f64>::zeros(rows, 3);
+        let mut b = DMatrix::<f64>::zeros(rows, 3);
         for (n, p) in problem.postures().iter().enumerate() {
-            let f = m * p.u_t - p.u_i.direction;
-            for i in 0..3 {
-                r[3 * n + i] = f[i];
-                for k in 0..3 {
-                    j[(3 * n + i, 3 * i + k)] = p.u_t[k];
+            for k in 0..3 {
+                u[(n, k)] = p.u_t[k];
+                b[(n, k)] = p.u_i.direction[k];
+            }
+        }
+        if let Some(ca) = problem.mechanical() {
+            let sn = self.mechanical_penalty.sqrt();
+            u[(np, 2)] = sn;
+            for k in 0..3 {
+                b[(np, k)] = sn * ca.direction[k];
+            }
+        }
+        let total = b.norm_squared();
+        let qr = u.qr();
+        qr.q_tr_mul(&mut b);
+        let ru = qr.r();
+        if ru.nrows() < 3 {
+            return Err(CalibrationError::TooFewPostures {
+                backend: "penalty-lm",
+                needed: 3,
+                got: np,
+            });
+        }
+        let r_u = Matrix3::from_fn(|i, j| ru[(i, j)]);
+        let c = Matrix3::from_fn(|i, j| b[(i, j)]); // column j = c_j (for row j of R)
+        let rest = (total - c.norm_squared()).max(0.0);
+        Ok(Reduced { r_u, c, rest })
+    }
+
+    /// The reduced residual vector (R_U x_i − c_i for i = 1..3, then √M·eq. 11) and its
+    /// Jacobian at `x`; the cost is `‖ρ‖² + rest`.
+    fn residuals(&self, red: &Reduced, x: &V9) -> (J15, V15) {
+        let mut j = J15::zeros();
+        let mut r = V15::zeros();
+        let m = mat(x);
+        for i in 0..3 {
+            let xi = m.row(i).transpose();
+            let ri = red.r_u * xi - red.c.column(i);
+            for k in 0..3 {
+                r[3 * i + k] = ri[k];
+                for c in 0..3 {
+                    j[(3 * i + k, 3 * i + c)] = red.r_u[(k, c)];
                 }
             }
         }
         // eq. 11
         let sm = self.orthonormality_penalty.sqrt();
         let row = |i: usize| m.row(i).transpose();
-        let mut k = 3 * np;
+        let mut k = 9;
         for i in 0..3 {
             r[k] = sm * (row(i).norm_squared() - 1.0);
             for c in 0..3 {
@@ -126,37 +173,26 @@ impl PenaltyLm {
             }
             k += 1;
         }
-        // eq. 12 (MODEL.md form): h = R e_z − u_I,ca
-        if let Some(ca) = problem.mechanical() {
-            let sn = self.mechanical_penalty.sqrt();
-            for i in 0..3 {
-                r[k] = sn * (m[(i, 2)] - ca.direction[i]);
-                j[(k, 3 * i + 2)] = sn;
-                k += 1;
-            }
-        }
         (j, r)
     }
 
     /// The Levenberg–Marquardt step for damping λ with Marquardt's scaling `D`:
     /// the least-squares solution of `[J; √λ D] dx = −[ρ; 0]`, by QR (Moré 1978), so the
     /// conditioning of `J`, not of `JᵀJ`, governs its accuracy.
-    fn step(j: &DMatrix<f64>, r: &DVector<f64>, d: &V9, lambda: f64) -> Option<V9> {
-        let m = j.nrows();
-        let mut a = DMatrix::<f64>::zeros(m + 9, 9);
-        a.rows_mut(0, m).copy_from(j);
+    fn step(j: &J15, r: &V15, d: &V9, lambda: f64) -> Option<V9> {
+        let mut a = SMatrix::<f64, 24, 9>::zeros();
+        a.fixed_rows_mut::<15>(0).copy_from(j);
         let sl = lambda.sqrt();
         for i in 0..9 {
-            a[(m + i, i)] = sl * d[i];
+            a[(15 + i, i)] = sl * d[i];
         }
-        let mut rhs = DVector::<f64>::zeros(m + 9);
-        rhs.rows_mut(0, m).copy_from(&(-r));
+        let mut rhs = SVector::<f64, 24>::zeros();
+        rhs.fixed_rows_mut::<15>(0).copy_from(&(-r));
         let qr = a.qr();
         qr.q_tr_mul(&mut rhs);
         let rr = qr.r();
-        let sol = rr.solve_upper_triangular(&rhs.rows(0, 9).into_owned())?;
-        let v = V9::from_iterator(sol.iter().copied());
-        v.iter().all(|x| x.is_finite()).then_some(v)
+        let sol = rr.solve_upper_triangular(&rhs.fixed_rows::<9>(0).into_owned())?;
+        sol.iter().all(|x| x.is_finite()).then_some(sol)
     }
 }
 
@@ -193,8 +229,9 @@ impl CalibrationBackend for PenaltyLm {
             m0[(2, 1)],
             m0[(2, 2)],
         ]);
-        let (mut j, mut r) = self.residuals(problem, &x);
-        let mut cost = r.norm_squared();
+        let red = self.reduce(problem)?;
+        let (mut j, mut r) = self.residuals(&red, &x);
+        let mut cost = r.norm_squared() + red.rest;
         // Marquardt/Moré scaling: D_i = max over iterations of the column norms of J.
         let mut d = V9::from_iterator((0..9).map(|c| j.column(c).norm().max(1e-12)));
         let mut lambda = 1e-9;
@@ -221,9 +258,9 @@ impl CalibrationBackend for PenaltyLm {
                 continue;
             };
             let xn = x + dx;
-            let (j2, r2) = self.residuals(problem, &xn);
-            let cost2 = r2.norm_squared();
-            let model = (&r + &j * DVector::from_column_slice(dx.as_slice())).norm_squared();
+            let (j2, r2) = self.residuals(&red, &xn);
+            let cost2 = r2.norm_squared() + red.rest;
+            let model = (r + j * dx).norm_squared() + red.rest;
             let pred = cost - model;
             let actual = cost - cost2;
             let step = dx.norm();
@@ -276,13 +313,10 @@ impl CalibrationBackend for PenaltyLm {
         let rot: Rotation<T, I> = Rotation::nearest(&mat(&x), "penalty-lm solution")?;
         // First-order influence: δx = (JᵀJ)⁻¹ Jᵀ_data e (through the QR factor of J),
         // then δ = vex(asym(δX Rᵀ)).
-        let qr = j.clone().qr();
-        let rr = qr.r();
+        let rr = j.qr().r();
         let solve_h = |g: &V9| -> Option<V9> {
-            let gd = DVector::from_column_slice(g.as_slice());
-            let y = rr.transpose().solve_lower_triangular(&gd)?;
-            let z = rr.solve_upper_triangular(&y)?;
-            Some(V9::from_iterator(z.iter().copied()))
+            let y = rr.transpose().solve_lower_triangular(g)?;
+            rr.solve_upper_triangular(&y)
         };
         let rm = *rot.matrix();
         let to_delta = |dx: &V9| {
