@@ -348,3 +348,58 @@ fn optimal_spread_matches_its_sigma_and_beats_the_others() {
         }
     }
 }
+
+#[test]
+fn one_backend_can_start_another() {
+    use wmps::calibration::{Chain, Linear, Optimal};
+    let case = make(777, 10, true, true);
+    let direct = calibrate(&case.problem, &Optimal::default()).unwrap();
+    let chain = Chain {
+        first: Box::new(Constrained::default()),
+        then: Box::new(Optimal::default()),
+    };
+    let chained = calibrate(&case.problem, &chain).unwrap();
+    assert_eq!(chained.backend, "optimal");
+    assert!(chained.rotation.angle_to(&direct.rotation) < 1e-10);
+    let lm = Chain {
+        first: Box::new(Linear::default()),
+        then: Box::new(PenaltyLm::default()),
+    };
+    let a = calibrate(&case.problem, &lm).unwrap();
+    let b = calibrate(&case.problem, &PenaltyLm::default()).unwrap();
+    assert!(a.rotation.angle_to(&b.rotation) < 1e-10);
+}
+
+#[test]
+fn the_report_shows_what_a_hard_mechanical_constraint_costs() {
+    // Held exactly, the adjustment pins roll and pitch to its own 2″; weighted, it helps.
+    let case = make(31337, 14, true, true);
+    let opt = calibrate(&case.problem, Backend::Optimal.instance().as_ref()).unwrap();
+    let con = calibrate(&case.problem, Backend::Constrained.instance().as_ref()).unwrap();
+    let (so, sc) = (opt.sigma.unwrap(), con.sigma.unwrap());
+    let mech = case.problem.noise().mechanical_adjustment;
+    assert!(
+        (sc.roll / mech - 1.0).abs() < 0.1 && (sc.pitch / mech - 1.0).abs() < 0.1,
+        "{sc:?}"
+    );
+    assert!(
+        so.roll < 0.5 * sc.roll && so.pitch < 0.5 * sc.pitch,
+        "{so:?} vs {sc:?}"
+    );
+    assert!(con
+        .warnings
+        .iter()
+        .any(|w| w.contains("held as a constraint")));
+    assert!(opt.warnings.is_empty(), "{:?}", opt.warnings);
+    // and without it the optimal σ is larger than with it
+    let free = calibrate(
+        &case.problem.without_mechanical(),
+        Backend::Optimal.instance().as_ref(),
+    )
+    .unwrap();
+    let sf = free.sigma.unwrap();
+    assert!(
+        so.roll < sf.roll && so.pitch < sf.pitch && so.yaw <= sf.yaw * 1.0001,
+        "{so:?} vs {sf:?}"
+    );
+}

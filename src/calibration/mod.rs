@@ -13,7 +13,8 @@ mod report;
 pub mod resection;
 
 pub use backends::{
-    calibrate, covariance_at, Backend, CalibrationBackend, Constrained, Linear, Optimal, PenaltyLm,
+    calibrate, covariance_at, Backend, CalibrationBackend, Chain, Constrained, Linear, Optimal,
+    PenaltyLm,
 };
 pub use data::{CalibrationDataset, NoiseModel, Observation, Posture, Target};
 pub use error::CalibrationError;

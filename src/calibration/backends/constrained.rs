@@ -183,6 +183,7 @@ impl Constrained {
     fn without_mechanical(
         &self,
         problem: &CalibrationProblem,
+        start: Option<&Rotation<T, I>>,
     ) -> Result<(Rotation<T, I>, usize, Termination), CalibrationError> {
         let (r_lin, _) = solve_linear(problem, Linear::default().min_reciprocal_condition)
             .or_else(|_| {
@@ -193,7 +194,10 @@ impl Constrained {
                 }
                 Ok::<_, CalibrationError>((b, Matrix3::identity()))
             })?;
-        let mut r: Rotation<T, I> = Rotation::nearest(&r_lin, "constrained start")?;
+        let mut r: Rotation<T, I> = match start {
+            Some(s) => *s,
+            None => Rotation::nearest(&r_lin, "constrained start")?,
+        };
         let cost_at = |r: &Rotation<T, I>| -> f64 {
             problem
                 .postures()
@@ -282,7 +286,11 @@ impl CalibrationBackend for Constrained {
         "constrained"
     }
 
-    fn solve(&self, problem: &CalibrationProblem) -> Result<CalibrationReport, CalibrationError> {
+    fn solve_from(
+        &self,
+        problem: &CalibrationProblem,
+        start: Option<&Rotation<T, I>>,
+    ) -> Result<CalibrationReport, CalibrationError> {
         let obs = problem.check_common("constrained", 2)?;
         if !(self.solver_tolerance > 0.0) || !(self.initial_radius > 0.0) {
             return Err(CalibrationError::BadSetting {
@@ -295,7 +303,7 @@ impl CalibrationBackend for Constrained {
                 let (r, status) = self.with_mechanical(problem, &m.direction)?;
                 (r, 1, Termination::Solver { status })
             }
-            None => self.without_mechanical(problem)?,
+            None => self.without_mechanical(problem, start)?,
         };
         let rm = r.matrix();
         let vs: Vec<Vector3<f64>> = problem.postures().iter().map(|p| rm * p.u_t).collect();

@@ -104,7 +104,11 @@ impl CalibrationBackend for Linear {
         "linear"
     }
 
-    fn solve(&self, problem: &CalibrationProblem) -> Result<CalibrationReport, CalibrationError> {
+    fn solve_from(
+        &self,
+        problem: &CalibrationProblem,
+        _start: Option<&Rotation<T, I>>,
+    ) -> Result<CalibrationReport, CalibrationError> {
         let obs = problem.check_common("linear", 3)?;
         let (r_lin, mi) = solve_linear(problem, self.min_reciprocal_condition)?;
         let r: Rotation<T, I> = Rotation::nearest(&r_lin, "linear solution")?;

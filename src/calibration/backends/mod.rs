@@ -14,6 +14,7 @@ pub use penalty_lm::PenaltyLm;
 use super::error::CalibrationError;
 use super::problem::CalibrationProblem;
 use super::report::CalibrationReport;
+use crate::frames::{Rotation, I, T};
 use std::fmt;
 use std::str::FromStr;
 
@@ -23,8 +24,49 @@ use std::str::FromStr;
 pub trait CalibrationBackend: Send + Sync {
     /// A short name ("linear", "penalty-lm", …).
     fn name(&self) -> &'static str;
-    /// Solves the problem.
-    fn solve(&self, problem: &CalibrationProblem) -> Result<CalibrationReport, CalibrationError>;
+    /// Solves the problem from the backend's own start (or the given one, for
+    /// iterative backends; closed forms ignore it).
+    fn solve_from(
+        &self,
+        problem: &CalibrationProblem,
+        start: Option<&Rotation<T, I>>,
+    ) -> Result<CalibrationReport, CalibrationError>;
+
+    /// Solves the problem from the backend's own start.
+    fn solve(&self, problem: &CalibrationProblem) -> Result<CalibrationReport, CalibrationError> {
+        self.solve_from(problem, None)
+    }
+}
+
+/// One backend started from another's result: `then.solve_from(problem, first's R_TI)`
+/// (e.g. `linear` → `penalty-lm`, the paper's scheme, or `constrained` → `optimal`).
+///
+/// ```
+/// use wmps::calibration::{Chain, Linear, Optimal};
+/// let chain = Chain { first: Box::new(Linear::default()), then: Box::new(Optimal::default()) };
+/// # let _ = chain;
+/// ```
+pub struct Chain {
+    /// The backend whose result starts the second.
+    pub first: Box<dyn CalibrationBackend>,
+    /// The backend that produces the report.
+    pub then: Box<dyn CalibrationBackend>,
+}
+
+impl CalibrationBackend for Chain {
+    fn name(&self) -> &'static str {
+        self.then.name()
+    }
+    fn solve_from(
+        &self,
+        problem: &CalibrationProblem,
+        start: Option<&Rotation<T, I>>,
+    ) -> Result<CalibrationReport, CalibrationError> {
+        let first = self.first.solve_from(problem, start)?;
+        let mut report = self.then.solve_from(problem, Some(&first.rotation))?;
+        report.iterations += first.iterations;
+        Ok(report)
+    }
 }
 
 /// Runs `backend` on `problem`.

@@ -233,7 +233,11 @@ impl CalibrationBackend for Optimal {
         "optimal"
     }
 
-    fn solve(&self, problem: &CalibrationProblem) -> Result<CalibrationReport, CalibrationError> {
+    fn solve_from(
+        &self,
+        problem: &CalibrationProblem,
+        start: Option<&Rotation<T, I>>,
+    ) -> Result<CalibrationReport, CalibrationError> {
         let obs = problem.check_common("optimal", 2)?;
         if !(self.variance_floor > 0.0) || !(self.step_tolerance > 0.0) {
             return Err(CalibrationError::BadSetting {
@@ -242,7 +246,10 @@ impl CalibrationBackend for Optimal {
             });
         }
         let pairs = pairs(problem);
-        let mut r = wahba(&pairs, self.variance_floor)?;
+        let mut r = match start {
+            Some(s) => *s,
+            None => wahba(&pairs, self.variance_floor)?,
+        };
         let mut termination = Termination::MaxIterations {
             limit: self.max_iterations,
         };

@@ -201,7 +201,11 @@ impl CalibrationBackend for PenaltyLm {
         "penalty-lm"
     }
 
-    fn solve(&self, problem: &CalibrationProblem) -> Result<CalibrationReport, CalibrationError> {
+    fn solve_from(
+        &self,
+        problem: &CalibrationProblem,
+        start: Option<&Rotation<T, I>>,
+    ) -> Result<CalibrationReport, CalibrationError> {
         let obs = problem.check_common("penalty-lm", 3)?;
         for (item, v) in [
             ("penalty-lm M", self.orthonormality_penalty),
@@ -215,8 +219,13 @@ impl CalibrationBackend for PenaltyLm {
             }
         }
         // Start: the linear solution, projected (paper: "the linear solution to eq. 9").
-        let (r_lin, _) = solve_linear(problem, Linear::default().min_reciprocal_condition)?;
-        let r0: Rotation<T, I> = Rotation::nearest(&r_lin, "linear start")?;
+        let r0: Rotation<T, I> = match start {
+            Some(s) => *s,
+            None => {
+                let (r_lin, _) = solve_linear(problem, Linear::default().min_reciprocal_condition)?;
+                Rotation::nearest(&r_lin, "linear start")?
+            }
+        };
         let m0 = r0.matrix();
         let mut x = V9::from_row_slice(&[
             m0[(0, 0)],
