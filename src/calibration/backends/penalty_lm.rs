@@ -252,7 +252,7 @@ impl CalibrationBackend for PenaltyLm {
         const DAMPING_LIMIT: f64 = 1e30;
         while iterations < self.max_iterations {
             iterations += 1;
-            let g = j.transpose() * &r;
+            let g = j.transpose() * r;
             let g_inf = g.amax();
             if g_inf <= self.gradient_tolerance {
                 termination = Termination::GradientSmall {
