@@ -29,6 +29,14 @@
 //! Held this hard, the mechanical adjustment pins roll and pitch of R_TI to that one
 //! reading's own error (≈ 2″): the report's σ shows it, and a warning says so.
 //!
+//! # Implementation
+//! The LM is this crate's own rather than the `levenberg-marquardt` crate (a MINPACK
+//! port): the data rows are reduced once by a QR of the shared matrix `U`, so every
+//! iteration is a fixed-size 24×9 QR with no allocation whatever the number of postures,
+//! and the final triangular factor gives the covariance. The crate would also pin the
+//! graph to the nalgebra its release was built against (0.15 needs 0.34), holding back
+//! the one nalgebra this crate keeps.
+//!
 //! # Uncertainty
 //! First-order, by the implicit-function theorem on the Gauss–Newton normal equations:
 //! `δx = (JᵀJ)⁻¹ Jᵀ (∂ρ/∂data) δdata`, projected onto the rotation's tangent space.
