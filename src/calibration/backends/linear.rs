@@ -35,8 +35,9 @@ use crate::calibration::error::CalibrationError;
 use crate::calibration::problem::CalibrationProblem;
 use crate::calibration::report::CalibrationReport;
 use crate::frames::{skew, Rotation, I, T};
+use crate::linalg::sym3_eigenvalues;
 use crate::termination::Termination;
-use nalgebra::{Matrix3, SymmetricEigen, Vector3};
+use nalgebra::{Matrix3, Vector3};
 
 /// The `linear` backend (no settings but the conditioning limit).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -81,8 +82,8 @@ pub(crate) fn solve_linear(
         m += e * e.transpose() * w;
         b += ca.direction * e.transpose() * w;
     }
-    let ev = SymmetricEigen::new(m).eigenvalues;
-    let rc = ev.min() / ev.max();
+    let ev = sym3_eigenvalues(&m);
+    let rc = ev[0] / ev[2];
     if !(rc >= min_rcond) {
         return Err(CalibrationError::Degenerate {
             reason: format!(
@@ -103,7 +104,11 @@ impl CalibrationBackend for Linear {
         "linear"
     }
 
-    fn solve(&self, problem: &CalibrationProblem) -> Result<CalibrationReport, CalibrationError> {
+    fn solve_from(
+        &self,
+        problem: &CalibrationProblem,
+        _start: Option<&Rotation<T, I>>,
+    ) -> Result<CalibrationReport, CalibrationError> {
         let obs = problem.check_common("linear", 3)?;
         let (r_lin, mi) = solve_linear(problem, self.min_reciprocal_condition)?;
         let r: Rotation<T, I> = Rotation::nearest(&r_lin, "linear solution")?;

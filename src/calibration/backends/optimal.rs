@@ -45,8 +45,9 @@ pub struct Optimal {
     /// Gauss–Newton iterations at most. Default 20: it converges in 2–4 from the closed
     /// form (the misfits are tiny).
     pub max_iterations: usize,
-    /// Stop when the step is below this (rad). Default 1e-13, near the round-off of a
-    /// rotation matrix.
+    /// Stop when the step is below this (rad). Default 1e-10: Gauss–Newton converges
+    /// quadratically here (tiny misfits), so the step after one of 1e-10 would be below
+    /// round-off.
     pub step_tolerance: f64,
     /// Variance floor (rad²) for a misfit whose covariance is zero (noise-free data).
     /// Default 1e-24 (σ = 1e-12 rad): keeps the weights finite without changing any
@@ -58,7 +59,7 @@ impl Default for Optimal {
     fn default() -> Self {
         Self {
             max_iterations: 20,
-            step_tolerance: 1e-13,
+            step_tolerance: 1e-10,
             variance_floor: 1e-24,
         }
     }
@@ -232,7 +233,11 @@ impl CalibrationBackend for Optimal {
         "optimal"
     }
 
-    fn solve(&self, problem: &CalibrationProblem) -> Result<CalibrationReport, CalibrationError> {
+    fn solve_from(
+        &self,
+        problem: &CalibrationProblem,
+        start: Option<&Rotation<T, I>>,
+    ) -> Result<CalibrationReport, CalibrationError> {
         let obs = problem.check_common("optimal", 2)?;
         if !(self.variance_floor > 0.0) || !(self.step_tolerance > 0.0) {
             return Err(CalibrationError::BadSetting {
@@ -241,7 +246,10 @@ impl CalibrationBackend for Optimal {
             });
         }
         let pairs = pairs(problem);
-        let mut r = wahba(&pairs, self.variance_floor)?;
+        let mut r = match start {
+            Some(s) => *s,
+            None => wahba(&pairs, self.variance_floor)?,
+        };
         let mut termination = Termination::MaxIterations {
             limit: self.max_iterations,
         };
