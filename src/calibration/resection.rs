@@ -1,17 +1,99 @@
 //! Space resection of a transmitter from known targets (paper section 3.3, ref. 11;
 //! MODEL.md, "Space resection").
 //!
-//! CONTRACT (to be implemented): the signatures below are what the rest of the crate
-//! calls.
+//! Given targets `p_H,k` (known in H) and the scan angles `θ_k,m` at which fan `m` of the
+//! transmitter swept each of them, [`resect`] finds the pose `(R_HT, t_HT)`,
+//! `p_T = R_HT p_H + t_HT`, such that every target lies on its swept plane (paper eq. 6,
+//! MODEL.md):
+//!
+//! ```text
+//! (Rz(θ_k,m) n_m) · (R_HT p_H,k + t_HT) + d_m = 0
+//! ```
+//!
+//! # Method
+//!
+//! 1. **Linear start.** The plane equation is linear in `(vec R, t)`. With the targets
+//!    centred and scaled (`p = c + s p'`, Hartley normalisation) each observation gives
+//!    one row of the homogeneous 13-column system
+//!    `[a ⊗ p', a, d_m / s] · [vec R; t'; 1] = 0`, `a = Rz(θ) n_m`,
+//!    `t' = (R c + t) / s`. Its solution is the right singular vector of the smallest
+//!    singular value (faer SVD). Solving the homogeneous system, rather than the
+//!    12-unknown system with `−d_m` on the right, fixes the scale by the rotation
+//!    itself: the 3×3 block `M = λ R` is turned into `R = nearest(sign(det M) M)`, and
+//!    `t` is re-solved by least squares with `R` held. This works as well when the
+//!    offsets `d_m` are a few millimetres or exactly zero (where the inhomogeneous
+//!    system is singular). The ratio of the second-smallest to the largest singular
+//!    value measures how well the targets determine the solution: coplanar or
+//!    collinear targets (or targets seen by one fan only) make it vanish, and below
+//!    [`ResectionOptions::degeneracy_threshold`] the solve is refused with
+//!    [`ResectionError::DegenerateGeometry`].
+//! 2. **Maximum likelihood.** Levenberg–Marquardt on SE(3) with the left perturbation
+//!    `R ← exp([δ]×) R` (δ in T) and `t ← t + ε` minimises
+//!    `Σ_k r_kᵀ C_k⁻¹ r_k`, `r_k = wrap(θ_k − θ̂_k)` (the two fans' residuals, wrapped
+//!    to (−π, π]), where `θ̂` is the model scan angle of `p_T = R p_H + t`. The
+//!    Jacobians are analytic: `∂θ̂/∂p_T = g` ([`FanPlane::scan_angle_gradient`]),
+//!    `∂p_T/∂δ = −[R p_H]×`, `∂p_T/∂ε = I`. The target positions are uncertain too
+//!    (errors in variables, to first order): `C_k = σ_θ² I₂ + σ_p² G_k G_kᵀ` with
+//!    `G_k = ∂(θ_1, θ_2)/∂p_H`, re-evaluated at each iterate. The normal equations are
+//!    fixed-size 6×6; the inner loop does not allocate.
+//! 3. **Gross errors.** After a solve, each observation's standardised residual
+//!    (whitened by `C_k`, divided by `√(1 − h_ii)` with `h_ii` its leverage) is
+//!    compared with [`ResectionOptions::gross_error_threshold`] times a robust scale
+//!    (`max(1, 1.4826 · median |e_i|)`). The target with the largest one beyond it is
+//!    rejected (both of its fans: a receiver knocked off its nest), named in
+//!    [`ResectionReport::rejected`], and the refinement repeated — one target at a
+//!    time, never below [`MIN_TARGETS`] targets.
+//!
+//! # Uncertainty
+//!
+//! With `J = ∂θ̂/∂(δ, ε)`, `W = blockdiag(C_k⁻¹)`, `N = JᵀWJ`:
+//! - [`covariance`](ResectionReport::covariance) `= N⁻¹` (scan angles and targets);
+//! - [`covariance_scan`](ResectionReport::covariance_scan)
+//!   `= N⁻¹ JᵀW Σ_θ W J N⁻¹`, `Σ_θ = σ_θ² I` (scan-angle noise alone);
+//! - [`target_sensitivity`](ResectionReport::target_sensitivity)
+//!   `= ∂(δ, ε)/∂p_H = −N⁻¹ JᵀW J_p`, `J_p = ∂θ̂/∂p_H`, so that
+//!   `covariance = covariance_scan + S (σ_p² I) Sᵀ`.
+//!
+//! ```
+//! use wmps::calibration::{resect, Observation, ResectionOptions, Target};
+//! use wmps::frames::{Point, Pose, Rotation, H, T};
+//! use wmps::sensors::{FanTransmitter, RotaryLaserTransmitter};
+//! let tx = FanTransmitter::typical();
+//! let truth: Pose<H, T> =
+//!     Pose::new(Rotation::from_euler_zyx(0.01, -0.02, 0.7), nalgebra::Vector3::new(0.1, -0.2, 0.05));
+//! let pts = [(4.0, 0.5, 0.3), (-3.0, 2.5, -0.6), (0.5, -5.0, 1.0), (5.0, 4.0, -0.8),
+//!            (-4.0, -3.5, 0.9), (2.0, 6.0, 0.1), (-6.0, 1.0, 1.5), (3.5, -2.0, -1.2)];
+//! let targets: Vec<Target> = pts.iter().enumerate()
+//!     .map(|(k, &(x, y, z))| Target { id: format!("P{k}"), position: Point::new(x, y, z) })
+//!     .collect();
+//! let observations: Vec<Observation> = targets.iter().enumerate().map(|(k, t)| {
+//!     let p_t = truth.transform(t.position.coords());
+//!     Observation { target: k, angles: [tx.scan_angle(0, &p_t).ok(), tx.scan_angle(1, &p_t).ok()] }
+//! }).collect();
+//! let report = resect(&tx, &targets, &observations, &ResectionOptions::default())?;
+//! assert!(report.pose.rotation.angle_to(&truth.rotation) < 1e-9);
+//! assert!((report.pose.translation - truth.translation).norm() < 1e-9);
+//! # Ok::<(), wmps::calibration::ResectionError>(())
+//! ```
 
 use super::data::{Observation, Target};
-use crate::frames::{Pose, H, T};
-use crate::sensors::{RotaryLaserTransmitter, SensorError};
+use crate::frames::{Pose, Rotation, H, T};
+use crate::sensors::{FanPlane, RotaryLaserTransmitter, SensorError};
 use crate::termination::Termination;
-use nalgebra::{DMatrix, Matrix6};
+use nalgebra::{DMatrix, Matrix2, Matrix2x6, Matrix3, Matrix6, Matrix6x3, Vector2, Vector3, Vector6};
+use std::f64::consts::{PI, TAU};
 use thiserror::Error;
 
-/// Errors of resection.
+/// The fewest targets a resection uses: six targets in general position give the twelve
+/// equations the linear start needs (MODEL.md), and gross-error rejection never goes
+/// below it.
+pub const MIN_TARGETS: usize = 6;
+
+/// The fewest scan angles the linear start needs (12 unknowns `vec R, t` up to the
+/// homogeneous scale: 12 equations for the 13 columns).
+pub const MIN_OBSERVATIONS: usize = 12;
+
+/// Errors of resection: the solve could not run. Each names the item and the reason.
 #[derive(Debug, Clone, PartialEq, Error)]
 #[non_exhaustive]
 pub enum ResectionError {
@@ -23,18 +105,112 @@ pub enum ResectionError {
         /// Given (after removing misses and rejected gross errors).
         got: usize,
     },
-    /// A sensor-model error (e.g. a fan that cannot reach a target).
+    /// Fewer scan angles than the linear start needs.
+    #[error("resection: {got} scan angles, at least {needed} needed for the linear start")]
+    TooFewObservations {
+        /// Needed ([`MIN_OBSERVATIONS`]).
+        needed: usize,
+        /// Given.
+        got: usize,
+    },
+    /// The targets do not determine the pose (coplanar, collinear, or seen by one fan
+    /// only), measured by `quantity` against `threshold`.
+    #[error("resection: degenerate target geometry: {quantity} = {value:.3e} is below {threshold:.1e} (coplanar or collinear targets, or too few fans seen)")]
+    DegenerateGeometry {
+        /// What was measured.
+        quantity: &'static str,
+        /// Its value.
+        value: f64,
+        /// The threshold it fell below.
+        threshold: f64,
+    },
+    /// A target position or a scan angle is NaN or infinite.
+    #[error("resection: {item} is not a finite number")]
+    NonFinite {
+        /// What was not finite (e.g. "position of target P03").
+        item: String,
+    },
+    /// An observation refers to a target beyond the target list.
+    #[error("resection: observation {observation} refers to target {target}, but only {count} targets are given")]
+    TargetOutOfRange {
+        /// Index of the observation.
+        observation: usize,
+        /// The target index it gives.
+        target: usize,
+        /// How many targets there are.
+        count: usize,
+    },
+    /// Two observations of the same target.
+    #[error("resection: target {id} is observed twice (observations {first} and {second})")]
+    DuplicateTarget {
+        /// The target's id.
+        id: String,
+        /// The first observation.
+        first: usize,
+        /// The second.
+        second: usize,
+    },
+    /// A scan angle outside `[0, 2π)`.
+    #[error("resection: target {id}, fan {fan}: scan angle {angle} rad is outside [0, 2π)")]
+    AngleOutOfRange {
+        /// The target's id.
+        id: String,
+        /// The fan (0-based).
+        fan: usize,
+        /// The angle given.
+        angle: f64,
+    },
+    /// At the solved pose (or an iterate of it) a fan cannot reach a target it saw.
+    #[error("resection: target {id}: {source}")]
+    Unreachable {
+        /// The target's id.
+        id: String,
+        /// The sensor model's error.
+        #[source]
+        source: SensorError,
+    },
+    /// An option that cannot be used.
+    #[error("resection: option {option} = {value} is invalid: {reason}")]
+    InvalidOptions {
+        /// The option's name.
+        option: &'static str,
+        /// Its value.
+        value: f64,
+        /// Why.
+        reason: &'static str,
+    },
+    /// A sensor-model error (e.g. a fan the transmitter does not have).
     #[error("resection: {0}")]
     Sensor(#[from] SensorError),
 }
 
-/// Settings of [`resect`].
+/// Settings of [`resect`]. Every default is documented with its reason.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ResectionOptions {
-    /// 1σ of a scan angle, radians.
+    /// 1σ of a scan angle, radians. Default 2.6″/3 ≈ 0.87″ (MODEL.md; the paper's 2.6″
+    /// is a 3σ figure).
     pub scan_angle_sigma: f64,
-    /// 1σ of each target coordinate, metres.
+    /// 1σ of each target coordinate, metres. Default 0 (targets taken as exact; the
+    /// calibration sets the dataset's value, 25 µm by MODEL.md).
     pub target_sigma: f64,
+    /// Iteration limit of the refinement (each solve). Default 50: from the linear start
+    /// Gauss–Newton converges in 2–5 iterations; the limit only catches pathologies.
+    pub max_iterations: usize,
+    /// The refinement stops when `max(‖δ‖, ‖ε‖ / L)` of a step is below this (radians;
+    /// `L` the rms target range). Default 1e-10 rad, ≈ 1/40 000 of σ_θ: further steps
+    /// change nothing measurable.
+    pub step_tolerance: f64,
+    /// The linear start is refused when the second-smallest singular value of its
+    /// normalised system, relative to the largest, is below this. Default 1e-4: about
+    /// 25 times the floor that scan-angle noise gives an exactly coplanar target set,
+    /// and a start that is still within the refinement's reach.
+    pub degeneracy_threshold: f64,
+    /// Whether gross errors are found and their targets rejected. Default `true`.
+    pub reject_gross_errors: bool,
+    /// A target is rejected when one of its standardised residuals exceeds this times
+    /// the robust scale. Default 5 (a 5σ event has probability 6e-7 under the noise
+    /// model; a receiver knocked 5 mm off its nest is hundreds of σ).
+    pub gross_error_threshold: f64,
 }
 
 impl Default for ResectionOptions {
@@ -42,8 +218,101 @@ impl Default for ResectionOptions {
         Self {
             scan_angle_sigma: 2.6 / 3.0 * crate::sensors::ARCSEC,
             target_sigma: 0.0,
+            max_iterations: 50,
+            step_tolerance: 1e-10,
+            degeneracy_threshold: 1e-4,
+            reject_gross_errors: true,
+            gross_error_threshold: 5.0,
         }
     }
+}
+
+impl ResectionOptions {
+    fn validate(&self) -> Result<(), ResectionError> {
+        let bad = |option, value, reason| {
+            Err(ResectionError::InvalidOptions {
+                option,
+                value,
+                reason,
+            })
+        };
+        if !(self.scan_angle_sigma > 0.0 && self.scan_angle_sigma.is_finite()) {
+            return bad(
+                "scan_angle_sigma",
+                self.scan_angle_sigma,
+                "must be positive and finite",
+            );
+        }
+        if !(self.target_sigma >= 0.0 && self.target_sigma.is_finite()) {
+            return bad(
+                "target_sigma",
+                self.target_sigma,
+                "must be non-negative and finite",
+            );
+        }
+        if self.max_iterations == 0 {
+            return bad("max_iterations", 0.0, "must be at least 1");
+        }
+        if !(self.step_tolerance > 0.0 && self.step_tolerance.is_finite()) {
+            return bad(
+                "step_tolerance",
+                self.step_tolerance,
+                "must be positive and finite",
+            );
+        }
+        if !(self.degeneracy_threshold >= 0.0 && self.degeneracy_threshold < 1.0) {
+            return bad(
+                "degeneracy_threshold",
+                self.degeneracy_threshold,
+                "must lie in [0, 1)",
+            );
+        }
+        if !(self.gross_error_threshold > 0.0 && self.gross_error_threshold.is_finite()) {
+            return bad(
+                "gross_error_threshold",
+                self.gross_error_threshold,
+                "must be positive and finite",
+            );
+        }
+        Ok(())
+    }
+}
+
+/// The residual of one scan angle at the solved pose.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ObservationResidual {
+    /// Index of the observation in the slice given to [`resect`].
+    pub observation: usize,
+    /// Index of the target.
+    pub target: usize,
+    /// The target's id.
+    pub id: String,
+    /// The fan (0-based).
+    pub fan: usize,
+    /// `wrap(θ_obs − θ̂)`, radians in (−π, π].
+    pub angle: f64,
+    /// The signed distance of the target from the plane of the fan at the observed
+    /// angle, `(Rz(θ_obs) n_m) · p_T + d_m`, metres (paper eq. 6): the residual in
+    /// metres at the target's range.
+    pub distance: f64,
+    /// `angle` divided by its effective σ, `√(C_k)_mm` (scan angle and target).
+    pub normalised: f64,
+    /// Whether the observation was used in the final solve (false for rejected
+    /// targets).
+    pub used: bool,
+}
+
+/// A target rejected as a gross error.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RejectedTarget {
+    /// Index of the target.
+    pub target: usize,
+    /// Its id.
+    pub id: String,
+    /// Its largest standardised residual when it was rejected.
+    pub normalised_residual: f64,
+    /// The threshold it exceeded (`gross_error_threshold` × robust scale).
+    pub threshold: f64,
 }
 
 /// The result of [`resect`].
@@ -51,26 +320,877 @@ impl Default for ResectionOptions {
 pub struct ResectionReport {
     /// `p_T = R_HT p_H + t_HT`.
     pub pose: Pose<H, T>,
-    /// 6×6 covariance of `(δ, ε)`: `R ← exp([δ]×) R` (δ in T), `t ← t + ε`.
+    /// 6×6 covariance of `(δ, ε)`: `R ← exp([δ]×) R` (δ in T), `t ← t + ε`;
+    /// `(JᵀWJ)⁻¹` (scan angles and target positions).
     pub covariance: Matrix6<f64>,
-    /// Covariance from the scan-angle noise alone.
+    /// Covariance from the scan-angle noise alone,
+    /// `(JᵀWJ)⁻¹ JᵀW Σ_θ W J (JᵀWJ)⁻¹`.
     pub covariance_scan: Matrix6<f64>,
-    /// `∂(δ, ε) / ∂p_H`, 6 × 3K for the K targets given (zero columns for unused ones).
+    /// `∂(δ, ε) / ∂p_H`, 6 × 3K for the K targets given (zero columns for unused
+    /// ones): `−(JᵀWJ)⁻¹ JᵀW J_p`.
     pub target_sensitivity: DMatrix<f64>,
-    /// Scan-angle rms residual, radians.
+    /// Scan-angle rms residual of the observations used, radians.
     pub rms_residual: f64,
-    /// Iterations of the refinement.
+    /// Iterations of the refinement (summed over the re-solves after rejections).
     pub iterations: usize,
-    /// How the refinement ended.
+    /// How the (last) refinement ended.
     pub termination: Termination,
+    /// Every scan angle's residual at the solved pose, in the order of the observations
+    /// (rejected targets included, marked `used: false`).
+    pub residuals: Vec<ObservationResidual>,
+    /// Targets rejected as gross errors, in the order rejected.
+    pub rejected: Vec<RejectedTarget>,
+    /// The linear start's second-smallest singular value relative to its largest (the
+    /// quantity compared with [`ResectionOptions::degeneracy_threshold`]).
+    pub linear_conditioning: f64,
 }
 
-/// Resection of one posture.
+/// One usable observation, validated.
+#[derive(Debug, Clone, Copy)]
+struct Obs {
+    /// Index in the observation slice.
+    index: usize,
+    /// Index of the target.
+    target: usize,
+    /// `p_H`.
+    p: Vector3<f64>,
+    /// Observed angle of each fan (0 where absent).
+    theta: [f64; 2],
+    /// Which fans were seen.
+    seen: [bool; 2],
+}
+
+/// The normal equations at one pose.
+#[derive(Debug, Clone, Copy)]
+struct Normal {
+    n: Matrix6<f64>,
+    b: Vector6<f64>,
+    cost: f64,
+}
+
+/// Wraps an angle to (−π, π].
+pub(crate) fn wrap_angle(x: f64) -> f64 {
+    let y = x.rem_euclid(TAU);
+    if y > PI {
+        y - TAU
+    } else {
+        y
+    }
+}
+
+/// Model angle, its gradient `∂θ/∂p_T` (in T) for fan `m` at `p_T`.
+#[inline]
+fn angle_and_gradient(
+    fan: &FanPlane,
+    m: usize,
+    p_t: &Vector3<f64>,
+) -> Result<(f64, Vector3<f64>), SensorError> {
+    let th = fan.scan_angle_indexed(m, p_t)?;
+    Ok((th, fan.scan_angle_gradient(th, p_t)))
+}
+
+/// Per target: the 2×6 Jacobian `∂θ̂/∂(δ, ε)`, the 2×3 `∂θ̂/∂p_H`, residuals, and the
+/// weight `C_k⁻¹` (zero rows/columns for a fan not seen).
+struct TargetTerms {
+    j: Matrix2x6<f64>,
+    jp: nalgebra::Matrix2x3<f64>,
+    r: Vector2<f64>,
+    w: Matrix2<f64>,
+    c: Matrix2<f64>,
+    theta_hat: [f64; 2],
+}
+
+fn target_terms(
+    fans: &[Option<&FanPlane>; 2],
+    r_ht: &Matrix3<f64>,
+    t: &Vector3<f64>,
+    o: &Obs,
+    var_theta: f64,
+    var_p: f64,
+) -> Result<TargetTerms, SensorError> {
+    let q = r_ht * o.p;
+    let p_t = q + t;
+    let mut j = Matrix2x6::zeros();
+    let mut jp = nalgebra::Matrix2x3::zeros();
+    let mut r = Vector2::zeros();
+    let mut g = [Vector3::zeros(); 2];
+    let mut theta_hat = [0.0; 2];
+    for m in 0..2 {
+        if !o.seen[m] {
+            continue;
+        }
+        let Some(fan) = fans[m] else { continue };
+        let (th, gm) = angle_and_gradient(fan, m, &p_t)?;
+        theta_hat[m] = th;
+        r[m] = wrap_angle(o.theta[m] - th);
+        // ∂θ/∂δ = gᵀ(−[q]×) = (q × g)ᵀ ; ∂θ/∂ε = gᵀ ; ∂θ/∂p_H = gᵀ R.
+        let qg = q.cross(&gm);
+        j[(m, 0)] = qg.x;
+        j[(m, 1)] = qg.y;
+        j[(m, 2)] = qg.z;
+        j[(m, 3)] = gm.x;
+        j[(m, 4)] = gm.y;
+        j[(m, 5)] = gm.z;
+        let gp = r_ht.transpose() * gm;
+        jp[(m, 0)] = gp.x;
+        jp[(m, 1)] = gp.y;
+        jp[(m, 2)] = gp.z;
+        g[m] = gm;
+    }
+    // C_k = σ_θ² I + σ_p² G Gᵀ (R drops out: G = [gᵀR], G Gᵀ = [g_i · g_j]).
+    let mut c = Matrix2::zeros();
+    let mut w = Matrix2::zeros();
+    match o.seen {
+        [true, true] => {
+            c = Matrix2::new(
+                var_theta + var_p * g[0].dot(&g[0]),
+                var_p * g[0].dot(&g[1]),
+                var_p * g[0].dot(&g[1]),
+                var_theta + var_p * g[1].dot(&g[1]),
+            );
+            let det = c[(0, 0)] * c[(1, 1)] - c[(0, 1)] * c[(1, 0)];
+            w = Matrix2::new(c[(1, 1)], -c[(0, 1)], -c[(1, 0)], c[(0, 0)]) / det;
+        }
+        _ => {
+            for m in 0..2 {
+                if o.seen[m] {
+                    c[(m, m)] = var_theta + var_p * g[m].dot(&g[m]);
+                    w[(m, m)] = 1.0 / c[(m, m)];
+                }
+            }
+        }
+    }
+    Ok(TargetTerms {
+        j,
+        jp,
+        r,
+        w,
+        c,
+        theta_hat,
+    })
+}
+
+struct Problem<'a> {
+    targets: &'a [Target],
+    fans: [Option<&'a FanPlane>; 2],
+    var_theta: f64,
+    var_p: f64,
+}
+
+impl Problem<'_> {
+    fn unreachable(&self, o: &Obs, source: SensorError) -> ResectionError {
+        ResectionError::Unreachable {
+            id: self.targets[o.target].id.clone(),
+            source,
+        }
+    }
+
+    /// `JᵀWJ`, `JᵀWr` and the cost at a pose. No allocation.
+    fn normal(
+        &self,
+        obs: &[Obs],
+        r_ht: &Matrix3<f64>,
+        t: &Vector3<f64>,
+    ) -> Result<Normal, ResectionError> {
+        let mut n = Matrix6::zeros();
+        let mut b = Vector6::zeros();
+        let mut cost = 0.0;
+        for o in obs {
+            let tt = target_terms(&self.fans, r_ht, t, o, self.var_theta, self.var_p)
+                .map_err(|e| self.unreachable(o, e))?;
+            let wj = tt.w * tt.j;
+            n += tt.j.transpose() * wj;
+            let wr = tt.w * tt.r;
+            b += tt.j.transpose() * wr;
+            cost += tt.r.dot(&wr);
+        }
+        Ok(Normal { n, b, cost })
+    }
+
+    /// The homogeneous linear start (see the module docs). Returns the pose and the
+    /// relative second-smallest singular value.
+    fn linear_start(
+        &self,
+        obs: &[Obs],
+        threshold: f64,
+    ) -> Result<(Matrix3<f64>, Vector3<f64>, f64), ResectionError> {
+        let nt = obs.len() as f64;
+        let c = obs.iter().fold(Vector3::zeros(), |a, o| a + o.p) / nt;
+        let s = (obs.iter().map(|o| (o.p - c).norm_squared()).sum::<f64>() / nt).sqrt();
+        let s = if s > 0.0 { s } else { 1.0 };
+        let rows: usize = obs
+            .iter()
+            .map(|o| o.seen.iter().filter(|&&x| x).count())
+            .sum();
+        // The offset column is tiny (d/s ~ 1e-3) and would make a second near-null
+        // direction; its scale is free in the homogeneous system, so it is brought to
+        // the rms norm of the other columns (dropped when every d is exactly zero).
+        let dnorm = obs
+            .iter()
+            .flat_map(|o| (0..2).filter(move |&m| o.seen[m]))
+            .filter_map(|m| self.fans[m].map(|f| (f.offset() / s).powi(2)))
+            .sum::<f64>()
+            .sqrt();
+        let ncols = if dnorm > 0.0 { 13 } else { 12 };
+        let mut a = faer::Mat::<f64>::zeros(rows, ncols);
+        let mut i = 0;
+        for o in obs {
+            let pp = (o.p - c) / s;
+            for m in 0..2 {
+                if !o.seen[m] {
+                    continue;
+                }
+                let Some(fan) = self.fans[m] else { continue };
+                let an = fan.normal_at(o.theta[m]);
+                for r in 0..3 {
+                    for col in 0..3 {
+                        a[(i, 3 * r + col)] = an[r] * pp[col];
+                    }
+                    a[(i, 9 + r)] = an[r];
+                }
+                if ncols == 13 {
+                    a[(i, 12)] = fan.offset() / s;
+                }
+                i += 1;
+            }
+        }
+        if ncols == 13 {
+            let others = (0..12)
+                .map(|j| a.col(j).squared_norm_l2())
+                .sum::<f64>()
+                / 12.0;
+            let kappa = others.sqrt() / dnorm;
+            for r in 0..rows {
+                a[(r, 12)] *= kappa;
+            }
+        }
+        let (sv, v) = svd_right(&a).ok_or(ResectionError::DegenerateGeometry {
+            quantity: "linear-start SVD convergence",
+            value: 0.0,
+            threshold: 0.0,
+        })?;
+        let ratio = if sv[0] > 0.0 { sv[ncols - 2] / sv[0] } else { 0.0 };
+        if !(ratio >= threshold) || !ratio.is_finite() {
+            return Err(ResectionError::DegenerateGeometry {
+                quantity: "relative second-smallest singular value of the linear system",
+                value: ratio,
+                threshold,
+            });
+        }
+        let mut mm = Matrix3::from_fn(|r, col| v[3 * r + col]);
+        if mm.determinant() < 0.0 {
+            mm = -mm;
+        }
+        let rot = Rotation::<H, T>::nearest(&mm, "linear-start rotation").map_err(|_| {
+            ResectionError::DegenerateGeometry {
+                quantity: "rank of the linear-start rotation block",
+                value: ratio,
+                threshold,
+            }
+        })?;
+        let r_ht = *rot.matrix();
+        let t = self.solve_translation(obs, &r_ht, ratio, threshold)?;
+        Ok((r_ht, t, ratio))
+    }
+
+    /// `t` by least squares with `R` held: `Σ a aᵀ t = −Σ a (d + a · R p)`.
+    fn solve_translation(
+        &self,
+        obs: &[Obs],
+        r_ht: &Matrix3<f64>,
+        ratio: f64,
+        threshold: f64,
+    ) -> Result<Vector3<f64>, ResectionError> {
+        let mut ata = Matrix3::zeros();
+        let mut atb = Vector3::zeros();
+        for o in obs {
+            let q = r_ht * o.p;
+            for m in 0..2 {
+                if !o.seen[m] {
+                    continue;
+                }
+                let Some(fan) = self.fans[m] else { continue };
+                let an = fan.normal_at(o.theta[m]);
+                ata += an * an.transpose();
+                atb -= an * (fan.offset() + an.dot(&q));
+            }
+        }
+        ata.cholesky()
+            .map(|ch| ch.solve(&atb))
+            .ok_or(ResectionError::DegenerateGeometry {
+                quantity: "relative second-smallest singular value of the linear system",
+                value: ratio,
+                threshold,
+            })
+    }
+
+    /// Levenberg–Marquardt from `(r, t)`. Returns the final pose, its normal equations,
+    /// iterations and termination.
+    #[allow(clippy::type_complexity)]
+    fn refine(
+        &self,
+        obs: &[Obs],
+        mut r_ht: Matrix3<f64>,
+        mut t: Vector3<f64>,
+        opts: &ResectionOptions,
+    ) -> Result<(Matrix3<f64>, Vector3<f64>, Normal, usize, Termination), ResectionError> {
+        let nt = obs.len() as f64;
+        let scale = (obs
+            .iter()
+            .map(|o| (r_ht * o.p + t).norm_squared())
+            .sum::<f64>()
+            / nt)
+            .sqrt()
+            .max(1e-3);
+        let mut cur = self.normal(obs, &r_ht, &t)?;
+        let mut lambda = 1e-9;
+        const LAMBDA_MAX: f64 = 1e10;
+        let mut termination = Termination::MaxIterations {
+            limit: opts.max_iterations,
+        };
+        let mut iterations = 0;
+        while iterations < opts.max_iterations {
+            iterations += 1;
+            let mut a = cur.n;
+            for k in 0..6 {
+                a[(k, k)] += lambda * cur.n[(k, k)].max(1e-300);
+            }
+            let Some(ch) = a.cholesky() else {
+                lambda *= 10.0;
+                if lambda > LAMBDA_MAX {
+                    termination = Termination::NoProgress {
+                        damping: lambda,
+                        limit: LAMBDA_MAX,
+                    };
+                    break;
+                }
+                continue;
+            };
+            let dx = ch.solve(&cur.b);
+            let delta = Vector3::new(dx[0], dx[1], dx[2]);
+            let eps = Vector3::new(dx[3], dx[4], dx[5]);
+            let step = delta.norm().max(eps.norm() / scale);
+            let r_new = *Rotation::<T, T>::exp(&delta).matrix() * r_ht;
+            let t_new = t + eps;
+            let trial = self.normal(obs, &r_new, &t_new);
+            let small = step < opts.step_tolerance;
+            match trial {
+                Ok(tr) if tr.cost <= cur.cost || small => {
+                    if tr.cost <= cur.cost {
+                        r_ht = r_new;
+                        t = t_new;
+                        cur = tr;
+                    }
+                    if small {
+                        termination = Termination::StepSmall {
+                            step,
+                            threshold: opts.step_tolerance,
+                        };
+                        break;
+                    }
+                    lambda = (lambda * 0.1).max(1e-15);
+                }
+                Ok(_) => {
+                    lambda = lambda.max(1e-6) * 10.0;
+                }
+                Err(e) => {
+                    if small {
+                        return Err(e);
+                    }
+                    lambda = lambda.max(1e-6) * 10.0;
+                }
+            }
+            if lambda > LAMBDA_MAX {
+                termination = Termination::NoProgress {
+                    damping: lambda,
+                    limit: LAMBDA_MAX,
+                };
+                break;
+            }
+        }
+        Ok((r_ht, t, cur, iterations, termination))
+    }
+}
+
+/// Singular values (nonincreasing) and the right singular vector of the smallest, of
+/// an `m × n` matrix (`m ≥ n − 1`), by faer.
+fn svd_right(a: &faer::Mat<f64>) -> Option<(Vec<f64>, Vec<f64>)> {
+    use faer::dyn_stack::{MemBuffer, MemStack};
+    use faer::linalg::svd::{svd, svd_scratch, ComputeSvdVectors};
+    let (m, n) = (a.nrows(), a.ncols());
+    let k = m.min(n);
+    let mut s = faer::diag::Diag::<f64>::zeros(k);
+    let mut v = faer::Mat::<f64>::zeros(n, n);
+    let req = svd_scratch::<f64>(
+        m,
+        n,
+        ComputeSvdVectors::No,
+        ComputeSvdVectors::Full,
+        faer::Par::Seq,
+        Default::default(),
+    );
+    let mut buf = MemBuffer::new(req);
+    svd(
+        a.as_ref(),
+        s.as_mut(),
+        None,
+        Some(v.as_mut()),
+        faer::Par::Seq,
+        MemStack::new(&mut buf),
+        Default::default(),
+    )
+    .ok()?;
+    let sv = (0..k).map(|i| s.column_vector()[i]).collect();
+    let vec = (0..n).map(|i| v[(i, n - 1)]).collect();
+    Some((sv, vec))
+}
+
+/// Validates the input and builds the usable observations.
+fn collect(
+    transmitter: &dyn RotaryLaserTransmitter,
+    targets: &[Target],
+    observations: &[Observation],
+) -> Result<Vec<Obs>, ResectionError> {
+    let mut first_seen: Vec<Option<usize>> = vec![None; targets.len()];
+    let mut out = Vec::with_capacity(observations.len());
+    for (i, ob) in observations.iter().enumerate() {
+        let k = ob.target;
+        if k >= targets.len() {
+            return Err(ResectionError::TargetOutOfRange {
+                observation: i,
+                target: k,
+                count: targets.len(),
+            });
+        }
+        let tg = &targets[k];
+        if let Some(first) = first_seen[k] {
+            return Err(ResectionError::DuplicateTarget {
+                id: tg.id.clone(),
+                first,
+                second: i,
+            });
+        }
+        first_seen[k] = Some(i);
+        let mut theta = [0.0; 2];
+        let mut seen = [false; 2];
+        for m in 0..2 {
+            if let Some(a) = ob.angles[m] {
+                if !a.is_finite() {
+                    return Err(ResectionError::NonFinite {
+                        item: format!("scan angle of fan {m} on target {}", tg.id),
+                    });
+                }
+                if !(0.0..TAU).contains(&a) {
+                    return Err(ResectionError::AngleOutOfRange {
+                        id: tg.id.clone(),
+                        fan: m,
+                        angle: a,
+                    });
+                }
+                transmitter.fan(m)?;
+                theta[m] = a;
+                seen[m] = true;
+            }
+        }
+        if !(seen[0] || seen[1]) {
+            continue;
+        }
+        if !tg.position.is_finite() {
+            return Err(ResectionError::NonFinite {
+                item: format!("position of target {}", tg.id),
+            });
+        }
+        out.push(Obs {
+            index: i,
+            target: k,
+            p: *tg.position.coords(),
+            theta,
+            seen,
+        });
+    }
+    Ok(out)
+}
+
+/// Resection of one posture: the pose `p_T = R_HT p_H + t_HT` of the transmitter from
+/// the scan angles of at least [`MIN_TARGETS`] known targets, by a linear start and
+/// maximum-likelihood refinement, with gross-error rejection (see the module docs).
+///
+/// `observations[i].target` indexes `targets`; an observation with no angle is
+/// ignored, and so are targets not observed (their columns of
+/// [`target_sensitivity`](ResectionReport::target_sensitivity) are zero).
+///
+/// # Requirements
+/// At least six observed targets and twelve scan angles, in general position (not
+/// coplanar, not collinear); every angle in `[0, 2π)`; each target observed at most
+/// once.
+///
+/// # Reference
+/// Paper section 3.3 (ref. 11), eq. 6 (the swept plane); MODEL.md, "Space resection".
+///
+/// # Errors
+/// Invalid options; an observation of a target index out of range, or of the same
+/// target twice; a non-finite target position or angle (naming the target); an angle
+/// outside `[0, 2π)`; an angle for a fan the transmitter does not have; fewer than six
+/// targets or twelve angles; degenerate geometry (the measured conditioning and its
+/// threshold); a fan that cannot reach a target at the solved pose; a singular normal
+/// matrix at the solution.
 pub fn resect(
-    _transmitter: &dyn RotaryLaserTransmitter,
-    _targets: &[Target],
-    _observations: &[Observation],
-    _options: &ResectionOptions,
+    transmitter: &dyn RotaryLaserTransmitter,
+    targets: &[Target],
+    observations: &[Observation],
+    options: &ResectionOptions,
 ) -> Result<ResectionReport, ResectionError> {
-    Err(ResectionError::TooFewTargets { needed: 6, got: 0 })
+    options.validate()?;
+    let mut obs = collect(transmitter, targets, observations)?;
+    if obs.len() < MIN_TARGETS {
+        return Err(ResectionError::TooFewTargets {
+            needed: MIN_TARGETS,
+            got: obs.len(),
+        });
+    }
+    let n_angles: usize = obs
+        .iter()
+        .map(|o| o.seen.iter().filter(|&&x| x).count())
+        .sum();
+    if n_angles < MIN_OBSERVATIONS {
+        return Err(ResectionError::TooFewObservations {
+            needed: MIN_OBSERVATIONS,
+            got: n_angles,
+        });
+    }
+    let fans_all = transmitter.fans();
+    let problem = Problem {
+        targets,
+        fans: [fans_all.first(), fans_all.get(1)],
+        var_theta: options.scan_angle_sigma.powi(2),
+        var_p: options.target_sigma.powi(2),
+    };
+    let (r0, t0, ratio) = problem.linear_start(&obs, options.degeneracy_threshold)?;
+    let mut rejected_obs: Vec<Obs> = Vec::new();
+    let mut rejected = Vec::new();
+    let mut total_iterations = 0;
+    let (mut r_ht, mut t) = (r0, t0);
+    let (normal, termination) = loop {
+        let (r1, t1, normal, it, term) = problem.refine(&obs, r_ht, t, options)?;
+        total_iterations += it;
+        r_ht = r1;
+        t = t1;
+        if !options.reject_gross_errors || obs.len() <= MIN_TARGETS {
+            break (normal, term);
+        }
+        match worst_target(&problem, &obs, &r_ht, &t, &normal, options)? {
+            Some((pos, z, thr)) => {
+                let o = obs.remove(pos);
+                rejected.push(RejectedTarget {
+                    target: o.target,
+                    id: targets[o.target].id.clone(),
+                    normalised_residual: z,
+                    threshold: thr,
+                });
+                rejected_obs.push(o);
+            }
+            None => break (normal, term),
+        }
+    };
+    let n_inv = normal
+        .n
+        .cholesky()
+        .map(|c| c.inverse())
+        .ok_or(ResectionError::DegenerateGeometry {
+            quantity: "smallest pivot of the normal matrix JᵀWJ",
+            value: 0.0,
+            threshold: 0.0,
+        })?;
+    // Uncertainty and residuals at the solution.
+    let k3 = 3 * targets.len();
+    let mut sens = DMatrix::zeros(6, k3);
+    let mut scan = Matrix6::zeros();
+    let mut residuals = Vec::with_capacity(2 * (obs.len() + rejected_obs.len()));
+    let mut sumsq = 0.0;
+    let mut count = 0usize;
+    for o in &obs {
+        let tt = target_terms(
+            &problem.fans,
+            &r_ht,
+            &t,
+            o,
+            problem.var_theta,
+            problem.var_p,
+        )
+        .map_err(|e| problem.unreachable(o, e))?;
+        let wj = tt.w * tt.j;
+        scan += wj.transpose() * wj * problem.var_theta;
+        let block: Matrix6x3<f64> = -(n_inv * (wj.transpose() * tt.jp));
+        sens.fixed_view_mut::<6, 3>(0, 3 * o.target).copy_from(&block);
+        for m in 0..2 {
+            if o.seen[m] {
+                sumsq += tt.r[m] * tt.r[m];
+                count += 1;
+            }
+        }
+        push_residuals(&mut residuals, &problem, o, &tt, &r_ht, &t, true);
+    }
+    for o in &rejected_obs {
+        if let Ok(tt) = target_terms(
+            &problem.fans,
+            &r_ht,
+            &t,
+            o,
+            problem.var_theta,
+            problem.var_p,
+        ) {
+            push_residuals(&mut residuals, &problem, o, &tt, &r_ht, &t, false);
+        }
+    }
+    residuals.sort_by_key(|r| (r.observation, r.fan));
+    let covariance_scan = n_inv * scan * n_inv;
+    let covariance = (n_inv + n_inv.transpose()) * 0.5;
+    let rotation = Rotation::<H, T>::nearest(&r_ht, "resection rotation").map_err(|_| {
+        ResectionError::DegenerateGeometry {
+            quantity: "rank of the refined rotation",
+            value: 0.0,
+            threshold: 0.0,
+        }
+    })?;
+    Ok(ResectionReport {
+        pose: Pose::new(rotation, t),
+        covariance,
+        covariance_scan: (covariance_scan + covariance_scan.transpose()) * 0.5,
+        target_sensitivity: sens,
+        rms_residual: (sumsq / count.max(1) as f64).sqrt(),
+        iterations: total_iterations,
+        termination,
+        residuals,
+        rejected,
+        linear_conditioning: ratio,
+    })
+}
+
+fn push_residuals(
+    out: &mut Vec<ObservationResidual>,
+    problem: &Problem<'_>,
+    o: &Obs,
+    tt: &TargetTerms,
+    r_ht: &Matrix3<f64>,
+    t: &Vector3<f64>,
+    used: bool,
+) {
+    let p_t = r_ht * o.p + t;
+    for m in 0..2 {
+        if !o.seen[m] {
+            continue;
+        }
+        let Some(fan) = problem.fans[m] else { continue };
+        let _ = tt.theta_hat[m];
+        out.push(ObservationResidual {
+            observation: o.index,
+            target: o.target,
+            id: problem.targets[o.target].id.clone(),
+            fan: m,
+            angle: tt.r[m],
+            distance: fan.plane_residual(o.theta[m], &p_t),
+            normalised: tt.r[m] / tt.c[(m, m)].sqrt(),
+            used,
+        });
+    }
+}
+
+/// The target with the largest standardised residual, if it exceeds the threshold:
+/// `(position in obs, its residual, the threshold)`.
+fn worst_target(
+    problem: &Problem<'_>,
+    obs: &[Obs],
+    r_ht: &Matrix3<f64>,
+    t: &Vector3<f64>,
+    normal: &Normal,
+    opts: &ResectionOptions,
+) -> Result<Option<(usize, f64, f64)>, ResectionError> {
+    let Some(n_inv) = normal.n.cholesky().map(|c| c.inverse()) else {
+        return Ok(None);
+    };
+    let mut per_target = Vec::with_capacity(obs.len());
+    let mut all = Vec::with_capacity(2 * obs.len());
+    for o in obs {
+        let tt = target_terms(
+            &problem.fans,
+            r_ht,
+            t,
+            o,
+            problem.var_theta,
+            problem.var_p,
+        )
+        .map_err(|e| problem.unreachable(o, e))?;
+        // Whitening L with W = Lᵀ L (upper Cholesky factor of the 2×2 weight).
+        let l = match o.seen {
+            [true, true] => match tt.w.cholesky() {
+                Some(ch) => ch.l().transpose(),
+                None => continue,
+            },
+            _ => Matrix2::from_fn(|i, j| if i == j { tt.w[(i, i)].sqrt() } else { 0.0 }),
+        };
+        let rw = l * tt.r;
+        let jw = l * tt.j;
+        let mut worst: f64 = 0.0;
+        for m in 0..2 {
+            if !o.seen[m] {
+                continue;
+            }
+            let row = jw.row(m);
+            let h = (row * n_inv * row.transpose())[(0, 0)];
+            let e = (rw[m] / (1.0 - h).max(1e-6).sqrt()).abs();
+            all.push(e);
+            worst = worst.max(e);
+        }
+        per_target.push(worst);
+    }
+    if per_target.len() != obs.len() || all.is_empty() {
+        return Ok(None);
+    }
+    all.sort_by(|a, b| a.total_cmp(b));
+    let median = all[all.len() / 2];
+    let scale = (1.4826 * median).max(1.0);
+    let thr = opts.gross_error_threshold * scale;
+    let (pos, &z) = per_target
+        .iter()
+        .enumerate()
+        .max_by(|a, b| a.1.total_cmp(b.1))
+        .unwrap_or((0, &0.0));
+    Ok((z > thr).then_some((pos, z, thr)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::frames::Point;
+    use crate::sensors::FanTransmitter;
+    use approx::assert_relative_eq;
+
+    fn scene(truth: &Pose<H, T>) -> (FanTransmitter, Vec<Target>, Vec<Observation>) {
+        let tx = FanTransmitter::typical();
+        let pts = [
+            (4.0, 0.5, 0.3),
+            (-3.0, 2.5, -0.6),
+            (0.5, -5.0, 1.0),
+            (5.0, 4.0, -0.8),
+            (-4.0, -3.5, 0.9),
+            (2.0, 6.0, 0.1),
+            (-6.0, 1.0, 1.5),
+            (3.5, -2.0, -1.2),
+            (-1.0, 4.5, -1.0),
+            (6.5, -1.5, 0.6),
+        ];
+        let targets: Vec<Target> = pts
+            .iter()
+            .enumerate()
+            .map(|(k, &(x, y, z))| Target {
+                id: format!("P{k:02}"),
+                position: Point::new(x, y, z),
+            })
+            .collect();
+        let obs = targets
+            .iter()
+            .enumerate()
+            .map(|(k, tg)| {
+                let p = truth.transform(tg.position.coords());
+                Observation {
+                    target: k,
+                    angles: [tx.scan_angle(0, &p).ok(), tx.scan_angle(1, &p).ok()],
+                }
+            })
+            .collect();
+        (tx, targets, obs)
+    }
+
+    fn truth() -> Pose<H, T> {
+        Pose::new(
+            Rotation::from_euler_zyx(0.02, -0.015, 2.1),
+            Vector3::new(0.3, -0.1, -0.2),
+        )
+    }
+
+    #[test]
+    fn wrap_is_half_open() {
+        assert_relative_eq!(wrap_angle(PI), PI);
+        assert_relative_eq!(wrap_angle(-PI), PI);
+        assert_relative_eq!(wrap_angle(TAU - 1e-3), -1e-3, epsilon = 1e-15);
+        assert_relative_eq!(wrap_angle(0.2), 0.2);
+    }
+
+    #[test]
+    fn linear_start_is_exact_without_noise() {
+        let truth = truth();
+        let (tx, targets, obs) = scene(&truth);
+        let o = collect(&tx, &targets, &obs).unwrap();
+        let fans = tx.fans();
+        let p = Problem {
+            targets: &targets,
+            fans: [fans.first(), fans.get(1)],
+            var_theta: 1e-12,
+            var_p: 0.0,
+        };
+        let (r, t, ratio) = p.linear_start(&o, 1e-4).unwrap();
+        assert!(ratio > 1e-3);
+        assert_relative_eq!(r, *truth.rotation.matrix(), epsilon = 1e-10);
+        assert_relative_eq!(t, truth.translation, epsilon = 1e-10);
+    }
+
+    #[test]
+    fn jacobians_match_finite_differences() {
+        let truth = truth();
+        let (tx, targets, obs) = scene(&truth);
+        let o = collect(&tx, &targets, &obs).unwrap();
+        let fans = tx.fans();
+        let fans = [fans.first(), fans.get(1)];
+        let r = *truth.rotation.matrix();
+        let t = truth.translation;
+        let h = 1e-6;
+        for ob in &o {
+            let tt = target_terms(&fans, &r, &t, ob, 1e-12, 0.0).unwrap();
+            for k in 0..6 {
+                let mut d = Vector6::zeros();
+                d[k] = h;
+                let eval = |d: &Vector6<f64>| {
+                    let rr = *Rotation::<T, T>::exp(&Vector3::new(d[0], d[1], d[2])).matrix() * r;
+                    let tt2 = t + Vector3::new(d[3], d[4], d[5]);
+                    target_terms(&fans, &rr, &tt2, ob, 1e-12, 0.0).unwrap()
+                };
+                let a = eval(&d);
+                let b = eval(&-d);
+                for m in 0..2 {
+                    if ob.seen[m] {
+                        let fd = wrap_angle(a.theta_hat[m] - b.theta_hat[m]) / (2.0 * h);
+                        assert_relative_eq!(fd, tt.j[(m, k)], epsilon = 1e-6, max_relative = 1e-6);
+                    }
+                }
+            }
+            for k in 0..3 {
+                let mut ob2 = *ob;
+                ob2.p[k] += h;
+                let a = target_terms(&fans, &r, &t, &ob2, 1e-12, 0.0).unwrap();
+                ob2.p[k] -= 2.0 * h;
+                let b = target_terms(&fans, &r, &t, &ob2, 1e-12, 0.0).unwrap();
+                for m in 0..2 {
+                    if ob.seen[m] {
+                        let fd = wrap_angle(a.theta_hat[m] - b.theta_hat[m]) / (2.0 * h);
+                        assert_relative_eq!(fd, tt.jp[(m, k)], epsilon = 1e-6, max_relative = 1e-6);
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn covariance_decomposes_into_scan_and_targets() {
+        let truth = truth();
+        let (tx, targets, obs) = scene(&truth);
+        let opts = ResectionOptions {
+            target_sigma: 25e-6,
+            ..ResectionOptions::default()
+        };
+        let rep = resect(&tx, &targets, &obs, &opts).unwrap();
+        let s = &rep.target_sensitivity;
+        let tgt = s * s.transpose() * opts.target_sigma.powi(2);
+        let sum = rep.covariance_scan + Matrix6::from_fn(|i, j| tgt[(i, j)]);
+        assert_relative_eq!(sum, rep.covariance, max_relative = 1e-6, epsilon = 1e-20);
+    }
 }
