@@ -36,12 +36,15 @@
 //!    (errors in variables, to first order): `C_k = σ_θ² I₂ + σ_p² G_k G_kᵀ` with
 //!    `G_k = ∂(θ_1, θ_2)/∂p_H`, re-evaluated at each iterate. The normal equations are
 //!    fixed-size 6×6; the inner loop does not allocate.
-//! 3. **Gross errors.** After a solve, each observation's standardised residual
-//!    (whitened by `C_k`, divided by `√(1 − h_ii)` with `h_ii` its leverage) is
-//!    compared with [`ResectionOptions::gross_error_threshold`] times a robust scale
-//!    (`max(1, 1.4826 · median |e_i|)`). The target with the largest one beyond it is
-//!    rejected (both of its fans: a receiver knocked off its nest), named in
-//!    [`ResectionReport::rejected`], and the refinement repeated — one target at a
+//! 3. **Gross errors.** After a solve, each target's standardised residual
+//!    `√T_k`, `T_k = r_kᵀ (I − H_kk)⁻¹ r_k` (whitened residuals, `H_kk` the target's
+//!    block of the hat matrix: `T_k` is the drop in cost when the target is deleted),
+//!    is compared with [`ResectionOptions::gross_error_threshold`] times a robust scale:
+//!    `max(1, 1.4826 · median |e_i|)` over the *other* targets' residuals with target
+//!    `k` deleted (closed-form deletion update), so that a gross error spread by the
+//!    least-squares fit over every residual does not mask itself. The worst target
+//!    beyond it is rejected (both of its fans: a receiver knocked off its nest), named
+//!    in [`ResectionReport::rejected`], and the refinement repeated — one target at a
 //!    time, never below [`MIN_TARGETS`] targets.
 //!
 //! # Uncertainty
@@ -88,6 +91,13 @@ use thiserror::Error;
 /// equations the linear start needs (MODEL.md), and gross-error rejection never goes
 /// below it.
 pub const MIN_TARGETS: usize = 6;
+
+/// Below this conditioning of the linear start (see
+/// [`ResectionReport::linear_conditioning`]) a start that leaves a target out of its
+/// fan's reach is reported as [`ResectionError::DegenerateGeometry`] rather than
+/// [`ResectionError::Unreachable`]: in simulation, well-spread sets of eight or more
+/// targets stay above 6e-4, while nearly coplanar sets fall to the 1e-6 level.
+pub const WEAK_CONDITIONING: f64 = 1e-4;
 
 /// The fewest scan angles the linear start needs (12 unknowns `vec R, t` up to the
 /// homogeneous scale: 12 equations for the 13 columns).
@@ -201,14 +211,16 @@ pub struct ResectionOptions {
     /// change nothing measurable.
     pub step_tolerance: f64,
     /// The linear start is refused when the second-smallest singular value of its
-    /// normalised system, relative to the largest, is below this. Default 1e-4: about
-    /// 25 times the floor that scan-angle noise gives an exactly coplanar target set,
-    /// and a start that is still within the refinement's reach.
+    /// normalised system, relative to the largest, is below this
+    /// ([`ResectionError::DegenerateGeometry`]). Default 1e-6: exactly coplanar or
+    /// collinear targets give ~1e-16; random minimal sets of six targets fall below
+    /// 1e-6 only 0.1 % of the time (1e-4: 10 %), and in simulation the refinement
+    /// converged from every start above it (5000 noisy six-target sets).
     pub degeneracy_threshold: f64,
     /// Whether gross errors are found and their targets rejected. Default `true`.
     pub reject_gross_errors: bool,
-    /// A target is rejected when one of its standardised residuals exceeds this times
-    /// the robust scale. Default 5 (a 5σ event has probability 6e-7 under the noise
+    /// A target is rejected when its standardised residual `√T_k` exceeds this times
+    /// the robust scale (module docs). Default 5 (a 5σ event has probability 6e-7 under the noise
     /// model; a receiver knocked 5 mm off its nest is hundreds of σ).
     pub gross_error_threshold: f64,
 }
@@ -220,7 +232,7 @@ impl Default for ResectionOptions {
             target_sigma: 0.0,
             max_iterations: 50,
             step_tolerance: 1e-10,
-            degeneracy_threshold: 1e-4,
+            degeneracy_threshold: 1e-6,
             reject_gross_errors: true,
             gross_error_threshold: 5.0,
         }
@@ -309,7 +321,7 @@ pub struct RejectedTarget {
     pub target: usize,
     /// Its id.
     pub id: String,
-    /// Its largest standardised residual when it was rejected.
+    /// Its standardised residual `√T_k` when it was rejected (module docs).
     pub normalised_residual: f64,
     /// The threshold it exceeded (`gross_error_threshold` × robust scale).
     pub threshold: f64,
@@ -633,6 +645,7 @@ impl Problem<'_> {
         mut r_ht: Matrix3<f64>,
         mut t: Vector3<f64>,
         opts: &ResectionOptions,
+        start_conditioning: Option<f64>,
     ) -> Result<(Matrix3<f64>, Vector3<f64>, Normal, usize, Termination), ResectionError> {
         let nt = obs.len() as f64;
         let scale = (obs
@@ -642,7 +655,18 @@ impl Problem<'_> {
             / nt)
             .sqrt()
             .max(1e-3);
-        let mut cur = self.normal(obs, &r_ht, &t)?;
+        let mut cur = self.normal(obs, &r_ht, &t).map_err(|e| match (e, start_conditioning) {
+            // A linear start that puts a target out of its fan's reach comes from weak
+            // geometry (nearly coplanar targets): say so rather than blame the target.
+            (ResectionError::Unreachable { .. }, Some(c)) if c < WEAK_CONDITIONING => {
+                ResectionError::DegenerateGeometry {
+                    quantity: "relative second-smallest singular value of the linear system (its start leaves a target out of reach)",
+                    value: c,
+                    threshold: WEAK_CONDITIONING,
+                }
+            }
+            (e, _) => e,
+        })?;
         let mut lambda = 1e-9;
         const LAMBDA_MAX: f64 = 1e10;
         let mut termination = Termination::MaxIterations {
@@ -871,7 +895,8 @@ pub fn resect(
     let mut total_iterations = 0;
     let (mut r_ht, mut t) = (r0, t0);
     let (normal, termination) = loop {
-        let (r1, t1, normal, it, term) = problem.refine(&obs, r_ht, t, options)?;
+        let start = rejected.is_empty().then_some(ratio);
+        let (r1, t1, normal, it, term) = problem.refine(&obs, r_ht, t, options, start)?;
         total_iterations += it;
         r_ht = r1;
         t = t1;
@@ -995,8 +1020,16 @@ fn push_residuals(
     }
 }
 
-/// The target with the largest standardised residual, if it exceeds the threshold:
-/// `(position in obs, its residual, the threshold)`.
+/// The target to reject, if any: `(position in obs, its statistic, the threshold)`.
+///
+/// For target k with whitened residuals `r_k` and Jacobian rows `J_k` (`W = Lᵀ L`),
+/// `H_kk = J_k N⁻¹ J_kᵀ` and `T_k = r_kᵀ (I − H_kk)⁻¹ r_k` — the drop in the cost when k
+/// is deleted (exact for the linearised problem) — and its statistic is `√T_k`
+/// (standardised residual; χ² with one or two dof under the noise model). The largest
+/// is compared with `threshold × scale`, where the scale is the robust spread of the
+/// other targets' residuals *after deleting k* (`r_i + J_i N⁻¹ J_kᵀ (I − H_kk)⁻¹ r_k`,
+/// 1.4826 · median, corrected for the fit's degrees of freedom), never below 1: a
+/// gross error spread over every residual by the least-squares fit cannot mask itself.
 fn worst_target(
     problem: &Problem<'_>,
     obs: &[Obs],
@@ -1008,8 +1041,8 @@ fn worst_target(
     let Some(n_inv) = normal.n.cholesky().map(|c| c.inverse()) else {
         return Ok(None);
     };
-    let mut per_target = Vec::with_capacity(obs.len());
-    let mut all = Vec::with_capacity(2 * obs.len());
+    // Whitened residuals and Jacobians, per target (a fan not seen has zero rows).
+    let mut white: Vec<(Vector2<f64>, Matrix2x6<f64>, [bool; 2])> = Vec::with_capacity(obs.len());
     for o in obs {
         let tt = target_terms(
             &problem.fans,
@@ -1020,42 +1053,64 @@ fn worst_target(
             problem.var_p,
         )
         .map_err(|e| problem.unreachable(o, e))?;
-        // Whitening L with W = Lᵀ L (upper Cholesky factor of the 2×2 weight).
         let l = match o.seen {
             [true, true] => match tt.w.cholesky() {
                 Some(ch) => ch.l().transpose(),
-                None => continue,
+                None => return Ok(None),
             },
             _ => Matrix2::from_fn(|i, j| if i == j { tt.w[(i, i)].sqrt() } else { 0.0 }),
         };
-        let rw = l * tt.r;
-        let jw = l * tt.j;
-        let mut worst: f64 = 0.0;
-        for m in 0..2 {
-            if !o.seen[m] {
-                continue;
-            }
-            let row = jw.row(m);
-            let h = (row * n_inv * row.transpose())[(0, 0)];
-            let e = (rw[m] / (1.0 - h).max(1e-6).sqrt()).abs();
-            all.push(e);
-            worst = worst.max(e);
-        }
-        per_target.push(worst);
+        white.push((l * tt.r, l * tt.j, o.seen));
     }
-    if per_target.len() != obs.len() || all.is_empty() {
+    // T_k and the deletion vector u_k = (I − H_kk)⁻¹ r_k.
+    let mut best: Option<(usize, f64, Vector2<f64>)> = None;
+    for (k, (rw, jw, seen)) in white.iter().enumerate() {
+        let h = jw * n_inv * jw.transpose();
+        let mut a = Matrix2::identity() - h;
+        for m in 0..2 {
+            if !seen[m] {
+                a[(m, 0)] = 0.0;
+                a[(m, 1)] = 0.0;
+                a[(0, m)] = 0.0;
+                a[(1, m)] = 0.0;
+                a[(m, m)] = 1.0;
+            }
+        }
+        let Some(ai) = a.try_inverse() else { continue };
+        let u = ai * rw;
+        let tk = rw.dot(&u).max(0.0);
+        if best.is_none_or(|(_, b, _)| tk > b) {
+            best = Some((k, tk, u));
+        }
+    }
+    let Some((k, tk, u)) = best else {
+        return Ok(None);
+    };
+    // The others' residuals with k deleted.
+    let shift = n_inv * (white[k].1.transpose() * u);
+    let mut others = Vec::with_capacity(2 * white.len());
+    for (i, (rw, jw, seen)) in white.iter().enumerate() {
+        if i == k {
+            continue;
+        }
+        let r = rw + jw * shift;
+        for m in 0..2 {
+            if seen[m] {
+                others.push(r[m].abs());
+            }
+        }
+    }
+    if others.len() <= 6 {
         return Ok(None);
     }
-    all.sort_by(|a, b| a.total_cmp(b));
-    let median = all[all.len() / 2];
-    let scale = (1.4826 * median).max(1.0);
+    others.sort_by(|a, b| a.total_cmp(b));
+    let median = others[others.len() / 2];
+    let n = others.len() as f64;
+    let dof = ((n - 6.0) / n).sqrt();
+    let scale = (1.4826 * median / dof).max(1.0);
     let thr = opts.gross_error_threshold * scale;
-    let (pos, &z) = per_target
-        .iter()
-        .enumerate()
-        .max_by(|a, b| a.1.total_cmp(b.1))
-        .unwrap_or((0, &0.0));
-    Ok((z > thr).then_some((pos, z, thr)))
+    let z = tk.sqrt();
+    Ok((z > thr).then_some((k, z, thr)))
 }
 
 #[cfg(test)]

@@ -1,0 +1,600 @@
+//! Space resection through the public API only, on a small seeded simulation of its own.
+
+use nalgebra::{Matrix6, Vector3, Vector6};
+use proptest::prelude::*;
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+use std::f64::consts::{PI, TAU};
+use wmps::calibration::resection::{ObservationResidual, MIN_TARGETS};
+use wmps::calibration::{resect, Observation, ResectionError, ResectionOptions, Target};
+use wmps::frames::{Point, Pose, Rotation, H, T};
+use wmps::sensors::{
+    FanPlane, FanTransmitter, RotaryLaserTransmitter, ScanTiming, SensorError, ARCSEC,
+};
+use wmps::Termination;
+
+const SIGMA_THETA: f64 = 2.6 / 3.0 * ARCSEC;
+const SIGMA_TARGET: f64 = 25e-6;
+
+/// A random pose: any heading, tilts within ±2°, the origin within ±0.5 m.
+fn random_pose(rng: &mut ChaCha8Rng) -> Pose<H, T> {
+    let deg = PI / 180.0;
+    let roll = (rng.random::<f64>() - 0.5) * 4.0 * deg;
+    let pitch = (rng.random::<f64>() - 0.5) * 4.0 * deg;
+    let yaw = rng.random::<f64>() * TAU;
+    let t = Vector3::new(
+        rng.random::<f64>() - 0.5,
+        rng.random::<f64>() - 0.5,
+        rng.random::<f64>() - 0.5,
+    );
+    Pose::new(Rotation::from_euler_zyx(roll, pitch, yaw), t)
+}
+
+/// `k` targets at 3–8 m horizontal range around the transmitter's origin, heights
+/// within ±1.5 m, spread in azimuth.
+fn random_targets(rng: &mut ChaCha8Rng, pose: &Pose<H, T>, k: usize) -> Vec<Target> {
+    let origin_h = pose.inverse().translation;
+    (0..k)
+        .map(|i| {
+            let az = (i as f64 + rng.random::<f64>()) * TAU / k as f64;
+            let rho = 3.0 + 5.0 * rng.random::<f64>();
+            let z = (rng.random::<f64>() - 0.5) * 3.0;
+            let p = origin_h + Vector3::new(rho * az.cos(), rho * az.sin(), z);
+            Target {
+                id: format!("P{i:02}"),
+                position: Point::from_nalgebra(p),
+            }
+        })
+        .collect()
+}
+
+/// The scan angles of every target at `pose`, with optional Gaussian noise.
+fn observe(
+    tx: &FanTransmitter,
+    pose: &Pose<H, T>,
+    targets: &[Target],
+    noise: Option<(&mut ChaCha8Rng, f64)>,
+) -> Vec<Observation> {
+    let mut noise = noise;
+    targets
+        .iter()
+        .enumerate()
+        .map(|(k, tg)| {
+            let p = pose.transform(tg.position.coords());
+            let mut angles = [tx.scan_angle(0, &p).ok(), tx.scan_angle(1, &p).ok()];
+            if let Some((rng, s)) = noise.as_mut() {
+                let nd = Normal::new(0.0, *s).unwrap();
+                for a in angles.iter_mut().flatten() {
+                    *a = (*a + nd.sample(*rng)).rem_euclid(TAU);
+                }
+            }
+            Observation { target: k, angles }
+        })
+        .collect()
+}
+
+/// `(δ, ε)` of `est` relative to `truth`: `R_est = exp([δ]×) R_true`, `t_est = t_true + ε`.
+fn pose_error(truth: &Pose<H, T>, est: &Pose<H, T>) -> Vector6<f64> {
+    let d = truth.rotation.local(&est.rotation);
+    let e = est.translation - truth.translation;
+    Vector6::new(d.x, d.y, d.z, e.x, e.y, e.z)
+}
+
+fn noisy_options() -> ResectionOptions {
+    ResectionOptions {
+        scan_angle_sigma: SIGMA_THETA,
+        target_sigma: SIGMA_TARGET,
+        ..ResectionOptions::default()
+    }
+}
+
+#[test]
+fn noise_free_recovery_is_exact() {
+    let tx = FanTransmitter::typical();
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    for _ in 0..200 {
+        let truth = random_pose(&mut rng);
+        let targets = random_targets(&mut rng, &truth, 10);
+        let obs = observe(&tx, &truth, &targets, None);
+        let rep = resect(&tx, &targets, &obs, &ResectionOptions::default()).unwrap();
+        assert!(rep.pose.rotation.angle_to(&truth.rotation) < 1e-9);
+        assert!((rep.pose.translation - truth.translation).norm() < 1e-9);
+        assert!(rep.termination.converged(), "{}", rep.termination);
+        assert!(rep.rejected.is_empty());
+        assert!(rep.rms_residual < 1e-10);
+    }
+}
+
+#[test]
+fn forward_model_round_trip() {
+    let tx = FanTransmitter::typical();
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    let truth = random_pose(&mut rng);
+    let targets = random_targets(&mut rng, &truth, 8);
+    let obs = observe(&tx, &truth, &targets, Some((&mut rng, SIGMA_THETA)));
+    let rep = resect(&tx, &targets, &obs, &noisy_options()).unwrap();
+    // The forward model at the solved pose reproduces the observations up to the
+    // reported residuals.
+    assert_eq!(rep.residuals.len(), 16);
+    for r in &rep.residuals {
+        let ObservationResidual {
+            target, fan, angle, ..
+        } = r;
+        let p = rep.pose.transform(targets[*target].position.coords());
+        let model = tx.scan_angle(*fan, &p).unwrap();
+        let observed = obs[*target].angles[*fan].unwrap();
+        let d = (observed - model + PI).rem_euclid(TAU) - PI;
+        assert!((d - angle).abs() < 1e-12);
+        assert!(angle.abs() < 6.0 * SIGMA_THETA * 3.0);
+        // Metres at range: the plane distance is the angle times about the range.
+        let rho = (p.x * p.x + p.y * p.y).sqrt();
+        assert!(r.distance.abs() <= angle.abs() * rho * 1.5 + 1e-12);
+        assert!(r.used);
+        assert_eq!(r.id, targets[*target].id);
+    }
+    // And the truth's angles, re-resected, give the truth.
+    let clean = observe(&tx, &truth, &targets, None);
+    let rep2 = resect(&tx, &targets, &clean, &ResectionOptions::default()).unwrap();
+    assert!(rep2.pose.rotation.angle_to(&truth.rotation) < 1e-9);
+}
+
+#[test]
+fn target_sensitivity_matches_finite_differences() {
+    let tx = FanTransmitter::typical();
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let truth = random_pose(&mut rng);
+    let targets = random_targets(&mut rng, &truth, 9);
+    let obs = observe(&tx, &truth, &targets, None);
+    let opts = noisy_options();
+    let rep = resect(&tx, &targets, &obs, &opts).unwrap();
+    let h = 1e-6;
+    for k in [0usize, 4, 8] {
+        for c in 0..3 {
+            let mut moved = targets.clone();
+            let mut p = *moved[k].position.coords();
+            p[c] += h;
+            moved[k].position = Point::from_nalgebra(p);
+            let a = resect(&tx, &moved, &obs, &opts).unwrap();
+            p[c] -= 2.0 * h;
+            moved[k].position = Point::from_nalgebra(p);
+            let b = resect(&tx, &moved, &obs, &opts).unwrap();
+            let fd = (pose_error(&rep.pose, &a.pose) - pose_error(&rep.pose, &b.pose)) / (2.0 * h);
+            let col = rep.target_sensitivity.column(3 * k + c);
+            for i in 0..6 {
+                assert!(
+                    (fd[i] - col[i]).abs() < 1e-5 * col.amax().max(1e-3),
+                    "target {k} coord {c} row {i}: fd {} vs analytic {}",
+                    fd[i],
+                    col[i]
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn unused_targets_have_zero_sensitivity() {
+    let tx = FanTransmitter::typical();
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    let truth = random_pose(&mut rng);
+    let targets = random_targets(&mut rng, &truth, 9);
+    let mut obs = observe(&tx, &truth, &targets, None);
+    obs.remove(3);
+    let rep = resect(&tx, &targets, &obs, &ResectionOptions::default()).unwrap();
+    assert_eq!(rep.target_sensitivity.ncols(), 27);
+    for c in 9..12 {
+        assert!(rep.target_sensitivity.column(c).amax() == 0.0);
+    }
+}
+
+#[test]
+fn gross_error_is_found_named_and_removed() {
+    let tx = FanTransmitter::typical();
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    for trial in 0..20 {
+        let truth = random_pose(&mut rng);
+        let targets = random_targets(&mut rng, &truth, 10);
+        let obs = observe(&tx, &truth, &targets, Some((&mut rng, SIGMA_THETA)));
+        // The receiver on target `bad` was knocked 5 mm off its nest after the tracker
+        // measured it: its angles belong to another point. (Sideways: a move along the
+        // line of sight changes no scan angle and is harmless.)
+        let bad = trial % 10;
+        let mut given = targets.clone();
+        let radial = given[bad].position.coords() - truth.inverse().translation;
+        let dir = Vector3::z().cross(&radial).normalize();
+        given[bad].position = Point::from_nalgebra(given[bad].position.coords() + dir * 5e-3);
+        let rep = resect(&tx, &given, &obs, &noisy_options()).unwrap();
+        assert_eq!(rep.rejected.len(), 1, "trial {trial}: {:?}", rep.rejected);
+        assert_eq!(rep.rejected[0].target, bad);
+        assert_eq!(rep.rejected[0].id, targets[bad].id);
+        assert!(rep.rejected[0].normalised_residual > rep.rejected[0].threshold);
+        assert!(rep
+            .residuals
+            .iter()
+            .filter(|r| r.target == bad)
+            .all(|r| !r.used));
+        // The pose is as good as without the bad target.
+        let e = pose_error(&truth, &rep.pose);
+        let chi2 = e.dot(&(rep.covariance.try_inverse().unwrap() * e));
+        assert!(chi2 < 30.0, "trial {trial}: chi2 {chi2}");
+        // Without rejection the bad target spoils the pose.
+        let keep = ResectionOptions {
+            reject_gross_errors: false,
+            ..noisy_options()
+        };
+        let rep2 = resect(&tx, &given, &obs, &keep).unwrap();
+        assert!(rep2.rejected.is_empty());
+        assert!(rep2.rms_residual > 10.0 * rep.rms_residual);
+    }
+}
+
+#[test]
+fn rejection_never_goes_below_six_targets() {
+    let tx = FanTransmitter::typical();
+    let mut rng = ChaCha8Rng::seed_from_u64(6);
+    let truth = random_pose(&mut rng);
+    let targets = random_targets(&mut rng, &truth, MIN_TARGETS);
+    let obs = observe(&tx, &truth, &targets, None);
+    let mut given = targets.clone();
+    given[2].position = Point::from_nalgebra(given[2].position.coords() + Vector3::x() * 5e-3);
+    let rep = resect(&tx, &given, &obs, &noisy_options()).unwrap();
+    assert!(rep.rejected.is_empty());
+}
+
+/// Mean NEES over `trials` seeded noisy resections.
+fn mean_nees(trials: usize, seed: u64, covariance: impl Fn(&wmps::calibration::ResectionReport) -> Matrix6<f64>, target_noise: bool) -> f64 {
+    let tx = FanTransmitter::typical();
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let nd = Normal::new(0.0, SIGMA_TARGET).unwrap();
+    let mut sum = 0.0;
+    for _ in 0..trials {
+        let truth = random_pose(&mut rng);
+        let targets = random_targets(&mut rng, &truth, 10);
+        let obs = observe(&tx, &truth, &targets, Some((&mut rng, SIGMA_THETA)));
+        let given: Vec<Target> = targets
+            .iter()
+            .map(|t| {
+                let mut p = *t.position.coords();
+                if target_noise {
+                    for c in 0..3 {
+                        p[c] += nd.sample(&mut rng);
+                    }
+                }
+                Target {
+                    id: t.id.clone(),
+                    position: Point::from_nalgebra(p),
+                }
+            })
+            .collect();
+        let rep = resect(&tx, &given, &obs, &noisy_options()).unwrap();
+        let e = pose_error(&truth, &rep.pose);
+        let cov = covariance(&rep);
+        sum += e.dot(&(cov.try_inverse().unwrap() * e));
+    }
+    sum / trials as f64
+}
+
+#[test]
+fn nees_is_chi_square_with_six_dof() {
+    let n = 400;
+    let band = 3.0 * (12.0 / n as f64).sqrt();
+    // Scan-angle and target noise: the total covariance.
+    let m = mean_nees(n, 7, |r| r.covariance, true);
+    eprintln!("mean NEES {m}");
+    assert!((m - 6.0).abs() < band, "mean NEES {m} outside 6 ± {band}");
+    // Scan-angle noise alone: the scan covariance.
+    let m = mean_nees(n, 8, |r| r.covariance_scan, false);
+    eprintln!("mean NEES (scan) {m}");
+    assert!((m - 6.0).abs() < band, "mean NEES (scan) {m} outside 6 ± {band}");
+}
+
+#[test]
+fn options_change_iterations_and_termination() {
+    let tx = FanTransmitter::typical();
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let truth = random_pose(&mut rng);
+    let targets = random_targets(&mut rng, &truth, 10);
+    let obs = observe(&tx, &truth, &targets, Some((&mut rng, SIGMA_THETA)));
+    let rep = resect(&tx, &targets, &obs, &noisy_options()).unwrap();
+    assert!(matches!(rep.termination, Termination::StepSmall { .. }));
+    assert!(rep.iterations >= 1 && rep.iterations < 10);
+    let one = ResectionOptions {
+        max_iterations: 1,
+        step_tolerance: 1e-300,
+        ..noisy_options()
+    };
+    let rep1 = resect(&tx, &targets, &obs, &one).unwrap();
+    assert_eq!(rep1.termination, Termination::MaxIterations { limit: 1 });
+    assert!(rep.linear_conditioning > 1e-4);
+}
+
+// ---- errors -------------------------------------------------------------------------
+
+fn clean_case(seed: u64, k: usize) -> (FanTransmitter, Vec<Target>, Vec<Observation>, Pose<H, T>) {
+    let tx = FanTransmitter::typical();
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let truth = random_pose(&mut rng);
+    let targets = random_targets(&mut rng, &truth, k);
+    let obs = observe(&tx, &truth, &targets, None);
+    (tx, targets, obs, truth)
+}
+
+#[test]
+fn too_few_targets() {
+    let (tx, targets, obs, _) = clean_case(10, 5);
+    let e = resect(&tx, &targets, &obs, &ResectionOptions::default()).unwrap_err();
+    assert_eq!(e, ResectionError::TooFewTargets { needed: 6, got: 5 });
+    assert!(e.to_string().contains("5 usable targets"));
+}
+
+#[test]
+fn too_few_observations() {
+    let (tx, targets, mut obs, _) = clean_case(11, 6);
+    obs[0].angles[1] = None;
+    let e = resect(&tx, &targets, &obs, &ResectionOptions::default()).unwrap_err();
+    assert_eq!(
+        e,
+        ResectionError::TooFewObservations {
+            needed: 12,
+            got: 11
+        }
+    );
+}
+
+#[test]
+fn coplanar_and_collinear_targets_are_degenerate() {
+    let tx = FanTransmitter::typical();
+    let truth: Pose<H, T> = Pose::new(Rotation::from_euler_zyx(0.01, 0.02, 0.5), Vector3::zeros());
+    let plane: Vec<Target> = (0..10)
+        .map(|i| {
+            let az = i as f64 * 0.6;
+            let rho = 3.0 + 0.4 * i as f64;
+            Target {
+                id: format!("Q{i}"),
+                position: Point::new(rho * az.cos(), rho * az.sin(), 0.4),
+            }
+        })
+        .collect();
+    let obs = observe(&tx, &truth, &plane, None);
+    let e = resect(&tx, &plane, &obs, &ResectionOptions::default()).unwrap_err();
+    match e {
+        ResectionError::DegenerateGeometry {
+            value, threshold, ..
+        } => assert!(value < threshold),
+        other => panic!("{other:?}"),
+    }
+    let line: Vec<Target> = (0..8)
+        .map(|i| Target {
+            id: format!("L{i}"),
+            position: Point::new(3.0 + i as f64, 1.0 + 0.5 * i as f64, 0.2 * i as f64),
+        })
+        .collect();
+    let obs = observe(&tx, &truth, &line, None);
+    let e = resect(&tx, &line, &obs, &ResectionOptions::default()).unwrap_err();
+    assert!(matches!(e, ResectionError::DegenerateGeometry { .. }), "{e:?}");
+    assert!(e.to_string().contains("degenerate"));
+}
+
+#[test]
+fn non_finite_input_names_the_target() {
+    let (tx, mut targets, obs, _) = clean_case(12, 8);
+    targets[3].position = Point::new(f64::NAN, 0.0, 0.0);
+    let e = resect(&tx, &targets, &obs, &ResectionOptions::default()).unwrap_err();
+    assert!(matches!(&e, ResectionError::NonFinite { item } if item.contains("P03")), "{e}");
+    let (tx, targets, mut obs, _) = clean_case(12, 8);
+    obs[5].angles[0] = Some(f64::INFINITY);
+    let e = resect(&tx, &targets, &obs, &ResectionOptions::default()).unwrap_err();
+    assert!(matches!(&e, ResectionError::NonFinite { item } if item.contains("P05")), "{e}");
+}
+
+#[test]
+fn target_index_out_of_range_and_duplicates() {
+    let (tx, targets, mut obs, _) = clean_case(13, 8);
+    obs[2].target = 8;
+    let e = resect(&tx, &targets, &obs, &ResectionOptions::default()).unwrap_err();
+    assert_eq!(
+        e,
+        ResectionError::TargetOutOfRange {
+            observation: 2,
+            target: 8,
+            count: 8
+        }
+    );
+    let (tx, targets, mut obs, _) = clean_case(13, 8);
+    obs[4].target = 1;
+    let e = resect(&tx, &targets, &obs, &ResectionOptions::default()).unwrap_err();
+    assert!(matches!(e, ResectionError::DuplicateTarget { first: 1, second: 4, .. }));
+}
+
+#[test]
+fn angles_outside_the_turn() {
+    for bad in [-1e-9, TAU, 7.0] {
+        let (tx, targets, mut obs, _) = clean_case(14, 8);
+        obs[6].angles[1] = Some(bad);
+        let e = resect(&tx, &targets, &obs, &ResectionOptions::default()).unwrap_err();
+        assert!(
+            matches!(&e, ResectionError::AngleOutOfRange { id, fan: 1, .. } if id == "P06"),
+            "{e:?}"
+        );
+    }
+}
+
+#[test]
+fn unreachable_target_is_an_error() {
+    let (tx, mut targets, mut obs, truth) = clean_case(15, 9);
+    // A target on the spin axis, 2 m above the transmitter: no fan ever sweeps it.
+    let above = truth.inverse().transform(&Vector3::new(0.0, 0.0, 2.0));
+    targets.push(Target {
+        id: "ZENITH".into(),
+        position: Point::from_nalgebra(above),
+    });
+    obs.push(Observation {
+        target: 9,
+        angles: [Some(1.0), Some(2.0)],
+    });
+    let e = resect(&tx, &targets, &obs, &ResectionOptions::default()).unwrap_err();
+    match &e {
+        ResectionError::Unreachable { id, source } => {
+            assert_eq!(id, "ZENITH");
+            assert!(matches!(source, SensorError::Unreachable { .. }));
+        }
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn invalid_options() {
+    let (tx, targets, obs, _) = clean_case(16, 8);
+    let cases = [
+        ResectionOptions {
+            scan_angle_sigma: 0.0,
+            ..ResectionOptions::default()
+        },
+        ResectionOptions {
+            target_sigma: -1.0,
+            ..ResectionOptions::default()
+        },
+        ResectionOptions {
+            max_iterations: 0,
+            ..ResectionOptions::default()
+        },
+        ResectionOptions {
+            step_tolerance: f64::NAN,
+            ..ResectionOptions::default()
+        },
+        ResectionOptions {
+            degeneracy_threshold: 1.5,
+            ..ResectionOptions::default()
+        },
+        ResectionOptions {
+            gross_error_threshold: 0.0,
+            ..ResectionOptions::default()
+        },
+    ];
+    for o in cases {
+        let e = resect(&tx, &targets, &obs, &o).unwrap_err();
+        assert!(matches!(e, ResectionError::InvalidOptions { .. }), "{e:?}");
+    }
+}
+
+/// A transmitter with a single fan.
+struct OneFan([FanPlane; 1]);
+impl RotaryLaserTransmitter for OneFan {
+    fn fans(&self) -> &[FanPlane] {
+        &self.0
+    }
+    fn timing(&self) -> ScanTiming {
+        ScanTiming::default()
+    }
+    fn scan_angle_sigma(&self) -> f64 {
+        SIGMA_THETA
+    }
+}
+
+#[test]
+fn a_fan_the_transmitter_lacks_is_a_sensor_error() {
+    let (tx, targets, obs, _) = clean_case(17, 8);
+    let one = OneFan([tx.fan_planes()[0]]);
+    let e = resect(&one, &targets, &obs, &ResectionOptions::default()).unwrap_err();
+    assert_eq!(
+        e,
+        ResectionError::Sensor(SensorError::NoSuchFan { fan: 1, count: 1 })
+    );
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+    #[test]
+    fn any_sane_noise_free_configuration_is_recovered(
+        roll in -0.05f64..0.05, pitch in -0.05f64..0.05, yaw in 0.0f64..TAU,
+        tx_ in -1.0f64..1.0, ty in -1.0f64..1.0, tz in -0.5f64..0.5,
+        k in 6usize..16, seed in 0u64..1000,
+    ) {
+        let tx = FanTransmitter::typical();
+        let truth: Pose<H, T> = Pose::new(Rotation::from_euler_zyx(roll, pitch, yaw), Vector3::new(tx_, ty, tz));
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let targets = random_targets(&mut rng, &truth, k);
+        let obs = observe(&tx, &truth, &targets, None);
+        let rep = resect(&tx, &targets, &obs, &ResectionOptions::default()).unwrap();
+        prop_assert!(rep.pose.rotation.angle_to(&truth.rotation) < 1e-9);
+        prop_assert!((rep.pose.translation - truth.translation).norm() < 1e-9);
+    }
+}
+
+#[test]
+#[ignore]
+fn conditioning_distribution() {
+    let tx = FanTransmitter::typical();
+    let mut rng = ChaCha8Rng::seed_from_u64(99);
+    for k in [6usize, 7, 8, 10, 14] {
+        let mut v = Vec::new();
+        for _ in 0..2000 {
+            let truth = random_pose(&mut rng);
+            let targets = random_targets(&mut rng, &truth, k);
+            let obs = observe(&tx, &truth, &targets, None);
+            let o = ResectionOptions { degeneracy_threshold: 0.0, ..ResectionOptions::default() };
+            if let Ok(r) = resect(&tx, &targets, &obs, &o) { v.push(r.linear_conditioning); }
+        }
+        v.sort_by(|a, b| a.total_cmp(b));
+        eprintln!("k={k} n={} min {:.2e} p0.1% {:.2e} p1% {:.2e} p10% {:.2e} median {:.2e}", v.len(), v[0], v[v.len()/1000], v[v.len()/100], v[v.len()/10], v[v.len()/2]);
+    }
+}
+
+#[test]
+#[ignore]
+fn noisy_minimal_sets() {
+    let tx = FanTransmitter::typical();
+    let mut rng = ChaCha8Rng::seed_from_u64(98);
+    let mut bad = Vec::new();
+    let mut errs = 0;
+    let mut n = 0;
+    for _ in 0..5000 {
+        let truth = random_pose(&mut rng);
+        let targets = random_targets(&mut rng, &truth, 6);
+        let obs = observe(&tx, &truth, &targets, Some((&mut rng, SIGMA_THETA)));
+        let o = ResectionOptions { degeneracy_threshold: 0.0, ..noisy_options() };
+        match resect(&tx, &targets, &obs, &o) {
+            Ok(r) => {
+                n += 1;
+                let e = pose_error(&truth, &r.pose);
+                let chi2 = e.dot(&(r.covariance.try_inverse().unwrap() * e));
+                if chi2 > 40.0 { bad.push((r.linear_conditioning, chi2)); }
+            }
+            Err(_) => errs += 1,
+        }
+    }
+    eprintln!("ok {n} err {errs} bad {:?}", bad);
+}
+
+/// Nearly coplanar targets (one height, measured with 25 µm noise): the linear start is
+/// weak; the solve either succeeds (the refined pose is consistent with its covariance)
+/// or says the geometry is degenerate — never blames a target.
+#[test]
+fn nearly_coplanar_targets_succeed_or_are_degenerate() {
+    let tx = FanTransmitter::typical();
+    let mut rng = ChaCha8Rng::seed_from_u64(97);
+    let nd = Normal::new(0.0, SIGMA_TARGET).unwrap();
+    let (mut ok, mut degenerate) = (0, 0);
+    for _ in 0..40 {
+        let truth = random_pose(&mut rng);
+        let mut targets = random_targets(&mut rng, &truth, 10);
+        for t in targets.iter_mut() {
+            let mut p = *t.position.coords();
+            p.z = 0.3 + nd.sample(&mut rng);
+            t.position = Point::from_nalgebra(p);
+        }
+        let obs = observe(&tx, &truth, &targets, Some((&mut rng, SIGMA_THETA)));
+        match resect(&tx, &targets, &obs, &noisy_options()) {
+            Ok(r) => {
+                let e = pose_error(&truth, &r.pose);
+                let chi2 = e.dot(&(r.covariance.try_inverse().unwrap() * e));
+                assert!(chi2 < 40.0, "chi2 {chi2}");
+                ok += 1;
+            }
+            Err(ResectionError::DegenerateGeometry { .. }) => degenerate += 1,
+            Err(e) => panic!("{e}"),
+        }
+    }
+    assert!(ok > 0 && degenerate > 0, "ok {ok}, degenerate {degenerate}");
+}
