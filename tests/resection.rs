@@ -589,7 +589,7 @@ fn nearly_coplanar_targets_succeed_or_are_degenerate() {
             Ok(r) => {
                 let e = pose_error(&truth, &r.pose);
                 let chi2 = e.dot(&(r.covariance.try_inverse().unwrap() * e));
-                assert!(chi2 < 40.0, "chi2 {chi2}");
+                assert!(chi2 < 40.0, "chi2 {chi2} rms {:.3e} ratio {:.3e} it {} {} rej {:?}", r.rms_residual, r.linear_conditioning, r.iterations, r.termination, r.rejected);
                 ok += 1;
             }
             Err(ResectionError::DegenerateGeometry { .. }) => degenerate += 1,

@@ -94,8 +94,9 @@ pub const MIN_TARGETS: usize = 6;
 
 /// Below this conditioning of the linear start (see
 /// [`ResectionReport::linear_conditioning`]) a start that leaves a target out of its
-/// fan's reach is reported as [`ResectionError::DegenerateGeometry`] rather than
-/// [`ResectionError::Unreachable`]: in simulation, well-spread sets of eight or more
+/// fan's reach, or from which the refinement does not converge, is reported as
+/// [`ResectionError::DegenerateGeometry`] rather than as [`ResectionError::Unreachable`]
+/// or a non-converged report: in simulation, well-spread sets of eight or more
 /// targets stay above 6e-4, while nearly coplanar sets fall to the 1e-6 level.
 pub const WEAK_CONDITIONING: f64 = 1e-4;
 
@@ -898,6 +899,15 @@ pub fn resect(
         let start = rejected.is_empty().then_some(ratio);
         let (r1, t1, normal, it, term) = problem.refine(&obs, r_ht, t, options, start)?;
         total_iterations += it;
+        if let (Some(c), false) = (start, term.converged()) {
+            if c < WEAK_CONDITIONING {
+                return Err(ResectionError::DegenerateGeometry {
+                    quantity: "relative second-smallest singular value of the linear system (the refinement from its start did not converge)",
+                    value: c,
+                    threshold: WEAK_CONDITIONING,
+                });
+            }
+        }
         r_ht = r1;
         t = t1;
         if !options.reject_gross_errors || obs.len() <= MIN_TARGETS {
