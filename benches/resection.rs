@@ -1,1 +1,69 @@
-fn main() {}
+//! Benchmarks of space resection (10 targets: linear start + refinement) and of receiver
+//! positioning (one receiver, 4 transmitters).
+//!
+//! `cargo bench --bench resection`
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use nalgebra::Vector3;
+use std::hint::black_box;
+use wmps::calibration::{resect, Observation, ResectionOptions, Target};
+use wmps::frames::{Point, Pose, Rotation, H, T};
+use wmps::sensors::{FanTransmitter, RotaryLaserTransmitter, ARCSEC};
+
+/// Ten targets at 3–8 m around a slightly tilted transmitter, with small deterministic
+/// angle errors (≈ 1″).
+fn resection_problem() -> (FanTransmitter, Vec<Target>, Vec<Observation>) {
+    let tx = FanTransmitter::typical();
+    let truth: Pose<H, T> = Pose::new(
+        Rotation::from_euler_zyx(0.012, -0.02, 1.1),
+        Vector3::new(0.2, -0.3, 0.1),
+    );
+    let targets: Vec<Target> = (0..10)
+        .map(|i| {
+            let az = i as f64 * 0.63 + 0.1;
+            let rho = 3.0 + 0.5 * i as f64;
+            let z = ((i * 7) % 5) as f64 * 0.5 - 1.0;
+            Target {
+                id: format!("P{i:02}"),
+                position: Point::new(rho * az.cos(), rho * az.sin(), z),
+            }
+        })
+        .collect();
+    let obs = targets
+        .iter()
+        .enumerate()
+        .map(|(k, t)| {
+            let p = truth.transform(t.position.coords());
+            let e = |m: usize| ((k * 2 + m) as f64 * 1.7).sin() * ARCSEC;
+            Observation {
+                target: k,
+                angles: [
+                    tx.scan_angle(0, &p).ok().map(|a| a + e(0)),
+                    tx.scan_angle(1, &p).ok().map(|a| a + e(1)),
+                ],
+            }
+        })
+        .collect();
+    (tx, targets, obs)
+}
+
+fn bench_resection(c: &mut Criterion) {
+    let (tx, targets, obs) = resection_problem();
+    let opts = ResectionOptions {
+        target_sigma: 25e-6,
+        ..ResectionOptions::default()
+    };
+    c.bench_function("resection 10 targets", |b| {
+        b.iter(|| resect(black_box(&tx), black_box(&targets), black_box(&obs), &opts).unwrap())
+    });
+    let fixed = ResectionOptions {
+        reject_gross_errors: false,
+        ..opts
+    };
+    c.bench_function("resection 10 targets, no gross-error test", |b| {
+        b.iter(|| resect(black_box(&tx), black_box(&targets), black_box(&obs), &fixed).unwrap())
+    });
+}
+
+criterion_group!(benches, bench_resection);
+criterion_main!(benches);

@@ -83,7 +83,12 @@ use super::data::{Observation, Target};
 use crate::frames::{Pose, Rotation, H, T};
 use crate::sensors::{FanPlane, RotaryLaserTransmitter, SensorError};
 use crate::termination::Termination;
-use nalgebra::{DMatrix, Matrix2, Matrix2x6, Matrix3, Matrix6, Matrix6x3, Vector2, Vector3, Vector6};
+use nalgebra::{
+    DMatrix, Matrix2, Matrix2x6, Matrix3, Matrix6, Matrix6x3, SMatrix, SVector, Vector2, Vector3,
+    Vector6,
+};
+
+type Matrix9 = SMatrix<f64, 9, 9>;
 use std::f64::consts::{PI, TAU};
 use thiserror::Error;
 
@@ -367,10 +372,10 @@ struct Obs {
     target: usize,
     /// `p_H`.
     p: Vector3<f64>,
-    /// Observed angle of each fan (0 where absent).
-    theta: [f64; 2],
     /// Which fans were seen.
     seen: [bool; 2],
+    /// `(cos θ, sin θ)` of each observed angle.
+    cs: [(f64, f64); 2],
 }
 
 /// The normal equations at one pose.
@@ -382,7 +387,8 @@ struct Normal {
 }
 
 /// Wraps an angle to (−π, π].
-pub(crate) fn wrap_angle(x: f64) -> f64 {
+#[cfg(test)]
+fn wrap_angle(x: f64) -> f64 {
     let y = x.rem_euclid(TAU);
     if y > PI {
         y - TAU
@@ -391,15 +397,100 @@ pub(crate) fn wrap_angle(x: f64) -> f64 {
     }
 }
 
-/// Model angle, its gradient `∂θ/∂p_T` (in T) for fan `m` at `p_T`.
-#[inline]
-fn angle_and_gradient(
-    fan: &FanPlane,
-    m: usize,
-    p_t: &Vector3<f64>,
-) -> Result<(f64, Vector3<f64>), SensorError> {
-    let th = fan.scan_angle_indexed(m, p_t)?;
-    Ok((th, fan.scan_angle_gradient(th, p_t)))
+/// A fan with the constants of its scan-angle formula cached, so that the inner loop
+/// needs no trigonometric call but one `atan2` per residual.
+///
+/// With `n = (s cos μ, s sin μ, c)`, `p = (ρ cos ϕ, ρ sin ϕ, z)` and
+/// `κ = −(c z + d)/(s ρ)`, the scan angle is `θ = (ϕ − μ) − sign · acos κ`
+/// ([`FanPlane::scan_angle`]); its cosine and sine follow by the angle-difference
+/// formulas from `cos ϕ = x/ρ`, `cos(acos κ) = κ`, `sin(acos κ) = √(1 − κ²)`. The gradient
+/// is [`FanPlane::scan_angle_gradient`], `∂θ/∂p = −a / ((e_z × a) · p)` with
+/// `a = Rz(θ) n` (the denominator `s ρ sin(ϕ − θ − μ)` rewritten).
+#[derive(Debug, Clone, Copy)]
+struct Fan<'a> {
+    plane: &'a FanPlane,
+    n: Vector3<f64>,
+    d: f64,
+    s: f64,
+    cmu: f64,
+    smu: f64,
+    sign: f64,
+}
+
+impl<'a> Fan<'a> {
+    fn new(plane: &'a FanPlane) -> Self {
+        let n = *plane.normal();
+        let s = (n.x * n.x + n.y * n.y).sqrt();
+        let f = plane.fan();
+        let sign = if f.y * n.x - f.x * n.y >= 0.0 { 1.0 } else { -1.0 };
+        Self {
+            plane,
+            n,
+            d: plane.offset(),
+            s,
+            cmu: n.x / s,
+            smu: n.y / s,
+            sign,
+        }
+    }
+
+    /// `(cos θ, sin θ)` of the scan angle at which the fan sweeps `p` (in T), or `None`
+    /// where it never does.
+    #[inline]
+    fn sweep(&self, p: &Vector3<f64>) -> Option<(f64, f64)> {
+        let rho = (p.x * p.x + p.y * p.y).sqrt();
+        if !(rho > 0.0) {
+            return None;
+        }
+        let kappa = -(self.n.z * p.z + self.d) / (self.s * rho);
+        if !(kappa.abs() < 1.0) {
+            return None;
+        }
+        let (cphi, sphi) = (p.x / rho, p.y / rho);
+        let ca = cphi * self.cmu + sphi * self.smu;
+        let sa = sphi * self.cmu - cphi * self.smu;
+        let sb = self.sign * (1.0 - kappa * kappa).sqrt();
+        Some((ca * kappa + sa * sb, sa * kappa - ca * sb))
+    }
+
+    /// The error the sensor model gives for a point [`sweep`](Self::sweep) refused.
+    #[cold]
+    fn sweep_error(&self, m: usize, p: &Vector3<f64>) -> SensorError {
+        self.plane
+            .scan_angle_indexed(m, p)
+            .err()
+            .unwrap_or(SensorError::Unreachable {
+                fan: m,
+                x: p.x,
+                y: p.y,
+                z: p.z,
+                reason: "at the edge of the fan's reach",
+            })
+    }
+
+    /// The normal `Rz(θ) n` from `(cos θ, sin θ)`.
+    #[inline]
+    fn normal_at(&self, (c, s): (f64, f64)) -> Vector3<f64> {
+        Vector3::new(
+            c * self.n.x - s * self.n.y,
+            s * self.n.x + c * self.n.y,
+            self.n.z,
+        )
+    }
+
+    /// `∂θ/∂p` at the scan angle `(cos θ, sin θ)` that sweeps `p`.
+    #[inline]
+    fn gradient(&self, cs: (f64, f64), p: &Vector3<f64>) -> Vector3<f64> {
+        let a = self.normal_at(cs);
+        -a / (a.x * p.y - a.y * p.x)
+    }
+}
+
+type Fans<'a> = [Option<Fan<'a>>; 2];
+
+fn fans_of(transmitter: &dyn RotaryLaserTransmitter) -> Fans<'_> {
+    let f = transmitter.fans();
+    [f.first().map(Fan::new), f.get(1).map(Fan::new)]
 }
 
 /// Per target: the 2×6 Jacobian `∂θ̂/∂(δ, ε)`, the 2×3 `∂θ̂/∂p_H`, residuals, and the
@@ -410,11 +501,10 @@ struct TargetTerms {
     r: Vector2<f64>,
     w: Matrix2<f64>,
     c: Matrix2<f64>,
-    theta_hat: [f64; 2],
 }
 
 fn target_terms(
-    fans: &[Option<&FanPlane>; 2],
+    fans: &Fans<'_>,
     r_ht: &Matrix3<f64>,
     t: &Vector3<f64>,
     o: &Obs,
@@ -427,15 +517,18 @@ fn target_terms(
     let mut jp = nalgebra::Matrix2x3::zeros();
     let mut r = Vector2::zeros();
     let mut g = [Vector3::zeros(); 2];
-    let mut theta_hat = [0.0; 2];
     for m in 0..2 {
         if !o.seen[m] {
             continue;
         }
-        let Some(fan) = fans[m] else { continue };
-        let (th, gm) = angle_and_gradient(fan, m, &p_t)?;
-        theta_hat[m] = th;
-        r[m] = wrap_angle(o.theta[m] - th);
+        let Some(fan) = &fans[m] else { continue };
+        let Some((c, s)) = fan.sweep(&p_t) else {
+            return Err(fan.sweep_error(m, &p_t));
+        };
+        // wrap(θ_obs − θ̂) = atan2(sin, cos) of the difference, in (−π, π].
+        let (co, so) = o.cs[m];
+        r[m] = (so * c - co * s).atan2(co * c + so * s);
+        let gm = fan.gradient((c, s), &p_t);
         // ∂θ/∂δ = gᵀ(−[q]×) = (q × g)ᵀ ; ∂θ/∂ε = gᵀ ; ∂θ/∂p_H = gᵀ R.
         let qg = q.cross(&gm);
         j[(m, 0)] = qg.x;
@@ -473,19 +566,12 @@ fn target_terms(
             }
         }
     }
-    Ok(TargetTerms {
-        j,
-        jp,
-        r,
-        w,
-        c,
-        theta_hat,
-    })
+    Ok(TargetTerms { j, jp, r, w, c })
 }
 
 struct Problem<'a> {
     targets: &'a [Target],
-    fans: [Option<&'a FanPlane>; 2],
+    fans: Fans<'a>,
     var_theta: f64,
     var_p: f64,
 }
@@ -521,7 +607,7 @@ impl Problem<'_> {
     }
 
     /// The homogeneous linear start (see the module docs). Returns the pose and the
-    /// relative second-smallest singular value.
+    /// conditioning `κ` of the reduced system.
     fn linear_start(
         &self,
         obs: &[Obs],
@@ -531,76 +617,89 @@ impl Problem<'_> {
         let c = obs.iter().fold(Vector3::zeros(), |a, o| a + o.p) / nt;
         let s = (obs.iter().map(|o| (o.p - c).norm_squared()).sum::<f64>() / nt).sqrt();
         let s = if s > 0.0 { s } else { 1.0 };
-        let rows: usize = obs
-            .iter()
-            .map(|o| o.seen.iter().filter(|&&x| x).count())
-            .sum();
-        // The offset column is tiny (d/s ~ 1e-3) and would make a second near-null
-        // direction; its scale is free in the homogeneous system, so it is brought to
-        // the rms norm of the other columns (dropped when every d is exactly zero).
-        let dnorm = obs
-            .iter()
-            .flat_map(|o| (0..2).filter(move |&m| o.seen[m]))
-            .filter_map(|m| self.fans[m].map(|f| (f.offset() / s).powi(2)))
-            .sum::<f64>()
-            .sqrt();
-        let ncols = if dnorm > 0.0 { 13 } else { 12 };
-        let mut a = faer::Mat::<f64>::zeros(rows, ncols);
-        let mut i = 0;
+        // Gram matrix G = AᵀA of the 13 columns [a ⊗ p', a, d/s].
+        let mut g = SMatrix::<f64, 13, 13>::zeros();
+        let mut any_offset = false;
         for o in obs {
             let pp = (o.p - c) / s;
             for m in 0..2 {
                 if !o.seen[m] {
                     continue;
                 }
-                let Some(fan) = self.fans[m] else { continue };
-                let an = fan.normal_at(o.theta[m]);
+                let Some(fan) = &self.fans[m] else { continue };
+                let an = fan.normal_at(o.cs[m]);
+                let mut row = SVector::<f64, 13>::zeros();
                 for r in 0..3 {
                     for col in 0..3 {
-                        a[(i, 3 * r + col)] = an[r] * pp[col];
+                        row[3 * r + col] = an[r] * pp[col];
                     }
-                    a[(i, 9 + r)] = an[r];
+                    row[9 + r] = an[r];
                 }
-                if ncols == 13 {
-                    a[(i, 12)] = fan.offset() / s;
-                }
-                i += 1;
+                row[12] = fan.d / s;
+                any_offset |= fan.d != 0.0;
+                g.ger(1.0, &row, &row, 1.0);
             }
         }
-        if ncols == 13 {
-            let others = (0..12)
-                .map(|j| a.col(j).squared_norm_l2())
-                .sum::<f64>()
-                / 12.0;
-            let kappa = others.sqrt() / dnorm;
-            for r in 0..rows {
-                a[(r, 12)] *= kappa;
+        let degenerate = |value: f64| ResectionError::DegenerateGeometry {
+            quantity: "conditioning of the linear system (relative second-smallest singular value after eliminating t)",
+            value,
+            threshold,
+        };
+        // Eliminate (t', w) — or t' alone when every offset is zero — by the Schur
+        // complement: M = G_rr − G_rt G_tt⁻¹ G_tr, whose null vector is vec R.
+        let g_rr: Matrix9 = g.fixed_view::<9, 9>(0, 0).into_owned();
+        let m_red: Matrix9 = if any_offset {
+            let g_tt = g.fixed_view::<4, 4>(9, 9).into_owned();
+            let g_tr = g.fixed_view::<4, 9>(9, 0).into_owned();
+            let ch = g_tt.cholesky().ok_or_else(|| degenerate(0.0))?;
+            g_rr - g_tr.transpose() * ch.solve(&g_tr)
+        } else {
+            let g_tt = g.fixed_view::<3, 3>(9, 9).into_owned();
+            let g_tr = g.fixed_view::<3, 9>(9, 0).into_owned();
+            let ch = g_tt.cholesky().ok_or_else(|| degenerate(0.0))?;
+            g_rr - g_tr.transpose() * ch.solve(&g_tr)
+        };
+        let m_red = (m_red + m_red.transpose()) * 0.5;
+        let trace = m_red.trace();
+        if !(trace > 0.0) || !trace.is_finite() {
+            return Err(degenerate(0.0));
+        }
+        // Smallest eigenvector by shifted inverse iteration; the second-smallest
+        // eigenvalue by inverse iteration deflated against it (a Rayleigh quotient, an
+        // upper bound that converges fast).
+        let shifted = m_red + Matrix9::identity() * (1e-13 * trace);
+        let ch = shifted.cholesky().ok_or_else(|| degenerate(0.0))?;
+        let mut x = SVector::<f64, 9>::from_fn(|i, _| 1.0 + 0.1 * i as f64);
+        for _ in 0..4 {
+            x = ch.solve(&x);
+            x /= x.norm();
+        }
+        let mut y = SVector::<f64, 9>::from_fn(|i, _| if i % 2 == 0 { 1.0 } else { -0.7 });
+        for _ in 0..5 {
+            y -= x * x.dot(&y);
+            y /= y.norm();
+            y = ch.solve(&y);
+            y -= x * x.dot(&y);
+            y /= y.norm();
+        }
+        let mut lambda1 = y.dot(&(m_red * y)).max(0.0);
+        let mut ratio = (lambda1 / trace).sqrt();
+        if !(ratio >= 10.0 * threshold) {
+            // Near or below the threshold: the exact eigenvalues (faer).
+            if let Some(ev) = symmetric_eigenvalues(&m_red) {
+                lambda1 = ev[1].max(0.0);
+                ratio = (lambda1 / trace).sqrt();
             }
         }
-        let (sv, v) = svd_right(&a).ok_or(ResectionError::DegenerateGeometry {
-            quantity: "linear-start SVD convergence",
-            value: 0.0,
-            threshold: 0.0,
-        })?;
-        let ratio = if sv[0] > 0.0 { sv[ncols - 2] / sv[0] } else { 0.0 };
         if !(ratio >= threshold) || !ratio.is_finite() {
-            return Err(ResectionError::DegenerateGeometry {
-                quantity: "relative second-smallest singular value of the linear system",
-                value: ratio,
-                threshold,
-            });
+            return Err(degenerate(ratio));
         }
-        let mut mm = Matrix3::from_fn(|r, col| v[3 * r + col]);
+        let mut mm = Matrix3::new(x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7], x[8]);
         if mm.determinant() < 0.0 {
             mm = -mm;
         }
-        let rot = Rotation::<H, T>::nearest(&mm, "linear-start rotation").map_err(|_| {
-            ResectionError::DegenerateGeometry {
-                quantity: "rank of the linear-start rotation block",
-                value: ratio,
-                threshold,
-            }
-        })?;
+        let rot = Rotation::<H, T>::nearest(&mm, "linear-start rotation")
+            .map_err(|_| degenerate(ratio))?;
         let r_ht = *rot.matrix();
         let t = self.solve_translation(obs, &r_ht, ratio, threshold)?;
         Ok((r_ht, t, ratio))
@@ -622,10 +721,10 @@ impl Problem<'_> {
                 if !o.seen[m] {
                     continue;
                 }
-                let Some(fan) = self.fans[m] else { continue };
-                let an = fan.normal_at(o.theta[m]);
+                let Some(fan) = &self.fans[m] else { continue };
+                let an = fan.normal_at(o.cs[m]);
                 ata += an * an.transpose();
-                atb -= an * (fan.offset() + an.dot(&q));
+                atb -= an * (fan.d + an.dot(&q));
             }
         }
         ata.cholesky()
@@ -737,37 +836,10 @@ impl Problem<'_> {
     }
 }
 
-/// Singular values (nonincreasing) and the right singular vector of the smallest, of
-/// an `m × n` matrix (`m ≥ n − 1`), by faer.
-fn svd_right(a: &faer::Mat<f64>) -> Option<(Vec<f64>, Vec<f64>)> {
-    use faer::dyn_stack::{MemBuffer, MemStack};
-    use faer::linalg::svd::{svd, svd_scratch, ComputeSvdVectors};
-    let (m, n) = (a.nrows(), a.ncols());
-    let k = m.min(n);
-    let mut s = faer::diag::Diag::<f64>::zeros(k);
-    let mut v = faer::Mat::<f64>::zeros(n, n);
-    let req = svd_scratch::<f64>(
-        m,
-        n,
-        ComputeSvdVectors::No,
-        ComputeSvdVectors::Full,
-        faer::Par::Seq,
-        Default::default(),
-    );
-    let mut buf = MemBuffer::new(req);
-    svd(
-        a.as_ref(),
-        s.as_mut(),
-        None,
-        Some(v.as_mut()),
-        faer::Par::Seq,
-        MemStack::new(&mut buf),
-        Default::default(),
-    )
-    .ok()?;
-    let sv = (0..k).map(|i| s.column_vector()[i]).collect();
-    let vec = (0..n).map(|i| v[(i, n - 1)]).collect();
-    Some((sv, vec))
+/// The eigenvalues (nondecreasing) of a symmetric 9×9 matrix, by faer.
+fn symmetric_eigenvalues(m: &Matrix9) -> Option<Vec<f64>> {
+    let a = faer::Mat::<f64>::from_fn(9, 9, |i, j| m[(i, j)]);
+    a.self_adjoint_eigenvalues(faer::Side::Lower).ok()
 }
 
 /// Validates the input and builds the usable observations.
@@ -796,8 +868,8 @@ fn collect(
             });
         }
         first_seen[k] = Some(i);
-        let mut theta = [0.0; 2];
         let mut seen = [false; 2];
+        let mut cs = [(1.0, 0.0); 2];
         for m in 0..2 {
             if let Some(a) = ob.angles[m] {
                 if !a.is_finite() {
@@ -813,8 +885,9 @@ fn collect(
                     });
                 }
                 transmitter.fan(m)?;
-                theta[m] = a;
                 seen[m] = true;
+                let (sn, cn) = a.sin_cos();
+                cs[m] = (cn, sn);
             }
         }
         if !(seen[0] || seen[1]) {
@@ -829,8 +902,8 @@ fn collect(
             index: i,
             target: k,
             p: *tg.position.coords(),
-            theta,
             seen,
+            cs,
         });
     }
     Ok(out)
@@ -883,10 +956,9 @@ pub fn resect(
             got: n_angles,
         });
     }
-    let fans_all = transmitter.fans();
     let problem = Problem {
         targets,
-        fans: [fans_all.first(), fans_all.get(1)],
+        fans: fans_of(transmitter),
         var_theta: options.scan_angle_sigma.powi(2),
         var_p: options.target_sigma.powi(2),
     };
@@ -1015,15 +1087,14 @@ fn push_residuals(
         if !o.seen[m] {
             continue;
         }
-        let Some(fan) = problem.fans[m] else { continue };
-        let _ = tt.theta_hat[m];
+        let Some(fan) = &problem.fans[m] else { continue };
         out.push(ObservationResidual {
             observation: o.index,
             target: o.target,
             id: problem.targets[o.target].id.clone(),
             fan: m,
             angle: tt.r[m],
-            distance: fan.plane_residual(o.theta[m], &p_t),
+            distance: fan.normal_at(o.cs[m]).dot(&p_t) + fan.d,
             normalised: tt.r[m] / tt.c[(m, m)].sqrt(),
             used,
         });
@@ -1182,14 +1253,50 @@ mod tests {
     }
 
     #[test]
+    fn cached_fan_matches_the_sensor_model() {
+        let tx = FanTransmitter::typical();
+        let fans = fans_of(&tx);
+        for (k, p) in [
+            Vector3::new(2.0, -3.0, 0.7),
+            Vector3::new(-5.0, 1.0, -1.3),
+            Vector3::new(0.3, 6.0, 2.0),
+            Vector3::new(-2.0, -2.0, 0.0),
+        ]
+        .iter()
+        .enumerate()
+        {
+            for m in 0..2 {
+                let plane = &tx.fan_planes()[m];
+                let fan = fans[m].unwrap();
+                let th = plane.scan_angle(p).unwrap();
+                let (c, s) = fan.sweep(p).unwrap();
+                assert_relative_eq!(c, th.cos(), epsilon = 1e-14);
+                assert_relative_eq!(s, th.sin(), epsilon = 1e-14);
+                assert_relative_eq!(
+                    fan.gradient((c, s), p),
+                    plane.scan_angle_gradient(th, p),
+                    max_relative = 1e-12
+                );
+                assert_relative_eq!(fan.normal_at((c, s)), plane.normal_at(th), epsilon = 1e-15);
+                let _ = k;
+            }
+        }
+        let above = Vector3::new(0.0, 0.0, 1.0);
+        assert!(fans[0].unwrap().sweep(&above).is_none());
+        assert!(matches!(
+            fans[0].unwrap().sweep_error(0, &above),
+            SensorError::Unreachable { fan: 0, .. }
+        ));
+    }
+
+    #[test]
     fn linear_start_is_exact_without_noise() {
         let truth = truth();
         let (tx, targets, obs) = scene(&truth);
         let o = collect(&tx, &targets, &obs).unwrap();
-        let fans = tx.fans();
         let p = Problem {
             targets: &targets,
-            fans: [fans.first(), fans.get(1)],
+            fans: fans_of(&tx),
             var_theta: 1e-12,
             var_p: 0.0,
         };
@@ -1204,8 +1311,7 @@ mod tests {
         let truth = truth();
         let (tx, targets, obs) = scene(&truth);
         let o = collect(&tx, &targets, &obs).unwrap();
-        let fans = tx.fans();
-        let fans = [fans.first(), fans.get(1)];
+        let fans = fans_of(&tx);
         let r = *truth.rotation.matrix();
         let t = truth.translation;
         let h = 1e-6;
@@ -1223,7 +1329,7 @@ mod tests {
                 let b = eval(&-d);
                 for m in 0..2 {
                     if ob.seen[m] {
-                        let fd = wrap_angle(a.theta_hat[m] - b.theta_hat[m]) / (2.0 * h);
+                        let fd = wrap_angle(b.r[m] - a.r[m]) / (2.0 * h);
                         assert_relative_eq!(fd, tt.j[(m, k)], epsilon = 1e-6, max_relative = 1e-6);
                     }
                 }
@@ -1236,7 +1342,7 @@ mod tests {
                 let b = target_terms(&fans, &r, &t, &ob2, 1e-12, 0.0).unwrap();
                 for m in 0..2 {
                     if ob.seen[m] {
-                        let fd = wrap_angle(a.theta_hat[m] - b.theta_hat[m]) / (2.0 * h);
+                        let fd = wrap_angle(b.r[m] - a.r[m]) / (2.0 * h);
                         assert_relative_eq!(fd, tt.jp[(m, k)], epsilon = 1e-6, max_relative = 1e-6);
                     }
                 }
@@ -1257,5 +1363,61 @@ mod tests {
         let tgt = s * s.transpose() * opts.target_sigma.powi(2);
         let sum = rep.covariance_scan + Matrix6::from_fn(|i, j| tgt[(i, j)]);
         assert_relative_eq!(sum, rep.covariance, max_relative = 1e-6, epsilon = 1e-20);
+    }
+}
+#[cfg(test)]
+mod timing {
+    use super::*;
+    #[test]
+    #[ignore]
+    fn stage_timing() {
+        let truth = Pose::<H, T>::new(Rotation::from_euler_zyx(0.02, -0.015, 2.1), Vector3::new(0.3, -0.1, -0.2));
+        let tx = crate::sensors::FanTransmitter::typical();
+        let targets: Vec<Target> = (0..10).map(|i| { let az = i as f64 * 0.63 + 0.1; let rho = 3.0 + 0.5 * i as f64; let z = ((i * 7) % 5) as f64 * 0.5 - 1.0; Target { id: format!("P{i}"), position: crate::frames::Point::new(rho * az.cos(), rho * az.sin(), z) } }).collect();
+        let obs: Vec<Observation> = targets.iter().enumerate().map(|(k, t)| { let p = truth.transform(t.position.coords()); Observation { target: k, angles: [tx.scan_angle(0, &p).ok(), tx.scan_angle(1, &p).ok()] } }).collect();
+        let o = collect(&tx, &targets, &obs).unwrap();
+        let p = Problem { targets: &targets, fans: fans_of(&tx), var_theta: 1e-11, var_p: 1e-10 };
+        let n = 20000;
+        let t0 = std::time::Instant::now();
+        for _ in 0..n { std::hint::black_box(p.linear_start(std::hint::black_box(&o), 1e-6).unwrap()); }
+        eprintln!("linear start {:?}", t0.elapsed() / n);
+        let (r, t, _) = p.linear_start(&o, 1e-6).unwrap();
+        let t0 = std::time::Instant::now();
+        for _ in 0..n { std::hint::black_box(p.normal(std::hint::black_box(&o), &r, &t).unwrap()); }
+        eprintln!("normal {:?}", t0.elapsed() / n);
+        let t0 = std::time::Instant::now();
+        for _ in 0..n { std::hint::black_box(collect(&tx, &targets, &obs).unwrap()); }
+        eprintln!("collect {:?}", t0.elapsed() / n);
+        let opts = ResectionOptions::default();
+        let t0 = std::time::Instant::now();
+        for _ in 0..n { std::hint::black_box(p.refine(&o, r, t, &opts, None).unwrap()); }
+        eprintln!("refine {:?}", t0.elapsed() / n);
+        let (_, _, nm, it, _) = p.refine(&o, r, t, &opts, None).unwrap();
+        eprintln!("iterations {it}");
+        let t0 = std::time::Instant::now();
+        for _ in 0..n { std::hint::black_box(worst_target(&p, &o, &r, &t, &nm, &opts).unwrap()); }
+        eprintln!("worst {:?}", t0.elapsed() / n);
+    }
+}
+#[cfg(test)]
+mod timing2 {
+    #[test]
+    #[ignore]
+    fn evd_timing() {
+        for n in [9usize, 13] {
+            let a = faer::Mat::<f64>::from_fn(20, n, |i, j| ((i * 7 + j * 3) as f64).sin());
+            let g = a.transpose() * &a;
+            let k = 20000;
+            let t0 = std::time::Instant::now();
+            for _ in 0..k { std::hint::black_box(std::hint::black_box(&g).self_adjoint_eigen(faer::Side::Lower).unwrap()); }
+            eprintln!("evd {n}: {:?}", t0.elapsed() / k as u32);
+            let t0 = std::time::Instant::now();
+            for _ in 0..k { std::hint::black_box(std::hint::black_box(&a).thin_svd().unwrap()); }
+            eprintln!("thin svd 20x{n}: {:?}", t0.elapsed() / k as u32);
+            let m = nalgebra::DMatrix::<f64>::from_fn(n, n, |i, j| g[(i, j)]);
+            let t0 = std::time::Instant::now();
+            for _ in 0..k { std::hint::black_box(nalgebra::SymmetricEigen::new(std::hint::black_box(m.clone()))); }
+            eprintln!("nalgebra evd {n}: {:?}", t0.elapsed() / k as u32);
+        }
     }
 }
