@@ -1,1 +1,520 @@
-//! Receiver positioning from several transmitters (the calculation engine). To be written.
+//! Receiver positioning from several transmitters of known pose: the calculation engine
+//! of a wMPS network (MODEL.md, "Rotary-laser transmitter"; paper eq. 6).
+//!
+//! A receiver at `p_H` is swept by fan `m` of transmitter `j` (pose `p_T = R_j p_H +
+//! t_j`) at the scan angle `θ_jm`. The plane of that fan at that angle, seen in H, is
+//!
+//! ```text
+//! n_H · p_H + e = 0,   n_H = R_jᵀ Rz(θ_jm) n_m,   e = (Rz(θ_jm) n_m) · t_j + d_m
+//! ```
+//!
+//! (paper eq. 6 carried from T to H). [`locate`] intersects these planes by linear
+//! least squares (three or more planes from two or more transmitters), then refines
+//! the position by maximum likelihood: Gauss–Newton on the three coordinates,
+//! minimising `Σ (θ_jm − θ̂_jm(p_H))² / σ_j²` with the angle residuals wrapped to
+//! (−π, π] and the analytic gradient `∂θ̂/∂p_H = R_jᵀ ∂θ/∂p_T`
+//! ([`FanPlane::scan_angle_gradient`](crate::sensors::FanPlane::scan_angle_gradient)).
+//! The report carries the 3×3 covariance `(JᵀWJ)⁻¹` (scan-angle noise; the
+//! transmitters' poses are taken as exact).
+//!
+//! ```
+//! use wmps::frames::{Pose, Rotation, H, T};
+//! use wmps::positioning::{locate, PositioningOptions, Sighting};
+//! use wmps::sensors::{FanTransmitter, RotaryLaserTransmitter};
+//! let tx = FanTransmitter::typical();
+//! let poses: Vec<Pose<H, T>> = [(0.0, 0.0, 0.3), (6.0, 0.0, 2.0), (0.0, 6.0, -1.5)]
+//!     .iter()
+//!     .map(|&(x, y, yaw)| {
+//!         let r: Rotation<H, T> = Rotation::from_euler_zyx(0.0, 0.0, yaw);
+//!         Pose::new(r, -(r.matrix() * nalgebra::Vector3::new(x, y, 0.0)))
+//!     })
+//!     .collect();
+//! let receiver = nalgebra::Vector3::new(2.5, 3.0, 0.8);
+//! let sightings: Vec<Sighting> = poses
+//!     .iter()
+//!     .map(|pose| {
+//!         let p_t = pose.transform(&receiver);
+//!         Sighting {
+//!             transmitter: &tx,
+//!             pose: *pose,
+//!             angles: [tx.scan_angle(0, &p_t).ok(), tx.scan_angle(1, &p_t).ok()],
+//!         }
+//!     })
+//!     .collect();
+//! let report = locate(&sightings, &PositioningOptions::default())?;
+//! assert!((report.position.coords() - receiver).norm() < 1e-9);
+//! # Ok::<(), wmps::positioning::PositioningError>(())
+//! ```
+
+use crate::calibration::resection::Fan;
+use crate::frames::{Point, Pose, H, T};
+use crate::sensors::{RotaryLaserTransmitter, SensorError};
+use crate::termination::Termination;
+use nalgebra::{Matrix3, Vector3};
+use std::f64::consts::TAU;
+use thiserror::Error;
+
+/// The fewest transmitters: the planes of one transmitter all pass (nearly) through
+/// its centre, so they cannot fix a point along the line to it.
+pub const MIN_TRANSMITTERS: usize = 2;
+
+/// The fewest planes: three coordinates.
+pub const MIN_PLANES: usize = 3;
+
+/// Errors of positioning: the solve could not run. Each names the item and the reason.
+#[derive(Debug, Clone, PartialEq, Error)]
+#[non_exhaustive]
+pub enum PositioningError {
+    /// Fewer transmitters with at least one angle than needed.
+    #[error("positioning: {got} transmitters saw the receiver, at least {needed} needed")]
+    TooFewTransmitters {
+        /// Needed ([`MIN_TRANSMITTERS`]).
+        needed: usize,
+        /// Given.
+        got: usize,
+    },
+    /// Fewer planes (scan angles) than needed.
+    #[error("positioning: {got} swept planes, at least {needed} needed")]
+    TooFewPlanes {
+        /// Needed ([`MIN_PLANES`]).
+        needed: usize,
+        /// Given.
+        got: usize,
+    },
+    /// The planes are nearly parallel: they do not fix the point.
+    #[error("positioning: the swept planes are nearly parallel (condition number {condition:.3e} exceeds {threshold:.1e})")]
+    NearParallelPlanes {
+        /// The condition number of the stacked plane normals, `√(λ_max / λ_min)` of
+        /// `Σ n nᵀ`.
+        condition: f64,
+        /// The threshold ([`PositioningOptions::max_condition`]).
+        threshold: f64,
+    },
+    /// A value is NaN or infinite.
+    #[error("positioning: {item} is not a finite number")]
+    NonFinite {
+        /// What (e.g. "scan angle of fan 1 of transmitter 2").
+        item: String,
+    },
+    /// A scan angle outside `[0, 2π)`.
+    #[error("positioning: transmitter {transmitter}, fan {fan}: scan angle {angle} rad is outside [0, 2π)")]
+    AngleOutOfRange {
+        /// Index of the sighting.
+        transmitter: usize,
+        /// The fan (0-based).
+        fan: usize,
+        /// The angle.
+        angle: f64,
+    },
+    /// At an iterate a fan cannot reach the receiver, or the transmitter lacks a fan.
+    #[error("positioning: transmitter {transmitter}: {source}")]
+    Sensor {
+        /// Index of the sighting.
+        transmitter: usize,
+        /// The sensor model's error.
+        #[source]
+        source: SensorError,
+    },
+    /// An option that cannot be used.
+    #[error("positioning: option {option} = {value} is invalid: {reason}")]
+    InvalidOptions {
+        /// The option's name.
+        option: &'static str,
+        /// Its value.
+        value: f64,
+        /// Why.
+        reason: &'static str,
+    },
+}
+
+/// What one transmitter saw of the receiver.
+#[derive(Clone, Copy)]
+pub struct Sighting<'a> {
+    /// The transmitter's model (its fans).
+    pub transmitter: &'a dyn RotaryLaserTransmitter,
+    /// Its pose, `p_T = R_HT p_H + t_HT` (from resection).
+    pub pose: Pose<H, T>,
+    /// The scan angle of each of its first two fans, radians in `[0, 2π)`; `None` where
+    /// that fan was not seen.
+    pub angles: [Option<f64>; 2],
+}
+
+impl std::fmt::Debug for Sighting<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Sighting")
+            .field("pose", &self.pose)
+            .field("angles", &self.angles)
+            .finish_non_exhaustive()
+    }
+}
+
+/// Settings of [`locate`]. Every default is documented with its reason.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PositioningOptions {
+    /// 1σ of a scan angle, radians, for every transmitter; `None` (the default) takes
+    /// each transmitter's own
+    /// [`scan_angle_sigma`](RotaryLaserTransmitter::scan_angle_sigma).
+    pub scan_angle_sigma: Option<f64>,
+    /// Iteration limit of Gauss–Newton. Default 20: from the linear intersection it
+    /// converges in 2–3 iterations.
+    pub max_iterations: usize,
+    /// Gauss–Newton stops when a step is shorter than this, metres. Default 1e-10 m
+    /// (0.1 nm, far below any receiver's resolution).
+    pub step_tolerance: f64,
+    /// The largest condition number `√(λ_max / λ_min)` of `Σ n nᵀ` (unit plane normals)
+    /// accepted. Default 1e6: the position error is about the condition number times
+    /// the plane noise (~20 µm at 5 m), so beyond it the point is lost along the weak
+    /// direction (and `Σ n nᵀ` has lost 12 of its 16 digits).
+    pub max_condition: f64,
+}
+
+impl Default for PositioningOptions {
+    fn default() -> Self {
+        Self {
+            scan_angle_sigma: None,
+            max_iterations: 20,
+            step_tolerance: 1e-10,
+            max_condition: 1e6,
+        }
+    }
+}
+
+impl PositioningOptions {
+    fn validate(&self) -> Result<(), PositioningError> {
+        let bad = |option, value, reason| {
+            Err(PositioningError::InvalidOptions {
+                option,
+                value,
+                reason,
+            })
+        };
+        if let Some(s) = self.scan_angle_sigma {
+            if !(s > 0.0 && s.is_finite()) {
+                return bad("scan_angle_sigma", s, "must be positive and finite");
+            }
+        }
+        if self.max_iterations == 0 {
+            return bad("max_iterations", 0.0, "must be at least 1");
+        }
+        if !(self.step_tolerance > 0.0 && self.step_tolerance.is_finite()) {
+            return bad(
+                "step_tolerance",
+                self.step_tolerance,
+                "must be positive and finite",
+            );
+        }
+        if !(self.max_condition >= 1.0) {
+            return bad("max_condition", self.max_condition, "must be at least 1");
+        }
+        Ok(())
+    }
+}
+
+/// The residual of one scan angle at the solved position.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlaneResidual {
+    /// Index of the sighting.
+    pub transmitter: usize,
+    /// The fan (0-based).
+    pub fan: usize,
+    /// `wrap(θ_obs − θ̂)`, radians in (−π, π].
+    pub angle: f64,
+    /// The signed distance of the position from the swept plane,
+    /// `(Rz(θ_obs) n_m) · p_T + d_m`, metres (paper eq. 6).
+    pub distance: f64,
+}
+
+/// The result of [`locate`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct PositionReport {
+    /// The receiver's position in H.
+    pub position: Point<H>,
+    /// Its 3×3 covariance, `(JᵀWJ)⁻¹`, m² (scan-angle noise; poses exact).
+    pub covariance: Matrix3<f64>,
+    /// The position of the linear intersection of the planes (the start).
+    pub linear: Point<H>,
+    /// The condition number of the planes, `√(λ_max / λ_min)` of `Σ n nᵀ`.
+    pub condition: f64,
+    /// Every scan angle's residual, in the order given.
+    pub residuals: Vec<PlaneResidual>,
+    /// Rms of the angle residuals, radians.
+    pub rms_residual: f64,
+    /// Gauss–Newton iterations.
+    pub iterations: usize,
+    /// How Gauss–Newton ended.
+    pub termination: Termination,
+}
+
+/// One swept plane, validated.
+struct Plane<'a> {
+    transmitter: usize,
+    fan_index: usize,
+    fan: Fan<'a>,
+    r: Matrix3<f64>,
+    t: Vector3<f64>,
+    /// `(cos θ, sin θ)` of the observed angle.
+    cs: (f64, f64),
+    weight: f64,
+    /// Residual and gradient `∂θ̂/∂p_H` at the last evaluation.
+    res: f64,
+    grad: Vector3<f64>,
+}
+
+/// Eigenvalues of a symmetric 3×3 matrix, ascending (closed form, trigonometric).
+fn sym3_eigenvalues(a: &Matrix3<f64>) -> [f64; 3] {
+    let p1 = a[(0, 1)].powi(2) + a[(0, 2)].powi(2) + a[(1, 2)].powi(2);
+    let q = a.trace() / 3.0;
+    let p2 = (a[(0, 0)] - q).powi(2) + (a[(1, 1)] - q).powi(2) + (a[(2, 2)] - q).powi(2)
+        + 2.0 * p1;
+    if !(p2 > 0.0) {
+        return [q; 3];
+    }
+    let p = (p2 / 6.0).sqrt();
+    let b = (a - Matrix3::identity() * q) / p;
+    let r = (b.determinant() / 2.0).clamp(-1.0, 1.0);
+    let phi = r.acos() / 3.0;
+    let e1 = q + 2.0 * p * phi.cos();
+    let e3 = q + 2.0 * p * (phi + TAU / 3.0).cos();
+    let e2 = 3.0 * q - e1 - e3;
+    [e3, e2, e1]
+}
+
+/// The position of a receiver in H from its scan angles on two or more transmitters of
+/// known pose: linear intersection of the swept planes, then maximum likelihood
+/// (module docs).
+///
+/// # Requirements
+/// At least [`MIN_TRANSMITTERS`] sightings with an angle and [`MIN_PLANES`] angles in
+/// all, from planes that are not nearly parallel.
+///
+/// # Reference
+/// Paper eq. 6 (the swept plane); MODEL.md, "Rotary-laser transmitter".
+///
+/// # Errors
+/// Invalid options; a non-finite pose or angle; an angle outside `[0, 2π)`; an angle
+/// for a fan the transmitter lacks; too few transmitters or planes; nearly parallel
+/// planes (the condition number and its threshold); a fan that cannot reach an
+/// iterate.
+pub fn locate(
+    sightings: &[Sighting<'_>],
+    options: &PositioningOptions,
+) -> Result<PositionReport, PositioningError> {
+    options.validate()?;
+    let mut planes: Vec<Plane<'_>> = Vec::with_capacity(2 * sightings.len());
+    let mut transmitters = 0;
+    for (j, s) in sightings.iter().enumerate() {
+        let r = *s.pose.rotation.matrix();
+        let t = s.pose.translation;
+        if r.iter().chain(t.iter()).any(|x| !x.is_finite()) {
+            return Err(PositioningError::NonFinite {
+                item: format!("pose of transmitter {j}"),
+            });
+        }
+        let sigma = match options.scan_angle_sigma {
+            Some(x) => x,
+            None => s.transmitter.scan_angle_sigma(),
+        };
+        let mut any = false;
+        for (m, angle) in s.angles.iter().enumerate() {
+            let Some(a) = *angle else { continue };
+            if !a.is_finite() {
+                return Err(PositioningError::NonFinite {
+                    item: format!("scan angle of fan {m} of transmitter {j}"),
+                });
+            }
+            if !(0.0..TAU).contains(&a) {
+                return Err(PositioningError::AngleOutOfRange {
+                    transmitter: j,
+                    fan: m,
+                    angle: a,
+                });
+            }
+            if !(sigma > 0.0 && sigma.is_finite()) {
+                return Err(PositioningError::InvalidOptions {
+                    option: "scan_angle_sigma (of the transmitter)",
+                    value: sigma,
+                    reason: "must be positive and finite",
+                });
+            }
+            let plane = s
+                .transmitter
+                .fan(m)
+                .map_err(|source| PositioningError::Sensor {
+                    transmitter: j,
+                    source,
+                })?;
+            let (sn, cn) = a.sin_cos();
+            planes.push(Plane {
+                transmitter: j,
+                fan_index: m,
+                fan: Fan::new(plane),
+                r,
+                t,
+                cs: (cn, sn),
+                weight: 1.0 / (sigma * sigma),
+                res: 0.0,
+                grad: Vector3::zeros(),
+            });
+            any = true;
+        }
+        transmitters += usize::from(any);
+    }
+    if transmitters < MIN_TRANSMITTERS {
+        return Err(PositioningError::TooFewTransmitters {
+            needed: MIN_TRANSMITTERS,
+            got: transmitters,
+        });
+    }
+    if planes.len() < MIN_PLANES {
+        return Err(PositioningError::TooFewPlanes {
+            needed: MIN_PLANES,
+            got: planes.len(),
+        });
+    }
+    // Linear intersection: n_H · p + e = 0.
+    let mut ata = Matrix3::zeros();
+    let mut atb = Vector3::zeros();
+    for pl in &planes {
+        let a_t = pl.fan.normal_at(pl.cs);
+        let n_h = pl.r.tr_mul(&a_t);
+        let e = a_t.dot(&pl.t) + pl.fan.d;
+        ata += n_h * n_h.transpose();
+        atb -= n_h * e;
+    }
+    let ev = sym3_eigenvalues(&ata);
+    let condition = if ev[0] > 0.0 {
+        (ev[2] / ev[0]).sqrt()
+    } else {
+        f64::INFINITY
+    };
+    if !(condition <= options.max_condition) {
+        return Err(PositioningError::NearParallelPlanes {
+            condition,
+            threshold: options.max_condition,
+        });
+    }
+    let Some(ch) = ata.cholesky() else {
+        return Err(PositioningError::NearParallelPlanes {
+            condition: f64::INFINITY,
+            threshold: options.max_condition,
+        });
+    };
+    let linear = ch.solve(&atb);
+    // Gauss–Newton on the three coordinates.
+    let mut p = linear;
+    let mut termination = Termination::MaxIterations {
+        limit: options.max_iterations,
+    };
+    let mut iterations = 0;
+    let mut n = Matrix3::zeros();
+    let mut last_step = Vector3::zeros();
+    while iterations < options.max_iterations {
+        iterations += 1;
+        n = Matrix3::zeros();
+        let mut b = Vector3::zeros();
+        for pl in planes.iter_mut() {
+            let p_t = pl.r * p + pl.t;
+            let Some((c, s)) = pl.fan.sweep(&p_t) else {
+                return Err(PositioningError::Sensor {
+                    transmitter: pl.transmitter,
+                    source: pl.fan.sweep_error(pl.fan_index, &p_t),
+                });
+            };
+            let (co, so) = pl.cs;
+            pl.res = (so * c - co * s).atan2(co * c + so * s);
+            pl.grad = pl.r.tr_mul(&pl.fan.gradient((c, s), &p_t));
+            n += pl.grad * pl.grad.transpose() * pl.weight;
+            b += pl.grad * (pl.weight * pl.res);
+        }
+        let Some(chn) = n.cholesky() else {
+            return Err(PositioningError::NearParallelPlanes {
+                condition: f64::INFINITY,
+                threshold: options.max_condition,
+            });
+        };
+        let dx = chn.solve(&b);
+        p += dx;
+        last_step = dx;
+        let step = dx.norm();
+        if step < options.step_tolerance {
+            termination = Termination::StepSmall {
+                step,
+                threshold: options.step_tolerance,
+            };
+            break;
+        }
+    }
+    let covariance = n.try_inverse().unwrap_or(Matrix3::from_element(f64::INFINITY));
+    let covariance = (covariance + covariance.transpose()) * 0.5;
+    // Residuals at the final position: the last step is below tolerance, so the first
+    // order update r − g·dx is exact to its square.
+    let mut sumsq = 0.0;
+    let residuals: Vec<PlaneResidual> = planes
+        .iter()
+        .map(|pl| {
+            let angle = pl.res - pl.grad.dot(&last_step);
+            sumsq += angle * angle;
+            let p_t = pl.r * p + pl.t;
+            PlaneResidual {
+                transmitter: pl.transmitter,
+                fan: pl.fan_index,
+                angle,
+                distance: pl.fan.normal_at(pl.cs).dot(&p_t) + pl.fan.d,
+            }
+        })
+        .collect();
+    Ok(PositionReport {
+        position: Point::from_nalgebra(p),
+        covariance,
+        linear: Point::from_nalgebra(linear),
+        condition,
+        rms_residual: (sumsq / planes.len() as f64).sqrt(),
+        residuals,
+        iterations,
+        termination,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+
+    #[test]
+    fn closed_form_eigenvalues_match_nalgebra() {
+        let m = Matrix3::new(4.0, 1.0, 0.5, 1.0, 3.0, -0.2, 0.5, -0.2, 1e-6);
+        let ev = sym3_eigenvalues(&m);
+        let mut want: Vec<f64> = m.symmetric_eigenvalues().iter().copied().collect();
+        want.sort_by(|a, b| a.total_cmp(b));
+        for k in 0..3 {
+            assert_relative_eq!(ev[k], want[k], epsilon = 1e-12);
+        }
+        assert_eq!(sym3_eigenvalues(&Matrix3::identity()), [1.0; 3]);
+    }
+
+    #[test]
+    fn gradient_matches_finite_differences() {
+        use crate::frames::Rotation;
+        use crate::sensors::FanTransmitter;
+        let tx = FanTransmitter::typical();
+        let pose: Pose<H, T> = Pose::new(
+            Rotation::from_euler_zyx(0.01, 0.02, 0.4),
+            Vector3::new(0.5, -1.0, 0.1),
+        );
+        let p = Vector3::new(3.0, 2.0, 0.5);
+        for m in 0..2 {
+            let fan = Fan::new(&tx.fan_planes()[m]);
+            let r = *pose.rotation.matrix();
+            let cs = fan.sweep(&pose.transform(&p)).unwrap();
+            let g = r.tr_mul(&fan.gradient(cs, &pose.transform(&p)));
+            let h = 1e-6;
+            for k in 0..3 {
+                let mut d = Vector3::zeros();
+                d[k] = h;
+                let a = tx.scan_angle(m, &pose.transform(&(p + d))).unwrap();
+                let b = tx.scan_angle(m, &pose.transform(&(p - d))).unwrap();
+                assert_relative_eq!((a - b) / (2.0 * h), g[k], epsilon = 1e-7);
+            }
+        }
+    }
+}

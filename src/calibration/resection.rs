@@ -16,15 +16,20 @@
 //!    centred and scaled (`p = c + s p'`, Hartley normalisation) each observation gives
 //!    one row of the homogeneous 13-column system
 //!    `[a ⊗ p', a, d_m / s] · [vec R; t'; 1] = 0`, `a = Rz(θ) n_m`,
-//!    `t' = (R c + t) / s`. Its solution is the right singular vector of the smallest
-//!    singular value (faer SVD). Solving the homogeneous system, rather than the
+//!    `t' = (R c + t) / s`. Solving the homogeneous system, rather than the
 //!    12-unknown system with `−d_m` on the right, fixes the scale by the rotation
-//!    itself: the 3×3 block `M = λ R` is turned into `R = nearest(sign(det M) M)`, and
-//!    `t` is re-solved by least squares with `R` held. This works as well when the
-//!    offsets `d_m` are a few millimetres or exactly zero (where the inhomogeneous
-//!    system is singular). The ratio of the second-smallest to the largest singular
-//!    value measures how well the targets determine the solution: coplanar or
-//!    collinear targets (or targets seen by one fan only) make it vanish, and below
+//!    itself, so it works as well when the offsets `d_m` are a few millimetres or
+//!    exactly zero (where the inhomogeneous system is singular). `(t', w)` are
+//!    eliminated from the 13×13 Gram matrix by its Schur complement `M` (9×9, fixed
+//!    size), whose null vector — found by shifted inverse iteration — is `vec R` up to
+//!    scale; the 3×3 block `M_R = λ R` becomes `R = nearest(sign(det M_R) M_R)`, and `t`
+//!    is re-solved by least squares with `R` held. (A dense faer SVD of the stacked
+//!    system gives the same start but costs 35 µs for ten targets, against the 10 µs
+//!    budget of the whole resection; faer computes the exact eigenvalues of `M` when
+//!    the fast estimate is near the threshold.) The conditioning
+//!    [`linear_conditioning`](ResectionReport::linear_conditioning) measures how well
+//!    the targets determine the solution: coplanar or collinear targets (or targets
+//!    seen by one fan only) make it vanish, and below
 //!    [`ResectionOptions::degeneracy_threshold`] the solve is refused with
 //!    [`ResectionError::DegenerateGeometry`].
 //! 2. **Maximum likelihood.** Levenberg–Marquardt on SE(3) with the left perturbation
@@ -102,7 +107,7 @@ pub const MIN_TARGETS: usize = 6;
 /// fan's reach, or from which the refinement does not converge, is reported as
 /// [`ResectionError::DegenerateGeometry`] rather than as [`ResectionError::Unreachable`]
 /// or a non-converged report: in simulation, well-spread sets of eight or more
-/// targets stay above 6e-4, while nearly coplanar sets fall to the 1e-6 level.
+/// targets stay above 1e-3, while nearly coplanar sets fall to the 1e-6 level.
 pub const WEAK_CONDITIONING: f64 = 1e-4;
 
 /// The fewest scan angles the linear start needs (12 unknowns `vec R, t` up to the
@@ -216,12 +221,13 @@ pub struct ResectionOptions {
     /// `L` the rms target range). Default 1e-10 rad, ≈ 1/40 000 of σ_θ: further steps
     /// change nothing measurable.
     pub step_tolerance: f64,
-    /// The linear start is refused when the second-smallest singular value of its
-    /// normalised system, relative to the largest, is below this
+    /// The linear start is refused when its conditioning
+    /// ([`ResectionReport::linear_conditioning`]) is below this
     /// ([`ResectionError::DegenerateGeometry`]). Default 1e-6: exactly coplanar or
-    /// collinear targets give ~1e-16; random minimal sets of six targets fall below
-    /// 1e-6 only 0.1 % of the time (1e-4: 10 %), and in simulation the refinement
-    /// converged from every start above it (5000 noisy six-target sets).
+    /// collinear targets give ~1e-8 or less; in simulation (targets at 3–8 m, heights
+    /// ±1.5 m) random minimal sets of six targets fall below 1e-6 about 0.1 % of the
+    /// time, sets of eight or more never below 1e-3, and the refinement converged from
+    /// every start above 1e-6 (5000 noisy six-target sets).
     pub degeneracy_threshold: f64,
     /// Whether gross errors are found and their targets rejected. Default `true`.
     pub reject_gross_errors: bool,
@@ -358,8 +364,13 @@ pub struct ResectionReport {
     pub residuals: Vec<ObservationResidual>,
     /// Targets rejected as gross errors, in the order rejected.
     pub rejected: Vec<RejectedTarget>,
-    /// The linear start's second-smallest singular value relative to its largest (the
-    /// quantity compared with [`ResectionOptions::degeneracy_threshold`]).
+    /// The conditioning of the linear start, `κ = √(λ₂ / tr M)`: `M` is the 9×9 Schur
+    /// complement of the normalised Gram matrix after eliminating `(t', w)`, `λ₂` its
+    /// second-smallest eigenvalue (the smallest belongs to the solution), so `κ` is
+    /// the second-smallest singular value of the reduced system relative to its rms
+    /// scale. Zero for coplanar or collinear targets; compared with
+    /// [`ResectionOptions::degeneracy_threshold`]. Computed by deflated inverse
+    /// iteration, and exactly (faer eigenvalues) when below 10× the threshold.
     pub linear_conditioning: f64,
 }
 
@@ -407,10 +418,10 @@ fn wrap_angle(x: f64) -> f64 {
 /// is [`FanPlane::scan_angle_gradient`], `∂θ/∂p = −a / ((e_z × a) · p)` with
 /// `a = Rz(θ) n` (the denominator `s ρ sin(ϕ − θ − μ)` rewritten).
 #[derive(Debug, Clone, Copy)]
-struct Fan<'a> {
+pub(crate) struct Fan<'a> {
     plane: &'a FanPlane,
     n: Vector3<f64>,
-    d: f64,
+    pub(crate) d: f64,
     s: f64,
     cmu: f64,
     smu: f64,
@@ -418,7 +429,7 @@ struct Fan<'a> {
 }
 
 impl<'a> Fan<'a> {
-    fn new(plane: &'a FanPlane) -> Self {
+    pub(crate) fn new(plane: &'a FanPlane) -> Self {
         let n = *plane.normal();
         let s = (n.x * n.x + n.y * n.y).sqrt();
         let f = plane.fan();
@@ -437,7 +448,7 @@ impl<'a> Fan<'a> {
     /// `(cos θ, sin θ)` of the scan angle at which the fan sweeps `p` (in T), or `None`
     /// where it never does.
     #[inline]
-    fn sweep(&self, p: &Vector3<f64>) -> Option<(f64, f64)> {
+    pub(crate) fn sweep(&self, p: &Vector3<f64>) -> Option<(f64, f64)> {
         let rho = (p.x * p.x + p.y * p.y).sqrt();
         if !(rho > 0.0) {
             return None;
@@ -455,7 +466,7 @@ impl<'a> Fan<'a> {
 
     /// The error the sensor model gives for a point [`sweep`](Self::sweep) refused.
     #[cold]
-    fn sweep_error(&self, m: usize, p: &Vector3<f64>) -> SensorError {
+    pub(crate) fn sweep_error(&self, m: usize, p: &Vector3<f64>) -> SensorError {
         self.plane
             .scan_angle_indexed(m, p)
             .err()
@@ -470,7 +481,7 @@ impl<'a> Fan<'a> {
 
     /// The normal `Rz(θ) n` from `(cos θ, sin θ)`.
     #[inline]
-    fn normal_at(&self, (c, s): (f64, f64)) -> Vector3<f64> {
+    pub(crate) fn normal_at(&self, (c, s): (f64, f64)) -> Vector3<f64> {
         Vector3::new(
             c * self.n.x - s * self.n.y,
             s * self.n.x + c * self.n.y,
@@ -480,7 +491,7 @@ impl<'a> Fan<'a> {
 
     /// `∂θ/∂p` at the scan angle `(cos θ, sin θ)` that sweeps `p`.
     #[inline]
-    fn gradient(&self, cs: (f64, f64), p: &Vector3<f64>) -> Vector3<f64> {
+    pub(crate) fn gradient(&self, cs: (f64, f64), p: &Vector3<f64>) -> Vector3<f64> {
         let a = self.normal_at(cs);
         -a / (a.x * p.y - a.y * p.x)
     }
