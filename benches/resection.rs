@@ -8,6 +8,7 @@ use nalgebra::Vector3;
 use std::hint::black_box;
 use wmps::calibration::{resect, Observation, ResectionOptions, Target};
 use wmps::frames::{Point, Pose, Rotation, H, T};
+use wmps::positioning::{locate, PositioningOptions, Sighting};
 use wmps::sensors::{FanTransmitter, RotaryLaserTransmitter, ARCSEC};
 
 /// Ten targets at 3–8 m around a slightly tilted transmitter, with small deterministic
@@ -65,5 +66,38 @@ fn bench_resection(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, bench_resection);
+/// Four transmitters at the corners of a 10 m square, one receiver inside.
+fn bench_positioning(c: &mut Criterion) {
+    let tx = FanTransmitter::typical();
+    let receiver = Vector3::new(3.5, 6.0, 0.7);
+    let poses: Vec<Pose<H, T>> = [(0.0, 0.0, 0.3), (10.0, 0.0, 2.0), (10.0, 10.0, -1.5), (0.0, 10.0, 4.0)]
+        .iter()
+        .map(|&(x, y, yaw)| {
+            let r: Rotation<H, T> = Rotation::from_euler_zyx(0.01, -0.005, yaw);
+            Pose::new(r, -(r.matrix() * Vector3::new(x, y, 0.1)))
+        })
+        .collect();
+    let sightings: Vec<Sighting> = poses
+        .iter()
+        .enumerate()
+        .map(|(j, pose)| {
+            let p_t = pose.transform(&receiver);
+            let e = |m: usize| ((j * 2 + m) as f64 * 2.3).sin() * ARCSEC;
+            Sighting {
+                transmitter: &tx,
+                pose: *pose,
+                angles: [
+                    tx.scan_angle(0, &p_t).ok().map(|a| a + e(0)),
+                    tx.scan_angle(1, &p_t).ok().map(|a| a + e(1)),
+                ],
+            }
+        })
+        .collect();
+    let opts = PositioningOptions::default();
+    c.bench_function("positioning 1 receiver, 4 transmitters", |b| {
+        b.iter(|| locate(black_box(&sightings), &opts).unwrap())
+    });
+}
+
+criterion_group!(benches, bench_resection, bench_positioning);
 criterion_main!(benches);

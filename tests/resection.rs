@@ -131,7 +131,6 @@ fn forward_model_round_trip() {
         let rho = (p.x * p.x + p.y * p.y).sqrt();
         assert!(r.distance.abs() <= angle.abs() * rho * 1.5 + 1e-12);
         assert!(r.used);
-        assert_eq!(r.id, targets[*target].id);
     }
     // And the truth's angles, re-resected, give the truth.
     let clean = observe(&tx, &truth, &targets, None);

@@ -307,10 +307,8 @@ impl ResectionOptions {
 pub struct ObservationResidual {
     /// Index of the observation in the slice given to [`resect`].
     pub observation: usize,
-    /// Index of the target.
+    /// Index of the target (its id is `targets[target].id`).
     pub target: usize,
-    /// The target's id.
-    pub id: String,
     /// The fan (0-based).
     pub fan: usize,
     /// `wrap(θ_obs − θ̂)`, radians in (−π, π].
@@ -506,6 +504,7 @@ fn fans_of(transmitter: &dyn RotaryLaserTransmitter) -> Fans<'_> {
 
 /// Per target: the 2×6 Jacobian `∂θ̂/∂(δ, ε)`, the 2×3 `∂θ̂/∂p_H`, residuals, and the
 /// weight `C_k⁻¹` (zero rows/columns for a fan not seen).
+#[derive(Debug, Clone, Copy)]
 struct TargetTerms {
     j: Matrix2x6<f64>,
     jp: nalgebra::Matrix2x3<f64>,
@@ -601,10 +600,12 @@ impl Problem<'_> {
         obs: &[Obs],
         r_ht: &Matrix3<f64>,
         t: &Vector3<f64>,
+        terms: &mut Vec<TargetTerms>,
     ) -> Result<Normal, ResectionError> {
         let mut n = Matrix6::zeros();
         let mut b = Vector6::zeros();
         let mut cost = 0.0;
+        terms.clear();
         for o in obs {
             let tt = target_terms(&self.fans, r_ht, t, o, self.var_theta, self.var_p)
                 .map_err(|e| self.unreachable(o, e))?;
@@ -613,6 +614,7 @@ impl Problem<'_> {
             let wr = tt.w * tt.r;
             b += tt.j.transpose() * wr;
             cost += tt.r.dot(&wr);
+            terms.push(tt);
         }
         Ok(Normal { n, b, cost })
     }
@@ -648,9 +650,10 @@ impl Problem<'_> {
                 }
                 row[12] = fan.d / s;
                 any_offset |= fan.d != 0.0;
-                g.ger(1.0, &row, &row, 1.0);
+                g.syger(1.0, &row, &row, 1.0);
             }
         }
+        g.fill_upper_triangle_with_lower_triangle();
         let degenerate = |value: f64| ResectionError::DegenerateGeometry {
             quantity: "conditioning of the linear system (relative second-smallest singular value after eliminating t)",
             value,
@@ -681,12 +684,12 @@ impl Problem<'_> {
         let shifted = m_red + Matrix9::identity() * (1e-13 * trace);
         let ch = shifted.cholesky().ok_or_else(|| degenerate(0.0))?;
         let mut x = SVector::<f64, 9>::from_fn(|i, _| 1.0 + 0.1 * i as f64);
-        for _ in 0..4 {
+        for _ in 0..3 {
             x = ch.solve(&x);
             x /= x.norm();
         }
         let mut y = SVector::<f64, 9>::from_fn(|i, _| if i % 2 == 0 { 1.0 } else { -0.7 });
-        for _ in 0..5 {
+        for _ in 0..4 {
             y -= x * x.dot(&y);
             y /= y.norm();
             y = ch.solve(&y);
@@ -757,6 +760,7 @@ impl Problem<'_> {
         mut t: Vector3<f64>,
         opts: &ResectionOptions,
         start_conditioning: Option<f64>,
+        terms: &mut Vec<TargetTerms>,
     ) -> Result<(Matrix3<f64>, Vector3<f64>, Normal, usize, Termination), ResectionError> {
         let nt = obs.len() as f64;
         let scale = (obs
@@ -766,7 +770,8 @@ impl Problem<'_> {
             / nt)
             .sqrt()
             .max(1e-3);
-        let mut cur = self.normal(obs, &r_ht, &t).map_err(|e| match (e, start_conditioning) {
+        let mut trial_terms = Vec::with_capacity(obs.len());
+        let mut cur = self.normal(obs, &r_ht, &t, terms).map_err(|e| match (e, start_conditioning) {
             // A linear start that puts a target out of its fan's reach comes from weak
             // geometry (nearly coplanar targets): say so rather than blame the target.
             (ResectionError::Unreachable { .. }, Some(c)) if c < WEAK_CONDITIONING => {
@@ -805,33 +810,26 @@ impl Problem<'_> {
             let delta = Vector3::new(dx[0], dx[1], dx[2]);
             let eps = Vector3::new(dx[3], dx[4], dx[5]);
             let step = delta.norm().max(eps.norm() / scale);
+            if step < opts.step_tolerance {
+                // Converged: the step changes nothing measurable, so the pose stays
+                // where the normal equations (and the terms) were evaluated.
+                termination = Termination::StepSmall {
+                    step,
+                    threshold: opts.step_tolerance,
+                };
+                break;
+            }
             let r_new = *Rotation::<T, T>::exp(&delta).matrix() * r_ht;
             let t_new = t + eps;
-            let trial = self.normal(obs, &r_new, &t_new);
-            let small = step < opts.step_tolerance;
-            match trial {
-                Ok(tr) if tr.cost <= cur.cost || small => {
-                    if tr.cost <= cur.cost {
-                        r_ht = r_new;
-                        t = t_new;
-                        cur = tr;
-                    }
-                    if small {
-                        termination = Termination::StepSmall {
-                            step,
-                            threshold: opts.step_tolerance,
-                        };
-                        break;
-                    }
+            match self.normal(obs, &r_new, &t_new, &mut trial_terms) {
+                Ok(tr) if tr.cost <= cur.cost => {
+                    r_ht = r_new;
+                    t = t_new;
+                    cur = tr;
+                    std::mem::swap(terms, &mut trial_terms);
                     lambda = (lambda * 0.1).max(1e-15);
                 }
-                Ok(_) => {
-                    lambda = lambda.max(1e-6) * 10.0;
-                }
-                Err(e) => {
-                    if small {
-                        return Err(e);
-                    }
+                _ => {
                     lambda = lambda.max(1e-6) * 10.0;
                 }
             }
@@ -978,9 +976,11 @@ pub fn resect(
     let mut rejected = Vec::new();
     let mut total_iterations = 0;
     let (mut r_ht, mut t) = (r0, t0);
+    let mut terms = Vec::with_capacity(obs.len());
     let (normal, termination) = loop {
         let start = rejected.is_empty().then_some(ratio);
-        let (r1, t1, normal, it, term) = problem.refine(&obs, r_ht, t, options, start)?;
+        let (r1, t1, normal, it, term) =
+            problem.refine(&obs, r_ht, t, options, start, &mut terms)?;
         total_iterations += it;
         if let (Some(c), false) = (start, term.converged()) {
             if c < WEAK_CONDITIONING {
@@ -996,7 +996,7 @@ pub fn resect(
         if !options.reject_gross_errors || obs.len() <= MIN_TARGETS {
             break (normal, term);
         }
-        match worst_target(&problem, &obs, &r_ht, &t, &normal, options)? {
+        match worst_target(&obs, &terms, &normal.n, options) {
             Some((pos, z, thr)) => {
                 let o = obs.remove(pos);
                 rejected.push(RejectedTarget {
@@ -1026,16 +1026,7 @@ pub fn resect(
     let mut residuals = Vec::with_capacity(2 * (obs.len() + rejected_obs.len()));
     let mut sumsq = 0.0;
     let mut count = 0usize;
-    for o in &obs {
-        let tt = target_terms(
-            &problem.fans,
-            &r_ht,
-            &t,
-            o,
-            problem.var_theta,
-            problem.var_p,
-        )
-        .map_err(|e| problem.unreachable(o, e))?;
+    for (o, tt) in obs.iter().zip(&terms) {
         let wj = tt.w * tt.j;
         scan += wj.transpose() * wj * problem.var_theta;
         let block: Matrix6x3<f64> = -(n_inv * (wj.transpose() * tt.jp));
@@ -1046,7 +1037,7 @@ pub fn resect(
                 count += 1;
             }
         }
-        push_residuals(&mut residuals, &problem, o, &tt, &r_ht, &t, true);
+        push_residuals(&mut residuals, &problem, o, tt, &r_ht, &t, true);
     }
     for o in &rejected_obs {
         if let Ok(tt) = target_terms(
@@ -1060,16 +1051,13 @@ pub fn resect(
             push_residuals(&mut residuals, &problem, o, &tt, &r_ht, &t, false);
         }
     }
-    residuals.sort_by_key(|r| (r.observation, r.fan));
+    if !rejected_obs.is_empty() {
+        residuals.sort_by_key(|r| (r.observation, r.fan));
+    }
     let covariance_scan = n_inv * scan * n_inv;
     let covariance = (n_inv + n_inv.transpose()) * 0.5;
-    let rotation = Rotation::<H, T>::nearest(&r_ht, "resection rotation").map_err(|_| {
-        ResectionError::DegenerateGeometry {
-            quantity: "rank of the refined rotation",
-            value: 0.0,
-            threshold: 0.0,
-        }
-    })?;
+    // A product of exact rotations (the nearest rotation, then exp-map updates).
+    let rotation = Rotation::<H, T>::from_matrix_unchecked(r_ht);
     Ok(ResectionReport {
         pose: Pose::new(rotation, t),
         covariance,
@@ -1102,7 +1090,6 @@ fn push_residuals(
         out.push(ObservationResidual {
             observation: o.index,
             target: o.target,
-            id: problem.targets[o.target].id.clone(),
             fan: m,
             angle: tt.r[m],
             distance: fan.normal_at(o.cs[m]).dot(&p_t) + fan.d,
@@ -1123,32 +1110,19 @@ fn push_residuals(
 /// 1.4826 · median, corrected for the fit's degrees of freedom), never below 1: a
 /// gross error spread over every residual by the least-squares fit cannot mask itself.
 fn worst_target(
-    problem: &Problem<'_>,
     obs: &[Obs],
-    r_ht: &Matrix3<f64>,
-    t: &Vector3<f64>,
-    normal: &Normal,
+    terms: &[TargetTerms],
+    normal: &Matrix6<f64>,
     opts: &ResectionOptions,
-) -> Result<Option<(usize, f64, f64)>, ResectionError> {
-    let Some(n_inv) = normal.n.cholesky().map(|c| c.inverse()) else {
-        return Ok(None);
-    };
+) -> Option<(usize, f64, f64)> {
+    let n_inv = normal.cholesky().map(|c| c.inverse())?;
     // Whitened residuals and Jacobians, per target (a fan not seen has zero rows).
     let mut white: Vec<(Vector2<f64>, Matrix2x6<f64>, [bool; 2])> = Vec::with_capacity(obs.len());
-    for o in obs {
-        let tt = target_terms(
-            &problem.fans,
-            r_ht,
-            t,
-            o,
-            problem.var_theta,
-            problem.var_p,
-        )
-        .map_err(|e| problem.unreachable(o, e))?;
+    for (o, tt) in obs.iter().zip(terms) {
         let l = match o.seen {
             [true, true] => match tt.w.cholesky() {
                 Some(ch) => ch.l().transpose(),
-                None => return Ok(None),
+                None => return None,
             },
             _ => Matrix2::from_fn(|i, j| if i == j { tt.w[(i, i)].sqrt() } else { 0.0 }),
         };
@@ -1176,7 +1150,7 @@ fn worst_target(
         }
     }
     let Some((k, tk, u)) = best else {
-        return Ok(None);
+        return None;
     };
     // The others' residuals with k deleted.
     let shift = n_inv * (white[k].1.transpose() * u);
@@ -1193,7 +1167,7 @@ fn worst_target(
         }
     }
     if others.len() <= 6 {
-        return Ok(None);
+        return None;
     }
     others.sort_by(|a, b| a.total_cmp(b));
     let median = others[others.len() / 2];
@@ -1202,7 +1176,7 @@ fn worst_target(
     let scale = (1.4826 * median / dof).max(1.0);
     let thr = opts.gross_error_threshold * scale;
     let z = tk.sqrt();
-    Ok((z > thr).then_some((k, z, thr)))
+    (z > thr).then_some((k, z, thr))
 }
 
 #[cfg(test)]
@@ -1394,20 +1368,31 @@ mod timing {
         eprintln!("linear start {:?}", t0.elapsed() / n);
         let (r, t, _) = p.linear_start(&o, 1e-6).unwrap();
         let t0 = std::time::Instant::now();
-        for _ in 0..n { std::hint::black_box(p.normal(std::hint::black_box(&o), &r, &t).unwrap()); }
+        let mut buf = Vec::new();
+        for _ in 0..n { std::hint::black_box(p.normal(std::hint::black_box(&o), &r, &t, &mut buf).unwrap()); }
         eprintln!("normal {:?}", t0.elapsed() / n);
         let t0 = std::time::Instant::now();
         for _ in 0..n { std::hint::black_box(collect(&tx, &targets, &obs).unwrap()); }
         eprintln!("collect {:?}", t0.elapsed() / n);
         let opts = ResectionOptions::default();
         let t0 = std::time::Instant::now();
-        for _ in 0..n { std::hint::black_box(p.refine(&o, r, t, &opts, None).unwrap()); }
+        for _ in 0..n { std::hint::black_box(p.refine(&o, r, t, &opts, None, &mut buf).unwrap()); }
         eprintln!("refine {:?}", t0.elapsed() / n);
-        let (_, _, nm, it, _) = p.refine(&o, r, t, &opts, None).unwrap();
+        let (_, _, nm, it, _) = p.refine(&o, r, t, &opts, None, &mut buf).unwrap();
         eprintln!("iterations {it}");
         let t0 = std::time::Instant::now();
-        for _ in 0..n { std::hint::black_box(worst_target(&p, &o, &r, &t, &nm, &opts).unwrap()); }
+        for _ in 0..n { std::hint::black_box(worst_target(&o, &buf, &nm.n, &opts)); }
         eprintln!("worst {:?}", t0.elapsed() / n);
+        let t0 = std::time::Instant::now();
+        for _ in 0..n { std::hint::black_box(resect(&tx, &targets, &obs, &opts).unwrap()); }
+        eprintln!("resect {:?}", t0.elapsed() / n);
+        let o2 = ResectionOptions { reject_gross_errors: false, ..opts };
+        let t0 = std::time::Instant::now();
+        for _ in 0..n { std::hint::black_box(resect(&tx, &targets, &obs, &o2).unwrap()); }
+        eprintln!("resect no reject {:?}", t0.elapsed() / n);
+        let t0 = std::time::Instant::now();
+        for _ in 0..n { std::hint::black_box(Rotation::<H, T>::nearest(std::hint::black_box(&r), "x").unwrap()); }
+        eprintln!("nearest {:?}", t0.elapsed() / n);
     }
 }
 #[cfg(test)]
