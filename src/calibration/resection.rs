@@ -684,12 +684,12 @@ impl Problem<'_> {
         let shifted = m_red + Matrix9::identity() * (1e-13 * trace);
         let ch = shifted.cholesky().ok_or_else(|| degenerate(0.0))?;
         let mut x = SVector::<f64, 9>::from_fn(|i, _| 1.0 + 0.1 * i as f64);
-        for _ in 0..3 {
+        for _ in 0..2 {
             x = ch.solve(&x);
             x /= x.norm();
         }
         let mut y = SVector::<f64, 9>::from_fn(|i, _| if i % 2 == 0 { 1.0 } else { -0.7 });
-        for _ in 0..4 {
+        for _ in 0..3 {
             y -= x * x.dot(&y);
             y /= y.norm();
             y = ch.solve(&y);
@@ -712,9 +712,12 @@ impl Problem<'_> {
         if mm.determinant() < 0.0 {
             mm = -mm;
         }
-        let rot = Rotation::<H, T>::nearest(&mm, "linear-start rotation")
-            .map_err(|_| degenerate(ratio))?;
-        let r_ht = *rot.matrix();
+        let r_ht = match polar_rotation(&mm) {
+            Some(r) => r,
+            None => *Rotation::<H, T>::nearest(&mm, "linear-start rotation")
+                .map_err(|_| degenerate(ratio))?
+                .matrix(),
+        };
         let t = self.solve_translation(obs, &r_ht, ratio, threshold)?;
         Ok((r_ht, t, ratio))
     }
@@ -843,6 +846,29 @@ impl Problem<'_> {
         }
         Ok((r_ht, t, cur, iterations, termination))
     }
+}
+
+/// The rotation nearest to `m` (det `m` > 0) by Newton's iteration for the polar
+/// factor, `X ← (X + X⁻ᵀ) / 2` from `X = m / ∛det m` — the same rotation as
+/// [`Rotation::nearest`] (orthogonal Procrustes), quadratically convergent and without an
+/// SVD. `None` if it does not converge in 12 steps (then the SVD is used).
+fn polar_rotation(m: &Matrix3<f64>) -> Option<Matrix3<f64>> {
+    let det = m.determinant();
+    if !(det > 0.0) || !det.is_finite() {
+        return None;
+    }
+    let mut x = m / det.cbrt();
+    for _ in 0..12 {
+        let xi = x.try_inverse()?;
+        let next = (x + xi.transpose()) * 0.5;
+        let change = (next - x).abs().max();
+        x = next;
+        if change < 1e-15 {
+            let orth = (x.transpose() * x - Matrix3::identity()).abs().max();
+            return (orth < 1e-13).then_some(x);
+        }
+    }
+    None
 }
 
 /// The eigenvalues (nondecreasing) of a symmetric 9×9 matrix, by faer.
@@ -993,7 +1019,12 @@ pub fn resect(
         }
         r_ht = r1;
         t = t1;
-        if !options.reject_gross_errors || obs.len() <= MIN_TARGETS {
+        // No target's deletion can lower the cost by more than the whole cost, and the
+        // robust scale is at least 1: below threshold² nothing can be rejected.
+        if !options.reject_gross_errors
+            || obs.len() <= MIN_TARGETS
+            || normal.cost <= options.gross_error_threshold.powi(2)
+        {
             break (normal, term);
         }
         match worst_target(&obs, &terms, &normal.n, options) {
@@ -1227,6 +1258,15 @@ mod tests {
             Rotation::from_euler_zyx(0.02, -0.015, 2.1),
             Vector3::new(0.3, -0.1, -0.2),
         )
+    }
+
+    #[test]
+    fn polar_rotation_is_the_nearest_rotation() {
+        let m = Matrix3::new(0.9, -0.3, 0.1, 0.35, 1.1, 0.05, -0.1, 0.02, 0.95) * 2.5;
+        let p = polar_rotation(&m).unwrap();
+        let r = Rotation::<H, T>::nearest(&m, "m").unwrap();
+        assert_relative_eq!(p, *r.matrix(), epsilon = 1e-12);
+        assert!(polar_rotation(&-Matrix3::<f64>::identity()).is_none());
     }
 
     #[test]
