@@ -70,13 +70,18 @@ fn bench_resection(c: &mut Criterion) {
 fn bench_positioning(c: &mut Criterion) {
     let tx = FanTransmitter::typical();
     let receiver = Vector3::new(3.5, 6.0, 0.7);
-    let poses: Vec<Pose<H, T>> = [(0.0, 0.0, 0.3), (10.0, 0.0, 2.0), (10.0, 10.0, -1.5), (0.0, 10.0, 4.0)]
-        .iter()
-        .map(|&(x, y, yaw)| {
-            let r: Rotation<H, T> = Rotation::from_euler_zyx(0.01, -0.005, yaw);
-            Pose::new(r, -(r.matrix() * Vector3::new(x, y, 0.1)))
-        })
-        .collect();
+    let poses: Vec<Pose<H, T>> = [
+        (0.0, 0.0, 0.3),
+        (10.0, 0.0, 2.0),
+        (10.0, 10.0, -1.5),
+        (0.0, 10.0, 4.0),
+    ]
+    .iter()
+    .map(|&(x, y, yaw)| {
+        let r: Rotation<H, T> = Rotation::from_euler_zyx(0.01, -0.005, yaw);
+        Pose::new(r, -(r.matrix() * Vector3::new(x, y, 0.1)))
+    })
+    .collect();
     let sightings: Vec<Sighting> = poses
         .iter()
         .enumerate()

@@ -46,6 +46,9 @@
 //! # Ok::<(), wmps::positioning::PositioningError>(())
 //! ```
 
+// `!(x > 0.0)` rejects NaN as well as non-positive values: on purpose throughout.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use crate::calibration::resection::Fan;
 use crate::frames::{Point, Pose, H, T};
 use crate::sensors::{RotaryLaserTransmitter, SensorError};
@@ -264,8 +267,7 @@ struct Plane<'a> {
 fn sym3_eigenvalues(a: &Matrix3<f64>) -> [f64; 3] {
     let p1 = a[(0, 1)].powi(2) + a[(0, 2)].powi(2) + a[(1, 2)].powi(2);
     let q = a.trace() / 3.0;
-    let p2 = (a[(0, 0)] - q).powi(2) + (a[(1, 1)] - q).powi(2) + (a[(2, 2)] - q).powi(2)
-        + 2.0 * p1;
+    let p2 = (a[(0, 0)] - q).powi(2) + (a[(1, 1)] - q).powi(2) + (a[(2, 2)] - q).powi(2) + 2.0 * p1;
     if !(p2 > 0.0) {
         return [q; 3];
     }
@@ -444,7 +446,9 @@ pub fn locate(
             break;
         }
     }
-    let covariance = n.try_inverse().unwrap_or(Matrix3::from_element(f64::INFINITY));
+    let covariance = n
+        .try_inverse()
+        .unwrap_or(Matrix3::from_element(f64::INFINITY));
     let covariance = (covariance + covariance.transpose()) * 0.5;
     // Residuals at the final position: the last step is below tolerance, so the first
     // order update r − g·dx is exact to its square.

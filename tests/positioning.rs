@@ -126,7 +126,10 @@ fn nees_is_chi_square_with_three_dof() {
     }
     let mean = sum / n as f64;
     let band = 3.0 * (6.0 / n as f64).sqrt();
-    assert!((mean - 3.0).abs() < band, "mean NEES {mean} outside 3 ± {band}");
+    assert!(
+        (mean - 3.0).abs() < band,
+        "mean NEES {mean} outside 3 ± {band}"
+    );
 }
 
 #[test]
@@ -246,7 +249,9 @@ fn unreachable_receiver_is_a_sensor_error() {
     let mut blind = FanTransmitter::typical();
     blind.sigma = 1.0;
     let q = Vector3::new(0.3, 0.0, 3.0);
-    let at = |x: f64, y: f64| -> Pose<H, T> { Pose::new(Rotation::identity(), Vector3::new(-x, -y, 0.0)) };
+    let at = |x: f64, y: f64| -> Pose<H, T> {
+        Pose::new(Rotation::identity(), Vector3::new(-x, -y, 0.0))
+    };
     let mut s = sightings(&tx, &[at(6.0, 0.0), at(0.0, 6.0), at(-6.0, 0.0)], &q, None);
     s.insert(
         0,

@@ -242,7 +242,12 @@ fn rejection_never_goes_below_six_targets() {
 }
 
 /// Mean NEES over `trials` seeded noisy resections.
-fn mean_nees(trials: usize, seed: u64, covariance: impl Fn(&wmps::calibration::ResectionReport) -> Matrix6<f64>, target_noise: bool) -> f64 {
+fn mean_nees(
+    trials: usize,
+    seed: u64,
+    covariance: impl Fn(&wmps::calibration::ResectionReport) -> Matrix6<f64>,
+    target_noise: bool,
+) -> f64 {
     let tx = FanTransmitter::typical();
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let nd = Normal::new(0.0, SIGMA_TARGET).unwrap();
@@ -285,7 +290,10 @@ fn nees_is_chi_square_with_six_dof() {
     // Scan-angle noise alone: the scan covariance.
     let m = mean_nees(n, 8, |r| r.covariance_scan, false);
     eprintln!("mean NEES (scan) {m}");
-    assert!((m - 6.0).abs() < band, "mean NEES (scan) {m} outside 6 ± {band}");
+    assert!(
+        (m - 6.0).abs() < band,
+        "mean NEES (scan) {m} outside 6 ± {band}"
+    );
 }
 
 #[test]
@@ -371,7 +379,10 @@ fn coplanar_and_collinear_targets_are_degenerate() {
         .collect();
     let obs = observe(&tx, &truth, &line, None);
     let e = resect(&tx, &line, &obs, &ResectionOptions::default()).unwrap_err();
-    assert!(matches!(e, ResectionError::DegenerateGeometry { .. }), "{e:?}");
+    assert!(
+        matches!(e, ResectionError::DegenerateGeometry { .. }),
+        "{e:?}"
+    );
     assert!(e.to_string().contains("degenerate"));
 }
 
@@ -380,11 +391,17 @@ fn non_finite_input_names_the_target() {
     let (tx, mut targets, obs, _) = clean_case(12, 8);
     targets[3].position = Point::new(f64::NAN, 0.0, 0.0);
     let e = resect(&tx, &targets, &obs, &ResectionOptions::default()).unwrap_err();
-    assert!(matches!(&e, ResectionError::NonFinite { item } if item.contains("P03")), "{e}");
+    assert!(
+        matches!(&e, ResectionError::NonFinite { item } if item.contains("P03")),
+        "{e}"
+    );
     let (tx, targets, mut obs, _) = clean_case(12, 8);
     obs[5].angles[0] = Some(f64::INFINITY);
     let e = resect(&tx, &targets, &obs, &ResectionOptions::default()).unwrap_err();
-    assert!(matches!(&e, ResectionError::NonFinite { item } if item.contains("P05")), "{e}");
+    assert!(
+        matches!(&e, ResectionError::NonFinite { item } if item.contains("P05")),
+        "{e}"
+    );
 }
 
 #[test]
@@ -403,7 +420,14 @@ fn target_index_out_of_range_and_duplicates() {
     let (tx, targets, mut obs, _) = clean_case(13, 8);
     obs[4].target = 1;
     let e = resect(&tx, &targets, &obs, &ResectionOptions::default()).unwrap_err();
-    assert!(matches!(e, ResectionError::DuplicateTarget { first: 1, second: 4, .. }));
+    assert!(matches!(
+        e,
+        ResectionError::DuplicateTarget {
+            first: 1,
+            second: 4,
+            ..
+        }
+    ));
 }
 
 #[test]
@@ -532,11 +556,24 @@ fn conditioning_distribution() {
             let truth = random_pose(&mut rng);
             let targets = random_targets(&mut rng, &truth, k);
             let obs = observe(&tx, &truth, &targets, None);
-            let o = ResectionOptions { degeneracy_threshold: 0.0, ..ResectionOptions::default() };
-            if let Ok(r) = resect(&tx, &targets, &obs, &o) { v.push(r.linear_conditioning); }
+            let o = ResectionOptions {
+                degeneracy_threshold: 0.0,
+                ..ResectionOptions::default()
+            };
+            if let Ok(r) = resect(&tx, &targets, &obs, &o) {
+                v.push(r.linear_conditioning);
+            }
         }
         v.sort_by(|a, b| a.total_cmp(b));
-        eprintln!("k={k} n={} min {:.2e} p0.1% {:.2e} p1% {:.2e} p10% {:.2e} median {:.2e}", v.len(), v[0], v[v.len()/1000], v[v.len()/100], v[v.len()/10], v[v.len()/2]);
+        eprintln!(
+            "k={k} n={} min {:.2e} p0.1% {:.2e} p1% {:.2e} p10% {:.2e} median {:.2e}",
+            v.len(),
+            v[0],
+            v[v.len() / 1000],
+            v[v.len() / 100],
+            v[v.len() / 10],
+            v[v.len() / 2]
+        );
     }
 }
 
@@ -552,13 +589,18 @@ fn noisy_minimal_sets() {
         let truth = random_pose(&mut rng);
         let targets = random_targets(&mut rng, &truth, 6);
         let obs = observe(&tx, &truth, &targets, Some((&mut rng, SIGMA_THETA)));
-        let o = ResectionOptions { degeneracy_threshold: 0.0, ..noisy_options() };
+        let o = ResectionOptions {
+            degeneracy_threshold: 0.0,
+            ..noisy_options()
+        };
         match resect(&tx, &targets, &obs, &o) {
             Ok(r) => {
                 n += 1;
                 let e = pose_error(&truth, &r.pose);
                 let chi2 = e.dot(&(r.covariance.try_inverse().unwrap() * e));
-                if chi2 > 40.0 { bad.push((r.linear_conditioning, chi2)); }
+                if chi2 > 40.0 {
+                    bad.push((r.linear_conditioning, chi2));
+                }
             }
             Err(_) => errs += 1,
         }
@@ -588,7 +630,15 @@ fn nearly_coplanar_targets_succeed_or_are_degenerate() {
             Ok(r) => {
                 let e = pose_error(&truth, &r.pose);
                 let chi2 = e.dot(&(r.covariance.try_inverse().unwrap() * e));
-                assert!(chi2 < 40.0, "chi2 {chi2} rms {:.3e} ratio {:.3e} it {} {} rej {:?}", r.rms_residual, r.linear_conditioning, r.iterations, r.termination, r.rejected);
+                assert!(
+                    chi2 < 40.0,
+                    "chi2 {chi2} rms {:.3e} ratio {:.3e} it {} {} rej {:?}",
+                    r.rms_residual,
+                    r.linear_conditioning,
+                    r.iterations,
+                    r.termination,
+                    r.rejected
+                );
                 ok += 1;
             }
             Err(ResectionError::DegenerateGeometry { .. }) => degenerate += 1,

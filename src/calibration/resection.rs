@@ -84,6 +84,9 @@
 //! # Ok::<(), wmps::calibration::ResectionError>(())
 //! ```
 
+// `!(x > 0.0)` rejects NaN as well as non-positive values: on purpose throughout.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use super::data::{Observation, Target};
 use crate::frames::{Pose, Rotation, H, T};
 use crate::sensors::{FanPlane, RotaryLaserTransmitter, SensorError};
@@ -94,7 +97,7 @@ use nalgebra::{
 };
 
 type Matrix9 = SMatrix<f64, 9, 9>;
-use std::f64::consts::{PI, TAU};
+use std::f64::consts::TAU;
 use thiserror::Error;
 
 /// The fewest targets a resection uses: six targets in general position give the twelve
@@ -399,7 +402,7 @@ struct Normal {
 #[cfg(test)]
 fn wrap_angle(x: f64) -> f64 {
     let y = x.rem_euclid(TAU);
-    if y > PI {
+    if y > std::f64::consts::PI {
         y - TAU
     } else {
         y
@@ -431,7 +434,11 @@ impl<'a> Fan<'a> {
         let n = *plane.normal();
         let s = (n.x * n.x + n.y * n.y).sqrt();
         let f = plane.fan();
-        let sign = if f.y * n.x - f.x * n.y >= 0.0 { 1.0 } else { -1.0 };
+        let sign = if f.y * n.x - f.x * n.y >= 0.0 {
+            1.0
+        } else {
+            -1.0
+        };
         Self {
             plane,
             n,
@@ -654,10 +661,12 @@ impl Problem<'_> {
             }
         }
         g.fill_upper_triangle_with_lower_triangle();
-        let degenerate = |value: f64| ResectionError::DegenerateGeometry {
+        let degenerate = |value: f64| {
+            ResectionError::DegenerateGeometry {
             quantity: "conditioning of the linear system (relative second-smallest singular value after eliminating t)",
             value,
             threshold,
+        }
         };
         // Eliminate (t', w) — or t' alone when every offset is zero — by the Schur
         // complement: M = G_rr − G_rt G_tt⁻¹ G_tr, whose null vector is vec R.
@@ -1041,15 +1050,16 @@ pub fn resect(
             None => break (normal, term),
         }
     };
-    let n_inv = normal
-        .n
-        .cholesky()
-        .map(|c| c.inverse())
-        .ok_or(ResectionError::DegenerateGeometry {
-            quantity: "smallest pivot of the normal matrix JᵀWJ",
-            value: 0.0,
-            threshold: 0.0,
-        })?;
+    let n_inv =
+        normal
+            .n
+            .cholesky()
+            .map(|c| c.inverse())
+            .ok_or(ResectionError::DegenerateGeometry {
+                quantity: "smallest pivot of the normal matrix JᵀWJ",
+                value: 0.0,
+                threshold: 0.0,
+            })?;
     // Uncertainty and residuals at the solution.
     let k3 = 3 * targets.len();
     let mut sens = DMatrix::zeros(6, k3);
@@ -1061,7 +1071,8 @@ pub fn resect(
         let wj = tt.w * tt.j;
         scan += wj.transpose() * wj * problem.var_theta;
         let block: Matrix6x3<f64> = -(n_inv * (wj.transpose() * tt.jp));
-        sens.fixed_view_mut::<6, 3>(0, 3 * o.target).copy_from(&block);
+        sens.fixed_view_mut::<6, 3>(0, 3 * o.target)
+            .copy_from(&block);
         for m in 0..2 {
             if o.seen[m] {
                 sumsq += tt.r[m] * tt.r[m];
@@ -1117,7 +1128,9 @@ fn push_residuals(
         if !o.seen[m] {
             continue;
         }
-        let Some(fan) = &problem.fans[m] else { continue };
+        let Some(fan) = &problem.fans[m] else {
+            continue;
+        };
         out.push(ObservationResidual {
             observation: o.index,
             target: o.target,
@@ -1180,9 +1193,7 @@ fn worst_target(
             best = Some((k, tk, u));
         }
     }
-    let Some((k, tk, u)) = best else {
-        return None;
-    };
+    let (k, tk, u) = best?;
     // The others' residuals with k deleted.
     let shift = n_inv * (white[k].1.transpose() * u);
     let mut others = Vec::with_capacity(2 * white.len());
@@ -1216,6 +1227,7 @@ mod tests {
     use crate::frames::Point;
     use crate::sensors::FanTransmitter;
     use approx::assert_relative_eq;
+    use std::f64::consts::PI;
 
     fn scene(truth: &Pose<H, T>) -> (FanTransmitter, Vec<Target>, Vec<Observation>) {
         let tx = FanTransmitter::typical();
@@ -1281,18 +1293,15 @@ mod tests {
     fn cached_fan_matches_the_sensor_model() {
         let tx = FanTransmitter::typical();
         let fans = fans_of(&tx);
-        for (k, p) in [
+        for p in [
             Vector3::new(2.0, -3.0, 0.7),
             Vector3::new(-5.0, 1.0, -1.3),
             Vector3::new(0.3, 6.0, 2.0),
             Vector3::new(-2.0, -2.0, 0.0),
-        ]
-        .iter()
-        .enumerate()
-        {
-            for m in 0..2 {
-                let plane = &tx.fan_planes()[m];
-                let fan = fans[m].unwrap();
+        ] {
+            for (plane, fan) in tx.fan_planes().iter().zip(&fans) {
+                let fan = fan.unwrap();
+                let p = &p;
                 let th = plane.scan_angle(p).unwrap();
                 let (c, s) = fan.sweep(p).unwrap();
                 assert_relative_eq!(c, th.cos(), epsilon = 1e-14);
@@ -1303,7 +1312,6 @@ mod tests {
                     max_relative = 1e-12
                 );
                 assert_relative_eq!(fan.normal_at((c, s)), plane.normal_at(th), epsilon = 1e-15);
-                let _ = k;
             }
         }
         let above = Vector3::new(0.0, 0.0, 1.0);
@@ -1396,42 +1404,92 @@ mod timing {
     #[test]
     #[ignore]
     fn stage_timing() {
-        let truth = Pose::<H, T>::new(Rotation::from_euler_zyx(0.02, -0.015, 2.1), Vector3::new(0.3, -0.1, -0.2));
+        let truth = Pose::<H, T>::new(
+            Rotation::from_euler_zyx(0.02, -0.015, 2.1),
+            Vector3::new(0.3, -0.1, -0.2),
+        );
         let tx = crate::sensors::FanTransmitter::typical();
-        let targets: Vec<Target> = (0..10).map(|i| { let az = i as f64 * 0.63 + 0.1; let rho = 3.0 + 0.5 * i as f64; let z = ((i * 7) % 5) as f64 * 0.5 - 1.0; Target { id: format!("P{i}"), position: crate::frames::Point::new(rho * az.cos(), rho * az.sin(), z) } }).collect();
-        let obs: Vec<Observation> = targets.iter().enumerate().map(|(k, t)| { let p = truth.transform(t.position.coords()); Observation { target: k, angles: [tx.scan_angle(0, &p).ok(), tx.scan_angle(1, &p).ok()] } }).collect();
+        let targets: Vec<Target> = (0..10)
+            .map(|i| {
+                let az = i as f64 * 0.63 + 0.1;
+                let rho = 3.0 + 0.5 * i as f64;
+                let z = ((i * 7) % 5) as f64 * 0.5 - 1.0;
+                Target {
+                    id: format!("P{i}"),
+                    position: crate::frames::Point::new(rho * az.cos(), rho * az.sin(), z),
+                }
+            })
+            .collect();
+        let obs: Vec<Observation> = targets
+            .iter()
+            .enumerate()
+            .map(|(k, t)| {
+                let p = truth.transform(t.position.coords());
+                Observation {
+                    target: k,
+                    angles: [tx.scan_angle(0, &p).ok(), tx.scan_angle(1, &p).ok()],
+                }
+            })
+            .collect();
         let o = collect(&tx, &targets, &obs).unwrap();
-        let p = Problem { targets: &targets, fans: fans_of(&tx), var_theta: 1e-11, var_p: 1e-10 };
+        let p = Problem {
+            targets: &targets,
+            fans: fans_of(&tx),
+            var_theta: 1e-11,
+            var_p: 1e-10,
+        };
         let n = 20000;
         let t0 = std::time::Instant::now();
-        for _ in 0..n { std::hint::black_box(p.linear_start(std::hint::black_box(&o), 1e-6).unwrap()); }
+        for _ in 0..n {
+            std::hint::black_box(p.linear_start(std::hint::black_box(&o), 1e-6).unwrap());
+        }
         eprintln!("linear start {:?}", t0.elapsed() / n);
         let (r, t, _) = p.linear_start(&o, 1e-6).unwrap();
         let t0 = std::time::Instant::now();
         let mut buf = Vec::new();
-        for _ in 0..n { std::hint::black_box(p.normal(std::hint::black_box(&o), &r, &t, &mut buf).unwrap()); }
+        for _ in 0..n {
+            std::hint::black_box(
+                p.normal(std::hint::black_box(&o), &r, &t, &mut buf)
+                    .unwrap(),
+            );
+        }
         eprintln!("normal {:?}", t0.elapsed() / n);
         let t0 = std::time::Instant::now();
-        for _ in 0..n { std::hint::black_box(collect(&tx, &targets, &obs).unwrap()); }
+        for _ in 0..n {
+            std::hint::black_box(collect(&tx, &targets, &obs).unwrap());
+        }
         eprintln!("collect {:?}", t0.elapsed() / n);
         let opts = ResectionOptions::default();
         let t0 = std::time::Instant::now();
-        for _ in 0..n { std::hint::black_box(p.refine(&o, r, t, &opts, None, &mut buf).unwrap()); }
+        for _ in 0..n {
+            std::hint::black_box(p.refine(&o, r, t, &opts, None, &mut buf).unwrap());
+        }
         eprintln!("refine {:?}", t0.elapsed() / n);
         let (_, _, nm, it, _) = p.refine(&o, r, t, &opts, None, &mut buf).unwrap();
         eprintln!("iterations {it}");
         let t0 = std::time::Instant::now();
-        for _ in 0..n { std::hint::black_box(worst_target(&o, &buf, &nm.n, &opts)); }
+        for _ in 0..n {
+            std::hint::black_box(worst_target(&o, &buf, &nm.n, &opts));
+        }
         eprintln!("worst {:?}", t0.elapsed() / n);
         let t0 = std::time::Instant::now();
-        for _ in 0..n { std::hint::black_box(resect(&tx, &targets, &obs, &opts).unwrap()); }
+        for _ in 0..n {
+            std::hint::black_box(resect(&tx, &targets, &obs, &opts).unwrap());
+        }
         eprintln!("resect {:?}", t0.elapsed() / n);
-        let o2 = ResectionOptions { reject_gross_errors: false, ..opts };
+        let o2 = ResectionOptions {
+            reject_gross_errors: false,
+            ..opts
+        };
         let t0 = std::time::Instant::now();
-        for _ in 0..n { std::hint::black_box(resect(&tx, &targets, &obs, &o2).unwrap()); }
+        for _ in 0..n {
+            std::hint::black_box(resect(&tx, &targets, &obs, &o2).unwrap());
+        }
         eprintln!("resect no reject {:?}", t0.elapsed() / n);
         let t0 = std::time::Instant::now();
-        for _ in 0..n { std::hint::black_box(Rotation::<H, T>::nearest(std::hint::black_box(&r), "x").unwrap()); }
+        for _ in 0..n {
+            std::hint::black_box(Rotation::<H, T>::nearest(std::hint::black_box(&r), "x").unwrap());
+        }
         eprintln!("nearest {:?}", t0.elapsed() / n);
     }
 }
@@ -1445,14 +1503,26 @@ mod timing2 {
             let g = a.transpose() * &a;
             let k = 20000;
             let t0 = std::time::Instant::now();
-            for _ in 0..k { std::hint::black_box(std::hint::black_box(&g).self_adjoint_eigen(faer::Side::Lower).unwrap()); }
+            for _ in 0..k {
+                std::hint::black_box(
+                    std::hint::black_box(&g)
+                        .self_adjoint_eigen(faer::Side::Lower)
+                        .unwrap(),
+                );
+            }
             eprintln!("evd {n}: {:?}", t0.elapsed() / k as u32);
             let t0 = std::time::Instant::now();
-            for _ in 0..k { std::hint::black_box(std::hint::black_box(&a).thin_svd().unwrap()); }
+            for _ in 0..k {
+                std::hint::black_box(std::hint::black_box(&a).thin_svd().unwrap());
+            }
             eprintln!("thin svd 20x{n}: {:?}", t0.elapsed() / k as u32);
             let m = nalgebra::DMatrix::<f64>::from_fn(n, n, |i, j| g[(i, j)]);
             let t0 = std::time::Instant::now();
-            for _ in 0..k { std::hint::black_box(nalgebra::SymmetricEigen::new(std::hint::black_box(m.clone()))); }
+            for _ in 0..k {
+                std::hint::black_box(nalgebra::SymmetricEigen::new(std::hint::black_box(
+                    m.clone(),
+                )));
+            }
             eprintln!("nalgebra evd {n}: {:?}", t0.elapsed() / k as u32);
         }
     }
