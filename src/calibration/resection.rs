@@ -221,8 +221,9 @@ pub struct ResectionOptions {
     /// Gauss–Newton converges in 2–5 iterations; the limit only catches pathologies.
     pub max_iterations: usize,
     /// The refinement stops when `max(‖δ‖, ‖ε‖ / L)` of a step is below this (radians;
-    /// `L` the rms target range). Default 1e-10 rad, ≈ 1/40 000 of σ_θ: further steps
-    /// change nothing measurable.
+    /// `L` the rms target range); that last step is applied. Default 1e-8 rad, ≈ 1/400
+    /// of σ_θ: Gauss–Newton converges at least linearly at a rate far below 1 here, so
+    /// the error left after the applied step is orders of magnitude smaller still.
     pub step_tolerance: f64,
     /// The linear start is refused when its conditioning
     /// ([`ResectionReport::linear_conditioning`]) is below this
@@ -246,7 +247,7 @@ impl Default for ResectionOptions {
             scan_angle_sigma: 2.6 / 3.0 * crate::sensors::ARCSEC,
             target_sigma: 0.0,
             max_iterations: 50,
-            step_tolerance: 1e-10,
+            step_tolerance: 1e-8,
             degeneracy_threshold: 1e-6,
             reject_gross_errors: true,
             gross_error_threshold: 5.0,
@@ -822,9 +823,17 @@ impl Problem<'_> {
             let delta = Vector3::new(dx[0], dx[1], dx[2]);
             let eps = Vector3::new(dx[3], dx[4], dx[5]);
             let step = delta.norm().max(eps.norm() / scale);
-            if step < opts.step_tolerance {
-                // Converged: the step changes nothing measurable, so the pose stays
-                // where the normal equations (and the terms) were evaluated.
+            // A short step is convergence only when it is (nearly) the Gauss–Newton
+            // step; heavy damping also makes steps short.
+            if step < opts.step_tolerance && lambda < 1e-3 {
+                // Converged: the step is applied without a new evaluation; the
+                // residuals follow to first order (r ← r − J dx, exact to O(dx²)), and
+                // the Jacobians and weights, which change by O(dx), are kept.
+                r_ht = *Rotation::<T, T>::exp(&delta).matrix() * r_ht;
+                t += eps;
+                for tt in terms.iter_mut() {
+                    tt.r -= tt.j * dx;
+                }
                 termination = Termination::StepSmall {
                     step,
                     threshold: opts.step_tolerance,
