@@ -49,7 +49,6 @@ fn resection_problem() -> (FanTransmitter, Vec<Target>, Vec<Observation>) {
 }
 
 fn bench_resection(c: &mut Criterion) {
-    debug_iterations();
     let (tx, targets, obs) = resection_problem();
     let opts = ResectionOptions {
         target_sigma: 25e-6,
@@ -107,10 +106,3 @@ fn bench_positioning(c: &mut Criterion) {
 
 criterion_group!(benches, bench_resection, bench_positioning);
 criterion_main!(benches);
-#[allow(dead_code)]
-pub fn debug_iterations() {
-    let (tx, targets, obs) = resection_problem();
-    let opts = ResectionOptions { target_sigma: 25e-6, ..ResectionOptions::default() };
-    let r = resect(&tx, &targets, &obs, &opts).unwrap();
-    eprintln!("iterations {} {} rms {:e} cond {:e}", r.iterations, r.termination, r.rms_residual, r.linear_conditioning);
-}
