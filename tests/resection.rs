@@ -428,6 +428,13 @@ fn target_index_out_of_range_and_duplicates() {
             ..
         }
     ));
+    // An observation with no angle is ignored, and does not count as a duplicate.
+    let (tx, targets, mut obs, _) = clean_case(13, 8);
+    obs.push(Observation {
+        target: 1,
+        angles: [None, None],
+    });
+    assert!(resect(&tx, &targets, &obs, &ResectionOptions::default()).is_ok());
 }
 
 #[test]

@@ -164,7 +164,7 @@ pub enum ResectionError {
         /// How many targets there are.
         count: usize,
     },
-    /// Two observations of the same target.
+    /// Two observations (each with an angle) of the same target.
     #[error("resection: target {id} is observed twice (observations {first} and {second})")]
     DuplicateTarget {
         /// The target's id.
@@ -510,12 +510,13 @@ fn fans_of(transmitter: &dyn RotaryLaserTransmitter) -> Fans<'_> {
     [f.first().map(Fan::new), f.get(1).map(Fan::new)]
 }
 
-/// Per target: the 2×6 Jacobian `∂θ̂/∂(δ, ε)`, the 2×3 `∂θ̂/∂p_H`, residuals, and the
+/// Per target: the 2×6 Jacobian `∂θ̂/∂(δ, ε)`, the 2×3 `∂θ̂/∂p_T`, residuals, and the
 /// weight `C_k⁻¹` (zero rows/columns for a fan not seen).
 #[derive(Debug, Clone, Copy)]
 struct TargetTerms {
     j: Matrix2x6<f64>,
-    jp: nalgebra::Matrix2x3<f64>,
+    /// `∂θ̂/∂p_T` (rows); `∂θ̂/∂p_H = g R`.
+    g: nalgebra::Matrix2x3<f64>,
     r: Vector2<f64>,
     w: Matrix2<f64>,
     c: Matrix2<f64>,
@@ -532,7 +533,7 @@ fn target_terms(
     let q = r_ht * o.p;
     let p_t = q + t;
     let mut j = Matrix2x6::zeros();
-    let mut jp = nalgebra::Matrix2x3::zeros();
+    let mut gt = nalgebra::Matrix2x3::zeros();
     let mut r = Vector2::zeros();
     let mut g = [Vector3::zeros(); 2];
     for m in 0..2 {
@@ -555,10 +556,9 @@ fn target_terms(
         j[(m, 3)] = gm.x;
         j[(m, 4)] = gm.y;
         j[(m, 5)] = gm.z;
-        let gp = r_ht.transpose() * gm;
-        jp[(m, 0)] = gp.x;
-        jp[(m, 1)] = gp.y;
-        jp[(m, 2)] = gp.z;
+        gt[(m, 0)] = gm.x;
+        gt[(m, 1)] = gm.y;
+        gt[(m, 2)] = gm.z;
         g[m] = gm;
     }
     // C_k = σ_θ² I + σ_p² G Gᵀ (R drops out: G = [gᵀR], G Gᵀ = [g_i · g_j]).
@@ -584,7 +584,7 @@ fn target_terms(
             }
         }
     }
-    Ok(TargetTerms { j, jp, r, w, c })
+    Ok(TargetTerms { j, g: gt, r, w, c })
 }
 
 struct Problem<'a> {
@@ -913,14 +913,6 @@ fn collect(
             });
         }
         let tg = &targets[k];
-        if let Some(first) = first_seen[k] {
-            return Err(ResectionError::DuplicateTarget {
-                id: tg.id.clone(),
-                first,
-                second: i,
-            });
-        }
-        first_seen[k] = Some(i);
         let mut seen = [false; 2];
         let mut cs = [(1.0, 0.0); 2];
         for m in 0..2 {
@@ -946,6 +938,14 @@ fn collect(
         if !(seen[0] || seen[1]) {
             continue;
         }
+        if let Some(first) = first_seen[k] {
+            return Err(ResectionError::DuplicateTarget {
+                id: tg.id.clone(),
+                first,
+                second: i,
+            });
+        }
+        first_seen[k] = Some(i);
         if !tg.position.is_finite() {
             return Err(ResectionError::NonFinite {
                 item: format!("position of target {}", tg.id),
@@ -1079,7 +1079,8 @@ pub fn resect(
     for (o, tt) in obs.iter().zip(&terms) {
         let wj = tt.w * tt.j;
         scan += wj.transpose() * wj * problem.var_theta;
-        let block: Matrix6x3<f64> = -(n_inv * (wj.transpose() * tt.jp));
+        let jp = tt.g * r_ht;
+        let block: Matrix6x3<f64> = -(n_inv * (wj.transpose() * jp));
         sens.fixed_view_mut::<6, 3>(0, 3 * o.target)
             .copy_from(&block);
         for m in 0..2 {
@@ -1385,7 +1386,8 @@ mod tests {
                 for m in 0..2 {
                     if ob.seen[m] {
                         let fd = wrap_angle(b.r[m] - a.r[m]) / (2.0 * h);
-                        assert_relative_eq!(fd, tt.jp[(m, k)], epsilon = 1e-6, max_relative = 1e-6);
+                        let jp = tt.g * r;
+                        assert_relative_eq!(fd, jp[(m, k)], epsilon = 1e-6, max_relative = 1e-6);
                     }
                 }
             }
