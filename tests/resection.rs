@@ -552,8 +552,11 @@ proptest! {
     }
 }
 
+/// The distribution of the linear start's conditioning over random target sets: the
+/// evidence behind the default `degeneracy_threshold` (1e-6) and `WEAK_CONDITIONING`
+/// (1e-4). Run with `cargo test --release --test resection -- --ignored --nocapture`.
 #[test]
-#[ignore]
+#[ignore = "experiment: prints the conditioning distribution"]
 fn conditioning_distribution() {
     let tx = FanTransmitter::typical();
     let mut rng = ChaCha8Rng::seed_from_u64(99);
@@ -584,8 +587,11 @@ fn conditioning_distribution() {
     }
 }
 
+/// Noisy minimal (six-target) sets with no degeneracy threshold: the refinement
+/// converges to a pose consistent with its covariance from every start (prints any
+/// with χ² > 40, and the count of errors).
 #[test]
-#[ignore]
+#[ignore = "experiment: 5000 noisy six-target resections"]
 fn noisy_minimal_sets() {
     let tx = FanTransmitter::typical();
     let mut rng = ChaCha8Rng::seed_from_u64(98);

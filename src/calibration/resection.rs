@@ -22,8 +22,9 @@
 //!    exactly zero (where the inhomogeneous system is singular). `(t', w)` are
 //!    eliminated from the 13×13 Gram matrix by its Schur complement `M` (9×9, fixed
 //!    size), whose null vector — found by shifted inverse iteration — is `vec R` up to
-//!    scale; the 3×3 block `M_R = λ R` becomes `R = nearest(sign(det M_R) M_R)`, and `t`
-//!    is re-solved by least squares with `R` held. (A dense faer SVD of the stacked
+//!    scale; the 3×3 block `M_R = λ R` becomes `R = nearest(sign(det M_R) M_R)` (the
+//!    orthogonal polar factor, by Newton's iteration; [`Rotation::nearest`] as the
+//!    fallback), and `t` is re-solved by least squares with `R` held. (A dense faer SVD of the stacked
 //!    system gives the same start but costs 35 µs for ten targets, against the 10 µs
 //!    budget of the whole resection; faer computes the exact eigenvalues of `M` when
 //!    the fast estimate is near the threshold.) The conditioning
@@ -40,7 +41,10 @@
 //!    `∂p_T/∂δ = −[R p_H]×`, `∂p_T/∂ε = I`. The target positions are uncertain too
 //!    (errors in variables, to first order): `C_k = σ_θ² I₂ + σ_p² G_k G_kᵀ` with
 //!    `G_k = ∂(θ_1, θ_2)/∂p_H`, re-evaluated at each iterate. The normal equations are
-//!    fixed-size 6×6; the inner loop does not allocate.
+//!    fixed-size 6×6; the inner loop does not allocate, and needs one `atan2` per scan
+//!    angle and no other transcendental function (the observed angles' sines and
+//!    cosines are computed once). It stops when an undamped step is shorter than
+//!    [`ResectionOptions::step_tolerance`] (that step is applied).
 //! 3. **Gross errors.** After a solve, each target's standardised residual
 //!    `√T_k`, `T_k = r_kᵀ (I − H_kk)⁻¹ r_k` (whitened residuals, `H_kk` the target's
 //!    block of the hat matrix: `T_k` is the drop in cost when the target is deleted),
@@ -50,7 +54,13 @@
 //!    least-squares fit over every residual does not mask itself. The worst target
 //!    beyond it is rejected (both of its fans: a receiver knocked off its nest), named
 //!    in [`ResectionReport::rejected`], and the refinement repeated — one target at a
-//!    time, never below [`MIN_TARGETS`] targets.
+//!    time, never below [`MIN_TARGETS`] targets. (Since `T_k` cannot exceed the whole
+//!    cost, the test is skipped when the cost is below the threshold squared.)
+//!
+//! # Speed
+//!
+//! Ten targets, linear start and refinement: about 9 µs (criterion,
+//! `cargo bench --bench resection`).
 //!
 //! # Uncertainty
 //!
@@ -95,10 +105,10 @@ use nalgebra::{
     DMatrix, Matrix2, Matrix2x6, Matrix3, Matrix6, Matrix6x3, SMatrix, SVector, Vector2, Vector3,
     Vector6,
 };
-
-type Matrix9 = SMatrix<f64, 9, 9>;
 use std::f64::consts::TAU;
 use thiserror::Error;
+
+type Matrix9 = SMatrix<f64, 9, 9>;
 
 /// The fewest targets a resection uses: six targets in general position give the twelve
 /// equations the linear start needs (MODEL.md), and gross-error rejection never goes
