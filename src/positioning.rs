@@ -53,7 +53,7 @@
 // `!(x > 0.0)` rejects NaN as well as non-positive values: on purpose throughout.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
-use crate::calibration::resection::Fan;
+use crate::calibration::resection::{angle_difference, Fan};
 use crate::frames::{Point, Pose, H, T};
 use crate::sensors::{RotaryLaserTransmitter, SensorError};
 use crate::termination::Termination;
@@ -427,7 +427,7 @@ pub fn locate(
                 });
             };
             let (co, so) = pl.cs;
-            pl.res = (so * c - co * s).atan2(co * c + so * s);
+            pl.res = angle_difference((co, so), (c, s));
             pl.grad = pl.r.tr_mul(&pl.fan.gradient((c, s), &p_t));
             n += pl.grad * pl.grad.transpose() * pl.weight;
             b += pl.grad * (pl.weight * pl.res);

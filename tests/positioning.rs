@@ -327,3 +327,21 @@ fn a_fan_the_transmitter_lacks() {
         }
     );
 }
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(128))]
+    /// Any receiver inside the network, seen noise-free by any tilted network, is
+    /// recovered.
+    #[test]
+    fn any_sane_noise_free_receiver_is_recovered(
+        x in 1.0f64..9.0, y in 1.0f64..9.0, z in -1.5f64..1.5, seed in 0u64..1000,
+    ) {
+        let tx = FanTransmitter::typical();
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let poses = network(&mut rng);
+        let p = Vector3::new(x, y, z);
+        let s = sightings(&tx, &poses, &p, None);
+        let rep = locate(&s, &PositioningOptions::default()).unwrap();
+        proptest::prop_assert!((rep.position.coords() - p).norm() < 1e-9);
+    }
+}

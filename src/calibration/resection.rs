@@ -513,6 +513,18 @@ impl<'a> Fan<'a> {
     }
 }
 
+/// `wrap(α − β)` in (−π, π] from `(cos, sin)` of both angles: one `atan2`.
+#[inline]
+pub(crate) fn angle_difference((ca, sa): (f64, f64), (cb, sb): (f64, f64)) -> f64 {
+    let d = (sa * cb - ca * sb).atan2(ca * cb + sa * sb);
+    // atan2 returns −π for a negative-zero sine; the convention is (−π, π].
+    if d <= -std::f64::consts::PI {
+        std::f64::consts::PI
+    } else {
+        d
+    }
+}
+
 type Fans<'a> = [Option<Fan<'a>>; 2];
 
 fn fans_of(transmitter: &dyn RotaryLaserTransmitter) -> Fans<'_> {
@@ -556,7 +568,7 @@ fn target_terms(
         };
         // wrap(θ_obs − θ̂) = atan2(sin, cos) of the difference, in (−π, π].
         let (co, so) = o.cs[m];
-        r[m] = (so * c - co * s).atan2(co * c + so * s);
+        r[m] = angle_difference((co, so), (c, s));
         let gm = fan.gradient((c, s), &p_t);
         // ∂θ/∂δ = gᵀ(−[q]×) = (q × g)ᵀ ; ∂θ/∂ε = gᵀ ; ∂θ/∂p_H = gᵀ R.
         let qg = q.cross(&gm);
@@ -1299,6 +1311,19 @@ mod tests {
         let r = Rotation::<H, T>::nearest(&m, "m").unwrap();
         assert_relative_eq!(p, *r.matrix(), epsilon = 1e-12);
         assert!(polar_rotation(&-Matrix3::<f64>::identity()).is_none());
+    }
+
+    #[test]
+    fn angle_difference_is_wrapped() {
+        let cs = |a: f64| (a.cos(), a.sin());
+        for (a, b) in [(0.1, 6.2), (6.2, 0.1), (3.0, -0.1), (1.0, 1.0)] {
+            assert_relative_eq!(
+                angle_difference(cs(a), cs(b)),
+                wrap_angle(a - b),
+                epsilon = 1e-14
+            );
+        }
+        assert_eq!(angle_difference((-1.0, 0.0), (1.0, -0.0)), PI);
     }
 
     #[test]
