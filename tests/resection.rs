@@ -660,3 +660,29 @@ fn nearly_coplanar_targets_succeed_or_are_degenerate() {
     }
     assert!(ok > 0 && degenerate > 0, "ok {ok}, degenerate {degenerate}");
 }
+
+/// The homogeneous linear start does not need the offsets: zero, tiny and large `d`
+/// all give exact recovery.
+#[test]
+fn any_offset_including_zero_works() {
+    let deg = PI / 180.0;
+    let mut rng = ChaCha8Rng::seed_from_u64(18);
+    for (d1, d2) in [(0.0, 0.0), (1e-9, -1e-9), (0.003, -0.002), (0.05, 0.08)] {
+        let tx = FanTransmitter::new([
+            FanPlane::typical(0.0, 30.0 * deg, d1).unwrap(),
+            FanPlane::typical(90.0 * deg, -30.0 * deg, d2).unwrap(),
+        ]);
+        for _ in 0..20 {
+            let truth = random_pose(&mut rng);
+            let targets = random_targets(&mut rng, &truth, 8);
+            let obs = observe(&tx, &truth, &targets, None);
+            let rep = resect(&tx, &targets, &obs, &ResectionOptions::default())
+                .unwrap_or_else(|e| panic!("d = {d1}: {e}"));
+            assert!(
+                rep.pose.rotation.angle_to(&truth.rotation) < 1e-9,
+                "d = {d1}"
+            );
+            assert!((rep.pose.translation - truth.translation).norm() < 1e-9);
+        }
+    }
+}

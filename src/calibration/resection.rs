@@ -15,8 +15,8 @@
 //! 1. **Linear start.** The plane equation is linear in `(vec R, t)`. With the targets
 //!    centred and scaled (`p = c + s p'`, Hartley normalisation) each observation gives
 //!    one row of the homogeneous 13-column system
-//!    `[a ⊗ p', a, d_m / s] · [vec R; t'; 1] = 0`, `a = Rz(θ) n_m`,
-//!    `t' = (R c + t) / s`. Solving the homogeneous system, rather than the
+//!    `[a ⊗ p', a, κ d_m] · [vec R; t'; 1 / (κ s)] = 0`, `a = Rz(θ) n_m`,
+//!    `t' = (R c + t) / s`, with `κ` bringing the offset column to unit rms. Solving the homogeneous system, rather than the
 //!    12-unknown system with `−d_m` on the right, fixes the scale by the rotation
 //!    itself, so it works as well when the offsets `d_m` are a few millimetres or
 //!    exactly zero (where the inhomogeneous system is singular). `(t', w)` are
@@ -660,9 +660,25 @@ impl Problem<'_> {
         let c = obs.iter().fold(Vector3::zeros(), |a, o| a + o.p) / nt;
         let s = (obs.iter().map(|o| (o.p - c).norm_squared()).sum::<f64>() / nt).sqrt();
         let s = if s > 0.0 { s } else { 1.0 };
-        // Gram matrix G = AᵀA of the 13 columns [a ⊗ p', a, d/s].
+        // The offset column's scale is free in the homogeneous system: it is brought to
+        // unit rms (its entries are ±d_m / s, a few 1e-3 or less, and would otherwise
+        // make G_tt below nearly singular).
+        let (mut rows, mut dsum) = (0usize, 0.0);
+        for o in obs {
+            for m in 0..2 {
+                if let (true, Some(fan)) = (o.seen[m], &self.fans[m]) {
+                    rows += 1;
+                    dsum += fan.d * fan.d;
+                }
+            }
+        }
+        let kappa = if dsum > 0.0 {
+            (rows as f64 / dsum).sqrt()
+        } else {
+            0.0
+        };
+        // Gram matrix G = AᵀA of the 13 columns [a ⊗ p', a, κ d].
         let mut g = SMatrix::<f64, 13, 13>::zeros();
-        let mut any_offset = false;
         for o in obs {
             let pp = (o.p - c) / s;
             for m in 0..2 {
@@ -678,8 +694,7 @@ impl Problem<'_> {
                     }
                     row[9 + r] = an[r];
                 }
-                row[12] = fan.d / s;
-                any_offset |= fan.d != 0.0;
+                row[12] = kappa * fan.d;
                 g.syger(1.0, &row, &row, 1.0);
             }
         }
@@ -691,19 +706,34 @@ impl Problem<'_> {
             threshold,
         }
         };
-        // Eliminate (t', w) — or t' alone when every offset is zero — by the Schur
-        // complement: M = G_rr − G_rt G_tt⁻¹ G_tr, whose null vector is vec R.
-        let g_rr: Matrix9 = g.fixed_view::<9, 9>(0, 0).into_owned();
-        let m_red: Matrix9 = if any_offset {
-            let g_tt = g.fixed_view::<4, 4>(9, 9).into_owned();
-            let g_tr = g.fixed_view::<4, 9>(9, 0).into_owned();
-            let ch = g_tt.cholesky().ok_or_else(|| degenerate(0.0))?;
-            g_rr - g_tr.transpose() * ch.solve(&g_tr)
+        // Eliminate t' by the Schur complement over its 3×3 block, then w the same
+        // way: M = G_rr − G_rt G_tt⁻¹ G_tr, whose null vector is vec R. The offsets
+        // matter only through their part not explained by a shift of the origin along
+        // z_T (d_m ∝ n_z,m is such a shift); where that part vanishes (e.g. every
+        // d_m = 0) the w column carries nothing and is dropped.
+        let g_aa = g.fixed_view::<3, 3>(9, 9).into_owned();
+        let ch_a = g_aa.cholesky().ok_or_else(|| degenerate(0.0))?;
+        let mut keep = SMatrix::<f64, 10, 3>::zeros();
+        keep.fixed_view_mut::<9, 3>(0, 0)
+            .copy_from(&g.fixed_view::<9, 3>(0, 9));
+        keep.fixed_view_mut::<1, 3>(9, 0)
+            .copy_from(&g.fixed_view::<1, 3>(12, 9));
+        let mut g10 = SMatrix::<f64, 10, 10>::zeros();
+        g10.fixed_view_mut::<9, 9>(0, 0)
+            .copy_from(&g.fixed_view::<9, 9>(0, 0));
+        g10.fixed_view_mut::<9, 1>(0, 9)
+            .copy_from(&g.fixed_view::<9, 1>(0, 12));
+        g10.fixed_view_mut::<1, 9>(9, 0)
+            .copy_from(&g.fixed_view::<1, 9>(12, 0));
+        g10[(9, 9)] = g[(12, 12)];
+        let g10 = g10 - keep * ch_a.solve(&keep.transpose());
+        let g_rr: Matrix9 = g10.fixed_view::<9, 9>(0, 0).into_owned();
+        let g_ww = g10[(9, 9)];
+        let m_red: Matrix9 = if g_ww > 1e-10 * rows as f64 {
+            let g_rw = g10.fixed_view::<9, 1>(0, 9).into_owned();
+            g_rr - g_rw * g_rw.transpose() / g_ww
         } else {
-            let g_tt = g.fixed_view::<3, 3>(9, 9).into_owned();
-            let g_tr = g.fixed_view::<3, 9>(9, 0).into_owned();
-            let ch = g_tt.cholesky().ok_or_else(|| degenerate(0.0))?;
-            g_rr - g_tr.transpose() * ch.solve(&g_tr)
+            g_rr
         };
         let m_red = (m_red + m_red.transpose()) * 0.5;
         let trace = m_red.trace();
