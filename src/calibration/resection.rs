@@ -701,7 +701,7 @@ impl Problem<'_> {
         g.fill_upper_triangle_with_lower_triangle();
         let degenerate = |value: f64| {
             ResectionError::DegenerateGeometry {
-            quantity: "conditioning of the linear system (relative second-smallest singular value after eliminating t)",
+            quantity: "conditioning of the linear start (relative second-smallest singular value after eliminating t)",
             value,
             threshold,
         }
@@ -809,7 +809,7 @@ impl Problem<'_> {
         ata.cholesky()
             .map(|ch| ch.solve(&atb))
             .ok_or(ResectionError::DegenerateGeometry {
-                quantity: "relative second-smallest singular value of the linear system",
+                quantity: "conditioning of the linear start (the translation is undetermined)",
                 value: ratio,
                 threshold,
             })
@@ -841,7 +841,7 @@ impl Problem<'_> {
             // geometry (nearly coplanar targets): say so rather than blame the target.
             (ResectionError::Unreachable { .. }, Some(c)) if c < WEAK_CONDITIONING => {
                 ResectionError::DegenerateGeometry {
-                    quantity: "relative second-smallest singular value of the linear system (its start leaves a target out of reach)",
+                    quantity: "conditioning of the linear start (it leaves a target out of its fan's reach)",
                     value: c,
                     threshold: WEAK_CONDITIONING,
                 }
@@ -1081,7 +1081,8 @@ pub fn resect(
         if let (Some(c), false) = (start, term.converged()) {
             if c < WEAK_CONDITIONING {
                 return Err(ResectionError::DegenerateGeometry {
-                    quantity: "relative second-smallest singular value of the linear system (the refinement from its start did not converge)",
+                    quantity:
+                        "conditioning of the linear start (the refinement from it did not converge)",
                     value: c,
                     threshold: WEAK_CONDITIONING,
                 });
@@ -1117,10 +1118,11 @@ pub fn resect(
             .cholesky()
             .map(|c| c.inverse())
             .ok_or(ResectionError::DegenerateGeometry {
-                quantity: "smallest pivot of the normal matrix JᵀWJ",
-                value: 0.0,
-                threshold: 0.0,
-            })?;
+            quantity:
+                "smallest pivot of the normal matrix JᵀWJ at the solution (not positive definite)",
+            value: 0.0,
+            threshold: 0.0,
+        })?;
     // Uncertainty and residuals at the solution.
     let k3 = 3 * targets.len();
     let mut sens = DMatrix::zeros(6, k3);
