@@ -88,6 +88,11 @@ fn range(values: impl Iterator<Item = f64>, from_zero: bool) -> (f64, f64) {
     (lo, hi + pad)
 }
 
+/// Height (pixels) of one row of the shared legend below the panels.
+const LEGEND_ROW: u32 = 26;
+/// Width (pixels) of one legend entry.
+const LEGEND_ENTRY: u32 = 400;
+
 fn draw<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     title: &str,
@@ -97,7 +102,23 @@ fn draw<DB: DrawingBackend>(
     let root = root
         .titled(title, (FONT_FAMILY, 24))
         .map_err(|e| e.to_string())?;
-    let areas = root.split_evenly((1, panels.len().max(1)));
+    // The legend is shared by the panels (they draw the same series) and sits below
+    // them, so that it never hides a line.
+    let entries: Vec<(&str, RGBColor, bool)> = panels
+        .first()
+        .map(|p| {
+            p.series
+                .iter()
+                .map(|s| (s.label.as_str(), s.color, s.dashed))
+                .collect()
+        })
+        .unwrap_or_default();
+    let (width, height) = root.dim_in_pixel();
+    let per_row = (width / LEGEND_ENTRY).max(1) as usize;
+    let rows = entries.len().div_ceil(per_row) as u32;
+    let legend_h = (rows * LEGEND_ROW + 12).min(height / 2);
+    let (top, legend) = root.split_vertically(height.saturating_sub(legend_h));
+    let areas = top.split_evenly((1, panels.len().max(1)));
     for (area, panel) in areas.iter().zip(panels) {
         let xs = panel
             .series
@@ -138,35 +159,49 @@ fn draw<DB: DrawingBackend>(
                 .collect();
             let color = s.color;
             let style = color.stroke_width(2);
-            let anno = if s.dashed {
+            if s.dashed {
                 chart
-                    .draw_series(DashedLineSeries::new(pts.clone(), 8, 5, style))
-                    .map_err(|e| e.to_string())?
+                    .draw_series(DashedLineSeries::new(pts, 8, 5, style))
+                    .map_err(|e| e.to_string())?;
             } else {
                 chart
                     .draw_series(LineSeries::new(pts.clone(), style))
                     .map_err(|e| e.to_string())?;
                 chart
                     .draw_series(pts.iter().map(|&p| Circle::new(p, 3, color.filled())))
-                    .map_err(|e| e.to_string())?
-            };
-            let dashed = s.dashed;
-            anno.label(s.label.as_str()).legend(move |(x, y)| {
-                let st = color.stroke_width(2);
-                if dashed {
-                    PathElement::new(vec![(x, y), (x + 8, y), (x + 12, y), (x + 20, y)], st)
-                } else {
-                    PathElement::new(vec![(x, y), (x + 20, y)], st)
-                }
-            });
+                    .map_err(|e| e.to_string())?;
+            }
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font((FONT_FAMILY, 13))
-            .draw()
+    }
+    for (i, (label, color, dashed)) in entries.iter().enumerate() {
+        let col = (i % per_row) as i32;
+        let row = (i / per_row) as i32;
+        let x = 70 + col * LEGEND_ENTRY as i32;
+        let y = 6 + row * LEGEND_ROW as i32 + LEGEND_ROW as i32 / 2;
+        let st = color.stroke_width(3);
+        if *dashed {
+            for k in 0..3 {
+                legend
+                    .draw(&PathElement::new(
+                        vec![(x + 12 * k, y), (x + 12 * k + 7, y)],
+                        st,
+                    ))
+                    .map_err(|e| e.to_string())?;
+            }
+        } else {
+            legend
+                .draw(&PathElement::new(vec![(x, y), (x + 31, y)], st))
+                .map_err(|e| e.to_string())?;
+            legend
+                .draw(&Circle::new((x + 15, y), 3, color.filled()))
+                .map_err(|e| e.to_string())?;
+        }
+        legend
+            .draw(&Text::new(
+                label.to_string(),
+                (x + 40, y - 8),
+                (FONT_FAMILY, 15).into_font().color(&BLACK),
+            ))
             .map_err(|e| e.to_string())?;
     }
     root.present().map_err(|e| e.to_string())
@@ -297,7 +332,7 @@ pub fn plot_montecarlo(table: &MonteCarloTable, stem: &Path) -> Result<Vec<PathB
         .unwrap_or(0);
     render(
         stem,
-        (1650, 560),
+        (1650, 640),
         &format!(
             "Monte Carlo of the R_TI calibration ({trials} trials per point, seed {})",
             table.seed
@@ -361,7 +396,7 @@ pub fn plot_verification(table: &VerificationTable, stem: &Path) -> Result<Vec<P
         .collect();
     render(
         stem,
-        (1650, 560),
+        (1650, 600),
         "Verification: R_HT from resection vs compensation by the inclinometer",
         &panels,
     )
