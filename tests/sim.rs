@@ -199,16 +199,18 @@ fn verification_experiment_compensates_tilt_not_heading() {
     for r in &t.rows {
         // The stand really moved (0.1°–1° from a 0.2° start)…
         assert!(r.tilt_change > 30.0 * ARCSEC, "{r:?}");
-        // …and compensation puts the spin axis where resection sees it, to a few ″.
+        // …and compensation puts the spin axis where resection sees it, within the
+        // noise: two readings (2″ per axis each) and two resections, ≈ 3″ per axis, so
+        // 12″ is a 4σ bound on the angle.
         assert!(
-            r.tilt_error < 6.0 * ARCSEC,
+            r.tilt_error < 12.0 * ARCSEC,
             "step {}: {}″",
             r.step,
             r.tilt_error / ARCSEC
         );
         let dev = r.deviation();
         assert!(
-            dev[0].abs() < 10.0 * ARCSEC && dev[1].abs() < 10.0 * ARCSEC,
+            dev[0].abs() < 12.0 * ARCSEC && dev[1].abs() < 12.0 * ARCSEC,
             "{dev:?}"
         );
     }

@@ -43,6 +43,8 @@ struct Series {
     points: Vec<(f64, f64)>,
     color: RGBColor,
     dashed: bool,
+    /// Line width, pixels.
+    width: u32,
 }
 
 struct Panel {
@@ -104,15 +106,12 @@ fn draw<DB: DrawingBackend>(
         .map_err(|e| e.to_string())?;
     // The legend is shared by the panels (they draw the same series) and sits below
     // them, so that it never hides a line.
-    let entries: Vec<(&str, RGBColor, bool)> = panels
-        .first()
-        .map(|p| {
-            p.series
-                .iter()
-                .map(|s| (s.label.as_str(), s.color, s.dashed))
-                .collect()
-        })
-        .unwrap_or_default();
+    let mut entries: Vec<(&str, RGBColor, bool)> = Vec::new();
+    for s in panels.iter().flat_map(|p| p.series.iter()) {
+        if !entries.iter().any(|e| e.0 == s.label) {
+            entries.push((s.label.as_str(), s.color, s.dashed));
+        }
+    }
     let (width, height) = root.dim_in_pixel();
     let per_row = (width / LEGEND_ENTRY).max(1) as usize;
     let rows = entries.len().div_ceil(per_row) as u32;
@@ -158,7 +157,7 @@ fn draw<DB: DrawingBackend>(
                 .filter(|p| p.0.is_finite() && p.1.is_finite())
                 .collect();
             let color = s.color;
-            let style = color.stroke_width(2);
+            let style = color.stroke_width(s.width);
             if s.dashed {
                 chart
                     .draw_series(DashedLineSeries::new(pts, 8, 5, style))
@@ -288,6 +287,7 @@ pub fn plot_montecarlo(table: &MonteCarloTable, stem: &Path) -> Result<Vec<PathB
                     points: pts,
                     color: COLORS[i % COLORS.len()],
                     dashed: false,
+                    width: 2,
                 });
             }
             for (j, m) in mechs.iter().enumerate() {
@@ -313,6 +313,7 @@ pub fn plot_montecarlo(table: &MonteCarloTable, stem: &Path) -> Result<Vec<PathB
                             RGBColor(120, 120, 120)
                         },
                         dashed: true,
+                        width: 2,
                     });
                 }
             }
@@ -372,31 +373,75 @@ pub fn plot_verification(table: &VerificationTable, stem: &Path) -> Result<Vec<P
                 y_desc: format!("{} − initial (arc-seconds)", names[k]),
                 series: vec![
                     Series {
+                        label: "compensated (eq. 15)".into(),
+                        points: compensated,
+                        color: RGBColor(120, 170, 230),
+                        dashed: false,
+                        width: 6,
+                    },
+                    Series {
                         label: "reference (resection)".into(),
                         points: reference,
                         color: RGBColor(214, 39, 40),
                         dashed: false,
-                    },
-                    Series {
-                        label: "compensated (eq. 15)".into(),
-                        points: compensated,
-                        color: RGBColor(31, 119, 180),
-                        dashed: false,
+                        width: 2,
                     },
                     Series {
                         label: "initial".into(),
                         points: initial,
                         color: RGBColor(0, 0, 0),
                         dashed: true,
+                        width: 2,
                     },
                 ],
                 from_zero: false,
             }
         })
         .collect();
+    let mut panels = panels;
+    let dev = |k: usize| -> Vec<(f64, f64)> {
+        table
+            .rows
+            .iter()
+            .map(|r| (r.step as f64, r.deviation()[k] / ARCSEC))
+            .collect()
+    };
+    panels.push(Panel {
+        title: "compensated − reference".into(),
+        x_desc: "posture".into(),
+        y_desc: "deviation (arc-seconds)".into(),
+        series: vec![
+            Series {
+                label: "roll deviation".into(),
+                points: dev(0),
+                color: RGBColor(255, 127, 14),
+                dashed: false,
+                width: 2,
+            },
+            Series {
+                label: "pitch deviation".into(),
+                points: dev(1),
+                color: RGBColor(44, 160, 44),
+                dashed: false,
+                width: 2,
+            },
+            Series {
+                label: "spin-axis direction error (tilt)".into(),
+                points: table
+                    .rows
+                    .iter()
+                    .map(|r| (r.step as f64, r.tilt_error / ARCSEC))
+                    .collect(),
+                color: RGBColor(148, 103, 189),
+                dashed: false,
+                width: 2,
+            },
+        ],
+        from_zero: false,
+    });
     render(
         stem,
-        (1650, 600),
+        (2000, 600),
         "Verification: R_HT from resection vs compensation by the inclinometer",
         &panels,
     )
