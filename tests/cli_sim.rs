@@ -151,3 +151,34 @@ fn montecarlo_bad_arguments_are_one_line_errors() {
         assert!(err.contains(word), "{args:?}: {err}");
     }
 }
+
+#[test]
+fn montecarlo_same_seed_same_table() {
+    let run = |tag: &str| {
+        let d = tmp(tag);
+        let st = wmps()
+            .args([
+                "montecarlo",
+                "--trials",
+                "5",
+                "--postures",
+                "6",
+                "--seed",
+                "9",
+                "--quiet",
+                "--out",
+            ])
+            .arg(&d)
+            .output()
+            .unwrap();
+        assert!(
+            st.status.success(),
+            "{}",
+            String::from_utf8_lossy(&st.stderr)
+        );
+        std::fs::read_to_string(d.join("montecarlo.csv")).unwrap()
+    };
+    let a = run("mc-a");
+    assert_eq!(a, run("mc-b"));
+    assert_eq!(a.lines().count(), 3);
+}

@@ -536,6 +536,18 @@ mod tests {
     }
 
     #[test]
+    fn mean_and_sample_std() {
+        let v = [[1.0, 2.0, 3.0], [3.0, 2.0, 5.0]];
+        let (m, s) = mean_std(v.iter().copied());
+        assert_eq!(m, [2.0, 2.0, 4.0]);
+        assert!((s[0] - 2f64.sqrt()).abs() < 1e-15 && s[1] == 0.0);
+        let (m, s) = mean_std([[1.0; 3]].iter().copied());
+        assert_eq!(m, [1.0; 3]);
+        assert!(s[0].is_nan());
+        assert!(mean_std(std::iter::empty()).0[0].is_nan());
+    }
+
+    #[test]
     fn seeds_differ() {
         let a = trial_seed(1, 4, false, 0);
         assert_ne!(a, trial_seed(1, 4, true, 0));
