@@ -198,6 +198,10 @@ fn paper_findings_are_visible() {
             assert!(v[2] > v[0] && v[2] > v[1], "N {n}, mech {m}: {v:?}");
         }
     }
+    let f = t.findings(Backend::Optimal).unwrap();
+    assert_eq!(f.shrinks_with_n, [true; 3]);
+    assert!(f.yaw_largest);
+    assert_eq!(f.compared, 3);
     // The mechanical adjustment helps roll and pitch.
     for n in [4, 8, 14] {
         for k in 0..2 {

@@ -20,7 +20,7 @@ pub mod rig;
 pub mod verification;
 
 pub use error::SimError;
-pub use montecarlo::{MonteCarloConfig, MonteCarloRow, MonteCarloTable, Rpy};
+pub use montecarlo::{Findings, MonteCarloConfig, MonteCarloRow, MonteCarloTable, Rpy};
 pub use rig::{
     simulate, simulate_seeded, LevelConfig, Rig, RigConfig, RotationTruth, SimulatedCalibration,
     StandConfig, TargetSpec, TrackerConfig, Truth,

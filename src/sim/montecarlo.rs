@@ -224,6 +224,79 @@ impl MonteCarloTable {
     }
 }
 
+/// The paper's three findings (section 5) as one backend's rows show them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Findings {
+    /// The backend.
+    pub backend: Backend,
+    /// Per angle (roll, pitch, yaw): the spread at the largest N is below the spread
+    /// at the smallest N, with and without the adjustment alike ("all three shrink as
+    /// N grows").
+    pub shrinks_with_n: [bool; 3],
+    /// Yaw's spread is the largest of the three in every row ("yaw is largest").
+    pub yaw_largest: bool,
+    /// Per angle: for how many N the spread with the adjustment is below the spread
+    /// without it ("the mechanical adjustment makes all three smaller").
+    pub mechanical_helps: [usize; 3],
+    /// For how many N both settings were run (the denominator of
+    /// [`mechanical_helps`](Self::mechanical_helps)).
+    pub compared: usize,
+}
+
+impl MonteCarloTable {
+    /// The paper's findings for `backend` (`None` without rows for it). Spreads are
+    /// compared as they are, without a statistical margin: read them beside the
+    /// table.
+    pub fn findings(&self, backend: Backend) -> Option<Findings> {
+        let rows: Vec<&MonteCarloRow> = self
+            .rows
+            .iter()
+            .filter(|r| r.backend == backend && r.trials >= 2)
+            .collect();
+        if rows.is_empty() {
+            return None;
+        }
+        let mut shrinks = [true; 3];
+        for mech in [false, true] {
+            let mut these: Vec<&&MonteCarloRow> =
+                rows.iter().filter(|r| r.mechanical == mech).collect();
+            these.sort_by_key(|r| r.postures);
+            if let (Some(first), Some(last)) = (these.first(), these.last()) {
+                if first.postures < last.postures {
+                    for (k, s) in shrinks.iter_mut().enumerate() {
+                        *s &= last.std.to_array()[k] < first.std.to_array()[k];
+                    }
+                }
+            }
+        }
+        let yaw_largest = rows
+            .iter()
+            .all(|r| r.std.yaw > r.std.roll && r.std.yaw > r.std.pitch);
+        let mut helps = [0usize; 3];
+        let mut compared = 0;
+        for r in rows.iter().filter(|r| r.mechanical) {
+            if let Some(o) = rows
+                .iter()
+                .find(|o| !o.mechanical && o.postures == r.postures)
+            {
+                compared += 1;
+                for (k, h) in helps.iter_mut().enumerate() {
+                    if r.std.to_array()[k] < o.std.to_array()[k] {
+                        *h += 1;
+                    }
+                }
+            }
+        }
+        Some(Findings {
+            backend,
+            shrinks_with_n: shrinks,
+            yaw_largest,
+            mechanical_helps: helps,
+            compared,
+        })
+    }
+}
+
 /// The seed of trial `trial` of cell `(postures, mechanical)`: SplitMix64 mixing of the
 /// four numbers, so neighbouring trials and cells get unrelated streams.
 pub fn trial_seed(seed: u64, postures: usize, mechanical: bool, trial: usize) -> u64 {
