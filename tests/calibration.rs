@@ -36,12 +36,19 @@ struct Case {
 /// A problem; `sigma_rot` is the 1σ of each posture's rotation (rad), `noise` says
 /// whether to draw errors.
 fn make(seed: u64, count: usize, mechanical: bool, noisy: bool) -> Case {
+    make_with_tilt(seed, count, mechanical, noisy, 0.0)
+}
+
+/// As [`make`], with a tilt error of H of 1σ `sigma_h` per axis, common to all postures
+/// (δ_n = −R_HT,n ε), declared to the problem through `with_horizontal_tilt`.
+fn make_with_tilt(seed: u64, count: usize, mechanical: bool, noisy: bool, sigma_h: f64) -> Case {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let inc = Inclinometer::default();
     let r_ti = truth();
     let noise = NoiseModel::default();
     let sigma_rot = 0.5 * ARCSEC;
     let n01 = Normal::new(0.0, 1.0).unwrap();
+    let eps = Vector3::new(n01.sample(&mut rng), n01.sample(&mut rng), 0.0) * sigma_h;
     let mut postures = Vec::new();
     for n in 0..count {
         let r_ht = posture_rotation(&mut rng, n, count);
@@ -56,7 +63,7 @@ fn make(seed: u64, count: usize, mechanical: bool, noisy: bool) -> Case {
                 n01.sample(&mut rng),
                 n01.sample(&mut rng),
             ) * sigma_rot;
-            est = r_ht.retract(&d);
+            est = r_ht.retract(&d).retract(&(-(r_ht.matrix() * eps)));
         }
         postures.push(PostureEstimate {
             r_ht: est,
@@ -72,9 +79,13 @@ fn make(seed: u64, count: usize, mechanical: bool, noisy: bool) -> Case {
         }
         r
     });
-    Case {
-        problem: CalibrationProblem::new(postures, mech, inc, noise).unwrap(),
+    let mut problem = CalibrationProblem::new(postures, mech, inc, noise).unwrap();
+    if sigma_h > 0.0 {
+        problem = problem
+            .with_horizontal_tilt(&(nalgebra::Matrix2::identity() * sigma_h * sigma_h))
+            .unwrap();
     }
+    Case { problem }
 }
 
 fn backends() -> Vec<Box<dyn CalibrationBackend>> {
@@ -217,19 +228,48 @@ fn exact_minimiser(p: &CalibrationProblem) -> Rotation<T, I> {
             Rotation::nearest(&b, "B").unwrap()
         }
         Some(m) => {
+            // Every R with R e_z = u_ca is R0 Rz(φ); R0 by Gram–Schmidt. Minimise the
+            // eq. 10 cost over φ directly: a dense scan, then bisection on its
+            // derivative computed from the residuals themselves.
             let u = m.direction;
-            let ez = Vector3::z();
-            let axis = ez.cross(&u);
-            let r0: Rotation<T, I> =
-                Rotation::from_axis_angle(&axis, axis.norm().atan2(ez.dot(&u)));
-            let (mut g1, mut g2) = (0.0, 0.0);
-            for q in p.postures() {
-                let a = Vector3::new(q.u_t.x, q.u_t.y, 0.0);
-                let b = Vector3::new(-q.u_t.y, q.u_t.x, 0.0);
-                g1 += (r0.matrix() * a).dot(&q.u_i.direction);
-                g2 += (r0.matrix() * b).dot(&q.u_i.direction);
+            let a = if u.x.abs() < 0.9 {
+                Vector3::x()
+            } else {
+                Vector3::y()
+            };
+            let x = (a - u * u.dot(&a)).normalize();
+            let r0 = Matrix3::from_columns(&[x, u.cross(&x), u]);
+            let rot = |phi: f64| r0 * Rotation::<T, T>::rz(phi).matrix();
+            let cost = |phi: f64| -> f64 {
+                p.postures()
+                    .iter()
+                    .map(|q| (rot(phi) * q.u_t - q.u_i.direction).norm_squared())
+                    .sum()
+            };
+            let deriv = |phi: f64| -> f64 {
+                let dz = Matrix3::new(0.0, -1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+                let dr = r0 * Rotation::<T, T>::rz(phi).matrix() * dz;
+                p.postures()
+                    .iter()
+                    .map(|q| 2.0 * (rot(phi) * q.u_t - q.u_i.direction).dot(&(dr * q.u_t)))
+                    .sum()
+            };
+            let n = 36_000;
+            let best = (0..n)
+                .map(|k| -std::f64::consts::PI + std::f64::consts::TAU * k as f64 / n as f64)
+                .min_by(|a, b| cost(*a).total_cmp(&cost(*b)))
+                .unwrap();
+            let (mut lo, mut hi) = (best - 2e-3, best + 2e-3);
+            assert!(deriv(lo) < 0.0 && deriv(hi) > 0.0);
+            for _ in 0..200 {
+                let mid = 0.5 * (lo + hi);
+                if deriv(mid) < 0.0 {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
             }
-            r0 * Rotation::<T, T>::rz(g2.atan2(g1))
+            Rotation::from_matrix(&rot(0.5 * (lo + hi))).unwrap()
         }
     }
 }
@@ -241,6 +281,7 @@ fn constrained_reaches_the_exact_constrained_minimiser() {
             let case = make(1000 + seed, 12, mech, true);
             let exact = exact_minimiser(&case.problem);
             let rep = calibrate(&case.problem, &Constrained::default()).unwrap();
+            assert!(rep.termination.converged(), "{}", rep.termination);
             let d = rep.rotation.angle_to(&exact);
             assert!(
                 d < 1e-9,
@@ -293,52 +334,59 @@ fn wrap(a: f64) -> f64 {
 }
 
 #[test]
-fn optimal_spread_matches_its_sigma_and_beats_the_others() {
+fn every_backend_spread_matches_its_sigma_and_optimal_is_best() {
+    // 400 seeded trials: the rms error of each backend against its own predicted σ
+    // (sampling error of an rms from 400 trials ≈ 3.5 %, so 15 % is > 4σ), with a
+    // common tilt error of H of 1″ per axis that no number of postures averages away.
     let trials = 400;
+    let sigma_h = 1.0 * ARCSEC;
     for mech in [false, true] {
         let mut errs = vec![vec![[0.0f64; 3]; trials]; 4];
-        let mut predicted = [0.0f64; 3];
+        let mut predicted = [[0.0f64; 3]; 4];
         for t in 0..trials {
-            let case = make(
+            let case = make_with_tilt(
                 50_000 + t as u64 + if mech { 100_000 } else { 0 },
                 14,
                 mech,
                 true,
+                sigma_h,
             );
             let e0 = truth().euler_zyx();
             for (k, b) in Backend::ALL.iter().enumerate() {
                 let rep = calibrate(&case.problem, b.instance().as_ref()).unwrap();
+                assert!(rep.termination.converged(), "{b}: {}", rep.termination);
                 let e = rep.euler;
                 errs[k][t] = [
                     wrap(e.roll - e0.roll),
                     wrap(e.pitch - e0.pitch),
                     wrap(e.yaw - e0.yaw),
                 ];
-                if *b == Backend::Optimal {
-                    let s = rep.sigma.unwrap();
-                    predicted[0] += s.roll.powi(2) / trials as f64;
-                    predicted[1] += s.pitch.powi(2) / trials as f64;
-                    predicted[2] += s.yaw.powi(2) / trials as f64;
-                }
+                let s = rep.sigma.unwrap();
+                predicted[k][0] += s.roll.powi(2) / trials as f64;
+                predicted[k][1] += s.pitch.powi(2) / trials as f64;
+                predicted[k][2] += s.yaw.powi(2) / trials as f64;
             }
         }
         let rms = |k: usize, a: usize| {
             (errs[k].iter().map(|e| e[a] * e[a]).sum::<f64>() / trials as f64).sqrt()
         };
         for a in 0..3 {
-            let s_opt = rms(3, a);
-            let pred = predicted[a].sqrt();
-            let ratio = s_opt / pred;
-            assert!(
-                (ratio - 1.0).abs() < 0.15,
-                "mech {mech} axis {a}: spread {:.3}″ vs predicted {:.3}″",
-                s_opt / ARCSEC,
-                pred / ARCSEC
-            );
-            for k in 0..3 {
-                // not worse than any other backend, within the sampling error (≈ 5 %)
+            for k in 0..4 {
+                let (spread, pred) = (rms(k, a), predicted[k][a].sqrt());
                 assert!(
-                    s_opt <= rms(k, a) * 1.08,
+                    (spread / pred - 1.0).abs() < 0.15,
+                    "{} mech {mech} axis {a}: spread {:.3}″ vs predicted {:.3}″",
+                    Backend::ALL[k],
+                    spread / ARCSEC,
+                    pred / ARCSEC
+                );
+            }
+            let s_opt = rms(3, a);
+            for k in 0..3 {
+                // not worse than any other backend, within the sampling error of the
+                // difference (the errors are strongly correlated: shared data)
+                assert!(
+                    s_opt <= rms(k, a) * 1.05,
                     "mech {mech} axis {a}: optimal {:.3}″ worse than {} {:.3}″",
                     s_opt / ARCSEC,
                     Backend::ALL[k],
@@ -351,7 +399,7 @@ fn optimal_spread_matches_its_sigma_and_beats_the_others() {
 
 #[test]
 fn one_backend_can_start_another() {
-    use wmps::calibration::{Chain, Linear, Optimal};
+    use wmps::calibration::{Chain, Optimal};
     let case = make(777, 10, true, true);
     let direct = calibrate(&case.problem, &Optimal::default()).unwrap();
     let chain = Chain {
@@ -361,13 +409,21 @@ fn one_backend_can_start_another() {
     let chained = calibrate(&case.problem, &chain).unwrap();
     assert_eq!(chained.backend, "optimal");
     assert!(chained.rotation.angle_to(&direct.rotation) < 1e-10);
+    // penalty-lm started from constrained's result (not its own linear start)
     let lm = Chain {
-        first: Box::new(Linear::default()),
+        first: Box::new(Constrained::default()),
         then: Box::new(PenaltyLm::default()),
     };
     let a = calibrate(&case.problem, &lm).unwrap();
     let b = calibrate(&case.problem, &PenaltyLm::default()).unwrap();
     assert!(a.rotation.angle_to(&b.rotation) < 1e-10);
+    // from a far start, optimal still converges to its own minimiser
+    let far = direct.rotation.retract(&Vector3::new(0.1, -0.15, 0.2));
+    let from_far = Optimal::default()
+        .solve_from(&case.problem, Some(&far))
+        .unwrap();
+    assert!(from_far.termination.converged(), "{}", from_far.termination);
+    assert!(from_far.rotation.angle_to(&direct.rotation) < 1e-10);
 }
 
 #[test]

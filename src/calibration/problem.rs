@@ -56,8 +56,8 @@ pub struct Observability {
     /// The smaller and larger principal rms spreads (rad) of `u_T,n`.
     pub principal_spreads: [f64; 2],
     /// Condition number of `Σ (I − u_T,n u_T,nᵀ)` (with the mechanical pair if any):
-    /// the Fisher information of R_TI up to the noise scale. Near 2/spread² for small
-    /// tilts.
+    /// the Fisher information of R_TI up to the noise scale. Near 1/spread² for small
+    /// tilts (smallest eigenvalue `N s²`, the others ≈ N).
     pub condition: f64,
     /// The yaw 1σ (rad) that the inclinometer noise alone implies with this geometry,
     /// `σ_I / √λ_min`.
@@ -118,12 +118,14 @@ impl CalibrationProblem {
         inc.sigma = noise.inclinometer;
         let mut data = Vec::with_capacity(postures.len());
         for (n, p) in postures.into_iter().enumerate() {
-            if p.covariance.iter().any(|x| !x.is_finite()) {
+            if p.r_ht.matrix().iter().any(|x| !x.is_finite()) {
                 return Err(CalibrationError::BadPosture {
                     posture: n,
-                    reason: "covariance is not finite".into(),
+                    reason: "R_HT is not finite".into(),
                 });
             }
+            check_covariance3(&p.covariance)
+                .map_err(|reason| CalibrationError::BadPosture { posture: n, reason })?;
             let u_i = inc
                 .up_vector(&p.reading)
                 .map_err(|source| CalibrationError::Reading { posture: n, source })?;
@@ -189,10 +191,29 @@ impl CalibrationProblem {
                 });
             }
         }
-        if common.covariance.iter().any(|x| !x.is_finite()) {
+        let c = &common.covariance;
+        if c.iter().any(|x| !x.is_finite()) {
             return Err(CalibrationError::BadSetting {
                 item: "common errors",
                 reason: "covariance is not finite".into(),
+            });
+        }
+        let asym = (c - c.transpose()).amax();
+        let scale = c.amax().max(f64::MIN_POSITIVE);
+        if asym > 1e-9 * scale {
+            return Err(CalibrationError::BadSetting {
+                item: "common errors",
+                reason: format!("covariance is not symmetric (asymmetry {asym:.3e})"),
+            });
+        }
+        if m > 0
+            && (c + DMatrix::identity(m, m) * (1e-12 * scale))
+                .cholesky()
+                .is_none()
+        {
+            return Err(CalibrationError::BadSetting {
+                item: "common errors",
+                reason: "covariance is not positive semidefinite".into(),
             });
         }
         self.common = Some(common);
@@ -248,6 +269,12 @@ impl CalibrationProblem {
     /// A problem from a dataset: resection of every posture (with the dataset's noise),
     /// then the postures' rotations with their covariances. The targets' position
     /// errors, common to all postures, are carried as [`CommonErrors`].
+    ///
+    /// The dataset format has no σ for the tilt of H itself (the levelled plane's
+    /// error, common to every posture); where it is known, add it with
+    /// [`with_horizontal_tilt`](Self::with_horizontal_tilt), or the covariance of the
+    /// result is optimistic by that much. Readings are checked against the default
+    /// inclinometer range (±10°).
     ///
     /// # Errors
     /// The first posture whose resection fails, or whose reading is unusable.
@@ -364,6 +391,15 @@ impl CalibrationProblem {
         Ok(p)
     }
 
+    /// The weight of the mechanical pair relative to one posture's reading,
+    /// `σ_I² / σ_ca²`, each variance floored at 1e-24 rad² (σ = 1e-12 rad) so that a
+    /// zero σ means "nearly exact", never a division by zero.
+    pub fn mechanical_weight(&self) -> f64 {
+        let floor = 1e-24;
+        (self.noise.inclinometer.powi(2) + floor)
+            / (self.noise.mechanical_adjustment.powi(2) + floor)
+    }
+
     /// The tilt geometry ([`Observability`]).
     pub fn observability(&self) -> Observability {
         let n = self.postures.len().max(1) as f64;
@@ -384,11 +420,7 @@ impl CalibrationProblem {
         }
         if self.mechanical.is_some() {
             // The mechanical pair carries u_T = e_z with weight σ_I² / σ_ca².
-            let w = if self.noise.mechanical_adjustment > 0.0 {
-                (self.noise.inclinometer / self.noise.mechanical_adjustment).powi(2)
-            } else {
-                1e6
-            };
+            let w = self.mechanical_weight();
             let e = Vector3::z();
             info += (Matrix3::identity() - e * e.transpose()) * w;
         }
@@ -440,4 +472,26 @@ impl CalibrationProblem {
         }
         Ok(obs)
     }
+}
+
+/// Checks a 3×3 covariance: finite, symmetric, positive semidefinite (to round-off).
+fn check_covariance3(c: &Matrix3<f64>) -> Result<(), String> {
+    if c.iter().any(|x| !x.is_finite()) {
+        return Err("covariance is not finite".into());
+    }
+    let scale = c.amax();
+    let asym = (c - c.transpose()).amax();
+    if asym > 1e-9 * scale.max(f64::MIN_POSITIVE) {
+        return Err(format!(
+            "covariance is not symmetric (asymmetry {asym:.3e})"
+        ));
+    }
+    let e = sym3_eigenvalues(&((c + c.transpose()) * 0.5));
+    if e[0] < -1e-12 * scale {
+        return Err(format!(
+            "covariance is not positive semidefinite (eigenvalue {:.3e})",
+            e[0]
+        ));
+    }
+    Ok(())
 }

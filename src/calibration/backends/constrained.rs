@@ -67,7 +67,9 @@ use nalgebra::{Matrix3, Vector3};
 pub struct Constrained {
     /// Trust-region iterations at most (no mechanical adjustment). Default 50.
     pub max_iterations: usize,
-    /// Stop when the step is below this (rad). Default 1e-14.
+    /// Stop when the step is below this (rad). Default 1e-12: well below the 1e-9 rad
+    /// the tests ask for, above the round-off floor of the step about the vertical
+    /// (≈ 2e-16 / (√N · tilt spread)) for any spread the problem accepts.
     pub step_tolerance: f64,
     /// Initial trust radius (rad). Default 0.05 (≈ 3°): larger than any error of the
     /// start.
@@ -80,12 +82,16 @@ impl Default for Constrained {
     fn default() -> Self {
         Self {
             max_iterations: 50,
-            step_tolerance: 1e-14,
+            step_tolerance: 1e-12,
             initial_radius: 0.05,
             solver_tolerance: 1e-10,
         }
     }
 }
+
+/// Below this step (rad) the Gauss–Newton model is exact to round-off: steps are taken
+/// without the cost test.
+pub(crate) const QUADRATIC_REGIME: f64 = 1e-8;
 
 fn csc(rows: usize, cols: usize, dense: &[Vec<f64>]) -> CscMatrix<f64> {
     let (mut ii, mut jj, mut vv) = (Vec::new(), Vec::new(), Vec::new());
@@ -227,10 +233,19 @@ impl Constrained {
                     "constrained: the postures do not determine R_TI (singular Gauss–Newton matrix)"
                         .into(),
             })?;
+            let gn = -chol.solve(&gr);
+            if gn.norm() < self.step_tolerance {
+                termination = Termination::StepSmall {
+                    step: gn.norm(),
+                    threshold: self.step_tolerance,
+                };
+                break;
+            }
             let l = chol.l();
             let w = l.solve_lower_triangular(&gr).unwrap_or_else(Vector3::zeros);
-            // Scale for the solver: δ in units of the radius, t in units of ‖w‖.
-            let scale = w.norm().max(1e-300);
+            // Scale for the solver: δ in units of the radius, t in units bounded away
+            // from zero (the model's value at δ = 0 or its change over the region).
+            let scale = w.norm().max(l.norm() * radius).max(1e-300);
             let lt = l.transpose() * radius / scale;
             let ws = w / scale;
             let rows = vec![
@@ -247,11 +262,16 @@ impl Constrained {
             let b = [0.0, ws.x, ws.y, ws.z, 1.0, 0.0, 0.0, 0.0];
             let p = CscMatrix::zeros((4, 4));
             let q = [0.0, 0.0, 0.0, 1.0];
-            let (x, _) = self.run(&p, &q, &a, &b, &[SecondOrderConeT(4), SecondOrderConeT(4)])?;
-            let mut step = Vector3::new(x[0], x[1], x[2]) * radius;
+            let inside = gn.norm() <= radius * (1.0 - 1e-6);
+            let mut step =
+                match self.run(&p, &q, &a, &b, &[SecondOrderConeT(4), SecondOrderConeT(4)]) {
+                    Ok((x, _)) => Vector3::new(x[0], x[1], x[2]) * radius,
+                    // The subproblem's solution is known exactly when the region is inactive.
+                    Err(_) if inside => gn,
+                    Err(e) => return Err(e),
+                };
             // Polish: inactive trust region → the reduced KKT system is the GN step.
-            let gn = -chol.solve(&gr);
-            if gn.norm() < radius * (1.0 - 1e-6) && step.norm() < radius * (1.0 - 1e-4) {
+            if inside && step.norm() < radius * (1.0 - 1e-4) {
                 step = gn;
             }
             let size = step.norm();
@@ -259,20 +279,30 @@ impl Constrained {
             let cand = r.retract(&step);
             let c2 = cost_at(&cand);
             let ratio = if pred > 0.0 { (cost - c2) / pred } else { -1.0 };
-            if ratio > 0.0 || (c2 <= cost && size < 1e-10) {
+            // Near the solution the cost's change is below its round-off; the
+            // Gauss–Newton step (exact model, tiny misfits) is taken without the test.
+            let quadratic = inside && size < QUADRATIC_REGIME;
+            if ratio > 0.0 || quadratic {
                 r = cand;
                 cost = c2;
                 if ratio > 0.75 && size > 0.99 * radius {
                     radius *= 2.0;
                 }
             }
-            if ratio < 0.25 {
+            if ratio < 0.25 && !quadratic {
                 radius /= 4.0;
             }
-            if size < self.step_tolerance || radius < self.step_tolerance {
+            if size < self.step_tolerance {
                 termination = Termination::StepSmall {
                     step: size,
                     threshold: self.step_tolerance,
+                };
+                break;
+            }
+            if radius < self.step_tolerance {
+                termination = Termination::NoProgress {
+                    damping: 1.0 / radius,
+                    limit: 1.0 / self.step_tolerance,
                 };
                 break;
             }

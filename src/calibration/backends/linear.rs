@@ -55,14 +55,10 @@ impl Default for Linear {
     }
 }
 
-/// The weight of the mechanical pair relative to a posture: `σ_I² / σ_ca²`.
+/// The weight of the mechanical pair relative to a posture (shared by every backend):
+/// [`CalibrationProblem::mechanical_weight`].
 pub(crate) fn mechanical_weight(problem: &CalibrationProblem) -> f64 {
-    let n = problem.noise();
-    if n.mechanical_adjustment > 0.0 && n.inclinometer > 0.0 {
-        (n.inclinometer / n.mechanical_adjustment).powi(2)
-    } else {
-        1.0
-    }
+    problem.mechanical_weight()
 }
 
 /// The linear solution: (R_lin, M⁻¹) or an error.

@@ -256,32 +256,57 @@ impl CalibrationBackend for Optimal {
         let mut iterations = 0;
         let (mut h, mut g, mut cost) = normal_equations(problem, &pairs, &r, self.variance_floor)?;
         while iterations < self.max_iterations {
-            let step = -(invert(&h)? * g);
-            let candidate = r.retract(&step);
-            let (h2, g2, cost2) =
-                normal_equations(problem, &pairs, &candidate, self.variance_floor)?;
             iterations += 1;
-            let size = step.norm();
-            if cost2 <= cost * (1.0 + 1e-12) + 1e-300 {
-                r = candidate;
-                h = h2;
-                g = g2;
-                cost = cost2;
-            } else {
-                // Gauss–Newton overshot (cannot happen near the optimum); stop at the
-                // better point.
-                termination = Termination::CostStalled {
-                    relative_decrease: (cost - cost2) / cost.max(f64::MIN_POSITIVE),
-                    threshold: 0.0,
-                };
-                break;
-            }
+            let full = -(invert(&h)? * g);
+            let size = full.norm();
+            // Converged when the Gauss–Newton step is below tolerance.
+            let predicted = -g.dot(&full);
             if size < self.step_tolerance {
                 termination = Termination::StepSmall {
                     step: size,
                     threshold: self.step_tolerance,
                 };
                 break;
+            }
+            // Backtracking line search: from a far start (`solve_from`) a full
+            // Gauss–Newton step can overshoot.
+            let mut t = 1.0;
+            let mut accepted = None;
+            for _ in 0..40 {
+                let candidate = r.retract(&(full * t));
+                let (h2, g2, cost2) =
+                    normal_equations(problem, &pairs, &candidate, self.variance_floor)?;
+                // Near the solution the cost's change is round-off: the Gauss–Newton
+                // step is taken without the test.
+                if cost2 <= cost - 1e-4 * t * predicted
+                    || t * size < super::constrained::QUADRATIC_REGIME
+                {
+                    accepted = Some((candidate, h2, g2, cost2));
+                    break;
+                }
+                t *= 0.5;
+            }
+            match accepted {
+                Some((c, h2, g2, cost2)) => {
+                    r = c;
+                    h = h2;
+                    g = g2;
+                    cost = cost2;
+                    if t * size < self.step_tolerance {
+                        termination = Termination::StepSmall {
+                            step: t * size,
+                            threshold: self.step_tolerance,
+                        };
+                        break;
+                    }
+                }
+                None => {
+                    termination = Termination::NoProgress {
+                        damping: 1.0 / t,
+                        limit: 2f64.powi(40),
+                    };
+                    break;
+                }
             }
         }
         let cov = invert(&h)?;

@@ -20,8 +20,8 @@
 //!
 //! # Penalty factors
 //! `M = 1e6` and `N = 1e6` by default. The misfits are of the order of the noise
-//! (1e-5 rad), so these make the orthonormality error `O(1e-16)` and hold the mechanical
-//! constraint to `O(1e-11)` rad — the paper's intent (constraints) without the condition
+//! (1e-5 rad), so these make the orthonormality error `O(√N_postures · σ / M)` ≈ 4e-11
+//! and hold the mechanical constraint to `O(1e-11)` rad — the paper's intent (constraints) without the condition
 //! number (≈ M / (N_postures · tilt²) ≈ 1e10) losing the solution's digits. As `M, N`
 //! grow the estimate approaches the exact constrained minimiser of
 //! [`Constrained`](super::Constrained).
@@ -79,7 +79,9 @@ pub struct PenaltyLm {
     pub mechanical_penalty: f64,
     /// Iteration limit. Default 200.
     pub max_iterations: usize,
-    /// Relative step tolerance (MINPACK's xtol). Default 1e-15.
+    /// Relative step tolerance (MINPACK's xtol) on the undamped Gauss–Newton step.
+    /// Default 1e-13: well below the 1e-9 rad asked of the result, above the round-off
+    /// floor ε · cond J.
     pub step_tolerance: f64,
     /// Relative cost-decrease tolerance (MINPACK's ftol). Default 1e-20: below round-off,
     /// so the step test ends the iteration.
@@ -94,7 +96,7 @@ impl Default for PenaltyLm {
             orthonormality_penalty: 1e6,
             mechanical_penalty: 1e6,
             max_iterations: 200,
-            step_tolerance: 1e-15,
+            step_tolerance: 1e-13,
             cost_tolerance: 1e-20,
             gradient_tolerance: 1e-30,
         }
@@ -129,7 +131,6 @@ impl PenaltyLm {
                 b[(np, k)] = sn * ca.direction[k];
             }
         }
-        let total = b.norm_squared();
         let qr = u.qr();
         qr.q_tr_mul(&mut b);
         let ru = qr.r();
@@ -142,7 +143,8 @@ impl PenaltyLm {
         }
         let r_u = Matrix3::from_fn(|i, j| ru[(i, j)]);
         let c = Matrix3::from_fn(|i, j| b[(i, j)]); // column j = c_j (for row j of R)
-        let rest = (total - c.norm_squared()).max(0.0);
+                                                    // The part of the data no R can fit: the rows of Qᵀb below the third.
+        let rest = b.rows(3, rows - 3).norm_squared();
         Ok(Reduced { r_u, c, rest })
     }
 
@@ -269,6 +271,27 @@ impl CalibrationBackend for PenaltyLm {
                 };
                 break;
             }
+            // Near the solution (undamped step below 1e-8 of ‖x‖) the cost's change is
+            // round-off: take the Gauss–Newton step without the test, and stop when it
+            // is below the step tolerance.
+            if let Some(gn) = Self::step(&j, &r, &d, 0.0) {
+                let size = gn.norm();
+                if size <= self.step_tolerance * x.norm() {
+                    termination = Termination::StepSmall {
+                        step: size,
+                        threshold: self.step_tolerance,
+                    };
+                    break;
+                }
+                if size < 1e-8 * x.norm() {
+                    x += gn;
+                    let (j2, r2) = self.residuals(&red, &x);
+                    j = j2;
+                    r = r2;
+                    cost = r.norm_squared() + red.rest;
+                    continue;
+                }
+            }
             let Some(dx) = Self::step(&j, &r, &d, lambda) else {
                 lambda *= nu;
                 nu *= 2.0;
@@ -281,14 +304,6 @@ impl CalibrationBackend for PenaltyLm {
             let pred = cost - model;
             let actual = cost - cost2;
             let step = dx.norm();
-            if !(pred > f64::EPSILON * cost) && !(actual > 0.0) {
-                // The model predicts no decrease beyond round-off: converged.
-                termination = Termination::CostStalled {
-                    relative_decrease: pred / cost.max(f64::MIN_POSITIVE),
-                    threshold: f64::EPSILON,
-                };
-                break;
-            }
             let rho = if pred > 0.0 { actual / pred } else { -1.0 };
             if rho > 1e-4 {
                 let rel = actual / cost.max(f64::MIN_POSITIVE);
