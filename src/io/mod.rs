@@ -1,1 +1,86 @@
-//! File formats of INTERFACE.md. To be written.
+//! The file formats of INTERFACE.md: the calibration dataset, the simulation truth, the
+//! output of `wmps calibrate` and the reference state of `wmps compensate`.
+//!
+//! Each format has serde types of its own, private to this module (or plain output
+//! structs), converted at the boundary to and from the core types
+//! ([`CalibrationDataset`](crate::calibration::CalibrationDataset),
+//! [`Rotation`](crate::frames::Rotation), [`Pose`](crate::frames::Pose),
+//! [`ReferenceState`](crate::compensation::ReferenceState)), so a change of format
+//! never reaches the mathematics.
+//!
+//! # Errors
+//! Every malformed input is refused with one [`IoError`] whose message names the item
+//! and the reason, e.g. `posture 3, observation 2: unknown target "P11"` or
+//! `transmitter plane 2: normal has length 1.100000000000, not 1 within 1e-9`. Indices
+//! in messages are **1-based**: posture 1 is the first posture in the file. JSON syntax
+//! errors carry the line and column.
+//!
+//! # Exactness
+//! Numbers are written by serde_json in the shortest form that reads back to the same
+//! `f64` and read with its correctly rounded parser (`float_roundtrip`), so write → read
+//! is bit-exact.
+
+mod calibration;
+mod dataset;
+mod error;
+mod truth;
+
+pub use calibration::{
+    calibration_output, read_calibration, read_calibration_file, read_reference,
+    read_reference_file, write_calibration_output, write_reference, CalibrationFile,
+    CalibrationOutput, PostureOutput, SigmaOutput,
+};
+pub use dataset::{read_dataset, read_dataset_file, write_dataset, write_dataset_file};
+pub use error::IoError;
+pub use truth::{read_truth, read_truth_file, write_truth, write_truth_file, Truth};
+
+use std::path::Path;
+
+/// Parses JSON text, turning a syntax error into [`IoError::Syntax`].
+fn parse_value(what: &'static str, text: &str) -> Result<serde_json::Value, IoError> {
+    serde_json::from_str(text).map_err(|e| IoError::syntax(what, &e))
+}
+
+fn read_text(path: &Path) -> Result<String, IoError> {
+    std::fs::read_to_string(path).map_err(|e| IoError::file(path, &e))
+}
+
+fn write_text(path: &Path, text: &str) -> Result<(), IoError> {
+    std::fs::write(path, text).map_err(|e| IoError::file(path, &e))
+}
+
+/// A rotation from three rows, checked within 1e-9 by
+/// [`Rotation::from_matrix`](crate::frames::Rotation::from_matrix), the error naming
+/// `item`.
+fn rotation_from_rows<A: crate::frames::Frame, B: crate::frames::Frame>(
+    item: &str,
+    rows: &[[f64; 3]; 3],
+) -> Result<crate::frames::Rotation<A, B>, IoError> {
+    let m = nalgebra::Matrix3::new(
+        rows[0][0], rows[0][1], rows[0][2], rows[1][0], rows[1][1], rows[1][2], rows[2][0],
+        rows[2][1], rows[2][2],
+    );
+    crate::frames::Rotation::from_matrix(&m).map_err(|e| match e {
+        crate::frames::FrameError::NotARotation {
+            error, tolerance, ..
+        } => IoError::invalid(
+            item,
+            format!("not a rotation (orthonormality error {error:.3e} exceeds {tolerance:.1e})"),
+        ),
+        crate::frames::FrameError::NonFinite { .. } => {
+            IoError::invalid(item, "not a finite number")
+        }
+        other => IoError::invalid(item, other.to_string()),
+    })
+}
+
+fn rows<A: crate::frames::Frame, B: crate::frames::Frame>(
+    r: &crate::frames::Rotation<A, B>,
+) -> [[f64; 3]; 3] {
+    let m = r.matrix();
+    [
+        [m[(0, 0)], m[(0, 1)], m[(0, 2)]],
+        [m[(1, 0)], m[(1, 1)], m[(1, 2)]],
+        [m[(2, 0)], m[(2, 1)], m[(2, 2)]],
+    ]
+}

@@ -1,0 +1,266 @@
+//! Smoothing of the live readings: a running median that a spike does not drag, and a
+//! first-order low-pass.
+
+use crate::sensors::TiltReading;
+use std::fmt;
+use std::str::FromStr;
+
+/// The largest median window (samples).
+pub const MAX_MEDIAN_WINDOW: usize = 31;
+
+/// How readings are smoothed before the tilt change is judged (paper section 2: the
+/// inclinometer's bandwidth is 5 Hz, the stand moves much more slowly).
+///
+/// * the **median** of the last `window` readings (each axis) ignores a spike of up to
+///   `(window − 1)/2` consecutive samples entirely — a mean would be dragged by it;
+/// * the **low-pass** `y ← y + (1 − e^(−Δt/τ)) (x − y)` (first order, time constant τ,
+///   exact for irregular sampling) averages the remaining noise, reducing its variance
+///   by about `Δt / 2τ` for a sample interval `Δt ≪ τ`, at the price of a lag τ.
+///
+/// Until a median window has filled, the median of the samples so far is used (the
+/// mean of the middle two for an even count), so a spike among the first two samples
+/// is only halved. The filter restarts after a gap ([`MonitorSettings::max_gap`]
+/// (super::MonitorSettings::max_gap)).
+///
+/// Parsed from the command line's `--filter`: `none`, `median` or `median:N`,
+/// `lowpass` or `lowpass:TAU` (seconds), `median-lowpass` or `median-lowpass:N:TAU`.
+///
+/// ```
+/// use wmps::compensation::Filter;
+/// assert_eq!("none".parse::<Filter>()?, Filter::None);
+/// assert_eq!("median:7".parse::<Filter>()?, Filter::Median { window: 7 });
+/// assert!("median:4".parse::<Filter>().is_err()); // the window must be odd
+/// # Ok::<(), String>(())
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
+pub enum Filter {
+    /// Each reading as it comes. The stable threshold's false-alarm rate is exact only
+    /// with this filter (the others lower the noise, so the stated rate is then an
+    /// upper bound).
+    None,
+    /// Running median over an odd `window` (1..=31) of samples.
+    Median {
+        /// Samples, odd.
+        window: usize,
+    },
+    /// First-order low-pass with this time constant (seconds, > 0).
+    LowPass {
+        /// τ, seconds.
+        time_constant: f64,
+    },
+    /// A running median followed by a first-order low-pass. The default, with a window
+    /// of 5 (a lone spike, even two in a row, is ignored; at 10 Hz the window spans
+    /// 0.5 s) and τ = 1 s (the stand's settling and thermal motion take seconds to
+    /// hours).
+    MedianLowPass {
+        /// Samples, odd.
+        window: usize,
+        /// τ, seconds.
+        time_constant: f64,
+    },
+}
+
+/// The default median window (samples).
+pub const DEFAULT_MEDIAN_WINDOW: usize = 5;
+/// The default low-pass time constant (seconds).
+pub const DEFAULT_TIME_CONSTANT: f64 = 1.0;
+
+impl Default for Filter {
+    fn default() -> Self {
+        Filter::MedianLowPass {
+            window: DEFAULT_MEDIAN_WINDOW,
+            time_constant: DEFAULT_TIME_CONSTANT,
+        }
+    }
+}
+
+impl Filter {
+    /// Checks the parameters.
+    ///
+    /// # Errors
+    /// A window that is even, zero or above [`MAX_MEDIAN_WINDOW`]; a time constant
+    /// that is not positive and finite.
+    pub fn validate(&self) -> Result<(), String> {
+        let win = |w: usize| {
+            if w == 0 || w % 2 == 0 || w > MAX_MEDIAN_WINDOW {
+                Err(format!(
+                    "median window {w} must be odd and between 1 and {MAX_MEDIAN_WINDOW}"
+                ))
+            } else {
+                Ok(())
+            }
+        };
+        let tau = |t: f64| {
+            if t > 0.0 && t.is_finite() {
+                Ok(())
+            } else {
+                Err(format!(
+                    "low-pass time constant {t} s must be positive and finite"
+                ))
+            }
+        };
+        match *self {
+            Filter::None => Ok(()),
+            Filter::Median { window } => win(window),
+            Filter::LowPass { time_constant } => tau(time_constant),
+            Filter::MedianLowPass {
+                window,
+                time_constant,
+            } => win(window).and(tau(time_constant)),
+        }
+    }
+}
+
+impl fmt::Display for Filter {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Filter::None => write!(f, "none"),
+            Filter::Median { window } => write!(f, "median:{window}"),
+            Filter::LowPass { time_constant } => write!(f, "lowpass:{time_constant}"),
+            Filter::MedianLowPass {
+                window,
+                time_constant,
+            } => write!(f, "median-lowpass:{window}:{time_constant}"),
+        }
+    }
+}
+
+impl FromStr for Filter {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let mut parts = s.trim().split(':');
+        let name = parts.next().unwrap_or("");
+        let args: Vec<&str> = parts.collect();
+        let usage = || {
+            format!(
+                "unknown filter \"{s}\" (none, median[:N], lowpass[:TAU], median-lowpass[:N:TAU])"
+            )
+        };
+        let window = |a: Option<&&str>| -> Result<usize, String> {
+            match a {
+                None => Ok(DEFAULT_MEDIAN_WINDOW),
+                Some(t) => t
+                    .parse::<usize>()
+                    .map_err(|_| format!("filter \"{s}\": window \"{t}\" is not a count")),
+            }
+        };
+        let tau = |a: Option<&&str>| -> Result<f64, String> {
+            match a {
+                None => Ok(DEFAULT_TIME_CONSTANT),
+                Some(t) => t
+                    .parse::<f64>()
+                    .map_err(|_| format!("filter \"{s}\": time constant \"{t}\" is not a number")),
+            }
+        };
+        let f = match (name, args.len()) {
+            ("none", 0) => Filter::None,
+            ("median", 0 | 1) => Filter::Median {
+                window: window(args.first())?,
+            },
+            ("lowpass", 0 | 1) => Filter::LowPass {
+                time_constant: tau(args.first())?,
+            },
+            ("median-lowpass" | "median+lowpass", 0 | 2) => Filter::MedianLowPass {
+                window: window(args.first())?,
+                time_constant: tau(args.get(1))?,
+            },
+            _ => return Err(usage()),
+        };
+        f.validate().map_err(|e| format!("filter \"{s}\": {e}"))?;
+        Ok(f)
+    }
+}
+
+/// The running state of a [`Filter`]: fixed-size, no allocation per sample.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct FilterState {
+    filter: Filter,
+    ring: [TiltReading; MAX_MEDIAN_WINDOW],
+    len: usize,
+    head: usize,
+    low: Option<(f64, TiltReading)>,
+}
+
+fn median(values: &mut [f64]) -> f64 {
+    // Insertion sort: the window is small.
+    for i in 1..values.len() {
+        let x = values[i];
+        let mut j = i;
+        while j > 0 && values[j - 1] > x {
+            values[j] = values[j - 1];
+            j -= 1;
+        }
+        values[j] = x;
+    }
+    let n = values.len();
+    if n % 2 == 1 {
+        values[n / 2]
+    } else {
+        0.5 * (values[n / 2 - 1] + values[n / 2])
+    }
+}
+
+impl FilterState {
+    pub(crate) fn new(filter: Filter) -> Self {
+        Self {
+            filter,
+            ring: [TiltReading::default(); MAX_MEDIAN_WINDOW],
+            len: 0,
+            head: 0,
+            low: None,
+        }
+    }
+
+    pub(crate) fn reset(&mut self) {
+        self.len = 0;
+        self.head = 0;
+        self.low = None;
+    }
+
+    fn push_median(&mut self, window: usize, x: TiltReading) -> TiltReading {
+        let window = window.clamp(1, MAX_MEDIAN_WINDOW);
+        self.ring[self.head] = x;
+        self.head = (self.head + 1) % window;
+        self.len = (self.len + 1).min(window);
+        let mut a = [0.0; MAX_MEDIAN_WINDOW];
+        let mut b = [0.0; MAX_MEDIAN_WINDOW];
+        for k in 0..self.len {
+            a[k] = self.ring[k].alpha;
+            b[k] = self.ring[k].beta;
+        }
+        TiltReading::new(median(&mut a[..self.len]), median(&mut b[..self.len]))
+    }
+
+    fn push_low(&mut self, tau: f64, t: f64, x: TiltReading) -> TiltReading {
+        let y = match self.low {
+            None => x,
+            Some((t0, y)) => {
+                let g = -(-(t - t0) / tau).exp_m1();
+                TiltReading::new(
+                    y.alpha + g * (x.alpha - y.alpha),
+                    y.beta + g * (x.beta - y.beta),
+                )
+            }
+        };
+        self.low = Some((t, y));
+        y
+    }
+
+    /// Adds a (valid) sample at time `t` (strictly after the previous one) and returns
+    /// the filtered reading.
+    pub(crate) fn push(&mut self, t: f64, x: TiltReading) -> TiltReading {
+        match self.filter {
+            Filter::None => x,
+            Filter::Median { window } => self.push_median(window, x),
+            Filter::LowPass { time_constant } => self.push_low(time_constant, t, x),
+            Filter::MedianLowPass {
+                window,
+                time_constant,
+            } => {
+                let m = self.push_median(window, x);
+                self.push_low(time_constant, t, m)
+            }
+        }
+    }
+}

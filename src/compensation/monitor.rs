@@ -1,0 +1,459 @@
+//! The monitor of paper section 2: each timestamped reading is stable, compensated,
+//! a warning that recalibration is needed, or a fault.
+
+use super::compensator::up_and_attitude;
+use super::filter::FilterState;
+use super::{CompensationError, Compensator, Filter, HeadingStatus};
+use crate::frames::{Rotation, H, T};
+use crate::sensors::{SensorError, TiltReading, TiltSensor};
+use nalgebra::{SymmetricEigen, Vector3};
+use std::fmt;
+
+/// Default false-alarm probability of the stable threshold, per reading: 1e-3.
+pub const DEFAULT_FALSE_ALARM_RATE: f64 = 1e-3;
+
+/// Default cap on the recalibration limit: 1°. The calibration's postures span the
+/// tilts a levelling base allows, 0.5–2° (MODEL.md, paper section 5); beyond about a
+/// degree the compensation extrapolates the calibrated range and eq. 15's heading
+/// error (second order, ≈ 0.2″ at 0.5°, ≈ 0.8″ at 1°) reaches the sensor's noise.
+pub const DEFAULT_MAX_LIMIT: f64 = std::f64::consts::PI / 180.0;
+
+/// Default longest interval between readings before the filter restarts: 5 s (fifty
+/// samples at 10 Hz; a longer silence means the stream was interrupted and the stand may
+/// have moved meanwhile).
+pub const DEFAULT_MAX_GAP: f64 = 5.0;
+
+/// Settings of a [`Monitor`]. Thresholds left `None` are derived (see
+/// [`Monitor::thresholds`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MonitorSettings {
+    /// Tilt change (rad) at or below which the transmitter is stable. `None`: the
+    /// tilt change that noise alone exceeds with probability
+    /// [`false_alarm_rate`](Self::false_alarm_rate).
+    pub stable_threshold: Option<f64>,
+    /// Tilt change (rad) above which recalibration is needed. `None`: derived from the
+    /// calibration's covariance and [`allowed_error`](Self::allowed_error), capped at
+    /// [`max_limit`](Self::max_limit).
+    pub recalibrate_limit: Option<f64>,
+    /// False-alarm probability per reading of the derived stable threshold. Default
+    /// [`DEFAULT_FALSE_ALARM_RATE`].
+    pub false_alarm_rate: f64,
+    /// The 1σ compensation error (rad) the calibration's uncertainty may add before
+    /// recalibration is called for. `None`: the inclinometer's σ (the calibration may
+    /// add as much error as the sensor's own noise).
+    pub allowed_error: Option<f64>,
+    /// Upper bound of the derived recalibration limit (rad). Default
+    /// [`DEFAULT_MAX_LIMIT`].
+    pub max_limit: f64,
+    /// The reading filter. Default [`Filter::default`] (median 5, then τ = 1 s).
+    pub filter: Filter,
+    /// Longest interval (s) between readings; a longer one is a
+    /// [`Fault::Gap`] and restarts the filter. Default [`DEFAULT_MAX_GAP`].
+    pub max_gap: f64,
+}
+
+impl Default for MonitorSettings {
+    fn default() -> Self {
+        Self {
+            stable_threshold: None,
+            recalibrate_limit: None,
+            false_alarm_rate: DEFAULT_FALSE_ALARM_RATE,
+            allowed_error: None,
+            max_limit: DEFAULT_MAX_LIMIT,
+            filter: Filter::default(),
+            max_gap: DEFAULT_MAX_GAP,
+        }
+    }
+}
+
+/// Where a threshold came from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
+pub enum ThresholdBasis {
+    /// Given in the settings.
+    Given,
+    /// `s · √(−2 ln p_fa)`: the tilt change between two noisy up vectors is Rayleigh
+    /// distributed with scale `s = √(σ_I² + σ_ref²)` (σ per axis of the new and the
+    /// reference reading), so noise alone exceeds it with probability `p_fa`.
+    FalseAlarm {
+        /// `p_fa`.
+        rate: f64,
+        /// The Rayleigh scale `s`, rad.
+        scale: f64,
+    },
+    /// `allowed / σ_max`: the compensation error due to the uncertainty of `R_TI` grows
+    /// as `tilt change × σ_max` (σ_max = √λ_max of its covariance, see
+    /// [`TiltUncertainty`](super::TiltUncertainty)); the limit is where it reaches the
+    /// allowed error.
+    CalibrationError {
+        /// The allowed 1σ error, rad.
+        allowed: f64,
+        /// σ_max of `R_TI`, rad.
+        sigma_max: f64,
+    },
+    /// The cap [`MonitorSettings::max_limit`] (no covariance, or the derived limit was
+    /// larger).
+    Cap,
+}
+
+/// The thresholds a monitor uses, with their basis.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Thresholds {
+    /// Stable threshold on the tilt change, rad.
+    pub stable: f64,
+    /// Why.
+    pub stable_basis: ThresholdBasis,
+    /// Recalibration limit on the tilt change, rad.
+    pub limit: f64,
+    /// Why.
+    pub limit_basis: ThresholdBasis,
+}
+
+/// The classification of one reading (paper section 2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[non_exhaustive]
+pub enum Status {
+    /// Tilt change ≤ the stable threshold: the transmitter has not moved; `R_HT,old`.
+    Stable,
+    /// Above the threshold, up to the limit: eq. 15's `R_HT,new`.
+    Compensated,
+    /// Above the limit: eq. 15's `R_HT,new`, but the calibration no longer holds —
+    /// recalibrate.
+    Recalibrate,
+    /// The reading cannot be used ([`Update::fault`] says why); the state is unchanged.
+    Fault,
+}
+
+impl Status {
+    /// The name used in the CSV of `wmps compensate`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Status::Stable => "stable",
+            Status::Compensated => "compensated",
+            Status::Recalibrate => "recalibrate",
+            Status::Fault => "fault",
+        }
+    }
+}
+
+impl fmt::Display for Status {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// Why a reading was a fault.
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum Fault {
+    /// The reading is NaN, out of range or impossible.
+    Reading(SensorError),
+    /// The time is not finite.
+    BadTime {
+        /// The time given.
+        time: f64,
+    },
+    /// The time is not after the previous accepted reading's (backwards or repeated).
+    TimeNotIncreasing {
+        /// The time given.
+        time: f64,
+        /// The previous accepted time.
+        previous: f64,
+    },
+    /// The interval since the previous reading exceeds the limit: the filter restarts
+    /// with the next reading (this one is not used; its time is kept, so the next
+    /// reading is judged against it).
+    Gap {
+        /// The interval, seconds.
+        gap: f64,
+        /// The limit, seconds.
+        limit: f64,
+    },
+}
+
+impl fmt::Display for Fault {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Fault::Reading(e) => write!(f, "{e}"),
+            Fault::BadTime { time } => write!(f, "time {time} is not finite"),
+            Fault::TimeNotIncreasing { time, previous } => {
+                write!(
+                    f,
+                    "time {time} s is not after the previous reading's {previous} s"
+                )
+            }
+            Fault::Gap { gap, limit } => {
+                write!(
+                    f,
+                    "gap of {gap} s since the previous reading exceeds {limit} s"
+                )
+            }
+        }
+    }
+}
+
+/// The monitor's verdict on one reading.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Update {
+    /// The reading's time, seconds.
+    pub time: f64,
+    /// The classification.
+    pub status: Status,
+    /// The filtered tilt change (rad) from the reference; `None` for a fault.
+    pub tilt_change: Option<f64>,
+    /// The filtered reading; `None` for a fault.
+    pub filtered: Option<TiltReading>,
+    /// `R_HT`: `R_HT,old` when stable, eq. 15's `R_HT,new` when compensated or
+    /// recalibrate, `None` for a fault.
+    pub rotation: Option<Rotation<H, T>>,
+    /// `t_HT` when the position correction is on (`t_HT,old` when stable).
+    pub translation: Option<Vector3<f64>>,
+    /// The heading is never observed (the gauge used); `None` for a fault.
+    pub heading: Option<HeadingStatus>,
+    /// Why the reading was a fault.
+    pub fault: Option<Fault>,
+}
+
+/// Classifies each timestamped reading of one transmitter and compensates its
+/// orientation (paper section 2 and section 4).
+///
+/// For a reading at time `t`: faults first (non-finite time, time not after the last
+/// accepted reading, a gap above [`MonitorSettings::max_gap`], a reading that is
+/// non-finite, out of range or impossible); a fault leaves the state exactly as it was,
+/// so the next good reading is handled as if the bad one never came (a gap restarts the
+/// filter). A good reading is filtered; the tilt change `τ` = angle between `u_I,old`
+/// and the filtered `u_I,new` is compared with the [`Thresholds`]:
+/// `τ ≤ stable` → [`Status::Stable`] (`R_HT,old`), `stable < τ ≤ limit` →
+/// [`Status::Compensated`], `τ > limit` → [`Status::Recalibrate`] (both with eq. 15's
+/// `R_HT,new` from the filtered reading).
+///
+/// ```
+/// use wmps::compensation::*;
+/// use wmps::frames::{Rotation, H, T, I};
+/// use wmps::sensors::{Inclinometer, TiltReading, TiltSensor, ARCSEC};
+/// let r_ti: Rotation<T, I> = Rotation::from_euler_zyx(0.002, -0.001, 1.2);
+/// let r_ht: Rotation<H, T> = Rotation::rz(0.4);
+/// let inc = Inclinometer::default();
+/// let reference = ReferenceState { rotation: r_ht, reading: inc.predict(&(r_ti * r_ht))?, translation: None };
+/// let comp = Compensator::new(r_ti, None, reference, CompensatorOptions::default())?;
+/// let settings = MonitorSettings { filter: Filter::None, ..Default::default() };
+/// let mut m = Monitor::new(comp, settings)?;
+/// assert_eq!(m.update(0.0, &reference.reading).status, Status::Stable);
+/// let tilted = inc.predict(&(r_ti * r_ht * Rotation::<H, H>::rx(60.0 * ARCSEC)))?;
+/// assert_eq!(m.update(0.1, &tilted).status, Status::Compensated);
+/// assert_eq!(m.update(0.1, &tilted).status, Status::Fault); // repeated time
+/// assert_eq!(m.update(0.2, &TiltReading::new(f64::NAN, 0.0)).status, Status::Fault);
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+#[derive(Debug, Clone, PartialEq)]
+pub struct Monitor {
+    compensator: Compensator,
+    settings: MonitorSettings,
+    thresholds: Thresholds,
+    filter: FilterState,
+    last_time: Option<f64>,
+}
+
+impl Monitor {
+    /// A monitor over `compensator`.
+    ///
+    /// # Errors
+    /// An invalid filter; a false-alarm rate outside (0, 1); thresholds, allowed error,
+    /// cap or gap limit not positive and finite; a stable threshold not below the
+    /// recalibration limit.
+    pub fn new(
+        compensator: Compensator,
+        settings: MonitorSettings,
+    ) -> Result<Self, CompensationError> {
+        let setting =
+            |item: &'static str, reason: String| CompensationError::Setting { item, reason };
+        settings
+            .filter
+            .validate()
+            .map_err(|r| setting("filter", r))?;
+        let p = settings.false_alarm_rate;
+        if !(p > 0.0 && p < 1.0) {
+            return Err(setting(
+                "false-alarm rate",
+                format!("{p} is not a probability in (0, 1)"),
+            ));
+        }
+        let positive = |item: &'static str, v: f64| {
+            if v > 0.0 && v.is_finite() {
+                Ok(v)
+            } else {
+                Err(setting(item, format!("{v} is not positive and finite")))
+            }
+        };
+        positive("max gap", settings.max_gap)?;
+        positive("max limit", settings.max_limit)?;
+        let (stable, stable_basis) = match settings.stable_threshold {
+            Some(s) => (positive("stable threshold", s)?, ThresholdBasis::Given),
+            None => {
+                let inc = compensator.options().inclinometer.sigma;
+                let scale = (inc * inc + compensator.reference_sigma().powi(2)).sqrt();
+                let s = scale * (-2.0 * p.ln()).sqrt();
+                (
+                    positive("stable threshold (from the noise)", s)?,
+                    ThresholdBasis::FalseAlarm { rate: p, scale },
+                )
+            }
+        };
+        let (limit, limit_basis) = match settings.recalibrate_limit {
+            Some(l) => (positive("recalibration limit", l)?, ThresholdBasis::Given),
+            None => {
+                let allowed = positive(
+                    "allowed error",
+                    settings
+                        .allowed_error
+                        .unwrap_or(compensator.options().inclinometer.sigma),
+                )?;
+                match compensator.covariance() {
+                    Some(c) => {
+                        let sigma_max = SymmetricEigen::new(*c).eigenvalues.max().max(0.0).sqrt();
+                        let derived = allowed / sigma_max;
+                        if derived.is_finite() && derived < settings.max_limit {
+                            (
+                                derived,
+                                ThresholdBasis::CalibrationError { allowed, sigma_max },
+                            )
+                        } else {
+                            (settings.max_limit, ThresholdBasis::Cap)
+                        }
+                    }
+                    None => (settings.max_limit, ThresholdBasis::Cap),
+                }
+            }
+        };
+        if !(stable < limit) {
+            return Err(setting(
+                "thresholds",
+                format!(
+                    "the stable threshold {stable:.3e} rad is not below the recalibration limit {limit:.3e} rad"
+                ),
+            ));
+        }
+        Ok(Self {
+            compensator,
+            filter: FilterState::new(settings.filter),
+            settings,
+            thresholds: Thresholds {
+                stable,
+                stable_basis,
+                limit,
+                limit_basis,
+            },
+            last_time: None,
+        })
+    }
+
+    /// The thresholds in use, with their basis.
+    pub fn thresholds(&self) -> &Thresholds {
+        &self.thresholds
+    }
+    /// The settings.
+    pub fn settings(&self) -> &MonitorSettings {
+        &self.settings
+    }
+    /// The compensator.
+    pub fn compensator(&self) -> &Compensator {
+        &self.compensator
+    }
+    /// The time of the last accepted reading.
+    pub fn last_time(&self) -> Option<f64> {
+        self.last_time
+    }
+    /// Forgets the filter's history and the last time (e.g. after maintenance).
+    pub fn reset(&mut self) {
+        self.filter.reset();
+        self.last_time = None;
+    }
+
+    fn fault(time: f64, fault: Fault) -> Update {
+        Update {
+            time,
+            status: Status::Fault,
+            tilt_change: None,
+            filtered: None,
+            rotation: None,
+            translation: None,
+            heading: None,
+            fault: Some(fault),
+        }
+    }
+
+    /// Classifies the reading taken at `time` (seconds) and compensates the orientation.
+    /// Never fails: an unusable input is a [`Status::Fault`] that leaves the state
+    /// unchanged.
+    pub fn update(&mut self, time: f64, reading: &TiltReading) -> Update {
+        if !time.is_finite() {
+            return Self::fault(time, Fault::BadTime { time });
+        }
+        if let Some(prev) = self.last_time {
+            if !(time > prev) {
+                return Self::fault(
+                    time,
+                    Fault::TimeNotIncreasing {
+                        time,
+                        previous: prev,
+                    },
+                );
+            }
+        }
+        let inc = &self.compensator.options().inclinometer;
+        if up_and_attitude(reading, inc.range, false).is_none() {
+            let e = inc
+                .validate(reading)
+                .err()
+                .unwrap_or(SensorError::NonFinite {
+                    item: "inclinometer reading".into(),
+                });
+            return Self::fault(time, Fault::Reading(e));
+        }
+        if let Some(prev) = self.last_time {
+            let gap = time - prev;
+            if gap > self.settings.max_gap {
+                self.filter.reset();
+                self.last_time = Some(time);
+                return Self::fault(
+                    time,
+                    Fault::Gap {
+                        gap,
+                        limit: self.settings.max_gap,
+                    },
+                );
+            }
+        }
+        let filtered = self.filter.push(time, *reading);
+        self.last_time = Some(time);
+        let Some(c) = self.compensator.compensate_fast(&filtered) else {
+            // A median of valid readings is valid; kept for safety.
+            return Self::fault(
+                time,
+                Fault::Reading(SensorError::NonFinite {
+                    item: "filtered reading".into(),
+                }),
+            );
+        };
+        let th = &self.thresholds;
+        let (status, rotation, translation) = if c.tilt_change <= th.stable {
+            let r = self.compensator.reference();
+            let t = c.translation.and(r.translation);
+            (Status::Stable, r.rotation, t)
+        } else if c.tilt_change <= th.limit {
+            (Status::Compensated, c.rotation, c.translation)
+        } else {
+            (Status::Recalibrate, c.rotation, c.translation)
+        };
+        Update {
+            time,
+            status,
+            tilt_change: Some(c.tilt_change),
+            filtered: Some(filtered),
+            rotation: Some(rotation),
+            translation,
+            heading: Some(c.heading),
+            fault: None,
+        }
+    }
+}

@@ -1,0 +1,99 @@
+use thiserror::Error;
+
+/// Errors of the file formats: one message that names the item and the reason.
+///
+/// Item indices in messages are **1-based** (posture 1 is the first posture of the
+/// file, "transmitter plane 2" the second plane), as a person counts entries in a file;
+/// target ids are quoted as written (`target "P07"`).
+#[derive(Debug, Clone, PartialEq, Eq, Error)]
+#[non_exhaustive]
+pub enum IoError {
+    /// The file could not be read or written.
+    #[error("{path}: {reason}")]
+    File {
+        /// The path.
+        path: String,
+        /// The operating system's reason.
+        reason: String,
+    },
+    /// The text is not JSON (or a number is out of range).
+    #[error("{what}: JSON syntax error at line {line}, column {column}: {reason}")]
+    Syntax {
+        /// Which document ("dataset", "truth", "calibration", "reference", …).
+        what: &'static str,
+        /// 1-based line.
+        line: usize,
+        /// 1-based column.
+        column: usize,
+        /// serde_json's reason.
+        reason: String,
+    },
+    /// A well-formed document with an item that is missing, of the wrong type or
+    /// invalid.
+    #[error("{item}: {reason}")]
+    Invalid {
+        /// The item (`posture 3, observation 2`, `target "P07"`, …).
+        item: String,
+        /// Why it was refused.
+        reason: String,
+    },
+}
+
+impl IoError {
+    pub(crate) fn invalid(item: impl Into<String>, reason: impl Into<String>) -> Self {
+        IoError::Invalid {
+            item: item.into(),
+            reason: reason.into(),
+        }
+    }
+
+    /// A serde error (from a [`serde_json::Value`]) attributed to an item, with serde's
+    /// wording made file-oriented ("missing key", "expected a number").
+    pub(crate) fn serde(item: impl Into<String>, e: &serde_json::Error) -> Self {
+        Self::invalid(item, humanize(&e.to_string()))
+    }
+
+    pub(crate) fn syntax(what: &'static str, e: &serde_json::Error) -> Self {
+        let full = e.to_string();
+        // serde_json appends " at line L column C"; keep only the reason.
+        let reason = match full.rfind(" at line ") {
+            Some(k) => full[..k].to_string(),
+            None => full,
+        };
+        IoError::Syntax {
+            what,
+            line: e.line(),
+            column: e.column(),
+            reason,
+        }
+    }
+
+    pub(crate) fn file(path: &std::path::Path, e: &std::io::Error) -> Self {
+        IoError::File {
+            path: path.display().to_string(),
+            reason: e.to_string(),
+        }
+    }
+}
+
+/// serde's messages in the words of a file format.
+fn humanize(msg: &str) -> String {
+    let mut m = msg.to_string();
+    if let Some(rest) = m.strip_prefix("missing field `") {
+        if let Some(name) = rest.strip_suffix('`') {
+            return format!("missing key \"{name}\"");
+        }
+    }
+    if let Some(k) = m.find("expected struct ") {
+        m.truncate(k);
+        m.push_str("expected an object");
+    }
+    for (from, to) in [
+        ("expected f64", "expected a number"),
+        ("expected a sequence", "expected an array"),
+        ("expected a tuple", "expected an array"),
+    ] {
+        m = m.replace(from, to);
+    }
+    m
+}
