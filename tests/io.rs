@@ -1,0 +1,355 @@
+//! The file formats of INTERFACE.md through the public API only.
+
+use std::path::PathBuf;
+use wmps::calibration::CalibrationDataset;
+use wmps::compensation::ReferenceState;
+use wmps::frames::{Rotation, H, I, T};
+use wmps::io::{
+    read_calibration, read_dataset, read_dataset_file, read_reference, read_truth, read_truth_file,
+    write_dataset, write_reference, write_truth, IoError,
+};
+use wmps::sensors::TiltReading;
+
+const SETS: [(&str, usize, bool); 3] = [
+    ("rig-8-postures", 8, true),
+    ("rig-12-postures-no-mech", 12, false),
+    ("rig-6-postures-noise-free", 6, true),
+];
+
+fn data(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data")
+        .join(name)
+}
+
+fn text(name: &str) -> String {
+    std::fs::read_to_string(data(name)).expect("test data present")
+}
+
+#[test]
+fn reads_the_example_datasets_and_truths() {
+    for (name, n, mech) in SETS {
+        let d = read_dataset_file(&data(&format!("{name}.json"))).unwrap();
+        assert_eq!(d.postures.len(), n, "{name}");
+        assert_eq!(d.targets.len(), 10, "{name}");
+        assert_eq!(d.mechanical_adjustment.is_some(), mech, "{name}");
+        assert!(d.postures.iter().all(|p| p.observations.len() == 10));
+        assert_eq!(d.target_index("P01"), Some(0));
+        // The noise model is read, not defaulted: σ_θ = 2.6″/3 in the file.
+        assert!((d.noise.scan_angle - 4.201718569615978e-06).abs() < 1e-20);
+        let truth = read_truth_file(&data(&format!("{name}.truth.json"))).unwrap();
+        assert_eq!(truth.postures.len(), n);
+        // The truth's R_TI maps u_T of each posture near to its reading's u_I: the
+        // files share MODEL.md's conventions.
+        for (p, pose) in d.postures.iter().zip(&truth.postures) {
+            let u_i = truth.rotation.matrix() * pose.rotation.z_image();
+            let (sa, sb) = (p.inclinometer.alpha.sin(), p.inclinometer.beta.sin());
+            assert!(
+                (u_i.x - sa).abs() < 1e-4 && (u_i.y - sb).abs() < 1e-4,
+                "{name}"
+            );
+        }
+    }
+}
+
+#[test]
+fn round_trip_is_exact() {
+    for (name, _, _) in SETS {
+        let d = read_dataset(&text(&format!("{name}.json"))).unwrap();
+        let w = write_dataset(&d);
+        let back = read_dataset(&w).unwrap();
+        assert_eq!(back, d, "{name}");
+        assert_eq!(write_dataset(&back), w, "{name}");
+        let t = read_truth(&text(&format!("{name}.truth.json"))).unwrap();
+        let tw = write_truth(&t);
+        assert_eq!(read_truth(&tw).unwrap(), t);
+    }
+}
+
+#[test]
+fn round_trip_of_awkward_numbers_and_misses() {
+    let mut d: CalibrationDataset = read_dataset(&text("rig-8-postures.json")).unwrap();
+    d.postures[0].observations[3].angles = [None, Some(0.0)];
+    d.postures[1].observations[0].angles = [Some(std::f64::consts::TAU - 1e-15), None];
+    d.postures[2].inclinometer = TiltReading::new(-0.0, 1.0e-300);
+    d.targets[4].position = wmps::frames::Point::new(0.1 + 0.2, -1e-310, 123456789.123456789);
+    d.mechanical_adjustment = None;
+    let back = read_dataset(&write_dataset(&d)).unwrap();
+    assert_eq!(back, d);
+    assert!(back.postures[2].inclinometer.alpha.is_sign_negative());
+}
+
+#[test]
+fn reference_and_calibration_readers() {
+    let r: Rotation<H, T> = Rotation::from_euler_zyx(0.01, -0.02, 1.0);
+    let reference = ReferenceState {
+        rotation: r,
+        reading: TiltReading::new(1e-4, -3e-4),
+        translation: Some(nalgebra::Vector3::new(0.1, -0.2, 0.3)),
+    };
+    assert_eq!(
+        read_reference(&write_reference(&reference)).unwrap(),
+        reference
+    );
+    let plain = r#"{ "rotation": [[1,0,0],[0,1,0],[0,0,1]], "inclinometer": [0.001, 0.002] }"#;
+    let p = read_reference(plain).unwrap();
+    assert_eq!(p.translation, None);
+    // calibrate's output: only `rotation` is needed, the rest ignored.
+    let cal = r#"{ "backend": "optimal", "rotation": [[1,0,0],[0,1,0],[0,0,1]], "roll": 0,
+                   "sigma": null, "postures": [], "anything": {"else": 1} }"#;
+    let c = read_calibration(cal).unwrap();
+    assert_eq!(c.rotation, Rotation::<T, I>::identity());
+    assert!(c.covariance.is_none());
+    for (bad, frag) in [
+        (
+            r#"{ "backend": "x" }"#,
+            "calibration: missing key \"rotation\"",
+        ),
+        (
+            r#"{ "rotation": [[1,0,0],[0,1,0],[0,0,2]] }"#,
+            "calibration rotation: not a rotation",
+        ),
+        (
+            r#"{ "rotation": [[1,0,0],[0,1,0]] }"#,
+            "calibration rotation: invalid length 2",
+        ),
+        (
+            r#"{ "rotation": [[1,0,0],[0,1,0],[0,0,1]], "covariance": [[1,2,0],[0,1,0],[0,0,1]] }"#,
+            "calibration covariance: not symmetric",
+        ),
+        (
+            "{ \"rotation\": ",
+            "calibration: JSON syntax error at line 1, column 14",
+        ),
+    ] {
+        let e = read_calibration(bad).unwrap_err().to_string();
+        assert!(e.contains(frag), "{bad}\n  gave: {e}\n  want: {frag}");
+    }
+    for (bad, frag) in [
+        (
+            r#"{ "rotation": [[1,0,0],[0,1,0],[0,0,1]] }"#,
+            "reference: missing key \"inclinometer\"",
+        ),
+        (
+            r#"{ "rotation": [[1,0,0],[0,1,0],[0,0,1]], "inclinometer": [0.5, 0] }"#,
+            "reference inclinometer: inclinometer reading: alpha",
+        ),
+        (
+            r#"{ "rotation": [[1,0,0],[0,1,0],[0,0,1]], "inclinometer": ["a", 0] }"#,
+            "reference inclinometer: invalid type: string \"a\", expected a number",
+        ),
+    ] {
+        let e = read_reference(bad).unwrap_err().to_string();
+        assert!(e.contains(frag), "{bad}\n  gave: {e}\n  want: {frag}");
+    }
+}
+
+/// Edits the parsed JSON of the 8-posture dataset and returns the reader's message.
+fn refused(edit: impl FnOnce(&mut serde_json::Value)) -> String {
+    let mut v: serde_json::Value = serde_json::from_str(&text("rig-8-postures.json")).unwrap();
+    edit(&mut v);
+    let s = serde_json::to_string_pretty(&v).unwrap();
+    match read_dataset(&s) {
+        Ok(_) => panic!("accepted a malformed dataset"),
+        Err(e) => e.to_string(),
+    }
+}
+
+#[test]
+fn malformed_datasets_are_refused_naming_item_and_reason() {
+    use serde_json::json;
+    type Edit = Box<dyn FnOnce(&mut serde_json::Value)>;
+    let cases: Vec<(Edit, &str)> = vec![
+        (
+            Box::new(|v| v["postures"][2]["observations"][1]["target"] = json!("P11")),
+            "posture 3, observation 2: unknown target \"P11\"",
+        ),
+        (
+            Box::new(|v| v["targets"][6]["position"][1] = json!(null)),
+            "target \"P07\": invalid type: null, expected a number",
+        ),
+        (
+            Box::new(|v| v["transmitter"]["planes"][1]["normal"] = json!([0.9, 0.0, 0.5])),
+            "transmitter plane 2: normal has length",
+        ),
+        (
+            Box::new(|v| v["transmitter"]["planes"][0]["fan"] = json!([0.0, 1.0, 0.0])),
+            "transmitter plane 1: fan direction is not in the plane",
+        ),
+        (
+            Box::new(|v| v["transmitter"]["planes"][0]["normal"] = json!([0.0, 0.0, 1.0])),
+            "transmitter plane 1: normal is parallel to the spin axis",
+        ),
+        (
+            Box::new(|v| {
+                v["transmitter"]["planes"]
+                    .as_array_mut()
+                    .unwrap()
+                    .pop()
+                    .map(|_| ())
+                    .unwrap()
+            }),
+            "transmitter: 1 planes given, exactly 2 needed",
+        ),
+        (
+            Box::new(|v| v["targets"][4]["id"] = json!("P02")),
+            "target 5: duplicate id \"P02\" (also target 2)",
+        ),
+        (
+            Box::new(|v| v["targets"][0]["id"] = json!("")),
+            "target 1: empty id",
+        ),
+        (
+            Box::new(|v| v["postures"][0]["observations"][2]["angles"][0] = json!(6.3)),
+            "posture 1, observation 3: angle of fan 1 is 6.3 rad, outside [0, 2π)",
+        ),
+        (
+            Box::new(|v| v["postures"][0]["observations"][2]["angles"][1] = json!(-0.1)),
+            "posture 1, observation 3: angle of fan 2 is -0.1 rad, outside [0, 2π)",
+        ),
+        (
+            Box::new(|v| v["postures"][0]["observations"][2]["angles"] = json!([1.0])),
+            "posture 1, observation 3: invalid length 1",
+        ),
+        (
+            Box::new(|v| v["postures"][0]["observations"][2]["angles"][1] = json!("1.0")),
+            "posture 1, observation 3: invalid type: string \"1.0\", expected a number",
+        ),
+        (
+            Box::new(|v| v["postures"][1]["observations"][4]["target"] = json!("P01")),
+            "posture 2, observation 5: target \"P01\" already observed (observation 1)",
+        ),
+        (
+            Box::new(|v| v["postures"][3]["inclinometer"] = json!([0.2, 0.0])),
+            "posture 4: inclinometer reading: alpha = 2.000000e-1 rad is outside the range",
+        ),
+        (
+            Box::new(|v| v["postures"][3]["inclinometer"] = json!([0.0, "x"])),
+            "posture 4, inclinometer: invalid type: string \"x\", expected a number",
+        ),
+        (
+            Box::new(|v| {
+                v["postures"][3]
+                    .as_object_mut()
+                    .unwrap()
+                    .remove("inclinometer");
+            }),
+            "posture 4: missing key \"inclinometer\"",
+        ),
+        (
+            Box::new(|v| {
+                v["postures"][5]["observations"][0]
+                    .as_object_mut()
+                    .unwrap()
+                    .remove("angles");
+            }),
+            "posture 6, observation 1: missing key \"angles\"",
+        ),
+        (
+            Box::new(|v| {
+                v.as_object_mut().unwrap().remove("targets");
+            }),
+            "dataset: missing key \"targets\"",
+        ),
+        (
+            Box::new(|v| v["targets"] = json!({})),
+            "targets: expected an array",
+        ),
+        (
+            Box::new(|v| v["mechanical_adjustment"] = json!([0.0, 0.3])),
+            "mechanical_adjustment: inclinometer reading: beta",
+        ),
+        (
+            Box::new(|v| v["noise"]["scan_angle"] = json!(-1.0)),
+            "noise.scan_angle: -1 is not a non-negative finite σ",
+        ),
+        (
+            Box::new(|v| v["noise"]["target"] = json!("big")),
+            "noise: invalid type: string \"big\", expected a number",
+        ),
+        (
+            Box::new(|v| *v = json!([1, 2])),
+            "dataset: expected a JSON object",
+        ),
+    ];
+    for (edit, frag) in cases {
+        let msg = refused(edit);
+        assert!(msg.contains(frag), "\n  gave: {msg}\n  want: {frag}");
+        assert!(!msg.contains('\n'), "one line: {msg}");
+    }
+}
+
+#[test]
+fn syntax_errors_have_line_and_column_and_extra_keys_are_ignored() {
+    let good = text("rig-6-postures-noise-free.json");
+    let broken = good.replacen("\"offset\": 0.003,", "\"offset\": 0.003", 1);
+    let e = read_dataset(&broken).unwrap_err();
+    assert!(matches!(e, IoError::Syntax { line, .. } if line > 1), "{e}");
+    assert!(e
+        .to_string()
+        .starts_with("dataset: JSON syntax error at line"));
+    let e = read_dataset("").unwrap_err().to_string();
+    assert!(e.contains("line 1, column 0"), "{e}");
+    let huge = good.replacen("0.003", "1e999", 1);
+    assert!(read_dataset(&huge)
+        .unwrap_err()
+        .to_string()
+        .contains("number out of range"));
+    // Unknown keys, at every level, are ignored.
+    let extra = good
+        .replacen(
+            "\"transmitter\": {",
+            "\"comment\": \"x\", \"transmitter\": { \"model\": 7,",
+            1,
+        )
+        .replacen(
+            "\"id\": \"P01\",",
+            "\"id\": \"P01\", \"colour\": \"red\",",
+            1,
+        );
+    assert_eq!(read_dataset(&extra).unwrap(), read_dataset(&good).unwrap());
+    // noise is optional, and so is each key of it.
+    let mut v: serde_json::Value = serde_json::from_str(&good).unwrap();
+    v.as_object_mut().unwrap().remove("noise");
+    let d = read_dataset(&v.to_string()).unwrap();
+    assert_eq!(d.noise, wmps::calibration::NoiseModel::default());
+    // A file that does not exist names its path.
+    let e = read_dataset_file(&data("nope.json"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("nope.json"), "{e}");
+}
+
+#[test]
+fn calibration_output_serialises_per_interface() {
+    let out = wmps::io::CalibrationOutput {
+        backend: "optimal".into(),
+        rotation: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+        roll: 0.0,
+        pitch: 0.0,
+        yaw: 0.0,
+        sigma: None,
+        covariance: None,
+        warnings: vec![],
+        postures: vec![wmps::io::PostureOutput {
+            rotation: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+            translation: [0.1, 0.2, 0.3],
+            rms_residual: 1e-6,
+        }],
+    };
+    let s = wmps::io::write_calibration_output(&out);
+    let v: serde_json::Value = serde_json::from_str(&s).unwrap();
+    for k in [
+        "backend", "rotation", "roll", "pitch", "yaw", "sigma", "postures",
+    ] {
+        assert!(v.get(k).is_some(), "{k}");
+    }
+    assert!(v["sigma"].is_null());
+    assert_eq!(v["postures"][0]["rms_residual"], serde_json::json!(1e-6));
+    let back: wmps::io::CalibrationOutput = serde_json::from_str(&s).unwrap();
+    assert_eq!(back, out);
+    assert_eq!(
+        read_calibration(&s).unwrap().rotation,
+        Rotation::<T, I>::identity()
+    );
+}
