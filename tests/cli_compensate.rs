@@ -1,0 +1,297 @@
+//! `wmps compensate` run as a program (INTERFACE.md).
+
+use std::path::PathBuf;
+use std::process::Command;
+use wmps::compensation::{Compensator, CompensatorOptions, ReferenceState};
+use wmps::frames::{Rotation, H, I, T};
+use wmps::sensors::{Inclinometer, TiltReading, TiltSensor, ARCSEC};
+
+struct Files {
+    dir: PathBuf,
+}
+
+impl Files {
+    fn new(name: &str) -> Self {
+        let dir =
+            std::env::temp_dir().join(format!("wmps-cli-compensate-{}-{name}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        Self { dir }
+    }
+    fn write(&self, name: &str, text: &str) -> PathBuf {
+        let p = self.dir.join(name);
+        std::fs::write(&p, text).unwrap();
+        p
+    }
+}
+
+impl Drop for Files {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.dir);
+    }
+}
+
+fn setup() -> (Rotation<T, I>, Rotation<H, T>, TiltReading) {
+    let r_ti: Rotation<T, I> = Rotation::from_euler_zyx(0.0021, -0.0013, 1.2);
+    let r_ht: Rotation<H, T> = Rotation::from_euler_zyx(0.003, 0.001, -0.4);
+    let old = Inclinometer::default().predict(&(r_ti * r_ht)).unwrap();
+    (r_ti, r_ht, old)
+}
+
+fn rows(r: &Rotation<impl wmps::frames::Frame, impl wmps::frames::Frame>) -> String {
+    let m = r.matrix();
+    format!(
+        "[[{:?},{:?},{:?}],[{:?},{:?},{:?}],[{:?},{:?},{:?}]]",
+        m[(0, 0)],
+        m[(0, 1)],
+        m[(0, 2)],
+        m[(1, 0)],
+        m[(1, 1)],
+        m[(1, 2)],
+        m[(2, 0)],
+        m[(2, 1)],
+        m[(2, 2)]
+    )
+}
+
+fn tilted(r_ti: &Rotation<T, I>, r_ht: &Rotation<H, T>, arcsec: f64) -> TiltReading {
+    let q = Rotation::<H, H>::rx(arcsec * ARCSEC);
+    Inclinometer::default()
+        .predict(&(*r_ti * *r_ht * q))
+        .unwrap()
+}
+
+fn run(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_wmps"))
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8(out.stdout).unwrap(),
+        String::from_utf8(out.stderr).unwrap(),
+    )
+}
+
+fn inputs(f: &Files, csv: &str) -> (String, String, String) {
+    let (r_ti, r_ht, old) = setup();
+    let cal = format!(
+        "{{ \"backend\": \"optimal\", \"rotation\": {}, \"roll\": 0, \"pitch\": 0, \"yaw\": 0, \"sigma\": null, \"postures\": [] }}",
+        rows(&r_ti)
+    );
+    let reference = format!(
+        "{{ \"rotation\": {}, \"inclinometer\": [{:?}, {:?}] }}",
+        rows(&r_ht),
+        old.alpha,
+        old.beta
+    );
+    (
+        f.write("cal.json", &cal).display().to_string(),
+        f.write("ref.json", &reference).display().to_string(),
+        f.write("readings.csv", csv).display().to_string(),
+    )
+}
+
+#[test]
+fn prints_status_and_compensated_rotation() {
+    let (r_ti, r_ht, old) = setup();
+    let r20 = tilted(&r_ti, &r_ht, 20.0);
+    let r500 = tilted(&r_ti, &r_ht, 500.0);
+    let csv = format!(
+        "time,alpha,beta\n0.0,{:?},{:?}\n0.1,{:?},{:?}\n0.2,{:?},{:?}\n0.3,NaN,0\n0.15,{:?},{:?}\n0.4,0.5,0\n\n",
+        old.alpha, old.beta, r20.alpha, r20.beta, r500.alpha, r500.beta, r20.alpha, r20.beta
+    );
+    let f = Files::new("ok");
+    let (cal, reference, readings) = inputs(&f, &csv);
+    let (code, out, err) = run(&[
+        "compensate",
+        "--calibration",
+        &cal,
+        "--reference",
+        &reference,
+        "--readings",
+        &readings,
+        "--filter",
+        "none",
+        "--stable",
+        "10",
+        "--limit",
+        "100",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let lines: Vec<&str> = out.lines().collect();
+    assert_eq!(lines[0], "time,status,r11,r12,r13,r21,r22,r23,r31,r32,r33");
+    let status: Vec<&str> = lines[1..]
+        .iter()
+        .map(|l| l.split(',').nth(1).unwrap())
+        .collect();
+    assert_eq!(
+        status,
+        [
+            "stable",
+            "compensated",
+            "recalibrate",
+            "fault",
+            "fault",
+            "fault"
+        ]
+    );
+    assert_eq!(lines[4], "0.3,fault,,,,,,,,,");
+    // 0.15 is before 0.2, the last accepted time (the NaN row at 0.3 was not accepted).
+    assert_eq!(lines[5], "0.15,fault,,,,,,,,,");
+    // stable: exactly R_HT,old; compensated: eq. 15, as the library computes it.
+    let parse =
+        |l: &str| -> Vec<f64> { l.split(',').skip(2).map(|x| x.parse().unwrap()).collect() };
+    let m = r_ht.matrix();
+    let want: Vec<f64> = (0..3)
+        .flat_map(|i| (0..3).map(move |j| m[(i, j)]))
+        .collect();
+    assert_eq!(parse(lines[1]), want);
+    let reference_state = ReferenceState {
+        rotation: r_ht,
+        reading: old,
+        translation: None,
+    };
+    let c = Compensator::new(r_ti, None, reference_state, CompensatorOptions::default()).unwrap();
+    let r = c.compensate(&r20).unwrap().rotation;
+    let m = r.matrix();
+    let want: Vec<f64> = (0..3)
+        .flat_map(|i| (0..3).map(move |j| m[(i, j)]))
+        .collect();
+    assert_eq!(parse(lines[2]), want);
+}
+
+#[test]
+fn default_filter_and_thresholds_run() {
+    let (r_ti, r_ht, old) = setup();
+    let mut csv = String::from("time,alpha,beta\n");
+    for k in 0..20 {
+        let r = if k < 10 {
+            old
+        } else {
+            tilted(&r_ti, &r_ht, 60.0)
+        };
+        csv.push_str(&format!("{},{:?},{:?}\n", k as f64 * 0.1, r.alpha, r.beta));
+    }
+    let f = Files::new("default");
+    let (cal, reference, readings) = inputs(&f, &csv);
+    let (code, out, err) = run(&[
+        "compensate",
+        "--calibration",
+        &cal,
+        "--reference",
+        &reference,
+        "--readings",
+        &readings,
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let status: Vec<&str> = out
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(1).unwrap())
+        .collect();
+    assert_eq!(status.len(), 20);
+    assert!(status[..10].iter().all(|s| *s == "stable"));
+    // The median of 5 needs three tilted samples to switch.
+    assert_eq!(status[11], "stable");
+    assert!(
+        status[12..].iter().all(|s| *s == "compensated"),
+        "{status:?}"
+    );
+}
+
+#[test]
+fn bad_input_is_one_line_naming_the_item() {
+    let (_, _, old) = setup();
+    let f = Files::new("bad");
+    let good_csv = format!("time,alpha,beta\n0,{:?},{:?}\n", old.alpha, old.beta);
+    let cases: Vec<(String, Vec<&str>, &str)> = vec![
+        (
+            format!("{good_csv}0.1,0.0,zero\n"),
+            vec![],
+            "readings line 3: beta is not a number",
+        ),
+        (
+            format!("{good_csv}0.1,0.0\n"),
+            vec![],
+            "readings line 3: 2 fields, expected 3",
+        ),
+        (
+            "t,a,b\n0,0,0\n".into(),
+            vec![],
+            "readings line 1: header is \"t,a,b\"",
+        ),
+        (String::new(), vec![], "readings: empty file"),
+        (
+            good_csv.clone(),
+            vec!["--filter", "kalman"],
+            "--filter: unknown filter \"kalman\"",
+        ),
+        (
+            good_csv.clone(),
+            vec!["--stable=-3"],
+            "--stable: -3 is not a positive number",
+        ),
+        (
+            good_csv.clone(),
+            vec!["--stable", "50", "--limit", "20"],
+            "--stable/--limit",
+        ),
+    ];
+    for (csv, extra, frag) in cases {
+        let (cal, reference, readings) = inputs(&f, &csv);
+        let mut args = vec![
+            "compensate",
+            "--calibration",
+            &cal,
+            "--reference",
+            &reference,
+            "--readings",
+            &readings,
+        ];
+        args.extend(extra);
+        let (code, out, err) = run(&args);
+        assert!(code != 0 && code != 101, "{frag}: exit {code}");
+        assert!(out.is_empty(), "{frag}: {out}");
+        assert_eq!(err.lines().count(), 1, "{err}");
+        assert!(err.contains(frag), "gave: {err}\nwant: {frag}");
+    }
+    // Bad calibration and reference files, and a missing file.
+    let (cal, reference, readings) = inputs(&f, &good_csv);
+    let bad_cal = f
+        .write("badcal.json", "{ \"rotation\": [[1,0,0],[0,1,0],[0,0,3]] }")
+        .display()
+        .to_string();
+    let bad_ref = f
+        .write("badref.json", "{ \"rotation\": [[1,0,0],[0,1,0],[0,0,1]] }")
+        .display()
+        .to_string();
+    let missing = f.dir.join("missing.csv").display().to_string();
+    for (c, r, d, frag) in [
+        (
+            &bad_cal,
+            &reference,
+            &readings,
+            "calibration rotation: not a rotation",
+        ),
+        (
+            &cal,
+            &bad_ref,
+            &readings,
+            "reference: missing key \"inclinometer\"",
+        ),
+        (&cal, &reference, &missing, "missing.csv"),
+    ] {
+        let (code, _, err) = run(&[
+            "compensate",
+            "--calibration",
+            c,
+            "--reference",
+            r,
+            "--readings",
+            d,
+        ]);
+        assert!(code != 0 && code != 101);
+        assert_eq!(err.lines().count(), 1, "{err}");
+        assert!(err.contains(frag), "gave: {err}\nwant: {frag}");
+    }
+}
