@@ -168,6 +168,16 @@ pub struct Compensator {
     pivot: Option<(Vector3<f64>, Vector3<f64>)>,
 }
 
+/// Whether a reading is usable (finite, within ±`range`, `sin²α + sin²β < 1`), without
+/// trigonometry when the range is below 45° (then the last condition always holds).
+#[inline]
+pub(crate) fn usable(r: &TiltReading, range: f64) -> bool {
+    if !(r.alpha.abs() <= range && r.beta.abs() <= range) {
+        return false; // also catches NaN
+    }
+    range < std::f64::consts::FRAC_PI_4 || r.alpha.sin().powi(2) + r.beta.sin().powi(2) < 1.0
+}
+
 /// The reading's up vector and eq. 2–3 attitude `Ry(γ)Rx(θ)` without allocation; `None`
 /// when the reading is unusable (the caller then asks the sensor for the reason).
 #[inline]

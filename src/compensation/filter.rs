@@ -180,6 +180,8 @@ pub(crate) struct FilterState {
     len: usize,
     head: usize,
     low: Option<(f64, TiltReading)>,
+    // The last (Δt, gain): readings mostly come at a fixed rate.
+    gain: (f64, f64),
 }
 
 fn median(values: &mut [f64]) -> f64 {
@@ -209,6 +211,7 @@ impl FilterState {
             len: 0,
             head: 0,
             low: None,
+            gain: (f64::NAN, 0.0),
         }
     }
 
@@ -236,7 +239,14 @@ impl FilterState {
         let y = match self.low {
             None => x,
             Some((t0, y)) => {
-                let g = -(-(t - t0) / tau).exp_m1();
+                let dt = t - t0;
+                let g = if dt == self.gain.0 {
+                    self.gain.1
+                } else {
+                    let g = -(-dt / tau).exp_m1();
+                    self.gain = (dt, g);
+                    g
+                };
                 TiltReading::new(
                     y.alpha + g * (x.alpha - y.alpha),
                     y.beta + g * (x.beta - y.beta),

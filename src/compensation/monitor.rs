@@ -1,7 +1,7 @@
 //! The monitor of paper section 2: each timestamped reading is stable, compensated,
 //! a warning that recalibration is needed, or a fault.
 
-use super::compensator::up_and_attitude;
+use super::compensator::usable;
 use super::filter::FilterState;
 use super::{CompensationError, Compensator, Filter, HeadingStatus};
 use crate::frames::{Rotation, H, T};
@@ -401,7 +401,7 @@ impl Monitor {
             }
         }
         let inc = &self.compensator.options().inclinometer;
-        if up_and_attitude(reading, inc.range, false).is_none() {
+        if !usable(reading, inc.range) {
             let e = inc
                 .validate(reading)
                 .err()
