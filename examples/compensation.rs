@@ -86,12 +86,12 @@ pub fn run_scenario(seed: u64) -> Result<ScenarioResult, Box<dyn std::error::Err
 
     // Four transmitters at the corners of a 10 m square, 1.5 m up, each levelled to
     // within a few tenths of a degree, heading towards the middle.
-    let corners = [(-5.0, -5.0), (5.0, -5.0), (5.0, 5.0), (-5.0, 5.0)];
+    let corners: [(f64, f64); 4] = [(-5.0, -5.0), (5.0, -5.0), (5.0, 5.0), (-5.0, 5.0)];
     let mut poses = Vec::new();
     let mut r_ti_true = Vec::new();
     let mut r_ti_cal = Vec::new();
     for (k, (x, y)) in corners.iter().enumerate() {
-        let heading = (-y as f64).atan2(-x) + 0.3 * k as f64;
+        let heading = (-y).atan2(-x) + 0.3 * k as f64;
         // R_TH: the body in H; R_HT its inverse.
         let r_th: Rotation<T, H> =
             Rotation::from_euler_zyx(0.2 * deg, -0.1 * deg * k as f64, heading);
@@ -163,11 +163,11 @@ pub fn run_scenario(seed: u64) -> Result<ScenarioResult, Box<dyn std::error::Err
 
     // Ten seconds of readings at 10 Hz after the move; the monitor filters them.
     let mut last = Vec::new();
-    for k in 0..4 {
+    for (k, pose) in truth.iter().enumerate() {
         let id = format!("T{}", k + 1);
         let mut u = None;
         for s in 0..100 {
-            let r = read(k, &truth[k].rotation, &mut rng)?;
+            let r = read(k, &pose.rotation, &mut rng)?;
             u = Some(network.update(id.as_str(), s as f64 * 0.1, &r)?);
         }
         last.push(u.ok_or("no update")?);

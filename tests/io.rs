@@ -72,7 +72,7 @@ fn round_trip_of_awkward_numbers_and_misses() {
     d.postures[0].observations[3].angles = [None, Some(0.0)];
     d.postures[1].observations[0].angles = [Some(std::f64::consts::TAU - 1e-15), None];
     d.postures[2].inclinometer = TiltReading::new(-0.0, 1.0e-300);
-    d.targets[4].position = wmps::frames::Point::new(0.1 + 0.2, -1e-310, 123456789.123456789);
+    d.targets[4].position = wmps::frames::Point::new(0.1 + 0.2, -1e-310, 123456789.12345679);
     d.mechanical_adjustment = None;
     let back = read_dataset(&write_dataset(&d)).unwrap();
     assert_eq!(back, d);

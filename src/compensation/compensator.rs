@@ -192,7 +192,7 @@ pub(crate) fn up_and_attitude(
     let sa = r.alpha.sin();
     let (sb, cb) = r.beta.sin_cos();
     let z2 = 1.0 - sa * sa - sb * sb;
-    if !(z2 > 0.0) {
+    if z2.is_nan() || z2 <= 0.0 {
         return None;
     }
     let uz = z2.sqrt();

@@ -19,8 +19,8 @@ pub const MAX_MEDIAN_WINDOW: usize = 31;
 ///
 /// Until a median window has filled, the median of the samples so far is used (the
 /// mean of the middle two for an even count), so a spike among the first two samples
-/// is only halved. The filter restarts after a gap ([`MonitorSettings::max_gap`]
-/// (super::MonitorSettings::max_gap)).
+/// is only halved. The filter restarts after a gap
+/// ([`MonitorSettings::max_gap`](super::MonitorSettings::max_gap)).
 ///
 /// Parsed from the command line's `--filter`: `none`, `median` or `median:N`,
 /// `lowpass` or `lowpass:TAU` (seconds), `median-lowpass` or `median-lowpass:N:TAU`.

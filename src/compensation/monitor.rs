@@ -325,7 +325,7 @@ impl Monitor {
                 }
             }
         };
-        if !(stable < limit) {
+        if stable >= limit {
             return Err(setting(
                 "thresholds",
                 format!(
@@ -390,7 +390,7 @@ impl Monitor {
             return Self::fault(time, Fault::BadTime { time });
         }
         if let Some(prev) = self.last_time {
-            if !(time > prev) {
+            if time <= prev {
                 return Self::fault(
                     time,
                     Fault::TimeNotIncreasing {
