@@ -211,7 +211,7 @@ impl FilterState {
             len: 0,
             head: 0,
             low: None,
-            gain: (f64::NAN, 0.0),
+            gain: (-1.0, 0.0), // Δt > 0 always: never a hit
         }
     }
 
