@@ -166,7 +166,7 @@ fn malformed_datasets_are_refused_naming_item_and_reason() {
         ),
         (
             Box::new(|v| v["targets"][6]["position"][1] = json!(null)),
-            "target \"P07\": invalid type: null, expected a number",
+            "target \"P07\": position is not finite",
         ),
         (
             Box::new(|v| v["transmitter"]["planes"][1]["normal"] = json!([0.9, 0.0, 0.5])),
@@ -190,6 +190,10 @@ fn malformed_datasets_are_refused_naming_item_and_reason() {
                     .unwrap()
             }),
             "transmitter: 1 planes given, exactly 2 needed",
+        ),
+        (
+            Box::new(|v| v["targets"][6]["position"][2] = json!("high")),
+            "target \"P07\": invalid type: string \"high\", expected a number",
         ),
         (
             Box::new(|v| v["targets"][4]["id"] = json!("P02")),

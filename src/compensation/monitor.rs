@@ -5,7 +5,7 @@ use super::compensator::usable;
 use super::filter::FilterState;
 use super::{CompensationError, Compensator, Filter, HeadingStatus};
 use crate::frames::{Rotation, H, T};
-use crate::sensors::{SensorError, TiltReading, TiltSensor};
+use crate::sensors::TiltReading;
 use nalgebra::{SymmetricEigen, Vector3};
 use std::fmt;
 
@@ -142,12 +142,28 @@ impl fmt::Display for Status {
     }
 }
 
-/// Why a reading was a fault.
-#[derive(Debug, Clone, PartialEq)]
+/// Why a reading was a fault. Plain data (no allocation), so a stream of faults costs
+/// no more than a stream of good readings.
+#[derive(Debug, Clone, Copy, PartialEq)]
 #[non_exhaustive]
 pub enum Fault {
-    /// The reading is NaN, out of range or impossible.
-    Reading(SensorError),
+    /// α or β is NaN or infinite.
+    NotFinite {
+        /// The reading.
+        reading: TiltReading,
+    },
+    /// α or β lies outside the inclinometer's range ±`range`.
+    OutOfRange {
+        /// The reading.
+        reading: TiltReading,
+        /// The range's half-width, rad.
+        range: f64,
+    },
+    /// `sin²α + sin²β ≥ 1`: no attitude has these inclinations.
+    Impossible {
+        /// The reading.
+        reading: TiltReading,
+    },
     /// The time is not finite.
     BadTime {
         /// The time given.
@@ -174,7 +190,21 @@ pub enum Fault {
 impl fmt::Display for Fault {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            Fault::Reading(e) => write!(f, "{e}"),
+            Fault::NotFinite { reading } => write!(
+                f,
+                "inclinometer reading ({}, {}) is not finite",
+                reading.alpha, reading.beta
+            ),
+            Fault::OutOfRange { reading, range } => write!(
+                f,
+                "inclinometer reading ({:.6e}, {:.6e}) rad is outside the range ±{range:.6e} rad",
+                reading.alpha, reading.beta
+            ),
+            Fault::Impossible { reading } => write!(
+                f,
+                "inclinometer reading ({}, {}): sin²α + sin²β ≥ 1",
+                reading.alpha, reading.beta
+            ),
             Fault::BadTime { time } => write!(f, "time {time} is not finite"),
             Fault::TimeNotIncreasing { time, previous } => {
                 write!(
@@ -193,7 +223,7 @@ impl fmt::Display for Fault {
 }
 
 /// The monitor's verdict on one reading.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Update {
     /// The reading's time, seconds.
     pub time: f64,
@@ -402,13 +432,18 @@ impl Monitor {
         }
         let inc = &self.compensator.options().inclinometer;
         if !usable(reading, inc.range) {
-            let e = inc
-                .validate(reading)
-                .err()
-                .unwrap_or(SensorError::NonFinite {
-                    item: "inclinometer reading".into(),
-                });
-            return Self::fault(time, Fault::Reading(e));
+            let reading = *reading;
+            let fault = if !(reading.alpha.is_finite() && reading.beta.is_finite()) {
+                Fault::NotFinite { reading }
+            } else if reading.alpha.abs() > inc.range || reading.beta.abs() > inc.range {
+                Fault::OutOfRange {
+                    reading,
+                    range: inc.range,
+                }
+            } else {
+                Fault::Impossible { reading }
+            };
+            return Self::fault(time, fault);
         }
         if let Some(prev) = self.last_time {
             let gap = time - prev;
@@ -428,12 +463,7 @@ impl Monitor {
         self.last_time = Some(time);
         let Some(c) = self.compensator.compensate_fast(&filtered) else {
             // A median of valid readings is valid; kept for safety.
-            return Self::fault(
-                time,
-                Fault::Reading(SensorError::NonFinite {
-                    item: "filtered reading".into(),
-                }),
-            );
+            return Self::fault(time, Fault::NotFinite { reading: filtered });
         };
         let th = &self.thresholds;
         let (status, rotation, translation) = if c.tilt_change <= th.stable {

@@ -379,6 +379,14 @@ fn locate(v: &Value, whole: &serde_json::Error) -> IoError {
                         Some(id) => format!("target \"{id}\""),
                         None => format!("target {}", k + 1),
                     };
+                    // A NaN or infinity written by a careless writer comes out as null.
+                    let has_null = t
+                        .get("position")
+                        .and_then(Value::as_array)
+                        .is_some_and(|a| a.iter().any(Value::is_null));
+                    if has_null {
+                        return IoError::invalid(item, "position is not finite (null)");
+                    }
                     return IoError::serde(item, &e);
                 }
             }
