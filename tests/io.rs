@@ -357,3 +357,49 @@ fn calibration_output_serialises_per_interface() {
         Rotation::<T, I>::identity()
     );
 }
+
+mod round_trip_property {
+    use super::*;
+    use proptest::prelude::*;
+    use wmps::calibration::{NoiseModel, Observation, Posture, Target};
+    use wmps::frames::Point;
+    use wmps::sensors::{FanPlane, FanTransmitter};
+
+    proptest! {
+        /// write → read is exact for arbitrary (valid) datasets, including planes whose
+        /// normal the reader re-normalises.
+        #[test]
+        fn write_read_is_exact(
+            zeta in -3.1f64..3.1, tau in 0.1f64..1.2, d in -0.01f64..0.01,
+            zeta2 in -3.1f64..3.1, tau2 in -1.2f64..-0.1,
+            pos in proptest::collection::vec((-10.0f64..10.0, -10.0f64..10.0, -3.0f64..3.0), 1..6),
+            angles in proptest::collection::vec((0.0f64..6.283, 0.0f64..6.283, any::<bool>()), 1..6),
+            tilt in (-0.17f64..0.17, -0.17f64..0.17),
+            sigma in 0.0f64..1e-4,
+        ) {
+            let planes = [FanPlane::typical(zeta, tau, d).unwrap(), FanPlane::typical(zeta2, tau2, -d).unwrap()];
+            let targets: Vec<Target> = pos.iter().enumerate()
+                .map(|(k, p)| Target { id: format!("T{k}"), position: Point::new(p.0, p.1, p.2) })
+                .collect();
+            let observations: Vec<Observation> = angles.iter().take(targets.len()).enumerate()
+                .map(|(k, a)| Observation { target: k, angles: [Some(a.0), if a.2 { None } else { Some(a.1) }] })
+                .collect();
+            let d0 = CalibrationDataset {
+                transmitter: FanTransmitter::new(planes),
+                targets,
+                postures: vec![Posture { observations, inclinometer: TiltReading::new(tilt.0, tilt.1) }],
+                mechanical_adjustment: Some(TiltReading::new(tilt.1, -tilt.0)),
+                noise: NoiseModel { scan_angle: sigma, ..NoiseModel::default() },
+            };
+            // A dataset the reader produced round-trips exactly (its normals are already
+            // the reader's normalisation of themselves).
+            let d1 = read_dataset(&write_dataset(&d0)).unwrap();
+            let d2 = read_dataset(&write_dataset(&d1)).unwrap();
+            prop_assert_eq!(&d2, &d1);
+            // And the first pass changed at most the last bits of the normals.
+            for (a, b) in d0.transmitter.fan_planes().iter().zip(d1.transmitter.fan_planes()) {
+                prop_assert!((a.normal() - b.normal()).norm() < 1e-15);
+            }
+        }
+    }
+}

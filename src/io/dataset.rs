@@ -120,8 +120,13 @@ pub fn read_dataset_file(path: &std::path::Path) -> Result<CalibrationDataset, I
 
 /// Writes a dataset as JSON (INTERFACE.md), pretty-printed. Numbers are written in the
 /// shortest form that reads back to the same `f64`, so
-/// `read_dataset(&write_dataset(&d)) == d` for every dataset the reader accepts
+/// `read_dataset(&write_dataset(&d)) == d` for every dataset the reader produced
 /// (timing and σ of the transmitter aside, which the format does not hold).
+///
+/// The reader stores each plane normal and fan direction as the vector (within a few
+/// ulps of the file's, normalised) whose computed norm is exactly 1, a fixed point of
+/// [`FanPlane`]'s normalisation. A dataset built in code whose unit vectors are not such
+/// fixed points reads back with those vectors changed in the last bits (≤ 1e-15).
 ///
 /// An observation whose target index lies beyond the target list is written with the
 /// id `"#k"` (k its 0-based index), which the reader refuses.
@@ -194,6 +199,46 @@ fn from_core(d: &CalibrationDataset) -> DatasetFile {
     }
 }
 
+/// Within 1e-9 of unit length: the nearest vector (a few ulps away at most) whose
+/// computed norm is exactly 1.0, so that [`FanPlane::new_indexed`]'s normalisation
+/// leaves it unchanged and a written dataset reads back bit for bit. Other vectors are
+/// returned as given (the plane then refuses them, naming their length).
+fn unit_fixed_point(v: Vector3<f64>) -> Vector3<f64> {
+    let n = v.norm();
+    if !((n - 1.0).abs() <= 1e-9) {
+        return v;
+    }
+    let mut w = v;
+    for _ in 0..4 {
+        let n = w.norm();
+        if n == 1.0 {
+            return w;
+        }
+        w /= n;
+    }
+    // Nudge the components, largest first, by a few ulps of magnitude.
+    let mut order = [0usize, 1, 2];
+    order.sort_by(|&a, &b| w[b].abs().total_cmp(&w[a].abs()));
+    for k in 1..=8u64 {
+        for &i in &order {
+            if w[i] == 0.0 {
+                continue;
+            }
+            for bits in [
+                w[i].to_bits().wrapping_add(k),
+                w[i].to_bits().wrapping_sub(k),
+            ] {
+                let mut t = w;
+                t[i] = f64::from_bits(bits);
+                if t.norm() == 1.0 {
+                    return t;
+                }
+            }
+        }
+    }
+    w
+}
+
 fn reading_check(item: &str, r: [f64; 2]) -> Result<TiltReading, IoError> {
     let reading = TiltReading::new(r[0], r[1]);
     Inclinometer::default()
@@ -216,12 +261,16 @@ fn to_core(f: DatasetFile) -> Result<CalibrationDataset, IoError> {
     let mut planes = Vec::with_capacity(2);
     for (i, p) in f.transmitter.planes.iter().enumerate() {
         let item = format!("transmitter plane {}", i + 1);
-        let plane =
-            FanPlane::new_indexed(i, Vector3::from(p.normal), p.offset, Vector3::from(p.fan))
-                .map_err(|e| match e {
-                    SensorError::InvalidPlane { reason, .. } => IoError::invalid(&item, reason),
-                    other => IoError::invalid(&item, other.to_string()),
-                })?;
+        let plane = FanPlane::new_indexed(
+            i,
+            unit_fixed_point(Vector3::from(p.normal)),
+            p.offset,
+            unit_fixed_point(Vector3::from(p.fan)),
+        )
+        .map_err(|e| match e {
+            SensorError::InvalidPlane { reason, .. } => IoError::invalid(&item, reason),
+            other => IoError::invalid(&item, other.to_string()),
+        })?;
         planes.push(plane);
     }
     let transmitter = FanTransmitter::new([planes[0], planes[1]]);
