@@ -403,3 +403,52 @@ mod round_trip_property {
         }
     }
 }
+
+#[test]
+fn calibration_output_from_a_report_and_poses() {
+    use nalgebra::{Matrix3, Vector3};
+    use wmps::calibration::{CalibrationReport, EulerSigma, Observability};
+    use wmps::frames::Pose;
+    let rotation: Rotation<T, I> = Rotation::from_euler_zyx(0.001, -0.002, 1.4);
+    let covariance = Matrix3::from_diagonal(&Vector3::new(1e-11, 2e-11, 3e-8));
+    let report = CalibrationReport {
+        backend: "optimal",
+        rotation,
+        euler: rotation.euler_zyx(),
+        covariance: Some(covariance),
+        sigma: EulerSigma::from_covariance(&rotation, &covariance),
+        posture_residuals: vec![1e-6, 2e-6],
+        mechanical_residual: None,
+        iterations: 3,
+        cost: 1.5,
+        termination: wmps::Termination::Direct,
+        observability: Observability {
+            tilt_spread: 0.01,
+            principal_spreads: [0.008, 0.012],
+            condition: 2.0,
+            yaw_sigma_floor: 1e-4,
+        },
+        warnings: vec!["yaw is poorly determined".into()],
+    };
+    let poses = [
+        (
+            Pose::<H, T>::new(Rotation::rz(0.3), Vector3::new(0.1, 0.2, 0.3)),
+            4e-6,
+        ),
+        (
+            Pose::<H, T>::new(Rotation::rx(0.01), Vector3::new(-0.1, 0.0, 1.0)),
+            5e-6,
+        ),
+    ];
+    let out = wmps::io::calibration_output(&report, &poses);
+    assert_eq!(out.backend, "optimal");
+    assert_eq!(out.yaw, report.euler.yaw);
+    assert_eq!(out.sigma.unwrap().yaw, report.sigma.unwrap().yaw);
+    assert_eq!(out.postures.len(), 2);
+    assert_eq!(out.postures[1].rms_residual, 5e-6);
+    let text = wmps::io::write_calibration_output(&out);
+    // What `compensate --calibration` takes back: the rotation and the covariance, exact.
+    let back = read_calibration(&text).unwrap();
+    assert_eq!(back.rotation, rotation);
+    assert_eq!(back.covariance, Some(covariance));
+}
