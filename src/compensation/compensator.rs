@@ -13,8 +13,12 @@ use serde::{Deserialize, Serialize};
 /// Both gauges give the same tilt: `u_T,new = R_HT,new e_z = R_TIᵀ u_I,new` whenever the
 /// reference is consistent with the calibration (`R_TI u_T,old = u_I,old`), and both
 /// leave `R_HT` unchanged when the reading does not change. They differ only in the
-/// heading, by a second-order amount (≈ 0.2″ at a 0.5° tilt change). Which heading is
-/// nearer the truth depends on how the stand moves.
+/// heading, by a second-order amount: of the order of the product of the two tilt
+/// components, 0.2–2″ for a 0.5° tilt change depending on the geometry (measured in
+/// this crate's tests; MODEL.md quotes ≈ 0.2″). Which heading is nearer the truth
+/// depends on how the stand moves: for a stand that tilts about a horizontal hinge
+/// without turning, [`NoTwist`](HeadingGauge::NoTwist) is exact (the whole `R_HT`, not
+/// only its tilt).
 ///
 /// Both are `R_HT,new = R_TIᵀ · ΔR_I · R_TI · R_HT,old` (paper eq. 15 in MODEL.md's
 /// form) with a different `ΔR_I` carrying `u_I,old` to `u_I,new`.

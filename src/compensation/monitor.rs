@@ -14,8 +14,9 @@ pub const DEFAULT_FALSE_ALARM_RATE: f64 = 1e-3;
 
 /// Default cap on the recalibration limit: 1°. The calibration's postures span the
 /// tilts a levelling base allows, 0.5–2° (MODEL.md, paper section 5); beyond about a
-/// degree the compensation extrapolates the calibrated range and eq. 15's heading
-/// error (second order, ≈ 0.2″ at 0.5°, ≈ 0.8″ at 1°) reaches the sensor's noise.
+/// degree the compensation extrapolates the calibrated range, and the unobserved
+/// heading's gauge error (second order in the tilt change, 0.2–2″ at 0.5°, four times
+/// that at 1°) exceeds the sensor's 2″ noise.
 pub const DEFAULT_MAX_LIMIT: f64 = std::f64::consts::PI / 180.0;
 
 /// Default longest interval between readings before the filter restarts: 5 s (fifty
