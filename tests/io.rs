@@ -373,7 +373,7 @@ mod round_trip_property {
             zeta in -3.1f64..3.1, tau in 0.1f64..1.2, d in -0.01f64..0.01,
             zeta2 in -3.1f64..3.1, tau2 in -1.2f64..-0.1,
             pos in proptest::collection::vec((-10.0f64..10.0, -10.0f64..10.0, -3.0f64..3.0), 1..6),
-            angles in proptest::collection::vec((0.0f64..6.283, 0.0f64..6.283, any::<bool>()), 1..6),
+            angles in proptest::collection::vec((0.0f64..std::f64::consts::TAU, 0.0f64..std::f64::consts::TAU, any::<bool>()), 1..6),
             tilt in (-0.17f64..0.17, -0.17f64..0.17),
             sigma in 0.0f64..1e-4,
         ) {

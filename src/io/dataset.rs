@@ -205,7 +205,7 @@ fn from_core(d: &CalibrationDataset) -> DatasetFile {
 /// returned as given (the plane then refuses them, naming their length).
 fn unit_fixed_point(v: Vector3<f64>) -> Vector3<f64> {
     let n = v.norm();
-    if !((n - 1.0).abs() <= 1e-9) {
+    if n.is_nan() || (n - 1.0).abs() > 1e-9 {
         return v;
     }
     let mut w = v;
