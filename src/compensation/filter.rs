@@ -226,13 +226,23 @@ impl FilterState {
         self.ring[self.head] = x;
         self.head = (self.head + 1) % window;
         self.len = (self.len + 1).min(window);
-        let mut a = [0.0; MAX_MEDIAN_WINDOW];
-        let mut b = [0.0; MAX_MEDIAN_WINDOW];
-        for k in 0..self.len {
+        if self.len <= 8 {
+            self.median_of::<8>()
+        } else {
+            self.median_of::<MAX_MEDIAN_WINDOW>()
+        }
+    }
+
+    /// The per-axis median of the `len` samples, sorted in scratch arrays of `N`.
+    fn median_of<const N: usize>(&self) -> TiltReading {
+        let n = self.len.min(N);
+        let mut a = [0.0; N];
+        let mut b = [0.0; N];
+        for k in 0..n {
             a[k] = self.ring[k].alpha;
             b[k] = self.ring[k].beta;
         }
-        TiltReading::new(median(&mut a[..self.len]), median(&mut b[..self.len]))
+        TiltReading::new(median(&mut a[..n]), median(&mut b[..n]))
     }
 
     fn push_low(&mut self, tau: f64, t: f64, x: TiltReading) -> TiltReading {
@@ -240,7 +250,9 @@ impl FilterState {
             None => x,
             Some((t0, y)) => {
                 let dt = t - t0;
-                let g = if dt == self.gain.0 {
+                // Timestamps of a fixed-rate stream differ in their last bits: reuse the
+                // gain when Δt agrees within 1e-9 (relative), a gain error of ≤ 1e-9.
+                let g = if (dt - self.gain.0).abs() <= 1e-9 * dt {
                     self.gain.1
                 } else {
                     let g = -(-dt / tau).exp_m1();
