@@ -643,3 +643,94 @@ fn compensator_refuses_bad_inputs() {
     assert!(c.compensate(&TiltReading::new(f64::NAN, 0.0)).is_err());
     assert_eq!(c.reference_misfit(), 0.0);
 }
+
+/// The propagated σ of the compensated tilt agrees with a seeded Monte Carlo, for the
+/// reading noise and for the uncertainty of R_TI.
+#[test]
+fn tilt_uncertainty_matches_monte_carlo() {
+    let r_ti: Rotation<T, I> = Rotation::from_euler_zyx(0.003, -0.002, 0.9);
+    let r_ht: Rotation<H, T> = Rotation::from_euler_zyx(0.004, 0.001, -0.6);
+    let q = Rotation::<H, H>::from_axis_angle(&Vector3::new(0.3, 1.0, 0.0), 0.5f64.to_radians());
+    let truth = moved(&r_ht, &q);
+    let old = reading(&r_ti, &r_ht);
+    let new = reading(&r_ti, &truth);
+    let cov = Matrix3::from_diagonal(&Vector3::new(1.0, 1.5, 30.0f64.powi(2))) * ARCSEC * ARCSEC;
+    let reference = ReferenceState {
+        rotation: r_ht,
+        reading: old,
+        translation: None,
+    };
+    let predicted = Compensator::new(r_ti, Some(cov), reference, CompensatorOptions::default())
+        .unwrap()
+        .tilt_uncertainty(&new)
+        .unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let n = 4000;
+    let u_true = truth.z_image();
+    let rms = |errors: &[f64]| {
+        (errors.iter().map(|e| e * e).sum::<f64>() / (2 * errors.len()) as f64).sqrt()
+    };
+    // Reading noise on both readings.
+    let s = Normal::new(0.0, 2.0 * ARCSEC).unwrap();
+    let mut e = Vec::with_capacity(n);
+    for _ in 0..n {
+        let mut o = old;
+        let mut r = new;
+        o.alpha += s.sample(&mut rng);
+        o.beta += s.sample(&mut rng);
+        r.alpha += s.sample(&mut rng);
+        r.beta += s.sample(&mut rng);
+        let c = Compensator::new(
+            r_ti,
+            None,
+            ReferenceState {
+                reading: o,
+                ..reference
+            },
+            Default::default(),
+        )
+        .unwrap();
+        e.push(
+            c.compensate(&r)
+                .unwrap()
+                .rotation
+                .z_image()
+                .cross(&u_true)
+                .norm(),
+        );
+    }
+    let mc = rms(&e);
+    assert!(
+        (mc / predicted.from_readings - 1.0).abs() < 0.05,
+        "{} vs {}",
+        mc / ARCSEC,
+        predicted.from_readings / ARCSEC
+    );
+    // R_TI drawn from its covariance (left perturbation in I).
+    let chol = cov.cholesky().unwrap().l();
+    let z = Normal::new(0.0, 1.0).unwrap();
+    e.clear();
+    for _ in 0..n {
+        let d = chol * Vector3::new(z.sample(&mut rng), z.sample(&mut rng), z.sample(&mut rng));
+        let c = Compensator::new(r_ti.retract(&d), None, reference, Default::default()).unwrap();
+        // The tilt *change* is what the calibration error corrupts: compare with the
+        // change eq. 15 gives with the true R_TI (zero error here, readings exact).
+        e.push(
+            c.compensate(&new)
+                .unwrap()
+                .rotation
+                .z_image()
+                .cross(&u_true)
+                .norm(),
+        );
+    }
+    let mc = rms(&e);
+    let p = predicted.from_calibration.unwrap();
+    assert!(
+        (mc / p - 1.0).abs() < 0.1,
+        "{} vs {}",
+        mc / ARCSEC,
+        p / ARCSEC
+    );
+    assert!(p < 0.5 * ARCSEC && p > 0.05 * ARCSEC, "{}", p / ARCSEC);
+}
