@@ -104,23 +104,37 @@ proptest! {
     }
 }
 
+/// For a 0.5° tilt about a horizontal hinge, the two gauges agree on the tilt and differ
+/// in heading by a second-order amount (0.2–2.3″ over these geometries, the figure
+/// quoted in the docs of `HeadingGauge`); no-twist is the exact one for a hinge.
 #[test]
 fn same_heading_gauge_differs_from_no_twist_only_in_heading_and_little() {
-    let r_ti: Rotation<T, I> = Rotation::from_euler_zyx(0.004, -0.003, 0.7);
-    let r_ht: Rotation<H, T> = Rotation::from_euler_zyx(0.006, 0.002, -1.3);
+    let geometries = [
+        ((0.0, 0.0, 0.7), (0.0, 0.0, -1.3)),
+        ((0.004, -0.003, 0.7), (0.0, 0.0, -1.3)),
+        ((0.004, -0.003, 0.7), (0.006, 0.002, -1.3)),
+        ((0.02, 0.01, 0.7), (0.0, 0.0, -1.3)),
+    ];
     let q = Rotation::<H, H>::from_axis_angle(&Vector3::new(1.0, 1.0, 0.0), 0.5f64.to_radians());
-    let truth = moved(&r_ht, &q);
-    let a = compensator(r_ti, r_ht, HeadingGauge::SameHeading)
-        .compensate(&reading(&r_ti, &truth))
-        .unwrap();
-    let b = compensator(r_ti, r_ht, HeadingGauge::NoTwist)
-        .compensate(&reading(&r_ti, &truth))
-        .unwrap();
-    let diff = a.rotation.angle_to(&b.rotation);
-    // Second order in the tilts (reference tilt ≈ 0.36°, change 0.5°): a few arc-seconds
-    // at most, against the 1800″ of the change itself.
-    assert!(diff > 0.0 && diff < 5.0 * ARCSEC, "{}", diff / ARCSEC);
-    assert!(a.rotation.z_image().cross(&b.rotation.z_image()).norm() < 1e-12);
+    let mut diffs = Vec::new();
+    for (ti, ht) in geometries {
+        let r_ti: Rotation<T, I> = Rotation::from_euler_zyx(ti.0, ti.1, ti.2);
+        let r_ht: Rotation<H, T> = Rotation::from_euler_zyx(ht.0, ht.1, ht.2);
+        let truth = moved(&r_ht, &q);
+        let a = compensator(r_ti, r_ht, HeadingGauge::SameHeading)
+            .compensate(&reading(&r_ti, &truth))
+            .unwrap();
+        let b = compensator(r_ti, r_ht, HeadingGauge::NoTwist)
+            .compensate(&reading(&r_ti, &truth))
+            .unwrap();
+        assert!(b.rotation.angle_to(&truth) < 1e-12);
+        assert!(a.rotation.z_image().cross(&b.rotation.z_image()).norm() < 1e-12);
+        diffs.push(a.rotation.angle_to(&b.rotation) / ARCSEC);
+    }
+    let (lo, hi) = diffs
+        .iter()
+        .fold((f64::MAX, 0.0f64), |(l, h), d| (l.min(*d), h.max(*d)));
+    assert!(lo > 0.2 && hi < 2.3, "{diffs:?}″");
 }
 
 #[test]
@@ -608,10 +622,14 @@ fn persistence_round_trip_is_exact_and_errors_are_clear() {
     assert!(matches!(e, PersistError::NoVersion { .. }), "{e}");
     let e = ReferenceState::from_json(&rj.replace("\"inclinometer\"", "\"inclino\"")).unwrap_err();
     assert_eq!(e.to_string(), "reference file: inclinometer: missing");
-    let bad_rot = json.replacen("1.0", "1.5", 1);
-    if bad_rot != json {
-        assert!(StoredCalibration::from_json(&bad_rot).is_err());
-    }
+    let mut v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    v["rotation"][2][2] = serde_json::json!(1.5);
+    let e = StoredCalibration::from_json(&v.to_string()).unwrap_err();
+    assert!(
+        e.to_string().starts_with("calibration file: rotation: "),
+        "{e}"
+    );
+    assert!(e.to_string().contains("not a rotation"), "{e}");
 }
 
 #[test]

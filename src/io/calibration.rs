@@ -1,7 +1,7 @@
 //! The output of `wmps calibrate` (INTERFACE.md) and the reference state read by
 //! `wmps compensate`.
 
-use super::{parse_value, rotation_from_rows, rows, IoError};
+use super::{matrix_rows, parse_value, rotation_from_rows, rows, IoError};
 use crate::calibration::CalibrationReport;
 use crate::compensation::ReferenceState;
 use crate::frames::{Pose, Rotation, H, I, T};
@@ -86,7 +86,7 @@ pub fn calibration_output(
             pitch: s.pitch,
             yaw: s.yaw,
         }),
-        covariance: report.covariance.map(|c| mat_rows(&c)),
+        covariance: report.covariance.map(|c| matrix_rows(&c)),
         warnings: report.warnings.clone(),
         postures: postures
             .iter()
@@ -244,14 +244,6 @@ pub fn write_reference(reference: &ReferenceState) -> String {
         translation: reference.translation.map(|t| [t.x, t.y, t.z]),
     };
     serde_json::to_string_pretty(&r).unwrap_or_default()
-}
-
-fn mat_rows(m: &Matrix3<f64>) -> [[f64; 3]; 3] {
-    [
-        [m[(0, 0)], m[(0, 1)], m[(0, 2)]],
-        [m[(1, 0)], m[(1, 1)], m[(1, 2)]],
-        [m[(2, 0)], m[(2, 1)], m[(2, 2)]],
-    ]
 }
 
 fn check_covariance(item: &str, r: &[[f64; 3]; 3]) -> Result<Matrix3<f64>, IoError> {

@@ -74,10 +74,15 @@ fn rotation_from_rows<A: crate::frames::Frame, B: crate::frames::Frame>(
     })
 }
 
+/// A rotation as three rows.
 fn rows<A: crate::frames::Frame, B: crate::frames::Frame>(
     r: &crate::frames::Rotation<A, B>,
 ) -> [[f64; 3]; 3] {
-    let m = r.matrix();
+    matrix_rows(r.matrix())
+}
+
+/// A matrix as three rows.
+fn matrix_rows(m: &nalgebra::Matrix3<f64>) -> [[f64; 3]; 3] {
     [
         [m[(0, 0)], m[(0, 1)], m[(0, 2)]],
         [m[(1, 0)], m[(1, 1)], m[(1, 2)]],
