@@ -164,11 +164,12 @@ pub struct Compensator {
     reference: ReferenceState,
     options: CompensatorOptions,
     // Precomputed: R_TIᵀ; K = R_HI,old(0)ᵀ R_TI R_HT,old (same-heading gauge);
-    // W = R_TI R_HT,old (no-twist gauge); u_I,old; t_old + R_old c.
+    // W = R_TI R_HT,old; u_I,old and R_TIᵀ u_I,old (no-twist gauge); t_old + R_old c.
     r_it: Matrix3<f64>,
     k: Matrix3<f64>,
     w: Matrix3<f64>,
     u_old: Vector3<f64>,
+    u_old_t: Vector3<f64>,
     pivot: Option<(Vector3<f64>, Vector3<f64>)>,
 }
 
@@ -313,6 +314,7 @@ impl Compensator {
             k: a_old.transpose() * w,
             w,
             u_old,
+            u_old_t: r_ti.matrix().transpose() * u_old,
             pivot,
         })
     }
@@ -376,9 +378,20 @@ impl Compensator {
         let m = if same {
             self.r_it * (a * self.k)
         } else {
-            let kx = skew(&v);
-            let p = Matrix3::identity() + kx + kx * kx * (1.0 / (1.0 + c));
-            self.r_it * (p * self.w)
+            // R_TIᵀ · P_I · R_TI = P_T, the smallest rotation in T from R_TIᵀ u_I,old to
+            // R_TIᵀ u_I,new, and R_TIᵀ W = R_HT,old: so R_HT,new = P_T · R_HT,old, with
+            // P_T x = x + v × x + v × (v × x) / (1 + c) applied column by column.
+            let b = self.r_it * u;
+            let vt = self.u_old_t.cross(&b);
+            let s = 1.0 / (1.0 + self.u_old_t.dot(&b));
+            let r = self.reference.rotation.matrix();
+            let mut m = *r;
+            for j in 0..3 {
+                let col = r.column(j).into_owned();
+                let x = vt.cross(&col);
+                m.set_column(j, &(col + x + vt.cross(&x) * s));
+            }
+            m
         };
         let rotation = Rotation::from_matrix_unchecked(m);
         Some(Compensation {
