@@ -182,3 +182,38 @@ fn montecarlo_same_seed_same_table() {
     assert_eq!(a, run("mc-b"));
     assert_eq!(a.lines().count(), 3);
 }
+
+#[test]
+fn simulated_dataset_calibrates_near_its_truth() {
+    let d = tmp("sim-cal");
+    let out = d.join("ds.json");
+    let truth = d.join("truth.json");
+    let st = wmps()
+        .args(["simulate", "--postures", "12", "--seed", "4", "--out"])
+        .arg(&out)
+        .arg("--truth")
+        .arg(&truth)
+        .output()
+        .unwrap();
+    assert!(
+        st.status.success(),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
+    // Read back as a user's file and calibrated with the default backend.
+    let ds = wmps::io::read_dataset_file(&out).unwrap();
+    let problem = wmps::calibration::CalibrationProblem::from_dataset(&ds).unwrap();
+    let rep = wmps::calibration::calibrate(
+        &problem,
+        wmps::calibration::Backend::Optimal.instance().as_ref(),
+    )
+    .unwrap();
+    let t = wmps::io::read_truth_file(&truth).unwrap();
+    let e = t.rotation.euler_zyx();
+    let arcsec = std::f64::consts::PI / 648_000.0;
+    let dr = (rep.euler.roll - e.roll).abs() / arcsec;
+    let dp = (rep.euler.pitch - e.pitch).abs() / arcsec;
+    let dy = (rep.euler.yaw - e.yaw).abs() / arcsec;
+    // About 0.7″ and 30″ 1σ (the Monte Carlo at N = 12): 6σ bounds.
+    assert!(dr < 5.0 && dp < 5.0 && dy < 200.0, "{dr}″ {dp}″ {dy}″");
+}

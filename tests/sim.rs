@@ -219,3 +219,17 @@ fn verification_experiment_compensates_tilt_not_heading() {
     let files = wmps::sim::plot::plot_verification(&t, &dir.join("verification")).unwrap();
     assert_eq!(files.len(), 2);
 }
+
+#[test]
+fn simulated_dataset_round_trips_through_the_file_format() {
+    let s = simulate_seeded(&RigConfig::default().with_postures(5), 8).unwrap();
+    let text = wmps::io::write_dataset(&s.dataset);
+    let back = wmps::io::read_dataset(&text).unwrap();
+    assert_eq!(back.targets, s.dataset.targets);
+    assert_eq!(back.postures, s.dataset.postures);
+    assert_eq!(back.mechanical_adjustment, s.dataset.mechanical_adjustment);
+    assert_eq!(back.noise, s.dataset.noise);
+    let t = wmps::io::read_truth(&wmps::io::write_truth(&s.truth.to_io())).unwrap();
+    assert_eq!(t.rotation, s.truth.r_ti);
+    assert_eq!(t.postures, s.truth.postures);
+}

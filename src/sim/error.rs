@@ -1,6 +1,7 @@
 //! The errors of the simulation layer.
 
 use crate::calibration::CalibrationError;
+use crate::compensation::CompensationError;
 use crate::frames::FrameError;
 use crate::sensors::SensorError;
 use thiserror::Error;
@@ -41,6 +42,14 @@ pub enum SimError {
         item: String,
         /// The calibration's reason.
         source: CalibrationError,
+    },
+    /// Compensation of a simulated reading failed.
+    #[error("{item}: {source}")]
+    Compensation {
+        /// What was being compensated (e.g. `"verification posture 3"`).
+        item: String,
+        /// The compensation's reason.
+        source: CompensationError,
     },
     /// A plot could not be drawn or written.
     #[error("plot {path}: {reason}")]

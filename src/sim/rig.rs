@@ -438,6 +438,17 @@ pub struct Truth {
     pub postures: Vec<Pose<H, T>>,
 }
 
+impl Truth {
+    /// As the file type of [`crate::io`] ([`io::write_truth`](crate::io::write_truth)
+    /// writes INTERFACE.md's truth file from it).
+    pub fn to_io(&self) -> crate::io::Truth {
+        crate::io::Truth {
+            rotation: self.r_ti,
+            postures: self.postures.clone(),
+        }
+    }
+}
+
 /// One simulated calibration: the dataset a user would have, the truth, and the
 /// covariance of the tilt of the estimated H.
 #[derive(Debug, Clone, PartialEq)]

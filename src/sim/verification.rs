@@ -9,10 +9,13 @@
 //!
 //! `R_HT,new = R_TIᵀ · ΔR_I · R_TI · R_HT,old`, `ΔR_I = R_HI,new(0) · R_HI,old(0)ᵀ`,
 //!
-//! with `R_HI(ψ)` the inclinometer's attitude family (eq. 2–3). As in the paper, roll
-//! and pitch follow the reference and yaw stays at its initial value (the inclinometer
-//! cannot see heading); MODEL.md's measure of what compensation gets right is the
-//! direction of the spin axis, reported as [`VerificationRow::tilt_error`].
+//! with `R_HI(ψ)` the inclinometer's attitude family (eq. 2–3), computed by
+//! [`Compensator`] with the paper's gauge [`HeadingGauge::SameHeading`]. As in the
+//! paper, roll and pitch follow the reference, and yaw is not compensated (the
+//! inclinometer cannot see heading): it stays near its initial value, off by the
+//! gauge's second-order heading (tens of arc-seconds after a 1° tilt). MODEL.md's
+//! measure of what compensation gets right is the direction of the spin axis,
+//! reported as [`VerificationRow::tilt_error`].
 
 use super::montecarlo::wrap_angle;
 use super::rig::{Rig, RigConfig};
@@ -21,8 +24,8 @@ use crate::calibration::{
     calibrate, resect, Backend, CalibrationDataset, CalibrationError, CalibrationProblem,
     EulerSigma, ResectionOptions,
 };
+use crate::compensation::{Compensator, CompensatorOptions, HeadingGauge, ReferenceState};
 use crate::frames::{EulerZyx, Pose, Rotation, H, I, T};
-use crate::sensors::{Inclinometer, TiltReading, TiltSensor};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::f64::consts::{PI, TAU};
@@ -112,26 +115,6 @@ pub struct VerificationTable {
     pub rows: Vec<VerificationRow>,
 }
 
-/// Eq. 15 (paper section 4): `R_HT,new = R_TIᵀ · ΔR_I · R_TI · R_HT,old` with
-/// `ΔR_I = R_HI,new(0) · R_HI,old(0)ᵀ`.
-// SWAP: use `crate::compensation` once it has landed on main.
-fn compensate_eq15(
-    inclinometer: &Inclinometer,
-    r_ti: &Rotation<T, I>,
-    r_ht_old: &Rotation<H, T>,
-    old: &TiltReading,
-    new: &TiltReading,
-) -> Result<Rotation<H, T>, SimError> {
-    let sensor = |e| SimError::Sensor {
-        item: "compensation".into(),
-        source: e,
-    };
-    let a_old = inclinometer.attitude(old, 0.0).map_err(sensor)?;
-    let a_new = inclinometer.attitude(new, 0.0).map_err(sensor)?;
-    let delta: Rotation<I, I> = a_new * a_old.inverse();
-    Ok(r_ti.inverse() * (delta * *r_ti) * *r_ht_old)
-}
-
 fn spin_axis_in_h(r: &Rotation<H, T>) -> nalgebra::Vector3<f64> {
     r.inverse().z_image()
 }
@@ -201,11 +184,26 @@ pub fn verification(config: &VerificationConfig) -> Result<VerificationTable, Si
         .map_err(cal_err)?;
     let report = calibrate(&problem, config.backend.instance().as_ref()).map_err(cal_err)?;
     // 2. The experiment.
-    let inc = config.rig.inclinometer;
     let initial_pose = rig.stand_pose(config.initial_tilt, 0.0, config.heading);
     let initial_obs = rig.observe(&initial_pose, &mut rng)?;
     let r_old = resect_pose(&ds, &initial_obs, 0)?.rotation;
     let axis_old = spin_axis_in_h(&r_old);
+    let comp_err = |item: String| move |source| SimError::Compensation { item, source };
+    let compensator = Compensator::new(
+        report.rotation,
+        report.covariance,
+        ReferenceState {
+            rotation: r_old,
+            reading: initial_obs.inclinometer,
+            translation: None,
+        },
+        CompensatorOptions {
+            gauge: HeadingGauge::SameHeading,
+            inclinometer: config.rig.inclinometer,
+            ..CompensatorOptions::default()
+        },
+    )
+    .map_err(comp_err("verification reference state".into()))?;
     let mut rows = Vec::with_capacity(config.steps);
     for step in 1..=config.steps {
         let u1: f64 = rng.random();
@@ -213,13 +211,10 @@ pub fn verification(config: &VerificationConfig) -> Result<VerificationTable, Si
         let pose = rig.stand_pose(lo + (hi - lo) * u1, TAU * u2, config.heading);
         let obs = rig.observe(&pose, &mut rng)?;
         let reference = resect_pose(&ds, &obs, step)?.rotation;
-        let compensated = compensate_eq15(
-            &inc,
-            &report.rotation,
-            &r_old,
-            &initial_obs.inclinometer,
-            &obs.inclinometer,
-        )?;
+        let compensated = compensator
+            .compensate(&obs.inclinometer)
+            .map_err(comp_err(format!("verification posture {step}")))?
+            .rotation;
         let axis_ref = spin_axis_in_h(&reference);
         rows.push(VerificationRow {
             step,
