@@ -367,6 +367,11 @@ pub fn plot_verification(table: &VerificationTable, stem: &Path) -> Result<Vec<P
                 .map(|r| (r.step as f64, rel(get(&r.compensated))))
                 .collect();
             let initial = table.rows.iter().map(|r| (r.step as f64, 0.0)).collect();
+            let no_twist: Vec<(f64, f64)> = table
+                .rows
+                .iter()
+                .map(|r| (r.step as f64, rel(get(&r.compensated_no_twist))))
+                .collect();
             Panel {
                 title: format!("{} of R_HT", names[k]),
                 x_desc: "posture".into(),
@@ -393,7 +398,16 @@ pub fn plot_verification(table: &VerificationTable, stem: &Path) -> Result<Vec<P
                         dashed: true,
                         width: 2,
                     },
-                ],
+                ]
+                .into_iter()
+                .chain((k == 2).then(|| Series {
+                    label: "compensated, no-twist gauge".into(),
+                    points: no_twist,
+                    color: RGBColor(140, 86, 75),
+                    dashed: true,
+                    width: 2,
+                }))
+                .collect(),
                 from_zero: false,
             }
         })

@@ -80,6 +80,10 @@ pub struct VerificationRow {
     pub reference: EulerZyx,
     /// From compensation (eq. 15) of the initial `R_HT` with the inclinometer.
     pub compensated: EulerZyx,
+    /// The same compensation in the no-twist gauge ([`HeadingGauge::NoTwist`]: the
+    /// smallest rotation producing the new tilt) — nearer the truth in heading when the
+    /// stand tilts without turning, as here; identical in tilt.
+    pub compensated_no_twist: EulerZyx,
     /// The angle (rad) between the initial and this posture's spin axis in H, from
     /// resection: how far the stand was tilted.
     pub tilt_change: f64,
@@ -189,21 +193,25 @@ pub fn verification(config: &VerificationConfig) -> Result<VerificationTable, Si
     let r_old = resect_pose(&ds, &initial_obs, 0)?.rotation;
     let axis_old = spin_axis_in_h(&r_old);
     let comp_err = |item: String| move |source| SimError::Compensation { item, source };
-    let compensator = Compensator::new(
-        report.rotation,
-        report.covariance,
-        ReferenceState {
-            rotation: r_old,
-            reading: initial_obs.inclinometer,
-            translation: None,
-        },
-        CompensatorOptions {
-            gauge: HeadingGauge::SameHeading,
-            inclinometer: config.rig.inclinometer,
-            ..CompensatorOptions::default()
-        },
-    )
-    .map_err(comp_err("verification reference state".into()))?;
+    let compensator = |gauge| {
+        Compensator::new(
+            report.rotation,
+            report.covariance,
+            ReferenceState {
+                rotation: r_old,
+                reading: initial_obs.inclinometer,
+                translation: None,
+            },
+            CompensatorOptions {
+                gauge,
+                inclinometer: config.rig.inclinometer,
+                ..CompensatorOptions::default()
+            },
+        )
+        .map_err(comp_err("verification reference state".into()))
+    };
+    let eq15 = compensator(HeadingGauge::SameHeading)?;
+    let no_twist = compensator(HeadingGauge::NoTwist)?;
     let mut rows = Vec::with_capacity(config.steps);
     for step in 1..=config.steps {
         let u1: f64 = rng.random();
@@ -211,9 +219,14 @@ pub fn verification(config: &VerificationConfig) -> Result<VerificationTable, Si
         let pose = rig.stand_pose(lo + (hi - lo) * u1, TAU * u2, config.heading);
         let obs = rig.observe(&pose, &mut rng)?;
         let reference = resect_pose(&ds, &obs, step)?.rotation;
-        let compensated = compensator
+        let item = || format!("verification posture {step}");
+        let compensated = eq15
             .compensate(&obs.inclinometer)
-            .map_err(comp_err(format!("verification posture {step}")))?
+            .map_err(comp_err(item()))?
+            .rotation;
+        let compensated_no_twist = no_twist
+            .compensate(&obs.inclinometer)
+            .map_err(comp_err(item()))?
             .rotation;
         let axis_ref = spin_axis_in_h(&reference);
         rows.push(VerificationRow {
@@ -221,6 +234,7 @@ pub fn verification(config: &VerificationConfig) -> Result<VerificationTable, Si
             truth: pose.rotation.euler_zyx(),
             reference: reference.euler_zyx(),
             compensated: compensated.euler_zyx(),
+            compensated_no_twist: compensated_no_twist.euler_zyx(),
             tilt_change: angle(&axis_old, &axis_ref),
             tilt_error: angle(&spin_axis_in_h(&compensated), &axis_ref),
         });
