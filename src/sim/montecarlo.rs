@@ -107,7 +107,8 @@ impl MonteCarloConfig {
     ///
     /// # Errors
     /// [`SimError::BadConfig`] naming the setting: no posture counts, or one below 3 or
-    /// above 1000; no backend; no mechanical choice; fewer than 2 trials; an invalid rig.
+    /// above 1000; no backend; no mechanical choice; fewer than 2 or more than 10⁹
+    /// trials; an invalid rig.
     pub fn validate(&self) -> Result<(), SimError> {
         if self.postures.is_empty() {
             return Err(SimError::config("montecarlo.postures", "no posture count"));
@@ -127,10 +128,13 @@ impl MonteCarloConfig {
                 "neither with nor without the mechanical adjustment",
             ));
         }
-        if self.trials < 2 {
+        if !(2..=1_000_000_000).contains(&self.trials) {
             return Err(SimError::config(
                 "montecarlo.trials",
-                format!("{} trials: at least 2 are needed for a spread", self.trials),
+                format!(
+                    "{} trials: at least 2 are needed for a spread, at most 10⁹",
+                    self.trials
+                ),
             ));
         }
         self.rig.validate()
@@ -474,88 +478,57 @@ pub fn run(
         .map(|&(n, m)| config.rig.clone().with_postures(n).with_mechanical(m))
         .collect();
     let m = config.trials;
-    let total = cells.len() * m;
+    let total = cells
+        .len()
+        .checked_mul(m)
+        .ok_or_else(|| SimError::config("montecarlo.trials", "too many trials in all"))?;
+    let nb = config.backends.len();
+    let mut acc: Vec<CellAccumulator> =
+        (0..cells.len()).map(|_| CellAccumulator::new(nb)).collect();
     let done = AtomicUsize::new(0);
-    let outcomes: Vec<Result<TrialOutcome, SimError>> = (0..total)
-        .into_par_iter()
-        .map(|i| {
-            let (c, k) = (i / m, i % m);
-            let (n, mech) = cells[c];
-            let r = run_trial(
-                &rigs[c],
-                &instances,
-                trial_seed(config.seed, n, mech, k),
-                config.crlb,
-            );
-            let d = done.fetch_add(1, Ordering::Relaxed) + 1;
-            progress(d, total);
-            r
-        })
-        .collect();
-    let mut rows = Vec::with_capacity(cells.len() * config.backends.len());
-    for (c, &(n, mech)) in cells.iter().enumerate() {
-        let trials = &outcomes[c * m..(c + 1) * m];
-        let mut crlb_sum = [0.0f64; 3];
-        let mut crlb_count = 0usize;
-        let mut oks: Vec<&TrialOutcome> = Vec::with_capacity(m);
-        for t in trials {
-            let t = match t {
-                Ok(t) => t,
-                Err(e) => return Err(e.clone()),
-            };
-            if let Some(v) = t.crlb_variance {
-                for (s, x) in crlb_sum.iter_mut().zip(v.to_array()) {
-                    *s += x;
-                }
-                crlb_count += 1;
-            }
-            oks.push(t);
+    // Trials run in parallel chunk by chunk (bounded memory) and are folded into the
+    // accumulators sequentially, in trial order: the result does not depend on the
+    // thread count.
+    let mut start = 0usize;
+    while start < total {
+        let end = (start + CHUNK).min(total);
+        let outcomes: Vec<Result<TrialOutcome, SimError>> = (start..end)
+            .into_par_iter()
+            .map(|i| {
+                let (c, k) = (i / m, i % m);
+                let (n, mech) = cells[c];
+                let r = run_trial(
+                    &rigs[c],
+                    &instances,
+                    trial_seed(config.seed, n, mech, k),
+                    config.crlb,
+                );
+                let d = done.fetch_add(1, Ordering::Relaxed) + 1;
+                progress(d, total);
+                r
+            })
+            .collect();
+        for (i, o) in (start..end).zip(outcomes) {
+            acc[i / m].add(&o?);
         }
-        let crlb = (crlb_count > 0)
-            .then(|| Rpy::from_array(crlb_sum.map(|s| (s / crlb_count as f64).sqrt())));
-        for (bi, &b) in config.backends.iter().enumerate() {
-            let mut errs: Vec<BackendEstimate> = Vec::with_capacity(m);
-            let mut failures = 0usize;
-            let mut first_failure = None;
-            for t in &oks {
-                let res = match &t.failure {
-                    Some(f) => Err(f.clone()),
-                    None => match t.backends.get(bi) {
-                        Some(o) => o.result.clone(),
-                        None => Err("no outcome".to_string()),
-                    },
-                };
-                match res {
-                    Ok(e) => errs.push(e),
-                    Err(msg) => {
-                        failures += 1;
-                        first_failure.get_or_insert(msg);
-                    }
-                }
-            }
-            let (mean, std) = mean_std(errs.iter().map(|e| e.error.to_array()));
-            let sig: Vec<[f64; 3]> = errs
-                .iter()
-                .filter_map(|e| e.sigma.map(|s| s.to_array()))
-                .collect();
-            let mean_sigma = (!sig.is_empty() && sig.len() == errs.len()).then(|| {
-                let mut a = [0.0; 3];
-                for s in &sig {
-                    for k in 0..3 {
-                        a[k] += s[k];
-                    }
-                }
-                Rpy::from_array(a.map(|x| x / sig.len() as f64))
-            });
+        start = end;
+    }
+    let mut rows = Vec::with_capacity(cells.len() * nb);
+    for (a, &(n, mech)) in acc.into_iter().zip(&cells) {
+        let crlb = (a.crlb_count > 0)
+            .then(|| Rpy::from_array(a.crlb_sum.map(|s| (s / a.crlb_count as f64).sqrt())));
+        for (b, ba) in config.backends.iter().zip(a.backends) {
+            let mean_sigma = (ba.errors.n > 0 && ba.sigma_count == ba.errors.n)
+                .then(|| Rpy::from_array(ba.sigma_sum.map(|x| x / ba.sigma_count as f64)));
             rows.push(MonteCarloRow {
                 postures: n,
                 mechanical: mech,
-                backend: b,
-                trials: errs.len(),
-                failures,
-                first_failure,
-                mean: Rpy::from_array(mean),
-                std: Rpy::from_array(std),
+                backend: *b,
+                trials: ba.errors.n,
+                failures: ba.failures,
+                first_failure: ba.first_failure,
+                mean: Rpy::from_array(ba.errors.mean()),
+                std: Rpy::from_array(ba.errors.std()),
                 mean_sigma,
                 crlb,
             });
@@ -567,33 +540,107 @@ pub fn run(
     })
 }
 
-/// Mean and sample standard deviation (two-pass) of each of three components; NaN
-/// where fewer than two values.
-fn mean_std(values: impl Iterator<Item = [f64; 3]> + Clone) -> ([f64; 3], [f64; 3]) {
-    let mut n = 0usize;
-    let mut sum = [0.0; 3];
-    for v in values.clone() {
-        n += 1;
+/// Trials computed in parallel before being folded into the accumulators.
+const CHUNK: usize = 4096;
+
+/// Running mean and sum of squared deviations (Welford) of three components, folded in
+/// a fixed order.
+#[derive(Debug, Clone, Copy, Default)]
+struct Moments {
+    n: usize,
+    mean: [f64; 3],
+    m2: [f64; 3],
+}
+
+impl Moments {
+    fn add(&mut self, v: [f64; 3]) {
+        self.n += 1;
+        let n = self.n as f64;
         for k in 0..3 {
-            sum[k] += v[k];
+            let d = v[k] - self.mean[k];
+            self.mean[k] += d / n;
+            self.m2[k] += d * (v[k] - self.mean[k]);
         }
     }
-    if n == 0 {
-        return ([f64::NAN; 3], [f64::NAN; 3]);
-    }
-    let mean = sum.map(|s| s / n as f64);
-    let mut ss = [0.0; 3];
-    for v in values {
-        for k in 0..3 {
-            ss[k] += (v[k] - mean[k]).powi(2);
+    /// The mean; NaN without values.
+    fn mean(&self) -> [f64; 3] {
+        if self.n == 0 {
+            [f64::NAN; 3]
+        } else {
+            self.mean
         }
     }
-    let std = if n > 1 {
-        ss.map(|s| (s / (n - 1) as f64).sqrt())
-    } else {
-        [f64::NAN; 3]
-    };
-    (mean, std)
+    /// The sample standard deviation; NaN with fewer than two values.
+    fn std(&self) -> [f64; 3] {
+        if self.n < 2 {
+            [f64::NAN; 3]
+        } else {
+            self.m2.map(|s| (s / (self.n - 1) as f64).sqrt())
+        }
+    }
+}
+
+#[derive(Debug, Default)]
+struct BackendAccumulator {
+    errors: Moments,
+    sigma_sum: [f64; 3],
+    sigma_count: usize,
+    failures: usize,
+    first_failure: Option<String>,
+}
+
+#[derive(Debug)]
+struct CellAccumulator {
+    backends: Vec<BackendAccumulator>,
+    crlb_sum: [f64; 3],
+    crlb_count: usize,
+}
+
+impl CellAccumulator {
+    fn new(backends: usize) -> Self {
+        Self {
+            backends: (0..backends)
+                .map(|_| BackendAccumulator::default())
+                .collect(),
+            crlb_sum: [0.0; 3],
+            crlb_count: 0,
+        }
+    }
+
+    fn add(&mut self, t: &TrialOutcome) {
+        if let Some(v) = t.crlb_variance {
+            for (s, x) in self.crlb_sum.iter_mut().zip(v.to_array()) {
+                *s += x;
+            }
+            self.crlb_count += 1;
+        }
+        for (bi, ba) in self.backends.iter_mut().enumerate() {
+            let res = match &t.failure {
+                Some(f) => Err(f.as_str()),
+                None => match t.backends.get(bi) {
+                    Some(o) => o.result.as_ref().map_err(|e| e.as_str()),
+                    None => Err("no outcome"),
+                },
+            };
+            match res {
+                Ok(e) => {
+                    ba.errors.add(e.error.to_array());
+                    if let Some(s) = e.sigma {
+                        for (a, x) in ba.sigma_sum.iter_mut().zip(s.to_array()) {
+                            *a += x;
+                        }
+                        ba.sigma_count += 1;
+                    }
+                }
+                Err(msg) => {
+                    ba.failures += 1;
+                    if ba.first_failure.is_none() {
+                        ba.first_failure = Some(msg.to_string());
+                    }
+                }
+            }
+        }
+    }
 }
 
 #[cfg(test)]
@@ -610,14 +657,15 @@ mod tests {
 
     #[test]
     fn mean_and_sample_std() {
-        let v = [[1.0, 2.0, 3.0], [3.0, 2.0, 5.0]];
-        let (m, s) = mean_std(v.iter().copied());
-        assert_eq!(m, [2.0, 2.0, 4.0]);
+        let mut m = Moments::default();
+        assert!(m.mean()[0].is_nan() && m.std()[0].is_nan());
+        m.add([1.0, 2.0, 3.0]);
+        assert_eq!(m.mean(), [1.0, 2.0, 3.0]);
+        assert!(m.std()[0].is_nan());
+        m.add([3.0, 2.0, 5.0]);
+        assert_eq!(m.mean(), [2.0, 2.0, 4.0]);
+        let s = m.std();
         assert!((s[0] - 2f64.sqrt()).abs() < 1e-15 && s[1] == 0.0);
-        let (m, s) = mean_std([[1.0; 3]].iter().copied());
-        assert_eq!(m, [1.0; 3]);
-        assert!(s[0].is_nan());
-        assert!(mean_std(std::iter::empty()).0[0].is_nan());
     }
 
     #[test]
