@@ -556,10 +556,10 @@ impl Moments {
     fn add(&mut self, v: [f64; 3]) {
         self.n += 1;
         let n = self.n as f64;
-        for k in 0..3 {
-            let d = v[k] - self.mean[k];
-            self.mean[k] += d / n;
-            self.m2[k] += d * (v[k] - self.mean[k]);
+        for ((x, mean), m2) in v.iter().zip(&mut self.mean).zip(&mut self.m2) {
+            let d = x - *mean;
+            *mean += d / n;
+            *m2 += d * (x - *mean);
         }
     }
     /// The mean; NaN without values.
