@@ -15,6 +15,7 @@ use wmps::compensation::{
     Compensator, CompensatorOptions, Monitor, MonitorSettings, Network, ReferenceState, Status,
 };
 use wmps::frames::{Point, Pose, Rotation, H, I, T};
+use wmps::positioning::{PositioningOptions, Sighting};
 use wmps::sensors::{
     FanTransmitter, Inclinometer, RotaryLaserTransmitter, TiltReading, TiltSensor, ARCSEC,
 };
@@ -41,38 +42,22 @@ pub struct ScenarioResult {
     pub receivers: Vec<(f64, f64, f64)>,
 }
 
-/// The planes swept through a receiver by every fan of every transmitter, in H:
-/// `n_H · p + d_H = 0` with `n_H = R_HTᵀ Rz(θ) n_m`, `d_H = (Rz(θ) n_m) · t_HT + d_m`.
-fn planes(
-    poses: &[Pose<H, T>],
-    tx: &FanTransmitter,
-    angles: &[[f64; 2]],
-) -> Vec<(Vector3<f64>, f64)> {
-    let mut out = Vec::new();
-    for (pose, th) in poses.iter().zip(angles) {
-        for (m, theta) in th.iter().enumerate() {
-            if let Ok((n_t, d)) = tx.plane_at(m, *theta) {
-                let n_h = pose.rotation.inverse().transform(&n_t);
-                out.push((n_h, n_t.dot(&pose.translation) + d));
-            }
-        }
-    }
-    out
-}
-
-/// Least-squares intersection of the swept planes: `(Σ n nᵀ) p = −Σ n d`.
-///
-/// TODO(integrator): this stands in for `wmps::positioning` (being written in another
-/// branch); replace the body of this one function by the call to the crate's receiver
-/// positioning (linear intersection + maximum likelihood) once it lands.
+/// A receiver's position from its scan angles on every transmitter, by the crate's
+/// calculation engine ([`wmps::positioning::locate`]: linear intersection of the swept
+/// planes, then maximum likelihood).
 pub fn locate(poses: &[Pose<H, T>], tx: &FanTransmitter, angles: &[[f64; 2]]) -> Option<Point<H>> {
-    let mut a = nalgebra::Matrix3::zeros();
-    let mut b = Vector3::zeros();
-    for (n, d) in planes(poses, tx, angles) {
-        a += n * n.transpose();
-        b -= n * d;
-    }
-    a.lu().solve(&b).map(Point::from_nalgebra)
+    let sightings: Vec<Sighting<'_>> = poses
+        .iter()
+        .zip(angles)
+        .map(|(pose, th)| Sighting {
+            transmitter: tx,
+            pose: *pose,
+            angles: [Some(th[0]), Some(th[1])],
+        })
+        .collect();
+    wmps::positioning::locate(&sightings, &PositioningOptions::default())
+        .ok()
+        .map(|r| r.position)
 }
 
 /// Runs the scenario with this seed.

@@ -202,7 +202,7 @@ fn degenerate_input_is_refused_with_a_reason() {
         matches!(e, CalibrationError::Reading { posture: 0, .. }),
         "{e}"
     );
-    assert!(e.to_string().contains("posture 0"), "{e}");
+    assert!(e.to_string().contains("posture 1"), "{e}");
     let nan = CalibrationProblem::new(
         vec![PostureEstimate {
             r_ht: Rotation::identity(),

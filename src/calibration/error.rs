@@ -31,17 +31,17 @@ pub enum CalibrationError {
         backend: &'static str,
     },
     /// A posture's input is unusable.
-    #[error("posture {posture}: {reason}")]
+    #[error("posture {}: {reason}", .posture + 1)]
     BadPosture {
-        /// Index of the posture (0-based).
+        /// Index of the posture (0-based; messages count from 1).
         posture: usize,
         /// Why.
         reason: String,
     },
     /// A posture's inclinometer reading is unusable.
-    #[error("posture {posture}: {source}")]
+    #[error("posture {}: {source}", .posture + 1)]
     Reading {
-        /// Index of the posture (0-based).
+        /// Index of the posture (0-based; messages count from 1).
         posture: usize,
         /// The sensor's reason.
         source: SensorError,
@@ -50,9 +50,9 @@ pub enum CalibrationError {
     #[error("mechanical adjustment: {0}")]
     MechanicalReading(SensorError),
     /// Resection of a posture failed.
-    #[error("posture {posture}: {source}")]
+    #[error("posture {}: {source}", .posture + 1)]
     Resection {
-        /// Index of the posture (0-based).
+        /// Index of the posture (0-based; messages count from 1).
         posture: usize,
         /// Why.
         source: ResectionError,

@@ -59,7 +59,12 @@ impl FanPlane {
                 "normal has length {nn:.12}, not 1 within 1e-9"
             )));
         }
-        let n = normal / nn;
+        // Keep a normal that is unit to round-off bit for bit (exact file round trips).
+        let n = if (nn - 1.0).abs() <= 4.0 * f64::EPSILON {
+            normal
+        } else {
+            normal / nn
+        };
         let s = (n.x * n.x + n.y * n.y).sqrt();
         if !(s > 1e-6) {
             return Err(bad(
@@ -89,7 +94,11 @@ impl FanPlane {
         Ok(Self {
             normal: n,
             offset,
-            fan: fan / fnorm,
+            fan: if (fnorm - 1.0).abs() <= 4.0 * f64::EPSILON {
+                fan
+            } else {
+                fan / fnorm
+            },
             s,
             mu: n.y.atan2(n.x),
             sign,

@@ -67,7 +67,7 @@ pub struct CompensateArgs {
     /// Recalibration limit on the tilt change, arc-seconds.
     #[arg(long)]
     pub limit: Option<f64>,
-    /// Reading filter: none | median (default) | …
+    /// Reading filter: none | median[:W] | lowpass[:TAU] | median-lowpass[:W:TAU] (default: median, window 5: a spike does not drag it, and it needs no sampling rate)
     #[arg(long)]
     pub filter: Option<String>,
 }
