@@ -73,7 +73,7 @@ pub fn run(args: &MontecarloArgs) -> Result<(), String> {
     } else {
         let b = ProgressBar::with_draw_target(Some(total as u64), ProgressDrawTarget::stderr());
         if let Ok(style) = ProgressStyle::with_template(
-            "{spinner} montecarlo [{elapsed_precise}] {wide_bar} {pos}/{len} trials ({per_sec}, eta {eta})",
+            "{spinner} montecarlo [{elapsed_precise}] {wide_bar} {pos}/{len} trials (eta {eta})",
         ) {
             b.set_style(style);
         }
