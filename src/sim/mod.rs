@@ -12,6 +12,26 @@
 //! - [`plot`]: PNG and SVG figures of both.
 //!
 //! Nothing here prints; long runs report progress through a callback.
+//!
+//! ```
+//! use wmps::calibration::{calibrate, Backend, CalibrationProblem};
+//! use wmps::sim::{simulate_seeded, RigConfig};
+//!
+//! // The rig of MODEL.md, 10 postures, with the mechanical adjustment, seed 7.
+//! let sim = simulate_seeded(&RigConfig::default().with_postures(10), 7)?;
+//! // What a user would do with the dataset: resection of every posture, the tilt of H
+//! // as a common error, the optimal backend.
+//! let problem = CalibrationProblem::from_dataset(&sim.dataset)
+//!     .and_then(|p| p.with_horizontal_tilt(&sim.horizontal_tilt_covariance))
+//!     .expect("a valid dataset");
+//! let report = calibrate(&problem, Backend::Optimal.instance().as_ref()).expect("solved");
+//! // The error against the truth is about the predicted σ (≈ 0.7″ roll and pitch,
+//! // ≈ 30″ yaw at N = 10).
+//! let sigma = report.sigma.expect("optimal gives σ");
+//! let err = wmps::sim::montecarlo::euler_errors(&report.rotation, &sim.truth.r_ti);
+//! assert!(err.roll.abs() < 6.0 * sigma.roll && err.yaw.abs() < 6.0 * sigma.yaw);
+//! # Ok::<(), wmps::sim::SimError>(())
+//! ```
 
 mod error;
 pub mod montecarlo;
