@@ -209,3 +209,17 @@ fn paper_findings_are_visible() {
         }
     }
 }
+
+#[test]
+fn text_table_has_a_row_per_cell() {
+    let cfg = MonteCarloConfig {
+        postures: vec![5],
+        backends: vec![Backend::Linear, Backend::Optimal],
+        trials: 4,
+        ..MonteCarloConfig::default()
+    };
+    let t = run(&cfg, &|_, _| {}).unwrap();
+    let text = t.to_text();
+    assert_eq!(text.lines().count(), 1 + 4);
+    assert!(text.lines().nth(1).unwrap().contains("linear"));
+}

@@ -181,6 +181,8 @@ fn verification_experiment_compensates_tilt_not_heading() {
     let cfg = VerificationConfig::default();
     let t = verification(&cfg).unwrap();
     assert_eq!(t.rows.len(), cfg.steps);
+    eprintln!("{}", t.to_text());
+    assert_eq!(t.to_text().lines().count(), 3 + cfg.steps);
     // R_TI calibrated to about its σ.
     let d = t.r_ti.angle_to(&t.r_ti_truth) / ARCSEC;
     assert!(d < 200.0, "R_TI off by {d}″");

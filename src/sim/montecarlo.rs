@@ -196,6 +196,35 @@ impl MonteCarloTable {
             .find(|r| r.postures == postures && r.mechanical == mechanical && r.backend == backend)
     }
 
+    /// The table as aligned text (arc-seconds): N, mechanical, backend, trials, the
+    /// spreads, the mean predicted σ (`-` where the backend gives none) and the bound.
+    pub fn to_text(&self) -> String {
+        let mut s = String::from(
+            " N  mech   backend      trials   spread roll  pitch     yaw   σ roll  pitch     yaw   CRLB roll  pitch     yaw\n",
+        );
+        let f = |v: Option<Rpy>| match v {
+            Some(v) => {
+                let v = v.to_arcsec();
+                format!("{:>7.3} {:>6.3} {:>7.2}", v.roll, v.pitch, v.yaw)
+            }
+            None => format!("{:>7} {:>6} {:>7}", "-", "-", "-"),
+        };
+        for r in &self.rows {
+            let _ = writeln!(
+                s,
+                "{:>2}  {:<5}  {:<11} {:>6}   {}   {}   {}",
+                r.postures,
+                r.mechanical,
+                r.backend.name(),
+                r.trials,
+                f(Some(r.std)),
+                f(r.mean_sigma),
+                f(r.crlb)
+            );
+        }
+        s
+    }
+
     /// The table as the CSV of INTERFACE.md: header [`CSV_HEADER`], one row per
     /// (N, mechanical, backend), angles in arc-seconds; an empty field where the bound
     /// was not computed.

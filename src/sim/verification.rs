@@ -150,6 +150,65 @@ fn resect_pose(
         })
 }
 
+impl VerificationTable {
+    /// The table as aligned text: per posture the tilt change, roll/pitch/yaw of
+    /// `R_HT` from resection (degrees) and the deviations compensated − reference
+    /// (arc-seconds, eq. 15 and the no-twist gauge's yaw), and the spin-axis error.
+    pub fn to_text(&self) -> String {
+        use std::fmt::Write as _;
+        let asec = crate::sensors::ARCSEC;
+        let mut s = String::new();
+        let e = self.r_ti.euler_zyx();
+        let t = self.r_ti_truth.euler_zyx();
+        let _ = writeln!(
+            s,
+            "R_TI calibrated: roll {:.2}″ pitch {:.2}″ yaw {:.1}″ off the truth{}",
+            wrap_angle(e.roll - t.roll) / asec,
+            wrap_angle(e.pitch - t.pitch) / asec,
+            wrap_angle(e.yaw - t.yaw) / asec,
+            match self.r_ti_sigma {
+                Some(sg) => format!(
+                    " (σ {:.2}″, {:.2}″, {:.1}″)",
+                    sg.roll / asec,
+                    sg.pitch / asec,
+                    sg.yaw / asec
+                ),
+                None => String::new(),
+            }
+        );
+        let _ = writeln!(
+            s,
+            "initial R_HT: roll {:.4}° pitch {:.4}° yaw {:.4}°",
+            self.initial.roll.to_degrees(),
+            self.initial.pitch.to_degrees(),
+            self.initial.yaw.to_degrees()
+        );
+        let _ = writeln!(
+            s,
+            "posture  tilt change  reference roll/pitch/yaw (°)      compensated − reference (″): roll   pitch  yaw(eq.15) yaw(no-twist)  spin axis"
+        );
+        for r in &self.rows {
+            let d = r.deviation();
+            let dy_nt = wrap_angle(r.compensated_no_twist.yaw - r.reference.yaw);
+            let _ = writeln!(
+                s,
+                "{:>7}  {:>9.1}″  {:>9.4} {:>9.4} {:>9.4}          {:>8.2} {:>7.2} {:>10.2} {:>13.2} {:>10.2}",
+                r.step,
+                r.tilt_change / asec,
+                r.reference.roll.to_degrees(),
+                r.reference.pitch.to_degrees(),
+                r.reference.yaw.to_degrees(),
+                d[0] / asec,
+                d[1] / asec,
+                d[2] / asec,
+                dy_nt / asec,
+                r.tilt_error / asec
+            );
+        }
+        s
+    }
+}
+
 /// Runs the simulated verification experiment.
 ///
 /// # Errors
