@@ -187,18 +187,6 @@ fn verification_experiment_compensates_tilt_not_heading() {
     let d = t.r_ti.angle_to(&t.r_ti_truth) / ARCSEC;
     assert!(d < 200.0, "R_TI off by {d}″");
     for r in &t.rows {
-        let dev = r.deviation();
-        eprintln!(
-            "step {}: tilt change {:.1}″, tilt error {:.2}″, deviation r/p/y {:.2}″ {:.2}″ {:.2}″",
-            r.step,
-            r.tilt_change / ARCSEC,
-            r.tilt_error / ARCSEC,
-            dev[0] / ARCSEC,
-            dev[1] / ARCSEC,
-            dev[2] / ARCSEC
-        );
-    }
-    for r in &t.rows {
         // The stand really moved (0.1°–1° from a 0.2° start)…
         assert!(r.tilt_change > 30.0 * ARCSEC, "{r:?}");
         // …and compensation puts the spin axis where resection sees it, within the

@@ -953,14 +953,6 @@ mod tests {
             let ratio = (acc[(k, k)] / cov[(k, k)]).sqrt();
             assert!((ratio - 1.0).abs() < 0.05, "axis {k}: ratio {ratio}");
         }
-        eprintln!(
-            "tilt sigma {:?}″",
-            (
-                cov[(0, 0)].sqrt() / ARCSEC,
-                cov[(1, 1)].sqrt() / ARCSEC,
-                acc[(0, 0)].sqrt() / ARCSEC
-            )
-        );
         assert!(cov[(0, 0)].sqrt() / ARCSEC > 0.05 && cov[(0, 0)].sqrt() / ARCSEC < 5.0);
     }
 }
