@@ -1,6 +1,6 @@
 //! The errors of the simulation layer.
 
-use crate::calibration::CalibrationError;
+use crate::calibration::{CalibrationError, ResectionError};
 use crate::compensation::CompensationError;
 use crate::frames::FrameError;
 use crate::sensors::SensorError;
@@ -42,6 +42,14 @@ pub enum SimError {
         item: String,
         /// The calibration's reason.
         source: CalibrationError,
+    },
+    /// Resection of a simulated posture failed.
+    #[error("{item}: {source}")]
+    Resection {
+        /// The posture (e.g. `"verification posture 3"`, counted from 1).
+        item: String,
+        /// The resection's reason.
+        source: ResectionError,
     },
     /// Compensation of a simulated reading failed.
     #[error("{item}: {source}")]

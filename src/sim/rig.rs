@@ -808,10 +808,11 @@ impl Rig {
     }
 }
 
+/// Names the posture (0-based `n`, counted from 1 in the message) in a sensor error.
 fn prefix(e: SimError, n: usize) -> SimError {
     match e {
         SimError::Sensor { item, source } => SimError::Sensor {
-            item: format!("posture {n}, {item}"),
+            item: format!("posture {}, {item}", n + 1),
             source,
         },
         other => other,

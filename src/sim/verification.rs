@@ -21,8 +21,8 @@ use super::montecarlo::wrap_angle;
 use super::rig::{Rig, RigConfig};
 use super::SimError;
 use crate::calibration::{
-    calibrate, resect, Backend, CalibrationDataset, CalibrationError, CalibrationProblem,
-    EulerSigma, ResectionOptions,
+    calibrate, resect, Backend, CalibrationDataset, CalibrationProblem, EulerSigma,
+    ResectionOptions,
 };
 use crate::compensation::{Compensator, CompensatorOptions, HeadingGauge, ReferenceState};
 use crate::frames::{EulerZyx, Pose, Rotation, H, I, T};
@@ -141,12 +141,13 @@ fn resect_pose(
     };
     resect(&ds.transmitter, &ds.targets, &posture.observations, &opts)
         .map(|r| r.pose)
-        .map_err(|source| SimError::Calibration {
-            item: format!("verification posture {index}"),
-            source: CalibrationError::Resection {
-                posture: index,
-                source,
+        .map_err(|source| SimError::Resection {
+            item: if index == 0 {
+                "verification, initial posture".to_string()
+            } else {
+                format!("verification posture {index}")
             },
+            source,
         })
 }
 
