@@ -152,10 +152,10 @@ pub struct MonteCarloRow {
     pub backend: Backend,
     /// Trials that produced an estimate.
     pub trials: usize,
-    /// Trials that failed (simulation, resection or this backend), with the first
-    /// failure's message.
+    /// Trials that failed (simulation, resection or this backend).
     pub failures: usize,
-    /// The first failure, if any.
+    /// The first failure, if any: `"trial k: reason"` (k counted from 0, the index of
+    /// [`trial_seed`]).
     pub first_failure: Option<String>,
     /// Mean error (estimate − truth) of roll, pitch, yaw, radians.
     pub mean: Rpy,
@@ -538,7 +538,7 @@ pub fn run(
             })
             .collect();
         for (i, o) in (start..end).zip(outcomes) {
-            acc[i / m].add(&o?);
+            acc[i / m].add(&o?, i % m);
         }
         start = end;
     }
@@ -636,7 +636,7 @@ impl CellAccumulator {
         }
     }
 
-    fn add(&mut self, t: &TrialOutcome) {
+    fn add(&mut self, t: &TrialOutcome, trial: usize) {
         if let Some(v) = t.crlb_variance {
             for (s, x) in self.crlb_sum.iter_mut().zip(v.to_array()) {
                 *s += x;
@@ -664,7 +664,7 @@ impl CellAccumulator {
                 Err(msg) => {
                     ba.failures += 1;
                     if ba.first_failure.is_none() {
-                        ba.first_failure = Some(msg.to_string());
+                        ba.first_failure = Some(format!("trial {trial}: {msg}"));
                     }
                 }
             }
