@@ -120,88 +120,120 @@ fn wahba(pairs: &[Pair], floor: f64) -> Result<Rotation<T, I>, CalibrationError>
     Ok(Rotation::nearest(&b, "attitude profile matrix")?)
 }
 
-/// Gauss–Newton normal equations at `r`: (H, g, cost).
+/// The weights of the stacked 2-vector misfits: the inverse of their covariance,
+/// block diagonal or (with common errors) full.
+enum Weights {
+    Blocks(Vec<Matrix2<f64>>),
+    Full(nalgebra::Cholesky<f64, nalgebra::Dyn>),
+}
+
+impl Weights {
+    /// The weights at rotation `r`: `C_n = Σ_uI,n + R Σ_uT,n Rᵀ` in each pair's basis,
+    /// plus `G Σ_e Gᵀ` for the common errors. They depend on `r` only to second order,
+    /// so a solve evaluates them once, at its start.
+    fn at(
+        problem: &CalibrationProblem,
+        pairs: &[Pair],
+        r: &Rotation<T, I>,
+        floor: f64,
+    ) -> Result<Self, CalibrationError> {
+        let m = r.matrix();
+        let blocks: Vec<Matrix2<f64>> = pairs
+            .iter()
+            .map(|p| {
+                let c = p.sigma_i + m * p.sigma_t * m.transpose();
+                let mut c2: Matrix2<f64> = p.basis.transpose() * c * p.basis;
+                c2[(0, 0)] += floor;
+                c2[(1, 1)] += floor;
+                c2
+            })
+            .collect();
+        match problem.common_errors() {
+            None => blocks
+                .iter()
+                .map(|c2| {
+                    c2.try_inverse()
+                        .ok_or_else(|| CalibrationError::Degenerate {
+                            reason: "a pair's covariance is singular".into(),
+                        })
+                })
+                .collect::<Result<Vec<_>, _>>()
+                .map(Weights::Blocks),
+            Some(common) => {
+                // Full covariance of the stacked 2-vectors: block diagonal + G Σ_e Gᵀ,
+                // ρ_n's error from e being B_nᵀ R [u_T]× S_n e (the sign is irrelevant).
+                let np = pairs.len();
+                let dim = 2 * np;
+                let ne = common.covariance.nrows();
+                let mut c = DMatrix::<f64>::zeros(dim, dim);
+                for (k, c2) in blocks.iter().enumerate() {
+                    c.view_mut((2 * k, 2 * k), (2, 2)).copy_from(c2);
+                }
+                let mut gmat = DMatrix::<f64>::zeros(dim, ne);
+                for (k, (p, s)) in problem
+                    .postures()
+                    .iter()
+                    .zip(&common.sensitivities)
+                    .enumerate()
+                {
+                    let k3 = pairs[k].basis.transpose() * m * skew(&p.u_t);
+                    let k3d = DMatrix::from_column_slice(2, 3, k3.as_slice());
+                    gmat.view_mut((2 * k, 0), (2, ne)).copy_from(&(k3d * s));
+                }
+                c += &gmat * &common.covariance * gmat.transpose();
+                c.cholesky()
+                    .map(Weights::Full)
+                    .ok_or_else(|| CalibrationError::Degenerate {
+                        reason: "the covariance of the pairs is not positive definite".into(),
+                    })
+            }
+        }
+    }
+}
+
+/// Gauss–Newton normal equations at `r` with fixed weights: (H, g, cost).
 fn normal_equations(
-    problem: &CalibrationProblem,
     pairs: &[Pair],
     r: &Rotation<T, I>,
-    floor: f64,
-) -> Result<(Matrix3<f64>, Vector3<f64>, f64), CalibrationError> {
+    weights: &Weights,
+) -> (Matrix3<f64>, Vector3<f64>, f64) {
     let m = r.matrix();
-    let np = pairs.len();
-    let mut rho = Vec::with_capacity(np);
-    let mut jac = Vec::with_capacity(np);
-    let mut blocks = Vec::with_capacity(np);
-    for p in pairs {
-        let v = m * p.u_t;
-        rho.push(p.basis.transpose() * (v - p.u_i));
-        jac.push(-(p.basis.transpose() * skew(&v)));
-        let c = p.sigma_i + m * p.sigma_t * m.transpose();
-        let mut c2: Matrix2<f64> = p.basis.transpose() * c * p.basis;
-        c2[(0, 0)] += floor;
-        c2[(1, 1)] += floor;
-        blocks.push(c2);
-    }
-    match problem.common_errors() {
-        None => {
-            let mut h = Matrix3::zeros();
-            let mut g = Vector3::zeros();
-            let mut cost = 0.0;
-            for ((rh, j), c2) in rho.iter().zip(&jac).zip(&blocks) {
-                let w = c2
-                    .try_inverse()
-                    .ok_or_else(|| CalibrationError::Degenerate {
-                        reason: "a pair's covariance is singular".into(),
-                    })?;
-                h += j.transpose() * w * j;
-                g += j.transpose() * w * rh;
+    let mut h = Matrix3::zeros();
+    let mut g = Vector3::zeros();
+    let mut cost = 0.0;
+    match weights {
+        Weights::Blocks(w) => {
+            for (p, w) in pairs.iter().zip(w) {
+                let v = m * p.u_t;
+                let rh = p.basis.transpose() * (v - p.u_i);
+                let j = -(p.basis.transpose() * skew(&v));
+                let wj = w * j;
+                h += j.transpose() * wj;
+                g += wj.transpose() * rh;
                 cost += (rh.transpose() * w * rh)[(0, 0)];
             }
-            Ok((h, g, cost))
         }
-        Some(common) => {
-            // Full covariance of the stacked 2-vectors: block diagonal + G Σ_e Gᵀ.
-            let dim = 2 * np;
-            let ne = common.covariance.nrows();
-            let mut c = DMatrix::<f64>::zeros(dim, dim);
-            let mut gmat = DMatrix::<f64>::zeros(dim, ne);
-            for (k, c2) in blocks.iter().enumerate() {
-                c.view_mut((2 * k, 2 * k), (2, 2)).copy_from(c2);
-            }
-            for (k, (p, s)) in problem
-                .postures()
-                .iter()
-                .zip(&common.sensitivities)
-                .enumerate()
-            {
-                // ρ_n error from common e: B_nᵀ (R δu_T) = −B_nᵀ R [u_T]× S_n e … sign
-                // irrelevant for the covariance.
-                let k3 = pairs[k].basis.transpose() * m * skew(&p.u_t);
-                let k3d = DMatrix::from_column_slice(2, 3, k3.as_slice());
-                gmat.view_mut((2 * k, 0), (2, ne)).copy_from(&(k3d * s));
-            }
-            c += &gmat * &common.covariance * gmat.transpose();
-            let chol = c.cholesky().ok_or_else(|| CalibrationError::Degenerate {
-                reason: "the covariance of the pairs is not positive definite".into(),
-            })?;
+        Weights::Full(chol) => {
+            let dim = 2 * pairs.len();
             let mut jd = DMatrix::<f64>::zeros(dim, 3);
             let mut rd = DVector::<f64>::zeros(dim);
-            for k in 0..np {
-                jd.view_mut((2 * k, 0), (2, 3)).copy_from(&jac[k]);
-                rd.rows_mut(2 * k, 2).copy_from(&rho[k]);
+            for (k, p) in pairs.iter().enumerate() {
+                let v = m * p.u_t;
+                rd.rows_mut(2 * k, 2)
+                    .copy_from(&(p.basis.transpose() * (v - p.u_i)));
+                jd.view_mut((2 * k, 0), (2, 3))
+                    .copy_from(&(-(p.basis.transpose() * skew(&v))));
             }
             let wj = chol.solve(&jd);
             let wr = chol.solve(&rd);
-            let h = jd.transpose() * &wj;
-            let g = jd.transpose() * &wr;
-            let cost = rd.dot(&wr);
-            Ok((
-                Matrix3::from_iterator(h.iter().copied()),
-                Vector3::new(g[0], g[1], g[2]),
-                cost,
-            ))
+            let hd = jd.transpose() * &wj;
+            let gd = jd.transpose() * &wr;
+            h = Matrix3::from_iterator(hd.iter().copied());
+            g = Vector3::new(gd[0], gd[1], gd[2]);
+            cost = rd.dot(&wr);
         }
     }
+    (h, g, cost)
 }
 
 fn invert(h: &Matrix3<f64>) -> Result<Matrix3<f64>, CalibrationError> {
@@ -224,7 +256,8 @@ pub fn covariance_at(
     rotation: &Rotation<T, I>,
 ) -> Result<Matrix3<f64>, CalibrationError> {
     let pairs = pairs(problem);
-    let (h, _, _) = normal_equations(problem, &pairs, rotation, Optimal::default().variance_floor)?;
+    let weights = Weights::at(problem, &pairs, rotation, Optimal::default().variance_floor)?;
+    let (h, _, _) = normal_equations(&pairs, rotation, &weights);
     invert(&h)
 }
 
@@ -254,14 +287,24 @@ impl CalibrationBackend for Optimal {
             limit: self.max_iterations,
         };
         let mut iterations = 0;
-        let (mut h, mut g, mut cost) = normal_equations(problem, &pairs, &r, self.variance_floor)?;
+        // The weights are evaluated at the start and again wherever the estimate has
+        // moved by more than REWEIGHT from where they were evaluated.
+        const REWEIGHT: f64 = 1e-6;
+        let mut weighted_at = r;
+        let mut weights = Weights::at(problem, &pairs, &r, self.variance_floor)?;
+        let (mut h, mut g, mut cost) = normal_equations(&pairs, &r, &weights);
         while iterations < self.max_iterations {
+            if r.angle_to(&weighted_at) > REWEIGHT {
+                weighted_at = r;
+                weights = Weights::at(problem, &pairs, &r, self.variance_floor)?;
+                (h, g, cost) = normal_equations(&pairs, &r, &weights);
+            }
             iterations += 1;
             let full = -(invert(&h)? * g);
             let size = full.norm();
             // Converged when the Gauss–Newton step is below tolerance.
             let predicted = -g.dot(&full);
-            if size < self.step_tolerance {
+            if size < self.step_tolerance && r.angle_to(&weighted_at) <= REWEIGHT {
                 termination = Termination::StepSmall {
                     step: size,
                     threshold: self.step_tolerance,
@@ -274,8 +317,7 @@ impl CalibrationBackend for Optimal {
             let mut accepted = None;
             for _ in 0..40 {
                 let candidate = r.retract(&(full * t));
-                let (h2, g2, cost2) =
-                    normal_equations(problem, &pairs, &candidate, self.variance_floor)?;
+                let (h2, g2, cost2) = normal_equations(&pairs, &candidate, &weights);
                 // Near the solution the cost's change is round-off: the Gauss–Newton
                 // step is taken without the test.
                 if cost2 <= cost - 1e-4 * t * predicted
@@ -292,7 +334,7 @@ impl CalibrationBackend for Optimal {
                     h = h2;
                     g = g2;
                     cost = cost2;
-                    if t * size < self.step_tolerance {
+                    if t * size < self.step_tolerance && r.angle_to(&weighted_at) <= REWEIGHT {
                         termination = Termination::StepSmall {
                             step: t * size,
                             threshold: self.step_tolerance,
