@@ -459,3 +459,22 @@ fn the_report_shows_what_a_hard_mechanical_constraint_costs() {
         "{so:?} vs {sf:?}"
     );
 }
+
+#[test]
+fn poor_yaw_geometry_is_reported() {
+    // two postures: yaw is determined, but poorly — the report says so
+    let case = make(5150, 2, false, true);
+    let rep = calibrate(&case.problem, Backend::Optimal.instance().as_ref()).unwrap();
+    assert!(rep.observability.yaw_sigma_floor > wmps::calibration::WARN_YAW_SIGMA);
+    assert!(
+        rep.warnings
+            .iter()
+            .any(|w| w.contains("yaw is poorly determined")),
+        "{:?}",
+        rep.warnings
+    );
+    // fourteen: no warning
+    let good = make(5151, 14, false, true);
+    let rep = calibrate(&good.problem, Backend::Optimal.instance().as_ref()).unwrap();
+    assert!(rep.warnings.is_empty(), "{:?}", rep.warnings);
+}

@@ -22,5 +22,5 @@ pub use problem::{
     CalibrationProblem, CommonErrors, Observability, PostureData, PostureEstimate, MIN_TILT_SPREAD,
     WARN_TILT_SPREAD,
 };
-pub use report::{CalibrationReport, EulerSigma};
+pub use report::{CalibrationReport, EulerSigma, WARN_YAW_SIGMA};
 pub use resection::{resect, ResectionError, ResectionOptions, ResectionReport};

@@ -7,6 +7,10 @@ use crate::termination::Termination;
 use nalgebra::Matrix3;
 use serde::{Deserialize, Serialize};
 
+/// The report warns when the yaw σ that the inclinometer noise alone implies exceeds
+/// this (rad): one arc-minute, ten times the roll/pitch σ of a good calibration.
+pub const WARN_YAW_SIGMA: f64 = 60.0 * ARCSEC;
+
 /// 1σ of the ZYX Euler angles of R_TI, radians.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct EulerSigma {
@@ -98,6 +102,15 @@ impl CalibrationReport {
                 "yaw is poorly determined: the postures' tilt spread is {:.1}″ (rms), below {:.0}″; tilt the levelling base further",
                 observability.tilt_spread / ARCSEC,
                 WARN_TILT_SPREAD / ARCSEC
+            ));
+        }
+        if observability.tilt_spread >= WARN_TILT_SPREAD
+            && observability.yaw_sigma_floor > WARN_YAW_SIGMA
+        {
+            warnings.push(format!(
+                "yaw is poorly determined: with this tilt geometry the inclinometer noise alone leaves σ_yaw ≥ {:.0}″ (above {:.0}″); add postures or tilt further",
+                observability.yaw_sigma_floor / ARCSEC,
+                WARN_YAW_SIGMA / ARCSEC
             ));
         }
         if !termination.converged() {
