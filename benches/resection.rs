@@ -95,6 +95,7 @@ fn bench_positioning(c: &mut Criterion) {
                     tx.scan_angle(0, &p_t).ok().map(|a| a + e(0)),
                     tx.scan_angle(1, &p_t).ok().map(|a| a + e(1)),
                 ],
+                pose_covariance: None,
             }
         })
         .collect();

@@ -53,6 +53,7 @@ pub fn locate(poses: &[Pose<H, T>], tx: &FanTransmitter, angles: &[[f64; 2]]) ->
             transmitter: tx,
             pose: *pose,
             angles: [Some(th[0]), Some(th[1])],
+            pose_covariance: None,
         })
         .collect();
     wmps::positioning::locate(&sightings, &PositioningOptions::default())

@@ -42,6 +42,7 @@
 //!             transmitter: &tx,
 //!             pose: *pose,
 //!             angles: [tx.scan_angle(0, &p_t).ok(), tx.scan_angle(1, &p_t).ok()],
+//!             pose_covariance: None,
 //!         }
 //!     })
 //!     .collect();
@@ -57,7 +58,7 @@ use crate::calibration::resection::{angle_difference, Fan};
 use crate::frames::{Point, Pose, H, T};
 use crate::sensors::{RotaryLaserTransmitter, SensorError};
 use crate::termination::Termination;
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{Matrix3, Matrix6, Vector3};
 use std::f64::consts::TAU;
 use thiserror::Error;
 
@@ -144,6 +145,10 @@ pub struct Sighting<'a> {
     /// The scan angle of each of its first two fans, radians in `[0, 2π)`; `None` where
     /// that fan was not seen.
     pub angles: [Option<f64>; 2],
+    /// The 6×6 covariance of the pose, `(δ, ε)` with `R ← exp([δ]×) R` (δ in T) and
+    /// `t ← t + ε` — as [`ResectionReport::covariance`](crate::calibration::ResectionReport)
+    /// gives it; `None` treats the pose as exact.
+    pub pose_covariance: Option<Matrix6<f64>>,
 }
 
 impl std::fmt::Debug for Sighting<'_> {
@@ -236,8 +241,12 @@ pub struct PlaneResidual {
 pub struct PositionReport {
     /// The receiver's position in H.
     pub position: Point<H>,
-    /// Its 3×3 covariance, `(JᵀWJ)⁻¹`, m² (scan-angle noise; poses exact).
+    /// Its 3×3 covariance, m²: the scan-angle part `(JᵀWJ)⁻¹` plus, for every
+    /// sighting with a pose covariance, `A_j Σ_pose,j A_jᵀ` with
+    /// `A_j = −(JᵀWJ)⁻¹ Σ w ∂θ̂/∂p (∂θ̂/∂pose_j)` — first order.
     pub covariance: Matrix3<f64>,
+    /// The scan-angle part alone, `(JᵀWJ)⁻¹`.
+    pub covariance_scan: Matrix3<f64>,
     /// The position of the linear intersection of the planes (the start).
     pub linear: Point<H>,
     /// The condition number of the planes, `√(λ_max / λ_min)` of `Σ n nᵀ`.
@@ -450,9 +459,36 @@ pub fn locate(
             break;
         }
     }
-    let covariance = n
+    let covariance_scan = n
         .try_inverse()
         .unwrap_or(Matrix3::from_element(f64::INFINITY));
+    let covariance_scan = (covariance_scan + covariance_scan.transpose()) * 0.5;
+    // Transmitter-pose uncertainty: ∂θ̂/∂(δ, ε) = g_Tᵀ [−[R p]×, I] for each plane.
+    let mut covariance = covariance_scan;
+    for (j, sg) in sightings.iter().enumerate() {
+        let Some(cp) = sg.pose_covariance else {
+            continue;
+        };
+        if cp.iter().any(|x| !x.is_finite()) {
+            return Err(PositioningError::NonFinite {
+                item: format!("pose covariance of transmitter {j}"),
+            });
+        }
+        let mut acc = nalgebra::Matrix3x6::<f64>::zeros();
+        for pl in planes.iter().filter(|pl| pl.transmitter == j) {
+            let rp = pl.r * p;
+            let g_t = pl.r * pl.grad; // back to T
+            let d_delta = -(crate::frames::skew(&rp).transpose() * g_t);
+            let mut jp = nalgebra::RowVector6::<f64>::zeros();
+            for k in 0..3 {
+                jp[k] = d_delta[k];
+                jp[3 + k] = g_t[k];
+            }
+            acc += pl.grad * jp * pl.weight;
+        }
+        let a = -(covariance_scan * acc);
+        covariance += a * cp * a.transpose();
+    }
     let covariance = (covariance + covariance.transpose()) * 0.5;
     // Residuals at the final position: the last step is below tolerance, so the first
     // order update r − g·dx is exact to its square.
@@ -474,6 +510,7 @@ pub fn locate(
     Ok(PositionReport {
         position: Point::from_nalgebra(p),
         covariance,
+        covariance_scan,
         linear: Point::from_nalgebra(linear),
         condition,
         rms_residual: (sumsq / planes.len() as f64).sqrt(),

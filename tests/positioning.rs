@@ -62,6 +62,7 @@ fn sightings<'a>(
                 transmitter: tx,
                 pose: *pose,
                 angles,
+                pose_covariance: None,
             }
         })
         .collect()
@@ -259,6 +260,7 @@ fn unreachable_receiver_is_a_sensor_error() {
             transmitter: &blind,
             pose: at(0.0, 0.0),
             angles: [Some(1.0), None],
+            pose_covariance: None,
         },
     );
     match locate(&s, &PositioningOptions::default()).unwrap_err() {
@@ -344,4 +346,58 @@ proptest::proptest! {
         let rep = locate(&s, &PositioningOptions::default()).unwrap();
         proptest::prop_assert!((rep.position.coords() - p).norm() < 1e-9);
     }
+}
+
+#[test]
+fn pose_uncertainty_enters_the_covariance_consistently() {
+    // Each transmitter's pose is known only to σ = 2″ in rotation and 20 µm in position
+    // (what resection gives); the scan angles are noisy too. Over 400 seeded trials the
+    // normalised squared error of the position with the full covariance is χ²(3), and
+    // with the scan-only covariance it is far too large.
+    let tx = FanTransmitter::typical();
+    let mut rng = ChaCha8Rng::seed_from_u64(2024);
+    let (s_rot, s_pos) = (2.0 * ARCSEC, 20e-6);
+    let mut cp = nalgebra::Matrix6::<f64>::zeros();
+    for k in 0..3 {
+        cp[(k, k)] = s_rot * s_rot;
+        cp[(3 + k, 3 + k)] = s_pos * s_pos;
+    }
+    let n01 = Normal::new(0.0, 1.0).unwrap();
+    let trials = 400;
+    let (mut nees_full, mut nees_scan) = (0.0, 0.0);
+    for _ in 0..trials {
+        let poses = network(&mut rng);
+        let p = receiver(&mut rng);
+        // the angles come from the true poses; the engine is handed perturbed ones
+        let mut s = sightings(&tx, &poses, &p, Some(&mut rng));
+        for sg in s.iter_mut() {
+            let d = Vector3::new(
+                n01.sample(&mut rng),
+                n01.sample(&mut rng),
+                n01.sample(&mut rng),
+            ) * s_rot;
+            let e = Vector3::new(
+                n01.sample(&mut rng),
+                n01.sample(&mut rng),
+                n01.sample(&mut rng),
+            ) * s_pos;
+            sg.pose = Pose::new(sg.pose.rotation.retract(&d), sg.pose.translation + e);
+            sg.pose_covariance = Some(cp);
+        }
+        let rep = locate(&s, &PositioningOptions::default()).unwrap();
+        let err = rep.position.coords() - p;
+        nees_full +=
+            (err.transpose() * rep.covariance.try_inverse().unwrap() * err)[(0, 0)] / trials as f64;
+        nees_scan += (err.transpose() * rep.covariance_scan.try_inverse().unwrap() * err)[(0, 0)]
+            / trials as f64;
+    }
+    let band = 3.0 * (6.0 / trials as f64).sqrt();
+    assert!(
+        (nees_full - 3.0).abs() < band,
+        "NEES {nees_full:.3}, expected 3 ± {band:.3}"
+    );
+    assert!(
+        nees_scan > 6.0,
+        "scan-only NEES {nees_scan:.3} should be far above 3"
+    );
 }
