@@ -324,7 +324,7 @@ fn faults_do_not_corrupt_the_state() {
 }
 
 #[test]
-fn a_gap_is_a_fault_that_restarts_the_filter() {
+fn a_gap_restarts_the_filter_and_the_reading_is_used() {
     let r_ti: Rotation<T, I> = Rotation::identity();
     let r_ht: Rotation<H, T> = Rotation::identity();
     let settings = MonitorSettings {
@@ -335,17 +335,36 @@ fn a_gap_is_a_fault_that_restarts_the_filter() {
     let mut m = Monitor::new(compensator(r_ti, r_ht, HeadingGauge::SameHeading), settings).unwrap();
     let level = TiltReading::new(0.0, 0.0);
     for k in 0..5 {
-        assert_eq!(m.update(k as f64 * 0.1, &level).status, Status::Stable);
+        let u = m.update(k as f64 * 0.1, &level);
+        assert_eq!(u.status, Status::Stable);
+        assert!(!u.filter_restarted);
     }
+    // The restarted filter has no memory of the level readings: the first reading after
+    // the gap is seen at once (a median of one sample), and it is used.
     let tilted = tilted_reading(&r_ti, &r_ht, 300.0);
     let u = m.update(10.0, &tilted);
-    assert_eq!(u.status, Status::Fault);
-    assert!(matches!(u.fault, Some(Fault::Gap { .. })));
-    // The restarted filter has no memory of the level readings: the first reading after
-    // the gap is seen at once (a median of one sample).
-    let u = m.update(10.1, &tilted);
+    assert!(u.filter_restarted);
     assert_eq!(u.status, Status::Compensated);
     assert_relative_eq!(u.tilt_change.unwrap() / ARCSEC, 300.0, epsilon = 1e-6);
+    let u = m.update(10.1, &tilted);
+    assert!(!u.filter_restarted);
+    assert_eq!(u.status, Status::Compensated);
+}
+
+#[test]
+fn a_slow_stream_is_compensated_reading_by_reading() {
+    // one reading a minute (far beyond max_gap): every reading is used
+    let r_ti: Rotation<T, I> = Rotation::from_euler_zyx(0.001, 0.002, 0.3);
+    let r_ht: Rotation<H, T> = Rotation::identity();
+    let mut m = Monitor::new(
+        compensator(r_ti, r_ht, HeadingGauge::SameHeading),
+        MonitorSettings::default(),
+    )
+    .unwrap();
+    for k in 0..10 {
+        let u = m.update(60.0 * k as f64, &tilted_reading(&r_ti, &r_ht, 100.0));
+        assert_eq!(u.status, Status::Compensated, "reading {k}");
+    }
 }
 
 #[test]
@@ -432,11 +451,16 @@ fn the_lowpass_averages_noise() {
         }
     }
     let sigma = (sq / (n - 101) as f64).sqrt();
-    // Variance reduced by about Δt / 2τ = 0.05: σ ≈ 2″ · 0.22.
+    // A first-order low-pass of gain g = 1 − e^(−Δt/τ) passes g / (2 − g) of white
+    // noise's variance: σ = 2″ · 0.2235. The output is correlated over ≈ 2/g samples,
+    // so 3900 samples estimate σ to ≈ 5 %; 15 % is 3σ.
+    let g = 1.0 - (-0.1f64 / 1.0).exp();
+    let expected = 2.0 * ARCSEC * (g / (2.0 - g)).sqrt();
     assert!(
-        sigma < 0.3 * 2.0 * ARCSEC && sigma > 0.15 * 2.0 * ARCSEC,
-        "{}",
-        sigma / ARCSEC
+        (sigma / expected - 1.0).abs() < 0.15,
+        "{}″ vs {}″",
+        sigma / ARCSEC,
+        expected / ARCSEC
     );
 }
 

@@ -206,11 +206,16 @@ impl CalibrationProblem {
                 reason: format!("covariance is not symmetric (asymmetry {asym:.3e})"),
             });
         }
-        if m > 0
-            && (c + DMatrix::identity(m, m) * (1e-12 * scale))
+        // A diagonal covariance (the usual σ² I of the targets) needs no factorisation.
+        let diagonal = (0..m).all(|i| (0..m).all(|j| i == j || c[(i, j)] == 0.0));
+        let psd = if diagonal {
+            (0..m).all(|i| c[(i, i)] >= 0.0)
+        } else {
+            (c + DMatrix::identity(m, m) * (1e-12 * scale))
                 .cholesky()
-                .is_none()
-        {
+                .is_some()
+        };
+        if m > 0 && !psd {
             return Err(CalibrationError::BadSetting {
                 item: "common errors",
                 reason: "covariance is not positive semidefinite".into(),
@@ -258,12 +263,26 @@ impl CalibrationProblem {
                 .copy_from(&(-r.fixed_view::<3, 2>(0, 0)));
             *s = ns;
         }
+        // The existing common errors were checked when added and the sum is block
+        // diagonal: only the new 2×2 block needs checking.
+        let scale = covariance.amax();
+        let asym = (covariance[(0, 1)] - covariance[(1, 0)]).abs();
+        if asym > 1e-9 * scale
+            || covariance[(0, 0)] < 0.0
+            || covariance[(1, 1)] < 0.0
+            || covariance.determinant() < -1e-12 * scale * scale
+        {
+            return Err(CalibrationError::BadSetting {
+                item: "horizontal tilt covariance",
+                reason: "not a symmetric positive semidefinite 2×2 matrix".into(),
+            });
+        }
         let mut p = self;
-        p.common = None;
-        p.with_common_errors(CommonErrors {
+        p.common = Some(CommonErrors {
             covariance: cov,
             sensitivities: sens,
-        })
+        });
+        Ok(p)
     }
 
     /// A problem from a dataset: resection of every posture (with the dataset's noise),

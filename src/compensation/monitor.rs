@@ -48,8 +48,9 @@ pub struct MonitorSettings {
     pub max_limit: f64,
     /// The reading filter. Default [`Filter::default`] (median 5, then τ = 1 s).
     pub filter: Filter,
-    /// Longest interval (s) between readings; a longer one is a
-    /// [`Fault::Gap`] and restarts the filter. Default [`DEFAULT_MAX_GAP`].
+    /// Longest interval (s) between readings over which the filter's memory is kept;
+    /// after a longer one the filter restarts with the reading (which is used, and
+    /// flagged by [`Update::filter_restarted`]). Default [`DEFAULT_MAX_GAP`].
     pub max_gap: f64,
 }
 
@@ -76,6 +77,12 @@ pub enum ThresholdBasis {
     /// `s · √(−2 ln p_fa)`: the tilt change between two noisy up vectors is Rayleigh
     /// distributed with scale `s = √(σ_I² + σ_ref²)` (σ per axis of the new and the
     /// reference reading), so noise alone exceeds it with probability `p_fa`.
+    ///
+    /// `p_fa` is for unfiltered readings and averaged over the reference reading's own
+    /// error (drawn once, at network calibration): a filter lowers the noise of the
+    /// readings it compares, so with one the real false-alarm rate is lower and the
+    /// threshold conservative (a median of 5 passes ≈ π/10 of the variance, the
+    /// low-pass g/(2 − g)); averaging the reference reading lowers `σ_ref` as 1/√n.
     FalseAlarm {
         /// `p_fa`.
         rate: f64,
@@ -177,15 +184,6 @@ pub enum Fault {
         /// The previous accepted time.
         previous: f64,
     },
-    /// The interval since the previous reading exceeds the limit: the filter restarts
-    /// with the next reading (this one is not used; its time is kept, so the next
-    /// reading is judged against it).
-    Gap {
-        /// The interval, seconds.
-        gap: f64,
-        /// The limit, seconds.
-        limit: f64,
-    },
 }
 
 impl fmt::Display for Fault {
@@ -213,12 +211,6 @@ impl fmt::Display for Fault {
                     "time {time} s is not after the previous reading's {previous} s"
                 )
             }
-            Fault::Gap { gap, limit } => {
-                write!(
-                    f,
-                    "gap of {gap} s since the previous reading exceeds {limit} s"
-                )
-            }
         }
     }
 }
@@ -243,16 +235,19 @@ pub struct Update {
     pub heading: Option<HeadingStatus>,
     /// Why the reading was a fault.
     pub fault: Option<Fault>,
+    /// Whether the filter restarted with this reading (after a gap longer than
+    /// [`MonitorSettings::max_gap`]): it then carries no memory of earlier readings.
+    pub filter_restarted: bool,
 }
 
 /// Classifies each timestamped reading of one transmitter and compensates its
 /// orientation (paper section 2 and section 4).
 ///
 /// For a reading at time `t`: faults first (non-finite time, time not after the last
-/// accepted reading, a gap above [`MonitorSettings::max_gap`], a reading that is
-/// non-finite, out of range or impossible); a fault leaves the state exactly as it was,
-/// so the next good reading is handled as if the bad one never came (a gap restarts the
-/// filter). A good reading is filtered; the tilt change `τ` = angle between `u_I,old`
+/// accepted reading, a reading that is non-finite, out of range or impossible); a fault
+/// leaves the state exactly as it was, so the next good reading is handled as if the
+/// bad one never came. After a gap above [`MonitorSettings::max_gap`] the filter
+/// restarts with the reading, which is used. A good reading is filtered; the tilt change `τ` = angle between `u_I,old`
 /// and the filtered `u_I,new` is compared with the [`Thresholds`]:
 /// `τ ≤ stable` → [`Status::Stable`] (`R_HT,old`), `stable < τ ≤ limit` →
 /// [`Status::Compensated`], `τ > limit` → [`Status::Recalibrate`] (both with eq. 15's
@@ -410,6 +405,7 @@ impl Monitor {
             translation: None,
             heading: None,
             fault: Some(fault),
+            filter_restarted: false,
         }
     }
 
@@ -446,20 +442,14 @@ impl Monitor {
             };
             return Self::fault(time, fault);
         }
-        if let Some(prev) = self.last_time {
-            let gap = time - prev;
-            if gap > self.settings.max_gap {
+        // After a long gap the filter's memory is stale: restart it with this reading.
+        let filter_restarted = match self.last_time {
+            Some(prev) if time - prev > self.settings.max_gap => {
                 self.filter.reset();
-                self.last_time = Some(time);
-                return Self::fault(
-                    time,
-                    Fault::Gap {
-                        gap,
-                        limit: self.settings.max_gap,
-                    },
-                );
+                true
             }
-        }
+            _ => false,
+        };
         let filtered = self.filter.push(time, *reading);
         self.last_time = Some(time);
         let Some(c) = self.compensator.compensate_fast(&filtered) else {
@@ -485,6 +475,7 @@ impl Monitor {
             translation,
             heading: Some(c.heading),
             fault: None,
+            filter_restarted,
         }
     }
 }

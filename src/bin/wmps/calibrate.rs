@@ -22,7 +22,7 @@ pub fn run(args: &CalibrateArgs) -> Result<(), String> {
         .iter()
         .map(|r| (r.pose, r.rms_residual))
         .collect();
-    println!(
+    outln!(
         "{}",
         write_calibration_output(&calibration_output(&report, &postures))
     );

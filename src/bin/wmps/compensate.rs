@@ -51,7 +51,9 @@ fn parse_readings(text: &str) -> Result<Vec<Row>, String> {
             Some((n, l)) => break (n, l),
         }
     };
-    let fields: Vec<&str> = header.1.split(',').map(str::trim).collect();
+    // A byte-order mark (as some spreadsheets write) is not part of the header.
+    let head = header.1.strip_prefix('\u{feff}').unwrap_or(header.1);
+    let fields: Vec<&str> = head.split(',').map(str::trim).collect();
     if fields != ["time", "alpha", "beta"] {
         return Err(format!(
             "readings line {}: header is \"{}\", expected \"time,alpha,beta\"",
@@ -114,12 +116,15 @@ pub fn run(args: &CompensateArgs) -> Result<(), String> {
         CompensatorOptions::default(),
     )
     .map_err(|e| e.to_string())?;
-    let settings = MonitorSettings {
+    let mut settings = MonitorSettings {
         stable_threshold: stable,
         recalibrate_limit: limit,
         filter,
         ..Default::default()
     };
+    if let Some(g) = args.max_gap {
+        settings.max_gap = g;
+    }
     let mut monitor = Monitor::new(compensator, settings).map_err(|e| {
         // Name the options rather than the internal settings.
         let msg = e.to_string();

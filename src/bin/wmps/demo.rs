@@ -46,21 +46,21 @@ fn median_micros(runs: usize, mut f: impl FnMut()) -> f64 {
 pub fn run(args: &DemoArgs) -> Result<(), String> {
     let start = Instant::now();
     std::fs::create_dir_all(&args.out).map_err(|e| format!("--out {}: {e}", args.out.display()))?;
-    println!("wmps demo — rotary-laser transmitter with an inclinometer, after Guo et al. (2017)");
-    println!("seed {}; plots in {}/\n", args.seed, args.out.display());
+    outln!("wmps demo — rotary-laser transmitter with an inclinometer, after Guo et al. (2017)");
+    outln!("seed {}; plots in {}/\n", args.seed, args.out.display());
 
     // ── 1. the simulated rig and the horizontal frame ────────────────────────────
     let rig = RigConfig::default().with_postures(14).with_mechanical(true);
     let mut rng = ChaCha8Rng::seed_from_u64(args.seed);
     let sim = simulate(&rig, &mut rng).map_err(err("simulation"))?;
     let ds = &sim.dataset;
-    println!("1. Horizontal reference frame (paper section 3.3)");
-    println!(
+    outln!("1. Horizontal reference frame (paper section 3.3)");
+    outln!(
         "   {} targets measured by the laser tracker; H built from the levelled ones by a least-squares plane.",
         ds.targets.len()
     );
     let cov = sim.horizontal_tilt_covariance;
-    println!(
+    outln!(
         "   tilt of the built H against the true one: ({:+.2}, {:+.2})″, predicted 1σ ({:.2}, {:.2})″ — common to every posture\n",
         sim.horizontal_tilt.x / ARCSEC,
         sim.horizontal_tilt.y / ARCSEC,
@@ -74,8 +74,8 @@ pub fn run(args: &DemoArgs) -> Result<(), String> {
         .and_then(|p| p.with_horizontal_tilt(&cov))
         .map_err(err("resection"))?;
     let res_time = t_res.elapsed().as_secs_f64() * 1e6 / ds.postures.len() as f64;
-    println!("2. Space resection of every posture (section 3.3; maximum likelihood on SE(3))");
-    println!("   posture   tilt (°)   rms residual (″)   rotation error (″)   position error (µm)");
+    outln!("2. Space resection of every posture (section 3.3; maximum likelihood on SE(3))");
+    outln!("   posture   tilt (°)   rms residual (″)   rotation error (″)   position error (µm)");
     for (n, (rep, truth)) in problem
         .resection_reports()
         .iter()
@@ -83,7 +83,7 @@ pub fn run(args: &DemoArgs) -> Result<(), String> {
         .enumerate()
     {
         let tilt = rep.pose.rotation.z_image().z.clamp(-1.0, 1.0).acos();
-        println!(
+        outln!(
             "   {:>7}   {:>8.3}   {:>16.2}   {:>18.2}   {:>19.1}",
             n + 1,
             tilt.to_degrees(),
@@ -92,22 +92,22 @@ pub fn run(args: &DemoArgs) -> Result<(), String> {
             (rep.pose.translation - truth.translation).norm() * 1e6
         );
     }
-    println!(
+    outln!(
         "   ({:.1} µs per posture; errors include the common tilt of H and the target errors)\n",
         res_time
     );
 
     // ── 3. calibration by every backend ──────────────────────────────────────────
     let truth = sim.truth.r_ti.euler_zyx();
-    println!("3. Calibration of R_TI (sections 3.1–3.4), every backend on the same data");
-    println!(
+    outln!("3. Calibration of R_TI (sections 3.1–3.4), every backend on the same data");
+    outln!(
         "   truth: roll {:+.5}°, pitch {:+.5}°, yaw {:+.5}°",
         truth.roll.to_degrees(),
         truth.pitch.to_degrees(),
         truth.yaw.to_degrees()
     );
     let obs = problem.observability();
-    println!(
+    outln!(
         "   tilt spread of the postures {:.2}° (rms); condition {:.0}; yaw σ floor from the inclinometer alone {:.1}″",
         obs.tilt_spread.to_degrees(),
         obs.condition,
@@ -119,8 +119,8 @@ pub fn run(args: &DemoArgs) -> Result<(), String> {
         ("with the mechanical adjustment", problem.clone()),
         ("without it", problem.without_mechanical()),
     ] {
-        println!("   {label}:");
-        println!("     backend        σ roll  σ pitch   σ yaw (″)   error roll  pitch    yaw (″)   time (µs)");
+        outln!("   {label}:");
+        outln!("     backend        σ roll  σ pitch   σ yaw (″)   error roll  pitch    yaw (″)   time (µs)");
         for b in Backend::ALL {
             let backend = b.instance();
             let rep = calibrate(&p, backend.as_ref()).map_err(err("calibration"))?;
@@ -131,7 +131,7 @@ pub fn run(args: &DemoArgs) -> Result<(), String> {
             let s = rep.sigma.map(|s| [s.roll, s.pitch, s.yaw]);
             let fmt_s =
                 |k: usize| s.map_or("     -".to_string(), |s| format!("{:>6.2}", s[k] / ARCSEC));
-            println!(
+            outln!(
                 "     {:<12} {}   {}    {}      {:>+7.2} {:>+6.2} {:>+7.2}   {:>9.1}",
                 b.name(),
                 fmt_s(0),
@@ -154,13 +154,13 @@ pub fn run(args: &DemoArgs) -> Result<(), String> {
         }
     }
     for w in &warnings {
-        println!("   note — {w}");
+        outln!("   note — {w}");
     }
     let optimal = optimal.ok_or("demo: no optimal calibration")?;
-    println!();
+    outln!();
 
     // ── 4. compensation of a tilting stand ───────────────────────────────────────
-    println!("4. Online compensation (section 4, eq. 15) and the monitor (section 2)");
+    outln!("4. Online compensation (section 4, eq. 15) and the monitor (section 2)");
     let inc = Inclinometer::default();
     let r_ti_true = sim.truth.r_ti;
     let r_ht0: Rotation<H, T> = problem.resection_reports()[0].pose.rotation;
@@ -179,7 +179,7 @@ pub fn run(args: &DemoArgs) -> Result<(), String> {
     .map_err(err("compensator"))?;
     let mut monitor = Monitor::new(comp, MonitorSettings::default()).map_err(err("monitor"))?;
     let th = monitor.thresholds();
-    println!(
+    outln!(
         "   thresholds: stable ≤ {:.1}″ (false-alarm rate {:.0e}), recalibrate > {:.0}″",
         th.stable / ARCSEC,
         MonitorSettings::default().false_alarm_rate,
@@ -191,7 +191,7 @@ pub fn run(args: &DemoArgs) -> Result<(), String> {
     let axis = Vector3::new(0.6, 0.8, 0.0);
     let noise = rand_distr::Normal::new(0.0, inc.sigma).map_err(err("noise"))?;
     use rand_distr::Distribution;
-    println!("   time (s)   true tilt (″)   status        tilt seen (″)   spin axis after compensation − truth (″)");
+    outln!("   time (s)   true tilt (″)   status        tilt seen (″)   spin axis after compensation − truth (″)");
     for k in 0..=300 {
         let t = k as f64 * 0.2;
         let tilt = 120.0 * ARCSEC * (t / 60.0);
@@ -212,7 +212,7 @@ pub fn run(args: &DemoArgs) -> Result<(), String> {
                 let b = r_ht.inverse().z_image();
                 a.cross(&b).norm().atan2(a.dot(&b)) / ARCSEC
             });
-            println!(
+            outln!(
                 "   {:>8.1}   {:>13.1}   {:<12}  {:>13}   {}",
                 t,
                 tilt / ARCSEC,
@@ -228,21 +228,21 @@ pub fn run(args: &DemoArgs) -> Result<(), String> {
             );
         }
     }
-    println!("   (the default filter — median of 5, then a low-pass of τ = 1 s — trails a stand moving 2″/s by about 2″;");
-    println!("    each reading has 2″ of noise per axis; yaw is not observed by a tilt sensor: the heading stays the reference's)\n");
+    outln!("   (the default filter — median of 5, then a low-pass of τ = 1 s — trails a stand moving 2″/s by about 2″;");
+    outln!("    each reading has 2″ of noise per axis; yaw is not observed by a tilt sensor: the heading stays the reference's)\n");
 
     // ── 5. the verification experiment ───────────────────────────────────────────
-    println!("5. Verification experiment (section 6, figure 7): resection as the reference, compensation beside it");
+    outln!("5. Verification experiment (section 6, figure 7): resection as the reference, compensation beside it");
     let vt = verification(&VerificationConfig {
         seed: args.seed,
         ..VerificationConfig::default()
     })
     .map_err(err("verification"))?;
     for line in vt.to_text().lines() {
-        println!("   {line}");
+        outln!("   {line}");
     }
     let vplots = plot_verification(&vt, &args.out.join("verification")).map_err(err("plot"))?;
-    println!();
+    outln!();
 
     // ── 6. a short Monte Carlo ───────────────────────────────────────────────────
     let mc = MonteCarloConfig {
@@ -251,7 +251,7 @@ pub fn run(args: &DemoArgs) -> Result<(), String> {
         backends: vec![Backend::Optimal, Backend::Linear],
         ..MonteCarloConfig::default()
     };
-    println!(
+    outln!(
         "6. Monte Carlo (section 5, figure 4): {} trials per cell, N = 4..14, with and without the adjustment",
         mc.trials
     );
@@ -259,17 +259,17 @@ pub fn run(args: &DemoArgs) -> Result<(), String> {
     let table = montecarlo::run(&mc, &|_, _| {}).map_err(err("Monte Carlo"))?;
     let mc_secs = t_mc.elapsed().as_secs_f64();
     for line in table.to_text().lines() {
-        println!("   {line}");
+        outln!("   {line}");
     }
     let cells = mc.postures.len() * mc.mechanical.len() * mc.trials;
-    println!(
+    outln!(
         "   {} trials in {:.1} s ({:.0} trials/s, every backend on each trial)",
         cells,
         mc_secs,
         cells as f64 / mc_secs
     );
     if let Some(f) = table.findings(Backend::Optimal) {
-        println!(
+        outln!(
             "   the paper's findings (optimal): shrink with N {:?}; yaw largest {}; adjustment helps in {:?} of {} N",
             f.shrinks_with_n, f.yaw_largest, f.mechanical_helps, f.compared
         );
@@ -278,11 +278,11 @@ pub fn run(args: &DemoArgs) -> Result<(), String> {
     std::fs::write(&csv, table.to_csv()).map_err(|e| format!("{}: {e}", csv.display()))?;
     let mplots = plot_montecarlo(&table, &args.out.join("montecarlo")).map_err(err("plot"))?;
 
-    println!("\nWritten:");
-    println!("   {}", csv.display());
+    outln!("\nWritten:");
+    outln!("   {}", csv.display());
     for p in vplots.iter().chain(&mplots) {
-        println!("   {}", p.display());
+        outln!("   {}", p.display());
     }
-    println!("\ndone in {:.1} s", start.elapsed().as_secs_f64());
+    outln!("\ndone in {:.1} s", start.elapsed().as_secs_f64());
     Ok(())
 }

@@ -8,6 +8,15 @@ use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+/// `println!` that returns an error instead of panicking when stdout is closed (a
+/// broken pipe must not end in exit status 101).
+macro_rules! outln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        writeln!(std::io::stdout(), $($arg)*).map_err(|e| format!("stdout: {e}"))?;
+    }};
+}
+
 mod calibrate;
 mod compensate;
 mod demo;
@@ -67,7 +76,11 @@ pub struct CompensateArgs {
     /// Recalibration limit on the tilt change, arc-seconds.
     #[arg(long)]
     pub limit: Option<f64>,
-    /// Reading filter: none | median[:W] | lowpass[:TAU] | median-lowpass[:W:TAU] (default: median, window 5: a spike does not drag it, and it needs no sampling rate)
+    /// Longest interval between readings (s) over which the filter keeps its memory;
+    /// after a longer one it restarts with the reading (default 5 s)
+    #[arg(long)]
+    pub max_gap: Option<f64>,
+    /// Reading filter: none | median[:W] | lowpass[:TAU] | median-lowpass[:W:TAU] (default: median, window 5: a spike does not drag it)
     #[arg(long)]
     pub filter: Option<String>,
 }

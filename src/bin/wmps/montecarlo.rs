@@ -101,14 +101,14 @@ pub fn run(args: &MontecarloArgs) -> Result<(), String> {
             r.first_failure.as_deref().unwrap_or("?")
         );
     }
-    println!("{}", csv_path.display());
+    outln!("{}", csv_path.display());
     for p in plots {
-        println!("{}", p.display());
+        outln!("{}", p.display());
     }
     let yn = |b: bool| if b { "yes" } else { "no" };
     for b in &config.backends {
         if let Some(f) = table.findings(*b) {
-            println!(
+            outln!(
                 "{b}: spreads shrink with N (roll/pitch/yaw): {}/{}/{}; yaw largest: {}; smaller with the mechanical adjustment at {}/{}/{} of {} N",
                 yn(f.shrinks_with_n[0]),
                 yn(f.shrinks_with_n[1]),
