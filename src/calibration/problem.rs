@@ -83,6 +83,9 @@ pub struct CalibrationProblem {
     inclinometer: Inclinometer,
     noise: NoiseModel,
     common: Option<CommonErrors>,
+    /// A square root `L` of the common errors' covariance (`Σ_e = L Lᵀ`), kept so the
+    /// backends never factorise it again.
+    common_sqrt: Option<DMatrix<f64>>,
     resection: Vec<ResectionReport>,
 }
 
@@ -156,6 +159,7 @@ impl CalibrationProblem {
             inclinometer: inc,
             noise,
             common: None,
+            common_sqrt: None,
             resection: Vec::new(),
         })
     }
@@ -221,6 +225,7 @@ impl CalibrationProblem {
                 reason: "covariance is not positive semidefinite".into(),
             });
         }
+        self.common_sqrt = Some(sqrt_factor(&common.covariance));
         self.common = Some(common);
         Ok(self)
     }
@@ -277,11 +282,20 @@ impl CalibrationProblem {
                 reason: "not a symmetric positive semidefinite 2×2 matrix".into(),
             });
         }
+        let old = self
+            .common_sqrt
+            .clone()
+            .unwrap_or_else(|| DMatrix::zeros(0, 0));
+        let mut l = DMatrix::zeros(m + 2, m + 2);
+        l.view_mut((0, 0), (m, m)).copy_from(&old);
+        let block = DMatrix::from_column_slice(2, 2, covariance.as_slice());
+        l.view_mut((m, m), (2, 2)).copy_from(&sqrt_factor(&block));
         let mut p = self;
         p.common = Some(CommonErrors {
             covariance: cov,
             sensitivities: sens,
         });
+        p.common_sqrt = Some(l);
         Ok(p)
     }
 
@@ -376,6 +390,10 @@ impl CalibrationProblem {
     /// The common errors, if any.
     pub fn common_errors(&self) -> Option<&CommonErrors> {
         self.common.as_ref()
+    }
+    /// `L` with `Σ_e = L Lᵀ` for the common errors.
+    pub(crate) fn common_sqrt(&self) -> Option<&DMatrix<f64>> {
+        self.common_sqrt.as_ref()
     }
     /// The resection reports, when built by [`from_dataset`](Self::from_dataset).
     pub fn resection_reports(&self) -> &[ResectionReport] {
@@ -513,4 +531,34 @@ fn check_covariance3(c: &Matrix3<f64>) -> Result<(), String> {
         ));
     }
     Ok(())
+}
+
+/// A square root `L` of a covariance (`Σ = L Lᵀ`): the element-wise root of a diagonal
+/// one, else its Cholesky factor (with a jitter of 1e-14 of its scale for a singular
+/// one), else `V √Λ` from its eigen-decomposition.
+fn sqrt_factor(c: &DMatrix<f64>) -> DMatrix<f64> {
+    let m = c.nrows();
+    let diagonal = (0..m).all(|i| (0..m).all(|j| i == j || c[(i, j)] == 0.0));
+    if diagonal {
+        return DMatrix::from_fn(m, m, |i, j| {
+            if i == j {
+                c[(i, i)].max(0.0).sqrt()
+            } else {
+                0.0
+            }
+        });
+    }
+    let scale = c.amax();
+    if let Some(ch) = (c + DMatrix::identity(m, m) * (1e-14 * scale)).cholesky() {
+        return ch.l();
+    }
+    let e = nalgebra::SymmetricEigen::new(c.clone());
+    let mut v = e.eigenvectors;
+    for (j, lam) in e.eigenvalues.iter().enumerate() {
+        let r = lam.max(0.0).sqrt();
+        for i in 0..m {
+            v[(i, j)] *= r;
+        }
+    }
+    v
 }

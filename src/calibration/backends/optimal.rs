@@ -180,7 +180,23 @@ impl Weights {
                     let k3d = DMatrix::from_column_slice(2, 3, k3.as_slice());
                     gmat.view_mut((2 * k, 0), (2, ne)).copy_from(&(k3d * s));
                 }
-                c += &gmat * &common.covariance * gmat.transpose();
+                // G Σ_e Gᵀ = (G L)(G L)ᵀ with L the problem's square root of Σ_e,
+                // multiplied skipping its zeros (diagonal for the targets).
+                match problem.common_sqrt() {
+                    Some(l) => {
+                        let mut gl = DMatrix::<f64>::zeros(dim, ne);
+                        for j in 0..ne {
+                            for i in 0..ne {
+                                let lij = l[(i, j)];
+                                if lij != 0.0 {
+                                    gl.column_mut(j).axpy(lij, &gmat.column(i), 1.0);
+                                }
+                            }
+                        }
+                        c += &gl * gl.transpose();
+                    }
+                    None => c += &gmat * &common.covariance * gmat.transpose(),
+                }
                 c.cholesky()
                     .map(Weights::Full)
                     .ok_or_else(|| CalibrationError::Degenerate {
