@@ -202,10 +202,12 @@ fn paper_findings_are_visible() {
     assert_eq!(f.shrinks_with_n, [true; 3]);
     assert!(f.yaw_largest);
     assert_eq!(f.compared, 3);
-    // The mechanical adjustment helps roll and pitch.
+    // The mechanical adjustment helps roll and pitch. The two settings are paired (trial
+    // k sees the same rig and postures with and without it), so the small gain — a 2″
+    // reading beside postures worth ≈ 0.6–1.2″ — shows without a statistical margin.
     for n in [4, 8, 14] {
         for k in 0..2 {
-            assert!(s(n, true)[k] < s(n, false)[k] * tol, "N {n}, angle {k}");
+            assert!(s(n, true)[k] < s(n, false)[k], "N {n}, angle {k}");
         }
     }
 }

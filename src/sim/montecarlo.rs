@@ -161,11 +161,16 @@ pub struct MonteCarloRow {
     pub mean: Rpy,
     /// Sample standard deviation of the errors, radians.
     pub std: Rpy,
-    /// Mean of the σ the backend predicted, radians (`None` for a backend without
+    /// The rms of the σ the backend predicted, `√(mean σ²)`, radians — comparable with
+    /// the spread over trials of varying geometry (`None` for a backend without
     /// covariance).
     pub mean_sigma: Option<Rpy>,
-    /// The Cramér–Rao bound (1σ, radians): `√` of the trial-averaged variances of the
-    /// ML estimate at the truth. `None` when not computed.
+    /// The Cramér–Rao bound (1σ, radians) of the calibration model: `√` of the
+    /// trial-averaged variances of the ML estimate at the truth, with the errors the
+    /// problem declares (scan angles, readings, targets as independent σ, the tilt of
+    /// H). It treats the tilt of H and the levelled targets' errors as independent,
+    /// which the simulated physics correlates; the spreads show the difference is
+    /// small. `None` when not computed.
     pub crlb: Option<Rpy>,
 }
 
@@ -330,12 +335,15 @@ impl MonteCarloTable {
     }
 }
 
-/// The seed of trial `trial` of cell `(postures, mechanical)`: SplitMix64 mixing of the
-/// four numbers, so neighbouring trials and cells get unrelated streams.
+/// The seed of trial `trial` of cell `(postures, mechanical)`: SplitMix64 mixing of
+/// the seed, N and the trial number, so neighbouring trials and cells get unrelated
+/// streams. `mechanical` is deliberately left out: the rig draws the mechanical reading
+/// last, so trial k with and without the adjustment sees the same targets, postures and
+/// readings — a paired comparison, whose difference is not swamped by sampling noise.
 pub fn trial_seed(seed: u64, postures: usize, mechanical: bool, trial: usize) -> u64 {
+    let _ = mechanical;
     let mut h = splitmix(seed ^ 0x5745_4d50_5331_3730); // "WEMPS170"
     h = splitmix(h ^ postures as u64);
-    h = splitmix(h ^ u64::from(mechanical));
     splitmix(h ^ trial as u64)
 }
 
@@ -548,7 +556,7 @@ pub fn run(
             .then(|| Rpy::from_array(a.crlb_sum.map(|s| (s / a.crlb_count as f64).sqrt())));
         for (b, ba) in config.backends.iter().zip(a.backends) {
             let mean_sigma = (ba.errors.n > 0 && ba.sigma_count == ba.errors.n)
-                .then(|| Rpy::from_array(ba.sigma_sum.map(|x| x / ba.sigma_count as f64)));
+                .then(|| Rpy::from_array(ba.sigma_sum.map(|x| (x / ba.sigma_count as f64).sqrt())));
             rows.push(MonteCarloRow {
                 postures: n,
                 mechanical: mech,
@@ -655,8 +663,10 @@ impl CellAccumulator {
                 Ok(e) => {
                     ba.errors.add(e.error.to_array());
                     if let Some(s) = e.sigma {
+                        // σ² is summed: the pooled spread over varying geometry is
+                        // √E[σ²], the same way the bound is averaged.
                         for (a, x) in ba.sigma_sum.iter_mut().zip(s.to_array()) {
-                            *a += x;
+                            *a += x * x;
                         }
                         ba.sigma_count += 1;
                     }

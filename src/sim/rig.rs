@@ -299,6 +299,9 @@ impl RigConfig {
     /// or non-finite σ, a tilt range outside `0 ≤ min ≤ max < 10°`, fewer than three
     /// levelled targets, duplicate ids, non-finite positions.
     pub fn validate(&self) -> Result<(), SimError> {
+        if self.postures > 100_000 {
+            return Err(SimError::config("postures", "at most 100000 postures"));
+        }
         let sig = [
             ("rig.tracker.angular_sigma", self.tracker.angular_sigma),
             (

@@ -12,10 +12,13 @@
 //! with `R_HI(ψ)` the inclinometer's attitude family (eq. 2–3), computed by
 //! [`Compensator`] with the paper's gauge [`HeadingGauge::SameHeading`]. As in the
 //! paper, roll and pitch follow the reference, and yaw is not compensated (the
-//! inclinometer cannot see heading): it stays near its initial value, off by the
-//! gauge's second-order heading (tens of arc-seconds after a 1° tilt). MODEL.md's
-//! measure of what compensation gets right is the direction of the spin axis,
-//! reported as [`VerificationRow::tilt_error`].
+//! inclinometer cannot see heading): when the stand turns (here by up to
+//! [`VerificationConfig::heading_change`]) the reference yaw moves and the compensated
+//! one stays near its initial value, off also by the gauge's second-order heading
+//! (tens of arc-seconds after a 1° tilt). What compensation gets right is what the
+//! tilt sensor sees, the up vector `u_T = R_HT e_z` (MODEL.md), reported as
+//! [`VerificationRow::tilt_error`]; the spin axis's direction in H also carries the
+//! unobserved heading (its azimuth turns with it).
 
 use super::montecarlo::wrap_angle;
 use super::rig::{Rig, RigConfig};
@@ -48,8 +51,13 @@ pub struct VerificationConfig {
     /// Range of the tilts of the later postures, radians (direction random). Default
     /// 0.1°–1°: a levelling base turned by its screws.
     pub tilt_range: [f64; 2],
-    /// The transmitter's heading (kept through all postures), radians. Default 30°.
+    /// The transmitter's nominal heading, radians. Default 30°.
     pub heading: f64,
+    /// Each later posture turns the head by a uniform random angle within ±this
+    /// (radians) about the vertical, as working the levelling screws does. Default
+    /// 0.3°: the reference yaw then moves while the compensated one cannot (the
+    /// inclinometer does not see heading) — the paper's "yaw is not compensated".
+    pub heading_change: f64,
     /// The seed. Default 2017.
     pub seed: u64,
 }
@@ -63,6 +71,7 @@ impl Default for VerificationConfig {
             initial_tilt: 0.2 * DEG,
             tilt_range: [0.1 * DEG, 1.0 * DEG],
             heading: 30.0 * DEG,
+            heading_change: 0.3 * DEG,
             seed: 2017,
         }
     }
@@ -87,8 +96,9 @@ pub struct VerificationRow {
     /// The angle (rad) between the initial and this posture's spin axis in H, from
     /// resection: how far the stand was tilted.
     pub tilt_change: f64,
-    /// The angle (rad) between the spin axes in H of the compensated and the reference
-    /// `R_HT`: what the compensation got wrong in what the tilt sensor can see.
+    /// The angle (rad) between the up vectors `u_T = R_HT e_z` of the compensated and
+    /// the reference `R_HT`: what the compensation got wrong in what the tilt sensor
+    /// can see (blind to the heading).
     pub tilt_error: f64,
 }
 
@@ -186,7 +196,7 @@ impl VerificationTable {
         );
         let _ = writeln!(
             s,
-            "posture  tilt change  reference roll/pitch/yaw (°)      compensated − reference (″): roll   pitch  yaw(eq.15) yaw(no-twist)  spin axis"
+            "posture  tilt change  reference roll/pitch/yaw (°)      compensated − reference (″): roll   pitch  yaw(eq.15) yaw(no-twist)  u_T err"
         );
         for r in &self.rows {
             let d = r.deviation();
@@ -276,7 +286,9 @@ pub fn verification(config: &VerificationConfig) -> Result<VerificationTable, Si
     for step in 1..=config.steps {
         let u1: f64 = rng.random();
         let u2: f64 = rng.random();
-        let pose = rig.stand_pose(lo + (hi - lo) * u1, TAU * u2, config.heading);
+        let u3: f64 = rng.random();
+        let heading = config.heading + config.heading_change * (2.0 * u3 - 1.0);
+        let pose = rig.stand_pose(lo + (hi - lo) * u1, TAU * u2, heading);
         let obs = rig.observe(&pose, &mut rng)?;
         let reference = resect_pose(&ds, &obs, step)?.rotation;
         let item = || format!("verification posture {step}");
@@ -296,7 +308,7 @@ pub fn verification(config: &VerificationConfig) -> Result<VerificationTable, Si
             compensated: compensated.euler_zyx(),
             compensated_no_twist: compensated_no_twist.euler_zyx(),
             tilt_change: angle(&axis_old, &axis_ref),
-            tilt_error: angle(&spin_axis_in_h(&compensated), &axis_ref),
+            tilt_error: angle(&compensated.z_image(), &reference.z_image()),
         });
     }
     Ok(VerificationTable {

@@ -228,11 +228,12 @@ pub fn run(args: &DemoArgs) -> Result<(), String> {
             );
         }
     }
-    outln!("   (the default filter — median of 5, then a low-pass of τ = 1 s — trails a stand moving 2″/s by about 2″;");
+    outln!("   (the default filter — median of 5, then a low-pass of τ = 1 s — trails a stand moving 2″/s by about 3″;");
     outln!("    each reading has 2″ of noise per axis; yaw is not observed by a tilt sensor: the heading stays the reference's)\n");
 
     // ── 5. the verification experiment ───────────────────────────────────────────
-    outln!("5. Verification experiment (section 6, figure 7): resection as the reference, compensation beside it");
+    outln!("5. Verification experiment (section 6, figure 7), on a rig and calibration of its own: resection as the");
+    outln!("   reference, compensation beside it; the stand is tilted and turned a little (yaw cannot be compensated)");
     let vt = verification(&VerificationConfig {
         seed: args.seed,
         ..VerificationConfig::default()

@@ -54,6 +54,10 @@ pub fn run(args: &MontecarloArgs) -> Result<(), String> {
             args.trials
         ));
     }
+    const MAX_TRIALS: usize = 100_000_000;
+    if args.trials > MAX_TRIALS {
+        return Err(format!("--trials {}: at most {MAX_TRIALS}", args.trials));
+    }
     std::fs::create_dir_all(&args.out).map_err(|e| {
         format!(
             "--out {}: cannot create the folder: {e}",
@@ -67,7 +71,12 @@ pub fn run(args: &MontecarloArgs) -> Result<(), String> {
         seed: args.seed,
         ..MonteCarloConfig::default()
     };
-    let total = config.postures.len() * config.mechanical.len() * config.trials;
+    config.validate().map_err(|e| e.to_string())?;
+    let total = config
+        .postures
+        .len()
+        .saturating_mul(config.mechanical.len())
+        .saturating_mul(config.trials);
     let bar = if args.quiet {
         ProgressBar::hidden()
     } else {
