@@ -708,9 +708,10 @@ mod tests {
     }
 
     #[test]
-    fn seeds_differ() {
+    fn seeds_differ_but_pair_the_mechanical_settings() {
         let a = trial_seed(1, 4, false, 0);
-        assert_ne!(a, trial_seed(1, 4, true, 0));
+        // paired: the same draws with and without the adjustment
+        assert_eq!(a, trial_seed(1, 4, true, 0));
         assert_ne!(a, trial_seed(1, 5, false, 0));
         assert_ne!(a, trial_seed(1, 4, false, 1));
         assert_ne!(a, trial_seed(2, 4, false, 0));
