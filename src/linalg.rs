@@ -1,6 +1,23 @@
-//! Small dense helpers used on hot paths.
+//! Small numerical helpers shared across the crate.
 
-use nalgebra::Matrix3;
+use nalgebra::{Matrix3, Vector3};
+use std::f64::consts::{PI, TAU};
+
+/// `d` wrapped to (−π, π] (for the difference of two angles).
+pub fn wrap_angle(d: f64) -> f64 {
+    let w = (d + PI).rem_euclid(TAU) - PI;
+    if w <= -PI {
+        w + TAU
+    } else {
+        w
+    }
+}
+
+/// The angle between two vectors, `atan2(‖a × b‖, a · b)`: accurate at small angles,
+/// where `acos` of the dot product is not.
+pub(crate) fn angle_between(a: &Vector3<f64>, b: &Vector3<f64>) -> f64 {
+    a.cross(b).norm().atan2(a.dot(b))
+}
 
 /// Eigenvalues of a symmetric 3×3 matrix, ascending, in closed form (the trigonometric
 /// solution of the characteristic cubic; Smith 1961). Accurate to round-off relative

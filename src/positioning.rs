@@ -276,23 +276,7 @@ struct Plane<'a> {
     grad: Vector3<f64>,
 }
 
-/// Eigenvalues of a symmetric 3×3 matrix, ascending (closed form, trigonometric).
-fn sym3_eigenvalues(a: &Matrix3<f64>) -> [f64; 3] {
-    let p1 = a[(0, 1)].powi(2) + a[(0, 2)].powi(2) + a[(1, 2)].powi(2);
-    let q = a.trace() / 3.0;
-    let p2 = (a[(0, 0)] - q).powi(2) + (a[(1, 1)] - q).powi(2) + (a[(2, 2)] - q).powi(2) + 2.0 * p1;
-    if !(p2 > 0.0) {
-        return [q; 3];
-    }
-    let p = (p2 / 6.0).sqrt();
-    let b = (a - Matrix3::identity() * q) / p;
-    let r = (b.determinant() / 2.0).clamp(-1.0, 1.0);
-    let phi = r.acos() / 3.0;
-    let e1 = q + 2.0 * p * phi.cos();
-    let e3 = q + 2.0 * p * (phi + TAU / 3.0).cos();
-    let e2 = 3.0 * q - e1 - e3;
-    [e3, e2, e1]
-}
+use crate::linalg::sym3_eigenvalues;
 
 /// The position of a receiver in H from its scan angles on two or more transmitters of
 /// known pose: linear intersection of the swept planes, then maximum likelihood
@@ -524,18 +508,6 @@ pub fn locate(
 mod tests {
     use super::*;
     use approx::assert_relative_eq;
-
-    #[test]
-    fn closed_form_eigenvalues_match_nalgebra() {
-        let m = Matrix3::new(4.0, 1.0, 0.5, 1.0, 3.0, -0.2, 0.5, -0.2, 1e-6);
-        let ev = sym3_eigenvalues(&m);
-        let mut want: Vec<f64> = m.symmetric_eigenvalues().iter().copied().collect();
-        want.sort_by(|a, b| a.total_cmp(b));
-        for k in 0..3 {
-            assert_relative_eq!(ev[k], want[k], epsilon = 1e-12);
-        }
-        assert_eq!(sym3_eigenvalues(&Matrix3::identity()), [1.0; 3]);
-    }
 
     #[test]
     fn gradient_matches_finite_differences() {

@@ -41,10 +41,10 @@ fn compensated_error_is_near_the_noise_and_the_old_one_is_not() {
             r.rms_truth * 1e6
         );
         assert!(r.rms_old > 4.0 * r.rms_truth, "seed {seed}: {r:?}");
-        assert!(
-            r.rms_compensated < 2.0 * r.rms_truth + 10e-6,
-            "seed {seed}: {r:?}"
-        );
+        // The compensated orientation adds the filtered reading's ≈ 0.5″ (and R_TI's
+        // ≈ 0.6″) of tilt error: ≈ 0.8″ × 7 m ≈ 27 µm at most on one transmitter's
+        // planes, beside ≈ 40 µm of scan noise — 1.5 × the truth's error bounds it.
+        assert!(r.rms_compensated < 1.5 * r.rms_truth, "seed {seed}: {r:?}");
         assert!(r.rms_old > 3.0 * r.rms_compensated, "seed {seed}: {r:?}");
     }
 }

@@ -183,27 +183,54 @@ fn verification_experiment_compensates_tilt_not_heading() {
     assert_eq!(t.rows.len(), cfg.steps);
     eprintln!("{}", t.to_text());
     assert_eq!(t.to_text().lines().count(), 3 + cfg.steps);
-    // R_TI calibrated to about its σ.
-    let d = t.r_ti.angle_to(&t.r_ti_truth) / ARCSEC;
-    assert!(d < 200.0, "R_TI off by {d}″");
+    // R_TI calibrated to within 5σ on each angle.
+    let (e, e0, sig) = (
+        t.r_ti.euler_zyx(),
+        t.r_ti_truth.euler_zyx(),
+        t.r_ti_sigma.unwrap(),
+    );
+    let wrap = wmps::sim::montecarlo::wrap_angle;
+    for (d, s) in [
+        (wrap(e.roll - e0.roll), sig.roll),
+        (wrap(e.pitch - e0.pitch), sig.pitch),
+        (wrap(e.yaw - e0.yaw), sig.yaw),
+    ] {
+        assert!(
+            d.abs() < 5.0 * s,
+            "R_TI off by {}″ (σ {}″)",
+            d / ARCSEC,
+            s / ARCSEC
+        );
+    }
+    // The stand really moved.
+    assert!(t.rows.iter().any(|r| r.tilt_change > 0.3f64.to_radians()));
+    let mut reference_turned = 0.0f64;
     for r in &t.rows {
-        // The stand really moved (0.1°–1° from a 0.2° start)…
-        assert!(r.tilt_change > 30.0 * ARCSEC, "{r:?}");
-        // …and compensation puts the spin axis where resection sees it, within the
-        // noise: two readings (2″ per axis each) and two resections, ≈ 3″ per axis, so
-        // 12″ is a 4σ bound on the angle.
+        // Compensation puts u_T where resection sees it, within the noise: two readings
+        // (2″ per axis each) and two resections, ≈ 3″ per axis, so 12″ is a 4σ bound on
+        // the angle.
         assert!(
             r.tilt_error < 12.0 * ARCSEC,
             "step {}: {}″",
             r.step,
             r.tilt_error / ARCSEC
         );
-        let dev = r.deviation();
+        // Yaw is not compensated: the compensated yaw stays at the initial one, but for
+        // eq. 15's second-order heading (≲ 31″ at 1°; MODEL.md), while the reference
+        // follows the stand's turn.
         assert!(
-            dev[0].abs() < 12.0 * ARCSEC && dev[1].abs() < 12.0 * ARCSEC,
-            "{dev:?}"
+            wrap(r.compensated.yaw - t.initial.yaw).abs() < 60.0 * ARCSEC,
+            "step {}: compensated yaw moved {}″",
+            r.step,
+            wrap(r.compensated.yaw - t.initial.yaw) / ARCSEC
         );
+        reference_turned = reference_turned.max(wrap(r.reference.yaw - t.initial.yaw).abs());
     }
+    assert!(
+        reference_turned > 300.0 * ARCSEC,
+        "the reference yaw moved only {}″",
+        reference_turned / ARCSEC
+    );
     let dir = std::env::temp_dir().join(format!("wmps-verif-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let files = wmps::sim::plot::plot_verification(&t, &dir.join("verification")).unwrap();

@@ -2,6 +2,7 @@
 
 use super::problem::{CalibrationProblem, Observability, WARN_TILT_SPREAD};
 use crate::frames::{EulerZyx, Rotation, I, T};
+use crate::linalg::angle_between;
 use crate::sensors::ARCSEC;
 use crate::termination::Termination;
 use nalgebra::Matrix3;
@@ -133,9 +134,4 @@ impl CalibrationReport {
             warnings,
         }
     }
-}
-
-/// The angle between two vectors, accurate at small angles.
-pub(crate) fn angle_between(a: &nalgebra::Vector3<f64>, b: &nalgebra::Vector3<f64>) -> f64 {
-    a.cross(b).norm().atan2(a.dot(b))
 }

@@ -50,13 +50,7 @@ struct RefFile {
     translation: Option<[f64; 3]>,
 }
 
-fn rows(m: &Matrix3<f64>) -> [[f64; 3]; 3] {
-    [
-        [m[(0, 0)], m[(0, 1)], m[(0, 2)]],
-        [m[(1, 0)], m[(1, 1)], m[(1, 2)]],
-        [m[(2, 0)], m[(2, 1)], m[(2, 2)]],
-    ]
-}
+use crate::frames::matrix_rows as rows;
 
 fn from_rows(r: &[[f64; 3]; 3]) -> Matrix3<f64> {
     Matrix3::from_fn(|i, j| r[i][j])

@@ -50,6 +50,7 @@ mod rotation;
 pub use error::FrameError;
 pub use horizontal::{HorizontalFrame, HorizontalFrameOptions, OriginChoice};
 pub use pose::{Point, Pose};
+pub(crate) use rotation::{matrix_from_rows, matrix_rows};
 pub use rotation::{rx, ry, rz, skew, EulerZyx, Rotation, Vector, ROTATION_TOLERANCE};
 
 use std::fmt::Debug;

@@ -56,10 +56,7 @@ fn rotation_from_rows<A: crate::frames::Frame, B: crate::frames::Frame>(
     item: &str,
     rows: &[[f64; 3]; 3],
 ) -> Result<crate::frames::Rotation<A, B>, IoError> {
-    let m = nalgebra::Matrix3::new(
-        rows[0][0], rows[0][1], rows[0][2], rows[1][0], rows[1][1], rows[1][2], rows[2][0],
-        rows[2][1], rows[2][2],
-    );
+    let m = crate::frames::matrix_from_rows(rows);
     crate::frames::Rotation::from_matrix(&m).map_err(|e| match e {
         crate::frames::FrameError::NotARotation {
             error, tolerance, ..
@@ -81,11 +78,4 @@ fn rows<A: crate::frames::Frame, B: crate::frames::Frame>(
     matrix_rows(r.matrix())
 }
 
-/// A matrix as three rows.
-fn matrix_rows(m: &nalgebra::Matrix3<f64>) -> [[f64; 3]; 3] {
-    [
-        [m[(0, 0)], m[(0, 1)], m[(0, 2)]],
-        [m[(1, 0)], m[(1, 1)], m[(1, 2)]],
-        [m[(2, 0)], m[(2, 1)], m[(2, 2)]],
-    ]
-}
+use crate::frames::matrix_rows;

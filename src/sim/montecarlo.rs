@@ -32,7 +32,6 @@ use nalgebra::Matrix3;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
-use std::f64::consts::{PI, TAU};
 use std::fmt::Write as _;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -354,15 +353,7 @@ fn splitmix(mut z: u64) -> u64 {
     z ^ (z >> 31)
 }
 
-/// `a − b` wrapped to (−π, π].
-pub fn wrap_angle(d: f64) -> f64 {
-    let w = (d + PI).rem_euclid(TAU) - PI;
-    if w <= -PI {
-        w + TAU
-    } else {
-        w
-    }
-}
+pub use crate::linalg::wrap_angle;
 
 /// The errors of one estimate: ZYX Euler angles of `estimate` minus those of `truth`,
 /// wrapped.
@@ -685,6 +676,7 @@ impl CellAccumulator {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::f64::consts::{PI, TAU};
 
     #[test]
     fn wrap_is_in_range() {

@@ -133,9 +133,7 @@ fn spin_axis_in_h(r: &Rotation<H, T>) -> nalgebra::Vector3<f64> {
     r.inverse().z_image()
 }
 
-fn angle(a: &nalgebra::Vector3<f64>, b: &nalgebra::Vector3<f64>) -> f64 {
-    a.cross(b).norm().atan2(a.dot(b))
-}
+use crate::linalg::angle_between as angle;
 
 fn resect_pose(
     ds: &CalibrationDataset,

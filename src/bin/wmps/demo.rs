@@ -25,10 +25,6 @@ fn err<E: std::fmt::Display>(context: &'static str) -> impl Fn(E) -> String {
     move |e| format!("demo, {context}: {e}")
 }
 
-fn wrap(a: f64) -> f64 {
-    montecarlo::wrap_angle(a)
-}
-
 /// The median time of `f` over `runs` runs, microseconds.
 fn median_micros(runs: usize, mut f: impl FnMut()) -> f64 {
     let mut t: Vec<f64> = (0..runs)
@@ -137,9 +133,9 @@ pub fn run(args: &DemoArgs) -> Result<(), String> {
                 fmt_s(0),
                 fmt_s(1),
                 fmt_s(2),
-                wrap(e.roll - truth.roll) / ARCSEC,
-                wrap(e.pitch - truth.pitch) / ARCSEC,
-                wrap(e.yaw - truth.yaw) / ARCSEC,
+                montecarlo::wrap_angle(e.roll - truth.roll) / ARCSEC,
+                montecarlo::wrap_angle(e.pitch - truth.pitch) / ARCSEC,
+                montecarlo::wrap_angle(e.yaw - truth.yaw) / ARCSEC,
                 micros
             );
             for w in &rep.warnings {

@@ -191,18 +191,19 @@ impl Constrained {
         problem: &CalibrationProblem,
         start: Option<&Rotation<T, I>>,
     ) -> Result<(Rotation<T, I>, usize, Termination), CalibrationError> {
-        let (r_lin, _) = solve_linear(problem, Linear::default().min_reciprocal_condition)
-            .or_else(|_| {
-                // Fewer than three independent axes: start from the Wahba solution.
-                let mut b = Matrix3::zeros();
-                for p in problem.postures() {
-                    b += p.u_i.direction * p.u_t.transpose();
-                }
-                Ok::<_, CalibrationError>((b, Matrix3::identity()))
-            })?;
         let mut r: Rotation<T, I> = match start {
             Some(s) => *s,
-            None => Rotation::nearest(&r_lin, "constrained start")?,
+            None => {
+                // The linear solution, or with fewer than three independent axes the
+                // unweighted Wahba solution.
+                let m = match solve_linear(problem, Linear::default().min_reciprocal_condition) {
+                    Ok((r_lin, _)) => r_lin,
+                    Err(_) => problem.postures().iter().fold(Matrix3::zeros(), |b, p| {
+                        b + p.u_i.direction * p.u_t.transpose()
+                    }),
+                };
+                Rotation::nearest(&m, "constrained start")?
+            }
         };
         let cost_at = |r: &Rotation<T, I>| -> f64 {
             problem

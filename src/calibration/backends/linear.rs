@@ -55,12 +55,6 @@ impl Default for Linear {
     }
 }
 
-/// The weight of the mechanical pair relative to a posture (shared by every backend):
-/// [`CalibrationProblem::mechanical_weight`].
-pub(crate) fn mechanical_weight(problem: &CalibrationProblem) -> f64 {
-    problem.mechanical_weight()
-}
-
 /// The linear solution: (R_lin, M⁻¹) or an error.
 pub(crate) fn solve_linear(
     problem: &CalibrationProblem,
@@ -73,7 +67,7 @@ pub(crate) fn solve_linear(
         b += p.u_i.direction * p.u_t.transpose();
     }
     if let Some(ca) = problem.mechanical() {
-        let w = mechanical_weight(problem);
+        let w = problem.mechanical_weight();
         let e = Vector3::z();
         m += e * e.transpose() * w;
         b += ca.direction * e.transpose() * w;
@@ -116,7 +110,7 @@ impl CalibrationBackend for Linear {
             .collect();
         let mechanical = problem
             .mechanical()
-            .map(|_| skew(&(rm * mi * Vector3::z() * mechanical_weight(problem))) * 0.5);
+            .map(|_| skew(&(rm * mi * Vector3::z() * problem.mechanical_weight())) * 0.5);
         let inf = Influence {
             postures,
             mechanical,
