@@ -92,8 +92,10 @@ pub mod frames;
 pub mod io;
 mod linalg;
 pub mod positioning;
+pub mod quality;
 pub mod sensors;
 pub mod sim;
+pub mod stats;
 pub mod termination;
 
 pub use termination::Termination;
