@@ -184,6 +184,18 @@ pub enum Fault {
         /// The previous accepted time.
         previous: f64,
     },
+    /// The time lies before the previous accepted reading's, which had jumped forward
+    /// by more than [`MonitorSettings::max_gap`], and after the one before the jump: the
+    /// jump was a glitch of the clock. The monitor goes back to the time base (and the
+    /// filter state) it had before the jump; this reading is not used.
+    TimeGlitch {
+        /// The time given.
+        time: f64,
+        /// The time of the jump (the previous accepted reading).
+        jump: f64,
+        /// The time before the jump, which the stream continues from.
+        resumed: f64,
+    },
 }
 
 impl fmt::Display for Fault {
@@ -211,6 +223,10 @@ impl fmt::Display for Fault {
                     "time {time} s is not after the previous reading's {previous} s"
                 )
             }
+            Fault::TimeGlitch { time, jump, resumed } => write!(
+                f,
+                "time {time} s is before the previous reading's {jump} s: that jump was a glitch, the stream goes on from {resumed} s"
+            ),
         }
     }
 }
@@ -236,7 +252,8 @@ pub struct Update {
     /// Why the reading was a fault.
     pub fault: Option<Fault>,
     /// Whether the filter restarted with this reading (after a gap longer than
-    /// [`MonitorSettings::max_gap`]): it then carries no memory of earlier readings.
+    /// [`MonitorSettings::max_gap`], or a clock set back; see [`Monitor`]): it then
+    /// carries no memory of earlier readings.
     pub filter_restarted: bool,
 }
 
@@ -247,7 +264,26 @@ pub struct Update {
 /// accepted reading, a reading that is non-finite, out of range or impossible); a fault
 /// leaves the state exactly as it was, so the next good reading is handled as if the
 /// bad one never came. After a gap above [`MonitorSettings::max_gap`] the filter
-/// restarts with the reading, which is used. A good reading is filtered; the tilt change `τ` = angle between `u_I,old`
+/// restarts with the reading, which is used.
+///
+/// # Time glitches and resynchronisation
+/// With `t_last` the last accepted time and `g` = [`MonitorSettings::max_gap`]:
+/// * `t > t_last`: accepted; if `t − t_last > g` the filter restarts (a slow stream, or
+///   a stream resumed after an interruption), and the monitor remembers the time base
+///   and filter state before this jump until the next reading.
+/// * `t ≤ t_last`, directly after such a jump, with `t` after the time before it: the
+///   jump was a clock glitch ([`Fault::TimeGlitch`]). This reading is a fault, and the
+///   monitor returns to the time base and filter state it had before the jump: from the
+///   next reading on the stream goes on as if the glitched reading had not come. A
+///   forward glitch thus costs one fault row (and the glitched reading, used when it
+///   came, with a restarted filter).
+/// * `t < t_last − g` (the clock was set back): a fault, remembered; if the next
+///   reading follows it (after it, within `g`) and also lies before `t_last − g`, the
+///   new time base is accepted and the filter restarts — one fault row.
+/// * otherwise (`t_last − g ≤ t ≤ t_last`: a repeated or slightly early time):
+///   [`Fault::TimeNotIncreasing`]; the stream goes on when times pass `t_last` again.
+///
+/// A good reading is filtered; the tilt change `τ` = angle between `u_I,old`
 /// and the filtered `u_I,new` is compared with the [`Thresholds`]:
 /// `τ ≤ stable` → [`Status::Stable`] (`R_HT,old`), `stable < τ ≤ limit` →
 /// [`Status::Compensated`], `τ > limit` → [`Status::Recalibrate`] (both with eq. 15's
@@ -278,6 +314,12 @@ pub struct Monitor {
     thresholds: Thresholds,
     filter: FilterState,
     last_time: Option<f64>,
+    /// After an accepted forward jump beyond `max_gap`: the time and filter state
+    /// before it (to go back to if the jump proves a glitch).
+    before_jump: Option<(f64, FilterState)>,
+    /// The last rejected time more than `max_gap` before the last accepted one (a clock
+    /// set back, if the next reading follows it).
+    set_back: Option<f64>,
 }
 
 impl Monitor {
@@ -370,6 +412,8 @@ impl Monitor {
                 limit_basis,
             },
             last_time: None,
+            before_jump: None,
+            set_back: None,
         })
     }
 
@@ -393,6 +437,8 @@ impl Monitor {
     pub fn reset(&mut self) {
         self.filter.reset();
         self.last_time = None;
+        self.before_jump = None;
+        self.set_back = None;
     }
 
     fn fault(time: f64, fault: Fault) -> Update {
@@ -416,17 +462,6 @@ impl Monitor {
         if !time.is_finite() {
             return Self::fault(time, Fault::BadTime { time });
         }
-        if let Some(prev) = self.last_time {
-            if time <= prev {
-                return Self::fault(
-                    time,
-                    Fault::TimeNotIncreasing {
-                        time,
-                        previous: prev,
-                    },
-                );
-            }
-        }
         let inc = &self.compensator.options().inclinometer;
         if !usable(reading, inc.range) {
             let reading = *reading;
@@ -440,15 +475,72 @@ impl Monitor {
             } else {
                 Fault::Impossible { reading }
             };
+            // A bad reading leaves the state as it was, time bookkeeping included.
+            if let Some(prev) = self.last_time {
+                if time <= prev {
+                    return Self::fault(
+                        time,
+                        Fault::TimeNotIncreasing {
+                            time,
+                            previous: prev,
+                        },
+                    );
+                }
+            }
             return Self::fault(time, fault);
         }
-        // After a long gap the filter's memory is stale: restart it with this reading.
+        let gap = self.settings.max_gap;
+        // The time: in order, after a gap, or out of order (see the type's doc).
         let filter_restarted = match self.last_time {
-            Some(prev) if time - prev > self.settings.max_gap => {
-                self.filter.reset();
-                true
+            None => false,
+            Some(prev) if time > prev => {
+                self.set_back = None;
+                if time - prev > gap {
+                    self.before_jump = Some((prev, self.filter.clone()));
+                    self.filter.reset();
+                    true
+                } else {
+                    self.before_jump = None;
+                    false
+                }
             }
-            _ => false,
+            Some(prev) => {
+                if let Some((resumed, _)) = self.before_jump {
+                    if time > resumed {
+                        if let Some((t0, state)) = self.before_jump.take() {
+                            self.last_time = Some(t0);
+                            self.filter = state;
+                        }
+                        return Self::fault(
+                            time,
+                            Fault::TimeGlitch {
+                                time,
+                                jump: prev,
+                                resumed,
+                            },
+                        );
+                    }
+                }
+                let follows = self.set_back.is_some_and(|c| time > c && time - c <= gap);
+                if time < prev - gap && follows {
+                    // The clock was set back: the new time base.
+                    self.set_back = None;
+                    self.before_jump = None;
+                    self.filter.reset();
+                    true
+                } else {
+                    if time < prev - gap {
+                        self.set_back = Some(time);
+                    }
+                    return Self::fault(
+                        time,
+                        Fault::TimeNotIncreasing {
+                            time,
+                            previous: prev,
+                        },
+                    );
+                }
+            }
         };
         let filtered = self.filter.push(time, *reading);
         self.last_time = Some(time);

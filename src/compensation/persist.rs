@@ -58,18 +58,33 @@ fn from_rows(r: &[[f64; 3]; 3]) -> Matrix3<f64> {
 
 /// Parses, and checks version and kind before anything else.
 fn header(kind: &'static str, expected: &'static str, text: &str) -> Result<Value, PersistError> {
-    let v: Value = serde_json::from_str(text).map_err(|e| {
-        let full = e.to_string();
-        let reason = match full.rfind(" at line ") {
-            Some(k) => full[..k].to_string(),
-            None => full,
-        };
-        PersistError::Syntax {
-            kind,
-            line: e.line(),
-            column: e.column(),
-            reason,
+    // A repeated key is refused (serde_json would keep the last one silently).
+    let v: Value = crate::io::json::parse_checked(text).map_err(|e| match e {
+        crate::io::json::ParseError::Syntax(e) => {
+            let full = e.to_string();
+            let reason = match full.rfind(" at line ") {
+                Some(k) => full[..k].to_string(),
+                None => full,
+            };
+            PersistError::Syntax {
+                kind,
+                line: e.line(),
+                column: e.column(),
+                reason,
+            }
         }
+        crate::io::json::ParseError::Repeated(r) => PersistError::Invalid {
+            kind,
+            item: if r.path.is_empty() {
+                "file".into()
+            } else {
+                r.path
+            },
+            reason: format!(
+                "key \"{}\" appears twice (line {}, column {})",
+                r.key, r.line, r.column
+            ),
+        },
     })?;
     let version = match v.get("version") {
         None => {

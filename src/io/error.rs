@@ -28,6 +28,14 @@ pub enum IoError {
         /// serde_json's reason.
         reason: String,
     },
+    /// Two paths (outputs, or an output and an input) name the same file.
+    #[error("{first} and {second} name the same file")]
+    SameFile {
+        /// The first, with its label (`--out data.json`).
+        first: String,
+        /// The second, with its label.
+        second: String,
+    },
     /// A well-formed document with an item that is missing, of the wrong type or
     /// invalid.
     #[error("{item}: {reason}")]

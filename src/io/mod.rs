@@ -20,10 +20,17 @@
 //! `f64` and read with its correctly rounded parser (`float_roundtrip`), so write → read
 //! is bit-exact.
 
+mod atomic;
 mod calibration;
 mod dataset;
 mod error;
+pub(crate) mod json;
+mod readings;
 mod truth;
+
+pub use atomic::{
+    check_distinct, same_file, write_file_atomic, write_files_atomic, AtomicFile, StagedFile,
+};
 
 pub use calibration::{
     calibration_output, read_calibration, read_calibration_file, read_reference,
@@ -32,13 +39,34 @@ pub use calibration::{
 };
 pub use dataset::{read_dataset, read_dataset_file, write_dataset, write_dataset_file};
 pub use error::IoError;
+pub use readings::{
+    compensate_stream, StreamError, StreamSummary, COMPENSATED_HEADER, MAX_LINE_BYTES,
+    READINGS_HEADER,
+};
 pub use truth::{read_truth, read_truth_file, write_truth, write_truth_file, Truth};
 
 use std::path::Path;
 
-/// Parses JSON text, turning a syntax error into [`IoError::Syntax`].
+/// Parses JSON text, turning a syntax error into [`IoError::Syntax`] and a key repeated
+/// within an object into [`IoError::Invalid`] naming the object and the key.
 fn parse_value(what: &'static str, text: &str) -> Result<serde_json::Value, IoError> {
-    serde_json::from_str(text).map_err(|e| IoError::syntax(what, &e))
+    json::parse_checked(text).map_err(|e| match e {
+        json::ParseError::Syntax(e) => IoError::syntax(what, &e),
+        json::ParseError::Repeated(r) => {
+            let item = match (r.path.is_empty(), what) {
+                (true, _) => what.to_string(),
+                (false, "dataset") => r.path,
+                (false, _) => format!("{what} {}", r.path),
+            };
+            IoError::invalid(
+                item,
+                format!(
+                    "key \"{}\" appears twice (line {}, column {})",
+                    r.key, r.line, r.column
+                ),
+            )
+        }
+    })
 }
 
 fn read_text(path: &Path) -> Result<String, IoError> {
@@ -46,7 +74,7 @@ fn read_text(path: &Path) -> Result<String, IoError> {
 }
 
 fn write_text(path: &Path, text: &str) -> Result<(), IoError> {
-    std::fs::write(path, text).map_err(|e| IoError::file(path, &e))
+    write_file_atomic(path, text.as_bytes())
 }
 
 /// A rotation from three rows, checked within 1e-9 by

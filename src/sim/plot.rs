@@ -8,12 +8,22 @@
 use super::montecarlo::{MonteCarloTable, Rpy};
 use super::verification::VerificationTable;
 use super::SimError;
+use crate::io::{AtomicFile, IoError};
 use crate::sensors::ARCSEC;
 use plotters::coord::Shift;
+use plotters::drawing::DrawingAreaErrorKind;
 use plotters::prelude::*;
 use plotters::style::register_font;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
+
+/// The reason of a file error, without the path (the plot error names the file).
+fn file_reason(e: IoError) -> String {
+    match e {
+        IoError::File { reason, .. } => reason,
+        other => other.to_string(),
+    }
+}
 
 /// The font family every plot uses.
 pub const FONT_FAMILY: &str = "sans-serif";
@@ -95,15 +105,47 @@ const LEGEND_ROW: u32 = 26;
 /// Width (pixels) of one legend entry.
 const LEGEND_ENTRY: u32 = 400;
 
+/// A drawing error as a plain sentence. plotters' own messages carry Rust debug text
+/// (`backend error: Drawing backend error: ImageError(IoError(Os { … }))`): the
+/// operating system's message is taken from it where there is one.
+fn plain<E: std::error::Error + Send + Sync>(e: DrawingAreaErrorKind<E>) -> String {
+    match e {
+        DrawingAreaErrorKind::BackendError(inner) => {
+            let text = inner.to_string();
+            let text = text
+                .strip_prefix("Drawing backend error: ")
+                .unwrap_or(&text);
+            plain_text(text, "the drawing backend failed")
+        }
+        DrawingAreaErrorKind::SharingError => "the drawing area was in use".into(),
+        DrawingAreaErrorKind::LayoutError => "the plot layout does not fit the image".into(),
+    }
+}
+
+/// `text` unless it is Rust debug text: then the `message: "…"` it holds (an operating
+/// system error), or `fallback`.
+fn plain_text(text: &str, fallback: &str) -> String {
+    if let Some(k) = text.find("message: \"") {
+        let rest = &text[k + 10..];
+        if let Some(end) = rest.find('"') {
+            return rest[..end].to_string();
+        }
+    }
+    let debug = text.contains('{') || text.contains('(') || text.contains("::");
+    if debug || text.trim().is_empty() {
+        fallback.to_string()
+    } else {
+        text.to_string()
+    }
+}
+
 fn draw<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     title: &str,
     panels: &[Panel],
 ) -> Result<(), String> {
-    root.fill(&WHITE).map_err(|e| e.to_string())?;
-    let root = root
-        .titled(title, (FONT_FAMILY, 24))
-        .map_err(|e| e.to_string())?;
+    root.fill(&WHITE).map_err(plain)?;
+    let root = root.titled(title, (FONT_FAMILY, 24)).map_err(plain)?;
     // The legend is shared by the panels (they draw the same series) and sits below
     // them, so that it never hides a line.
     let mut entries: Vec<(&str, RGBColor, bool)> = Vec::new();
@@ -135,7 +177,7 @@ fn draw<DB: DrawingBackend>(
             .x_label_area_size(45)
             .y_label_area_size(65)
             .build_cartesian_2d(x0..x1, y0..y1)
-            .map_err(|e| e.to_string())?;
+            .map_err(plain)?;
         let span = (x1 - x0).max(1.0);
         let x_fmt = |x: &f64| format!("{x:.0}");
         chart
@@ -148,7 +190,7 @@ fn draw<DB: DrawingBackend>(
             .axis_desc_style((FONT_FAMILY, 16))
             .light_line_style(RGBColor(235, 235, 235))
             .draw()
-            .map_err(|e| e.to_string())?;
+            .map_err(plain)?;
         for s in &panel.series {
             let pts: Vec<(f64, f64)> = s
                 .points
@@ -161,14 +203,14 @@ fn draw<DB: DrawingBackend>(
             if s.dashed {
                 chart
                     .draw_series(DashedLineSeries::new(pts, 8, 5, style))
-                    .map_err(|e| e.to_string())?;
+                    .map_err(plain)?;
             } else {
                 chart
                     .draw_series(LineSeries::new(pts.clone(), style))
-                    .map_err(|e| e.to_string())?;
+                    .map_err(plain)?;
                 chart
                     .draw_series(pts.iter().map(|&p| Circle::new(p, 3, color.filled())))
-                    .map_err(|e| e.to_string())?;
+                    .map_err(plain)?;
             }
         }
     }
@@ -185,15 +227,15 @@ fn draw<DB: DrawingBackend>(
                         vec![(x + 12 * k, y), (x + 12 * k + 7, y)],
                         st,
                     ))
-                    .map_err(|e| e.to_string())?;
+                    .map_err(plain)?;
             }
         } else {
             legend
                 .draw(&PathElement::new(vec![(x, y), (x + 31, y)], st))
-                .map_err(|e| e.to_string())?;
+                .map_err(plain)?;
             legend
                 .draw(&Circle::new((x + 15, y), 3, color.filled()))
-                .map_err(|e| e.to_string())?;
+                .map_err(plain)?;
         }
         legend
             .draw(&Text::new(
@@ -201,9 +243,9 @@ fn draw<DB: DrawingBackend>(
                 (x + 40, y - 8),
                 (FONT_FAMILY, 15).into_font().color(&BLACK),
             ))
-            .map_err(|e| e.to_string())?;
+            .map_err(plain)?;
     }
-    root.present().map_err(|e| e.to_string())
+    root.present().map_err(plain)
 }
 
 /// Draws the panels into `stem.png` and `stem.svg`.
@@ -225,19 +267,32 @@ fn render(
             return Err(err(stem, "the folder does not exist".into()));
         }
     }
-    // The bitmap backend writes on present(); catch a panic-free failure as an error.
-    draw(
-        BitMapBackend::new(&png, size).into_drawing_area(),
+    // Both files are drawn to temporary files beside their targets and renamed over
+    // them only when both are complete (written completely or not at all).
+    let png_file = AtomicFile::create(&png).map_err(|e| err(&png, file_reason(e)))?;
+    let drawn = draw(
+        BitMapBackend::new(png_file.temp_path(), size).into_drawing_area(),
         title,
         panels,
-    )
-    .map_err(|r| err(&png, r))?;
+    );
+    drawn.map_err(|r| err(&png, r))?;
+    let mut text = String::new();
     draw(
-        SVGBackend::new(&svg, size).into_drawing_area(),
+        SVGBackend::with_string(&mut text, size).into_drawing_area(),
         title,
         panels,
     )
     .map_err(|r| err(&svg, r))?;
+    let mut svg_file = AtomicFile::create(&svg).map_err(|e| err(&svg, file_reason(e)))?;
+    std::io::Write::write_all(&mut svg_file, text.as_bytes())
+        .map_err(|e| err(&svg, e.to_string()))?;
+    let staged_png = png_file.stage().map_err(|e| err(&png, file_reason(e)))?;
+    let staged_svg = svg_file.stage().map_err(|e| err(&svg, file_reason(e)))?;
+    staged_png.commit().map_err(|e| err(&png, file_reason(e)))?;
+    if let Err(e) = staged_svg.commit() {
+        let _ = std::fs::remove_file(&png);
+        return Err(err(&svg, file_reason(e)));
+    }
     Ok(vec![png, svg])
 }
 

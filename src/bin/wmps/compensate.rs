@@ -7,18 +7,23 @@
 //! per reading: `time,status,r11,…,r33` with the compensated `R_HT` (eq. 15, the
 //! paper's heading gauge).
 //!
-//! A row that is not three numbers is an input error (non-zero exit, one line on
-//! stderr naming the line). A row of numbers that cannot be used — NaN or infinite, a
-//! reading outside the inclinometer's ±10°, a time not after the previous one, a gap
-//! of more than 5 s — is a `fault` row with nine empty fields: the monitor's job is to
-//! flag those in a live stream.
+//! The readings are a stream ([`wmps::io::compensate_stream`]): read line by line, each
+//! output row written as soon as its reading is read (stdout buffered, flushed at the
+//! end), in constant memory whatever the length of the file. A row that cannot be used
+//! — a value missing, empty, not a number, NaN or infinite, a reading outside the
+//! inclinometer's ±10°, a row of other than three fields, a time not after the last
+//! accepted one — is a `fault` row with nine empty fields, and the stream goes on; a
+//! time glitch costs one fault row, then the stream resynchronises (the rule is
+//! [`wmps::compensation::Monitor`]'s). When there were faults, one line on stderr says
+//! how many and why the first was. Only a file that cannot be read or a wrong header
+//! ends the command with an error. A closed stdout (`| head`) ends it quietly.
+//! Refused: stdout redirected into the readings file itself (it would read its own
+//! output).
 
 use crate::CompensateArgs;
-use std::io::Write;
-use wmps::compensation::{
-    Compensator, CompensatorOptions, Filter, Monitor, MonitorSettings, Status,
-};
-use wmps::sensors::{TiltReading, ARCSEC};
+use wmps::compensation::{Compensator, CompensatorOptions, Filter, Monitor, MonitorSettings};
+use wmps::io::StreamError;
+use wmps::sensors::ARCSEC;
 
 /// The filter when `--filter` is not given (the help text's default).
 const DEFAULT_FILTER: &str = "median";
@@ -33,66 +38,6 @@ fn arcsec_option(name: &str, v: Option<f64>) -> Result<Option<f64>, String> {
     }
 }
 
-/// One parsed row: the time as written (echoed in the output), and the numbers.
-struct Row {
-    time_text: String,
-    time: f64,
-    reading: TiltReading,
-}
-
-fn parse_readings(text: &str) -> Result<Vec<Row>, String> {
-    let mut lines = text.lines().enumerate();
-    let header = loop {
-        match lines.next() {
-            None => {
-                return Err("readings: empty file, expected the header \"time,alpha,beta\"".into())
-            }
-            Some((_, l)) if l.trim().is_empty() => continue,
-            Some((n, l)) => break (n, l),
-        }
-    };
-    // A byte-order mark (as some spreadsheets write) is not part of the header.
-    let head = header.1.strip_prefix('\u{feff}').unwrap_or(header.1);
-    let fields: Vec<&str> = head.split(',').map(str::trim).collect();
-    if fields != ["time", "alpha", "beta"] {
-        return Err(format!(
-            "readings line {}: header is \"{}\", expected \"time,alpha,beta\"",
-            header.0 + 1,
-            header.1.trim()
-        ));
-    }
-    let mut rows = Vec::new();
-    for (n, line) in lines {
-        if line.trim().is_empty() {
-            continue;
-        }
-        let f: Vec<&str> = line.split(',').map(str::trim).collect();
-        if f.len() != 3 {
-            return Err(format!(
-                "readings line {}: {} fields, expected 3 (time,alpha,beta)",
-                n + 1,
-                f.len()
-            ));
-        }
-        let mut v = [0.0; 3];
-        for (k, name) in ["time", "alpha", "beta"].iter().enumerate() {
-            v[k] = f[k].parse::<f64>().map_err(|_| {
-                format!(
-                    "readings line {}: {name} is not a number (\"{}\")",
-                    n + 1,
-                    f[k]
-                )
-            })?;
-        }
-        rows.push(Row {
-            time_text: f[0].to_string(),
-            time: v[0],
-            reading: TiltReading::new(v[1], v[2]),
-        });
-    }
-    Ok(rows)
-}
-
 /// Runs the subcommand.
 pub fn run(args: &CompensateArgs) -> Result<(), String> {
     let stable = arcsec_option("--stable", args.stable)?;
@@ -105,10 +50,6 @@ pub fn run(args: &CompensateArgs) -> Result<(), String> {
         .map_err(|e| format!("--filter: {e}"))?;
     let cal = wmps::io::read_calibration_file(&args.calibration).map_err(|e| e.to_string())?;
     let reference = wmps::io::read_reference_file(&args.reference).map_err(|e| e.to_string())?;
-    let text = std::fs::read_to_string(&args.readings)
-        .map_err(|e| format!("{}: {e}", args.readings.display()))?;
-    let rows = parse_readings(&text)?;
-
     let compensator = Compensator::new(
         cal.rotation,
         cal.covariance,
@@ -131,46 +72,67 @@ pub fn run(args: &CompensateArgs) -> Result<(), String> {
         if msg.starts_with("thresholds") {
             let th = (stable, limit);
             format!(
-                "--stable/--limit: the stable threshold must be below the limit (given {:?}″ and {:?}″)",
-                th.0.map(|x| x / ARCSEC),
-                th.1.map(|x| x / ARCSEC)
+                "--stable/--limit: the stable threshold must be below the limit (given {} and {})",
+                shown(th.0),
+                shown(th.1)
             )
         } else {
             msg
         }
     })?;
 
+    let file = std::fs::File::open(&args.readings)
+        .map_err(|e| format!("{}: {e}", args.readings.display()))?;
+    refuse_stdout_into(&file, &args.readings)?;
+    let input = std::io::BufReader::with_capacity(1 << 16, file);
     let stdout = std::io::stdout();
-    let mut out = std::io::BufWriter::new(stdout.lock());
-    let w = |e: std::io::Error| format!("stdout: {e}");
-    writeln!(out, "time,status,r11,r12,r13,r21,r22,r23,r31,r32,r33").map_err(w)?;
-    for row in &rows {
-        let u = monitor.update(row.time, &row.reading);
-        match (u.status, u.rotation) {
-            (Status::Fault, _) | (_, None) => {
-                writeln!(out, "{},fault,,,,,,,,,", row.time_text).map_err(w)?;
+    let out = std::io::BufWriter::with_capacity(1 << 16, stdout.lock());
+    match wmps::io::compensate_stream(&mut monitor, input, out) {
+        Ok(summary) => {
+            if summary.faults > 0 {
+                eprintln!(
+                    "wmps: warning: {} of {} readings are faults (first: {})",
+                    summary.faults,
+                    summary.readings,
+                    summary.first_fault.as_deref().unwrap_or("unknown")
+                );
             }
-            (status, Some(r)) => {
-                let m = r.matrix();
-                writeln!(
-                    out,
-                    "{},{},{},{},{},{},{},{},{},{},{}",
-                    row.time_text,
-                    status.name(),
-                    m[(0, 0)],
-                    m[(0, 1)],
-                    m[(0, 2)],
-                    m[(1, 0)],
-                    m[(1, 1)],
-                    m[(1, 2)],
-                    m[(2, 0)],
-                    m[(2, 1)],
-                    m[(2, 2)]
-                )
-                .map_err(w)?;
+            Ok(())
+        }
+        Err(StreamError::Output(e)) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+        Err(StreamError::Output(e)) => Err(format!("stdout: {e}")),
+        Err(e) => Err(e.to_string()),
+    }
+}
+
+/// A threshold for a message: `20″`, or `derived` when not given.
+fn shown(v: Option<f64>) -> String {
+    match v {
+        Some(x) => format!("{}″", x / ARCSEC),
+        None => "derived".into(),
+    }
+}
+
+/// Refuses a stdout that is the readings file itself (`>> readings.csv`): the command
+/// would read its own output without end.
+fn refuse_stdout_into(input: &std::fs::File, path: &std::path::Path) -> Result<(), String> {
+    #[cfg(unix)]
+    {
+        use std::os::fd::AsFd;
+        use std::os::unix::fs::MetadataExt;
+        let out = std::io::stdout();
+        if let Ok(fd) = out.as_fd().try_clone_to_owned() {
+            let out = std::fs::File::from(fd);
+            if let (Ok(a), Ok(b)) = (out.metadata(), input.metadata()) {
+                if a.is_file() && a.dev() == b.dev() && a.ino() == b.ino() {
+                    return Err(format!(
+                        "stdout and --readings {} name the same file",
+                        path.display()
+                    ));
+                }
             }
         }
     }
-    out.flush().map_err(w)?;
+    let _ = (input, path);
     Ok(())
 }

@@ -272,7 +272,7 @@ pub fn run(args: &DemoArgs) -> Result<(), String> {
         );
     }
     let csv = args.out.join("montecarlo.csv");
-    std::fs::write(&csv, table.to_csv()).map_err(|e| format!("{}: {e}", csv.display()))?;
+    wmps::io::write_file_atomic(&csv, table.to_csv().as_bytes()).map_err(|e| e.to_string())?;
     let mplots = plot_montecarlo(&table, &args.out.join("montecarlo")).map_err(err("plot"))?;
 
     outln!("\nWritten:");

@@ -96,8 +96,10 @@ pub fn run(args: &MontecarloArgs) -> Result<(), String> {
     let table = run_mc(&config, &progress).map_err(|e| format!("montecarlo: {e}"))?;
     bar.finish_and_clear();
     let csv_path = args.out.join("montecarlo.csv");
-    std::fs::write(&csv_path, table.to_csv())
-        .map_err(|e| format!("{}: cannot write: {e}", csv_path.display()))?;
+    wmps::io::write_file_atomic(&csv_path, table.to_csv().as_bytes()).map_err(|e| match e {
+        wmps::io::IoError::File { path, reason } => format!("{path}: cannot write: {reason}"),
+        other => other.to_string(),
+    })?;
     let plots = plot_montecarlo(&table, &args.out.join("montecarlo")).map_err(|e| e.to_string())?;
     for r in table.rows.iter().filter(|r| r.failures > 0) {
         eprintln!(

@@ -1,8 +1,11 @@
 //! `wmps simulate --postures N --seed S [--no-mechanical] --out DATASET --truth TRUTH`
 //! (INTERFACE.md): a dataset of the simulated rig (MODEL.md noise) and its truth. The
 //! same seed gives the same files.
+//!
+//! Both files are written or neither (each to a temporary file beside it, synced, then
+//! both renamed; see [`wmps::io::write_files_atomic`]); `--out` and `--truth` naming
+//! the same file (in any spelling) are refused before anything is simulated.
 use crate::SimulateArgs;
-use std::path::Path;
 use wmps::sim::{simulate_seeded, RigConfig};
 
 /// Runs the subcommand.
@@ -13,17 +16,20 @@ pub fn run(args: &SimulateArgs) -> Result<(), String> {
             args.postures
         ));
     }
+    wmps::io::check_distinct(&[("--out", &args.out), ("--truth", &args.truth)])
+        .map_err(|e| e.to_string())?;
     let config = RigConfig::default()
         .with_postures(args.postures)
         .with_mechanical(!args.no_mechanical);
     let sim = simulate_seeded(&config, args.seed).map_err(|e| format!("simulate: {e}"))?;
     let dataset = wmps::io::write_dataset(&sim.dataset);
     let truth = wmps::io::write_truth(&sim.truth.to_io());
-    write(&args.out, &dataset)?;
-    write(&args.truth, &truth)?;
-    Ok(())
-}
-
-fn write(path: &Path, text: &str) -> Result<(), String> {
-    std::fs::write(path, text).map_err(|e| format!("{}: cannot write: {e}", path.display()))
+    wmps::io::write_files_atomic(&[
+        ("--out", &args.out, dataset.as_bytes()),
+        ("--truth", &args.truth, truth.as_bytes()),
+    ])
+    .map_err(|e| match e {
+        wmps::io::IoError::File { path, reason } => format!("{path}: cannot write: {reason}"),
+        other => other.to_string(),
+    })
 }
