@@ -206,16 +206,6 @@ fn bad_input_is_one_line_naming_the_item() {
     let good_csv = format!("time,alpha,beta\n0,{:?},{:?}\n", old.alpha, old.beta);
     let cases: Vec<(String, Vec<&str>, &str)> = vec![
         (
-            format!("{good_csv}0.1,0.0,zero\n"),
-            vec![],
-            "readings line 3: beta is not a number",
-        ),
-        (
-            format!("{good_csv}0.1,0.0\n"),
-            vec![],
-            "readings line 3: 2 fields, expected 3",
-        ),
-        (
             "t,a,b\n0,0,0\n".into(),
             vec![],
             "readings line 1: header is \"t,a,b\"",
@@ -294,4 +284,165 @@ fn bad_input_is_one_line_naming_the_item() {
         assert_eq!(err.lines().count(), 1, "{err}");
         assert!(err.contains(frag), "gave: {err}\nwant: {frag}");
     }
+}
+
+#[test]
+fn bad_rows_are_fault_rows_and_the_stream_goes_on() {
+    let (r_ti, r_ht, old) = setup();
+    let r20 = tilted(&r_ti, &r_ht, 20.0);
+    let (oa, ob) = (format!("{:?}", old.alpha), format!("{:?}", old.beta));
+    let (ta, tb) = (format!("{:?}", r20.alpha), format!("{:?}", r20.beta));
+    let rows: Vec<(String, &str)> = vec![
+        (format!("0.0,{oa},{ob}"), "stable"),
+        (format!("0.1,,{ob}"), "fault"),           // empty field
+        ("0.2,zero,0".to_string(), "fault"),       // text
+        ("0.3,NaN,0".to_string(), "fault"),        // NaN
+        ("0.4,0,inf".to_string(), "fault"),        // infinite
+        ("0.5,0.5,0".to_string(), "fault"),        // 0.5 rad: beyond the ±10° range
+        (format!("0.6,{oa},{ob},1"), "fault"),     // four fields
+        (format!("0.7,{oa}"), "fault"),            // two fields
+        (format!("0.8,{ta},{tb}"), "compensated"), // the stream went on
+        (format!("0.75,{ta},{tb}"), "fault"),      // time backwards
+        (format!("0.9,{oa},{ob}"), "stable"),
+        (format!("1e9,{oa},{ob}"), "stable"), // a forward glitch of the clock…
+        (format!("1.0,{ta},{tb}"), "fault"),  // …one fault row…
+        (format!("1.1,{ta},{tb}"), "compensated"), // …then the old time base again
+        (format!("1.2,{oa},{ob}"), "stable"),
+        (format!("1.3,{ta},{tb}"), "compensated"),
+    ];
+    let mut csv = String::from("time,alpha,beta\n");
+    for (r, _) in &rows {
+        csv.push_str(r);
+        csv.push('\n');
+    }
+    let f = Files::new("faults");
+    let (cal, reference, readings) = inputs(&f, &csv);
+    let (code, out, err) = run(&[
+        "compensate",
+        "--calibration",
+        &cal,
+        "--reference",
+        &reference,
+        "--readings",
+        &readings,
+        "--filter",
+        "none",
+        "--stable",
+        "10",
+        "--limit",
+        "100",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let lines: Vec<&str> = out.lines().skip(1).collect();
+    assert_eq!(lines.len(), rows.len());
+    for ((input, want), line) in rows.iter().zip(&lines) {
+        let fields: Vec<&str> = line.split(',').collect();
+        assert_eq!(fields.len(), 11, "{line}");
+        assert_eq!(fields[0], input.split(',').next().unwrap(), "{line}");
+        assert_eq!(fields[1], *want, "input {input}: {line}");
+        if *want == "fault" {
+            assert!(fields[2..].iter().all(|x| x.is_empty()), "{line}");
+        } else {
+            assert!(
+                fields[2..].iter().all(|x| x.parse::<f64>().is_ok()),
+                "{line}"
+            );
+        }
+    }
+    // One line on stderr: how many faults and the first one's reason.
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(
+        err.contains("9 of 16 readings are faults")
+            && err.contains("readings line 3: alpha is empty"),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_forward_time_glitch_costs_one_fault_row_with_the_default_filter() {
+    let (r_ti, r_ht, old) = setup();
+    let r60 = tilted(&r_ti, &r_ht, 60.0);
+    let mut csv = String::from("time,alpha,beta\n");
+    for k in 0..60 {
+        let r = if k < 30 { old } else { r60 };
+        let t = if k == 20 {
+            "86400000".to_string()
+        } else {
+            format!("{}", k as f64 * 0.1)
+        };
+        csv.push_str(&format!("{t},{:?},{:?}\n", r.alpha, r.beta));
+    }
+    let f = Files::new("glitch");
+    let (cal, reference, readings) = inputs(&f, &csv);
+    let (code, out, err) = run(&[
+        "compensate",
+        "--calibration",
+        &cal,
+        "--reference",
+        &reference,
+        "--readings",
+        &readings,
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let status: Vec<&str> = out
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(1).unwrap())
+        .collect();
+    assert_eq!(status.len(), 60);
+    let faults: Vec<usize> = (0..60).filter(|&k| status[k] == "fault").collect();
+    assert_eq!(faults, [21], "{status:?}");
+    assert!(status[..30].iter().all(|s| *s == "stable" || *s == "fault"));
+    // The tilt is seen once the median has three tilted samples, as without a glitch.
+    assert_eq!(status[31], "stable");
+    assert!(
+        status[32..].iter().all(|s| *s == "compensated"),
+        "{status:?}"
+    );
+}
+
+#[test]
+fn a_closed_stdout_is_not_a_panic() {
+    use std::io::Read;
+    use std::process::Stdio;
+    let (_, _, old) = setup();
+    let mut csv = String::from("time,alpha,beta\n");
+    for k in 0..200_000 {
+        csv.push_str(&format!(
+            "{},{:?},{:?}\n",
+            k as f64 * 0.1,
+            old.alpha,
+            old.beta
+        ));
+    }
+    let f = Files::new("pipe");
+    let (cal, reference, readings) = inputs(&f, &csv);
+    let mut child = Command::new(env!("CARGO_BIN_EXE_wmps"))
+        .args([
+            "compensate",
+            "--calibration",
+            &cal,
+            "--reference",
+            &reference,
+            "--readings",
+            &readings,
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut head = [0u8; 100];
+    child.stdout.take().unwrap().read_exact(&mut head).unwrap();
+    // stdout is closed here (like `| head -c 100`).
+    let st = child.wait().unwrap();
+    let mut err = String::new();
+    child
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut err)
+        .unwrap();
+    assert_ne!(st.code(), Some(101), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(head.starts_with(b"time,status,"));
 }

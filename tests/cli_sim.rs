@@ -217,3 +217,137 @@ fn simulated_dataset_calibrates_near_its_truth() {
     // About 0.7″ and 30″ 1σ (the Monte Carlo at N = 12): 6σ bounds.
     assert!(dr < 5.0 && dp < 5.0 && dy < 200.0, "{dr}″ {dp}″ {dy}″");
 }
+
+fn names(d: &std::path::Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(d)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn simulate_writes_both_files_or_neither() {
+    let d = tmp("simulate-atomic");
+    // The truth cannot be written (its folder is missing): no dataset is left either.
+    let st = wmps()
+        .args(["simulate", "--postures", "4", "--seed", "3", "--out"])
+        .arg(d.join("data.json"))
+        .arg("--truth")
+        .arg(d.join("missing/truth.json"))
+        .output()
+        .unwrap();
+    assert!(!st.status.success());
+    assert_ne!(st.status.code(), Some(101));
+    let err = String::from_utf8_lossy(&st.stderr);
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    assert!(err.contains("truth.json"), "{err}");
+    assert!(names(&d).is_empty(), "left behind: {:?}", names(&d));
+    // An old dataset is not touched by a failed run.
+    std::fs::write(d.join("data.json"), "old").unwrap();
+    let st = wmps()
+        .args(["simulate", "--postures", "4", "--seed", "3", "--out"])
+        .arg(d.join("data.json"))
+        .arg("--truth")
+        .arg(d.join("missing/truth.json"))
+        .output()
+        .unwrap();
+    assert!(!st.status.success());
+    assert_eq!(std::fs::read_to_string(d.join("data.json")).unwrap(), "old");
+    assert_eq!(names(&d), ["data.json"]);
+
+    // --out and --truth naming one file, in two spellings: refused, naming both.
+    std::fs::create_dir_all(d.join("sub")).unwrap();
+    for (out, truth) in [
+        (d.join("x.json"), d.join("x.json")),
+        (d.join("x.json"), d.join("sub/../x.json")),
+        (d.join("data.json"), d.join("./data.json")),
+    ] {
+        let st = wmps()
+            .args(["simulate", "--postures", "4", "--seed", "3", "--out"])
+            .arg(&out)
+            .arg("--truth")
+            .arg(&truth)
+            .output()
+            .unwrap();
+        assert!(!st.status.success());
+        assert_ne!(st.status.code(), Some(101));
+        let err = String::from_utf8_lossy(&st.stderr);
+        assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+        assert!(
+            err.contains("--out") && err.contains("--truth") && err.contains("name the same file"),
+            "{err}"
+        );
+    }
+    assert_eq!(names(&d), ["data.json", "sub"]);
+    assert_eq!(std::fs::read_to_string(d.join("data.json")).unwrap(), "old");
+
+    // A good run replaces both, and leaves no temporary file.
+    let st = wmps()
+        .args(["simulate", "--postures", "4", "--seed", "3", "--out"])
+        .arg(d.join("data.json"))
+        .arg("--truth")
+        .arg(d.join("truth.json"))
+        .output()
+        .unwrap();
+    assert!(
+        st.status.success(),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
+    assert_eq!(names(&d), ["data.json", "sub", "truth.json"]);
+    wmps::io::read_dataset_file(&d.join("data.json")).unwrap();
+    wmps::io::read_truth_file(&d.join("truth.json")).unwrap();
+}
+
+#[test]
+fn plot_errors_are_one_plain_line() {
+    let d = tmp("montecarlo-plot-err");
+    // The plot's target is a folder: the rename over it fails.
+    std::fs::create_dir_all(d.join("montecarlo.png")).unwrap();
+    let st = wmps()
+        .args([
+            "montecarlo",
+            "--trials",
+            "2",
+            "--postures",
+            "4",
+            "--quiet",
+            "--out",
+        ])
+        .arg(&d)
+        .output()
+        .unwrap();
+    assert!(!st.status.success());
+    assert_ne!(st.status.code(), Some(101));
+    let err = String::from_utf8_lossy(&st.stderr);
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    assert!(err.contains("montecarlo.png"), "{err}");
+    for debug in ["Os {", "Some(", "Error(", "kind:"] {
+        assert!(!err.contains(debug), "{err}");
+    }
+    // The table was written; no temporary file is left.
+    assert_eq!(names(&d), ["montecarlo.csv", "montecarlo.png"]);
+    // --out is a file.
+    let file = d.join("montecarlo.csv");
+    let st = wmps()
+        .args([
+            "montecarlo",
+            "--trials",
+            "2",
+            "--postures",
+            "4",
+            "--quiet",
+            "--out",
+        ])
+        .arg(&file)
+        .output()
+        .unwrap();
+    assert!(!st.status.success());
+    let err = String::from_utf8_lossy(&st.stderr);
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    for debug in ["Os {", "Some(", "Error("] {
+        assert!(!err.contains(debug), "{err}");
+    }
+}

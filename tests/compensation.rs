@@ -776,3 +776,246 @@ fn tilt_uncertainty_matches_monte_carlo() {
     );
     assert!(p < 0.5 * ARCSEC && p > 0.05 * ARCSEC, "{}", p / ARCSEC);
 }
+
+/// Runs `stream` through a fresh monitor with `filter`.
+fn run_monitor(
+    r_ti: Rotation<T, I>,
+    r_ht: Rotation<H, T>,
+    filter: Filter,
+    stream: &[(f64, TiltReading)],
+) -> Vec<Update> {
+    let settings = MonitorSettings {
+        filter,
+        ..Default::default()
+    };
+    let mut m = Monitor::new(compensator(r_ti, r_ht, HeadingGauge::SameHeading), settings).unwrap();
+    stream.iter().map(|(t, r)| m.update(*t, r)).collect()
+}
+
+#[test]
+fn a_forward_time_glitch_is_one_fault_then_the_stream_resynchronises() {
+    let r_ti: Rotation<T, I> = Rotation::from_euler_zyx(0.001, 0.002, 0.3);
+    let r_ht: Rotation<H, T> = Rotation::from_euler_zyx(0.002, -0.001, 1.0);
+    let good = stream(&r_ti, &r_ht, 80, 11);
+    for filter in [
+        Filter::None,
+        Filter::default(),
+        Filter::Median { window: 5 },
+    ] {
+        // Reading 30's time jumps a day ahead, then the clock is right again.
+        let mut dirty = good.clone();
+        dirty[30].0 = 86_400.0;
+        let d = run_monitor(r_ti, r_ht, filter, &dirty);
+        let faults: Vec<usize> = (0..d.len())
+            .filter(|&k| d[k].status == Status::Fault)
+            .collect();
+        assert_eq!(faults, [31], "{filter:?}");
+        assert!(matches!(d[31].fault, Some(Fault::TimeGlitch { .. })));
+        assert!(d[30].filter_restarted);
+        // From reading 32 on, exactly as if readings 30 and 31 had not come: the filter
+        // state before the jump was restored.
+        let mut clean = good.clone();
+        clean.drain(30..32);
+        let c = run_monitor(r_ti, r_ht, filter, &clean);
+        assert_eq!(&d[32..], &c[30..], "{filter:?}");
+        assert_eq!(&d[..30], &c[..30]);
+    }
+    // A real interruption (the clock goes on from the jump) keeps the new time base.
+    let mut resumed = good.clone();
+    for (t, _) in resumed.iter_mut().skip(30) {
+        *t += 600.0;
+    }
+    let u = run_monitor(r_ti, r_ht, Filter::default(), &resumed);
+    assert!(u.iter().all(|u| u.status != Status::Fault));
+    assert!(u[30].filter_restarted && !u[31].filter_restarted);
+}
+
+#[test]
+fn a_clock_set_back_is_one_fault_then_the_new_time_base() {
+    let r_ti: Rotation<T, I> = Rotation::from_euler_zyx(0.001, 0.002, 0.3);
+    let r_ht: Rotation<H, T> = Rotation::from_euler_zyx(0.002, -0.001, 1.0);
+    let mut s = stream(&r_ti, &r_ht, 60, 12);
+    for (k, (t, _)) in s.iter_mut().enumerate() {
+        // 1000 s on, then the device restarts its clock at 0.
+        *t = if k < 30 {
+            1000.0 + 0.1 * k as f64
+        } else {
+            0.1 * (k - 30) as f64
+        };
+    }
+    let u = run_monitor(r_ti, r_ht, Filter::default(), &s);
+    let faults: Vec<usize> = (0..u.len())
+        .filter(|&k| u[k].status == Status::Fault)
+        .collect();
+    assert_eq!(faults, [30]);
+    assert!(u[31].filter_restarted);
+    // A single early reading (jitter) is one fault; the stream goes on.
+    let mut j = stream(&r_ti, &r_ht, 40, 13);
+    j[20].0 = j[19].0 - 0.05;
+    let u = run_monitor(r_ti, r_ht, Filter::default(), &j);
+    let faults: Vec<usize> = (0..u.len())
+        .filter(|&k| u[k].status == Status::Fault)
+        .collect();
+    assert_eq!(faults, [20]);
+    assert!(u.iter().all(|u| !u.filter_restarted));
+}
+
+/// A readings CSV generated as it is read (never held whole), one line per
+/// `fill_buf`, counting the lines handed out.
+struct Generated {
+    produced: std::rc::Rc<std::cell::Cell<u64>>,
+    rows: u64,
+    line: Vec<u8>,
+    pos: usize,
+    reading: TiltReading,
+}
+
+impl std::io::Read for Generated {
+    fn read(&mut self, out: &mut [u8]) -> std::io::Result<usize> {
+        use std::io::BufRead;
+        let n = {
+            let b = self.fill_buf()?;
+            let n = b.len().min(out.len());
+            out[..n].copy_from_slice(&b[..n]);
+            n
+        };
+        self.consume(n);
+        Ok(n)
+    }
+}
+
+impl std::io::BufRead for Generated {
+    fn fill_buf(&mut self) -> std::io::Result<&[u8]> {
+        if self.pos == self.line.len() {
+            let k = self.produced.get();
+            if k > self.rows {
+                return Ok(&[]);
+            }
+            self.line = if k == 0 {
+                b"time,alpha,beta\n".to_vec()
+            } else {
+                format!(
+                    "{},{:?},{:?}\n",
+                    0.1 * k as f64,
+                    self.reading.alpha,
+                    self.reading.beta
+                )
+                .into_bytes()
+            };
+            self.pos = 0;
+            self.produced.set(k + 1);
+        }
+        Ok(&self.line[self.pos..])
+    }
+    fn consume(&mut self, n: usize) {
+        self.pos += n;
+    }
+}
+
+/// Counts the output rows, and the largest number of input lines read ahead of them.
+struct Rows {
+    produced: std::rc::Rc<std::cell::Cell<u64>>,
+    rows: u64,
+    ahead: u64,
+    statuses: std::collections::BTreeMap<String, u64>,
+    current: Vec<u8>,
+}
+
+impl std::io::Write for Rows {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        for &b in buf {
+            if b == b'\n' {
+                self.rows += 1;
+                self.ahead = self.ahead.max(self.produced.get() - self.rows);
+                let line = String::from_utf8_lossy(&self.current).into_owned();
+                let status = line.split(',').nth(1).unwrap_or("").to_string();
+                *self.statuses.entry(status).or_default() += 1;
+                self.current.clear();
+            } else {
+                self.current.push(b);
+            }
+        }
+        Ok(buf.len())
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+#[test]
+fn compensate_stream_writes_each_row_before_reading_the_next() {
+    let r_ti: Rotation<T, I> = Rotation::from_euler_zyx(0.001, 0.002, 0.3);
+    let r_ht: Rotation<H, T> = Rotation::from_euler_zyx(0.002, -0.001, 1.0);
+    let produced = std::rc::Rc::new(std::cell::Cell::new(0));
+    let n = 200_000;
+    let input = Generated {
+        produced: produced.clone(),
+        rows: n,
+        line: Vec::new(),
+        pos: 0,
+        reading: tilted_reading(&r_ti, &r_ht, 40.0),
+    };
+    let mut out = Rows {
+        produced: produced.clone(),
+        rows: 0,
+        ahead: 0,
+        statuses: Default::default(),
+        current: Vec::new(),
+    };
+    let mut m = Monitor::new(
+        compensator(r_ti, r_ht, HeadingGauge::SameHeading),
+        MonitorSettings::default(),
+    )
+    .unwrap();
+    let s = wmps::io::compensate_stream(&mut m, input, &mut out).unwrap();
+    assert_eq!((s.readings, s.faults), (n, 0));
+    assert_eq!(out.rows, n + 1);
+    // Row k is out before line k + 2 is read: nothing is held back.
+    assert_eq!(out.ahead, 0);
+    assert_eq!(out.statuses.get("compensated"), Some(&n));
+    assert_eq!(out.statuses.get("status"), Some(&1)); // the header
+}
+
+#[test]
+fn compensate_stream_refuses_only_a_wrong_header() {
+    let r_ti: Rotation<T, I> = Rotation::identity();
+    let r_ht: Rotation<H, T> = Rotation::identity();
+    let mut m = Monitor::new(
+        compensator(r_ti, r_ht, HeadingGauge::SameHeading),
+        MonitorSettings::default(),
+    )
+    .unwrap();
+    for (input, want) in [
+        ("", "readings: empty file"),
+        ("\n\n", "readings: empty file"),
+        ("t,a,b\n0,0,0\n", "readings line 1: header is \"t,a,b\""),
+        (
+            "\ntime,alpha\n",
+            "readings line 2: header is \"time,alpha\"",
+        ),
+    ] {
+        let mut out = Vec::new();
+        let e = wmps::io::compensate_stream(&mut m, input.as_bytes(), &mut out).unwrap_err();
+        assert!(e.to_string().starts_with(want), "{e}");
+        assert!(out.is_empty());
+    }
+    // A byte-order mark, blank lines, a line far too long and bytes that are not UTF-8.
+    let long = "1".repeat(10_000);
+    let mut input = b"\xef\xbb\xbftime,alpha,beta\n0,0,0\n\n".to_vec();
+    input.extend_from_slice(format!("{long},0,0\n").as_bytes());
+    input.extend_from_slice(b"0.2,\xff,0\n0.3,0,0");
+    let mut out = Vec::new();
+    let s = wmps::io::compensate_stream(&mut m, &input[..], &mut out).unwrap();
+    let text = String::from_utf8(out).unwrap();
+    let status: Vec<&str> = text
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(1).unwrap())
+        .collect();
+    assert_eq!(status, ["stable", "fault", "fault", "stable"]);
+    assert_eq!((s.readings, s.faults), (4, 2));
+    assert!(s
+        .first_fault
+        .unwrap()
+        .starts_with("readings line 4: line longer than"));
+}

@@ -452,3 +452,175 @@ fn calibration_output_from_a_report_and_poses() {
     assert_eq!(back.rotation, rotation);
     assert_eq!(back.covariance, Some(covariance));
 }
+
+/// The example dataset with the first `"offset"` of plane `plane` (0-based) repeated
+/// with another value.
+fn with_repeated_offset(plane: usize) -> String {
+    let t = text("rig-8-postures.json");
+    let mut at = 0;
+    for _ in 0..=plane {
+        at += t[at..].find("\"offset\"").unwrap() + 1;
+    }
+    let at = at - 1;
+    format!("{}\"offset\": 13.5, {}", &t[..at], &t[at..])
+}
+
+#[test]
+fn repeated_keys_are_refused_naming_the_object_and_key() {
+    // A plane with "offset" twice: serde_json alone would keep the last value.
+    let e = read_dataset(&with_repeated_offset(1))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.starts_with("transmitter, plane 2: key \"offset\" appears twice (line "),
+        "{e}"
+    );
+    let e = read_dataset(&with_repeated_offset(0))
+        .unwrap_err()
+        .to_string();
+    assert!(e.starts_with("transmitter, plane 1: key \"offset\""), "{e}");
+    // Deeper, and at the top level.
+    let t = text("rig-8-postures.json");
+    let k = t.find("\"target\": \"P03\"").unwrap();
+    let obs = format!("{}\"target\": \"P04\", {}", &t[..k], &t[k..]);
+    let e = read_dataset(&obs).unwrap_err().to_string();
+    assert!(
+        e.starts_with("posture 1, observation 3: key \"target\" appears twice"),
+        "{e}"
+    );
+    let top = t.replacen('{', "{ \"postures\": [], ", 1);
+    let e = read_dataset(&top).unwrap_err().to_string();
+    assert!(
+        e.starts_with("dataset: key \"postures\" appears twice"),
+        "{e}"
+    );
+    // The same key in two different objects is fine (every plane has an "offset").
+    assert!(read_dataset(&t).is_ok());
+
+    // The truth, the calibration output and the reference state.
+    let truth = text("rig-8-postures.truth.json");
+    let k = truth.find("\"translation\"").unwrap();
+    let bad = format!("{}\"translation\": [0, 0, 0], {}", &truth[..k], &truth[k..]);
+    let e = read_truth(&bad).unwrap_err().to_string();
+    assert!(
+        e.starts_with("truth posture 1: key \"translation\" appears twice"),
+        "{e}"
+    );
+    let cal =
+        "{ \"rotation\": [[1,0,0],[0,1,0],[0,0,1]], \"rotation\": [[0,1,0],[1,0,0],[0,0,1]] }";
+    let e = read_calibration(cal).unwrap_err().to_string();
+    assert!(
+        e.starts_with("calibration: key \"rotation\" appears twice"),
+        "{e}"
+    );
+    let reference = "{ \"rotation\": [[1,0,0],[0,1,0],[0,0,1]], \"inclinometer\": [0, 0], \"inclinometer\": [0.001, 0] }";
+    let e = read_reference(reference).unwrap_err().to_string();
+    assert!(
+        e.starts_with("reference: key \"inclinometer\" appears twice"),
+        "{e}"
+    );
+    // The versioned persistence files of the compensation layer.
+    let r = ReferenceState {
+        rotation: Rotation::<H, T>::rz(0.3),
+        reading: TiltReading::new(1e-4, -2e-4),
+        translation: None,
+    };
+    let json = r.to_json();
+    assert_eq!(ReferenceState::from_json(&json).unwrap(), r);
+    let bad = json.replacen("\"kind\"", "\"version\": 1, \"kind\"", 1);
+    let e = ReferenceState::from_json(&bad).unwrap_err().to_string();
+    assert!(
+        e.starts_with("reference file: top level: key \"version\" appears twice"),
+        "{e}"
+    );
+    let cal = wmps::compensation::StoredCalibration {
+        rotation: Rotation::<T, I>::rx(0.001),
+        covariance: None,
+        metadata: [("a".to_string(), "1".to_string())].into_iter().collect(),
+    };
+    let json = cal.to_json();
+    let bad = json.replacen("\"a\": \"1\"", "\"a\": \"1\", \"a\": \"2\"", 1);
+    assert_ne!(bad, json);
+    let e = wmps::compensation::StoredCalibration::from_json(&bad)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.starts_with("calibration file: metadata: key \"a\" appears twice"),
+        "{e}"
+    );
+}
+
+/// A fresh empty folder.
+fn folder(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("wmps-io-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn entries(d: &std::path::Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(d)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn files_are_written_completely_or_not_at_all() {
+    use std::io::Write;
+    use wmps::io::{write_dataset_file, write_file_atomic, write_files_atomic, AtomicFile};
+    let d = folder("atomic");
+    let dataset = read_dataset(&text("rig-8-postures.json")).unwrap();
+    // An old file is replaced only by the complete new one.
+    let target = d.join("data.json");
+    std::fs::write(&target, "old").unwrap();
+    let mut f = AtomicFile::create(&target).unwrap();
+    f.write_all(b"half of the new").unwrap();
+    assert_eq!(std::fs::read_to_string(&target).unwrap(), "old");
+    assert_eq!(
+        entries(&d).len(),
+        2,
+        "the temporary file is beside the target"
+    );
+    drop(f); // an error before the commit: the temporary file goes, the old file stays
+    assert_eq!(entries(&d), ["data.json"]);
+    assert_eq!(std::fs::read_to_string(&target).unwrap(), "old");
+    write_dataset_file(&dataset, &target).unwrap();
+    assert_eq!(read_dataset_file(&target).unwrap(), dataset);
+    assert_eq!(entries(&d), ["data.json"]);
+
+    // A folder that does not exist: an error naming the file, nothing left.
+    let e = write_file_atomic(&d.join("no/such/x.json"), b"x").unwrap_err();
+    assert!(matches!(e, IoError::File { .. }));
+    assert!(
+        e.to_string().contains("x.json") && !e.to_string().contains("Os {"),
+        "{e}"
+    );
+
+    // Two files all or none: the second cannot be written, so the first is not either.
+    let a = d.join("a.json");
+    let e = write_files_atomic(&[
+        ("--out", &a, b"A"),
+        ("--truth", &d.join("missing/b.json"), b"B"),
+    ])
+    .unwrap_err();
+    assert!(e.to_string().contains("b.json"), "{e}");
+    assert!(!a.exists());
+    // The same file in another spelling is refused before anything is written.
+    let other = d.join("sub/../a.json");
+    std::fs::create_dir_all(d.join("sub")).unwrap();
+    let e = write_files_atomic(&[("--out", &a, b"A"), ("--truth", &other, b"B")]).unwrap_err();
+    assert!(matches!(e, IoError::SameFile { .. }));
+    assert!(
+        e.to_string().contains("--out") && e.to_string().contains("--truth"),
+        "{e}"
+    );
+    assert!(!a.exists());
+    write_files_atomic(&[("--out", &a, b"A"), ("--truth", &d.join("b.json"), b"B")]).unwrap();
+    assert_eq!(entries(&d), ["a.json", "b.json", "data.json", "sub"]);
+    assert!(wmps::io::same_file(&a, &other));
+    assert!(!wmps::io::same_file(&a, &d.join("b.json")));
+    let _ = std::fs::remove_dir_all(&d);
+}

@@ -26,9 +26,9 @@ pub enum CompensationError {
         reason: String,
     },
     /// No transmitter with this id in the [`Network`](super::Network).
-    #[error("network: no transmitter {id}")]
+    #[error("network: no transmitter \"{id}\"")]
     UnknownTransmitter {
-        /// The id asked for (its `Debug` form).
+        /// The id asked for.
         id: String,
     },
 }

@@ -4,7 +4,7 @@ use super::{CompensationError, Monitor, Update};
 use crate::sensors::TiltReading;
 use std::borrow::Borrow;
 use std::collections::BTreeMap;
-use std::fmt::Debug;
+use std::fmt::Display;
 
 /// A measurement network: one [`Monitor`] (with its [`Compensator`](super::Compensator))
 /// per transmitter, keyed by an id (`String` by default), iterated in id order.
@@ -85,7 +85,7 @@ impl<K: Ord> Network<K> {
     ///
     /// # Errors
     /// [`CompensationError::UnknownTransmitter`] when there is no such id.
-    pub fn update<Q: Ord + Debug + ?Sized>(
+    pub fn update<Q: Ord + Display + ?Sized>(
         &mut self,
         id: &Q,
         time: f64,
@@ -96,9 +96,7 @@ impl<K: Ord> Network<K> {
     {
         match self.monitors.get_mut(id) {
             Some(m) => Ok(m.update(time, reading)),
-            None => Err(CompensationError::UnknownTransmitter {
-                id: format!("{id:?}"),
-            }),
+            None => Err(CompensationError::UnknownTransmitter { id: id.to_string() }),
         }
     }
 }

@@ -76,7 +76,7 @@ fn header(kind: &'static str, expected: &'static str, text: &str) -> Result<Valu
         crate::io::json::ParseError::Repeated(r) => PersistError::Invalid {
             kind,
             item: if r.path.is_empty() {
-                "file".into()
+                "top level".into()
             } else {
                 r.path
             },

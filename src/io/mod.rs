@@ -1,5 +1,6 @@
 //! The file formats of INTERFACE.md: the calibration dataset, the simulation truth, the
-//! output of `wmps calibrate` and the reference state of `wmps compensate`.
+//! output of `wmps calibrate`, the reference state and the readings stream of
+//! `wmps compensate` — and the writing of files (completely or not at all).
 //!
 //! Each format has serde types of its own, private to this module (or plain output
 //! structs), converted at the boundary to and from the core types
@@ -14,6 +15,26 @@
 //! `transmitter plane 2: normal has length 1.100000000000, not 1 within 1e-9`. Indices
 //! in messages are **1-based**: posture 1 is the first posture in the file. JSON syntax
 //! errors carry the line and column.
+//!
+//! A key that appears twice in one object is refused, naming the object and the key
+//! (`transmitter, plane 2: key "offset" appears twice (line 24, column 13)`): serde_json
+//! alone keeps the last value without a word, and a merge or an edit gone wrong would
+//! then read as a plausible file with a wrong number in it. This holds for every reader
+//! here and for the persistence files of [`compensation`](crate::compensation).
+//!
+//! # Files written completely or not at all
+//! Every file the crate writes ([`write_dataset_file`], [`write_truth_file`], the plots
+//! of [`sim::plot`](crate::sim::plot), and the `wmps` command's outputs) goes through
+//! [`AtomicFile`]: a temporary file beside the target, flushed and synced, then renamed
+//! over it; on an error the temporary file is removed and the target is untouched.
+//! Files that belong together are written all or none ([`write_files_atomic`]), and
+//! output paths that name the same file in another spelling are refused
+//! ([`check_distinct`]).
+//!
+//! # Streams
+//! The readings of `wmps compensate` are read as a stream ([`compensate_stream`]): one
+//! line at a time, each output row written as its reading is read, bounded memory; a
+//! row that cannot be used is a `fault` row and the stream goes on.
 //!
 //! # Exactness
 //! Numbers are written by serde_json in the shortest form that reads back to the same

@@ -27,8 +27,9 @@ pub enum SimError {
         /// The frames layer's reason.
         source: FrameError,
     },
-    /// A sensor model refused an input (e.g. a fan that cannot reach a target).
-    #[error("{item}: {source}")]
+    /// A sensor model refused an input (e.g. a fan that cannot reach a target). The
+    /// message numbers fans from 1.
+    #[error("{item}: {}", sensor_message(.source))]
     Sensor {
         /// What was being simulated (e.g. `"posture 3, target P07"`).
         item: String,
@@ -43,8 +44,8 @@ pub enum SimError {
         /// The calibration's reason.
         source: CalibrationError,
     },
-    /// Resection of a simulated posture failed.
-    #[error("{item}: {source}")]
+    /// Resection of a simulated posture failed. The message numbers fans from 1.
+    #[error("{item}: {}", resection_message(.source))]
     Resection {
         /// The posture (e.g. `"verification posture 3"`, counted from 1).
         item: String,
@@ -67,6 +68,42 @@ pub enum SimError {
         /// Why.
         reason: String,
     },
+}
+
+/// A sensor error's message with fans numbered from 1 (the sensor layer's fields are
+/// 0-based indices).
+pub(crate) fn sensor_message(e: &SensorError) -> String {
+    match e {
+        SensorError::InvalidPlane { fan, reason } => format!("fan plane {}: {reason}", fan + 1),
+        SensorError::Unreachable {
+            fan,
+            x,
+            y,
+            z,
+            reason,
+        } => format!(
+            "fan {}: never reaches point ({x:.4}, {y:.4}, {z:.4}) m in T ({reason})",
+            fan + 1
+        ),
+        SensorError::NoSuchFan { fan, count } => {
+            format!("fan {}: the transmitter has only {count} fans", fan + 1)
+        }
+        other => other.to_string(),
+    }
+}
+
+/// A resection error's message with fans numbered from 1.
+fn resection_message(e: &ResectionError) -> String {
+    match e {
+        ResectionError::AngleOutOfRange { id, fan, angle } => format!(
+            "resection: target {id}, fan {}: scan angle {angle} rad is outside [0, 2π)",
+            fan + 1
+        ),
+        ResectionError::Unreachable { id, source } => {
+            format!("resection: target {id}: {}", sensor_message(source))
+        }
+        other => other.to_string(),
+    }
 }
 
 impl SimError {

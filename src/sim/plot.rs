@@ -264,7 +264,12 @@ fn render(
     };
     if let Some(dir) = stem.parent() {
         if !dir.as_os_str().is_empty() && !dir.is_dir() {
-            return Err(err(stem, "the folder does not exist".into()));
+            let why = if dir.exists() {
+                "the folder is a file"
+            } else {
+                "the folder does not exist"
+            };
+            return Err(err(stem, why.into()));
         }
     }
     // Both files are drawn to temporary files beside their targets and renamed over
@@ -554,5 +559,29 @@ mod tests {
             plot_montecarlo(&table, &dir.join("missing/montecarlo")),
             Err(SimError::Plot { .. })
         ));
+        // The folder is a file; the target is a folder: one plain line each, and no
+        // temporary file left behind.
+        let file = dir.join("a-file");
+        std::fs::write(&file, "x").unwrap();
+        let e = plot_montecarlo(&table, &file.join("montecarlo"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.ends_with("the folder is a file"), "{e}");
+        std::fs::create_dir_all(dir.join("busy.png")).unwrap();
+        let e = plot_montecarlo(&table, &dir.join("busy"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("plot ") && e.contains("busy.png"), "{e}");
+        for debug in ["Os {", "Some(", "Error(", "kind:"] {
+            assert!(!e.contains(debug), "{e}");
+        }
+        assert!(!dir.join("busy.svg").exists());
+        let left: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap()
+            .filter_map(|e| e.ok())
+            .filter(|e| e.file_name().to_string_lossy().contains(".tmp"))
+            .collect();
+        assert!(left.is_empty(), "{left:?}");
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }
