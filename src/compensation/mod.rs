@@ -20,6 +20,9 @@
 //! [`Status::Compensated`], [`Status::Recalibrate`] (beyond the tilt the calibration's
 //! uncertainty allows) or [`Status::Fault`] (a reading or time that cannot be used,
 //! which never corrupts the state), after a [`Filter`] that a spike does not drag. A
+//! glitch of the clock (a time out of order, or a jump far ahead and back) costs one
+//! fault, then the monitor resynchronises (the rule is in [`Monitor`]'s doc);
+//! [`crate::io::compensate_stream`] runs a monitor over a CSV stream. A
 //! [`Network`] holds one monitor per transmitter. [`StoredCalibration`] and
 //! [`ReferenceState`] save to and load from versioned JSON.
 //!

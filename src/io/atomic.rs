@@ -51,9 +51,11 @@ fn sync_parent(path: &Path) {
     }
 }
 
-/// A file being written in place of its target (see the [module](self) doc): written
-/// through [`Write`] (buffered), made visible by [`commit`](Self::commit), removed if
-/// dropped before.
+/// A file being written in place of its target: a temporary file beside it (named
+/// `.NAME.PID-K.tmp.EXT`), written through [`Write`] (buffered), synced and renamed over
+/// the target by [`commit`](Self::commit), removed if dropped before (see
+/// [`crate::io`], "Files written completely or not at all"). A process killed with
+/// `SIGKILL` cannot remove its temporary file, but never leaves a partial target.
 ///
 /// ```
 /// use std::io::Write;
