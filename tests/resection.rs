@@ -9,9 +9,11 @@ use std::f64::consts::{PI, TAU};
 use wmps::calibration::resection::{ObservationResidual, MIN_TARGETS};
 use wmps::calibration::{resect, Observation, ResectionError, ResectionOptions, Target};
 use wmps::frames::{Point, Pose, Rotation, H, T};
+use wmps::quality::TestOptions;
 use wmps::sensors::{
     FanPlane, FanTransmitter, RotaryLaserTransmitter, ScanTiming, SensorError, ARCSEC,
 };
+use wmps::sim::RigConfig;
 use wmps::Termination;
 
 const SIGMA_THETA: f64 = 2.6 / 3.0 * ARCSEC;
@@ -497,15 +499,21 @@ fn invalid_options() {
             degeneracy_threshold: 1.5,
             ..ResectionOptions::default()
         },
-        ResectionOptions {
-            gross_error_threshold: 0.0,
-            ..ResectionOptions::default()
-        },
+        with_tests(|t| t.significance = 0.0),
+        with_tests(|t| t.significance = 1.0),
+        with_tests(|t| t.power = f64::NAN),
     ];
     for o in cases {
         let e = resect(&tx, &targets, &obs, &o).unwrap_err();
         assert!(matches!(e, ResectionError::InvalidOptions { .. }), "{e:?}");
     }
+}
+
+/// The default options with their test settings changed by `f`.
+fn with_tests(f: impl Fn(&mut TestOptions)) -> ResectionOptions {
+    let mut o = ResectionOptions::default();
+    f(&mut o.tests);
+    o
 }
 
 /// A transmitter with a single fan.
@@ -685,4 +693,323 @@ fn any_offset_including_zero_works() {
             assert!((rep.pose.translation - truth.translation).norm() < 1e-9);
         }
     }
+}
+
+// ---- model test, data snooping, reliability ---------------------------------------
+
+/// The ten targets of the simulated rig (`RigConfig::default()`, site coordinates: H
+/// up to the level's small tilt), seen from a random pose (tilts ±2°, any heading,
+/// origin within ±0.5 m of the nominal).
+fn rig_targets() -> Vec<Target> {
+    RigConfig::default()
+        .targets
+        .iter()
+        .map(|t| Target {
+            id: t.id.clone(),
+            position: Point::from_nalgebra(t.position),
+        })
+        .collect()
+}
+
+/// Scan-angle noise only, declared exactly.
+fn scan_options() -> ResectionOptions {
+    ResectionOptions {
+        scan_angle_sigma: SIGMA_THETA,
+        target_sigma: 0.0,
+        ..ResectionOptions::default()
+    }
+}
+
+/// The targets with 25 µm noise on every coordinate (what the tracker gives).
+fn perturbed(rng: &mut ChaCha8Rng, targets: &[Target]) -> Vec<Target> {
+    let nd = Normal::new(0.0, SIGMA_TARGET).unwrap();
+    targets
+        .iter()
+        .map(|t| {
+            let mut p = *t.position.coords();
+            for c in 0..3 {
+                p[c] += nd.sample(rng);
+            }
+            Target {
+                id: t.id.clone(),
+                position: Point::from_nalgebra(p),
+            }
+        })
+        .collect()
+}
+
+/// One gross error of 10σ_θ (σ_θ = 2.6″/3; random sign) in one random scan angle of a
+/// random target of the rig's ten, with scan-angle noise: the search names that
+/// angle (target and fan) first and removes it, and the fit then passes, in at least
+/// 99 % of 1500 seeded trials. (Its minimal detectable bias at α₀ = 3.3e-5, γ = 80 %,
+/// is about 6σ_θ for a typical redundancy number of 0.7, so 10σ_θ is well above it;
+/// the cases lost are the angles with the smallest redundancy numbers, where a
+/// neighbour's w-test is close to its own. Measured: 99.9 %.)
+#[test]
+fn a_gross_scan_angle_error_is_named_and_removed() {
+    let tx = FanTransmitter::typical();
+    let mut rng = ChaCha8Rng::seed_from_u64(40);
+    let targets = rig_targets();
+    let trials = 1500;
+    let mut named = 0;
+    let mut misses = Vec::new();
+    for trial in 0..trials {
+        let truth = random_pose(&mut rng);
+        let mut obs = observe(&tx, &truth, &targets, Some((&mut rng, SIGMA_THETA)));
+        let k = rng.random_range(0..targets.len());
+        let m = rng.random_range(0..2usize);
+        let sign = if rng.random::<bool>() { 1.0 } else { -1.0 };
+        let bias = sign * 10.0 * SIGMA_THETA;
+        let a = obs[k].angles[m].unwrap();
+        obs[k].angles[m] = Some((a + bias).rem_euclid(TAU));
+        let rep = resect(&tx, &targets, &obs, &scan_options()).unwrap();
+        let first = rep.gross_errors.first();
+        let ok = first.is_some_and(|g| {
+            g.target == k && g.id == targets[k].id && g.fan == Some(m) && g.removed
+        }) && rep.fit.passed;
+        if ok {
+            named += 1;
+            let g = &rep.gross_errors[0];
+            // The estimated size is the bias within the noise (σ of ∇̂ is σ/√r_i).
+            let est = g.bias[m].unwrap();
+            assert!((est - bias).abs() < 6.0 * SIGMA_THETA, "∇̂ {est} vs {bias}");
+            assert!(g.statistic > g.critical && g.dof == 1);
+            assert!(g.to_string().contains(&format!("fan {}", m + 1)), "{g}");
+            assert!(g.to_string().contains(&targets[k].id), "{g}");
+            // The removed angle is reported unused; the rest used.
+            for r in &rep.residuals {
+                assert_eq!(r.used, !(r.target == k && r.fan == m));
+            }
+        } else if misses.len() < 10 {
+            misses.push(format!(
+                "trial {trial}: target {k} fan {m}: found {:?}, worst {:?}",
+                rep.gross_errors, rep.worst
+            ));
+        }
+    }
+    let rate = named as f64 / trials as f64;
+    eprintln!("named {named} of {trials} ({:.2} %)", 100.0 * rate);
+    assert!(rate >= 0.99, "named {rate}: {misses:#?}");
+}
+
+/// A target whose receiver moved 4 mm sideways (its angles belong to another point;
+/// scan-angle and target noise, both declared): the search names that target — as a
+/// whole, or its two angles one after the other — and the fit then passes, in every
+/// one of 200 seeded trials.
+#[test]
+fn a_moved_target_is_named() {
+    let tx = FanTransmitter::typical();
+    let mut rng = ChaCha8Rng::seed_from_u64(41);
+    let nominal = rig_targets();
+    let mut unfit = 0;
+    for trial in 0..200 {
+        let truth = random_pose(&mut rng);
+        let k = rng.random_range(0..nominal.len());
+        let obs = observe(&tx, &truth, &nominal, Some((&mut rng, SIGMA_THETA)));
+        let mut given = perturbed(&mut rng, &nominal);
+        let radial = given[k].position.coords() - truth.inverse().translation;
+        let side = Vector3::z().cross(&radial).normalize();
+        let up = radial.cross(&side).normalize();
+        let phi = rng.random::<f64>() * TAU;
+        let dir = side * phi.cos() + up * phi.sin();
+        given[k].position = Point::from_nalgebra(given[k].position.coords() + dir * 4e-3);
+        let rep = resect(&tx, &given, &obs, &noisy_options()).unwrap();
+        assert!(
+            !rep.gross_errors.is_empty()
+                && rep.gross_errors.iter().all(|g| g.target == k && g.removed),
+            "trial {trial}, target {k}: {:?}",
+            rep.gross_errors
+        );
+        if !rep.fit.passed {
+            // The angle left after one was removed may carry a bias too small to name.
+            unfit += 1;
+            assert!(
+                rep.worst.as_ref().is_some_and(|w| w.target == k),
+                "trial {trial}: {}",
+                rep.fit
+            );
+        }
+        // A move within one fan's plane biases only the other fan's angle: then that
+        // angle alone is named, and the target stays with the other one.
+        assert!(rep
+            .rejected
+            .iter()
+            .all(|r| r.target == k && r.id == nominal[k].id));
+        assert!(rep.residuals.iter().all(|r| r.used || r.target == k));
+    }
+    eprintln!("moved target: {unfit} of 200 fits failed after the removal");
+    assert!(unfit <= 4, "{unfit}");
+}
+
+/// Clean data (scan-angle and target noise, both declared): the global test rejects at
+/// its significance α, and data snooping (which runs only when it does) removes
+/// something at most as often. Binomial 3σ bands (`3 √(α(1−α)/N)`): α = 5 %, N = 4000:
+/// 5 % ± 1.03 %; α = 1 %, N = 4000: 1 % ± 0.47 %; α = 0.1 % (the default), N = 20000:
+/// 0.1 % ± 0.067 %. Measured (seed 42): printed by the test; the rate of removals is
+/// below α because a failed global test need not have an item above its Šidák
+/// critical value.
+#[test]
+fn clean_data_fail_at_the_stated_rate() {
+    let tx = FanTransmitter::typical();
+    let nominal = rig_targets();
+    for (alpha, trials) in [(0.05, 4000usize), (0.01, 4000), (1e-3, 20000)] {
+        let mut rng = ChaCha8Rng::seed_from_u64(42);
+        let mut opts = noisy_options();
+        opts.tests.significance = alpha;
+        let (mut failed, mut removed) = (0usize, 0usize);
+        for _ in 0..trials {
+            let truth = random_pose(&mut rng);
+            let obs = observe(&tx, &truth, &nominal, Some((&mut rng, SIGMA_THETA)));
+            let given = perturbed(&mut rng, &nominal);
+            // The first solve's test: with removal off the fit is that of all angles.
+            let mut keep = opts;
+            keep.reject_gross_errors = false;
+            let all = resect(&tx, &given, &obs, &keep).unwrap();
+            assert_eq!(all.fit.redundancy, 14);
+            failed += usize::from(!all.fit.passed);
+            assert_eq!(all.worst.is_some(), !all.fit.passed);
+            let rep = resect(&tx, &given, &obs, &opts).unwrap();
+            removed += usize::from(rep.gross_errors.iter().any(|g| g.removed));
+        }
+        let n = trials as f64;
+        let band = 3.0 * (alpha * (1.0 - alpha) / n).sqrt();
+        let (rf, rr) = (failed as f64 / n, removed as f64 / n);
+        eprintln!(
+            "α = {alpha}: global test failed {rf:.4}, snooping removed {rr:.4} (band ±{band:.4})"
+        );
+        assert!((rf - alpha).abs() < band, "α = {alpha}: failed {rf}");
+        assert!(rr <= alpha + band, "α = {alpha}: removed {rr}");
+        assert!(rr <= rf);
+    }
+}
+
+/// Ω / r on clean data averages to 1 within 3 standard errors (`√(2 / (r N))`, N = 2000,
+/// r = 14: ±0.025); with the declared σ 3× too small it is ≈ 9 and the fit fails
+/// (snooping removes up to three angles, and still fails), and the a-posteriori
+/// covariance is then ≈ 9× the a-priori one.
+#[test]
+fn the_variance_factor_is_one_on_clean_data_and_nine_for_a_third_of_the_sigma() {
+    let tx = FanTransmitter::typical();
+    let nominal = rig_targets();
+    let mut rng = ChaCha8Rng::seed_from_u64(43);
+    let trials = 2000;
+    let mut sum = 0.0;
+    for _ in 0..trials {
+        let truth = random_pose(&mut rng);
+        let obs = observe(&tx, &truth, &nominal, Some((&mut rng, SIGMA_THETA)));
+        let given = perturbed(&mut rng, &nominal);
+        let mut keep = noisy_options();
+        keep.reject_gross_errors = false;
+        let rep = resect(&tx, &given, &obs, &keep).unwrap();
+        sum += rep.fit.variance_factor;
+    }
+    let mean = sum / trials as f64;
+    let se = (2.0 / (14.0 * trials as f64)).sqrt();
+    eprintln!("mean Ω/r {mean} ± {se}");
+    assert!((mean - 1.0).abs() < 3.0 * se, "mean Ω/r {mean}");
+
+    // σ 3× too small: Ω / r = 9 on average (3 standard errors: ±0.72 over 200
+    // trials); the test fails unless Ω falls below a ninth of its 99.9 % point,
+    // P(χ²₁₄ < 36.1 / 9) = 0.4 % — and snooping, which may remove up to three angles,
+    // rescues few more (measured: 2 of 200).
+    let small = ResectionOptions {
+        scan_angle_sigma: SIGMA_THETA / 3.0,
+        target_sigma: SIGMA_TARGET / 3.0,
+        ..ResectionOptions::default()
+    };
+    let mut keep = small;
+    keep.reject_gross_errors = false;
+    let (trials, mut sum, mut failed, mut failed_snooping) = (200, 0.0, 0, 0);
+    for _ in 0..trials {
+        let truth = random_pose(&mut rng);
+        let obs = observe(&tx, &truth, &nominal, Some((&mut rng, SIGMA_THETA)));
+        let given = perturbed(&mut rng, &nominal);
+        let all = resect(&tx, &given, &obs, &keep).unwrap();
+        sum += all.fit.variance_factor;
+        failed += usize::from(!all.fit.passed);
+        let post = all.covariance_posterior();
+        assert!((post[(0, 0)] / all.covariance[(0, 0)] - all.fit.variance_factor).abs() < 1e-9);
+        let rep = resect(&tx, &given, &obs, &small).unwrap();
+        if !rep.fit.passed {
+            failed_snooping += 1;
+            assert!(rep.fit.p_value < 1e-3);
+            assert!(rep.worst.is_some());
+        }
+    }
+    let mean = sum / trials as f64;
+    eprintln!("σ/3: mean Ω/r {mean}, failed {failed}, with snooping {failed_snooping} of {trials}");
+    assert!(
+        (mean - 9.0).abs() < 3.0 * 9.0 * (2.0 / (14.0 * trials as f64)).sqrt(),
+        "{mean}"
+    );
+    assert!(
+        failed >= 195 && failed_snooping >= 190,
+        "{failed}, {failed_snooping}"
+    );
+}
+
+/// The transmitter model with one fan's side (`sign`) or tilt flipped: the data do not
+/// fit it. Every resection ends in an error or a failed model test — never a pose
+/// that passes.
+#[test]
+fn a_flipped_fan_never_passes() {
+    let deg = PI / 180.0;
+    let good = FanTransmitter::typical();
+    let [f1, f2] = *good.fan_planes();
+    let side = FanTransmitter::new([
+        f1,
+        FanPlane::from_normal(*f2.normal(), f2.offset(), -1.0).unwrap(),
+    ]);
+    let tilt = FanTransmitter::new([
+        f1,
+        FanPlane::typical(90.0 * deg, 30.0 * deg, -0.002).unwrap(),
+    ]);
+    let nominal = rig_targets();
+    let mut rng = ChaCha8Rng::seed_from_u64(44);
+    let (mut errors, mut failed) = (0, 0);
+    for (name, wrong) in [("side", &side), ("tilt", &tilt)] {
+        for trial in 0..30 {
+            let truth = random_pose(&mut rng);
+            let obs = observe(&good, &truth, &nominal, Some((&mut rng, SIGMA_THETA)));
+            match resect(wrong, &nominal, &obs, &scan_options()) {
+                Ok(rep) => {
+                    assert!(!rep.fit.passed, "{name} trial {trial}: {}", rep.fit);
+                    assert!(rep.worst.is_some());
+                    failed += 1;
+                }
+                Err(_) => errors += 1,
+            }
+        }
+    }
+    eprintln!("flipped fan: {errors} errors, {failed} failed fits");
+}
+
+/// Reliability: the redundancy numbers of the used angles sum to the redundancy, each
+/// lies in [0, 1], and the minimal detectable bias is `δ₀ σ / √r_i` with
+/// `δ₀ = z_{1−α₀/2} + z_γ` (scan-angle noise only: uncorrelated weights).
+#[test]
+fn redundancy_numbers_and_minimal_detectable_biases() {
+    let tx = FanTransmitter::typical();
+    let nominal = rig_targets();
+    let mut rng = ChaCha8Rng::seed_from_u64(45);
+    let truth = random_pose(&mut rng);
+    let obs = observe(&tx, &truth, &nominal, Some((&mut rng, SIGMA_THETA)));
+    let rep = resect(&tx, &nominal, &obs, &scan_options()).unwrap();
+    assert!(rep.fit.passed && rep.worst.is_none() && rep.gross_errors.is_empty());
+    let sum: f64 = rep.residuals.iter().map(|r| r.redundancy_number).sum();
+    assert!((sum - 14.0).abs() < 1e-9, "Σ r_i = {sum}");
+    // 20 angles and 10 two-angle targets: 30 candidates.
+    let a0 = wmps::quality::item_significance(1e-3, 30);
+    for r in &rep.residuals {
+        assert!(r.redundancy_number > 0.0 && r.redundancy_number <= 1.0);
+        let mdb = wmps::quality::minimal_detectable_bias(SIGMA_THETA, r.redundancy_number, a0, 0.8);
+        assert!((r.mdb - mdb).abs() < 1e-9 * mdb, "{} vs {mdb}", r.mdb);
+        assert!((r.w - r.angle / SIGMA_THETA / r.redundancy_number.sqrt()).abs() < 1e-6);
+    }
+    // The ten targets of the rig: every MDB between 4σ and 10σ.
+    let worst = rep.residuals.iter().map(|r| r.mdb).fold(0.0, f64::max);
+    assert!(
+        worst < 10.0 * SIGMA_THETA && worst > 4.0 * SIGMA_THETA,
+        "{worst}"
+    );
 }

@@ -97,8 +97,13 @@
 // `!(x > 0.0)` rejects NaN as well as non-positive values: on purpose throughout.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+mod snooping;
+
+pub use snooping::GrossError;
+
 use super::data::{Observation, Target};
 use crate::frames::{Pose, Rotation, H, T};
+use crate::quality::{item_significance, minimal_detectable_bias, ModelTest, TestOptions};
 use crate::sensors::{FanPlane, RotaryLaserTransmitter, SensorError};
 use crate::termination::Termination;
 use nalgebra::{
@@ -122,6 +127,14 @@ pub const MIN_TARGETS: usize = 6;
 /// or a non-converged report: in simulation, well-spread sets of eight or more
 /// targets stay above 1e-3, while nearly coplanar sets fall to the 1e-6 level.
 pub const WEAK_CONDITIONING: f64 = 1e-4;
+
+/// The smallest [`ResectionReport::normal_conditioning`] accepted whatever
+/// [`ResectionOptions::degeneracy_threshold`] says: below it the inversion of the
+/// normal matrix loses more than about 2 % of the covariance to rounding
+/// (relative error ≈ ε_machine / c² = 2.2e-16 / 1e-14), so its σ would be noise —
+/// a near-singular normal matrix would otherwise give σ of 1e10 rad as though
+/// they were measured.
+pub const MIN_NORMAL_CONDITIONING: f64 = 1e-7;
 
 /// The fewest scan angles the linear start needs (12 unknowns `vec R, t` up to the
 /// homogeneous scale: 12 equations for the 13 columns).
@@ -236,19 +249,30 @@ pub struct ResectionOptions {
     /// the error left after the applied step is orders of magnitude smaller still.
     pub step_tolerance: f64,
     /// The linear start is refused when its conditioning
-    /// ([`ResectionReport::linear_conditioning`]) is below this
-    /// ([`ResectionError::DegenerateGeometry`]). Default 1e-6: exactly coplanar or
-    /// collinear targets give ~1e-8 or less; in simulation (targets at 3–8 m, heights
-    /// ±1.5 m) random minimal sets of six targets fall below 1e-6 about 0.1 % of the
-    /// time, sets of eight or more never below 1e-3, and the refinement converged from
-    /// every start above 1e-6 (5000 noisy six-target sets).
+    /// ([`ResectionReport::linear_conditioning`]) is below this, and the solution when
+    /// the conditioning of its normal matrix
+    /// ([`ResectionReport::normal_conditioning`]) is below the larger of this and
+    /// [`MIN_NORMAL_CONDITIONING`] ([`ResectionError::DegenerateGeometry`]). Default
+    /// 1e-6: exactly coplanar or collinear targets give ~1e-8 or less; in simulation
+    /// (targets at 3–8 m, heights ±1.5 m) random minimal sets of six targets fall
+    /// below 1e-6 about 0.1 % of the time, sets of eight or more never below 1e-3,
+    /// and the refinement converged from every start above 1e-6 (5000 noisy
+    /// six-target sets).
     pub degeneracy_threshold: f64,
-    /// Whether gross errors are found and their targets rejected. Default `true`.
+    /// Whether gross errors are removed. Default `true`; `false` turns removal off
+    /// whatever [`tests`](Self::tests)`.reject` says (the model test is still made and
+    /// the worst item still named).
     pub reject_gross_errors: bool,
-    /// A target is rejected when its standardised residual `√T_k` exceeds this times
-    /// the robust scale (module docs). Default 5 (a 5σ event has probability 6e-7 under the noise
-    /// model; a receiver knocked 5 mm off its nest is hundreds of σ).
+    /// **Deprecated, ignored.** The old rejection threshold (a multiple of a robust
+    /// scale). Gross errors are now found by data snooping at the significance of
+    /// [`tests`](Self::tests) (module docs), which keeps the stated false-alarm rate;
+    /// a σ-multiple cannot. Kept so that code setting it still compiles; it is no
+    /// longer validated.
     pub gross_error_threshold: f64,
+    /// The model test and data snooping: significance α of the global test and of the
+    /// whole search (default 0.1 %), power of the minimal detectable biases (80 %),
+    /// whether found items are removed (`true`) and at most how many (3).
+    pub tests: TestOptions,
 }
 
 impl Default for ResectionOptions {
@@ -261,6 +285,7 @@ impl Default for ResectionOptions {
             degeneracy_threshold: 1e-6,
             reject_gross_errors: true,
             gross_error_threshold: 5.0,
+            tests: TestOptions::default(),
         }
     }
 }
@@ -305,19 +330,26 @@ impl ResectionOptions {
                 "must lie in [0, 1)",
             );
         }
-        if !(self.gross_error_threshold > 0.0 && self.gross_error_threshold.is_finite()) {
-            return bad(
-                "gross_error_threshold",
-                self.gross_error_threshold,
-                "must be positive and finite",
-            );
+        if let Err((name, _)) = self.tests.validate() {
+            let (option, value) = if name == "power" {
+                ("tests.power", self.tests.power)
+            } else {
+                ("tests.significance", self.tests.significance)
+            };
+            return bad(option, value, "must be a probability in (0, 1)");
         }
         Ok(())
     }
+
+    /// Whether found gross errors are removed.
+    fn rejects(&self) -> bool {
+        self.reject_gross_errors && self.tests.reject
+    }
 }
 
-/// The residual of one scan angle at the solved pose.
+/// The residual of one scan angle at the solved pose, with its test and reliability.
 #[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
 pub struct ObservationResidual {
     /// Index of the observation in the slice given to [`resect`].
     pub observation: usize,
@@ -333,34 +365,55 @@ pub struct ObservationResidual {
     pub distance: f64,
     /// `angle` divided by its effective σ, `√(C_k)_mm` (scan angle and target).
     pub normalised: f64,
-    /// Whether the observation was used in the final solve (false for rejected
-    /// targets).
+    /// Baarda's w-test statistic `w_i = (Wv)_i / √(W Q_v W)_ii` (module docs):
+    /// standard normal when the angle is sound. NaN for an angle not used, or one the
+    /// fit cannot check (redundancy number ≈ 0).
+    pub w: f64,
+    /// The redundancy number `r_i = (Q_v W)_ii` in [0, 1]: the share of a gross error
+    /// in this angle that shows in its residual (the `r_i` of the used angles sum to
+    /// the redundancy). NaN for an angle not used.
+    pub redundancy_number: f64,
+    /// The minimal detectable bias of this angle, radians: `∇_i = δ₀ / √(W Q_v W)_ii`
+    /// (`= σ_i δ₀ / √r_i` for uncorrelated weights), `δ₀ = z_{1−α₀/2} + z_γ` at the
+    /// per-item significance α₀ of the search and the power γ of
+    /// [`ResectionOptions::tests`]. Infinite where the fit cannot check the angle; NaN
+    /// for an angle not used.
+    pub mdb: f64,
+    /// Whether the observation was used in the final solve (false for angles and
+    /// targets removed as gross errors).
     pub used: bool,
 }
 
-/// A target rejected as a gross error.
+/// A target removed as a gross error: the whole target (both of its angles, as a
+/// receiver knocked off its nest), or the last of its angles. Kept for compatibility;
+/// [`ResectionReport::gross_errors`] has the full account.
 #[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
 pub struct RejectedTarget {
     /// Index of the target.
     pub target: usize,
     /// Its id.
     pub id: String,
-    /// Its standardised residual `√T_k` when it was rejected (module docs).
+    /// `√T` of the item that removed it ([`GrossError::statistic`]).
     pub normalised_residual: f64,
-    /// The threshold it exceeded (`gross_error_threshold` × robust scale).
+    /// `√critical` of that item ([`GrossError::critical`]): the threshold `√T`
+    /// exceeded.
     pub threshold: f64,
 }
 
 /// The result of [`resect`].
 #[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
 pub struct ResectionReport {
     /// `p_T = R_HT p_H + t_HT`.
     pub pose: Pose<H, T>,
-    /// 6×6 covariance of `(δ, ε)`: `R ← exp([δ]×) R` (δ in T), `t ← t + ε`;
-    /// `(JᵀWJ)⁻¹` (scan angles and target positions).
+    /// 6×6 a-priori covariance of `(δ, ε)`: `R ← exp([δ]×) R` (δ in T), `t ← t + ε`;
+    /// `(JᵀWJ)⁻¹` (scan angles and target positions, under the declared σ). See
+    /// [`covariance_posterior`](Self::covariance_posterior) for the covariance scaled
+    /// by what the residuals say.
     pub covariance: Matrix6<f64>,
     /// Covariance from the scan-angle noise alone,
-    /// `(JᵀWJ)⁻¹ JᵀW Σ_θ W J (JᵀWJ)⁻¹`.
+    /// `(JᵀWJ)⁻¹ JᵀW Σ_θ W J (JᵀWJ)⁻¹` (a-priori).
     pub covariance_scan: Matrix6<f64>,
     /// `∂(δ, ε) / ∂p_H`, 6 × 3K for the K targets given (zero columns for unused
     /// ones): `−(JᵀWJ)⁻¹ JᵀW J_p`.
@@ -372,9 +425,10 @@ pub struct ResectionReport {
     /// How the (last) refinement ended.
     pub termination: Termination,
     /// Every scan angle's residual at the solved pose, in the order of the observations
-    /// (rejected targets included, marked `used: false`).
+    /// and fans (removed angles and targets included, marked `used: false`).
     pub residuals: Vec<ObservationResidual>,
-    /// Targets rejected as gross errors, in the order rejected.
+    /// Targets removed as gross errors (whole, or their last angle), in the order
+    /// removed. Every removal is also in [`gross_errors`](Self::gross_errors).
     pub rejected: Vec<RejectedTarget>,
     /// The conditioning of the linear start, `κ = √(λ₂ / tr M)`: `M` is the 9×9 Schur
     /// complement of the normalised Gram matrix after eliminating `(t', w)`, `λ₂` its
@@ -384,6 +438,48 @@ pub struct ResectionReport {
     /// [`ResectionOptions::degeneracy_threshold`]. Computed by deflated inverse
     /// iteration, and exactly (faer eigenvalues) when below 10× the threshold.
     pub linear_conditioning: f64,
+    /// The conditioning of the normal matrix `N = JᵀWJ` at the solution, on scaled
+    /// quantities: `c = 1 / √(max_i N_ii (N⁻¹)_ii)` — one over the square root of the
+    /// largest variance-inflation factor, 1 when the six parameters are determined
+    /// independently, 0 when the targets leave a combination of them undetermined.
+    /// Unlike a pivot of the Cholesky factor it does not depend on the units of the
+    /// parameters. The solve is refused below
+    /// `max(degeneracy_threshold, MIN_NORMAL_CONDITIONING)`.
+    pub normal_conditioning: f64,
+    /// The global model test (module docs): `Ω = vᵀWv` of the used scan angles under
+    /// the declared noise (`W` the errors-in-variables weights of
+    /// [`ResectionOptions::scan_angle_sigma`] and
+    /// [`target_sigma`](ResectionOptions::target_sigma)), redundancy `r` = (scan
+    /// angles used) − 6, its p-value and pass/fail at the significance of
+    /// [`ResectionOptions::tests`]. **When `fit.passed` is false the pose and its
+    /// covariance are not to be trusted**: see [`worst`](Self::worst).
+    pub fit: ModelTest,
+    /// Gross errors found by data snooping, in the order found: those removed
+    /// (`removed: true`), then possibly one that was significant but could not be
+    /// removed (removal off, [`TestOptions::max_rejections`] reached, or it would
+    /// leave fewer than [`MIN_TARGETS`] targets or [`MIN_OBSERVATIONS`] angles).
+    pub gross_errors: Vec<GrossError>,
+    /// When the final model test fails: the candidate with the largest
+    /// `statistic / critical` at the final solution (significant or not, never
+    /// removed) — the item most at odds with the model. `None` when the test passes.
+    pub worst: Option<GrossError>,
+}
+
+impl ResectionReport {
+    /// The a-posteriori covariance `σ̂₀² · (JᵀWJ)⁻¹`, `σ̂₀² = Ω / r` the variance factor
+    /// of [`fit`](Self::fit): the a-priori [`covariance`](Self::covariance) rescaled to
+    /// the noise the residuals show. Both estimate the same thing when the model test
+    /// passes; `σ̂₀²` itself is uncertain (relative σ `√(2/r)`, 38 % for ten targets),
+    /// so the a-priori covariance is the better one for a passing fit, and this one
+    /// says how far off a failing fit's σ is.
+    pub fn covariance_posterior(&self) -> Matrix6<f64> {
+        self.covariance * self.fit.variance_factor
+    }
+
+    /// Whether the pose can be used: the model test passed.
+    pub fn is_trusted(&self) -> bool {
+        self.fit.passed
+    }
 }
 
 /// One usable observation, validated.
@@ -1068,13 +1164,20 @@ pub fn resect(
         var_p: options.target_sigma.powi(2),
     };
     let (r0, t0, ratio) = problem.linear_start(&obs, options.degeneracy_threshold)?;
-    let mut rejected_obs: Vec<Obs> = Vec::new();
+    let alpha = options.tests.significance;
+    let id_of = |k: usize| targets[k].id.clone();
+    // Removed angles (an `Obs` with only the removed fans marked seen).
+    let mut removed_obs: Vec<Obs> = Vec::new();
     let mut rejected = Vec::new();
+    let mut gross_errors: Vec<GrossError> = Vec::new();
+    let mut worst = None;
     let mut total_iterations = 0;
     let (mut r_ht, mut t) = (r0, t0);
     let mut terms = Vec::with_capacity(obs.len());
-    let (normal, termination) = loop {
-        let start = rejected.is_empty().then_some(ratio);
+    let mut first = true;
+    let (termination, fit, n_inv, normal_conditioning) = loop {
+        let start = first.then_some(ratio);
+        first = false;
         let (r1, t1, normal, it, term) =
             problem.refine(&obs, r_ht, t, options, start, &mut terms)?;
         total_iterations += it;
@@ -1090,47 +1193,81 @@ pub fn resect(
         }
         r_ht = r1;
         t = t1;
-        // No target's deletion can lower the cost by more than the whole cost, and the
-        // robust scale is at least 1: below threshold² nothing can be rejected.
-        if !options.reject_gross_errors
-            || obs.len() <= MIN_TARGETS
-            || normal.cost <= options.gross_error_threshold.powi(2)
+        let (n_inv, cond) = invert_normal(&normal.n, options.degeneracy_threshold)?;
+        let (omega, used) = weighted_sum(&obs, &terms);
+        let fit = ModelTest::new(omega, used.saturating_sub(6), alpha);
+        if fit.passed {
+            break (term, fit, n_inv, cond);
+        }
+        // Data snooping: the item most at odds with the model.
+        let Some((pos, mut item)) = snooping::worst_item(&obs, &terms, &n_inv, alpha, id_of) else {
+            break (term, fit, n_inv, cond);
+        };
+        let significant = item.is_significant();
+        let removals = gross_errors.len();
+        if !(options.rejects()
+            && significant
+            && removals < options.tests.max_rejections
+            && keeps_minimum(&obs, pos, item.fan, used))
         {
-            break (normal, term);
-        }
-        match worst_target(&obs, &terms, &normal.n, options) {
-            Some((pos, z, thr)) => {
-                let o = obs.remove(pos);
-                rejected.push(RejectedTarget {
-                    target: o.target,
-                    id: targets[o.target].id.clone(),
-                    normalised_residual: z,
-                    threshold: thr,
-                });
-                rejected_obs.push(o);
+            if significant {
+                gross_errors.push(item.clone());
             }
-            None => break (normal, term),
+            worst = Some(item);
+            break (term, fit, n_inv, cond);
         }
+        item.removed = true;
+        let o = &mut obs[pos];
+        let mut gone = *o;
+        match item.fan {
+            Some(m) => {
+                gone.seen = [m == 0, m == 1];
+                o.seen[m] = false;
+            }
+            None => o.seen = [false; 2],
+        }
+        removed_obs.push(gone);
+        if !(obs[pos].seen[0] || obs[pos].seen[1]) {
+            let o = obs.remove(pos);
+            rejected.push(RejectedTarget {
+                target: o.target,
+                id: targets[o.target].id.clone(),
+                normalised_residual: item.statistic.sqrt(),
+                threshold: item.critical.sqrt(),
+            });
+        }
+        gross_errors.push(item);
     };
-    let n_inv =
-        normal
-            .n
-            .cholesky()
-            .map(|c| c.inverse())
-            .ok_or(ResectionError::DegenerateGeometry {
-            quantity:
-                "smallest pivot of the normal matrix JᵀWJ at the solution (not positive definite)",
-            value: 0.0,
-            threshold: 0.0,
-        })?;
-    // Uncertainty and residuals at the solution.
+    // Uncertainty, residuals and reliability at the solution.
+    let blocks: Vec<snooping::Blocks> = terms
+        .iter()
+        .map(|tt| snooping::blocks(tt, &n_inv))
+        .collect();
+    let candidates = obs
+        .iter()
+        .zip(&terms)
+        .zip(&blocks)
+        .map(|((o, tt), b)| {
+            let k = (0..2)
+                .filter(|&f| o.seen[f] && snooping::testable(b, tt, f))
+                .count();
+            k + usize::from(k == 2)
+        })
+        .sum::<usize>();
+    // δ₀ = z_{1−α₀/2} + z_γ, once: the MDB of an item is δ₀ / √(W Q_v W)_ii.
+    let delta0 = minimal_detectable_bias(
+        1.0,
+        1.0,
+        item_significance(alpha, candidates),
+        options.tests.power,
+    );
     let k3 = 3 * targets.len();
     let mut sens = DMatrix::zeros(6, k3);
     let mut scan = Matrix6::zeros();
-    let mut residuals = Vec::with_capacity(2 * (obs.len() + rejected_obs.len()));
+    let mut residuals = Vec::with_capacity(2 * (obs.len() + removed_obs.len()));
     let mut sumsq = 0.0;
     let mut count = 0usize;
-    for (o, tt) in obs.iter().zip(&terms) {
+    for ((o, tt), b) in obs.iter().zip(&terms).zip(&blocks) {
         let wj = tt.w * tt.j;
         scan += wj.transpose() * wj * problem.var_theta;
         let jp = tt.g * r_ht;
@@ -1143,9 +1280,17 @@ pub fn resect(
                 count += 1;
             }
         }
-        push_residuals(&mut residuals, &problem, o, tt, &r_ht, &t, true);
+        push_residuals(
+            &mut residuals,
+            &problem,
+            o,
+            tt,
+            &r_ht,
+            &t,
+            Some((b, delta0)),
+        );
     }
-    for o in &rejected_obs {
+    for o in &removed_obs {
         if let Ok(tt) = target_terms(
             &problem.fans,
             &r_ht,
@@ -1154,19 +1299,18 @@ pub fn resect(
             problem.var_theta,
             problem.var_p,
         ) {
-            push_residuals(&mut residuals, &problem, o, &tt, &r_ht, &t, false);
+            push_residuals(&mut residuals, &problem, o, &tt, &r_ht, &t, None);
         }
     }
-    if !rejected_obs.is_empty() {
+    if !removed_obs.is_empty() {
         residuals.sort_by_key(|r| (r.observation, r.fan));
     }
     let covariance_scan = n_inv * scan * n_inv;
-    let covariance = (n_inv + n_inv.transpose()) * 0.5;
     // A product of exact rotations (the nearest rotation, then exp-map updates).
     let rotation = Rotation::<H, T>::from_matrix_unchecked(r_ht);
     Ok(ResectionReport {
         pose: Pose::new(rotation, t),
-        covariance,
+        covariance: n_inv,
         covariance_scan: (covariance_scan + covariance_scan.transpose()) * 0.5,
         target_sensitivity: sens,
         rms_residual: (sumsq / count.max(1) as f64).sqrt(),
@@ -1175,7 +1319,68 @@ pub fn resect(
         residuals,
         rejected,
         linear_conditioning: ratio,
+        normal_conditioning,
+        fit,
+        gross_errors,
+        worst,
     })
+}
+
+/// `Ω = Σ_k r_kᵀ W_k r_k` over the used angles, and their number.
+fn weighted_sum(obs: &[Obs], terms: &[TargetTerms]) -> (f64, usize) {
+    let mut omega = 0.0;
+    let mut n = 0;
+    for (o, tt) in obs.iter().zip(terms) {
+        omega += tt.r.dot(&(tt.w * tt.r));
+        n += usize::from(o.seen[0]) + usize::from(o.seen[1]);
+    }
+    (omega, n)
+}
+
+/// Whether removing the item (fan `Some(m)` of `obs[pos]`, or the whole target) leaves
+/// at least [`MIN_TARGETS`] targets and [`MIN_OBSERVATIONS`] angles.
+fn keeps_minimum(obs: &[Obs], pos: usize, fan: Option<usize>, used: usize) -> bool {
+    let o = &obs[pos];
+    let seen = usize::from(o.seen[0]) + usize::from(o.seen[1]);
+    let lost = if fan.is_some() { 1 } else { seen };
+    let targets_left = obs.len() - usize::from(lost == seen);
+    targets_left >= MIN_TARGETS && used - lost >= MIN_OBSERVATIONS
+}
+
+/// `N⁻¹` and the scaled conditioning `c = 1/√(max_i N_ii (N⁻¹)_ii)` of the normal
+/// matrix ([`ResectionReport::normal_conditioning`]). `N` is inverted in its
+/// Jacobi-scaled form `N̄ = D^{-1/2} N D^{-1/2}` (unit diagonal), whose inverse's
+/// diagonal is the variance-inflation factors.
+///
+/// # Errors
+/// [`ResectionError::DegenerateGeometry`] below `max(threshold, MIN_NORMAL_CONDITIONING)`
+/// or when `N̄` is not positive definite.
+fn invert_normal(n: &Matrix6<f64>, threshold: f64) -> Result<(Matrix6<f64>, f64), ResectionError> {
+    let thr = threshold.max(MIN_NORMAL_CONDITIONING);
+    let degenerate = |value| {
+        ResectionError::DegenerateGeometry {
+        quantity: "conditioning of the normal matrix JᵀWJ at the solution (one over the root of its largest variance-inflation factor)",
+        value,
+        threshold: thr,
+    }
+    };
+    let mut s = Vector6::zeros();
+    for i in 0..6 {
+        let d = n[(i, i)];
+        if !(d > 0.0 && d.is_finite()) {
+            return Err(degenerate(0.0));
+        }
+        s[i] = 1.0 / d.sqrt();
+    }
+    let scaled = Matrix6::from_fn(|i, j| n[(i, j)] * s[i] * s[j]);
+    let inv = scaled.cholesky().ok_or_else(|| degenerate(0.0))?.inverse();
+    let max_vif = (0..6).map(|i| inv[(i, i)]).fold(0.0, f64::max);
+    let c = 1.0 / max_vif.sqrt();
+    if !(c >= thr) {
+        return Err(degenerate(if c.is_finite() { c } else { 0.0 }));
+    }
+    let inv = Matrix6::from_fn(|i, j| 0.5 * (inv[(i, j)] + inv[(j, i)]) * s[i] * s[j]);
+    Ok((inv, c))
 }
 
 fn push_residuals(
@@ -1185,7 +1390,7 @@ fn push_residuals(
     tt: &TargetTerms,
     r_ht: &Matrix3<f64>,
     t: &Vector3<f64>,
-    used: bool,
+    reliability: Option<(&snooping::Blocks, f64)>,
 ) {
     let p_t = r_ht * o.p + t;
     for m in 0..2 {
@@ -1195,6 +1400,17 @@ fn push_residuals(
         let Some(fan) = &problem.fans[m] else {
             continue;
         };
+        let (w, redundancy_number, mdb) = match reliability {
+            Some((b, delta0)) => {
+                let a = b.a[(m, m)];
+                if snooping::testable(b, tt, m) {
+                    (b.g[m] / a.sqrt(), 1.0 - b.hw[(m, m)], delta0 / a.sqrt())
+                } else {
+                    (f64::NAN, (1.0 - b.hw[(m, m)]).max(0.0), f64::INFINITY)
+                }
+            }
+            None => (f64::NAN, f64::NAN, f64::NAN),
+        };
         out.push(ObservationResidual {
             observation: o.index,
             target: o.target,
@@ -1202,87 +1418,12 @@ fn push_residuals(
             angle: tt.r[m],
             distance: fan.normal_at(o.cs[m]).dot(&p_t) + fan.d,
             normalised: tt.r[m] / tt.c[(m, m)].sqrt(),
-            used,
+            w,
+            redundancy_number,
+            mdb,
+            used: reliability.is_some(),
         });
     }
-}
-
-/// The target to reject, if any: `(position in obs, its statistic, the threshold)`.
-///
-/// For target k with whitened residuals `r_k` and Jacobian rows `J_k` (`W = Lᵀ L`),
-/// `H_kk = J_k N⁻¹ J_kᵀ` and `T_k = r_kᵀ (I − H_kk)⁻¹ r_k` — the drop in the cost when k
-/// is deleted (exact for the linearised problem) — and its statistic is `√T_k`
-/// (standardised residual; χ² with one or two dof under the noise model). The largest
-/// is compared with `threshold × scale`, where the scale is the robust spread of the
-/// other targets' residuals *after deleting k* (`r_i + J_i N⁻¹ J_kᵀ (I − H_kk)⁻¹ r_k`,
-/// 1.4826 · median, corrected for the fit's degrees of freedom), never below 1: a
-/// gross error spread over every residual by the least-squares fit cannot mask itself.
-fn worst_target(
-    obs: &[Obs],
-    terms: &[TargetTerms],
-    normal: &Matrix6<f64>,
-    opts: &ResectionOptions,
-) -> Option<(usize, f64, f64)> {
-    let n_inv = normal.cholesky().map(|c| c.inverse())?;
-    // Whitened residuals and Jacobians, per target (a fan not seen has zero rows).
-    let mut white: Vec<(Vector2<f64>, Matrix2x6<f64>, [bool; 2])> = Vec::with_capacity(obs.len());
-    for (o, tt) in obs.iter().zip(terms) {
-        let l = match o.seen {
-            [true, true] => match tt.w.cholesky() {
-                Some(ch) => ch.l().transpose(),
-                None => return None,
-            },
-            _ => Matrix2::from_fn(|i, j| if i == j { tt.w[(i, i)].sqrt() } else { 0.0 }),
-        };
-        white.push((l * tt.r, l * tt.j, o.seen));
-    }
-    // T_k and the deletion vector u_k = (I − H_kk)⁻¹ r_k.
-    let mut best: Option<(usize, f64, Vector2<f64>)> = None;
-    for (k, (rw, jw, seen)) in white.iter().enumerate() {
-        let h = jw * n_inv * jw.transpose();
-        let mut a = Matrix2::identity() - h;
-        for m in 0..2 {
-            if !seen[m] {
-                a[(m, 0)] = 0.0;
-                a[(m, 1)] = 0.0;
-                a[(0, m)] = 0.0;
-                a[(1, m)] = 0.0;
-                a[(m, m)] = 1.0;
-            }
-        }
-        let Some(ai) = a.try_inverse() else { continue };
-        let u = ai * rw;
-        let tk = rw.dot(&u).max(0.0);
-        if best.is_none_or(|(_, b, _)| tk > b) {
-            best = Some((k, tk, u));
-        }
-    }
-    let (k, tk, u) = best?;
-    // The others' residuals with k deleted.
-    let shift = n_inv * (white[k].1.transpose() * u);
-    let mut others = Vec::with_capacity(2 * white.len());
-    for (i, (rw, jw, seen)) in white.iter().enumerate() {
-        if i == k {
-            continue;
-        }
-        let r = rw + jw * shift;
-        for m in 0..2 {
-            if seen[m] {
-                others.push(r[m].abs());
-            }
-        }
-    }
-    if others.len() <= 6 {
-        return None;
-    }
-    others.sort_by(|a, b| a.total_cmp(b));
-    let median = others[others.len() / 2];
-    let n = others.len() as f64;
-    let dof = ((n - 6.0) / n).sqrt();
-    let scale = (1.4826 * median / dof).max(1.0);
-    let thr = opts.gross_error_threshold * scale;
-    let z = tk.sqrt();
-    (z > thr).then_some((k, z, thr))
 }
 
 #[cfg(test)]

@@ -1,0 +1,286 @@
+//! Data snooping and internal reliability of a resection (see the parent module's
+//! docs, "Model test, data snooping and reliability"): per-target 2×2 blocks of
+//! `W Q_v W`, computed from `N⁻¹ = (JᵀWJ)⁻¹` without any n×n matrix.
+
+use super::{Obs, TargetTerms};
+use crate::quality::item_critical;
+use crate::sensors::ARCSEC;
+use nalgebra::{Matrix2, Matrix6, Vector2};
+use std::fmt;
+
+/// An item below this fraction of its own weight in `W Q_v W` (a redundancy number
+/// below 1e-10) is not checked by the fit: it is no candidate (its test statistic
+/// would be rounding noise), and its minimal detectable bias is infinite.
+const UNTESTABLE: f64 = 1e-10;
+
+/// A gross error found by data snooping in a resection (parent module docs): one scan
+/// angle (`fan: Some(m)`), or a whole target — all its observed angles, as when the
+/// receiver moved off its nest or the target's position is wrong (`fan: None`).
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub struct GrossError {
+    /// Index of the target in the slice given to [`resect`](super::resect).
+    pub target: usize,
+    /// The target's id.
+    pub id: String,
+    /// The fan (0-based) for a single scan angle; `None` for the whole target.
+    pub fan: Option<usize>,
+    /// The test statistic `T = (CᵀWv)ᵀ (CᵀW Q_v W C)⁻¹ (CᵀWv)`, χ² with
+    /// [`dof`](Self::dof) degrees of freedom when the item is sound (for a single scan
+    /// angle `T = w²`, Baarda's w-test statistic squared).
+    pub statistic: f64,
+    /// Degrees of freedom `q` of the statistic: 1 for a scan angle, the number of the
+    /// target's observed angles for a whole target.
+    pub dof: usize,
+    /// The Šidák critical value the statistic is compared with,
+    /// [`item_critical`](crate::quality::item_critical)`(α, m, q)` for the `m`
+    /// candidates of that search.
+    pub critical: f64,
+    /// The estimated error `∇̂ = (CᵀW Q_v W C)⁻¹ CᵀWv` of each fan's scan angle,
+    /// radians, in the sense `θ_observed − θ_true` (`None` for a fan not in the item).
+    pub bias: [Option<f64>; 2],
+    /// The scale guard `s = min(σ̂₀²(−i), ŝ²(−i))`: two estimates of the variance
+    /// factor with the item removed — `σ̂₀²(−i) = (Ω − T) / (r − q)` (exact for the
+    /// linearised fit; efficient, but inflated by any other gross error) and the
+    /// robust `ŝ²(−i) = (1.4826 · median_j |w_j(−i)|)²` over the other targets'
+    /// angles (unmoved by a few gross errors, but noisy). Both are ≈ 1 when the
+    /// declared σ hold once the item is gone; both are large when the declared σ are
+    /// too small, and then no single item is to blame. The item is significant only
+    /// when `T > critical · max(1, s)` (module docs, "Scale guard").
+    pub scale: f64,
+    /// Whether the item was removed and the pose re-estimated without it.
+    pub removed: bool,
+}
+
+impl GrossError {
+    /// `statistic / critical`: the search names the candidate with the largest ratio.
+    pub fn ratio(&self) -> f64 {
+        self.statistic / self.critical
+    }
+
+    /// Whether the statistic exceeds its critical value times the scale guard,
+    /// `T > critical · max(1, ŝ²)` ([`scale`](Self::scale)).
+    pub fn is_significant(&self) -> bool {
+        self.statistic > self.critical * self.scale.max(1.0)
+    }
+
+    /// `w = ∇̂ √(cᵀW Q_v W c)`, Baarda's standardised w-test statistic (standard
+    /// normal when the angle is sound), for a single scan angle; `None` for a target.
+    pub fn w(&self) -> Option<f64> {
+        let m = self.fan?;
+        let b = self.bias[m]?;
+        Some(self.statistic.sqrt().copysign(b))
+    }
+}
+
+impl fmt::Display for GrossError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let cmp = if self.is_significant() { ">" } else { "≤" };
+        match self.fan {
+            Some(m) => write!(
+                f,
+                "scan angle of fan {} on target {} (no. {}): w = {:.2} (w² = {:.1} {cmp} {:.1}), estimated error {:.2}″",
+                m + 1,
+                self.id,
+                self.target + 1,
+                self.w().unwrap_or(f64::NAN),
+                self.statistic,
+                self.critical,
+                self.bias[m].unwrap_or(f64::NAN) / ARCSEC
+            )?,
+            None => {
+                write!(
+                    f,
+                    "target {} (no. {}), {} scan angle{}: T = {:.1} {cmp} {:.1} (χ² with {} dof), estimated error",
+                    self.id,
+                    self.target + 1,
+                    self.dof,
+                    if self.dof == 1 { "" } else { "s" },
+                    self.statistic,
+                    self.critical,
+                    self.dof
+                )?;
+                let mut sep = " ";
+                for (m, b) in self.bias.iter().enumerate() {
+                    if let Some(b) = b {
+                        write!(f, "{sep}{:.2}″ (fan {})", b / ARCSEC, m + 1)?;
+                        sep = ", ";
+                    }
+                }
+            }
+        }
+        if self.scale > 1.0 {
+            write!(
+                f,
+                " (critical value × {:.2}, the variance factor without the item)",
+                self.scale
+            )?;
+        }
+        if self.removed {
+            write!(f, ", removed")
+        } else {
+            write!(f, ", not removed")
+        }
+    }
+}
+
+/// One target's blocks at the solution: `g = W_k r_k` (the target's part of `Wv`),
+/// `A = W_k − W_k H W_k` (its block of `W Q_v W`, `H = J_k N⁻¹ J_kᵀ`) and
+/// `HW = H W_k` (so that the redundancy numbers are `1 − (HW)_mm`).
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Blocks {
+    pub g: Vector2<f64>,
+    pub a: Matrix2<f64>,
+    pub hw: Matrix2<f64>,
+}
+
+/// The blocks of one target (zero rows and columns for a fan not seen).
+#[inline]
+pub(super) fn blocks(tt: &TargetTerms, n_inv: &Matrix6<f64>) -> Blocks {
+    let h = tt.j * n_inv * tt.j.transpose();
+    let hw = h * tt.w;
+    let a = tt.w - tt.w * hw;
+    Blocks {
+        g: tt.w * tt.r,
+        a: (a + a.transpose()) * 0.5,
+        hw,
+    }
+}
+
+/// Whether the angle of fan `m` of a target with blocks `b` and weight `w` is checked
+/// by the fit (its redundancy number is above [`UNTESTABLE`]).
+#[inline]
+pub(super) fn testable(b: &Blocks, tt: &TargetTerms, m: usize) -> bool {
+    b.a[(m, m)] > UNTESTABLE * tt.w[(m, m)]
+}
+
+/// The number of candidates of a search: every testable scan angle, and every target
+/// with two testable angles (a target with one angle is the same item as that angle).
+pub(super) fn candidates(obs: &[Obs], terms: &[TargetTerms], n_inv: &Matrix6<f64>) -> usize {
+    let mut m = 0;
+    for (o, tt) in obs.iter().zip(terms) {
+        let b = blocks(tt, n_inv);
+        let k = (0..2).filter(|&f| o.seen[f] && testable(&b, tt, f)).count();
+        m += k + usize::from(k == 2);
+    }
+    m
+}
+
+/// The robust part of the scale guard, `ŝ²(−i) = (1.4826 · median_j |w_j(−i)|)²`: the w-statistics of every
+/// testable angle of the other targets after removing the candidate `i` (target at
+/// `pos`, estimated errors `bias`), by the exact deletion update of the linearised
+/// fit, `v(−i) = v − Q_v W C ∇̂ = v − C ∇̂ + J N⁻¹ JᵀW C ∇̂` (the `(W Q_v W)_jj` are
+/// kept). With the candidate gone a single gross error no longer spreads into the
+/// others' residuals, and the median ignores a few more; what is left is the spread
+/// of the w's, 1 when the declared σ hold. 1 when there are too few angles.
+fn robust_scale(
+    obs: &[Obs],
+    terms: &[TargetTerms],
+    n_inv: &Matrix6<f64>,
+    pos: usize,
+    bias: &[Option<f64>; 2],
+) -> f64 {
+    let tk = &terms[pos];
+    let nabla = Vector2::new(bias[0].unwrap_or(0.0), bias[1].unwrap_or(0.0));
+    let shift = n_inv * (tk.j.transpose() * (tk.w * nabla));
+    let mut abs_w = Vec::with_capacity(2 * obs.len());
+    for (j, (o, tt)) in obs.iter().zip(terms).enumerate() {
+        if j == pos {
+            continue;
+        }
+        let b = blocks(tt, n_inv);
+        let g = tt.w * (tt.r + tt.j * shift);
+        for f in 0..2 {
+            if o.seen[f] && testable(&b, tt, f) {
+                abs_w.push(g[f].abs() / b.a[(f, f)].sqrt());
+            }
+        }
+    }
+    if abs_w.len() < 7 {
+        return 1.0;
+    }
+    let mid = abs_w.len() / 2;
+    let (_, median, _) = abs_w.select_nth_unstable_by(mid, f64::total_cmp);
+    (1.4826 * *median).powi(2)
+}
+
+/// The candidate with the largest `T / critical` among every scan angle and every
+/// two-angle target: `(its position in obs, the item)` (`removed: false`), or `None`
+/// when nothing is testable.
+pub(super) fn worst_item(
+    obs: &[Obs],
+    terms: &[TargetTerms],
+    n_inv: &Matrix6<f64>,
+    significance: f64,
+    ids: impl Fn(usize) -> String,
+) -> Option<(usize, GrossError)> {
+    let m = candidates(obs, terms, n_inv);
+    if m == 0 {
+        return None;
+    }
+    let crit = [
+        item_critical(significance, m, 1),
+        item_critical(significance, m, 2),
+    ];
+    // (position, fan or None, T, bias)
+    let mut best: Option<(usize, Option<usize>, f64, [Option<f64>; 2], f64)> = None;
+    let mut consider = |cand: (usize, Option<usize>, f64, [Option<f64>; 2]), q: usize| {
+        let ratio = cand.2 / crit[q - 1];
+        if ratio.is_finite() && best.is_none_or(|b| ratio > b.4) {
+            best = Some((cand.0, cand.1, cand.2, cand.3, ratio));
+        }
+    };
+    for (pos, (o, tt)) in obs.iter().zip(terms).enumerate() {
+        let b = blocks(tt, n_inv);
+        let ok = [
+            o.seen[0] && testable(&b, tt, 0),
+            o.seen[1] && testable(&b, tt, 1),
+        ];
+        for f in 0..2 {
+            if ok[f] {
+                let a = b.a[(f, f)];
+                let t = b.g[f] * b.g[f] / a;
+                let mut bias = [None; 2];
+                bias[f] = Some(b.g[f] / a);
+                consider((pos, Some(f), t, bias), 1);
+            }
+        }
+        if ok[0] && ok[1] {
+            if let Some(ai) = b.a.try_inverse() {
+                let nabla = ai * b.g;
+                let t = b.g.dot(&nabla);
+                if t >= 0.0 {
+                    consider((pos, None, t, [Some(nabla[0]), Some(nabla[1])]), 2);
+                }
+            }
+        }
+    }
+    let (pos, fan, t, bias, _) = best?;
+    let (omega, n) = super::weighted_sum(obs, terms);
+    let q = if fan.is_some() { 1 } else { 2 };
+    let left = n.saturating_sub(6 + q);
+    let loo = if left > 0 {
+        (omega - t).max(0.0) / left as f64
+    } else {
+        1.0
+    };
+    let scale = loo.min(robust_scale(obs, terms, n_inv, pos, &bias));
+    let dof = match fan {
+        Some(_) => 1,
+        None => 2,
+    };
+    Some((
+        pos,
+        GrossError {
+            target: obs[pos].target,
+            id: ids(obs[pos].target),
+            fan,
+            statistic: t,
+            dof,
+            critical: crit[dof - 1],
+            bias,
+            scale,
+            removed: false,
+        },
+    ))
+}
