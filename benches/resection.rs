@@ -1,4 +1,5 @@
-//! Benchmarks of space resection (10 targets: linear start + refinement) and of receiver
+//! Benchmarks of space resection (linear start, refinement, model test and the
+//! reliability numbers, on clean data: 10, 1,000 and 10,000 targets) and of receiver
 //! positioning (one receiver, 4 transmitters).
 //!
 //! `cargo bench --bench resection`
@@ -14,15 +15,22 @@ use wmps::sensors::{FanTransmitter, RotaryLaserTransmitter, ARCSEC};
 /// Ten targets at 3–8 m around a slightly tilted transmitter, with small deterministic
 /// angle errors (≈ 1″).
 fn resection_problem() -> (FanTransmitter, Vec<Target>, Vec<Observation>) {
+    resection_problem_of(10)
+}
+
+/// `k` targets at 3–8 m around a slightly tilted transmitter, spread in azimuth and
+/// height, with deterministic angle errors of a fraction of σ_θ (so that the model
+/// test passes and snooping has nothing to do).
+fn resection_problem_of(k: usize) -> (FanTransmitter, Vec<Target>, Vec<Observation>) {
     let tx = FanTransmitter::typical();
     let truth: Pose<H, T> = Pose::new(
         Rotation::from_euler_zyx(0.012, -0.02, 1.1),
         Vector3::new(0.2, -0.3, 0.1),
     );
-    let targets: Vec<Target> = (0..10)
+    let targets: Vec<Target> = (0..k)
         .map(|i| {
             let az = i as f64 * 0.63 + 0.1;
-            let rho = 3.0 + 0.5 * i as f64;
+            let rho = 3.0 + 0.5 * (i % 11) as f64;
             let z = ((i * 7) % 5) as f64 * 0.5 - 1.0;
             Target {
                 id: format!("P{i:02}"),
@@ -35,7 +43,7 @@ fn resection_problem() -> (FanTransmitter, Vec<Target>, Vec<Observation>) {
         .enumerate()
         .map(|(k, t)| {
             let p = truth.transform(t.position.coords());
-            let e = |m: usize| ((k * 2 + m) as f64 * 1.7).sin() * ARCSEC;
+            let e = |m: usize| ((k * 2 + m) as f64 * 1.7).sin() * 0.8 * ARCSEC;
             Observation {
                 target: k,
                 angles: [
@@ -64,6 +72,17 @@ fn bench_resection(c: &mut Criterion) {
     c.bench_function("resection 10 targets, no gross-error test", |b| {
         b.iter(|| resect(black_box(&tx), black_box(&targets), black_box(&obs), &fixed).unwrap())
     });
+    let mut group = c.benchmark_group("resection with snooping, clean data");
+    group.sample_size(10);
+    for k in [1_000usize, 10_000] {
+        let (tx, targets, obs) = resection_problem_of(k);
+        let rep = resect(&tx, &targets, &obs, &opts).unwrap();
+        assert!(rep.fit.passed, "{k} targets: {}", rep.fit);
+        group.bench_function(format!("{k} targets"), |b| {
+            b.iter(|| resect(black_box(&tx), black_box(&targets), black_box(&obs), &opts).unwrap())
+        });
+    }
+    group.finish();
 }
 
 /// Four transmitters at the corners of a 10 m square, one receiver inside.

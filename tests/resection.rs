@@ -386,6 +386,8 @@ fn coplanar_and_collinear_targets_are_degenerate() {
         "{e:?}"
     );
     assert!(e.to_string().contains("degenerate"));
+    // The message names the measured quantity and the threshold.
+    assert!(e.to_string().contains("conditioning") && e.to_string().contains("below"));
 }
 
 #[test]
@@ -1012,4 +1014,192 @@ fn redundancy_numbers_and_minimal_detectable_biases() {
         worst < 10.0 * SIGMA_THETA && worst > 4.0 * SIGMA_THETA,
         "{worst}"
     );
+}
+
+/// Targets near a line (within ±2.5 cm of it, ten of them 3–8 m away): the normal
+/// matrix is weak (its scaled conditioning is ~1e-2: one combination of the pose is
+/// determined 100× worse than any parameter alone), and the σ says so honestly — the
+/// mean NEES over the solves is 6 within 3 standard errors (`√(12 / n)`). Measured
+/// (seed 95, 200 trials): none refused, mean NEES ≈ 6.0. (At ±2.5 mm, conditioning
+/// ~1e-3, most are refused by the linear start and the rest give a mean NEES of ≈ 8:
+/// the linearisation starts to show; it is not tested.)
+#[test]
+fn nearly_collinear_targets_give_an_honest_sigma() {
+    let tx = FanTransmitter::typical();
+    let mut rng = ChaCha8Rng::seed_from_u64(95);
+    let (mut sum, mut n, mut refused) = (0.0, 0usize, 0usize);
+    for _ in 0..200 {
+        let truth = random_pose(&mut rng);
+        let o = truth.inverse().translation;
+        let targets: Vec<Target> = (0..10)
+            .map(|i| {
+                let jitter = Vector3::new(
+                    rng.random::<f64>() - 0.5,
+                    rng.random::<f64>() - 0.5,
+                    rng.random::<f64>() - 0.5,
+                ) * 0.05;
+                let p =
+                    o + Vector3::new(3.0 + 0.5 * i as f64, 1.0 + 0.3 * i as f64, 0.1 * i as f64);
+                Target {
+                    id: format!("L{i}"),
+                    position: Point::from_nalgebra(p + jitter),
+                }
+            })
+            .collect();
+        let obs = observe(&tx, &truth, &targets, Some((&mut rng, SIGMA_THETA)));
+        match resect(&tx, &targets, &obs, &scan_options()) {
+            Ok(r) => {
+                assert!(r.normal_conditioning < 0.1, "{}", r.normal_conditioning);
+                if r.fit.passed {
+                    let e = pose_error(&truth, &r.pose);
+                    sum += e.dot(&(r.covariance.try_inverse().unwrap() * e));
+                    n += 1;
+                }
+            }
+            Err(ResectionError::DegenerateGeometry { .. }) => refused += 1,
+            Err(e) => panic!("{e}"),
+        }
+    }
+    let mean = sum / n as f64;
+    eprintln!("nearly collinear: {n} passing, {refused} refused, mean NEES {mean}");
+    assert!(n >= 150, "{n} passing, {refused} refused");
+    assert!(
+        (mean - 6.0).abs() < 3.0 * (12.0 / n as f64).sqrt(),
+        "mean NEES {mean}"
+    );
+}
+
+/// Exactly collinear targets with the linear start's threshold turned off: the normal
+/// matrix at whatever pose the refinement reaches is singular to rounding, and the
+/// solve is refused (`DegenerateGeometry`, with the measured conditioning below its
+/// threshold — at least `MIN_NORMAL_CONDITIONING` for the normal matrix) rather than
+/// reported with a σ of 1e10 rad. Exactly
+/// coplanar targets, which do determine the pose, are solved with an honest σ or
+/// refused; never passed with a wrong pose.
+#[test]
+fn degenerate_sets_are_refused_even_without_the_linear_threshold() {
+    let tx = FanTransmitter::typical();
+    let mut rng = ChaCha8Rng::seed_from_u64(94);
+    let opts = ResectionOptions {
+        degeneracy_threshold: 0.0,
+        ..scan_options()
+    };
+    for _ in 0..20 {
+        let truth = random_pose(&mut rng);
+        let o = truth.inverse().translation;
+        let line: Vec<Target> = (0..8)
+            .map(|i| Target {
+                id: format!("L{i}"),
+                position: Point::from_nalgebra(
+                    o + Vector3::new(3.0 + i as f64, 1.0 + 0.5 * i as f64, 0.2 * i as f64),
+                ),
+            })
+            .collect();
+        let obs = observe(&tx, &truth, &line, Some((&mut rng, SIGMA_THETA)));
+        match resect(&tx, &line, &obs, &opts) {
+            Err(ResectionError::DegenerateGeometry {
+                value, threshold, ..
+            }) => assert!(!(value >= threshold)),
+            Err(e) => panic!("{e}"),
+            Ok(r) => panic!(
+                "collinear targets gave a pose: conditioning {:e}, σ {:e} rad",
+                r.normal_conditioning,
+                r.covariance[(0, 0)].sqrt()
+            ),
+        }
+        let plane: Vec<Target> = random_targets(&mut rng, &truth, 10)
+            .into_iter()
+            .map(|mut t| {
+                let mut p = *t.position.coords();
+                p.z = o.z + 0.4;
+                t.position = Point::from_nalgebra(p);
+                t
+            })
+            .collect();
+        let obs = observe(&tx, &truth, &plane, Some((&mut rng, SIGMA_THETA)));
+        match resect(&tx, &plane, &obs, &opts) {
+            Ok(r) if r.fit.passed => {
+                let e = pose_error(&truth, &r.pose);
+                let chi2 = e.dot(&(r.covariance.try_inverse().unwrap() * e));
+                assert!(chi2 < 30.0, "coplanar: χ² {chi2}, {}", r.fit);
+            }
+            Ok(_) | Err(ResectionError::DegenerateGeometry { .. }) => {}
+            Err(ResectionError::Unreachable { .. }) => {}
+            Err(e) => panic!("{e}"),
+        }
+    }
+}
+
+/// Experiment: the normal matrix's scaled conditioning on random, nearly coplanar and
+/// nearly collinear sets, and what the solve does.
+#[test]
+#[ignore = "experiment: prints normal_conditioning"]
+fn normal_conditioning_distribution() {
+    let tx = FanTransmitter::typical();
+    let mut rng = ChaCha8Rng::seed_from_u64(96);
+    for case in ["random", "plane", "line(5cm)", "line(5mm)", "sector"] {
+        let mut v = Vec::new();
+        let mut errs = std::collections::BTreeMap::new();
+        let mut worst_chi2: f64 = 0.0;
+        let (mut sum_chi2, mut n_pass) = (0.0, 0);
+        for _ in 0..300 {
+            let truth = random_pose(&mut rng);
+            let mut targets = random_targets(&mut rng, &truth, 10);
+            let o = truth.inverse().translation;
+            for (i, t) in targets.iter_mut().enumerate() {
+                let mut p = *t.position.coords();
+                match case {
+                    "plane" => p.z = 0.3 + 1e-4 * rng.random::<f64>(),
+                    "line(5cm)" | "line(5mm)" => {
+                        let s = if case == "line(5cm)" { 0.05 } else { 0.005 };
+                        p =
+                            o + Vector3::new(
+                                3.0 + 0.5 * i as f64,
+                                1.0 + 0.3 * i as f64,
+                                0.1 * i as f64,
+                            ) + Vector3::new(
+                                rng.random::<f64>() - 0.5,
+                                rng.random::<f64>() - 0.5,
+                                rng.random::<f64>() - 0.5,
+                            ) * s;
+                    }
+                    "sector" => {
+                        let az = 0.3 * i as f64 / 10.0;
+                        let rho = 4.0 + i as f64 * 0.3;
+                        p = o + Vector3::new(
+                            rho * az.cos(),
+                            rho * az.sin(),
+                            (rng.random::<f64>() - 0.5) * 2.0,
+                        );
+                    }
+                    _ => {}
+                }
+                t.position = Point::from_nalgebra(p);
+            }
+            let obs = observe(&tx, &truth, &targets, Some((&mut rng, SIGMA_THETA)));
+            match resect(&tx, &targets, &obs, &scan_options()) {
+                Ok(r) => {
+                    v.push(r.normal_conditioning);
+                    let e = pose_error(&truth, &r.pose);
+                    let chi2 = e.dot(&(r.covariance.try_inverse().unwrap() * e));
+                    if r.fit.passed {
+                        worst_chi2 = worst_chi2.max(chi2);
+                        sum_chi2 += chi2;
+                        n_pass += 1;
+                    }
+                }
+                Err(e) => {
+                    *errs
+                        .entry(format!("{e}").chars().take(90).collect::<String>())
+                        .or_insert(0) += 1
+                }
+            }
+        }
+        v.sort_by(|a, b| a.total_cmp(b));
+        if v.is_empty() {
+            eprintln!("{case}: none ok, {errs:?}");
+        } else {
+            eprintln!("{case}: ok {} min {:.2e} median {:.2e}, passing {n_pass}: mean χ² {:.2}, worst {worst_chi2:.1}; {errs:?}", v.len(), v[0], v[v.len() / 2], sum_chi2 / n_pass as f64);
+        }
+    }
 }
