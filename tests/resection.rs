@@ -1099,7 +1099,7 @@ fn degenerate_sets_are_refused_even_without_the_linear_threshold() {
         match resect(&tx, &line, &obs, &opts) {
             Err(ResectionError::DegenerateGeometry {
                 value, threshold, ..
-            }) => assert!(!(value >= threshold)),
+            }) => assert!(value < threshold || value.is_nan()),
             Err(e) => panic!("{e}"),
             Ok(r) => panic!(
                 "collinear targets gave a pose: conditioning {:e}, σ {:e} rad",
@@ -1202,4 +1202,41 @@ fn normal_conditioning_distribution() {
             eprintln!("{case}: ok {} min {:.2e} median {:.2e}, passing {n_pass}: mean χ² {:.2}, worst {worst_chi2:.1}; {errs:?}", v.len(), v[0], v[v.len() / 2], sum_chi2 / n_pass as f64);
         }
     }
+}
+
+/// Experiment: the cost of the pieces of the model test next to a whole resection.
+#[test]
+#[ignore = "experiment: timings"]
+fn timing_pieces() {
+    use std::time::Instant;
+    let tx = FanTransmitter::typical();
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let truth = random_pose(&mut rng);
+    let targets = rig_targets();
+    let obs = observe(&tx, &truth, &targets, Some((&mut rng, SIGMA_THETA)));
+    let n = 20000;
+    let t0 = Instant::now();
+    let mut acc = 0.0;
+    for i in 0..n {
+        acc += wmps::quality::ModelTest::new(14.0 + (i % 7) as f64, 14, 1e-3).p_value;
+    }
+    let mt = t0.elapsed().as_secs_f64() / n as f64;
+    let t0 = Instant::now();
+    for i in 0..n {
+        acc += wmps::quality::minimal_detectable_bias(1.0, 1.0, 3.3e-5 + i as f64 * 1e-12, 0.8);
+    }
+    let mdb = t0.elapsed().as_secs_f64() / n as f64;
+    let t0 = Instant::now();
+    for _ in 0..n {
+        acc += resect(&tx, &targets, &obs, &noisy_options())
+            .unwrap()
+            .rms_residual;
+    }
+    let rs = t0.elapsed().as_secs_f64() / n as f64;
+    eprintln!(
+        "ModelTest::new {:.2} µs, δ₀ {:.2} µs, resect {:.2} µs ({acc:e})",
+        mt * 1e6,
+        mdb * 1e6,
+        rs * 1e6
+    );
 }

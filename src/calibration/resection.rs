@@ -45,22 +45,97 @@
 //!    angle and no other transcendental function (the observed angles' sines and
 //!    cosines are computed once). It stops when an undamped step is shorter than
 //!    [`ResectionOptions::step_tolerance`] (that step is applied).
-//! 3. **Gross errors.** After a solve, each target's standardised residual
-//!    `√T_k`, `T_k = r_kᵀ (I − H_kk)⁻¹ r_k` (whitened residuals, `H_kk` the target's
-//!    block of the hat matrix: `T_k` is the drop in cost when the target is deleted),
-//!    is compared with [`ResectionOptions::gross_error_threshold`] times a robust scale:
-//!    `max(1, 1.4826 · median |e_i|)` over the *other* targets' residuals with target
-//!    `k` deleted (closed-form deletion update), so that a gross error spread by the
-//!    least-squares fit over every residual does not mask itself. The worst target
-//!    beyond it is rejected (both of its fans: a receiver knocked off its nest), named
-//!    in [`ResectionReport::rejected`], and the refinement repeated — one target at a
-//!    time, never below [`MIN_TARGETS`] targets. (Since `T_k` cannot exceed the whole
-//!    cost, the test is skipped when the cost is below the threshold squared.)
+//! 3. **Model test and gross errors** (next section): after each solve the global
+//!    model test; when it fails, data snooping names the worst scan angle or target,
+//!    removes it and re-solves from the current pose, one item at a time.
+//!
+//! # Model test, data snooping and reliability
+//!
+//! The method is that of [`crate::quality`] (Baarda 1968; Teunissen 2000). At the
+//! solution, with `v` the residuals of the `n` scan angles used (`v_k = r_k`, per
+//! target), `J` their Jacobian, `W = blockdiag(C_k⁻¹)` the errors-in-variables weights
+//! of the **declared** σ (`C_k = σ_θ² I + σ_p² G_k G_kᵀ`, above) and
+//! `N = JᵀWJ`:
+//!
+//! - **Global test** ([`ResectionReport::fit`]): `Ω = vᵀWv = Σ_k r_kᵀ C_k⁻¹ r_k` is
+//!   χ² with redundancy `r = n − 6` when the model and the declared noise hold; the
+//!   test fails at significance α (default 0.1 %, [`ResectionOptions::tests`]) when
+//!   `Ω > χ²_{r,1−α}`. `σ̂₀² = Ω / r` is the a-posteriori variance factor, and
+//!   [`covariance_posterior`](ResectionReport::covariance_posterior) `= σ̂₀² N⁻¹`
+//!   beside the a-priori [`covariance`](ResectionReport::covariance) `= N⁻¹`.
+//! - **Item tests.** `Q_v = W⁻¹ − J N⁻¹ Jᵀ` is the cofactor matrix of the residuals.
+//!   Its blocks are needed only per target, `Q_v,kk = C_k − J_k N⁻¹ J_kᵀ`, so every
+//!   statistic costs a 2×6·6×6·6×2 product per target (no n×n matrix: memory and
+//!   time linear in the number of targets). With `g_k = W_k r_k` and
+//!   `A_k = W_k Q_v,kk W_k = W_k − W_k J_k N⁻¹ J_kᵀ W_k`:
+//!   - one scan angle (fan m of target k, `C = e_m`): Baarda's w-test
+//!     `w = g_m / √A_mm` (standard normal when the angle is sound), `T = w²` with
+//!     `q = 1`, estimated error `∇̂ = g_m / A_mm` (radians, `θ_obs − θ_true`);
+//!   - a whole target (its `q = 2` observed angles: a moved receiver, a wrong target
+//!     position — whose effect `G_k δp_H` spans the two angles): `T = g_kᵀ A_k⁻¹ g_k`,
+//!     χ² with 2 dof, `∇̂ = A_k⁻¹ g_k`. (A target seen by one fan is the same item as
+//!     its angle, and is tested once.)
+//! - **Search** ([`ResectionReport::gross_errors`]): when the global test fails, every
+//!   candidate's `T` is compared with its Šidák critical value
+//!   `k_q = χ²_{q, 1−α₀}`, `α₀ = 1 − (1 − α)^{1/m}` for the `m` candidates
+//!   ([`item_critical`](crate::quality::item_critical)), so that the whole search
+//!   keeps the level α; the candidate with the largest `T / k_q` is named. If it is
+//!   significant it is removed (one angle, or the whole target) and the pose
+//!   re-solved, and the global test repeated — at most
+//!   [`TestOptions::max_rejections`] times, never below [`MIN_TARGETS`] targets or
+//!   [`MIN_OBSERVATIONS`] angles, and not at all when
+//!   [`ResectionOptions::reject_gross_errors`] or `tests.reject` is off (then the
+//!   item is only named). When the global test still fails at the end, `resect`
+//!   returns the report with `fit.passed == false` and the item most at odds with the
+//!   model in [`ResectionReport::worst`]: a caller must not take that pose as
+//!   measured.
+//! - **Scale guard.** A failed global test has two explanations: a gross error, or
+//!   declared σ that are too small (or a wrong model). In the second every `w` is
+//!   inflated and the largest would be "found" and removed, one after another, until
+//!   the test passes by luck with σ still too small — a confident wrong answer. So
+//!   an item is significant only when `T > k_q · max(1, s)`, with
+//!   `s = min(σ̂₀²(−i), ŝ²(−i))` two estimates of the variance factor *with the item
+//!   removed*: `σ̂₀²(−i) = (Ω − T) / (r − q)` (`Ω − T` is exactly the linearised
+//!   `Ω` without the item) and the robust `ŝ²(−i) = (1.4826 · median_j |w_j(−i)|)²`
+//!   over the other targets' angles, their residuals updated by the deletion formula
+//!   `v(−i) = v − Q_v W C ∇̂` (unmoved by a second or third gross error, which
+//!   inflates `σ̂₀²(−i)`). With one real gross error both are ≈ 1 and the guard costs
+//!   nothing; with σ declared 3× too small both are ≈ 9 and nothing is removed. In
+//!   simulation (the rig's ten targets, tests/resection.rs): a 10σ_θ error in one
+//!   random angle is named (target and fan) and removed in 99.6 % of trials; on clean
+//!   data the global test fails at the rate α and snooping removes something less
+//!   often (1.2 % at α = 5 %, 0.05 % at α = 1 %); with σ 3× too small 199 of 200
+//!   fits fail.
+//! - **Reliability** (per used angle, in [`ResectionReport::residuals`]): the
+//!   redundancy number `r_i = (Q_v W)_ii = 1 − (J_k N⁻¹ J_kᵀ W_k)_mm` (they sum to `r`)
+//!   and the minimal detectable bias `∇_i = δ₀ / √(W Q_v W)_ii` — which is
+//!   `σ_i δ₀ / √r_i` for uncorrelated weights
+//!   ([`minimal_detectable_bias`](crate::quality::minimal_detectable_bias)) —
+//!   `δ₀ = z_{1−α₀/2} + z_γ` at the search's α₀ and the power γ (default 80 %): the
+//!   smallest error in that angle the search finds with probability γ. For the rig's
+//!   ten targets `r_i` ≈ 0.5–0.8 and `∇_i` ≈ 5.5–7 σ_θ ≈ 5–6″.
+//!
+//! # Degeneracy
+//!
+//! Two scaled measures, each compared with a threshold well above rounding noise and
+//! named in [`ResectionError::DegenerateGeometry`] when it fails: the conditioning of
+//! the linear start ([`linear_conditioning`](ResectionReport::linear_conditioning),
+//! against [`ResectionOptions::degeneracy_threshold`], default 1e-6; coplanar and
+//! collinear targets fall to ~1e-8), and that of the normal matrix at the solution,
+//! [`normal_conditioning`](ResectionReport::normal_conditioning)
+//! `= 1 / √(max_i N_ii (N⁻¹)_ii)` (one over the root of the largest variance-inflation
+//! factor: unit-free, 1 for independently determined parameters), against
+//! `max(degeneracy_threshold, MIN_NORMAL_CONDITIONING)`. Between the thresholds and
+//! well-spread sets the solve goes on and the covariance carries the weakness: ten
+//! targets within ±2.5 cm of a line give `normal_conditioning` ≈ 1e-2 and a mean NEES
+//! of 6.0 (honest σ); at ±2.5 mm (≈ 1e-3) the linear start refuses most sets and the
+//! rest give a mean NEES of ≈ 8 (σ some 15 % optimistic: the linearisation shows).
 //!
 //! # Speed
 //!
-//! Ten targets, linear start and refinement: about 9 µs (criterion,
-//! `cargo bench --bench resection`).
+//! Ten targets, linear start, refinement, model test and reliability: about 9 µs on
+//! an idle machine (criterion, `cargo bench --bench resection`); snooping runs only
+//! when the global test fails. 1,000 and 10,000 targets: linear in the number.
 //!
 //! # Uncertainty
 //!
@@ -89,6 +164,7 @@
 //!     Observation { target: k, angles: [tx.scan_angle(0, &p_t).ok(), tx.scan_angle(1, &p_t).ok()] }
 //! }).collect();
 //! let report = resect(&tx, &targets, &observations, &ResectionOptions::default())?;
+//! assert!(report.fit.passed); // the model test: trust the pose only when it passes
 //! assert!(report.pose.rotation.angle_to(&truth.rotation) < 1e-9);
 //! assert!((report.pose.translation - truth.translation).norm() < 1e-9);
 //! # Ok::<(), wmps::calibration::ResectionError>(())
@@ -105,6 +181,7 @@ use super::data::{Observation, Target};
 use crate::frames::{Pose, Rotation, H, T};
 use crate::quality::{item_significance, minimal_detectable_bias, ModelTest, TestOptions};
 use crate::sensors::{FanPlane, RotaryLaserTransmitter, SensorError};
+use crate::stats::{chi2_sf, chi2_upper_quantile};
 use crate::termination::Termination;
 use nalgebra::{
     DMatrix, Matrix2, Matrix2x6, Matrix3, Matrix6, Matrix6x3, SMatrix, SVector, Vector2, Vector3,
@@ -1112,7 +1189,13 @@ fn collect(
 
 /// Resection of one posture: the pose `p_T = R_HT p_H + t_HT` of the transmitter from
 /// the scan angles of at least [`MIN_TARGETS`] known targets, by a linear start and
-/// maximum-likelihood refinement, with gross-error rejection (see the module docs).
+/// maximum-likelihood refinement, with the global model test, data snooping of single
+/// scan angles and whole targets, and per-angle reliability (see the module docs).
+///
+/// **Check [`ResectionReport::fit`]**: `Ok` with `fit.passed == false` means the data
+/// do not fit the model at the stated significance even after removing what the
+/// search could (the worst item is in [`ResectionReport::worst`]) — the pose and its
+/// covariance are then not to be trusted.
 ///
 /// `observations[i].target` indexes `targets`; an observation with no angle is
 /// ignored, and so are targets not observed (their columns of
@@ -1195,7 +1278,7 @@ pub fn resect(
         t = t1;
         let (n_inv, cond) = invert_normal(&normal.n, options.degeneracy_threshold)?;
         let (omega, used) = weighted_sum(&obs, &terms);
-        let fit = ModelTest::new(omega, used.saturating_sub(6), alpha);
+        let fit = model_test(omega, used.saturating_sub(6), alpha);
         if fit.passed {
             break (term, fit, n_inv, cond);
         }
@@ -1255,12 +1338,7 @@ pub fn resect(
         })
         .sum::<usize>();
     // δ₀ = z_{1−α₀/2} + z_γ, once: the MDB of an item is δ₀ / √(W Q_v W)_ii.
-    let delta0 = minimal_detectable_bias(
-        1.0,
-        1.0,
-        item_significance(alpha, candidates),
-        options.tests.power,
-    );
+    let delta0 = cached_delta0(item_significance(alpha, candidates), options.tests.power);
     let k3 = 3 * targets.len();
     let mut sens = DMatrix::zeros(6, k3);
     let mut scan = Matrix6::zeros();
@@ -1323,6 +1401,58 @@ pub fn resect(
         fit,
         gross_errors,
         worst,
+    })
+}
+
+thread_local! {
+    /// The last `(α, r) → χ²_{r,1−α}` and `(α₀, γ) → δ₀` computed on this thread: a
+    /// resection repeated on like data (every posture of a calibration, a Monte Carlo
+    /// run) needs the same quantiles each time, and each costs more than a tenth of
+    /// the whole solve.
+    static QUANTILES: std::cell::Cell<[(u64, u64, f64); 2]> =
+        const { std::cell::Cell::new([(u64::MAX, u64::MAX, f64::NAN); 2]) };
+}
+
+/// A cached quantile: slot `i` of [`QUANTILES`], recomputed by `f` on a miss.
+fn cached(i: usize, a: f64, b: f64, f: impl FnOnce() -> f64) -> f64 {
+    let key = (a.to_bits(), b.to_bits());
+    let mut q = QUANTILES.get();
+    if (q[i].0, q[i].1) == key {
+        return q[i].2;
+    }
+    let v = f();
+    q[i] = (key.0, key.1, v);
+    QUANTILES.set(q);
+    v
+}
+
+/// [`ModelTest::new`] with the critical value cached ([`cached`]); the same numbers.
+fn model_test(omega: f64, redundancy: usize, alpha: f64) -> ModelTest {
+    if redundancy == 0 || !(alpha > 0.0 && alpha < 1.0) {
+        return ModelTest::new(omega, redundancy, alpha);
+    }
+    let r = redundancy as f64;
+    let critical = cached(0, alpha, r, || chi2_upper_quantile(alpha, r));
+    ModelTest {
+        weighted_sum: omega,
+        redundancy,
+        variance_factor: omega / r,
+        p_value: if omega.is_finite() {
+            chi2_sf(omega.max(0.0), r)
+        } else {
+            0.0
+        },
+        significance: alpha,
+        critical,
+        passed: omega.is_finite() && omega <= critical,
+    }
+}
+
+/// `δ₀ = z_{1−α₀/2} + z_γ` ([`minimal_detectable_bias`] of unit σ and redundancy
+/// number), cached ([`cached`]).
+fn cached_delta0(alpha0: f64, power: f64) -> f64 {
+    cached(1, alpha0, power, || {
+        minimal_detectable_bias(1.0, 1.0, alpha0, power)
     })
 }
 
@@ -1600,6 +1730,32 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn cached_model_test_is_the_model_test() {
+        for (omega, r, a) in [
+            (14.0, 14, 1e-3),
+            (40.0, 14, 1e-3),
+            (3.0, 8, 0.05),
+            (9.0, 8, 0.05),
+        ] {
+            assert_eq!(model_test(omega, r, a), ModelTest::new(omega, r, a));
+            // Twice: the second from the cache.
+            assert_eq!(model_test(omega, r, a), ModelTest::new(omega, r, a));
+        }
+        assert_eq!(
+            model_test(f64::NAN, 14, 1e-3),
+            ModelTest::new(f64::NAN, 14, 1e-3)
+        );
+        assert_eq!(
+            cached_delta0(1e-3, 0.8),
+            minimal_detectable_bias(1.0, 1.0, 1e-3, 0.8)
+        );
+        assert_eq!(
+            cached_delta0(1e-3, 0.8),
+            minimal_detectable_bias(1.0, 1.0, 1e-3, 0.8)
+        );
     }
 
     #[test]

@@ -204,6 +204,26 @@ fn robust_scale(
     (1.4826 * *median).powi(2)
 }
 
+/// A candidate of the search: its target's position in obs, the fan (`None`: the
+/// whole target), `T` and `∇̂`.
+#[derive(Debug, Clone, Copy)]
+struct Candidate {
+    pos: usize,
+    fan: Option<usize>,
+    t: f64,
+    bias: [Option<f64>; 2],
+}
+
+impl Candidate {
+    fn q(&self) -> usize {
+        if self.fan.is_some() {
+            1
+        } else {
+            2
+        }
+    }
+}
+
 /// The candidate with the largest `T / critical` among every scan angle and every
 /// two-angle target: `(its position in obs, the item)` (`removed: false`), or `None`
 /// when nothing is testable.
@@ -222,12 +242,12 @@ pub(super) fn worst_item(
         item_critical(significance, m, 1),
         item_critical(significance, m, 2),
     ];
-    // (position, fan or None, T, bias)
-    let mut best: Option<(usize, Option<usize>, f64, [Option<f64>; 2], f64)> = None;
-    let mut consider = |cand: (usize, Option<usize>, f64, [Option<f64>; 2]), q: usize| {
-        let ratio = cand.2 / crit[q - 1];
-        if ratio.is_finite() && best.is_none_or(|b| ratio > b.4) {
-            best = Some((cand.0, cand.1, cand.2, cand.3, ratio));
+    let mut best: Option<Candidate> = None;
+    let mut consider = |cand: Candidate| {
+        let q = if cand.fan.is_some() { 1 } else { 2 };
+        let ratio = cand.t / crit[q - 1];
+        if ratio.is_finite() && best.is_none_or(|b| ratio > b.t / crit[b.q() - 1]) {
+            best = Some(cand);
         }
     };
     for (pos, (o, tt)) in obs.iter().zip(terms).enumerate() {
@@ -242,7 +262,12 @@ pub(super) fn worst_item(
                 let t = b.g[f] * b.g[f] / a;
                 let mut bias = [None; 2];
                 bias[f] = Some(b.g[f] / a);
-                consider((pos, Some(f), t, bias), 1);
+                consider(Candidate {
+                    pos,
+                    fan: Some(f),
+                    t,
+                    bias,
+                });
             }
         }
         if ok[0] && ok[1] {
@@ -250,12 +275,17 @@ pub(super) fn worst_item(
                 let nabla = ai * b.g;
                 let t = b.g.dot(&nabla);
                 if t >= 0.0 {
-                    consider((pos, None, t, [Some(nabla[0]), Some(nabla[1])]), 2);
+                    consider(Candidate {
+                        pos,
+                        fan: None,
+                        t,
+                        bias: [Some(nabla[0]), Some(nabla[1])],
+                    });
                 }
             }
         }
     }
-    let (pos, fan, t, bias, _) = best?;
+    let Candidate { pos, fan, t, bias } = best?;
     let (omega, n) = super::weighted_sum(obs, terms);
     let q = if fan.is_some() { 1 } else { 2 };
     let left = n.saturating_sub(6 + q);
