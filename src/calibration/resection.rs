@@ -1744,9 +1744,10 @@ mod tests {
             // Twice: the second from the cache.
             assert_eq!(model_test(omega, r, a), ModelTest::new(omega, r, a));
         }
+        // NaN ≠ NaN: compare the printed form.
         assert_eq!(
-            model_test(f64::NAN, 14, 1e-3),
-            ModelTest::new(f64::NAN, 14, 1e-3)
+            format!("{:?}", model_test(f64::NAN, 14, 1e-3)),
+            format!("{:?}", ModelTest::new(f64::NAN, 14, 1e-3))
         );
         assert_eq!(
             cached_delta0(1e-3, 0.8),
