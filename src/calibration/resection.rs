@@ -110,7 +110,7 @@
 //!   redundancy number `r_i = (Q_v W)_ii = 1 − (J_k N⁻¹ J_kᵀ W_k)_mm` (they sum to `r`)
 //!   and the minimal detectable bias `∇_i = δ₀ / √(W Q_v W)_ii` — which is
 //!   `σ_i δ₀ / √r_i` for uncorrelated weights
-//!   ([`minimal_detectable_bias`](crate::quality::minimal_detectable_bias)) —
+//!   ([`minimal_detectable_bias`]) —
 //!   `δ₀ = z_{1−α₀/2} + z_γ` at the search's α₀ and the power γ (default 80 %): the
 //!   smallest error in that angle the search finds with probability γ. For the rig's
 //!   ten targets `r_i` ≈ 0.5–0.8 and `∇_i` ≈ 5.5–7 σ_θ ≈ 5–6″.
