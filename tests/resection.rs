@@ -746,7 +746,7 @@ fn perturbed(rng: &mut ChaCha8Rng, targets: &[Target]) -> Vec<Target> {
 /// 99 % of 1500 seeded trials. (Its minimal detectable bias at α₀ = 3.3e-5, γ = 80 %,
 /// is about 6σ_θ for a typical redundancy number of 0.7, so 10σ_θ is well above it;
 /// the cases lost are the angles with the smallest redundancy numbers, where a
-/// neighbour's w-test is close to its own. Measured: 99.9 %.)
+/// neighbour's w-test is close to its own. Measured: 1494 of 1500, 99.6 %.)
 #[test]
 fn a_gross_scan_angle_error_is_named_and_removed() {
     let tx = FanTransmitter::typical();
@@ -794,10 +794,12 @@ fn a_gross_scan_angle_error_is_named_and_removed() {
     assert!(rate >= 0.99, "named {rate}: {misses:#?}");
 }
 
-/// A target whose receiver moved 4 mm sideways (its angles belong to another point;
-/// scan-angle and target noise, both declared): the search names that target — as a
-/// whole, or its two angles one after the other — and the fit then passes, in every
-/// one of 200 seeded trials.
+/// A target whose receiver moved 4 mm across the line of sight, in a random direction
+/// (its angles belong to another point; scan-angle and target noise, both declared):
+/// the search names that target and nothing else — as a whole, or one or both of its
+/// angles (a move within one fan's plane changes only the other fan's angle) — in every
+/// one of 200 seeded trials; the fit then passes in all but at most 4 (measured: 1 —
+/// the angle left may carry a bias too small to name, and the test is at α = 0.1 %).
 #[test]
 fn a_moved_target_is_named() {
     let tx = FanTransmitter::typical();
@@ -847,9 +849,10 @@ fn a_moved_target_is_named() {
 /// its significance α, and data snooping (which runs only when it does) removes
 /// something at most as often. Binomial 3σ bands (`3 √(α(1−α)/N)`): α = 5 %, N = 4000:
 /// 5 % ± 1.03 %; α = 1 %, N = 4000: 1 % ± 0.47 %; α = 0.1 % (the default), N = 20000:
-/// 0.1 % ± 0.067 %. Measured (seed 42): printed by the test; the rate of removals is
-/// below α because a failed global test need not have an item above its Šidák
-/// critical value.
+/// 0.1 % ± 0.067 %. Measured (seed 42): the global test failed in 5.25 %, 1.00 % and
+/// 0.09 % of the trials; snooping removed something in 1.20 %, 0.05 % and 0.01 % —
+/// below α, because a failed global test need not have an item above its Šidák
+/// critical value (and the scale guard, module docs, asks for more).
 #[test]
 fn clean_data_fail_at_the_stated_rate() {
     let tx = FanTransmitter::typical();
@@ -886,7 +889,7 @@ fn clean_data_fail_at_the_stated_rate() {
 }
 
 /// Ω / r on clean data averages to 1 within 3 standard errors (`√(2 / (r N))`, N = 2000,
-/// r = 14: ±0.025); with the declared σ 3× too small it is ≈ 9 and the fit fails
+/// r = 14: ±0.025; measured 0.994); with the declared σ 3× too small it is ≈ 9 and the fit fails
 /// (snooping removes up to three angles, and still fails), and the a-posteriori
 /// covariance is then ≈ 9× the a-priori one.
 #[test]
@@ -913,7 +916,8 @@ fn the_variance_factor_is_one_on_clean_data_and_nine_for_a_third_of_the_sigma() 
     // σ 3× too small: Ω / r = 9 on average (3 standard errors: ±0.72 over 200
     // trials); the test fails unless Ω falls below a ninth of its 99.9 % point,
     // P(χ²₁₄ < 36.1 / 9) = 0.4 % — and snooping, which may remove up to three angles,
-    // rescues few more (measured: 2 of 200).
+    // rescues few more (measured: mean Ω/r 9.30; 200 of 200 fail, 199 of 200 after
+    // snooping).
     let small = ResectionOptions {
         scan_angle_sigma: SIGMA_THETA / 3.0,
         target_sigma: SIGMA_TARGET / 3.0,
@@ -952,7 +956,8 @@ fn the_variance_factor_is_one_on_clean_data_and_nine_for_a_third_of_the_sigma() 
 
 /// The transmitter model with one fan's side (`sign`) or tilt flipped: the data do not
 /// fit it. Every resection ends in an error or a failed model test — never a pose
-/// that passes.
+/// that passes. (Measured: of 60, 35 errors — a target out of the wrong fan's reach —
+/// and 25 failed fits.)
 #[test]
 fn a_flipped_fan_never_passes() {
     let deg = PI / 180.0;
@@ -1202,41 +1207,4 @@ fn normal_conditioning_distribution() {
             eprintln!("{case}: ok {} min {:.2e} median {:.2e}, passing {n_pass}: mean χ² {:.2}, worst {worst_chi2:.1}; {errs:?}", v.len(), v[0], v[v.len() / 2], sum_chi2 / n_pass as f64);
         }
     }
-}
-
-/// Experiment: the cost of the pieces of the model test next to a whole resection.
-#[test]
-#[ignore = "experiment: timings"]
-fn timing_pieces() {
-    use std::time::Instant;
-    let tx = FanTransmitter::typical();
-    let mut rng = ChaCha8Rng::seed_from_u64(1);
-    let truth = random_pose(&mut rng);
-    let targets = rig_targets();
-    let obs = observe(&tx, &truth, &targets, Some((&mut rng, SIGMA_THETA)));
-    let n = 20000;
-    let t0 = Instant::now();
-    let mut acc = 0.0;
-    for i in 0..n {
-        acc += wmps::quality::ModelTest::new(14.0 + (i % 7) as f64, 14, 1e-3).p_value;
-    }
-    let mt = t0.elapsed().as_secs_f64() / n as f64;
-    let t0 = Instant::now();
-    for i in 0..n {
-        acc += wmps::quality::minimal_detectable_bias(1.0, 1.0, 3.3e-5 + i as f64 * 1e-12, 0.8);
-    }
-    let mdb = t0.elapsed().as_secs_f64() / n as f64;
-    let t0 = Instant::now();
-    for _ in 0..n {
-        acc += resect(&tx, &targets, &obs, &noisy_options())
-            .unwrap()
-            .rms_residual;
-    }
-    let rs = t0.elapsed().as_secs_f64() / n as f64;
-    eprintln!(
-        "ModelTest::new {:.2} µs, δ₀ {:.2} µs, resect {:.2} µs ({acc:e})",
-        mt * 1e6,
-        mdb * 1e6,
-        rs * 1e6
-    );
 }
