@@ -80,4 +80,109 @@ pub enum SensorError {
         /// Why.
         reason: String,
     },
+    /// A sweep of a transmitter model does not reach the point (the sweep number is
+    /// 0-based here and 1-based in the message).
+    #[error("sweep {}: never reaches point ({x:.4}, {y:.4}, {z:.4}) m in T ({reason})", .sweep + 1)]
+    SweepUnreachable {
+        /// Index of the sweep (0-based).
+        sweep: usize,
+        /// The point, in T.
+        x: f64,
+        /// The point, in T.
+        y: f64,
+        /// The point, in T.
+        z: f64,
+        /// Why.
+        reason: String,
+    },
+    /// The point lies outside the transmitter's stated field of view.
+    #[error(
+        "sweep {}: point ({x:.4}, {y:.4}, {z:.4}) m in T is outside the field of view \
+         (azimuth {azimuth:.4} rad, elevation {elevation:.4} rad; limits ±{half_azimuth:.4} \
+         and ±{half_elevation:.4} rad)",
+        .sweep + 1
+    )]
+    OutsideFieldOfView {
+        /// Index of the sweep (0-based).
+        sweep: usize,
+        /// The point, in T.
+        x: f64,
+        /// The point, in T.
+        y: f64,
+        /// The point, in T.
+        z: f64,
+        /// `atan2(y, x)`, radians.
+        azimuth: f64,
+        /// `atan2(z, √(x² + y²))`, radians.
+        elevation: f64,
+        /// Half-width of the horizontal field of view, radians.
+        half_azimuth: f64,
+        /// Half-height of the vertical field of view, radians.
+        half_elevation: f64,
+    },
+    /// A calibration parameter the model does not implement is non-zero.
+    #[error(
+        "sweep {}: calibration parameter {parameter} = {value:.6e} is not modelled ({reason}); \
+         only zero is accepted",
+        .sweep + 1
+    )]
+    UnsupportedCalibration {
+        /// Index of the sweep (0-based).
+        sweep: usize,
+        /// The parameter's name as in the OOTX frame (`"curve"`, `"ogeemag"`, …).
+        parameter: &'static str,
+        /// Its value.
+        value: f64,
+        /// Why it is not modelled.
+        reason: &'static str,
+    },
+    /// An accelerometer reading larger than 1 g beyond the tolerance: shock, vibration or
+    /// an acceleration of the sensor, not gravity alone.
+    #[error(
+        "accelerometer reading: |a| = {magnitude:.6} g exceeds 1 g by more than {tolerance:.4} \
+         (shock, vibration or acceleration)"
+    )]
+    Shock {
+        /// `‖a_S‖`, in g.
+        magnitude: f64,
+        /// The relative tolerance on `|‖a_S‖ − 1|`.
+        tolerance: f64,
+    },
+    /// An accelerometer reading smaller than 1 g beyond the tolerance: free fall, or the
+    /// sensor accelerating downwards.
+    #[error(
+        "accelerometer reading: |a| = {magnitude:.6} g falls short of 1 g by more than \
+         {tolerance:.4} (free fall or downward acceleration)"
+    )]
+    FreeFall {
+        /// `‖a_S‖`, in g.
+        magnitude: f64,
+        /// The relative tolerance on `|‖a_S‖ − 1|`.
+        tolerance: f64,
+    },
+    /// An accelerometer axis at or beyond its full scale: the reading is clipped.
+    #[error(
+        "accelerometer reading: {axis} = {value:.6} g is at or beyond the full scale \
+         ±{full_scale:.4} g (saturated)"
+    )]
+    Saturated {
+        /// `"ax"`, `"ay"` or `"az"`.
+        axis: &'static str,
+        /// The reading, in g.
+        value: f64,
+        /// The full scale, in g.
+        full_scale: f64,
+    },
+    /// A reading given as a list of numbers has the wrong number of components.
+    #[error("{sensor} reading: expected {expected} components ({axes}), got {got}")]
+    ReadingLength {
+        /// The sensor model's name.
+        sensor: &'static str,
+        /// How many components it reads.
+        expected: usize,
+        /// Their names, comma-separated.
+        axes: String,
+        /// How many were given.
+        got: usize,
+    },
 }

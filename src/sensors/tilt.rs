@@ -1,0 +1,206 @@
+//! The tilt-sensor model: what every sensor of gravity is to calibration, compensation
+//! and monitoring (issue 10; MODEL.md, "Two-axis inclinometer", "A second tilt sensor:
+//! the three-axis accelerometer").
+//!
+//! A tilt sensor reads something from which the up vector in its own frame follows,
+//! `u = R_H→sensor e_z`, with a covariance; it fixes the attitude only up to the heading
+//! ψ about the vertical, the family `R_HS(ψ)`; and from an attitude it predicts its
+//! (noise-free) reading. Range and validity checks belong to the sensor.
+//!
+//! The sensor frame is written `I` in the types for every model ([`Rotation<H, I>`]): it
+//! is "the tilt sensor's frame", the inclinometer's I or the accelerometer's S of
+//! MODEL.md, so that the calibrated rotation stays `R_TI` whatever the sensor
+//! (MODEL.md: "Everything written above for I holds for S").
+
+use super::{Inclinometer, SensorError, TiltReading, TiltSensor, UpVector};
+use crate::frames::{Rotation, H, I};
+use nalgebra::{DMatrix, Matrix2, Matrix3xX, Vector3};
+use std::fmt::Debug;
+
+/// A sensor reading with named components (radians for an inclinometer, g for an
+/// accelerometer): what io parses and the monitor records.
+pub trait SensorReading: Copy + Debug + PartialEq + Send + Sync + 'static {
+    /// The component names, in order (e.g. `["alpha", "beta"]`, `["ax", "ay", "az"]`).
+    const AXES: &'static [&'static str];
+
+    /// The components, in the order of [`AXES`](Self::AXES).
+    fn components(&self) -> Vec<f64>;
+
+    /// A reading from its components, in the order of [`AXES`](Self::AXES).
+    ///
+    /// # Errors
+    /// [`SensorError::ReadingLength`] for a slice of another length. Values are not
+    /// checked here (that is the sensor's [`TiltSensorModel::validate`]).
+    fn from_components(sensor: &'static str, values: &[f64]) -> Result<Self, SensorError>;
+}
+
+/// Builds the length error of [`SensorReading::from_components`].
+pub(crate) fn reading_length_error<R: SensorReading>(
+    sensor: &'static str,
+    got: usize,
+) -> SensorError {
+    SensorError::ReadingLength {
+        sensor,
+        expected: R::AXES.len(),
+        axes: R::AXES.join(", "),
+        got,
+    }
+}
+
+/// A sensor of the direction of gravity in its own frame, with an associated reading
+/// type. Generic code takes `S: TiltSensorModel` (monomorphised); with the inclinometer
+/// as the default type parameter existing code keeps compiling.
+///
+/// # Contract (checked for every model in the crate's tests)
+/// * `attitude(r, ψ) · e_z = up_vector(r).direction` for every ψ (the heading is
+///   unobservable);
+/// * `predict(attitude(r, ψ))` is the noise-free reading with the same up vector, and
+///   `reading_from_up(u)` is that reading for the up vector `u`;
+/// * `up_jacobian(r)` is `∂u/∂r` (3 × `Reading::AXES.len()`), and
+///   `up_vector(r).covariance = J Σ_r Jᵀ` with `Σ_r = reading_covariance()`;
+/// * a reading the sensor cannot have produced, or a faulty one, is an error naming the
+///   axis or the reason — never a NaN.
+pub trait TiltSensorModel: Send + Sync {
+    /// What the sensor reads.
+    type Reading: SensorReading;
+
+    /// The model's name in messages and files (`"inclinometer"`, `"accelerometer"`).
+    fn name(&self) -> &'static str;
+
+    /// Checks a reading: finite, inside the sensor's range, physically possible, not
+    /// faulty.
+    ///
+    /// # Errors
+    /// The sensor's range and fault errors.
+    fn validate(&self, reading: &Self::Reading) -> Result<(), SensorError>;
+
+    /// The up vector `u` (unit, in the sensor frame) the reading implies, with its
+    /// first-order covariance `J Σ_r Jᵀ` (rank 2: orthogonal to `u`).
+    ///
+    /// # Errors
+    /// As [`validate`](Self::validate).
+    fn up_vector(&self, reading: &Self::Reading) -> Result<UpVector, SensorError>;
+
+    /// The Jacobian `∂u/∂r` of the up vector with respect to the reading,
+    /// 3 × `Reading::AXES.len()`.
+    ///
+    /// # Errors
+    /// As [`validate`](Self::validate).
+    fn up_jacobian(&self, reading: &Self::Reading) -> Result<Matrix3xX<f64>, SensorError>;
+
+    /// The reading's covariance `Σ_r` (square, `Reading::AXES.len()`, in the reading's
+    /// units squared).
+    fn reading_covariance(&self) -> DMatrix<f64>;
+
+    /// One member of the attitude family: `R_HS(ψ)` for heading `psi`, with
+    /// `R_HS(ψ) e_z = u`.
+    ///
+    /// # Errors
+    /// As [`validate`](Self::validate); a non-finite ψ.
+    fn attitude(&self, reading: &Self::Reading, psi: f64) -> Result<Rotation<H, I>, SensorError>;
+
+    /// The noise-free reading the sensor gives at attitude `R_HS` (heading-blind).
+    ///
+    /// # Errors
+    /// An attitude whose up vector the sensor cannot read (out of range).
+    fn predict(&self, attitude: &Rotation<H, I>) -> Result<Self::Reading, SensorError> {
+        self.reading_from_up(&attitude.z_image())
+    }
+
+    /// The noise-free reading whose up vector is `u` (any non-zero length).
+    ///
+    /// # Errors
+    /// Non-finite or zero `u`; an up vector the sensor cannot read.
+    fn reading_from_up(&self, up: &Vector3<f64>) -> Result<Self::Reading, SensorError>;
+}
+
+/// `[alpha, beta]`, radians.
+impl SensorReading for TiltReading {
+    const AXES: &'static [&'static str] = &["alpha", "beta"];
+    fn components(&self) -> Vec<f64> {
+        vec![self.alpha, self.beta]
+    }
+    fn from_components(sensor: &'static str, values: &[f64]) -> Result<Self, SensorError> {
+        match values {
+            [a, b] => Ok(Self::new(*a, *b)),
+            _ => Err(reading_length_error::<Self>(sensor, values.len())),
+        }
+    }
+}
+
+/// The two-axis inclinometer of MODEL.md (paper eq. 2–3): the same numbers as its
+/// [`TiltSensor`] implementation, which this one delegates to —
+/// `u_I = (sin α, sin β, √(1 − sin²α − sin²β))`,
+/// `R_HI(ψ) = Ry(γ) Rx(−β) Rz(ψ)`, `γ = asin(sin α / cos β)`,
+/// `∂u/∂(α, β) = [cos α, 0; 0, cos β; −sin α cos α / u_z, −sin β cos β / u_z]`,
+/// `Σ_r = σ² I₂`.
+impl TiltSensorModel for Inclinometer {
+    type Reading = TiltReading;
+    fn name(&self) -> &'static str {
+        "inclinometer"
+    }
+    fn validate(&self, reading: &TiltReading) -> Result<(), SensorError> {
+        TiltSensor::validate(self, reading)
+    }
+    fn up_vector(&self, reading: &TiltReading) -> Result<UpVector, SensorError> {
+        TiltSensor::up_vector(self, reading)
+    }
+    fn up_jacobian(&self, reading: &TiltReading) -> Result<Matrix3xX<f64>, SensorError> {
+        let j = TiltSensor::jacobian(self, reading)?;
+        Ok(Matrix3xX::from_fn(2, |i, k| j[(i, k)]))
+    }
+    fn reading_covariance(&self) -> DMatrix<f64> {
+        let c: Matrix2<f64> = TiltSensor::reading_covariance(self);
+        DMatrix::from_fn(2, 2, |i, k| c[(i, k)])
+    }
+    fn attitude(&self, reading: &TiltReading, psi: f64) -> Result<Rotation<H, I>, SensorError> {
+        TiltSensor::attitude(self, reading, psi)
+    }
+    fn predict(&self, attitude: &Rotation<H, I>) -> Result<TiltReading, SensorError> {
+        TiltSensor::predict(self, attitude)
+    }
+    fn reading_from_up(&self, up: &Vector3<f64>) -> Result<TiltReading, SensorError> {
+        TiltSensor::reading_from_up(self, up)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn inclinometer_model_is_the_old_trait_bit_for_bit() {
+        let inc = Inclinometer::default();
+        let r = TiltReading::new(0.031, -0.017);
+        assert_eq!(
+            TiltSensorModel::up_vector(&inc, &r).unwrap(),
+            TiltSensor::up_vector(&inc, &r).unwrap()
+        );
+        let j2 = TiltSensor::jacobian(&inc, &r).unwrap();
+        let jx = TiltSensorModel::up_jacobian(&inc, &r).unwrap();
+        assert_eq!(jx.ncols(), 2);
+        for i in 0..3 {
+            for k in 0..2 {
+                assert_eq!(jx[(i, k)], j2[(i, k)]);
+            }
+        }
+        let att = TiltSensorModel::attitude(&inc, &r, 0.4).unwrap();
+        assert_eq!(att, TiltSensor::attitude(&inc, &r, 0.4).unwrap());
+        assert_eq!(
+            TiltSensorModel::predict(&inc, &att).unwrap(),
+            TiltSensor::predict(&inc, &att).unwrap()
+        );
+        let c = TiltSensorModel::reading_covariance(&inc);
+        assert_eq!(c[(0, 0)], inc.sigma * inc.sigma);
+        assert_eq!(c[(0, 1)], 0.0);
+        assert_eq!(
+            TiltReading::from_components("inclinometer", &[0.1, 0.2]).unwrap(),
+            TiltReading::new(0.1, 0.2)
+        );
+        let e = TiltReading::from_components("inclinometer", &[0.1]).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "inclinometer reading: expected 2 components (alpha, beta), got 1"
+        );
+    }
+}
