@@ -237,9 +237,11 @@ impl TiltSensorModel for Accelerometer {
         let n = a.norm();
         let u = a / n;
         let j = (Matrix3::identity() - u * u.transpose()) / n;
+        let c = j * self.covariance() * j.transpose();
         Ok(UpVector {
             direction: u,
-            covariance: j * self.covariance() * j.transpose(),
+            // symmetric to the last bit
+            covariance: (c + c.transpose()) * 0.5,
         })
     }
 

@@ -1,0 +1,288 @@
+//! The three-axis accelerometer and the tilt-sensor model trait, through the public
+//! API: up vector and covariance against a seeded Monte Carlo, the attitude family and
+//! the predicted reading, faults, and one conformance suite both sensors pass.
+
+use nalgebra::{Matrix3, Vector3};
+use proptest::prelude::*;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+use std::f64::consts::PI;
+use wmps::frames::{Rotation, H, I};
+use wmps::sensors::{
+    Accelerometer, AccelerometerReading, Inclinometer, SensorError, SensorReading, TiltReading,
+    TiltSensorModel, ARCSEC,
+};
+
+fn is_rotation(m: &Matrix3<f64>) -> bool {
+    (m.transpose() * m - Matrix3::identity()).abs().max() < 1e-12
+        && (m.determinant() - 1.0).abs() < 1e-12
+}
+
+/// The contract of `TiltSensorModel`, for any sensor and a valid reading.
+fn conformance<S: TiltSensorModel>(s: &S, r: &S::Reading) {
+    let up = s.up_vector(r).unwrap();
+    let u = up.direction;
+    assert!((u.norm() - 1.0).abs() < 1e-14);
+    // Covariance: symmetric, orthogonal to u, J Σ_r Jᵀ.
+    let c = up.covariance;
+    assert!((c - c.transpose()).abs().max() <= 1e-15 * c.norm());
+    assert!((c * u).norm() < 1e-12 * c.norm());
+    let j = s.up_jacobian(r).unwrap();
+    assert_eq!(j.ncols(), S::Reading::AXES.len());
+    let jcj = &j * s.reading_covariance() * j.transpose();
+    assert!((Matrix3::from_fn(|i, k| jcj[(i, k)]) - c).abs().max() < 1e-12 * c.norm());
+    // Jacobian against central differences.
+    let comps = r.components();
+    for k in 0..comps.len() {
+        let h = 1e-7;
+        let mut a = comps.clone();
+        let mut b = comps.clone();
+        a[k] += h;
+        b[k] -= h;
+        let ua = s
+            .up_vector(&S::Reading::from_components(s.name(), &a).unwrap())
+            .unwrap()
+            .direction;
+        let ub = s
+            .up_vector(&S::Reading::from_components(s.name(), &b).unwrap())
+            .unwrap()
+            .direction;
+        assert!(((ua - ub) / (2.0 * h) - j.column(k)).norm() < 1e-7);
+    }
+    // The attitude family: R(ψ) e_z = u for every ψ, R(ψ) = R(0) Rz(ψ); predict ∘ attitude
+    // is the noise-free reading with that up vector.
+    let r0 = s.attitude(r, 0.0).unwrap();
+    for psi in [0.0, 0.7, -2.5, PI] {
+        let att = s.attitude(r, psi).unwrap();
+        assert!(is_rotation(att.matrix()));
+        assert!((att.z_image() - u).norm() < 1e-14);
+        let expect = r0 * Rotation::<H, H>::rz(psi);
+        assert!((att.matrix() - expect.matrix()).abs().max() < 1e-14);
+        let pred = s.predict(&att).unwrap();
+        let pu = s.up_vector(&pred).unwrap().direction;
+        assert!((pu - u).norm() < 1e-14);
+        let from_up = s.reading_from_up(&u).unwrap().components();
+        for (a, b) in pred.components().iter().zip(&from_up) {
+            assert!((a - b).abs() < 1e-14);
+        }
+    }
+    assert!(s.attitude(r, f64::NAN).is_err());
+    assert!(s.reading_from_up(&Vector3::zeros()).is_err());
+    assert!(s
+        .reading_from_up(&Vector3::new(f64::NAN, 0.0, 1.0))
+        .is_err());
+}
+
+#[test]
+fn both_sensors_pass_the_conformance_suite() {
+    let acc = Accelerometer::with_axis_sigmas([1e-4, 2e-4, 3e-4]);
+    for a in [
+        [0.01, -0.02, 0.999],
+        [0.3, 0.4, 0.85],
+        [-0.7, 0.1, -0.7], // on its side and upside down: the accelerometer reads it
+        [0.0, 1.0, 0.0],
+        [0.0, 0.0, -1.03],
+    ] {
+        conformance(&acc, &AccelerometerReading::from_g(a));
+    }
+    let inc = Inclinometer::default();
+    for r in [
+        TiltReading::new(0.0, 0.0),
+        TiltReading::new(30.0 * ARCSEC, -12.0 * ARCSEC),
+        TiltReading::new(0.1, -0.05),
+    ] {
+        conformance(&inc, &r);
+    }
+}
+
+#[test]
+fn upright_attitude_is_the_inclinometers_member() {
+    // For u_z > 0 the fixed rotation R_0 is the inclinometer's Ry(γ)Rx(−β): both sensors
+    // give the same attitude for the same up vector and heading.
+    let inc = Inclinometer::default();
+    let acc = Accelerometer::default();
+    let r = TiltReading::new(0.04, -0.07);
+    let u = TiltSensorModel::up_vector(&inc, &r).unwrap().direction;
+    let a = acc.reading_from_up(&u).unwrap();
+    let ra = acc.attitude(&a, 1.3).unwrap();
+    let ri = TiltSensorModel::attitude(&inc, &r, 1.3).unwrap();
+    assert!((ra.matrix() - ri.matrix()).abs().max() < 1e-15);
+}
+
+#[test]
+fn up_vector_and_covariance_match_a_seeded_monte_carlo() {
+    // Noise per axis as given, a tilted sensor 2 % off 1 g. 20000 draws: the sample
+    // covariance's standard error is ≈ √(2/N) ≈ 1 % of each variance; the first-order
+    // model's bias is O(σ²) ≈ 1e-5 relative, far below.
+    let sigma = [1.0e-3, 2.0e-3, 0.5e-3];
+    let acc = Accelerometer::with_axis_sigmas(sigma);
+    let att: Rotation<H, I> = Rotation::from_euler_zyx(0.2, -0.35, 0.9);
+    let a0 = att.z_image() * 1.02;
+    let truth = acc.up_vector(&AccelerometerReading::from(a0)).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(20261215);
+    let noise: Vec<Normal<f64>> = sigma
+        .iter()
+        .map(|s| Normal::new(0.0, *s).unwrap())
+        .collect();
+    let n = 20_000;
+    let mut us = Vec::with_capacity(n);
+    for _ in 0..n {
+        let a = a0
+            + Vector3::new(
+                noise[0].sample(&mut rng),
+                noise[1].sample(&mut rng),
+                noise[2].sample(&mut rng),
+            );
+        us.push(
+            acc.up_vector(&AccelerometerReading::from(a))
+                .unwrap()
+                .direction,
+        );
+    }
+    let mean = us.iter().sum::<Vector3<f64>>() / n as f64;
+    let mut cov = Matrix3::zeros();
+    for u in &us {
+        let d = u - mean;
+        cov += d * d.transpose();
+    }
+    cov /= (n - 1) as f64;
+    let c = truth.covariance;
+    for i in 0..3 {
+        // the mean is u_S within 4 standard errors
+        let se_mean = (c[(i, i)] / n as f64).sqrt();
+        assert!(
+            (mean[i] - truth.direction[i]).abs() < 4.0 * se_mean,
+            "mean[{i}]"
+        );
+        for k in 0..3 {
+            // standard error of a sample covariance of normal data
+            let se = ((c[(i, i)] * c[(k, k)] + c[(i, k)].powi(2)) / n as f64).sqrt();
+            assert!(
+                (cov[(i, k)] - c[(i, k)]).abs() < 4.0 * se,
+                "cov[{i}{k}] {} vs {} (se {se})",
+                cov[(i, k)],
+                c[(i, k)]
+            );
+        }
+    }
+    // It is the projected noise over |a|²: the largest variance is not σ_y² itself.
+    assert!((c[(1, 1)] - sigma[1].powi(2)).abs() > 0.01 * sigma[1].powi(2));
+}
+
+#[test]
+fn faults_and_bad_readings_are_named_errors() {
+    let acc = Accelerometer::default();
+    let e = acc
+        .up_vector(&AccelerometerReading::new(0.0, 0.0, 1.06))
+        .unwrap_err();
+    assert!(matches!(e, SensorError::Shock { .. }));
+    assert!(e.to_string().contains("exceeds 1 g"), "{e}");
+    for a in [0.94, 0.3, 0.0] {
+        let e = acc
+            .up_vector(&AccelerometerReading::new(0.0, 0.0, a))
+            .unwrap_err();
+        assert!(matches!(e, SensorError::FreeFall { .. }), "{e}");
+    }
+    // Within the tolerance on either side.
+    assert!(acc
+        .validate(&AccelerometerReading::new(0.0, 0.0, 1.049))
+        .is_ok());
+    assert!(acc
+        .validate(&AccelerometerReading::new(0.0, 0.0, 0.951))
+        .is_ok());
+    // Saturation names the axis, before the magnitude.
+    let e = acc
+        .validate(&AccelerometerReading::new(0.1, -2.0, 0.3))
+        .unwrap_err();
+    assert!(matches!(e, SensorError::Saturated { axis: "ay", .. }));
+    assert_eq!(
+        e.to_string(),
+        "accelerometer reading: ay = -2.000000 g is at or beyond the full scale ±2.0000 g (saturated)"
+    );
+    let e = acc
+        .validate(&AccelerometerReading::new(0.0, 0.0, f64::NAN))
+        .unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "accelerometer reading az: not a finite number"
+    );
+    assert!(acc
+        .attitude(&AccelerometerReading::new(0.0, 0.0, 1.5), 0.0)
+        .is_err());
+    // Bad parameters are named.
+    let bad = Accelerometer::new(-1.0);
+    let e = bad
+        .validate(&AccelerometerReading::new(0.0, 0.0, 1.0))
+        .unwrap_err();
+    assert!(
+        e.to_string().starts_with("accelerometer noise σ of ax"),
+        "{e}"
+    );
+    let bad = Accelerometer {
+        magnitude_tolerance: 1.5,
+        ..Default::default()
+    };
+    assert!(bad
+        .validate(&AccelerometerReading::new(0.0, 0.0, 1.0))
+        .is_err());
+    // Readings from lists (io).
+    assert_eq!(
+        AccelerometerReading::from_components("accelerometer", &[0.1, 0.2, 0.9]).unwrap(),
+        AccelerometerReading::from_g([0.1, 0.2, 0.9])
+    );
+    let e = AccelerometerReading::from_components("accelerometer", &[0.1, 0.2]).unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "accelerometer reading: expected 3 components (ax, ay, az), got 2"
+    );
+}
+
+#[test]
+fn predict_gives_one_g_along_the_up_vector() {
+    let acc = Accelerometer::default();
+    let r = AccelerometerReading::new(0.12, -0.2, 0.99);
+    let att = acc.attitude(&r, -0.4).unwrap();
+    let p = acc.predict(&att).unwrap();
+    assert!((p.magnitude() - 1.0).abs() < 1e-15);
+    assert!((p.vector() - r.vector() / r.magnitude()).norm() < 1e-15);
+    assert_eq!(acc.reading_covariance()[(0, 0)], 1e-8);
+    assert_eq!(acc.name(), "accelerometer");
+}
+
+fn unit_vector() -> impl Strategy<Value = Vector3<f64>> {
+    (-1.0f64..1.0, -PI..PI).prop_map(|(z, phi): (f64, f64)| {
+        let s = (1.0 - z * z).sqrt();
+        Vector3::new(s * phi.cos(), s * phi.sin(), z)
+    })
+}
+
+proptest! {
+    #[test]
+    fn attitude_family_carries_e_z_to_the_up_vector(
+        u in unit_vector(), scale in 0.96f64..1.04, psi in -PI..PI
+    ) {
+        let acc = Accelerometer::default();
+        let r = AccelerometerReading::from(u * scale);
+        let att = acc.attitude(&r, psi).unwrap();
+        prop_assert!(is_rotation(att.matrix()));
+        prop_assert!((att.z_image() - u).norm() < 1e-12);
+        let base = Accelerometer::base_attitude(&u);
+        prop_assert!((att.matrix() - (base * Rotation::<H, H>::rz(psi)).matrix()).abs().max() < 1e-14);
+        let p = acc.predict(&att).unwrap();
+        prop_assert!((p.vector() - u).norm() < 1e-12);
+    }
+
+    #[test]
+    fn covariance_is_psd_orthogonal_and_scales_with_magnitude(
+        u in unit_vector(), scale in 0.96f64..1.04
+    ) {
+        let acc = Accelerometer::with_axis_sigmas([1e-4, 3e-4, 2e-4]);
+        let up1 = acc.up_vector(&AccelerometerReading::from(u)).unwrap();
+        let up = acc.up_vector(&AccelerometerReading::from(u * scale)).unwrap();
+        prop_assert!((up.covariance * u).norm() < 1e-20);
+        let ev = up.covariance.symmetric_eigen().eigenvalues;
+        prop_assert!(ev.min() > -1e-22);
+        prop_assert!((up.covariance * scale * scale - up1.covariance).abs().max() < 1e-20);
+    }
+}
