@@ -93,27 +93,20 @@ pub enum SensorError {
         /// The point, in T.
         z: f64,
         /// Why.
-        reason: String,
+        reason: &'static str,
     },
     /// The point lies outside the transmitter's stated field of view.
     #[error(
-        "sweep {}: point ({x:.4}, {y:.4}, {z:.4}) m in T is outside the field of view \
-         (azimuth {azimuth:.4} rad, elevation {elevation:.4} rad; limits ±{half_azimuth:.4} \
-         and ±{half_elevation:.4} rad)",
+        "sweep {}: the point at azimuth {azimuth:.4} rad, elevation {elevation:.4} rad in T is \
+         outside the field of view (±{half_azimuth:.4} rad, ±{half_elevation:.4} rad)",
         .sweep + 1
     )]
     OutsideFieldOfView {
         /// Index of the sweep (0-based).
         sweep: usize,
-        /// The point, in T.
-        x: f64,
-        /// The point, in T.
-        y: f64,
-        /// The point, in T.
-        z: f64,
-        /// `atan2(y, x)`, radians.
+        /// `atan2(y, x)` of the point, radians.
         azimuth: f64,
-        /// `atan2(z, √(x² + y²))`, radians.
+        /// `atan2(z, √(x² + y²))` of the point, radians.
         elevation: f64,
         /// Half-width of the horizontal field of view, radians.
         half_azimuth: f64,
@@ -174,15 +167,25 @@ pub enum SensorError {
         full_scale: f64,
     },
     /// A reading given as a list of numbers has the wrong number of components.
-    #[error("{sensor} reading: expected {expected} components ({axes}), got {got}")]
+    #[error("{sensor} reading: expected {expected} components ({}), got {got}", .axes.join(", "))]
     ReadingLength {
         /// The sensor model's name.
         sensor: &'static str,
         /// How many components it reads.
         expected: usize,
-        /// Their names, comma-separated.
-        axes: String,
+        /// Their names.
+        axes: &'static [&'static str],
         /// How many were given.
         got: usize,
     },
+}
+
+#[cfg(test)]
+mod tests {
+    /// Errors travel inside the solvers' errors: keep them small (clippy's
+    /// `result_large_err` on the layers above).
+    #[test]
+    fn sensor_error_stays_small() {
+        assert!(std::mem::size_of::<super::SensorError>() <= 56);
+    }
 }

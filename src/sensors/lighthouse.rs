@@ -235,9 +235,9 @@ impl LighthouseV2 {
     /// [`SensorError::InvalidParameter`] unless `0 < half_azimuth ≤ π` and
     /// `0 < half_elevation ≤ π/2`.
     pub fn with_field_of_view(mut self, fov: FieldOfView) -> Result<Self, SensorError> {
-        if !(fov.half_azimuth > 0.0 && fov.half_azimuth <= PI)
-            || !(fov.half_elevation > 0.0 && fov.half_elevation <= FRAC_PI_2)
-        {
+        let azimuth_ok = fov.half_azimuth > 0.0 && fov.half_azimuth <= PI;
+        let elevation_ok = fov.half_elevation > 0.0 && fov.half_elevation <= FRAC_PI_2;
+        if !(azimuth_ok && elevation_ok) {
             return Err(SensorError::InvalidParameter {
                 item: "Lighthouse field of view".into(),
                 reason: format!(
@@ -297,7 +297,7 @@ impl LighthouseV2 {
                 x: p.x,
                 y: p.y,
                 z: p.z,
-                reason: "the point lies on the rotor axis".into(),
+                reason: "the point lies on the rotor axis",
             });
         }
         let a = p.y.atan2(p.x);
@@ -305,9 +305,6 @@ impl LighthouseV2 {
         if !(a.abs() <= self.fov.half_azimuth && el.abs() <= self.fov.half_elevation) {
             return Err(SensorError::OutsideFieldOfView {
                 sweep: m,
-                x: p.x,
-                y: p.y,
-                z: p.z,
                 azimuth: a,
                 elevation: el,
                 half_azimuth: self.fov.half_azimuth,
@@ -321,10 +318,7 @@ impl LighthouseV2 {
                 x: p.x,
                 y: p.y,
                 z: p.z,
-                reason: format!(
-                    "|z·tan(t − tilt)/r| = {:.6} ≥ 1: the tilted plane passes above or below it",
-                    w.abs()
-                ),
+                reason: "|z·tan(t − tilt)/r| ≥ 1: the tilted plane passes above or below it",
             });
         }
         Ok((a, r, w))
@@ -408,8 +402,10 @@ mod tests {
 
     #[test]
     fn curve_and_ogee_are_refused_by_name() {
-        let mut s = SweepCalibration::default();
-        s.ogeemag = 1e-3;
+        let mut s = SweepCalibration {
+            ogeemag: 1e-3,
+            ..Default::default()
+        };
         let e = LighthouseV2::new([SweepCalibration::default(), s]).unwrap_err();
         assert!(matches!(
             e,

@@ -42,7 +42,7 @@ pub(crate) fn reading_length_error<R: SensorReading>(
     SensorError::ReadingLength {
         sensor,
         expected: R::AXES.len(),
-        axes: R::AXES.join(", "),
+        axes: R::AXES,
         got,
     }
 }
