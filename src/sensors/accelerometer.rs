@@ -1,28 +1,6 @@
 //! The three-axis accelerometer as a tilt sensor (MODEL.md, "A second tilt sensor: the
 //! three-axis accelerometer"; issue 10).
-//!
-//! At rest it reads the specific force in its frame S (written `I` in the crate's types,
-//! see [`TiltSensorModel`]), in units of g:
-//!
-//! ```text
-//! a_S = R_HS e_z + ε,   ε ~ N(0, diag(σ_x², σ_y², σ_z²))
-//! u_S = a_S / ‖a_S‖,    ∂u_S/∂a_S = (I − u_S u_Sᵀ) / ‖a_S‖
-//! Σ_u = (I − u uᵀ) Σ_a (I − u uᵀ) / ‖a_S‖²
-//! ```
-//!
-//! A reading whose magnitude differs from 1 g by more than the tolerance is a fault
-//! ([`SensorError::Shock`] above, [`SensorError::FreeFall`] below), and so is an axis at
-//! its full scale ([`SensorError::Saturated`]). The attitude family is
-//! `R_HS(ψ) = R_0(u_S) · Rz(ψ)` with the fixed
-//!
-//! ```text
-//! R_0(u) = Ry(γ) · Rx(θ),   θ = −asin(u_y),   γ = atan2(u_x, u_z)
-//! ```
-//!
-//! which carries `e_z` to `u` (`Ry(γ)Rx(θ)e_z = (sin γ cos θ, −sin θ, cos γ cos θ)`,
-//! `cos θ = √(u_x² + u_z²)`), is defined for every direction (also upside down), and for
-//! `u_z > 0` is the inclinometer's `Ry(γ) Rx(−β)` of the same up vector
-//! (`γ = asin(u_x / cos β)`), so both sensors give the same member at the same ψ.
+//! (the model is documented on [`Accelerometer`]).
 
 use super::tilt::{reading_length_error, SensorReading, TiltSensorModel};
 use super::{SensorError, UpVector};
@@ -91,7 +69,32 @@ impl SensorReading for AccelerometerReading {
 }
 
 /// A three-axis accelerometer used as a tilt sensor: the kind in a Lighthouse base
-/// station or a MEMS IMU. See the [module documentation](self) for the model.
+/// station or a MEMS IMU.
+///
+/// At rest it reads the specific force in its frame S (written `I` in the crate's types,
+/// see [`TiltSensorModel`]), in units of g:
+///
+/// ```text
+/// a_S = R_HS e_z + ε,   ε ~ N(0, diag(σ_x², σ_y², σ_z²))
+/// u_S = a_S / ‖a_S‖,    ∂u_S/∂a_S = (I − u_S u_Sᵀ) / ‖a_S‖
+/// Σ_u = (I − u uᵀ) Σ_a (I − u uᵀ) / ‖a_S‖²
+/// ```
+///
+/// A reading whose magnitude differs from 1 g by more than the tolerance is a fault
+/// ([`SensorError::Shock`] above, [`SensorError::FreeFall`] below), and so is an axis at
+/// its full scale ([`SensorError::Saturated`]). The attitude family is
+/// `R_HS(ψ) = R_0(u_S) · Rz(ψ)` with the fixed
+///
+/// ```text
+/// R_0(u) = Ry(γ) · Rx(θ),   θ = −asin(u_y),   γ = atan2(u_x, u_z)
+/// ```
+///
+/// which carries `e_z` to `u` (`Ry(γ)Rx(θ)e_z = (sin γ cos θ, −sin θ, cos γ cos θ)`,
+/// `cos θ = √(u_x² + u_z²)`), is defined for every direction (also upside down), and for
+/// `u_z > 0` is the inclinometer's `Ry(γ) Rx(−β)` of the same up vector
+/// (`γ = asin(u_x / cos β)`), so both sensors give the same member at the same ψ.
+///
+/// # Example
 ///
 /// ```
 /// use wmps::sensors::{Accelerometer, AccelerometerReading, TiltSensorModel};

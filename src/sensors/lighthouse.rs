@@ -1,55 +1,6 @@
 //! The Lighthouse v2 base station as a sweep model (MODEL.md, "A second transmitter
 //! model: the Lighthouse v2 base station"; issue 10).
-//!
-//! # Frame
-//! The base station's frame is the crate's T: `z_T` the rotor axis, `x_T` straight
-//! ahead (the direction of scan angle 0 of the ideal station), `y_T = z_T × x_T`. It is
-//! the frame of the Crazyflie firmware's model (`x` forward, `z` the rotor axis), so
-//! points pass unchanged.
-//!
-//! # Forward model
-//! For `p_T = (x, y, z)` and sweep `m` (0-based here, 1-based in messages) with the
-//! nominal plane tilts `t₀ = −30°`, `t₁ = +30°` ([`SWEEP_PLANE_TILTS`]):
-//!
-//! ```text
-//! a = atan2(y, x),   r = √(x² + y²),   k_m = tan(t_m − tilt_m),   w = z k_m / r
-//! θ_m = a + asin(w) − phase_m + gibmag_m · cos(a + gibphase_m)      (mod 2π, in [0, 2π))
-//! ```
-//!
-//! which is the firmware's `lighthouseCalibrationMeasurementModelLh2`
-//! (`base − (phase + compGib)`, `compGib = −gibmag · cos(a + gibphase)`). With every
-//! parameter zero each sweep is the flat fan `n_m ∝ (0, cos t_m, sin t_m)`, `d = 0`,
-//! `f = +x_T` (MODEL.md); with only `phase` and `tilt` it is still a flat fan
-//! ([`LighthouseV2::as_fan_transmitter`]); the gibbous term bends it.
-//!
-//! Gradient (1/m):
-//!
-//! ```text
-//! ∂a/∂p = (−y, x, 0) / r²,    ∂w/∂p = k_m (−z x / r³, −z y / r³, 1 / r)
-//! ∂θ_m/∂p = (1 − gibmag_m sin(a + gibphase_m)) ∂a/∂p + ∂w/∂p / √(1 − w²)
-//! ```
-//!
-//! # Reach
-//! A point is refused (never clipped, as the firmware does) where `r = 0`, where it lies
-//! outside the stated field of view ([`FieldOfView`], default 150° × 110°, Valve's
-//! published figure for the SteamVR Base Station 2.0), or where `|w| ≥ 1`.
-//!
-//! # `curve` and `ogee`
-//! The OOTX frame also carries `curve`, `ogeephase`, `ogeemag`. The firmware's LH2 model,
-//! the reference named by the issue, does not use them (its source leaves them as a
-//! to-do), so there is no independent reference to test a model of them against:
-//! [`LighthouseV2::new`] refuses a non-zero `curve` or `ogeemag` with
-//! [`SensorError::UnsupportedCalibration`] naming the sweep and the parameter
-//! (`ogeephase` is harmless while `ogeemag` is zero and is accepted).
-//!
-//! # cflib
-//! cflib's `LighthouseBsVector.from_cart(p)` gives the ideal sweeps as
-//! `h + asin(q · tan(∓30°))` with `h = atan2(y, x)`, `q = tan(v)/√(1 + tan² h)`,
-//! `v = atan2(z, x)`. For `x > 0` this is `q = z / r` and the angle equals the ideal
-//! `θ_m` wrapped into `(−π, π]` (ours is the same number mod 2π); for `x < 0` cflib's `q`
-//! changes sign and differs from the firmware formula — such points are behind the
-//! station, outside its field of view, and refused here. `scripts/lighthouse_reference.py`
-//! checks this mapping and writes the test vectors.
+//! (the model is documented on [`LighthouseV2`]).
 
 use super::sweep::{check_fan, SweepModel, SweepPlane};
 use super::{FanPlane, FanTransmitter, SensorError, ARCSEC};
@@ -118,7 +69,59 @@ impl Default for FieldOfView {
 }
 
 /// A Lighthouse v2 base station: two sweeps with their OOTX calibration, a field of view
-/// and the scan-angle noise. See the [module documentation](self) for the model.
+/// and the scan-angle noise.
+///
+/// # Frame
+/// The base station's frame is the crate's T: `z_T` the rotor axis, `x_T` straight
+/// ahead (the direction of scan angle 0 of the ideal station), `y_T = z_T × x_T`. It is
+/// the frame of the Crazyflie firmware's model (`x` forward, `z` the rotor axis), so
+/// points pass unchanged.
+///
+/// # Forward model
+/// For `p_T = (x, y, z)` and sweep `m` (0-based here, 1-based in messages) with the
+/// nominal plane tilts `t₀ = −30°`, `t₁ = +30°` ([`SWEEP_PLANE_TILTS`]):
+///
+/// ```text
+/// a = atan2(y, x),   r = √(x² + y²),   k_m = tan(t_m − tilt_m),   w = z k_m / r
+/// θ_m = a + asin(w) − phase_m + gibmag_m · cos(a + gibphase_m)      (mod 2π, in [0, 2π))
+/// ```
+///
+/// which is the firmware's `lighthouseCalibrationMeasurementModelLh2`
+/// (`base − (phase + compGib)`, `compGib = −gibmag · cos(a + gibphase)`). With every
+/// parameter zero each sweep is the flat fan `n_m ∝ (0, cos t_m, sin t_m)`, `d = 0`,
+/// `f = +x_T` (MODEL.md); with only `phase` and `tilt` it is still a flat fan
+/// ([`LighthouseV2::as_fan_transmitter`]); the gibbous term bends it.
+///
+/// Gradient (1/m):
+///
+/// ```text
+/// ∂a/∂p = (−y, x, 0) / r²,    ∂w/∂p = k_m (−z x / r³, −z y / r³, 1 / r)
+/// ∂θ_m/∂p = (1 − gibmag_m sin(a + gibphase_m)) ∂a/∂p + ∂w/∂p / √(1 − w²)
+/// ```
+///
+/// # Reach
+/// A point is refused (never clipped, as the firmware does) where `r = 0`, where it lies
+/// outside the stated field of view ([`FieldOfView`], default 150° × 110°, Valve's
+/// published figure for the SteamVR Base Station 2.0), or where `|w| ≥ 1`.
+///
+/// # `curve` and `ogee`
+/// The OOTX frame also carries `curve`, `ogeephase`, `ogeemag`. The firmware's LH2 model,
+/// the reference named by the issue, does not use them (its source leaves them as a
+/// to-do), so there is no independent reference to test a model of them against:
+/// [`LighthouseV2::new`] refuses a non-zero `curve` or `ogeemag` with
+/// [`SensorError::UnsupportedCalibration`] naming the sweep and the parameter
+/// (`ogeephase` is harmless while `ogeemag` is zero and is accepted).
+///
+/// # cflib
+/// cflib's `LighthouseBsVector.from_cart(p)` gives the ideal sweeps as
+/// `h + asin(q · tan(∓30°))` with `h = atan2(y, x)`, `q = tan(v)/√(1 + tan² h)`,
+/// `v = atan2(z, x)`. For `x > 0` this is `q = z / r` and the angle equals the ideal
+/// `θ_m` wrapped into `(−π, π]` (ours is the same number mod 2π); for `x < 0` cflib's `q`
+/// changes sign and differs from the firmware formula — such points are behind the
+/// station, outside its field of view, and refused here. `scripts/lighthouse_reference.py`
+/// checks this mapping and writes the test vectors.
+///
+/// # Example
 ///
 /// ```
 /// use wmps::sensors::{LighthouseV2, SweepCalibration, SweepModel};
@@ -336,7 +339,7 @@ impl LighthouseV2 {
     }
 }
 
-/// The Lighthouse v2 forward model of the [module documentation](self).
+/// The Lighthouse v2 forward model of [`LighthouseV2`].
 impl SweepModel for LighthouseV2 {
     fn fan_count(&self) -> usize {
         2

@@ -1,24 +1,5 @@
 //! The sweep model: what every rotary-laser transmitter is to the solvers (issue 10).
-//!
-//! A transmitter sweeps its surroundings with a number of fans (sweeps) about its spin
-//! axis `z_T`. For fan `m` and a point `p_T` (in T) the model gives
-//!
-//! * the scan angle `θ_m(p_T) ∈ [0, 2π)` at which the fan sweeps the point, or an error
-//!   naming the fan and the reason where it never does (never a NaN);
-//! * its gradient `∂θ_m/∂p_T` (a row, stored as a [`Vector3`]), computed with the angle
-//!   in one call ([`SweepModel::scan_angle_with_gradient`]) because every Gauss–Newton
-//!   step wants both;
-//! * where the model has one, the plane `{p : n · p + d = 0}` that fan `m` occupies at a
-//!   given head angle ([`SweepModel::local_plane`]), for linear (direct) starts.
-//!
-//! Hot loops take the model as a generic parameter (`fn f<M: SweepModel>(tx: &M, …)`),
-//! so each model is monomorphised and the flat-fan path keeps its speed. The trait is
-//! also object-safe: a network of mixed models can hold `Box<dyn SweepModel>`, and
-//! `&M`, `Box<M>` forward to `M`.
-//!
-//! Models: [`FanTransmitter`] (two flat fans, MODEL.md "Rotary-laser transmitter"),
-//! [`MultiFanTransmitter`] (any number of flat fans) and
-//! [`LighthouseV2`](super::LighthouseV2).
+//! (documented on [`SweepModel`]).
 
 use super::{FanPlane, FanTransmitter, RotaryLaserTransmitter, ScanTiming, SensorError, ARCSEC};
 use crate::frames::rz;
@@ -70,6 +51,26 @@ impl SweepPlane {
 
 /// A rotary-laser transmitter as a sweep model (issue 10; MODEL.md "Rotary-laser
 /// transmitter", "A second transmitter model: the Lighthouse v2 base station").
+///
+/// A transmitter sweeps its surroundings with a number of fans (sweeps) about its spin
+/// axis `z_T`. For fan `m` and a point `p_T` (in T) the model gives
+///
+/// * the scan angle `θ_m(p_T) ∈ [0, 2π)` at which the fan sweeps the point, or an error
+///   naming the fan and the reason where it never does (never a NaN);
+/// * its gradient `∂θ_m/∂p_T` (a row, stored as a [`Vector3`]), computed with the angle
+///   in one call ([`SweepModel::scan_angle_with_gradient`]) because every Gauss–Newton
+///   step wants both;
+/// * where the model has one, the plane `{p : n · p + d = 0}` that fan `m` occupies at a
+///   given head angle ([`SweepModel::local_plane`]), for linear (direct) starts.
+///
+/// Hot loops take the model as a generic parameter (`fn f<M: SweepModel>(tx: &M, …)`),
+/// so each model is monomorphised and the flat-fan path keeps its speed. The trait is
+/// also object-safe: a network of mixed models can hold `Box<dyn SweepModel>`, and
+/// `&M`, `Box<M>` forward to `M`.
+///
+/// Models: [`FanTransmitter`] (two flat fans, MODEL.md "Rotary-laser transmitter"),
+/// [`MultiFanTransmitter`] (any number of flat fans) and
+/// [`LighthouseV2`](super::LighthouseV2).
 ///
 /// Fans are numbered `m = 0 … fan_count() − 1` in the API and `1 …` in messages.
 /// Scan angles lie in `[0, 2π)`; differences of scan angles must be wrapped into

@@ -1,16 +1,7 @@
 //! The tilt-sensor model: what every sensor of gravity is to calibration, compensation
 //! and monitoring (issue 10; MODEL.md, "Two-axis inclinometer", "A second tilt sensor:
 //! the three-axis accelerometer").
-//!
-//! A tilt sensor reads something from which the up vector in its own frame follows,
-//! `u = R_H→sensor e_z`, with a covariance; it fixes the attitude only up to the heading
-//! ψ about the vertical, the family `R_HS(ψ)`; and from an attitude it predicts its
-//! (noise-free) reading. Range and validity checks belong to the sensor.
-//!
-//! The sensor frame is written `I` in the types for every model ([`Rotation<H, I>`]): it
-//! is "the tilt sensor's frame", the inclinometer's I or the accelerometer's S of
-//! MODEL.md, so that the calibrated rotation stays `R_TI` whatever the sensor
-//! (MODEL.md: "Everything written above for I holds for S").
+//! (documented on [`TiltSensorModel`]).
 
 use super::{Inclinometer, SensorError, TiltReading, TiltSensor, UpVector};
 use crate::frames::{Rotation, H, I};
@@ -50,6 +41,16 @@ pub(crate) fn reading_length_error<R: SensorReading>(
 /// A sensor of the direction of gravity in its own frame, with an associated reading
 /// type. Generic code takes `S: TiltSensorModel` (monomorphised); with the inclinometer
 /// as the default type parameter existing code keeps compiling.
+///
+/// A tilt sensor reads something from which the up vector in its own frame follows,
+/// `u = R_H→sensor e_z`, with a covariance; it fixes the attitude only up to the heading
+/// ψ about the vertical, the family `R_HS(ψ)`; and from an attitude it predicts its
+/// (noise-free) reading. Range and validity checks belong to the sensor.
+///
+/// The sensor frame is written `I` in the types for every model ([`Rotation<H, I>`]): it
+/// is "the tilt sensor's frame", the inclinometer's I or the accelerometer's S of
+/// MODEL.md, so that the calibrated rotation stays `R_TI` whatever the sensor
+/// (MODEL.md: "Everything written above for I holds for S").
 ///
 /// # Contract (checked for every model in the crate's tests)
 /// * `attitude(r, ψ) · e_z = up_vector(r).direction` for every ψ (the heading is
