@@ -37,17 +37,17 @@ pub enum SensorError {
         reason: String,
     },
     /// A fan plane's parameters are invalid.
-    #[error("fan plane {fan}: {reason}")]
+    #[error("fan plane {}: {reason}", .fan + 1)]
     InvalidPlane {
-        /// Index of the fan (0-based).
+        /// Index of the fan (0-based; 1-based in the message).
         fan: usize,
         /// Why.
         reason: String,
     },
     /// A fan never sweeps the point.
-    #[error("fan {fan}: never reaches point ({x:.4}, {y:.4}, {z:.4}) m in T ({reason})")]
+    #[error("fan {}: never reaches point ({x:.4}, {y:.4}, {z:.4}) m in T ({reason})", .fan + 1)]
     Unreachable {
-        /// Index of the fan (0-based).
+        /// Index of the fan (0-based; 1-based in the message).
         fan: usize,
         /// The point, in T.
         x: f64,
@@ -59,9 +59,9 @@ pub enum SensorError {
         reason: &'static str,
     },
     /// A fan index beyond the transmitter's fans.
-    #[error("fan {fan}: the transmitter has only {count} fans")]
+    #[error("fan {}: the transmitter has only {count} fans", .fan + 1)]
     NoSuchFan {
-        /// The index asked for.
+        /// The index asked for (0-based; 1-based in the message).
         fan: usize,
         /// How many fans there are.
         count: usize,
@@ -187,5 +187,12 @@ mod tests {
     #[test]
     fn sensor_error_stays_small() {
         assert!(std::mem::size_of::<super::SensorError>() <= 56);
+    }
+
+    /// Fans and sweeps are numbered from 1 in messages.
+    #[test]
+    fn messages_number_fans_from_one() {
+        let e = super::SensorError::NoSuchFan { fan: 2, count: 2 };
+        assert_eq!(e.to_string(), "fan 3: the transmitter has only 2 fans");
     }
 }

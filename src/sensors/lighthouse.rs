@@ -100,7 +100,7 @@ impl Default for FieldOfView {
 /// ```
 ///
 /// # Reach
-/// A point is refused (never clipped, as the firmware does) where `r = 0`, where it lies
+/// A point is refused (the firmware clips; the crate refuses) where `r = 0`, where it lies
 /// outside the stated field of view ([`FieldOfView`], default 150° × 110°, Valve's
 /// published figure for the SteamVR Base Station 2.0), or where `|w| ≥ 1`.
 ///

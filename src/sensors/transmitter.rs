@@ -177,7 +177,7 @@ impl FanPlane {
     ) -> Result<f64, SensorError> {
         if p.iter().any(|x| !x.is_finite()) {
             return Err(SensorError::NonFinite {
-                item: format!("point swept by fan {fan}"),
+                item: format!("point swept by fan {}", fan + 1),
             });
         }
         let rho = (p.x * p.x + p.y * p.y).sqrt();
