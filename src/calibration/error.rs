@@ -68,6 +68,15 @@ pub enum CalibrationError {
     /// A linear-algebra step failed (singular system).
     #[error("calibration: {0}")]
     Frame(#[from] FrameError),
+    /// An iterative backend stopped before converging: its last iterate is not a
+    /// solution, so no estimate is given.
+    #[error("calibration ({backend}): did not converge: {termination}")]
+    NotConverged {
+        /// The backend.
+        backend: &'static str,
+        /// How it ended (the termination, in words).
+        termination: String,
+    },
     /// The external conic solver failed to produce a solution.
     #[error("calibration ({backend}): conic solver ended with status {status}")]
     Solver {

@@ -8,6 +8,7 @@
 pub mod backends;
 pub mod data;
 mod error;
+mod misfit;
 mod problem;
 mod report;
 pub mod resection;
@@ -22,5 +23,7 @@ pub use problem::{
     CalibrationProblem, CommonErrors, Observability, PostureData, PostureEstimate, MIN_TILT_SPREAD,
     WARN_TILT_SPREAD,
 };
-pub use report::{CalibrationReport, EulerSigma, WARN_YAW_SIGMA};
+pub use report::{
+    CalibrationReport, EulerSigma, ItemTest, Rejection, TestedItem, WARN_YAW_SIGMA,
+};
 pub use resection::{resect, ResectionError, ResectionOptions, ResectionReport};

@@ -5,6 +5,7 @@ use super::error::CalibrationError;
 use super::resection::{resect, ResectionOptions, ResectionReport};
 use crate::frames::{skew, Rotation, H, T};
 use crate::linalg::sym3_eigenvalues;
+use crate::quality::TestOptions;
 use crate::sensors::{Inclinometer, TiltReading, TiltSensor, UpVector};
 use nalgebra::{DMatrix, Matrix3, Vector3};
 
@@ -22,16 +23,210 @@ pub struct PostureEstimate {
 }
 
 /// Errors shared by all postures (the targets' positions, the tilt of H): a vector `e`
-/// with covariance `Σ_e`, and for each posture the sensitivity `∂δ_n / ∂e` (3 × m).
+/// of `m` parameters with covariance `Σ_e`, and for each posture the sensitivity
+/// `S_n = ∂δ_n / ∂e` (3 × m).
 ///
 /// They cannot be averaged away by more postures; they enter the covariance of the
 /// result (and, in the `optimal` backend, its weights).
+///
+/// # Representation
+/// Only the products `S_n L` are kept, `L` a square root of the covariance
+/// (`Σ_e = L Lᵀ`): every use needs `S_n Σ_e S_kᵀ = (S_n L)(S_k L)ᵀ`, so neither `Σ_e`
+/// (m × m) nor any m × m product is ever formed, and memory and time are linear in
+/// the number of parameters and of postures. Parameters that no posture observes (a
+/// zero column in every `S_n`, e.g. a target no posture saw) are dropped when they are
+/// independent of the others ([`independent`](Self::independent), or a diagonal
+/// covariance given to [`new`](Self::new)).
+///
+/// Build it from a dense covariance with [`new`](Self::new), from independent
+/// parameters (the usual `σ_p² I` of target coordinates) with
+/// [`independent`](Self::independent), or from the products directly with
+/// [`from_square_root`](Self::from_square_root).
 #[derive(Debug, Clone, PartialEq)]
 pub struct CommonErrors {
-    /// `Σ_e`, m × m.
-    pub covariance: DMatrix<f64>,
-    /// `∂δ_n / ∂e`, one 3 × m matrix per posture, in posture order.
-    pub sensitivities: Vec<DMatrix<f64>>,
+    /// `S_n L`, one 3 × m matrix per posture, in posture order.
+    weighted: Vec<DMatrix<f64>>,
+}
+
+impl CommonErrors {
+    /// From a dense covariance `Σ_e` (m × m, symmetric positive semidefinite) and the
+    /// sensitivities `S_n` (3 × m each). `L` is the element-wise root of a diagonal
+    /// `Σ_e` (whose unobserved parameters are then dropped), else its Cholesky factor,
+    /// else `V √Λ` from its eigen-decomposition. This factorises `Σ_e` once (O(m³)):
+    /// for many independent parameters use [`independent`](Self::independent).
+    ///
+    /// # Errors
+    /// Dimensions that do not match, a non-finite entry, an asymmetric or indefinite
+    /// covariance.
+    pub fn new(
+        covariance: DMatrix<f64>,
+        sensitivities: Vec<DMatrix<f64>>,
+    ) -> Result<Self, CalibrationError> {
+        let m = covariance.nrows();
+        if covariance.ncols() != m {
+            return Err(CalibrationError::BadSetting {
+                item: "common errors",
+                reason: format!("covariance is {}×{}, not square", m, covariance.ncols()),
+            });
+        }
+        check_sensitivities(&sensitivities, m)?;
+        let c = &covariance;
+        if c.iter().any(|x| !x.is_finite()) {
+            return Err(CalibrationError::BadSetting {
+                item: "common errors",
+                reason: "covariance is not finite".into(),
+            });
+        }
+        let asym = (c - c.transpose()).amax();
+        let scale = c.amax().max(f64::MIN_POSITIVE);
+        if asym > 1e-9 * scale {
+            return Err(CalibrationError::BadSetting {
+                item: "common errors",
+                reason: format!("covariance is not symmetric (asymmetry {asym:.3e})"),
+            });
+        }
+        let diagonal = (0..m).all(|i| (0..m).all(|j| i == j || c[(i, j)] == 0.0));
+        if diagonal {
+            if (0..m).any(|i| c[(i, i)] < 0.0) {
+                return Err(CalibrationError::BadSetting {
+                    item: "common errors",
+                    reason: "covariance is not positive semidefinite".into(),
+                });
+            }
+            let sigmas: Vec<f64> = (0..m).map(|i| c[(i, i)].sqrt()).collect();
+            return Self::independent(&sigmas, sensitivities);
+        }
+        if m > 0
+            && (c + DMatrix::identity(m, m) * (1e-12 * scale))
+                .cholesky()
+                .is_none()
+        {
+            return Err(CalibrationError::BadSetting {
+                item: "common errors",
+                reason: "covariance is not positive semidefinite".into(),
+            });
+        }
+        let l = sqrt_factor(c);
+        Ok(Self {
+            weighted: sensitivities.iter().map(|s| s * &l).collect(),
+        })
+    }
+
+    /// From independent parameters: `Σ_e = diag(σ_1², …, σ_m²)`, so `S_n L` is `S_n`
+    /// with column `j` scaled by `σ_j`. Parameters with `σ_j = 0` or that no posture
+    /// observes are dropped. O(N m) time and memory.
+    ///
+    /// # Errors
+    /// Dimensions that do not match, a negative or non-finite σ or entry.
+    pub fn independent(
+        sigmas: &[f64],
+        sensitivities: Vec<DMatrix<f64>>,
+    ) -> Result<Self, CalibrationError> {
+        let m = sigmas.len();
+        if let Some((j, s)) = sigmas
+            .iter()
+            .enumerate()
+            .find(|(_, s)| !(**s >= 0.0) || !s.is_finite())
+        {
+            return Err(CalibrationError::BadSetting {
+                item: "common errors",
+                reason: format!("σ of parameter {} is {s}, not a non-negative finite σ", j + 1),
+            });
+        }
+        check_sensitivities(&sensitivities, m)?;
+        let keep: Vec<usize> = (0..m)
+            .filter(|&j| sigmas[j] > 0.0 && sensitivities.iter().any(|s| s.column(j).iter().any(|x| *x != 0.0)))
+            .collect();
+        let weighted = sensitivities
+            .iter()
+            .map(|s| DMatrix::from_fn(3, keep.len(), |i, k| s[(i, keep[k])] * sigmas[keep[k]]))
+            .collect();
+        Ok(Self { weighted })
+    }
+
+    /// From the products `S_n L` directly (3 × m each, for any square root `L` of
+    /// `Σ_e`).
+    ///
+    /// # Errors
+    /// Dimensions that do not agree, a non-finite entry.
+    pub fn from_square_root(weighted: Vec<DMatrix<f64>>) -> Result<Self, CalibrationError> {
+        let m = weighted.first().map_or(0, |w| w.ncols());
+        check_sensitivities(&weighted, m)?;
+        Ok(Self { weighted })
+    }
+
+    /// The number `m` of parameters kept.
+    pub fn len(&self) -> usize {
+        self.weighted.first().map_or(0, |w| w.ncols())
+    }
+
+    /// Whether no parameter is kept.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// `S_n L` of posture `n` (0-based), 3 × m.
+    pub fn square_root_sensitivity(&self, n: usize) -> Option<&DMatrix<f64>> {
+        self.weighted.get(n)
+    }
+
+    /// The covariance `S_n Σ_e S_kᵀ` (3 × 3) that postures `n` and `k` share.
+    pub fn cross_covariance(&self, n: usize, k: usize) -> Option<Matrix3<f64>> {
+        let (a, b) = (self.weighted.get(n)?, self.weighted.get(k)?);
+        let c = a * b.transpose();
+        Some(Matrix3::from_fn(|i, j| c[(i, j)]))
+    }
+
+    /// The number of postures.
+    pub(crate) fn postures(&self) -> usize {
+        self.weighted.len()
+    }
+
+    /// All `S_n L`.
+    pub(crate) fn weighted(&self) -> &[DMatrix<f64>] {
+        &self.weighted
+    }
+
+    /// The same with more parameters appended: `extra[n]` (3 × k) for posture `n`.
+    fn appended(&self, extra: &[DMatrix<f64>]) -> Self {
+        let m = self.len();
+        Self {
+            weighted: self
+                .weighted
+                .iter()
+                .zip(extra)
+                .map(|(w, e)| {
+                    let mut x = DMatrix::zeros(3, m + e.ncols());
+                    x.view_mut((0, 0), (3, m)).copy_from(w);
+                    x.view_mut((0, m), (3, e.ncols())).copy_from(e);
+                    x
+                })
+                .collect(),
+        }
+    }
+
+    /// The same for a subset (or reordering) of the postures.
+    fn select(&self, order: &[usize]) -> Self {
+        Self {
+            weighted: order.iter().map(|&i| self.weighted[i].clone()).collect(),
+        }
+    }
+}
+
+fn check_sensitivities(s: &[DMatrix<f64>], m: usize) -> Result<(), CalibrationError> {
+    for (n, s) in s.iter().enumerate() {
+        if s.nrows() != 3 || s.ncols() != m || s.iter().any(|x| !x.is_finite()) {
+            return Err(CalibrationError::BadPosture {
+                posture: n,
+                reason: format!(
+                    "common-error sensitivity is {}×{}, not 3×{m} finite",
+                    s.nrows(),
+                    s.ncols()
+                ),
+            });
+        }
+    }
+    Ok(())
 }
 
 /// A posture with its derived quantities.
@@ -83,10 +278,11 @@ pub struct CalibrationProblem {
     inclinometer: Inclinometer,
     noise: NoiseModel,
     common: Option<CommonErrors>,
-    /// A square root `L` of the common errors' covariance (`Σ_e = L Lᵀ`), kept so the
-    /// backends never factorise it again.
-    common_sqrt: Option<DMatrix<f64>>,
     resection: Vec<ResectionReport>,
+    /// For each posture, its index in the problem as first built (messages and
+    /// reports name postures by it, whatever was removed since).
+    labels: Vec<usize>,
+    tests: TestOptions,
 }
 
 impl CalibrationProblem {
@@ -119,7 +315,8 @@ impl CalibrationProblem {
         }
         let mut inc = inclinometer;
         inc.sigma = noise.inclinometer;
-        let mut data = Vec::with_capacity(postures.len());
+        let postures_len = postures.len();
+        let mut data = Vec::with_capacity(postures_len);
         for (n, p) in postures.into_iter().enumerate() {
             if p.r_ht.matrix().iter().any(|x| !x.is_finite()) {
                 return Err(CalibrationError::BadPosture {
@@ -159,73 +356,29 @@ impl CalibrationProblem {
             inclinometer: inc,
             noise,
             common: None,
-            common_sqrt: None,
             resection: Vec::new(),
+            labels: (0..postures_len).collect(),
+            tests: TestOptions::default(),
         })
     }
 
-    /// Adds errors common to all postures (e.g. target positions), which then enter the
-    /// covariance of the result.
+    /// Sets the errors common to all postures (e.g. target positions), which then
+    /// enter the covariance of the result; replaces any set before (the tilt of H
+    /// included: add it after, with [`with_horizontal_tilt`](Self::with_horizontal_tilt)).
     ///
     /// # Errors
-    /// Dimensions that do not match the postures, or a non-finite entry.
+    /// A number of sensitivities that does not match the postures.
     pub fn with_common_errors(mut self, common: CommonErrors) -> Result<Self, CalibrationError> {
-        let m = common.covariance.nrows();
-        if common.covariance.ncols() != m || common.sensitivities.len() != self.postures.len() {
+        if common.postures() != self.postures.len() {
             return Err(CalibrationError::BadSetting {
                 item: "common errors",
                 reason: format!(
-                    "covariance {}×{} and {} sensitivities for {} postures",
-                    m,
-                    common.covariance.ncols(),
-                    common.sensitivities.len(),
+                    "{} sensitivities for {} postures",
+                    common.postures(),
                     self.postures.len()
                 ),
             });
         }
-        for (n, s) in common.sensitivities.iter().enumerate() {
-            if s.nrows() != 3 || s.ncols() != m || s.iter().any(|x| !x.is_finite()) {
-                return Err(CalibrationError::BadPosture {
-                    posture: n,
-                    reason: format!(
-                        "common-error sensitivity is {}×{}, not 3×{m} finite",
-                        s.nrows(),
-                        s.ncols()
-                    ),
-                });
-            }
-        }
-        let c = &common.covariance;
-        if c.iter().any(|x| !x.is_finite()) {
-            return Err(CalibrationError::BadSetting {
-                item: "common errors",
-                reason: "covariance is not finite".into(),
-            });
-        }
-        let asym = (c - c.transpose()).amax();
-        let scale = c.amax().max(f64::MIN_POSITIVE);
-        if asym > 1e-9 * scale {
-            return Err(CalibrationError::BadSetting {
-                item: "common errors",
-                reason: format!("covariance is not symmetric (asymmetry {asym:.3e})"),
-            });
-        }
-        // A diagonal covariance (the usual σ² I of the targets) needs no factorisation.
-        let diagonal = (0..m).all(|i| (0..m).all(|j| i == j || c[(i, j)] == 0.0));
-        let psd = if diagonal {
-            (0..m).all(|i| c[(i, i)] >= 0.0)
-        } else {
-            (c + DMatrix::identity(m, m) * (1e-12 * scale))
-                .cholesky()
-                .is_some()
-        };
-        if m > 0 && !psd {
-            return Err(CalibrationError::BadSetting {
-                item: "common errors",
-                reason: "covariance is not positive semidefinite".into(),
-            });
-        }
-        self.common_sqrt = Some(sqrt_factor(&common.covariance));
         self.common = Some(common);
         Ok(self)
     }
@@ -248,26 +401,6 @@ impl CalibrationProblem {
                 reason: "not finite".into(),
             });
         }
-        let (mut cov, mut sens) = match &self.common {
-            Some(c) => (c.covariance.clone(), c.sensitivities.clone()),
-            None => (
-                DMatrix::zeros(0, 0),
-                vec![DMatrix::zeros(3, 0); self.postures.len()],
-            ),
-        };
-        let m = cov.nrows();
-        let mut big = DMatrix::zeros(m + 2, m + 2);
-        big.view_mut((0, 0), (m, m)).copy_from(&cov);
-        big.view_mut((m, m), (2, 2)).copy_from(covariance);
-        cov = big;
-        for (s, p) in sens.iter_mut().zip(&self.postures) {
-            let mut ns = DMatrix::zeros(3, m + 2);
-            ns.view_mut((0, 0), (3, m)).copy_from(s);
-            let r = p.estimate.r_ht.matrix();
-            ns.view_mut((0, m), (3, 2))
-                .copy_from(&(-r.fixed_view::<3, 2>(0, 0)));
-            *s = ns;
-        }
         // The existing common errors were checked when added and the sum is block
         // diagonal: only the new 2×2 block needs checking.
         let scale = covariance.amax();
@@ -282,20 +415,22 @@ impl CalibrationProblem {
                 reason: "not a symmetric positive semidefinite 2×2 matrix".into(),
             });
         }
-        let old = self
-            .common_sqrt
-            .clone()
-            .unwrap_or_else(|| DMatrix::zeros(0, 0));
-        let mut l = DMatrix::zeros(m + 2, m + 2);
-        l.view_mut((0, 0), (m, m)).copy_from(&old);
         let block = DMatrix::from_column_slice(2, 2, covariance.as_slice());
-        l.view_mut((m, m), (2, 2)).copy_from(&sqrt_factor(&block));
-        let mut p = self;
-        p.common = Some(CommonErrors {
-            covariance: cov,
-            sensitivities: sens,
+        let l = sqrt_factor(&block);
+        let extra: Vec<DMatrix<f64>> = self
+            .postures
+            .iter()
+            .map(|p| {
+                let r = p.estimate.r_ht.matrix();
+                let s = DMatrix::from_fn(3, 2, |i, j| -r[(i, j)]);
+                s * &l
+            })
+            .collect();
+        let base = self.common.clone().unwrap_or(CommonErrors {
+            weighted: vec![DMatrix::zeros(3, 0); self.postures.len()],
         });
-        p.common_sqrt = Some(l);
+        let mut p = self;
+        p.common = Some(base.appended(&extra));
         Ok(p)
     }
 
@@ -344,17 +479,34 @@ impl CalibrationProblem {
             Inclinometer::default(),
             dataset.noise,
         )?;
-        let k3 = 3 * dataset.targets.len();
-        if dataset.noise.target > 0.0 && k3 > 0 {
+        // The targets' coordinates: independent, σ_p each; only the targets some
+        // posture observed (the others' columns are zero).
+        let mut seen = vec![false; dataset.targets.len()];
+        for p in &dataset.postures {
+            for o in &p.observations {
+                if let Some(s) = seen.get_mut(o.target) {
+                    *s = true;
+                }
+            }
+        }
+        let cols: Vec<usize> = (0..dataset.targets.len())
+            .filter(|&k| seen[k])
+            .flat_map(|k| 3 * k..3 * k + 3)
+            .collect();
+        if dataset.noise.target > 0.0 && !cols.is_empty() {
             let sens = reports
                 .iter()
-                .map(|r| r.target_sensitivity.rows(0, 3).into_owned())
+                .map(|r| {
+                    DMatrix::from_fn(3, cols.len(), |i, j| {
+                        r.target_sensitivity
+                            .get((i, cols[j]))
+                            .copied()
+                            .unwrap_or(0.0)
+                    })
+                })
                 .collect();
-            let cov = DMatrix::identity(k3, k3) * dataset.noise.target.powi(2);
-            problem = problem.with_common_errors(CommonErrors {
-                covariance: cov,
-                sensitivities: sens,
-            })?;
+            let sigmas = vec![dataset.noise.target; cols.len()];
+            problem = problem.with_common_errors(CommonErrors::independent(&sigmas, sens)?)?;
         }
         problem.resection = reports;
         Ok(problem)
@@ -391,9 +543,61 @@ impl CalibrationProblem {
     pub fn common_errors(&self) -> Option<&CommonErrors> {
         self.common.as_ref()
     }
-    /// `L` with `Σ_e = L Lᵀ` for the common errors.
-    pub(crate) fn common_sqrt(&self) -> Option<&DMatrix<f64>> {
-        self.common_sqrt.as_ref()
+    /// For posture `k` (0-based, of this problem), its index in the problem as first
+    /// built: postures removed by [`without_posture`](Self::without_posture) keep the
+    /// others' numbers. Messages count from 1.
+    pub fn posture_label(&self, k: usize) -> usize {
+        self.labels.get(k).copied().unwrap_or(k)
+    }
+    /// The settings of the model test and of data snooping that
+    /// [`calibrate`](crate::calibration::calibrate) applies (default
+    /// [`TestOptions::default`]: α = 0.1 %, rejection on, at most 3).
+    pub fn tests(&self) -> &TestOptions {
+        &self.tests
+    }
+    /// The same problem with other test settings.
+    ///
+    /// # Errors
+    /// A significance or power outside (0, 1).
+    pub fn with_tests(mut self, tests: TestOptions) -> Result<Self, CalibrationError> {
+        tests
+            .validate()
+            .map_err(|(item, reason)| CalibrationError::BadSetting {
+                item: match item {
+                    "significance" => "tests.significance",
+                    _ => "tests.power",
+                },
+                reason,
+            })?;
+        self.tests = tests;
+        Ok(self)
+    }
+    /// The same problem without posture `k` (0-based, of this problem); the others
+    /// keep their [`posture_label`](Self::posture_label).
+    ///
+    /// # Errors
+    /// `k` out of range.
+    pub fn without_posture(&self, k: usize) -> Result<Self, CalibrationError> {
+        if k >= self.postures.len() {
+            return Err(CalibrationError::BadSetting {
+                item: "posture",
+                reason: format!("{} is not one of the {} postures", k + 1, self.postures.len()),
+            });
+        }
+        let order: Vec<usize> = (0..self.postures.len()).filter(|&i| i != k).collect();
+        Ok(self.subset(&order))
+    }
+    fn subset(&self, order: &[usize]) -> Self {
+        let mut p = self.clone();
+        p.postures = order.iter().map(|&i| self.postures[i]).collect();
+        p.labels = order.iter().map(|&i| self.labels[i]).collect();
+        if let Some(c) = &self.common {
+            p.common = Some(c.select(order));
+        }
+        if !self.resection.is_empty() {
+            p.resection = order.iter().map(|&i| self.resection[i].clone()).collect();
+        }
+        p
     }
     /// The resection reports, when built by [`from_dataset`](Self::from_dataset).
     pub fn resection_reports(&self) -> &[ResectionReport] {
@@ -414,18 +618,7 @@ impl CalibrationProblem {
                 reason: "not a permutation of the postures".into(),
             });
         }
-        let mut p = self.clone();
-        p.postures = order.iter().map(|&i| self.postures[i]).collect();
-        if let Some(c) = &self.common {
-            p.common = Some(CommonErrors {
-                covariance: c.covariance.clone(),
-                sensitivities: order.iter().map(|&i| c.sensitivities[i].clone()).collect(),
-            });
-        }
-        if !self.resection.is_empty() {
-            p.resection = order.iter().map(|&i| self.resection[i].clone()).collect();
-        }
-        Ok(p)
+        Ok(self.subset(order))
     }
 
     /// The weight of the mechanical pair relative to one posture's reading,

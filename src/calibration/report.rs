@@ -1,12 +1,17 @@
 //! The result of a rotation calibration, common to all backends.
 
+use super::backends::optimal::Optimal;
+use super::misfit::{diagnostics, ml_solve, Diagnostics, ItemStats, MlSolution};
 use super::problem::{CalibrationProblem, Observability, WARN_TILT_SPREAD};
 use crate::frames::{EulerZyx, Rotation, I, T};
 use crate::linalg::angle_between;
+use crate::quality::ModelTest;
 use crate::sensors::ARCSEC;
+use crate::stats::chi2_sf;
 use crate::termination::Termination;
 use nalgebra::Matrix3;
 use serde::{Deserialize, Serialize};
+use std::fmt;
 
 /// The report warns when the yaw σ that the inclinometer noise alone implies exceeds
 /// this (rad): one arc-minute, ten times the roll/pitch σ of a good calibration.
@@ -42,8 +47,116 @@ impl EulerSigma {
     }
 }
 
+/// An item that data snooping tests for a gross error.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[non_exhaustive]
+pub enum TestedItem {
+    /// Posture `n` (0-based index in the problem as first built,
+    /// [`CalibrationProblem::posture_label`]): its tilt reading — or its `u_T`, which
+    /// enters the same misfit.
+    Posture(usize),
+    /// The mechanical-adjustment reading.
+    MechanicalAdjustment,
+}
+
+impl fmt::Display for TestedItem {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            TestedItem::Posture(n) => write!(f, "posture {}", n + 1),
+            TestedItem::MechanicalAdjustment => f.write_str("the mechanical adjustment"),
+        }
+    }
+}
+
+/// The test of one item for a gross error, at the maximum-likelihood solution of the
+/// data (quality.rs's method; Baarda 1968, Teunissen 2000).
+///
+/// With `v` the stacked misfits at the solution, `W` their weights, `Q_v` their
+/// cofactor (`C − J H⁻¹ Jᵀ`) and `E` the rows of the item's 2-vector misfit:
+///
+/// ```text
+///   T = (Eᵀ W v)ᵀ (Eᵀ W Q_v W E)⁻¹ (Eᵀ W v)        χ²_dof under the null
+///   w_a = cᵀ W v / √(cᵀ W Q_v W c),   c = ∂ρ / ∂(reading axis a)   (N(0, 1))
+///   r_a = σ_a² cᵀ W Q_v W c,           ∇_a = σ_a δ₀ / √r_a        (MDB, rad)
+/// ```
+///
+/// `δ₀ = z_{1−α₀/2} + z_γ` with the per-item Šidák significance α₀ over all candidates
+/// ([`crate::quality::minimal_detectable_bias`]); axis 0 is α, axis 1 is β.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[non_exhaustive]
+pub struct ItemTest {
+    /// The item.
+    pub item: TestedItem,
+    /// `T`, the grouped (2-dof) statistic.
+    pub statistic: f64,
+    /// Its degrees of freedom (2; fewer where the fit cannot check a direction).
+    pub dof: usize,
+    /// `P(χ²_dof ≥ T)`.
+    pub p_value: f64,
+    /// Baarda's w of each reading axis (α, β): which axis a gross error is in.
+    pub w: [f64; 2],
+    /// Redundancy number of each reading axis, in [0, 1]: the share of an error in it
+    /// that shows in the misfits.
+    pub redundancy: [f64; 2],
+    /// Minimal detectable bias of each reading axis, radians of reading.
+    pub mdb: [f64; 2],
+}
+
+impl ItemTest {
+    fn from_stats(item: TestedItem, s: &ItemStats) -> Self {
+        let p_value = if s.dof == 0 {
+            1.0
+        } else {
+            chi2_sf(s.statistic.max(0.0), s.dof as f64)
+        };
+        Self {
+            item,
+            statistic: s.statistic,
+            dof: s.dof,
+            p_value,
+            w: s.w,
+            redundancy: s.redundancy,
+            mdb: s.mdb,
+        }
+    }
+
+    /// The reading axis the misfit points at, when one dominates (`|w|` twice the
+    /// other's): `Some("α")` or `Some("β")`.
+    pub fn dominant_axis(&self) -> Option<&'static str> {
+        let (a, b) = (self.w[0].abs(), self.w[1].abs());
+        if a > 2.0 * b {
+            Some("α")
+        } else if b > 2.0 * a {
+            Some("β")
+        } else {
+            None
+        }
+    }
+}
+
+/// A gross error found by data snooping.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[non_exhaustive]
+pub struct Rejection {
+    /// The item's test when it was found (before its removal).
+    pub test: ItemTest,
+    /// The Šidák critical value `T` exceeded ([`crate::quality::item_critical`]).
+    pub critical: f64,
+    /// The global test that failed.
+    pub fit: ModelTest,
+    /// Whether it was removed and the backend re-run ([`TestOptions::reject`](crate::quality::TestOptions));
+    /// otherwise only named.
+    pub removed: bool,
+    /// A sentence for the user (1-based posture numbers).
+    pub message: String,
+}
+
 /// A calibration of the transmitter-to-inclinometer rotation.
+///
+/// Built only by the backends; every one carries its model test
+/// ([`fit`](Self::fit)), its a-posteriori σ and the item tests of data snooping.
 #[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
 pub struct CalibrationReport {
     /// The backend that produced it.
     pub backend: &'static str,
@@ -52,12 +165,46 @@ pub struct CalibrationReport {
     /// Its ZYX Euler angles.
     pub euler: EulerZyx,
     /// Covariance of the left perturbation δ (in I) of R_TI, rad², where the backend
-    /// has one.
+    /// has one: a priori, from the declared noise.
     pub covariance: Option<Matrix3<f64>>,
-    /// 1σ of roll, pitch, yaw from [`covariance`](Self::covariance).
+    /// 1σ of roll, pitch, yaw from [`covariance`](Self::covariance) (a priori).
     pub sigma: Option<EulerSigma>,
+    /// The global model test of the data: `Ω = ρᵀ C⁻¹ ρ` of the stacked misfits
+    /// `ρ_n = B_nᵀ (R u_T,n − u_I,n)` (and the mechanical pair), `C` their covariance
+    /// under the declared noise (readings, resection, mechanical σ and the common
+    /// errors' `G Σ_e Gᵀ`), at the maximum-likelihood rotation reached from this
+    /// backend's estimate; redundancy `2N (+2 with the mechanical adjustment) − 3`.
+    /// For the `optimal` backend that rotation is its own estimate; another backend's
+    /// estimate differs from it by its inefficiency, which is not a misfit of the data
+    /// and is checked by [`ml_agreement`](Self::ml_agreement) instead.
+    pub fit: ModelTest,
+    /// The backend's estimate against the maximum-likelihood one of the same data:
+    /// `d = log(R_b R_MLᵀ)` against `Cov(d) = Σ_b − Σ_ML` (Gauss–Markov: the ML estimate
+    /// is uncorrelated with its difference from any other linear unbiased one), each
+    /// principal variance floored at 1e-4 of `Σ_ML`'s so that a backend equal to the ML
+    /// one tests `d` against round-off: `dᵀ Cov(d)⁻¹ d`, χ²₃ (conservatively).
+    pub ml_agreement: ModelTest,
+    /// `σ̂₀² Σ`: the a-posteriori covariance, [`covariance`](Self::covariance) scaled by
+    /// the variance factor `σ̂₀² = Ω / r` of [`fit`](Self::fit).
+    pub posterior_covariance: Option<Matrix3<f64>>,
+    /// 1σ of roll, pitch, yaw from [`posterior_covariance`](Self::posterior_covariance):
+    /// `σ̂₀ ×` [`sigma`](Self::sigma).
+    pub posterior_sigma: Option<EulerSigma>,
+    /// Per posture (in this problem's order), the test of its tilt reading for a
+    /// gross error, its redundancy numbers and minimal detectable biases.
+    pub posture_tests: Vec<ItemTest>,
+    /// The same for the mechanical adjustment.
+    pub mechanical_test: Option<ItemTest>,
+    /// The critical value of the 2-dof item tests (Šidák over all candidates).
+    pub item_critical: f64,
+    /// Gross errors found by data snooping in [`calibrate`](crate::calibration::calibrate),
+    /// in the order found (each removed, the backend re-run, unless rejection is off).
+    pub rejections: Vec<Rejection>,
     /// Per posture, the angle (rad) between `R_TI u_T,n` and `u_I,n` (eq. 9's misfit).
     pub posture_residuals: Vec<f64>,
+    /// For each posture of this report, its index in the problem as first built (the
+    /// postures rejected are missing).
+    pub posture_labels: Vec<usize>,
     /// The same for the mechanical-adjustment pair (`R_TI e_z` against `u_I,ca`).
     pub mechanical_residual: Option<f64>,
     /// Iterations of the backend (0 for a closed form).
@@ -69,13 +216,47 @@ pub struct CalibrationReport {
     /// How well the postures' tilts determine the rotation.
     pub observability: Observability,
     /// Warnings a user should read (poorly determined yaw, a hard constraint that pins
-    /// roll and pitch, …).
+    /// roll and pitch, a failed model test, a gross error found, …).
     pub warnings: Vec<String>,
 }
 
+/// Below this the `ml_agreement` floors a principal variance of `Σ_b − Σ_ML` (relative
+/// to `Σ_ML`'s).
+const AGREEMENT_FLOOR: f64 = 1e-4;
+
+fn agreement(
+    rotation: &Rotation<T, I>,
+    covariance: Option<&Matrix3<f64>>,
+    d: &Diagnostics,
+    significance: f64,
+) -> ModelTest {
+    let (Some(cb), Some(cm)) = (covariance, d.ml_covariance.as_ref()) else {
+        return ModelTest::new(0.0, 0, significance);
+    };
+    let delta = d.ml_rotation.local(rotation);
+    // Whiten by Σ_ML: z = L⁻¹ d, K = L⁻¹ Σ_b L⁻ᵀ − I.
+    let Some(ch) = cm.cholesky() else {
+        return ModelTest::new(f64::INFINITY, 3, significance);
+    };
+    let l = ch.l();
+    let Some(li) = l.try_inverse() else {
+        return ModelTest::new(f64::INFINITY, 3, significance);
+    };
+    let z = li * delta;
+    let k = li * cb * li.transpose() - Matrix3::identity();
+    let e = ((k + k.transpose()) * 0.5).symmetric_eigen();
+    let mut t = 0.0;
+    for i in 0..3 {
+        let v = e.eigenvalues[i].max(AGREEMENT_FLOOR);
+        t += e.eigenvectors.column(i).dot(&z).powi(2) / v;
+    }
+    ModelTest::new(t, 3, significance)
+}
+
 impl CalibrationReport {
-    /// Assembles a report: computes Euler angles, σ, residuals and the warnings the
-    /// geometry calls for.
+    /// Assembles a report: computes Euler angles, σ, residuals, the model test at the
+    /// maximum-likelihood rotation reached from `rotation`, the item tests, and the
+    /// warnings the geometry and the tests call for.
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn assemble(
         backend: &'static str,
@@ -87,6 +268,57 @@ impl CalibrationReport {
         termination: Termination,
         observability: Observability,
     ) -> Self {
+        let d = ml_solve(problem, rotation, &Optimal::default().settings())
+            .ok()
+            .filter(|ml| ml.termination.converged())
+            .map(|ml| diagnostics(problem, &ml));
+        Self::build(
+            backend,
+            problem,
+            rotation,
+            covariance,
+            iterations,
+            cost,
+            termination,
+            observability,
+            d,
+        )
+    }
+
+    /// Assembles the report of the maximum-likelihood solution itself.
+    pub(crate) fn assemble_ml(
+        backend: &'static str,
+        problem: &CalibrationProblem,
+        ml: &MlSolution,
+        covariance: Option<Matrix3<f64>>,
+        observability: Observability,
+    ) -> Self {
+        let d = diagnostics(problem, ml);
+        Self::build(
+            backend,
+            problem,
+            ml.rotation,
+            covariance,
+            ml.iterations,
+            ml.cost,
+            ml.termination,
+            observability,
+            Some(d),
+        )
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn build(
+        backend: &'static str,
+        problem: &CalibrationProblem,
+        rotation: Rotation<T, I>,
+        covariance: Option<Matrix3<f64>>,
+        iterations: usize,
+        cost: f64,
+        termination: Termination,
+        observability: Observability,
+        d: Option<Diagnostics>,
+    ) -> Self {
         let r = rotation.matrix();
         let posture_residuals = problem
             .postures()
@@ -97,6 +329,7 @@ impl CalibrationReport {
             .mechanical()
             .map(|m| angle_between(&r.column(2).into_owned(), &m.direction));
         let sigma = covariance.and_then(|c| EulerSigma::from_covariance(&rotation, &c));
+        let alpha = problem.tests().significance;
         let mut warnings = Vec::new();
         if observability.tilt_spread < WARN_TILT_SPREAD {
             warnings.push(format!(
@@ -119,13 +352,70 @@ impl CalibrationReport {
                 "the {backend} backend did not converge: {termination}"
             ));
         }
+        let (fit, ml_agreement, posture_tests, mechanical_test, item_critical) = match &d {
+            Some(d) => (
+                d.fit,
+                agreement(&rotation, covariance.as_ref(), d, alpha),
+                d.items
+                    .iter()
+                    .enumerate()
+                    .map(|(k, s)| ItemTest::from_stats(TestedItem::Posture(problem.posture_label(k)), s))
+                    .collect(),
+                d.mechanical
+                    .as_ref()
+                    .map(|s| ItemTest::from_stats(TestedItem::MechanicalAdjustment, s)),
+                d.critical,
+            ),
+            None => {
+                warnings.push(
+                    "the model test could not be made: the maximum-likelihood solution of these data does not exist"
+                        .into(),
+                );
+                (
+                    ModelTest::new(f64::NAN, 0, alpha),
+                    ModelTest::new(f64::NAN, 0, alpha),
+                    Vec::new(),
+                    None,
+                    f64::NAN,
+                )
+            }
+        };
+        if !fit.passed && d.is_some() {
+            warnings.push(format!(
+                "the model test failed ({fit}): the misfits are {:.1} times the declared noise; the a-posteriori σ (σ̂₀ × σ) is the one to use, and a gross error or a wrong noise model is likely",
+                fit.sigma_factor()
+            ));
+        }
+        if !ml_agreement.passed {
+            warnings.push(format!(
+                "the {backend} estimate is {:.0}″ from the maximum-likelihood estimate of the same data, more than their σ explain ({ml_agreement}); use the optimal backend",
+                d.as_ref().map_or(f64::NAN, |d| d.ml_rotation.angle_to(&rotation)) / ARCSEC
+            ));
+        }
+        let factor = fit.variance_factor;
+        let posterior_covariance = covariance
+            .filter(|_| factor.is_finite())
+            .map(|c| c * factor);
+        let posterior_sigma =
+            posterior_covariance.and_then(|c| EulerSigma::from_covariance(&rotation, &c));
         Self {
             backend,
             rotation,
             euler: rotation.euler_zyx(),
             covariance,
             sigma,
+            fit,
+            ml_agreement,
+            posterior_covariance,
+            posterior_sigma,
+            posture_tests,
+            mechanical_test,
+            item_critical,
+            rejections: Vec::new(),
             posture_residuals,
+            posture_labels: (0..problem.postures().len())
+                .map(|k| problem.posture_label(k))
+                .collect(),
             mechanical_residual,
             iterations,
             cost,

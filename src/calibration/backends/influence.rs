@@ -11,7 +11,8 @@
 //!
 //! and `Cov(δ) = Σ A_n C_n A_nᵀ + A_ca C_ca A_caᵀ + G Σ_e Gᵀ`, with
 //! `C_n = Σ_uI,n + R Σ_uT,n Rᵀ` and, for errors common to all postures
-//! (`δ_n = S_n e`, so `−R δu_T,n = R [u_T,n]× S_n e`), `G = Σ_n A_n R [u_T,n]× S_n`.
+//! (`δ_n = S_n e`, so `−R δu_T,n = R [u_T,n]× S_n e`), `G = Σ_n A_n R [u_T,n]× S_n`,
+//! computed as `(G L)(G L)ᵀ` from the square-root sensitivities `S_n L` (3 × m): O(N m).
 //! Each backend supplies its own `A_n`, `A_ca`.
 
 use crate::calibration::problem::CalibrationProblem;
@@ -52,20 +53,21 @@ pub(crate) fn covariance(
     if let (Some(a), Some(m)) = (inf.mechanical, problem.mechanical()) {
         cov += a * m.covariance * a.transpose();
     }
-    if let Some(common) = problem.common_errors() {
-        let m = common.covariance.nrows();
+    if let Some(common) = problem.common_errors().filter(|c| !c.is_empty()) {
+        // G Σ_e Gᵀ = (G L)(G L)ᵀ, G L = Σ_n A_n R [u_T,n]× (S_n L): 3 × m, never m × m.
+        let m = common.len();
         let rm = r.matrix();
-        let mut g = DMatrix::<f64>::zeros(3, m);
-        for ((a, p), s) in inf
+        let mut gl = DMatrix::<f64>::zeros(3, m);
+        for ((a, p), sl) in inf
             .postures
             .iter()
             .zip(problem.postures())
-            .zip(&common.sensitivities)
+            .zip(common.weighted())
         {
             let k = a * rm * skew(&p.u_t);
-            g += DMatrix::from_column_slice(3, 3, k.as_slice()) * s;
+            gl += DMatrix::from_column_slice(3, 3, k.as_slice()) * sl;
         }
-        let c = &g * &common.covariance * g.transpose();
+        let c = &gl * gl.transpose();
         for i in 0..3 {
             for j in 0..3 {
                 cov[(i, j)] += c[(i, j)];

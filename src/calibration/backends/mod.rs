@@ -13,7 +13,7 @@ pub use penalty_lm::PenaltyLm;
 
 use super::error::CalibrationError;
 use super::problem::CalibrationProblem;
-use super::report::CalibrationReport;
+use super::report::{CalibrationReport, Rejection, TestedItem};
 use crate::frames::{Rotation, I, T};
 use std::fmt;
 use std::str::FromStr;
@@ -69,12 +69,137 @@ impl CalibrationBackend for Chain {
     }
 }
 
-/// Runs `backend` on `problem`.
+/// Runs `backend` on `problem`, with the model test and data snooping of
+/// [`problem.tests()`](CalibrationProblem::tests) (set them with
+/// [`CalibrationProblem::with_tests`]; default α = 0.1 %, rejection on, at most 3).
+///
+/// # Method (quality.rs's)
+/// 1. The backend solves the problem; an iterative backend that did not converge is an
+///    error ([`CalibrationError::NotConverged`]).
+/// 2. If the report's global test ([`CalibrationReport::fit`]) fails, the item with the
+///    smallest p-value among the postures' tilt readings and the mechanical adjustment
+///    ([`CalibrationReport::posture_tests`], [`CalibrationReport::mechanical_test`],
+///    2-dof `T` each) is named if `T` exceeds the Šidák critical value
+///    ([`CalibrationReport::item_critical`]); with [`TestOptions::reject`](crate::quality::TestOptions)
+///    it is removed ([`CalibrationProblem::without_posture`],
+///    [`CalibrationProblem::without_mechanical`]) and the backend re-run; repeated up
+///    to `max_rejections` times. Each is recorded in [`CalibrationReport::rejections`]
+///    and a warning (postures numbered from 1 as first given).
+/// 3. A removal that leaves too few postures, or a problem the backend then refuses,
+///    stops the search: the last report is returned with a warning.
+///
+/// # Errors
+/// The backend's, on the problem as given.
 pub fn calibrate(
     problem: &CalibrationProblem,
     backend: &dyn CalibrationBackend,
 ) -> Result<CalibrationReport, CalibrationError> {
-    backend.solve(problem)
+    let opts = *problem.tests();
+    let solve = |p: &CalibrationProblem| -> Result<CalibrationReport, CalibrationError> {
+        let rep = backend.solve(p)?;
+        if !rep.termination.converged() {
+            return Err(CalibrationError::NotConverged {
+                backend: rep.backend,
+                termination: rep.termination.to_string(),
+            });
+        }
+        Ok(rep)
+    };
+    let mut report = solve(problem)?;
+    let mut current: Option<CalibrationProblem> = None;
+    let mut rejections: Vec<Rejection> = Vec::new();
+    let mut notes: Vec<String> = Vec::new();
+    while !report.fit.passed && report.fit.weighted_sum.is_finite() {
+        if rejections.len() >= opts.max_rejections {
+            notes.push(format!(
+                "the model test still fails after {} rejections: the data are not a few gross errors (check the noise model)",
+                rejections.len()
+            ));
+            break;
+        }
+        let worst = report
+            .posture_tests
+            .iter()
+            .enumerate()
+            .map(|(k, t)| (Some(k), t))
+            .chain(report.mechanical_test.iter().map(|t| (None, t)))
+            .filter(|(_, t)| t.dof > 0)
+            .min_by(|a, b| a.1.p_value.total_cmp(&b.1.p_value).then(b.1.statistic.total_cmp(&a.1.statistic)));
+        let Some((index, test)) = worst else { break };
+        let critical = if test.dof == 2 {
+            report.item_critical
+        } else {
+            crate::quality::item_critical(
+                opts.significance,
+                report.posture_tests.len() + usize::from(report.mechanical_test.is_some()),
+                test.dof,
+            )
+        };
+        if !(test.statistic > critical) {
+            notes.push(format!(
+                "the model test failed but no single tilt reading stands out (largest item statistic {:.1} for {}, critical {:.1}): the declared noise is too small or the model is wrong",
+                test.statistic, test.item, critical
+            ));
+            break;
+        }
+        let axis = match (test.item, test.dominant_axis()) {
+            (TestedItem::Posture(_), Some(a)) => format!(", mostly in {a}"),
+            _ => String::new(),
+        };
+        let what = match test.item {
+            TestedItem::Posture(_) => format!("{}'s tilt reading (or its u_T)", test.item),
+            TestedItem::MechanicalAdjustment => "the mechanical-adjustment reading".to_string(),
+        };
+        let base = current.as_ref().unwrap_or(problem);
+        let reduced = match index {
+            Some(k) => base.without_posture(k),
+            None => Ok(base.without_mechanical()),
+        };
+        let rerun = if opts.reject {
+            reduced.and_then(|p| solve(&p).map(|r| (p, r)))
+        } else {
+            Err(CalibrationError::BadSetting {
+                item: "tests.reject",
+                reason: "off".into(),
+            })
+        };
+        let removed = opts.reject && rerun.is_ok();
+        let message = format!(
+            "gross error in {what}{axis}: T = {:.1} above {:.1} (w_α = {:.1}, w_β = {:.1}, model test {}){}",
+            test.statistic,
+            critical,
+            test.w[0],
+            test.w[1],
+            report.fit,
+            if removed {
+                " — removed, calibration repeated".to_string()
+            } else if opts.reject {
+                " — not removed: without it the calibration cannot be made".to_string()
+            } else {
+                " — not removed (rejection off)".to_string()
+            }
+        );
+        rejections.push(Rejection {
+            test: *test,
+            critical,
+            fit: report.fit,
+            removed,
+            message,
+        });
+        match rerun {
+            Ok((p, r)) => {
+                current = Some(p);
+                report = r;
+            }
+            Err(_) => break,
+        }
+    }
+    report
+        .warnings
+        .extend(rejections.iter().map(|r| r.message.clone()));
+    report.warnings.extend(notes);
+    report.rejections = rejections;
+    Ok(report)
 }
 
 /// The built-in backends, for choosing one at run time (e.g. from the command line).

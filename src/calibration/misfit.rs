@@ -1,0 +1,498 @@
+//! The stacked misfit of the calibration model, its covariance and weights, the
+//! maximum-likelihood solve on SO(3), and the model test and item tests at its
+//! solution — shared by the `optimal` backend and by every report
+//! ([`CalibrationReport::assemble`](super::report::CalibrationReport)).
+//!
+//! # Model
+//! Pair `k` (a posture, or the mechanical adjustment with `u_T = e_z`) has the 2-vector
+//! misfit `ρ_k = B_kᵀ (R u_T,k − u_I,k)`, `B_k` a basis of the plane orthogonal to
+//! `u_I,k`, with Jacobian `J_k = −B_kᵀ [R u_T,k]×` for `R ← exp([δ]×) R`. Its covariance
+//! is
+//!
+//! ```text
+//!   C = D + U Uᵀ,   D = blockdiag(B_kᵀ (Σ_uI,k + R Σ_uT,k Rᵀ) B_k),
+//!   U_k = B_kᵀ R [u_T,k]× S_k L        (2 × m; zero for the mechanical pair)
+//! ```
+//!
+//! with `S_k L` the common errors' square-root sensitivities
+//! ([`CommonErrors`](super::CommonErrors)). The weights `W = C⁻¹` are applied without
+//! forming any m × m or (for many postures) 2P × 2P matrix: by Woodbury,
+//! `W = D⁻¹ − D⁻¹U (I_m + UᵀD⁻¹U)⁻¹ UᵀD⁻¹` when `m` is the smaller side, else by the
+//! Cholesky factor of the dense 2P × 2P `C`, whichever costs fewer operations
+//! (`P m² + m³/3` against `P² m + 8P³/3`).
+
+use super::error::CalibrationError;
+use super::problem::CalibrationProblem;
+use crate::frames::{skew, Rotation, I, T};
+use crate::quality::{item_critical, item_significance, minimal_detectable_bias, ModelTest};
+use crate::sensors::TiltSensor;
+use crate::termination::Termination;
+use nalgebra::{DMatrix, Matrix2, Matrix2x3, Matrix3, Matrix3x2, Vector2, Vector3};
+
+/// A basis of the plane orthogonal to unit `u` (3×2, orthonormal columns).
+pub(crate) fn tangent_basis(u: &Vector3<f64>) -> Matrix3x2<f64> {
+    let a = if u.x.abs() < 0.9 {
+        Vector3::x()
+    } else {
+        Vector3::y()
+    };
+    let b1 = u.cross(&a).normalize();
+    let b2 = u.cross(&b1);
+    Matrix3x2::from_columns(&[b1, b2])
+}
+
+/// One pair of the weighted problem.
+pub(crate) struct Pair {
+    pub u_t: Vector3<f64>,
+    pub u_i: Vector3<f64>,
+    pub basis: Matrix3x2<f64>,
+    pub sigma_t: Matrix3<f64>,
+    pub sigma_i: Matrix3<f64>,
+}
+
+/// The postures' pairs, then the mechanical pair if any.
+pub(crate) fn pairs(problem: &CalibrationProblem) -> Vec<Pair> {
+    let mut v: Vec<Pair> = problem
+        .postures()
+        .iter()
+        .map(|p| Pair {
+            u_t: p.u_t,
+            u_i: p.u_i.direction,
+            basis: tangent_basis(&p.u_i.direction),
+            sigma_t: p.u_t_covariance,
+            sigma_i: p.u_i.covariance,
+        })
+        .collect();
+    if let Some(m) = problem.mechanical() {
+        v.push(Pair {
+            u_t: Vector3::z(),
+            u_i: m.direction,
+            basis: tangent_basis(&m.direction),
+            sigma_t: Matrix3::zeros(),
+            sigma_i: m.covariance,
+        });
+    }
+    v
+}
+
+/// `W = C⁻¹` of the stacked misfits (module docs).
+pub(crate) enum Weights {
+    /// No common errors: `W = D⁻¹`, block diagonal.
+    Blocks(Vec<Matrix2<f64>>),
+    /// Woodbury: `D⁻¹` blocks, `D⁻¹U` (2P × m), Cholesky of `I + UᵀD⁻¹U`.
+    Woodbury {
+        dinv: Vec<Matrix2<f64>>,
+        dinv_u: DMatrix<f64>,
+        k: nalgebra::Cholesky<f64, nalgebra::Dyn>,
+    },
+    /// The dense `C`'s Cholesky factor.
+    Dense(nalgebra::Cholesky<f64, nalgebra::Dyn>),
+}
+
+fn not_pd() -> CalibrationError {
+    CalibrationError::Degenerate {
+        reason: "the covariance of the pairs is not positive definite".into(),
+    }
+}
+
+impl Weights {
+    /// The weights at rotation `r`. They depend on `r` only to second order, so a solve
+    /// evaluates them once, at its start.
+    pub(crate) fn at(
+        problem: &CalibrationProblem,
+        pairs: &[Pair],
+        r: &Rotation<T, I>,
+        floor: f64,
+    ) -> Result<Self, CalibrationError> {
+        let m = r.matrix();
+        let mut dinv = Vec::with_capacity(pairs.len());
+        for p in pairs {
+            let c = p.sigma_i + m * p.sigma_t * m.transpose();
+            let mut c2: Matrix2<f64> = p.basis.transpose() * c * p.basis;
+            c2[(0, 0)] += floor;
+            c2[(1, 1)] += floor;
+            dinv.push(
+                c2.try_inverse()
+                    .filter(|w| w.iter().all(|x| x.is_finite()))
+                    .ok_or_else(|| CalibrationError::Degenerate {
+                        reason: "a pair's covariance is singular".into(),
+                    })?,
+            );
+        }
+        let Some(common) = problem.common_errors().filter(|c| !c.is_empty()) else {
+            return Ok(Weights::Blocks(dinv));
+        };
+        let np = pairs.len();
+        let dim = 2 * np;
+        let ne = common.len();
+        // U, 2P × m (the mechanical rows stay zero).
+        let mut u = DMatrix::<f64>::zeros(dim, ne);
+        for (k, (p, sl)) in problem
+            .postures()
+            .iter()
+            .zip(common.weighted())
+            .enumerate()
+        {
+            let k3 = pairs[k].basis.transpose() * m * skew(&p.u_t);
+            let k3d = DMatrix::from_column_slice(2, 3, k3.as_slice());
+            u.view_mut((2 * k, 0), (2, ne)).copy_from(&(k3d * sl));
+        }
+        let (p_f, m_f) = (np as f64, ne as f64);
+        let woodbury = p_f * m_f * m_f + m_f.powi(3) / 3.0;
+        let dense = p_f * p_f * m_f + 8.0 * p_f.powi(3) / 3.0;
+        if woodbury <= dense {
+            let mut dinv_u = u.clone();
+            for (k, w) in dinv.iter().enumerate() {
+                let block = w * u.rows(2 * k, 2);
+                dinv_u.rows_mut(2 * k, 2).copy_from(&block);
+            }
+            let mut kmat = u.transpose() * &dinv_u;
+            for i in 0..ne {
+                kmat[(i, i)] += 1.0;
+            }
+            let k = kmat.cholesky().ok_or_else(not_pd)?;
+            Ok(Weights::Woodbury { dinv, dinv_u, k })
+        } else {
+            let mut c = &u * u.transpose();
+            for (k, w) in dinv.iter().enumerate() {
+                let d = w.try_inverse().ok_or_else(not_pd)?;
+                for i in 0..2 {
+                    for j in 0..2 {
+                        c[(2 * k + i, 2 * k + j)] += d[(i, j)];
+                    }
+                }
+            }
+            c.cholesky().map(Weights::Dense).ok_or_else(not_pd)
+        }
+    }
+
+    /// `W x` for a 2P × k matrix `x`.
+    pub(crate) fn apply(&self, x: &DMatrix<f64>) -> DMatrix<f64> {
+        let blocks = |dinv: &[Matrix2<f64>]| {
+            let mut y = x.clone();
+            for (k, w) in dinv.iter().enumerate() {
+                let b = w * x.rows(2 * k, 2);
+                y.rows_mut(2 * k, 2).copy_from(&b);
+            }
+            y
+        };
+        match self {
+            Weights::Blocks(dinv) => blocks(dinv),
+            Weights::Woodbury { dinv, dinv_u, k } => {
+                let y = blocks(dinv);
+                let t = k.solve(&(dinv_u.transpose() * x));
+                y - dinv_u * t
+            }
+            Weights::Dense(chol) => chol.solve(x),
+        }
+    }
+
+    /// The 2 × 2 diagonal blocks `W_kk`.
+    pub(crate) fn diagonal_blocks(&self) -> Vec<Matrix2<f64>> {
+        match self {
+            Weights::Blocks(dinv) => dinv.clone(),
+            Weights::Woodbury { dinv, dinv_u, k } => {
+                // W_kk = D_k⁻¹ − (D⁻¹U)_k K⁻¹ (D⁻¹U)_kᵀ
+                let x = k.solve(&dinv_u.transpose());
+                dinv.iter()
+                    .enumerate()
+                    .map(|(n, d)| {
+                        let a = dinv_u.rows(2 * n, 2) * x.columns(2 * n, 2);
+                        d - Matrix2::from_fn(|i, j| a[(i, j)])
+                    })
+                    .collect()
+            }
+            Weights::Dense(chol) => {
+                let w = chol.inverse();
+                (0..w.nrows() / 2)
+                    .map(|n| Matrix2::from_fn(|i, j| w[(2 * n + i, 2 * n + j)]))
+                    .collect()
+            }
+        }
+    }
+}
+
+/// The stacked misfit `ρ` (2P) and Jacobian `J` (2P × 3) at `r`.
+fn stacked(pairs: &[Pair], r: &Rotation<T, I>) -> (DMatrix<f64>, DMatrix<f64>) {
+    let m = r.matrix();
+    let dim = 2 * pairs.len();
+    let mut jd = DMatrix::<f64>::zeros(dim, 3);
+    let mut rd = DMatrix::<f64>::zeros(dim, 1);
+    for (k, p) in pairs.iter().enumerate() {
+        let v = m * p.u_t;
+        let rk = p.basis.transpose() * (v - p.u_i);
+        rd[(2 * k, 0)] = rk[0];
+        rd[(2 * k + 1, 0)] = rk[1];
+        jd.view_mut((2 * k, 0), (2, 3))
+            .copy_from(&(-(p.basis.transpose() * skew(&v))));
+    }
+    (rd, jd)
+}
+
+/// Gauss–Newton normal equations at `r` with fixed weights: (H, g, cost).
+pub(crate) fn normal_equations(
+    pairs: &[Pair],
+    r: &Rotation<T, I>,
+    weights: &Weights,
+) -> (Matrix3<f64>, Vector3<f64>, f64) {
+    let m = r.matrix();
+    let mut h = Matrix3::zeros();
+    let mut g = Vector3::zeros();
+    let mut cost = 0.0;
+    match weights {
+        Weights::Blocks(w) => {
+            for (p, w) in pairs.iter().zip(w) {
+                let v = m * p.u_t;
+                let rh = p.basis.transpose() * (v - p.u_i);
+                let j = -(p.basis.transpose() * skew(&v));
+                let wj = w * j;
+                h += j.transpose() * wj;
+                g += wj.transpose() * rh;
+                cost += (rh.transpose() * w * rh)[(0, 0)];
+            }
+        }
+        _ => {
+            let (rd, jd) = stacked(pairs, r);
+            let mut both = DMatrix::<f64>::zeros(rd.nrows(), 4);
+            both.columns_mut(0, 3).copy_from(&jd);
+            both.column_mut(3).copy_from(&rd.column(0));
+            let wb = weights.apply(&both);
+            let hd = jd.transpose() * &wb;
+            let rw = rd.transpose() * &wb;
+            h = Matrix3::from_fn(|i, j| hd[(i, j)]);
+            g = Vector3::new(hd[(0, 3)], hd[(1, 3)], hd[(2, 3)]);
+            cost = rw[(0, 3)];
+        }
+    }
+    (h, g, cost)
+}
+
+/// `H⁻¹`, or the reason it does not exist.
+pub(crate) fn invert(h: &Matrix3<f64>) -> Result<Matrix3<f64>, CalibrationError> {
+    h.try_inverse()
+        .filter(|x| x.iter().all(|v| v.is_finite()))
+        .ok_or_else(|| CalibrationError::Degenerate {
+            reason: "the information matrix of R_TI is singular: the postures do not determine it"
+                .into(),
+        })
+}
+
+/// The settings of the maximum-likelihood solve.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct MlSettings {
+    pub max_iterations: usize,
+    pub step_tolerance: f64,
+    pub variance_floor: f64,
+}
+
+/// The maximum-likelihood solution with what the tests need.
+pub(crate) struct MlSolution {
+    pub rotation: Rotation<T, I>,
+    pub weights: Weights,
+    pub pairs: Vec<Pair>,
+    /// `H = Jᵀ W J` at the solution.
+    pub information: Matrix3<f64>,
+    pub cost: f64,
+    pub iterations: usize,
+    pub termination: Termination,
+}
+
+/// Below this step (rad) the Gauss–Newton model is exact to round-off: steps are taken
+/// without the cost test.
+const QUADRATIC_REGIME: f64 = 1e-8;
+
+/// Gauss–Newton on SO(3) from `start`, minimising `ρᵀ W ρ`, with a backtracking line
+/// search (a far start can overshoot); the weights are evaluated at the start and
+/// again wherever the estimate has moved by more than 1e-6 rad.
+pub(crate) fn ml_solve(
+    problem: &CalibrationProblem,
+    start: Rotation<T, I>,
+    s: &MlSettings,
+) -> Result<MlSolution, CalibrationError> {
+    let pairs = pairs(problem);
+    let mut r = start;
+    let mut termination = Termination::MaxIterations {
+        limit: s.max_iterations,
+    };
+    let mut iterations = 0;
+    const REWEIGHT: f64 = 1e-6;
+    let mut weighted_at = r;
+    let mut weights = Weights::at(problem, &pairs, &r, s.variance_floor)?;
+    let (mut h, mut g, mut cost) = normal_equations(&pairs, &r, &weights);
+    while iterations < s.max_iterations {
+        if r.angle_to(&weighted_at) > REWEIGHT {
+            weighted_at = r;
+            weights = Weights::at(problem, &pairs, &r, s.variance_floor)?;
+            (h, g, cost) = normal_equations(&pairs, &r, &weights);
+        }
+        iterations += 1;
+        let full = -(invert(&h)? * g);
+        let size = full.norm();
+        let predicted = -g.dot(&full);
+        if size < s.step_tolerance && r.angle_to(&weighted_at) <= REWEIGHT {
+            termination = Termination::StepSmall {
+                step: size,
+                threshold: s.step_tolerance,
+            };
+            break;
+        }
+        let mut t = 1.0;
+        let mut accepted = None;
+        for _ in 0..40 {
+            let candidate = r.retract(&(full * t));
+            let (h2, g2, cost2) = normal_equations(&pairs, &candidate, &weights);
+            if cost2 <= cost - 1e-4 * t * predicted || t * size < QUADRATIC_REGIME {
+                accepted = Some((candidate, h2, g2, cost2));
+                break;
+            }
+            t *= 0.5;
+        }
+        match accepted {
+            Some((c, h2, g2, cost2)) => {
+                r = c;
+                h = h2;
+                g = g2;
+                cost = cost2;
+                if t * size < s.step_tolerance && r.angle_to(&weighted_at) <= REWEIGHT {
+                    termination = Termination::StepSmall {
+                        step: t * size,
+                        threshold: s.step_tolerance,
+                    };
+                    break;
+                }
+            }
+            None => {
+                termination = Termination::NoProgress {
+                    damping: 1.0 / t,
+                    limit: 2f64.powi(40),
+                };
+                break;
+            }
+        }
+    }
+    Ok(MlSolution {
+        rotation: r,
+        weights,
+        pairs,
+        information: h,
+        cost,
+        iterations,
+        termination,
+    })
+}
+
+/// The item tests of one candidate gross error (a posture's tilt reading, or the
+/// mechanical adjustment), at the maximum-likelihood solution.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct ItemStats {
+    pub statistic: f64,
+    pub dof: usize,
+    pub w: [f64; 2],
+    pub redundancy: [f64; 2],
+    pub mdb: [f64; 2],
+}
+
+/// Everything the report needs from the model test.
+pub(crate) struct Diagnostics {
+    pub fit: ModelTest,
+    pub items: Vec<ItemStats>,
+    pub mechanical: Option<ItemStats>,
+    pub critical: f64,
+    pub ml_rotation: Rotation<T, I>,
+    pub ml_covariance: Option<Matrix3<f64>>,
+}
+
+/// The model test and the item tests at the maximum-likelihood solution `ml`.
+pub(crate) fn diagnostics(problem: &CalibrationProblem, ml: &MlSolution) -> Diagnostics {
+    let opts = problem.tests();
+    let np = ml.pairs.len();
+    let redundancy = (2 * np).saturating_sub(3);
+    let fit = ModelTest::new(ml.cost, redundancy, opts.significance);
+    let candidates = problem.postures().len() + usize::from(problem.mechanical().is_some());
+    let alpha0 = item_significance(opts.significance, candidates);
+    let critical = item_critical(opts.significance, candidates, 2);
+    let hinv = invert(&ml.information).ok();
+    let ml_covariance = hinv;
+    let Some(hinv) = hinv else {
+        return Diagnostics {
+            fit,
+            items: Vec::new(),
+            mechanical: None,
+            critical,
+            ml_rotation: ml.rotation,
+            ml_covariance,
+        };
+    };
+    let (rd, jd) = stacked(&ml.pairs, &ml.rotation);
+    let mut both = DMatrix::<f64>::zeros(rd.nrows(), 4);
+    both.columns_mut(0, 3).copy_from(&jd);
+    both.column_mut(3).copy_from(&rd.column(0));
+    let wb = ml.weights.apply(&both);
+    let wblocks = ml.weights.diagonal_blocks();
+    let inc = problem.inclinometer();
+    let mut mech_inc = *inc;
+    mech_inc.sigma = problem.noise().mechanical_adjustment;
+    let stats = |k: usize, reading_jac: Option<Matrix3x2<f64>>, sigma: f64| -> ItemStats {
+        let wj = Matrix2x3::from_fn(|i, c| wb[(2 * k + i, c)]);
+        // (W Q_v W)_kk = W_kk − (WJ)_k H⁻¹ (WJ)_kᵀ
+        let q = wblocks[k] - wj * hinv * wj.transpose();
+        let q = (q + q.transpose()) * 0.5;
+        let wv = Vector2::new(wb[(2 * k, 3)], wb[(2 * k + 1, 3)]);
+        let eig = q.symmetric_eigen();
+        let top = eig.eigenvalues.amax().max(f64::MIN_POSITIVE);
+        let mut statistic = 0.0;
+        let mut dof = 0;
+        for i in 0..2 {
+            let l = eig.eigenvalues[i];
+            if l > 1e-9 * wblocks[k].trace().abs().max(top) {
+                let e = eig.eigenvectors.column(i);
+                statistic += e.dot(&wv).powi(2) / l;
+                dof += 1;
+            }
+        }
+        let mut w = [f64::NAN; 2];
+        let mut redundancy = [0.0; 2];
+        let mut mdb = [f64::INFINITY; 2];
+        if let Some(jr) = reading_jac {
+            // A bias b in reading axis a changes ρ_k by c b, c = −B_kᵀ ∂u_I/∂a.
+            let cmat = -(ml.pairs[k].basis.transpose() * jr);
+            for a in 0..2 {
+                let c = cmat.column(a).into_owned();
+                let cqc = (c.transpose() * q * c)[(0, 0)];
+                if cqc > 0.0 {
+                    w[a] = c.dot(&wv) / cqc.sqrt();
+                    redundancy[a] = sigma * sigma * cqc;
+                    mdb[a] = minimal_detectable_bias(sigma, redundancy[a], alpha0, opts.power);
+                }
+            }
+        }
+        ItemStats {
+            statistic,
+            dof,
+            w,
+            redundancy,
+            mdb,
+        }
+    };
+    let items = problem
+        .postures()
+        .iter()
+        .enumerate()
+        .map(|(k, p)| stats(k, inc.jacobian(&p.estimate.reading).ok(), inc.sigma))
+        .collect();
+    let mechanical = problem.mechanical_reading().map(|r| {
+        stats(
+            np - 1,
+            mech_inc.jacobian(&r).ok(),
+            problem.noise().mechanical_adjustment,
+        )
+    });
+    Diagnostics {
+        fit,
+        items,
+        mechanical,
+        critical,
+        ml_rotation: ml.rotation,
+        ml_covariance,
+    }
+}
