@@ -6,9 +6,10 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 use wmps::calibration::{
-    calibrate, Backend, CalibrationBackend, CalibrationError, CalibrationProblem, Constrained,
-    NoiseModel, PenaltyLm, PostureEstimate,
+    calibrate, Backend, CalibrationBackend, CalibrationError, CalibrationProblem, CommonErrors,
+    Constrained, Linear, NoiseModel, Optimal, PenaltyLm, PostureEstimate, TestedItem,
 };
+use wmps::quality::TestOptions;
 use wmps::frames::{Rotation, H, I, T};
 use wmps::sensors::{Inclinometer, TiltReading, TiltSensor, ARCSEC};
 
@@ -42,6 +43,32 @@ fn make(seed: u64, count: usize, mechanical: bool, noisy: bool) -> Case {
 /// As [`make`], with a tilt error of H of 1σ `sigma_h` per axis, common to all postures
 /// (δ_n = −R_HT,n ε), declared to the problem through `with_horizontal_tilt`.
 fn make_with_tilt(seed: u64, count: usize, mechanical: bool, noisy: bool, sigma_h: f64) -> Case {
+    let (postures, mech) = draw(seed, count, mechanical, noisy, sigma_h);
+    Case {
+        problem: build(postures, mech, sigma_h),
+    }
+}
+
+/// The postures and mechanical reading of [`make_with_tilt`], before the problem is
+/// built (so a test can corrupt one number).
+fn draw(
+    seed: u64,
+    count: usize,
+    mechanical: bool,
+    noisy: bool,
+    sigma_h: f64,
+) -> (Vec<PostureEstimate>, Option<TiltReading>) {
+    draw_with(seed, count, mechanical, noisy, sigma_h, posture_rotation)
+}
+
+fn draw_with(
+    seed: u64,
+    count: usize,
+    mechanical: bool,
+    noisy: bool,
+    sigma_h: f64,
+    pose: fn(&mut ChaCha8Rng, usize, usize) -> Rotation<H, T>,
+) -> (Vec<PostureEstimate>, Option<TiltReading>) {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let inc = Inclinometer::default();
     let r_ti = truth();
@@ -51,7 +78,7 @@ fn make_with_tilt(seed: u64, count: usize, mechanical: bool, noisy: bool, sigma_
     let eps = Vector3::new(n01.sample(&mut rng), n01.sample(&mut rng), 0.0) * sigma_h;
     let mut postures = Vec::new();
     for n in 0..count {
-        let r_ht = posture_rotation(&mut rng, n, count);
+        let r_ht = pose(&mut rng, n, count);
         let r_hi: Rotation<H, I> = r_ti * r_ht;
         let mut reading = inc.predict(&r_hi).unwrap();
         let mut est = r_ht;
@@ -79,13 +106,23 @@ fn make_with_tilt(seed: u64, count: usize, mechanical: bool, noisy: bool, sigma_
         }
         r
     });
-    let mut problem = CalibrationProblem::new(postures, mech, inc, noise).unwrap();
+    (postures, mech)
+}
+
+fn build(
+    postures: Vec<PostureEstimate>,
+    mech: Option<TiltReading>,
+    sigma_h: f64,
+) -> CalibrationProblem {
+    let mut problem =
+        CalibrationProblem::new(postures, mech, Inclinometer::default(), NoiseModel::default())
+            .unwrap();
     if sigma_h > 0.0 {
         problem = problem
             .with_horizontal_tilt(&(nalgebra::Matrix2::identity() * sigma_h * sigma_h))
             .unwrap();
     }
-    Case { problem }
+    problem
 }
 
 fn backends() -> Vec<Box<dyn CalibrationBackend>> {
@@ -399,7 +436,7 @@ fn every_backend_spread_matches_its_sigma_and_optimal_is_best() {
 
 #[test]
 fn one_backend_can_start_another() {
-    use wmps::calibration::{Chain, Optimal};
+    use wmps::calibration::Chain;
     let case = make(777, 10, true, true);
     let direct = calibrate(&case.problem, &Optimal::default()).unwrap();
     let chain = Chain {
@@ -477,4 +514,381 @@ fn poor_yaw_geometry_is_reported() {
     let good = make(5151, 14, false, true);
     let rep = calibrate(&good.problem, Backend::Optimal.instance().as_ref()).unwrap();
     assert!(rep.warnings.is_empty(), "{:?}", rep.warnings);
+}
+
+// ---------------------------------------------------------------------------------
+// Model test and data snooping (issue 9: no confident wrong answer).
+
+/// Each angle of `rep` within `k` of its σ of the truth.
+fn within(rep: &wmps::calibration::CalibrationReport, k: f64) -> bool {
+    let (e, t, s) = (rep.euler, truth().euler_zyx(), rep.sigma.unwrap());
+    wrap(e.roll - t.roll).abs() <= k * s.roll
+        && wrap(e.pitch - t.pitch).abs() <= k * s.pitch
+        && wrap(e.yaw - t.yaw).abs() <= k * s.yaw
+}
+
+/// Detection and identification rate of a 10σ gross error in one tilt reading (random
+/// posture, axis and sign) or in the mechanical adjustment, over `trials` seeded trials;
+/// and the rate at which the estimate after rejection is within 4σ of the truth.
+fn gross_error_rates(
+    count: usize,
+    mechanical: bool,
+    in_mechanical: bool,
+    trials: usize,
+    backend: &dyn CalibrationBackend,
+    seed: u64,
+) -> (f64, f64) {
+    let sigma = NoiseModel::default().inclinometer;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let (mut named, mut good) = (0, 0);
+    for t in 0..trials {
+        let (mut postures, mut mech) =
+            draw(seed * 7919 + t as u64, count, mechanical, true, ARCSEC);
+        let sign = if rng.random::<bool>() { 1.0 } else { -1.0 };
+        let axis = rng.random_range(0..2usize);
+        let n = rng.random_range(0..count);
+        let bias = sign * 10.0 * sigma;
+        let target = if in_mechanical {
+            let m = mech.as_mut().unwrap();
+            if axis == 0 {
+                m.alpha += bias
+            } else {
+                m.beta += bias
+            }
+            TestedItem::MechanicalAdjustment
+        } else {
+            let r = &mut postures[n].reading;
+            if axis == 0 {
+                r.alpha += bias
+            } else {
+                r.beta += bias
+            }
+            TestedItem::Posture(n)
+        };
+        let rep = calibrate(&build(postures, mech, ARCSEC), backend).unwrap();
+        if rep.rejections.first().map(|r| r.test.item) == Some(target) {
+            named += 1;
+            assert!(rep.rejections[0].removed);
+            assert!(rep.rejections[0].message.contains(&target.to_string()));
+            if within(&rep, 4.0) {
+                good += 1;
+            }
+        }
+    }
+    let rates = (named as f64 / trials as f64, good as f64 / trials as f64);
+    eprintln!(
+        "{} N {count} mech {mechanical} in-mech {in_mechanical}: named {:.1} %, within 4σ {:.1} %",
+        backend.name(),
+        100.0 * rates.0,
+        100.0 * rates.1
+    );
+    rates
+}
+
+#[test]
+fn a_gross_tilt_reading_is_found_named_and_removed() {
+    let opt = Optimal::default();
+    // N = 14 with the mechanical adjustment: a 10σ (20″) error in one reading axis.
+    let (named, good) = gross_error_rates(14, true, false, 600, &opt, 1);
+    assert!(named >= 0.99, "N = 14: named in {:.1} %", 100.0 * named);
+    assert!(good >= 0.99, "N = 14: within 4σ after rejection in {:.1} %", 100.0 * good);
+    // … and in the mechanical adjustment.
+    let (named, good) = gross_error_rates(14, true, true, 600, &opt, 2);
+    assert!(named >= 0.99, "mechanical: named in {:.1} %", 100.0 * named);
+    assert!(good >= 0.99, "mechanical: within 4σ in {:.1} %", 100.0 * good);
+    // N = 6 without the adjustment (redundancy 9): measured 99.8 % (seed 3).
+    let (named, good) = gross_error_rates(6, false, false, 600, &opt, 3);
+    assert!(named >= 0.99, "N = 6: named in {:.1} %", 100.0 * named);
+    assert!(good >= 0.99, "N = 6: within 4σ in {:.1} %", 100.0 * good);
+    // Every backend: the layer is generic (fewer trials).
+    for b in backends() {
+        let (named, good) = gross_error_rates(14, true, false, 100, b.as_ref(), 4);
+        assert!(named >= 0.97 && good >= 0.95, "{}: named {named}, good {good}", b.name());
+    }
+}
+
+#[test]
+fn clean_data_false_alarms_match_the_significance() {
+    // The global test at α fails on clean data with probability α: a binomial count
+    // within 3σ of α·n.
+    for (alpha, count, mech, trials, seed) in [
+        (0.05, 14, true, 4000usize, 10u64),
+        (0.01, 6, false, 4000, 20),
+    ] {
+        let mut opts = TestOptions::default();
+        opts.significance = alpha;
+        let mut alarms = 0;
+        for t in 0..trials {
+            let case = make_with_tilt(seed * 100_000 + t as u64, count, mech, true, ARCSEC);
+            let p = case.problem.with_tests(opts).unwrap();
+            let rep = calibrate(&p, &Optimal::default()).unwrap();
+            if !rep.rejections.is_empty() || !rep.fit.passed {
+                alarms += 1;
+            }
+        }
+        let n = trials as f64;
+        let sd = (n * alpha * (1.0 - alpha)).sqrt();
+        eprintln!("α = {alpha}, N = {count}: {alarms} false alarms in {trials}");
+        assert!(
+            (alarms as f64 - n * alpha).abs() <= 3.0 * sd,
+            "α = {alpha}: {alarms} alarms in {trials} (expected {:.0} ± {:.0})",
+            n * alpha,
+            3.0 * sd
+        );
+    }
+}
+
+#[test]
+fn swapped_axes_and_a_far_reading_are_found() {
+    for seed in 0..20u64 {
+        let (mut postures, mech) = draw(900 + seed, 14, true, true, ARCSEC);
+        let n = (seed as usize * 5) % 14;
+        let r = postures[n].reading;
+        postures[n].reading = TiltReading::new(r.beta, r.alpha);
+        let rep = calibrate(&build(postures, mech, ARCSEC), &Optimal::default()).unwrap();
+        assert_eq!(
+            rep.rejections.first().map(|r| r.test.item),
+            Some(TestedItem::Posture(n)),
+            "seed {seed}: {:?}",
+            rep.warnings
+        );
+        assert!(rep.fit.passed && within(&rep, 4.0), "{:?}", rep.warnings);
+        assert!(rep.warnings.iter().any(|w| w.contains(&format!("posture {}", n + 1))));
+        // 0.05 rad off in one axis
+        let (mut postures, mech) = draw(950 + seed, 14, true, true, ARCSEC);
+        postures[n].reading.beta += 0.05;
+        let rep = calibrate(&build(postures, mech, ARCSEC), &Optimal::default()).unwrap();
+        let first = &rep.rejections[0];
+        assert_eq!(first.test.item, TestedItem::Posture(n));
+        assert_eq!(first.test.dominant_axis(), Some("β"), "{}", first.message);
+        assert!(rep.fit.passed && within(&rep, 3.0), "seed {seed}: {:?}", rep.euler);
+        assert_eq!(rep.posture_labels.len(), 13);
+        assert!(!rep.posture_labels.contains(&n));
+    }
+}
+
+#[test]
+fn rejection_off_names_but_keeps_and_the_posterior_sigma_shows_the_misfit() {
+    let (mut postures, mech) = draw(4711, 14, true, true, ARCSEC);
+    postures[3].reading.alpha += 200.0 * ARCSEC;
+    let mut opts = TestOptions::default();
+    opts.reject = false;
+    let p = build(postures, mech, ARCSEC).with_tests(opts).unwrap();
+    let rep = calibrate(&p, &Optimal::default()).unwrap();
+    assert!(!rep.fit.passed);
+    assert_eq!(rep.rejections.len(), 1);
+    assert!(!rep.rejections[0].removed);
+    assert_eq!(rep.rejections[0].test.item, TestedItem::Posture(3));
+    assert!(rep.rejections[0].message.contains("posture 4"));
+    // σ̂₀ > 1: the a-posteriori σ is larger than the a-priori one by exactly σ̂₀.
+    let (s, sp) = (rep.sigma.unwrap(), rep.posterior_sigma.unwrap());
+    let f = rep.fit.sigma_factor();
+    assert!(f > 3.0, "{f}");
+    assert!((sp.yaw / s.yaw - f).abs() < 1e-9 * f);
+    assert!(rep.warnings.iter().any(|w| w.contains("model test failed")));
+}
+
+#[test]
+fn redundancy_numbers_add_up_and_mdbs_follow_them() {
+    // Exact u_T (no resection noise) and no common errors: the redundancy numbers of
+    // the readings sum to the redundancy 2N (+2) − 3.
+    for mech in [false, true] {
+        let (mut postures, m) = draw(77, 9, mech, true, 0.0);
+        for p in &mut postures {
+            p.covariance = Matrix3::zeros();
+        }
+        let rep = calibrate(&build(postures, m, 0.0), &Optimal::default()).unwrap();
+        let mut sum: f64 = rep
+            .posture_tests
+            .iter()
+            .map(|t| t.redundancy[0] + t.redundancy[1])
+            .sum();
+        if let Some(t) = &rep.mechanical_test {
+            sum += t.redundancy[0] + t.redundancy[1];
+        }
+        assert_eq!(rep.fit.redundancy, 2 * 9 + if mech { 2 } else { 0 } - 3);
+        assert!((sum - rep.fit.redundancy as f64).abs() < 1e-6, "{sum}");
+        for t in &rep.posture_tests {
+            for a in 0..2 {
+                assert!(t.redundancy[a] > 0.0 && t.redundancy[a] <= 1.0);
+                // MDB = σ δ₀ / √r: the same δ₀ for every item.
+                let d0 = t.mdb[a] * t.redundancy[a].sqrt() / NoiseModel::default().inclinometer;
+                let d1 = rep.posture_tests[0].mdb[0] * rep.posture_tests[0].redundancy[0].sqrt()
+                    / NoiseModel::default().inclinometer;
+                assert!((d0 - d1).abs() < 1e-9 && d0 > 4.0 && d0 < 6.0, "{d0}");
+            }
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------
+// Degenerate geometry: every tilt about one axis (spin axes in one plane).
+
+fn one_axis_pose(rng: &mut ChaCha8Rng, n: usize, count: usize) -> Rotation<H, T> {
+    // tilts from −2° to 2° about site x only, any heading
+    let tilt = (-2.0 + 4.0 * n as f64 / (count - 1) as f64 + 0.1 * rng.random::<f64>())
+        .to_radians();
+    let heading = rng.random::<f64>() * std::f64::consts::TAU;
+    Rotation::<H, T>::from_axis_angle(&Vector3::x(), tilt) * Rotation::<H, H>::rz(heading)
+}
+
+#[test]
+fn tilts_about_one_axis_linear_refuses_the_others_are_right() {
+    let mut fails = 0;
+    for seed in 0..20u64 {
+        for mech in [false, true] {
+            let (postures, m) = draw_with(600 + seed, 14, mech, true, 0.0, one_axis_pose);
+            let p = build(postures, m, 0.0);
+            match calibrate(&p, &Linear::default()) {
+                Err(CalibrationError::Degenerate { reason }) => {
+                    assert!(reason.contains("do not span"), "{reason}")
+                }
+                other => panic!("linear: expected Degenerate, got {other:?}"),
+            }
+            for b in [
+                Box::new(PenaltyLm::default()) as Box<dyn CalibrationBackend>,
+                Box::new(Optimal::default()),
+            ] {
+                let rep = calibrate(&p, b.as_ref())
+                    .unwrap_or_else(|e| panic!("{} seed {seed} mech {mech}: {e}", b.name()));
+                let s = rep.sigma.unwrap();
+                assert!(
+                    within(&rep, 4.0),
+                    "{} seed {seed} mech {mech}: error {:.1}″ with σ_yaw {:.1}″",
+                    b.name(),
+                    rep.rotation.angle_to(&truth()) / ARCSEC,
+                    s.yaw / ARCSEC
+                );
+                assert!(s.yaw < 200.0 * ARCSEC, "{s:?}");
+                // the misfits agree with the declared noise (α = 0.1 %, 80 runs)
+                if !rep.fit.passed {
+                    fails += 1;
+                }
+            }
+        }
+    }
+    assert!(fails <= 1, "{fails} model tests failed in 80");
+}
+
+#[test]
+fn penalty_lm_that_does_not_converge_is_an_error() {
+    let case = make(12, 14, true, true);
+    let b = PenaltyLm {
+        max_iterations: 1,
+        ..PenaltyLm::default()
+    };
+    match b.solve(&case.problem) {
+        Err(CalibrationError::NotConverged { backend, .. }) => assert_eq!(backend, "penalty-lm"),
+        other => panic!("expected NotConverged, got {other:?}"),
+    }
+}
+
+// ---------------------------------------------------------------------------------
+// Common errors in structure: the weights against a brute-force dense computation.
+
+/// `(Jᵀ C⁻¹ J)⁻¹` formed densely from the problem's public data.
+fn brute_force_covariance(p: &CalibrationProblem, r: &Rotation<T, I>) -> Matrix3<f64> {
+    use nalgebra::DMatrix;
+    let n = p.postures().len();
+    let mech = p.mechanical();
+    let dim = 2 * (n + usize::from(mech.is_some()));
+    let m = r.matrix();
+    let mut c = DMatrix::<f64>::zeros(dim, dim);
+    let mut j = DMatrix::<f64>::zeros(dim, 3);
+    let mut bases = Vec::new();
+    let mut items: Vec<(Vector3<f64>, Vector3<f64>, Matrix3<f64>)> = p
+        .postures()
+        .iter()
+        .map(|q| (q.u_t, q.u_i.direction, q.u_i.covariance + m * q.u_t_covariance * m.transpose()))
+        .collect();
+    if let Some(u) = mech {
+        items.push((Vector3::z(), u.direction, u.covariance));
+    }
+    for (k, (ut, ui, c3)) in items.iter().enumerate() {
+        let a = ui.cross(&Vector3::new(0.3, -0.5, 0.1)).normalize();
+        let b = ui.cross(&a);
+        let bt = nalgebra::Matrix2x3::from_rows(&[a.transpose(), b.transpose()]);
+        let cb = bt * c3 * bt.transpose();
+        let jb = -(bt * wmps::frames::skew(&(m * ut)));
+        for x in 0..2 {
+            for y in 0..2 {
+                c[(2 * k + x, 2 * k + y)] += cb[(x, y)];
+            }
+            for y in 0..3 {
+                j[(2 * k + x, y)] = jb[(x, y)];
+            }
+        }
+        bases.push(bt);
+    }
+    if let Some(ce) = p.common_errors() {
+        for a in 0..n {
+            for b in 0..n {
+                let s = ce.cross_covariance(a, b).unwrap();
+                let ka = bases[a] * m * wmps::frames::skew(&p.postures()[a].u_t);
+                let kb = bases[b] * m * wmps::frames::skew(&p.postures()[b].u_t);
+                let blk = ka * s * kb.transpose();
+                for x in 0..2 {
+                    for y in 0..2 {
+                        c[(2 * a + x, 2 * b + y)] += blk[(x, y)];
+                    }
+                }
+            }
+        }
+    }
+    let w = c.try_inverse().unwrap();
+    let h = j.transpose() * w * &j;
+    Matrix3::from_fn(|a, b| h[(a, b)]).try_inverse().unwrap()
+}
+
+#[test]
+fn structured_common_errors_match_the_dense_computation() {
+    use nalgebra::DMatrix;
+    // (postures, parameters): the dense side (m > 2P) and the Woodbury side (m < 2P).
+    for (count, params) in [(6usize, 60usize), (40, 6)] {
+        let (postures, mech) = draw(31 + count as u64, count, true, true, 0.0);
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        // sensitivities of the size resection gives (≈ 0.05 rad/m · 25 µm ≈ 1″)
+        let sens: Vec<DMatrix<f64>> = (0..count)
+            .map(|_| DMatrix::from_fn(3, params, |_, _| 0.05 * (rng.random::<f64>() - 0.5)))
+            .collect();
+        // a correlated dense covariance, and the same parameters as independent ones
+        let a = DMatrix::from_fn(params, params, |i, j| if i == j { 25e-6 } else { 2e-6 * ((i * 7 + j * 3) % 5) as f64 / 5.0 });
+        let dense = &a * a.transpose();
+        let p = CalibrationProblem::new(postures.clone(), mech, Inclinometer::default(), NoiseModel::default())
+            .unwrap();
+        let pd = p
+            .clone()
+            .with_common_errors(CommonErrors::new(dense, sens.clone()).unwrap())
+            .unwrap()
+            .with_horizontal_tilt(&(nalgebra::Matrix2::identity() * ARCSEC * ARCSEC))
+            .unwrap();
+        let rep = calibrate(&pd, &Optimal::default()).unwrap();
+        let bf = brute_force_covariance(&pd, &rep.rotation);
+        let c = rep.covariance.unwrap();
+        assert!(
+            (c - bf).norm() < 1e-7 * bf.norm(),
+            "P {count} m {params}: {c} vs {bf}"
+        );
+        // the influence covariance of linear, structured, against the same dense sums
+        let lin = calibrate(&pd, &Linear::default()).unwrap();
+        assert!(lin.covariance.unwrap()[(2, 2)] >= c[(2, 2)] * 0.999);
+        // independent parameters, and the unobserved ones dropped
+        let sigmas: Vec<f64> = (0..params + 5).map(|_| 25e-6).collect();
+        let mut wide = sens.clone();
+        for s in &mut wide {
+            *s = s.clone().resize_horizontally(params + 5, 0.0);
+        }
+        let ce = CommonErrors::independent(&sigmas, wide).unwrap();
+        assert_eq!(ce.len(), params);
+        let diag = CommonErrors::new(DMatrix::identity(params, params) * 625e-12, sens).unwrap();
+        let pi = p.clone().with_common_errors(ce).unwrap();
+        let pj = p.with_common_errors(diag).unwrap();
+        let (ri, rj) = (
+            calibrate(&pi, &Optimal::default()).unwrap(),
+            calibrate(&pj, &Optimal::default()).unwrap(),
+        );
+        assert!(ri.rotation.angle_to(&rj.rotation) < 1e-12);
+        let bf = brute_force_covariance(&pi, &ri.rotation);
+        assert!((ri.covariance.unwrap() - bf).norm() < 1e-7 * bf.norm());
+    }
 }

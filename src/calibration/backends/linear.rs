@@ -22,6 +22,8 @@
 //! At least three postures whose `u_T,n` (with `e_z` of the mechanical pair) span R³:
 //! with small tilts `M` is ill-conditioned in the two horizontal directions, which is why
 //! the paper calls this solution "sensitive to the error introduced by space resection".
+//! Spin axes that vary along only one horizontal direction (all tilts about one axis)
+//! are refused: see [`Linear::min_reciprocal_condition`].
 //!
 //! # Reference
 //! Paper eq. 9 and the text after it (section 3.4).
@@ -42,15 +44,22 @@ use nalgebra::{Matrix3, Vector3};
 /// The `linear` backend (no settings but the conditioning limit).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Linear {
-    /// Refuse when `λ_min / λ_max` of `Σ w u_T u_Tᵀ` is below this. Default 1e-14:
-    /// beyond it the solution carries no significant digit in some direction.
+    /// Refuse when `λ_min / λ_max` of `M = Σ w u_T u_Tᵀ` is below this, or below
+    /// `(10 σ̄)²`, `σ̄` the rms per-axis noise of the pairs (`√(mean tr C_n / 2)`).
+    ///
+    /// `λ_max ≈ N (+ w)` and `λ_min ≈ N s²`, `s` the rms of the spin axes along their
+    /// weakest horizontal direction, so the ratio is `≈ s²`: the system is judged on this
+    /// normalised scale, and against the noise. A direction along which the `u_T,n`
+    /// vary by no more than ten times their noise (e.g. every tilt about one axis, a
+    /// levelling base adjusted with one screw) leaves three entries of `R_lin` set by the
+    /// noise alone. Default 1e-8 (`s` = 1e-4 rad ≈ 20″, ten times the default 2″).
     pub min_reciprocal_condition: f64,
 }
 
 impl Default for Linear {
     fn default() -> Self {
         Self {
-            min_reciprocal_condition: 1e-14,
+            min_reciprocal_condition: 1e-8,
         }
     }
 }
@@ -74,10 +83,20 @@ pub(crate) fn solve_linear(
     }
     let ev = sym3_eigenvalues(&m);
     let rc = ev[0] / ev[2];
-    if !(rc >= min_rcond) {
+    let np = problem.postures().len().max(1) as f64;
+    let noise2 = problem
+        .postures()
+        .iter()
+        .map(|p| (p.u_i.covariance.trace() + p.u_t_covariance.trace()) / 2.0)
+        .sum::<f64>()
+        / np;
+    let threshold = min_rcond.max(100.0 * noise2);
+    if !(rc >= threshold) {
         return Err(CalibrationError::Degenerate {
             reason: format!(
-                "linear: the spin axes u_T do not span R³ (reciprocal condition {rc:.3e} below {min_rcond:.1e}); tilt the postures in two directions"
+                "linear: the spin axes u_T do not span R³: along their weakest direction they vary by {:.1}″ rms (λ_min/λ_max of Σ u_T u_Tᵀ {rc:.3e}), below {:.1}″ (ten times their noise, or the setting); tilt the postures in two directions, or use the optimal backend, which needs only two distinct spin axes",
+                rc.max(0.0).sqrt() / crate::sensors::ARCSEC,
+                threshold.sqrt() / crate::sensors::ARCSEC
             ),
         });
     }

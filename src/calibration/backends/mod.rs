@@ -148,7 +148,7 @@ pub fn calibrate(
         };
         let what = match test.item {
             TestedItem::Posture(_) => format!("{}'s tilt reading (or its u_T)", test.item),
-            TestedItem::MechanicalAdjustment => "the mechanical-adjustment reading".to_string(),
+            TestedItem::MechanicalAdjustment => "the reading of the mechanical adjustment".to_string(),
         };
         let base = current.as_ref().unwrap_or(problem);
         let reduced = match index {

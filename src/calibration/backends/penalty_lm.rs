@@ -42,11 +42,16 @@
 //! `δx = (JᵀJ)⁻¹ Jᵀ (∂ρ/∂data) δdata`, projected onto the rotation's tangent space.
 //!
 //! # Requirements
-//! Those of [`Linear`](super::Linear) (its start).
+//! Two postures with distinct spin axes. The start is [`Linear`](super::Linear)'s
+//! solution, or, where `linear` refuses the geometry (spin axes varying along one
+//! horizontal direction only), the weighted Wahba closed form of
+//! [`Optimal`](super::Optimal): a start three of whose entries were set by noise would
+//! leave the iteration in a wrong valley of the penalty.
 //!
 //! # Errors
-//! As [`Linear`](super::Linear); [`CalibrationError::BadSetting`] for non-positive
-//! factors.
+//! [`CalibrationError::TooFewPostures`], [`CalibrationError::Degenerate`];
+//! [`CalibrationError::BadSetting`] for non-positive factors;
+//! [`CalibrationError::NotConverged`] when the iteration ends without converging.
 
 use super::influence::{covariance, Influence};
 use super::linear::{solve_linear, Linear};
@@ -229,12 +234,16 @@ impl CalibrationBackend for PenaltyLm {
             }
         }
         // Start: the linear solution, projected (paper: "the linear solution to eq. 9").
+        // Where the linear solution is refused (spin axes varying along one horizontal
+        // direction only: three of its entries set by noise) the start is the weighted
+        // Wahba closed form, valid whenever two spin axes differ.
         let r0: Rotation<T, I> = match start {
             Some(s) => *s,
-            None => {
-                let (r_lin, _) = solve_linear(problem, Linear::default().min_reciprocal_condition)?;
-                Rotation::nearest(&r_lin, "linear start")?
-            }
+            None => match solve_linear(problem, Linear::default().min_reciprocal_condition) {
+                Ok((r_lin, _)) => Rotation::nearest(&r_lin, "linear start")?,
+                Err(CalibrationError::Degenerate { .. }) => super::optimal::closed_form(problem)?,
+                Err(e) => return Err(e),
+            },
         };
         let m0 = r0.matrix();
         let mut x = V9::from_row_slice(&[
@@ -341,6 +350,12 @@ impl CalibrationBackend for PenaltyLm {
                     break;
                 }
             }
+        }
+        if !termination.converged() {
+            return Err(CalibrationError::NotConverged {
+                backend: "penalty-lm",
+                termination: termination.to_string(),
+            });
         }
         let rot: Rotation<T, I> = Rotation::nearest(&mat(&x), "penalty-lm solution")?;
         // First-order influence: δx = (JᵀJ)⁻¹ Jᵀ_data e (through the QR factor of J),
