@@ -66,3 +66,35 @@ fn noisy_datasets_agree_with_their_truth_within_the_reported_sigma() {
         }
     }
 }
+
+#[test]
+fn the_model_test_of_the_example_datasets_passes_and_unseen_targets_cost_nothing() {
+    use wmps::calibration::{Target, TestedItem};
+    use wmps::frames::Point;
+    for name in ["rig-8-postures", "rig-12-postures-no-mech"] {
+        let mut ds = read_dataset_file(&data(&format!("{name}.json"))).unwrap();
+        let problem = CalibrationProblem::from_dataset(&ds).unwrap();
+        let rep = calibrate(&problem, Backend::Optimal.instance().as_ref()).unwrap();
+        // the declared noise explains the misfits; no gross error
+        assert!(rep.fit.passed, "{name}: {}", rep.fit);
+        assert!(rep.rejections.is_empty(), "{name}: {:?}", rep.warnings);
+        assert_eq!(rep.posture_tests.len(), ds.postures.len());
+        assert_eq!(rep.posture_tests[2].item, TestedItem::Posture(2));
+        for t in &rep.posture_tests {
+            // every reading checked: an error of a few σ (2″) would be found
+            assert!(t.mdb[0] < 20.0 * ARCSEC && t.mdb[1] < 20.0 * ARCSEC, "{t:?}");
+        }
+        // 2,000 targets no posture saw: same problem, same result
+        let common = problem.common_errors().unwrap().len();
+        for k in 0..2000 {
+            ds.targets.push(Target {
+                id: format!("X{k}"),
+                position: Point::new(k as f64, 1.0, 2.0),
+            });
+        }
+        let wide = CalibrationProblem::from_dataset(&ds).unwrap();
+        assert_eq!(wide.common_errors().unwrap().len(), common);
+        let rep2 = calibrate(&wide, Backend::Optimal.instance().as_ref()).unwrap();
+        assert!(rep2.rotation.angle_to(&rep.rotation) < 1e-12);
+    }
+}

@@ -407,29 +407,26 @@ mod round_trip_property {
 #[test]
 fn calibration_output_from_a_report_and_poses() {
     use nalgebra::{Matrix3, Vector3};
-    use wmps::calibration::{CalibrationReport, EulerSigma, Observability};
+    use wmps::calibration::{calibrate, Backend, CalibrationProblem, NoiseModel, PostureEstimate};
     use wmps::frames::Pose;
-    let rotation: Rotation<T, I> = Rotation::from_euler_zyx(0.001, -0.002, 1.4);
-    let covariance = Matrix3::from_diagonal(&Vector3::new(1e-11, 2e-11, 3e-8));
-    let report = CalibrationReport {
-        backend: "optimal",
-        rotation,
-        euler: rotation.euler_zyx(),
-        covariance: Some(covariance),
-        sigma: EulerSigma::from_covariance(&rotation, &covariance),
-        posture_residuals: vec![1e-6, 2e-6],
-        mechanical_residual: None,
-        iterations: 3,
-        cost: 1.5,
-        termination: wmps::Termination::Direct,
-        observability: Observability {
-            tilt_spread: 0.01,
-            principal_spreads: [0.008, 0.012],
-            condition: 2.0,
-            yaw_sigma_floor: 1e-4,
-        },
-        warnings: vec!["yaw is poorly determined".into()],
-    };
+    use wmps::sensors::{Inclinometer, TiltSensor};
+    // A report is built only by a backend: calibrate six exact postures.
+    let truth: Rotation<T, I> = Rotation::from_euler_zyx(0.001, -0.002, 1.4);
+    let inc = Inclinometer::default();
+    let postures = (0..6)
+        .map(|k| {
+            let d = std::f64::consts::TAU * k as f64 / 6.0;
+            let r_ht = Rotation::<H, T>::from_axis_angle(&Vector3::new(d.cos(), d.sin(), 0.0), 0.02);
+            PostureEstimate {
+                r_ht,
+                covariance: Matrix3::identity() * 1e-12,
+                reading: inc.predict(&(truth * r_ht)).unwrap(),
+            }
+        })
+        .collect();
+    let problem = CalibrationProblem::new(postures, None, inc, NoiseModel::default()).unwrap();
+    let report = calibrate(&problem, Backend::Optimal.instance().as_ref()).unwrap();
+    let (rotation, covariance) = (report.rotation, report.covariance.unwrap());
     let poses = [
         (
             Pose::<H, T>::new(Rotation::rz(0.3), Vector3::new(0.1, 0.2, 0.3)),
