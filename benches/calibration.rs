@@ -1,21 +1,50 @@
-//! Rotation-calibration backends on 14 postures with the mechanical adjustment.
+//! Rotation-calibration backends on 14 postures with the mechanical adjustment, and the
+//! `optimal` backend with common errors (target positions, tilt of H) as the number of
+//! targets and of postures grows: time must grow linearly in each.
 //!
 //! `cargo bench --bench calibration` (targets: linear and optimal < 5 µs, penalty-lm
-//! < 50 µs, constrained < 2 ms).
+//! < 50 µs, constrained < 2 ms; `calibrate` adds the model test and data snooping to
+//! the backend's `solve`).
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{DMatrix, Matrix2, Matrix3, Vector3};
 use std::hint::black_box;
-use wmps::calibration::{calibrate, Backend, CalibrationProblem, NoiseModel, PostureEstimate};
+use wmps::calibration::{
+    calibrate, Backend, CalibrationBackend, CalibrationProblem, CommonErrors, NoiseModel, Optimal,
+    PostureEstimate,
+};
 use wmps::frames::{Rotation, H, I, T};
 use wmps::sensors::{Inclinometer, TiltSensor, ARCSEC};
 
 /// 14 postures tilted 0.5–2° round the circle, readings with 2″-sized deterministic
 /// perturbations, and the mechanical adjustment.
 fn problem(mechanical: bool) -> CalibrationProblem {
+    problem_n(14, mechanical)
+}
+
+/// `n` postures as in [`problem`], with `targets` targets' coordinates (σ 25 µm,
+/// sensitivities of the size resection gives, every target seen by every posture) and
+/// the tilt of H (1″) as common errors.
+fn with_common(n: usize, targets: usize) -> CalibrationProblem {
+    let p = problem_n(n, true);
+    let m = 3 * targets;
+    let sens: Vec<DMatrix<f64>> = (0..n)
+        .map(|k| {
+            DMatrix::from_fn(3, m, |i, j| {
+                0.05 / (targets as f64).sqrt()
+                    * (((k * 31 + i * 7 + j * 13) % 17) as f64 / 8.0 - 1.0)
+            })
+        })
+        .collect();
+    let ce = CommonErrors::independent(&vec![25e-6; m], sens).expect("valid");
+    p.with_common_errors(ce)
+        .and_then(|p| p.with_horizontal_tilt(&(Matrix2::identity() * ARCSEC * ARCSEC)))
+        .expect("valid")
+}
+
+fn problem_n(n: usize, mechanical: bool) -> CalibrationProblem {
     let inc = Inclinometer::default();
     let r_ti: Rotation<T, I> = Rotation::from_euler_zyx(0.007, -0.004, 1.4);
-    let n = 14;
     let postures = (0..n)
         .map(|k| {
             let dir = std::f64::consts::TAU * k as f64 / n as f64;
@@ -53,6 +82,35 @@ fn bench(c: &mut Criterion) {
         "calibration_14_postures/constrained_sequential_socp",
         |bench| bench.iter(|| calibrate(black_box(&q), backend.as_ref()).expect("solves")),
     );
+    // The backend alone (no data snooping layer) and without common errors.
+    let opt = Optimal::default();
+    let mut g = c.benchmark_group("optimal_solve_14_postures");
+    g.bench_function("no_common_errors", |bench| {
+        bench.iter(|| opt.solve(black_box(&p)).expect("solves"))
+    });
+    let p10 = with_common(14, 10);
+    g.bench_function("10_targets_solve", |bench| {
+        bench.iter(|| opt.solve(black_box(&p10)).expect("solves"))
+    });
+    g.finish();
+    let mut g = c.benchmark_group("optimal_common_errors_14_postures");
+    g.sample_size(10);
+    for targets in [10usize, 1_000, 10_000] {
+        let p = with_common(14, targets);
+        g.bench_function(format!("{targets}_targets"), |bench| {
+            bench.iter(|| calibrate(black_box(&p), &opt).expect("solves"))
+        });
+    }
+    g.finish();
+    let mut g = c.benchmark_group("optimal_common_errors_10_targets");
+    g.sample_size(10);
+    for n in [14usize, 1_000, 10_000] {
+        let p = with_common(n, 10);
+        g.bench_function(format!("{n}_postures"), |bench| {
+            bench.iter(|| calibrate(black_box(&p), &opt).expect("solves"))
+        });
+    }
+    g.finish();
 }
 
 criterion_group!(benches, bench);

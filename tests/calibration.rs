@@ -9,8 +9,8 @@ use wmps::calibration::{
     calibrate, Backend, CalibrationBackend, CalibrationError, CalibrationProblem, CommonErrors,
     Constrained, Linear, NoiseModel, Optimal, PenaltyLm, PostureEstimate, TestedItem,
 };
-use wmps::quality::TestOptions;
 use wmps::frames::{Rotation, H, I, T};
+use wmps::quality::TestOptions;
 use wmps::sensors::{Inclinometer, TiltReading, TiltSensor, ARCSEC};
 
 fn truth() -> Rotation<T, I> {
@@ -114,9 +114,13 @@ fn build(
     mech: Option<TiltReading>,
     sigma_h: f64,
 ) -> CalibrationProblem {
-    let mut problem =
-        CalibrationProblem::new(postures, mech, Inclinometer::default(), NoiseModel::default())
-            .unwrap();
+    let mut problem = CalibrationProblem::new(
+        postures,
+        mech,
+        Inclinometer::default(),
+        NoiseModel::default(),
+    )
+    .unwrap();
     if sigma_h > 0.0 {
         problem = problem
             .with_horizontal_tilt(&(nalgebra::Matrix2::identity() * sigma_h * sigma_h))
@@ -591,11 +595,19 @@ fn a_gross_tilt_reading_is_found_named_and_removed() {
     // N = 14 with the mechanical adjustment: a 10σ (20″) error in one reading axis.
     let (named, good) = gross_error_rates(14, true, false, 600, &opt, 1);
     assert!(named >= 0.99, "N = 14: named in {:.1} %", 100.0 * named);
-    assert!(good >= 0.99, "N = 14: within 4σ after rejection in {:.1} %", 100.0 * good);
+    assert!(
+        good >= 0.99,
+        "N = 14: within 4σ after rejection in {:.1} %",
+        100.0 * good
+    );
     // … and in the mechanical adjustment.
     let (named, good) = gross_error_rates(14, true, true, 600, &opt, 2);
     assert!(named >= 0.99, "mechanical: named in {:.1} %", 100.0 * named);
-    assert!(good >= 0.99, "mechanical: within 4σ in {:.1} %", 100.0 * good);
+    assert!(
+        good >= 0.99,
+        "mechanical: within 4σ in {:.1} %",
+        100.0 * good
+    );
     // N = 6 without the adjustment (redundancy 9): measured 99.8 % (seed 3).
     let (named, good) = gross_error_rates(6, false, false, 600, &opt, 3);
     assert!(named >= 0.99, "N = 6: named in {:.1} %", 100.0 * named);
@@ -603,7 +615,11 @@ fn a_gross_tilt_reading_is_found_named_and_removed() {
     // Every backend: the layer is generic (fewer trials).
     for b in backends() {
         let (named, good) = gross_error_rates(14, true, false, 100, b.as_ref(), 4);
-        assert!(named >= 0.97 && good >= 0.95, "{}: named {named}, good {good}", b.name());
+        assert!(
+            named >= 0.97 && good >= 0.95,
+            "{}: named {named}, good {good}",
+            b.name()
+        );
     }
 }
 
@@ -653,7 +669,10 @@ fn swapped_axes_and_a_far_reading_are_found() {
             rep.warnings
         );
         assert!(rep.fit.passed && within(&rep, 4.0), "{:?}", rep.warnings);
-        assert!(rep.warnings.iter().any(|w| w.contains(&format!("posture {}", n + 1))));
+        assert!(rep
+            .warnings
+            .iter()
+            .any(|w| w.contains(&format!("posture {}", n + 1))));
         // 0.05 rad off in one axis
         let (mut postures, mech) = draw(950 + seed, 14, true, true, ARCSEC);
         postures[n].reading.beta += 0.05;
@@ -661,7 +680,11 @@ fn swapped_axes_and_a_far_reading_are_found() {
         let first = &rep.rejections[0];
         assert_eq!(first.test.item, TestedItem::Posture(n));
         assert_eq!(first.test.dominant_axis(), Some("β"), "{}", first.message);
-        assert!(rep.fit.passed && within(&rep, 3.0), "seed {seed}: {:?}", rep.euler);
+        assert!(
+            rep.fit.passed && within(&rep, 3.0),
+            "seed {seed}: {:?}",
+            rep.euler
+        );
         assert_eq!(rep.posture_labels.len(), 13);
         assert!(!rep.posture_labels.contains(&n));
     }
@@ -726,8 +749,8 @@ fn redundancy_numbers_add_up_and_mdbs_follow_them() {
 
 fn one_axis_pose(rng: &mut ChaCha8Rng, n: usize, count: usize) -> Rotation<H, T> {
     // tilts from −2° to 2° about site x only, any heading
-    let tilt = (-2.0 + 4.0 * n as f64 / (count - 1) as f64 + 0.1 * rng.random::<f64>())
-        .to_radians();
+    let tilt =
+        (-2.0 + 4.0 * n as f64 / (count - 1) as f64 + 0.1 * rng.random::<f64>()).to_radians();
     let heading = rng.random::<f64>() * std::f64::consts::TAU;
     Rotation::<H, T>::from_axis_angle(&Vector3::x(), tilt) * Rotation::<H, H>::rz(heading)
 }
@@ -799,7 +822,13 @@ fn brute_force_covariance(p: &CalibrationProblem, r: &Rotation<T, I>) -> Matrix3
     let mut items: Vec<(Vector3<f64>, Vector3<f64>, Matrix3<f64>)> = p
         .postures()
         .iter()
-        .map(|q| (q.u_t, q.u_i.direction, q.u_i.covariance + m * q.u_t_covariance * m.transpose()))
+        .map(|q| {
+            (
+                q.u_t,
+                q.u_i.direction,
+                q.u_i.covariance + m * q.u_t_covariance * m.transpose(),
+            )
+        })
         .collect();
     if let Some(u) = mech {
         items.push((Vector3::z(), u.direction, u.covariance));
@@ -852,10 +881,21 @@ fn structured_common_errors_match_the_dense_computation() {
             .map(|_| DMatrix::from_fn(3, params, |_, _| 0.05 * (rng.random::<f64>() - 0.5)))
             .collect();
         // a correlated dense covariance, and the same parameters as independent ones
-        let a = DMatrix::from_fn(params, params, |i, j| if i == j { 25e-6 } else { 2e-6 * ((i * 7 + j * 3) % 5) as f64 / 5.0 });
+        let a = DMatrix::from_fn(params, params, |i, j| {
+            if i == j {
+                25e-6
+            } else {
+                2e-6 * ((i * 7 + j * 3) % 5) as f64 / 5.0
+            }
+        });
         let dense = &a * a.transpose();
-        let p = CalibrationProblem::new(postures.clone(), mech, Inclinometer::default(), NoiseModel::default())
-            .unwrap();
+        let p = CalibrationProblem::new(
+            postures.clone(),
+            mech,
+            Inclinometer::default(),
+            NoiseModel::default(),
+        )
+        .unwrap();
         let pd = p
             .clone()
             .with_common_errors(CommonErrors::new(dense, sens.clone()).unwrap())
@@ -890,5 +930,37 @@ fn structured_common_errors_match_the_dense_computation() {
         assert!(ri.rotation.angle_to(&rj.rotation) < 1e-12);
         let bf = brute_force_covariance(&pi, &ri.rotation);
         assert!((ri.covariance.unwrap() - bf).norm() < 1e-7 * bf.norm());
+    }
+}
+
+#[test]
+fn every_backend_agrees_with_the_ml_estimate_on_clean_data() {
+    // The agreement test (backend vs ML, against Σ_b − Σ_ML): on clean data it fails at
+    // about its significance (5 % here; measured 0–6 %), within a binomial 3σ of it.
+    let trials = 300;
+    let mut opts = TestOptions::default();
+    opts.significance = 0.05;
+    for mech in [false, true] {
+        let mut fails = [0usize; 4];
+        for t in 0..trials {
+            let case = make_with_tilt(70_000 + t as u64, 14, mech, true, ARCSEC);
+            let p = case.problem.with_tests(opts).unwrap();
+            for (k, b) in backends().iter().enumerate() {
+                let rep = b.solve(&p).unwrap();
+                if !rep.ml_agreement.passed {
+                    fails[k] += 1;
+                }
+            }
+        }
+        let n = trials as f64;
+        let limit = n * 0.05 + 3.0 * (n * 0.05 * 0.95).sqrt();
+        eprintln!("mech {mech}: agreement failures {fails:?} in {trials}");
+        for (k, f) in fails.iter().enumerate() {
+            assert!(
+                (*f as f64) <= limit,
+                "{} mech {mech}: {f} of {trials}",
+                Backend::ALL[k]
+            );
+        }
     }
 }

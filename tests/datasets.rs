@@ -82,7 +82,10 @@ fn the_model_test_of_the_example_datasets_passes_and_unseen_targets_cost_nothing
         assert_eq!(rep.posture_tests[2].item, TestedItem::Posture(2));
         for t in &rep.posture_tests {
             // every reading checked: an error of a few σ (2″) would be found
-            assert!(t.mdb[0] < 20.0 * ARCSEC && t.mdb[1] < 20.0 * ARCSEC, "{t:?}");
+            assert!(
+                t.mdb[0] < 20.0 * ARCSEC && t.mdb[1] < 20.0 * ARCSEC,
+                "{t:?}"
+            );
         }
         // 2,000 targets no posture saw: same problem, same result
         let common = problem.common_errors().unwrap().len();

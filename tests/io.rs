@@ -416,7 +416,8 @@ fn calibration_output_from_a_report_and_poses() {
     let postures = (0..6)
         .map(|k| {
             let d = std::f64::consts::TAU * k as f64 / 6.0;
-            let r_ht = Rotation::<H, T>::from_axis_angle(&Vector3::new(d.cos(), d.sin(), 0.0), 0.02);
+            let r_ht =
+                Rotation::<H, T>::from_axis_angle(&Vector3::new(d.cos(), d.sin(), 0.0), 0.02);
             PostureEstimate {
                 r_ht,
                 covariance: Matrix3::identity() * 1e-12,

@@ -127,12 +127,7 @@ impl Weights {
         let ne = common.len();
         // U, 2P × m (the mechanical rows stay zero).
         let mut u = DMatrix::<f64>::zeros(dim, ne);
-        for (k, (p, sl)) in problem
-            .postures()
-            .iter()
-            .zip(common.weighted())
-            .enumerate()
-        {
+        for (k, (p, sl)) in problem.postures().iter().zip(common.weighted()).enumerate() {
             let k3 = pairs[k].basis.transpose() * m * skew(&p.u_t);
             let k3d = DMatrix::from_column_slice(2, 3, k3.as_slice());
             u.view_mut((2 * k, 0), (2, ne)).copy_from(&(k3d * sl));

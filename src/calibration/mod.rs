@@ -23,7 +23,5 @@ pub use problem::{
     CalibrationProblem, CommonErrors, Observability, PostureData, PostureEstimate, MIN_TILT_SPREAD,
     WARN_TILT_SPREAD,
 };
-pub use report::{
-    CalibrationReport, EulerSigma, ItemTest, Rejection, TestedItem, WARN_YAW_SIGMA,
-};
+pub use report::{CalibrationReport, EulerSigma, ItemTest, Rejection, TestedItem, WARN_YAW_SIGMA};
 pub use resection::{resect, ResectionError, ResectionOptions, ResectionReport};

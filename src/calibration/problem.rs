@@ -130,12 +130,20 @@ impl CommonErrors {
         {
             return Err(CalibrationError::BadSetting {
                 item: "common errors",
-                reason: format!("σ of parameter {} is {s}, not a non-negative finite σ", j + 1),
+                reason: format!(
+                    "σ of parameter {} is {s}, not a non-negative finite σ",
+                    j + 1
+                ),
             });
         }
         check_sensitivities(&sensitivities, m)?;
         let keep: Vec<usize> = (0..m)
-            .filter(|&j| sigmas[j] > 0.0 && sensitivities.iter().any(|s| s.column(j).iter().any(|x| *x != 0.0)))
+            .filter(|&j| {
+                sigmas[j] > 0.0
+                    && sensitivities
+                        .iter()
+                        .any(|s| s.column(j).iter().any(|x| *x != 0.0))
+            })
             .collect();
         let weighted = sensitivities
             .iter()
@@ -581,7 +589,11 @@ impl CalibrationProblem {
         if k >= self.postures.len() {
             return Err(CalibrationError::BadSetting {
                 item: "posture",
-                reason: format!("{} is not one of the {} postures", k + 1, self.postures.len()),
+                reason: format!(
+                    "{} is not one of the {} postures",
+                    k + 1,
+                    self.postures.len()
+                ),
             });
         }
         let order: Vec<usize> = (0..self.postures.len()).filter(|&i| i != k).collect();

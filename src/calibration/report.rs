@@ -359,7 +359,9 @@ impl CalibrationReport {
                 d.items
                     .iter()
                     .enumerate()
-                    .map(|(k, s)| ItemTest::from_stats(TestedItem::Posture(problem.posture_label(k)), s))
+                    .map(|(k, s)| {
+                        ItemTest::from_stats(TestedItem::Posture(problem.posture_label(k)), s)
+                    })
                     .collect(),
                 d.mechanical
                     .as_ref()

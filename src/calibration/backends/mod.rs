@@ -124,7 +124,11 @@ pub fn calibrate(
             .map(|(k, t)| (Some(k), t))
             .chain(report.mechanical_test.iter().map(|t| (None, t)))
             .filter(|(_, t)| t.dof > 0)
-            .min_by(|a, b| a.1.p_value.total_cmp(&b.1.p_value).then(b.1.statistic.total_cmp(&a.1.statistic)));
+            .min_by(|a, b| {
+                a.1.p_value
+                    .total_cmp(&b.1.p_value)
+                    .then(b.1.statistic.total_cmp(&a.1.statistic))
+            });
         let Some((index, test)) = worst else { break };
         let critical = if test.dof == 2 {
             report.item_critical
@@ -148,7 +152,9 @@ pub fn calibrate(
         };
         let what = match test.item {
             TestedItem::Posture(_) => format!("{}'s tilt reading (or its u_T)", test.item),
-            TestedItem::MechanicalAdjustment => "the reading of the mechanical adjustment".to_string(),
+            TestedItem::MechanicalAdjustment => {
+                "the reading of the mechanical adjustment".to_string()
+            }
         };
         let base = current.as_ref().unwrap_or(problem);
         let reduced = match index {

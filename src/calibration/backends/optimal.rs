@@ -13,9 +13,13 @@
 //!    decomposition (SVD) of the attitude profile matrix.
 //! 2. **Maximum likelihood on SO(3)** — Gauss–Newton on `R ← exp([δ]×) R` minimising
 //!    `ρᵀ C⁻¹ ρ`, `ρ_n = B_nᵀ r_n` the 2-vector misfit in a basis `B_n` of the plane
-//!    orthogonal to `u_I,n`, `C` the covariance of the stacked `ρ` — block diagonal, or
-//!    full when the problem has [`CommonErrors`](crate::calibration::CommonErrors)
-//!    (target positions, tilt of H), which correlate all postures.
+//!    orthogonal to `u_I,n`, `C` the covariance of the stacked `ρ` — block diagonal, or,
+//!    when the problem has [`CommonErrors`](crate::calibration::CommonErrors) (target
+//!    positions, tilt of H, which correlate all postures), `C = D + U Uᵀ` with `D`
+//!    block diagonal and `U` (2N × m) from the square-root sensitivities: applied by
+//!    Woodbury, `C⁻¹ = D⁻¹ − D⁻¹U (I + UᵀD⁻¹U)⁻¹ UᵀD⁻¹`, or through the Cholesky
+//!    factor of the 2N × 2N `C`, whichever side is smaller — linear in the number of
+//!    targets and of postures, never an m × m covariance.
 //! 3. **Covariance** — `(Jᵀ C⁻¹ J)⁻¹`, `J_n = −B_nᵀ [R u_T,n]×`: the Cramér–Rao bound of
 //!    this model at the estimate ([`covariance_at`] evaluates it at any rotation).
 //!
@@ -28,8 +32,13 @@
 //! Wahba (1965); Markley, "Attitude determination using vector observations and the
 //! singular value decomposition" (1988).
 //!
+//! # Model test
+//! The report's [`fit`](crate::calibration::CalibrationReport::fit) is the test of
+//! `Ω = ρᵀ C⁻¹ ρ` at this solution, χ² with `2N (+2) − 3` degrees of freedom.
+//!
 //! # Errors
-//! [`CalibrationError::TooFewPostures`], [`CalibrationError::Degenerate`].
+//! [`CalibrationError::TooFewPostures`], [`CalibrationError::Degenerate`],
+//! [`CalibrationError::NotConverged`].
 
 use super::CalibrationBackend;
 use crate::calibration::error::CalibrationError;
@@ -88,7 +97,9 @@ pub(crate) fn wahba(pairs: &[Pair], floor: f64) -> Result<Rotation<T, I>, Calibr
 }
 
 /// The weighted Wahba solution of a problem (the closed form of `optimal`).
-pub(crate) fn closed_form(problem: &CalibrationProblem) -> Result<Rotation<T, I>, CalibrationError> {
+pub(crate) fn closed_form(
+    problem: &CalibrationProblem,
+) -> Result<Rotation<T, I>, CalibrationError> {
     wahba(&pairs(problem), Optimal::default().variance_floor)
 }
 
