@@ -24,7 +24,7 @@
 use super::error::CalibrationError;
 use super::problem::CalibrationProblem;
 use crate::frames::{skew, Rotation, I, T};
-use crate::quality::{item_critical, item_significance, minimal_detectable_bias, ModelTest};
+use crate::quality::ModelTest;
 use crate::sensors::TiltSensor;
 use crate::termination::Termination;
 use nalgebra::{DMatrix, Matrix2, Matrix2x3, Matrix3, Matrix3x2, Vector2, Vector3};
@@ -262,6 +262,17 @@ pub(crate) fn normal_equations(
     (h, g, cost)
 }
 
+/// The weighted Wahba solution: the rotation maximising `tr(Rᵀ Σ w u_I u_Tᵀ)`,
+/// `w = 2 / tr C_k`.
+pub(crate) fn wahba(pairs: &[Pair], floor: f64) -> Result<Rotation<T, I>, CalibrationError> {
+    let mut b = Matrix3::zeros();
+    for p in pairs {
+        let var = ((p.sigma_t.trace() + p.sigma_i.trace()) / 2.0).max(floor);
+        b += p.u_i * p.u_t.transpose() / var;
+    }
+    Ok(Rotation::nearest(&b, "attitude profile matrix")?)
+}
+
 /// `H⁻¹`, or the reason it does not exist.
 pub(crate) fn invert(h: &Matrix3<f64>) -> Result<Matrix3<f64>, CalibrationError> {
     h.try_inverse()
@@ -301,10 +312,14 @@ const QUADRATIC_REGIME: f64 = 1e-8;
 /// again wherever the estimate has moved by more than 1e-6 rad.
 pub(crate) fn ml_solve(
     problem: &CalibrationProblem,
-    start: Rotation<T, I>,
+    start: Option<Rotation<T, I>>,
     s: &MlSettings,
 ) -> Result<MlSolution, CalibrationError> {
     let pairs = pairs(problem);
+    let start = match start {
+        Some(r) => r,
+        None => wahba(&pairs, s.variance_floor)?,
+    };
     let mut r = start;
     let mut termination = Termination::MaxIterations {
         limit: s.max_iterations,
@@ -397,15 +412,53 @@ pub(crate) struct Diagnostics {
     pub ml_covariance: Option<Matrix3<f64>>,
 }
 
+/// Eigenvalues and unit eigenvectors of a symmetric 2×2 matrix, in closed form.
+fn sym2_eigen(q: &Matrix2<f64>) -> ([f64; 2], [Vector2<f64>; 2]) {
+    let (a, b, d) = (q[(0, 0)], q[(0, 1)], q[(1, 1)]);
+    let mean = 0.5 * (a + d);
+    let rad = (0.25 * (a - d) * (a - d) + b * b).sqrt();
+    let (l1, l2) = (mean + rad, mean - rad);
+    // the angle of the first eigenvector
+    let t = 0.5 * (2.0 * b).atan2(a - d);
+    let (s, c) = t.sin_cos();
+    ([l1, l2], [Vector2::new(c, s), Vector2::new(-s, c)])
+}
+
+/// `ModelTest::new` with its critical value computed beforehand (the quantile costs
+/// more than the calibration).
+pub(crate) fn model_test(
+    weighted_sum: f64,
+    redundancy: usize,
+    significance: f64,
+    critical: f64,
+) -> ModelTest {
+    if redundancy == 0 {
+        return ModelTest::new(weighted_sum, 0, significance);
+    }
+    let r = redundancy as f64;
+    ModelTest {
+        weighted_sum,
+        redundancy,
+        variance_factor: weighted_sum / r,
+        p_value: if weighted_sum.is_finite() {
+            crate::stats::chi2_sf(weighted_sum.max(0.0), r)
+        } else {
+            0.0
+        },
+        significance,
+        critical,
+        passed: weighted_sum.is_finite() && weighted_sum <= critical,
+    }
+}
+
 /// The model test and the item tests at the maximum-likelihood solution `ml`.
 pub(crate) fn diagnostics(problem: &CalibrationProblem, ml: &MlSolution) -> Diagnostics {
     let opts = problem.tests();
+    let tc = problem.test_constants();
     let np = ml.pairs.len();
     let redundancy = (2 * np).saturating_sub(3);
-    let fit = ModelTest::new(ml.cost, redundancy, opts.significance);
-    let candidates = problem.postures().len() + usize::from(problem.mechanical().is_some());
-    let alpha0 = item_significance(opts.significance, candidates);
-    let critical = item_critical(opts.significance, candidates, 2);
+    let fit = model_test(ml.cost, redundancy, opts.significance, tc.global_critical);
+    let critical = tc.item_critical;
     let hinv = invert(&ml.information).ok();
     let ml_covariance = hinv;
     let Some(hinv) = hinv else {
@@ -433,15 +486,14 @@ pub(crate) fn diagnostics(problem: &CalibrationProblem, ml: &MlSolution) -> Diag
         let q = wblocks[k] - wj * hinv * wj.transpose();
         let q = (q + q.transpose()) * 0.5;
         let wv = Vector2::new(wb[(2 * k, 3)], wb[(2 * k + 1, 3)]);
-        let eig = q.symmetric_eigen();
-        let top = eig.eigenvalues.amax().max(f64::MIN_POSITIVE);
+        let (vals, vecs) = sym2_eigen(&q);
+        let top = vals[0].abs().max(vals[1].abs()).max(f64::MIN_POSITIVE);
         let mut statistic = 0.0;
         let mut dof = 0;
         for i in 0..2 {
-            let l = eig.eigenvalues[i];
+            let l = vals[i];
             if l > 1e-9 * wblocks[k].trace().abs().max(top) {
-                let e = eig.eigenvectors.column(i);
-                statistic += e.dot(&wv).powi(2) / l;
+                statistic += vecs[i].dot(&wv).powi(2) / l;
                 dof += 1;
             }
         }
@@ -457,7 +509,12 @@ pub(crate) fn diagnostics(problem: &CalibrationProblem, ml: &MlSolution) -> Diag
                 if cqc > 0.0 {
                     w[a] = c.dot(&wv) / cqc.sqrt();
                     redundancy[a] = sigma * sigma * cqc;
-                    mdb[a] = minimal_detectable_bias(sigma, redundancy[a], alpha0, opts.power);
+                    // quality::minimal_detectable_bias, with its δ₀ computed once
+                    mdb[a] = if redundancy[a] > 1e-12 {
+                        sigma * tc.delta0 / redundancy[a].sqrt()
+                    } else {
+                        f64::INFINITY
+                    };
                 }
             }
         }

@@ -291,6 +291,45 @@ pub struct CalibrationProblem {
     /// reports name postures by it, whatever was removed since).
     labels: Vec<usize>,
     tests: TestOptions,
+    /// The critical values of the tests for this problem's size, computed when it
+    /// changes (they cost microseconds each: more than a calibration).
+    constants: TestConstants,
+}
+
+/// The constants of the model test and of data snooping for one problem size.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct TestConstants {
+    /// `χ²_{r, 1−α}`, `r = 2 pairs − 3`.
+    pub global_critical: f64,
+    /// The per-item significance α₀ (Šidák over postures + mechanical).
+    pub alpha0: f64,
+    /// The 2-dof item critical value `−2 ln α₀`.
+    pub item_critical: f64,
+    /// Baarda's `δ₀ = z_{1−α₀/2} + z_γ`.
+    pub delta0: f64,
+    /// `χ²_{3, 1−α}`, for the agreement of a backend with the ML estimate.
+    pub agreement_critical: f64,
+}
+
+impl TestConstants {
+    fn new(tests: &TestOptions, postures: usize, mechanical: bool) -> Self {
+        let pairs = postures + usize::from(mechanical);
+        let r = (2 * pairs).saturating_sub(3);
+        let global_critical = if r == 0 {
+            f64::INFINITY
+        } else {
+            crate::stats::chi2_upper_quantile(tests.significance, r as f64)
+        };
+        let alpha0 = crate::quality::item_significance(tests.significance, pairs);
+        Self {
+            global_critical,
+            alpha0,
+            // χ²₂'s upper tail is exp(−x/2)
+            item_critical: -2.0 * alpha0.ln(),
+            delta0: crate::quality::minimal_detectable_bias(1.0, 1.0, alpha0, tests.power),
+            agreement_critical: crate::stats::chi2_upper_quantile(tests.significance, 3.0),
+        }
+    }
 }
 
 impl CalibrationProblem {
@@ -367,6 +406,11 @@ impl CalibrationProblem {
             resection: Vec::new(),
             labels: (0..postures_len).collect(),
             tests: TestOptions::default(),
+            constants: TestConstants::new(
+                &TestOptions::default(),
+                postures_len,
+                mechanical.is_some(),
+            ),
         })
     }
 
@@ -537,6 +581,7 @@ impl CalibrationProblem {
         let mut p = self.clone();
         p.mechanical = None;
         p.mechanical_reading = None;
+        p.refresh();
         p
     }
     /// The inclinometer model (range, and σ from the noise model).
@@ -578,6 +623,7 @@ impl CalibrationProblem {
                 reason,
             })?;
         self.tests = tests;
+        self.refresh();
         Ok(self)
     }
     /// The same problem without posture `k` (0-based, of this problem); the others
@@ -609,7 +655,15 @@ impl CalibrationProblem {
         if !self.resection.is_empty() {
             p.resection = order.iter().map(|&i| self.resection[i].clone()).collect();
         }
+        p.refresh();
         p
+    }
+    fn refresh(&mut self) {
+        self.constants =
+            TestConstants::new(&self.tests, self.postures.len(), self.mechanical.is_some());
+    }
+    pub(crate) fn test_constants(&self) -> &TestConstants {
+        &self.constants
     }
     /// The resection reports, when built by [`from_dataset`](Self::from_dataset).
     pub fn resection_reports(&self) -> &[ResectionReport] {

@@ -1,7 +1,7 @@
 //! The result of a rotation calibration, common to all backends.
 
 use super::backends::optimal::Optimal;
-use super::misfit::{diagnostics, ml_solve, Diagnostics, ItemStats, MlSolution};
+use super::misfit::{diagnostics, ml_solve, model_test, Diagnostics, ItemStats, MlSolution};
 use super::problem::{CalibrationProblem, Observability, WARN_TILT_SPREAD};
 use crate::frames::{EulerZyx, Rotation, I, T};
 use crate::linalg::angle_between;
@@ -104,10 +104,10 @@ pub struct ItemTest {
 
 impl ItemTest {
     fn from_stats(item: TestedItem, s: &ItemStats) -> Self {
-        let p_value = if s.dof == 0 {
-            1.0
-        } else {
-            chi2_sf(s.statistic.max(0.0), s.dof as f64)
+        let p_value = match s.dof {
+            0 => 1.0,
+            2 => (-s.statistic.max(0.0) / 2.0).exp(),
+            d => chi2_sf(s.statistic.max(0.0), d as f64),
         };
         Self {
             item,
@@ -229,10 +229,15 @@ fn agreement(
     covariance: Option<&Matrix3<f64>>,
     d: &Diagnostics,
     significance: f64,
+    critical: f64,
 ) -> ModelTest {
     let (Some(cb), Some(cm)) = (covariance, d.ml_covariance.as_ref()) else {
         return ModelTest::new(0.0, 0, significance);
     };
+    if d.ml_rotation == *rotation {
+        // the ML estimate itself
+        return model_test(0.0, 3, significance, critical);
+    }
     let delta = d.ml_rotation.local(rotation);
     // Whiten by Σ_ML: z = L⁻¹ d, K = L⁻¹ Σ_b L⁻ᵀ − I.
     let Some(ch) = cm.cholesky() else {
@@ -250,7 +255,7 @@ fn agreement(
         let v = e.eigenvalues[i].max(AGREEMENT_FLOOR);
         t += e.eigenvectors.column(i).dot(&z).powi(2) / v;
     }
-    ModelTest::new(t, 3, significance)
+    model_test(t, 3, significance, critical)
 }
 
 impl CalibrationReport {
@@ -268,7 +273,7 @@ impl CalibrationReport {
         termination: Termination,
         observability: Observability,
     ) -> Self {
-        let d = ml_solve(problem, rotation, &Optimal::default().settings())
+        let d = ml_solve(problem, Some(rotation), &Optimal::default().settings())
             .ok()
             .filter(|ml| ml.termination.converged())
             .map(|ml| diagnostics(problem, &ml));
@@ -355,7 +360,13 @@ impl CalibrationReport {
         let (fit, ml_agreement, posture_tests, mechanical_test, item_critical) = match &d {
             Some(d) => (
                 d.fit,
-                agreement(&rotation, covariance.as_ref(), d, alpha),
+                agreement(
+                    &rotation,
+                    covariance.as_ref(),
+                    d,
+                    alpha,
+                    problem.test_constants().agreement_critical,
+                ),
                 d.items
                     .iter()
                     .enumerate()
@@ -375,7 +386,7 @@ impl CalibrationReport {
                 );
                 (
                     ModelTest::new(f64::NAN, 0, alpha),
-                    ModelTest::new(f64::NAN, 0, alpha),
+                    ModelTest::new(0.0, 0, alpha),
                     Vec::new(),
                     None,
                     f64::NAN,

@@ -43,7 +43,7 @@
 use super::CalibrationBackend;
 use crate::calibration::error::CalibrationError;
 use crate::calibration::misfit::{
-    invert, ml_solve, normal_equations, pairs, MlSettings, Pair, Weights,
+    invert, ml_solve, normal_equations, pairs, wahba, MlSettings, Weights,
 };
 use crate::calibration::problem::CalibrationProblem;
 use crate::calibration::report::CalibrationReport;
@@ -86,16 +86,6 @@ impl Optimal {
     }
 }
 
-/// The weighted Wahba solution: the rotation maximising `tr(Rᵀ Σ w u_I u_Tᵀ)`.
-pub(crate) fn wahba(pairs: &[Pair], floor: f64) -> Result<Rotation<T, I>, CalibrationError> {
-    let mut b = Matrix3::zeros();
-    for p in pairs {
-        let var = ((p.sigma_t.trace() + p.sigma_i.trace()) / 2.0).max(floor);
-        b += p.u_i * p.u_t.transpose() / var;
-    }
-    Ok(Rotation::nearest(&b, "attitude profile matrix")?)
-}
-
 /// The weighted Wahba solution of a problem (the closed form of `optimal`).
 pub(crate) fn closed_form(
     problem: &CalibrationProblem,
@@ -136,11 +126,7 @@ impl CalibrationBackend for Optimal {
                 reason: "variance_floor and step_tolerance must be positive".into(),
             });
         }
-        let r0 = match start {
-            Some(s) => *s,
-            None => wahba(&pairs(problem), self.variance_floor)?,
-        };
-        let ml = ml_solve(problem, r0, &self.settings())?;
+        let ml = ml_solve(problem, start.copied(), &self.settings())?;
         if !ml.termination.converged() {
             return Err(CalibrationError::NotConverged {
                 backend: "optimal",
