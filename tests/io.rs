@@ -326,21 +326,15 @@ fn syntax_errors_have_line_and_column_and_extra_keys_are_ignored() {
 
 #[test]
 fn calibration_output_serialises_per_interface() {
-    let out = wmps::io::CalibrationOutput {
-        backend: "optimal".into(),
-        rotation: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
-        roll: 0.0,
-        pitch: 0.0,
-        yaw: 0.0,
-        sigma: None,
-        covariance: None,
-        warnings: vec![],
-        postures: vec![wmps::io::PostureOutput {
-            rotation: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
-            translation: [0.1, 0.2, 0.3],
-            rms_residual: 1e-6,
-        }],
-    };
+    // The output types are non-exhaustive: built from their defaults, field by field.
+    let mut posture = wmps::io::PostureOutput::default();
+    posture.rotation = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+    posture.translation = [0.1, 0.2, 0.3];
+    posture.rms_residual = 1e-6;
+    let mut out = wmps::io::CalibrationOutput::default();
+    out.backend = "optimal".into();
+    out.rotation = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+    out.postures = vec![posture];
     let s = wmps::io::write_calibration_output(&out);
     let v: serde_json::Value = serde_json::from_str(&s).unwrap();
     for k in [

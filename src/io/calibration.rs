@@ -2,9 +2,11 @@
 //! `wmps compensate`.
 
 use super::{matrix_rows, parse_value, rotation_from_rows, rows, IoError};
-use crate::calibration::CalibrationReport;
+use crate::calibration::resection::ResectionReport;
+use crate::calibration::{CalibrationReport, EulerSigma, TestedItem};
 use crate::compensation::ReferenceState;
 use crate::frames::{Pose, Rotation, H, I, T};
+use crate::quality::ModelTest;
 use crate::sensors::{Inclinometer, TiltReading, TiltSensor};
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
@@ -23,7 +25,29 @@ use serde::{Deserialize, Serialize};
 /// gives no covariance. Two keys beyond INTERFACE.md (a writer may add keys):
 /// `covariance`, the 3×3 covariance of the left perturbation of `R_TI` (rad², in I),
 /// which `wmps compensate` uses for the recalibration limit, and `warnings`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+///
+/// The model test and gross errors (issue 9; all optional on reading, so older files
+/// stay readable):
+///
+/// ```text
+///   "fit": { "weighted_sum": Ω, "redundancy": r, "variance_factor": Ω/r,
+///            "p_value": p, "significance": α, "critical": χ²_{r,1−α}, "passed": bool },
+///   "agreement": { …the same keys… },      // this backend's R_TI against the ML one
+///   "sigma_posterior": { "roll", "pitch", "yaw" } | null,   // σ̂₀ × sigma
+///   "rejected": [ { "kind": "posture", "posture": n, "axis": "alpha" | "beta" | null,
+///                   "statistic": T, "critical": c, "removed": bool, "message": "…" }
+///               | { "kind": "mechanical_adjustment", … }, … ],
+///   "reliability": [ { "posture": n, "redundancy": [r_α, r_β], "mdb": [∇_α, ∇_β] }, … ],
+///   "postures": [ { …, "fit": { … }, "used": bool,
+///                   "rejected": [ { "target": "P03", "fan": m | null, "statistic": T,
+///                                   "critical": c, "bias": [b1, b2] } ] }, … ]
+/// ```
+///
+/// Postures are numbered from 1 and fans from 1; `mdb` (minimal detectable bias) and
+/// `bias` are radians; `fan: null` names a whole target (a moved receiver or a wrong
+/// target position). `used: false` marks a posture the calibration removed.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[non_exhaustive]
 pub struct CalibrationOutput {
     /// The backend's name.
     pub backend: String,
@@ -45,6 +69,73 @@ pub struct CalibrationOutput {
     pub warnings: Vec<String>,
     /// The resection of each posture.
     pub postures: Vec<PostureOutput>,
+    /// The global model test of the calibration.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fit: Option<ModelTest>,
+    /// The test of this backend's estimate against the maximum-likelihood one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub agreement: Option<ModelTest>,
+    /// The a-posteriori 1σ (`σ̂₀ ×` [`sigma`](Self::sigma)).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sigma_posterior: Option<SigmaOutput>,
+    /// Gross errors found by data snooping of the calibration.
+    #[serde(default)]
+    pub rejected: Vec<RejectionOutput>,
+    /// Internal reliability of each posture used.
+    #[serde(default)]
+    pub reliability: Vec<ReliabilityOutput>,
+}
+
+/// A gross error found by the calibration's data snooping.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[non_exhaustive]
+pub struct RejectionOutput {
+    /// `"posture"` or `"mechanical_adjustment"`.
+    pub kind: String,
+    /// The posture, numbered from 1 (absent for the mechanical adjustment).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub posture: Option<usize>,
+    /// `"alpha"` or `"beta"` when one reading axis dominates the misfit.
+    pub axis: Option<String>,
+    /// The item's χ² statistic `T`.
+    pub statistic: f64,
+    /// The critical value it exceeded.
+    pub critical: f64,
+    /// Whether it was removed and the calibration repeated.
+    pub removed: bool,
+    /// A sentence for the user.
+    pub message: String,
+}
+
+/// Internal reliability of one posture's tilt reading.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[non_exhaustive]
+pub struct ReliabilityOutput {
+    /// The posture, numbered from 1.
+    pub posture: usize,
+    /// Redundancy numbers of the α and β axes, in [0, 1].
+    pub redundancy: [f64; 2],
+    /// Minimal detectable biases of the α and β axes, radians.
+    pub mdb: [f64; 2],
+}
+
+/// A gross error found by a posture's resection.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[non_exhaustive]
+pub struct ResectionRejectionOutput {
+    /// The target's id.
+    pub target: String,
+    /// The fan, numbered from 1; `None` (`null`) for the whole target.
+    pub fan: Option<usize>,
+    /// The item's χ² statistic.
+    pub statistic: f64,
+    /// The critical value it exceeded.
+    pub critical: f64,
+    /// The estimated error of each fan's scan angle, radians (`null` where the fan is
+    /// not in the item).
+    pub bias: [Option<f64>; 2],
+    /// Whether it was removed and the pose re-estimated.
+    pub removed: bool,
 }
 
 /// 1σ of the ZYX Euler angles, radians.
@@ -59,7 +150,8 @@ pub struct SigmaOutput {
 }
 
 /// One posture's resection in [`CalibrationOutput`].
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[non_exhaustive]
 pub struct PostureOutput {
     /// `R_HT`, three rows.
     pub rotation: [[f64; 3]; 3],
@@ -67,6 +159,19 @@ pub struct PostureOutput {
     pub translation: [f64; 3],
     /// Scan-angle rms residual of the resection, radians.
     pub rms_residual: f64,
+    /// The resection's model test.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fit: Option<ModelTest>,
+    /// Whether the calibration used this posture (false: removed as a gross error).
+    #[serde(default = "yes")]
+    pub used: bool,
+    /// Gross errors the resection found.
+    #[serde(default)]
+    pub rejected: Vec<ResectionRejectionOutput>,
+}
+
+fn yes() -> bool {
+    true
 }
 
 /// Builds `calibrate`'s output from a calibration report and the resection of each
@@ -75,27 +180,92 @@ pub fn calibration_output(
     report: &CalibrationReport,
     postures: &[(Pose<H, T>, f64)],
 ) -> CalibrationOutput {
+    let sigma = |s: &EulerSigma| SigmaOutput {
+        roll: s.roll,
+        pitch: s.pitch,
+        yaw: s.yaw,
+    };
+    let used: Vec<bool> = (0..postures.len())
+        .map(|n| report.posture_labels.contains(&n))
+        .collect();
     CalibrationOutput {
         backend: report.backend.to_string(),
         rotation: rows(&report.rotation),
         roll: report.euler.roll,
         pitch: report.euler.pitch,
         yaw: report.euler.yaw,
-        sigma: report.sigma.map(|s| SigmaOutput {
-            roll: s.roll,
-            pitch: s.pitch,
-            yaw: s.yaw,
-        }),
+        sigma: report.sigma.as_ref().map(sigma),
         covariance: report.covariance.map(|c| matrix_rows(&c)),
         warnings: report.warnings.clone(),
         postures: postures
             .iter()
-            .map(|(p, rms)| PostureOutput {
+            .zip(&used)
+            .map(|((p, rms), used)| PostureOutput {
                 rotation: rows(&p.rotation),
                 translation: [p.translation.x, p.translation.y, p.translation.z],
                 rms_residual: *rms,
+                fit: None,
+                used: *used,
+                rejected: Vec::new(),
             })
             .collect(),
+        fit: Some(report.fit),
+        agreement: Some(report.ml_agreement),
+        sigma_posterior: report.posterior_sigma.as_ref().map(sigma),
+        rejected: report
+            .rejections
+            .iter()
+            .map(|r| {
+                let (kind, posture) = match r.test.item {
+                    TestedItem::Posture(n) => ("posture", Some(n + 1)),
+                    _ => ("mechanical_adjustment", None),
+                };
+                RejectionOutput {
+                    kind: kind.to_string(),
+                    posture,
+                    axis: r
+                        .test
+                        .dominant_axis()
+                        .map(|a| if a == "α" { "alpha" } else { "beta" }.to_string()),
+                    statistic: r.test.statistic,
+                    critical: r.critical,
+                    removed: r.removed,
+                    message: r.message.clone(),
+                }
+            })
+            .collect(),
+        reliability: report
+            .posture_tests
+            .iter()
+            .filter_map(|t| match t.item {
+                TestedItem::Posture(n) => Some(ReliabilityOutput {
+                    posture: n + 1,
+                    redundancy: t.redundancy,
+                    mdb: t.mdb,
+                }),
+                _ => None,
+            })
+            .collect(),
+    }
+}
+
+/// Adds each posture's resection model test and gross errors to `output` (in posture
+/// order, as [`calibration_output`] lists them).
+pub fn add_resection_tests(output: &mut CalibrationOutput, reports: &[ResectionReport]) {
+    for (p, r) in output.postures.iter_mut().zip(reports) {
+        p.fit = Some(r.fit);
+        p.rejected = r
+            .gross_errors
+            .iter()
+            .map(|g| ResectionRejectionOutput {
+                target: g.id.clone(),
+                fan: g.fan.map(|m| m + 1),
+                statistic: g.statistic,
+                critical: g.critical,
+                bias: g.bias,
+                removed: g.removed,
+            })
+            .collect();
     }
 }
 

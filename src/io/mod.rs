@@ -54,9 +54,10 @@ pub use atomic::{
 };
 
 pub use calibration::{
-    calibration_output, read_calibration, read_calibration_file, read_reference,
-    read_reference_file, write_calibration_output, write_reference, CalibrationFile,
-    CalibrationOutput, PostureOutput, SigmaOutput,
+    add_resection_tests, calibration_output, read_calibration, read_calibration_file,
+    read_reference, read_reference_file, write_calibration_output, write_reference,
+    CalibrationFile, CalibrationOutput, PostureOutput, RejectionOutput, ReliabilityOutput,
+    ResectionRejectionOutput, SigmaOutput,
 };
 pub use dataset::{read_dataset, read_dataset_file, write_dataset, write_dataset_file};
 pub use error::IoError;

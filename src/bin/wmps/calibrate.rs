@@ -1,30 +1,94 @@
 //! `wmps calibrate DATASET [--backend B]`: resection of every posture, then the rotation
-//! calibration; the JSON of INTERFACE.md on stdout.
+//! calibration; the JSON of INTERFACE.md on stdout, with the model tests.
+//!
+//! Exit status: 0 when every model test passed (after any gross errors were found,
+//! named and removed); 3 when the JSON is printed but a model test still fails — the
+//! calibration's, a posture's resection, or the backend's agreement with the
+//! maximum-likelihood estimate — with one line on stderr naming the worst item; 1
+//! when the input is refused (one line on stderr, nothing on stdout).
 
 use crate::CalibrateArgs;
-use wmps::calibration::{calibrate, Backend, CalibrationProblem};
+use wmps::calibration::{calibrate, Backend, CalibrationProblem, TestedItem};
 use wmps::frames::{Pose, H, T};
-use wmps::io::{calibration_output, read_dataset_file, write_calibration_output};
+use wmps::io::{
+    add_resection_tests, calibration_output, read_dataset_file, write_calibration_output,
+};
 
-/// Runs the subcommand.
-pub fn run(args: &CalibrateArgs) -> Result<(), String> {
+/// The exit status of a run whose model test failed.
+pub const MODEL_TEST_FAILED: u8 = 3;
+
+/// Runs the subcommand: `Ok(None)` when every test passed, `Ok(Some(line))` when the
+/// JSON was printed but a model test failed (`line` names the worst item).
+pub fn run(args: &CalibrateArgs) -> Result<Option<String>, String> {
     let backend: Backend = args
         .backend
         .parse()
         .map_err(|e| format!("--backend: {e}"))?;
+    let name = args.dataset.display().to_string();
     let dataset = read_dataset_file(&args.dataset).map_err(|e| e.to_string())?;
-    let problem = CalibrationProblem::from_dataset(&dataset)
-        .map_err(|e| format!("{}: {e}", args.dataset.display()))?;
-    let report = calibrate(&problem, backend.instance().as_ref())
-        .map_err(|e| format!("{}: {e}", args.dataset.display()))?;
-    let postures: Vec<(Pose<H, T>, f64)> = problem
-        .resection_reports()
+    let problem = CalibrationProblem::from_dataset(&dataset).map_err(|e| format!("{name}: {e}"))?;
+    let report =
+        calibrate(&problem, backend.instance().as_ref()).map_err(|e| format!("{name}: {e}"))?;
+    let resections = problem.resection_reports();
+    let postures: Vec<(Pose<H, T>, f64)> = resections
         .iter()
         .map(|r| (r.pose, r.rms_residual))
         .collect();
-    outln!(
-        "{}",
-        write_calibration_output(&calibration_output(&report, &postures))
-    );
-    Ok(())
+    let mut output = calibration_output(&report, &postures);
+    add_resection_tests(&mut output, resections);
+    outln!("{}", write_calibration_output(&output));
+
+    // The worst failed test, in the order a user should look at them: a posture whose
+    // resection does not fit, then the calibration's own fit, then the backend's
+    // estimate against the maximum-likelihood one.
+    let used = |n: usize| report.posture_labels.contains(&n);
+    if let Some((n, r)) = resections
+        .iter()
+        .enumerate()
+        .filter(|(n, r)| !r.fit.passed && used(*n))
+        .max_by(|a, b| a.1.fit.weighted_sum.total_cmp(&b.1.fit.weighted_sum))
+    {
+        let worst = match &r.worst {
+            Some(g) => match g.fan {
+                Some(m) => format!("; worst: target {}, fan {}", g.id, m + 1),
+                None => format!("; worst: target {}", g.id),
+            },
+            None => String::new(),
+        };
+        return Ok(Some(format!(
+            "{name}: posture {}: resection fails its model test ({}){worst}",
+            n + 1,
+            r.fit
+        )));
+    }
+    if !report.fit.passed {
+        let worst = report
+            .posture_tests
+            .iter()
+            .chain(report.mechanical_test.iter())
+            .max_by(|a, b| a.statistic.total_cmp(&b.statistic));
+        let worst = match worst {
+            Some(t) => match t.item {
+                TestedItem::Posture(n) => {
+                    format!("; worst: posture {} (T = {:.1})", n + 1, t.statistic)
+                }
+                _ => format!(
+                    "; worst: the mechanical adjustment (T = {:.1})",
+                    t.statistic
+                ),
+            },
+            None => String::new(),
+        };
+        return Ok(Some(format!(
+            "{name}: the calibration fails its model test ({}){worst}",
+            report.fit
+        )));
+    }
+    if !report.ml_agreement.passed {
+        return Ok(Some(format!(
+            "{name}: the {} estimate lies outside its σ of the maximum-likelihood one ({})",
+            report.backend, report.ml_agreement
+        )));
+    }
+    Ok(None)
 }

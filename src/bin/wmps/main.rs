@@ -172,7 +172,14 @@ fn main() -> ExitCode {
         }
     };
     let result = match &cli.command {
-        Command::Calibrate(a) => calibrate::run(a),
+        Command::Calibrate(a) => match calibrate::run(a) {
+            Ok(None) => Ok(()),
+            Ok(Some(line)) => {
+                eprintln!("wmps: {}", line.replace('\n', " "));
+                return ExitCode::from(calibrate::MODEL_TEST_FAILED);
+            }
+            Err(e) => Err(e),
+        },
         Command::Compensate(a) => compensate::run(a),
         Command::Simulate(a) => simulate::run(a),
         Command::Montecarlo(a) => montecarlo::run(a),
