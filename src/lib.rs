@@ -99,3 +99,7 @@ pub mod stats;
 pub mod termination;
 
 pub use termination::Termination;
+
+/// The nalgebra this crate's API speaks (`Vector3`, `Matrix3`, …): use it to match the
+/// version without guessing.
+pub use nalgebra;

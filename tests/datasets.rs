@@ -101,3 +101,52 @@ fn the_model_test_of_the_example_datasets_passes_and_unseen_targets_cost_nothing
         assert!(rep2.rotation.angle_to(&rep.rotation) < 1e-12);
     }
 }
+
+#[test]
+fn a_declared_tilt_of_h_enters_the_covariance_and_not_the_fit() {
+    // noise.horizontal_frame (INTERFACE.md): the levelled plane's tilt ε, common to every
+    // posture. Each u_T,n moves by R_HT,n (ε × e_z) — a shift that turns with the
+    // posture's heading, so over varied headings it partly averages out. Reading the key
+    // must give exactly `with_horizontal_tilt(σ² I)`, widen roll and pitch, and leave
+    // the misfits and the model test alone.
+    for name in ["rig-12-postures-no-mech", "rig-8-postures"] {
+        let text = std::fs::read_to_string(data(&format!("{name}.json"))).unwrap();
+        let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+        let plain = wmps::io::read_dataset(&text).unwrap();
+        assert_eq!(plain.noise.horizontal_frame, 0.0);
+        v["noise"]["horizontal_frame"] = serde_json::Value::from(ARCSEC);
+        let tilted = wmps::io::read_dataset(&v.to_string()).unwrap();
+        assert_eq!(tilted.noise.horizontal_frame, ARCSEC);
+        let b = Backend::Optimal.instance();
+        let p0 = CalibrationProblem::from_dataset(&plain).unwrap();
+        let by_hand = p0
+            .clone()
+            .with_horizontal_tilt(&(wmps::nalgebra::Matrix2::identity() * ARCSEC * ARCSEC))
+            .unwrap();
+        let r0 = calibrate(&p0, b.as_ref()).unwrap();
+        let r1 = calibrate(
+            &CalibrationProblem::from_dataset(&tilted).unwrap(),
+            b.as_ref(),
+        )
+        .unwrap();
+        let r2 = calibrate(&by_hand, b.as_ref()).unwrap();
+        let (s0, s1, s2) = (r0.sigma.unwrap(), r1.sigma.unwrap(), r2.sigma.unwrap());
+        assert_eq!(s1, s2, "{name}");
+        for (what, a, b) in [("roll", s0.roll, s1.roll), ("pitch", s0.pitch, s1.pitch)] {
+            assert!(
+                b > a * 1.001 && b < (a * a + ARCSEC * ARCSEC).sqrt(),
+                "{name} {what}: σ {:.3}″ → {:.3}″",
+                a / ARCSEC,
+                b / ARCSEC
+            );
+        }
+        assert!(r1.fit.passed && r0.fit.passed);
+        assert!((r1.fit.weighted_sum - r0.fit.weighted_sum).abs() < 0.5 * r0.fit.weighted_sum);
+        // Refused when negative, naming the key.
+        v["noise"]["horizontal_frame"] = serde_json::Value::from(-1e-6);
+        let e = wmps::io::read_dataset(&v.to_string())
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("noise.horizontal_frame"), "{e}");
+    }
+}

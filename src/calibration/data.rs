@@ -47,6 +47,11 @@ pub struct NoiseModel {
     /// Each coordinate of a target's position in H. Default 25 µm: the MODEL.md
     /// tracker's transverse σ, (15 µm + 6 µm/m · D)/2, at D ≈ 5 m.
     pub target: f64,
+    /// The tilt of H itself about each horizontal axis (rad, 1σ): the levelled plane's
+    /// error, common to every posture (MODEL.md, "Horizontal reference frame";
+    /// INTERFACE.md `noise.horizontal_frame`). Default 0: not declared — a dataset
+    /// that leaves it out gets a σ of R_TI optimistic by that much in roll and pitch.
+    pub horizontal_frame: f64,
 }
 
 impl Default for NoiseModel {
@@ -56,6 +61,7 @@ impl Default for NoiseModel {
             inclinometer: 2.0 * ARCSEC,
             mechanical_adjustment: 2.0 * ARCSEC,
             target: 25e-6,
+            horizontal_frame: 0.0,
         }
     }
 }

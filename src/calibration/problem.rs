@@ -490,10 +490,10 @@ impl CalibrationProblem {
     /// then the postures' rotations with their covariances. The targets' position
     /// errors, common to all postures, are carried as [`CommonErrors`].
     ///
-    /// The dataset format has no σ for the tilt of H itself (the levelled plane's
-    /// error, common to every posture); where it is known, add it with
-    /// [`with_horizontal_tilt`](Self::with_horizontal_tilt), or the covariance of the
-    /// result is optimistic by that much. Readings are checked against the default
+    /// The tilt of H itself (the levelled plane's error, common to every posture) enters
+    /// when the dataset declares it (`noise.horizontal_frame`, σ about each horizontal
+    /// axis, through [`with_horizontal_tilt`](Self::with_horizontal_tilt)); a dataset
+    /// that does not declare it gets a covariance optimistic by that much. Readings are checked against the default
     /// inclinometer range (±10°).
     ///
     /// # Errors
@@ -559,6 +559,11 @@ impl CalibrationProblem {
                 .collect();
             let sigmas = vec![dataset.noise.target; cols.len()];
             problem = problem.with_common_errors(CommonErrors::independent(&sigmas, sens)?)?;
+        }
+        // The tilt of H, when the dataset declares it: σ² about each horizontal axis.
+        let h = dataset.noise.horizontal_frame;
+        if h > 0.0 {
+            problem = problem.with_horizontal_tilt(&(nalgebra::Matrix2::identity() * (h * h)))?;
         }
         problem.resection = reports;
         Ok(problem)

@@ -64,6 +64,8 @@ struct NoiseFile {
     mechanical_adjustment: Option<f64>,
     #[serde(default)]
     target: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    horizontal_frame: Option<f64>,
 }
 
 /// Reads a calibration dataset (INTERFACE.md, "Calibration dataset") from JSON text.
@@ -195,6 +197,7 @@ fn from_core(d: &CalibrationDataset) -> DatasetFile {
             inclinometer: Some(d.noise.inclinometer),
             mechanical_adjustment: Some(d.noise.mechanical_adjustment),
             target: Some(d.noise.target),
+            horizontal_frame: (d.noise.horizontal_frame > 0.0).then_some(d.noise.horizontal_frame),
         }),
     }
 }
@@ -367,6 +370,11 @@ fn to_core(f: DatasetFile) -> Result<CalibrationDataset, IoError> {
                 &mut noise.mechanical_adjustment,
             ),
             ("noise.target", nf.target, &mut noise.target),
+            (
+                "noise.horizontal_frame",
+                nf.horizontal_frame,
+                &mut noise.horizontal_frame,
+            ),
         ] {
             if let Some(v) = given {
                 if !(v.is_finite() && v >= 0.0) {

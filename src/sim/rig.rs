@@ -404,7 +404,8 @@ impl RigConfig {
         Ok(())
     }
 
-    /// The noise model the dataset declares: the rig's σ, where one is zero the
+    /// The noise model the dataset declares (without the tilt of H, which
+    /// [`Rig::declared_noise`] adds): the rig's σ, where one is zero the
     /// default of [`NoiseModel`] (so that a noise-free dataset is weighted like a real
     /// one). The target σ is the rms, over the targets and their three coordinates, of
     /// the tracker's σ at each target's distance.
@@ -425,6 +426,7 @@ impl RigConfig {
             inclinometer: or(self.inclinometer.sigma, d.inclinometer),
             mechanical_adjustment: or(self.mechanical_sigma, d.mechanical_adjustment),
             target: or(target, d.target),
+            horizontal_frame: 0.0,
         }
     }
 }
@@ -612,6 +614,15 @@ impl Rig {
     /// first order.
     pub fn horizontal_tilt_covariance(&self) -> Matrix2<f64> {
         self.tilt_covariance
+    }
+
+    /// The noise model a dataset of this rig declares: the configuration's
+    /// ([`RigConfig::declared_noise`]) with the tilt of H, `noise.horizontal_frame`,
+    /// the rms of the two axes of [`horizontal_tilt_covariance`](Self::horizontal_tilt_covariance).
+    pub fn declared_noise(&self) -> NoiseModel {
+        let mut noise = self.config.declared_noise();
+        noise.horizontal_frame = (self.tilt_covariance.trace() / 2.0).max(0.0).sqrt();
+        noise
     }
 
     fn horizontal_tilt_covariance_of(&self, pose_sl: &Pose<Site, L>) -> Matrix2<f64> {
@@ -806,7 +817,7 @@ impl Rig {
             targets: self.targets_measured.clone(),
             postures,
             mechanical_adjustment,
-            noise: self.config.declared_noise(),
+            noise: self.declared_noise(),
         })
     }
 }
@@ -859,7 +870,7 @@ pub fn simulate<R: Rng + ?Sized>(
     } else {
         None
     };
-    let noise = config.declared_noise();
+    let noise = rig.declared_noise();
     let mut transmitter = config.transmitter.clone();
     transmitter.sigma = noise.scan_angle;
     Ok(SimulatedCalibration {
