@@ -1,110 +1,392 @@
-//! The `constrained` backend: eq. 13's objective with orthonormality and the mechanical
-//! constraints held exactly, as conic programs solved by Clarabel.
+//! The `constrained` backend: a robust (Huber) estimate of R_TI over the rotations, with
+//! the mechanical adjustment held exactly (the paper), within its tolerance, or
+//! weighted, as second-order-cone programs solved by Clarabel, and a certificate of
+//! global optimality where the convex relaxation is tight.
 //!
 //! # Formulation
-//! The objective is eq. 10's, `Σ_n ‖R u_T,n − u_I,n‖²`, over `R ∈ SO(3)` (eq. 11 held
-//! exactly) and, when the mechanical adjustment is present, `R e_z = u_I,ca` (eq. 12 held
-//! exactly). Only Clarabel's pure-Rust cones are used (zero, nonnegative, second-order);
-//! its semidefinite cones would need a system BLAS/LAPACK.
-//!
-//! **With the mechanical adjustment** every feasible `R` is `R₀ Rz(φ)`, `R₀` any rotation
-//! with `R₀ e_z = u_I,ca`. Writing `x = (cos φ, sin φ)`, `R u_T = R₀(x₁ a + x₂ b + c)` is
-//! affine in `x` and, on the circle `‖x‖ = 1`, the objective is `const − 2 gᵀx` with
-//! `g_1 = Σ (R₀ a_n)·u_I,n`, `g_2 = Σ (R₀ b_n)·u_I,n`. The problem
+//! Each pair `(u_n, v_n)` — posture n's `(u_T,n, u_I,n)` (paper eq. 9) and, when
+//! weighted, the mechanical pair `(e_z, u_I,ca)` — gives the whitened 2-vector misfit
 //!
 //! ```text
-//!   minimise −gᵀx   subject to  (1, x) ∈ SOC₃
+//!   ρ_n(R) = M_n (R u_n − v_n),   M_n = L_n⁻¹ B_nᵀ,   L_n L_nᵀ = B_nᵀ C_n B_n
 //! ```
 //!
-//! is its exact convex relaxation: a linear objective over the disk attains its minimum on
-//! the boundary, so the relaxation is tight and the one conic program gives the exact
-//! constrained minimiser. The solver's point is polished onto the circle
-//! (`φ = atan2(x₂, x₁)`).
-//!
-//! **Without it**, a sequence of second-order-cone trust-region programs on SO(3): at
-//! `R_k`, with the stacked misfit `r` and its Jacobian `J` for `R = exp([δ]×) R_k`,
-//! `JᵀJ = L Lᵀ`,
+//! with `B_n` a basis of the plane orthogonal to `v_n` and `C_n = Σ_uI,n + R₀ Σ_uT,n R₀ᵀ`
+//! the pair's covariance (as in the `optimal` backend; evaluated once, at the start
+//! `R₀`: it depends on R only to second order). `ρ_n` is linear in R. The cost is
+//! Huber's (1964) in the norm of each misfit,
 //!
 //! ```text
-//!   minimise t   subject to  (t, Lᵀδ + L⁻¹Jᵀr) ∈ SOC₄,   (Δ, δ) ∈ SOC₄
+//!   F(R) = Σ_n h_k(‖ρ_n(R)‖),   h_k(s) = s²/2 (s ≤ k),   k s − k²/2 (s > k),
 //! ```
 //!
-//! Every iterate is a rotation (orthonormality exact); the trust radius Δ follows the
-//! ratio of actual to predicted decrease. When the trust-region cone is inactive at the
-//! solver's solution, the step is polished by the reduced KKT system (the Gauss–Newton
-//! step), as OSQP polishes. The limit is the exact minimiser on SO(3) — the unweighted
-//! Wahba solution.
+//! quadratic for a misfit the noise explains, linear beyond `k`: a knocked posture pulls
+//! on R with a bounded force instead of one proportional to its misfit, so it does not
+//! drag R_TI (no rejection step). `k` defaults to [`HUBER_95`] = 1.50, the threshold at
+//! which the estimator has 95 % asymptotic efficiency at the Gaussian in two dimensions
+//! (misfit norms χ₂-distributed): its spread is `1/√0.95 ≈ 1.026` times the maximum
+//! likelihood's. `h_k` is second-order-cone representable,
+//!
+//! ```text
+//!   h_k(‖ρ‖) = min { a²/2 + k b :  ‖ρ‖ ≤ a + b,  b ≥ 0 },
+//! ```
+//!
+//! so `F` over a convex set of R is an SOCP with the quadratic objective `½ Σ a_n²`
+//! (Clarabel's `P`), one `SOC₃` per pair and `b ≥ 0`. `k = ∞` is weighted least squares.
+//!
+//! **The mechanical adjustment**, [`MechanicalMode`]:
+//! - `Exact` (the paper's eq. 12, the default): `R e_z = u_I,ca`. Every such R is
+//!   `R₀ Rz(φ)` with `R₀ e_z = u_I,ca`; writing `x = (cos φ, sin φ)`,
+//!   `R(x) = R₀(x₁ A + x₂ B + e_z e_zᵀ)` (A = diag(1, 1, 0), B = [e_z]×) is affine in x,
+//!   and the convex hull of these rotations is exactly the disk `‖x‖ ≤ 1`. One SOCP,
+//!
+//!   ```text
+//!     minimise ½ Σ a_n² + k Σ b_n   s.t. (1, x) ∈ SOC₃,  (a_n + b_n, ρ_n(R(x))) ∈ SOC₃,  b ≥ 0,
+//!   ```
+//!
+//!   is the convex relaxation; when its optimum lies on the circle it is the global
+//!   optimum of the non-convex problem. Otherwise it is projected (`φ = atan2(x₂, x₁)`)
+//!   and polished by Newton steps in φ, a local optimum.
+//! - `Tolerance { epsilon }`: `‖R e_z − u_I,ca‖ ≤ ε` (one `SOC₄`), ε by default
+//!   `3 σ_ca` (the 98.9 % radius of the reading's 2-D error);
+//! - `Weighted`: the mechanical pair as one more robust pair, weighted by its own σ.
+//!
+//! Without the adjustment, or `Tolerance`/`Weighted`, R has three degrees of freedom:
+//! **sequential SOCPs on SO(3)**. At `R_k`, with `R = exp([δ]×) R_k`, `ρ_n ≈ ρ_n(R_k) +
+//! J_n δ`, `J_n = −M_n [R_k u_n]×`, the program
+//!
+//! ```text
+//!   minimise ½ Σ a_n² + k Σ b_n   s.t. (a_n + b_n, ρ_n + J_n δ) ∈ SOC₃,  b ≥ 0,
+//!            (Δ, δ) ∈ SOC₄ (trust region),  (ε, R_k e_z − u_ca − [R_k e_z]× δ) ∈ SOC₄ (tolerance)
+//! ```
+//!
+//! gives the step; Δ follows the ratio of actual to predicted decrease, and every
+//! iterate is a rotation. Once the steps are small the active set is settled and the
+//! step is polished by Newton on the Huber cost (with the active tolerance cone as one
+//! equality), as OSQP polishes. The start is the weighted Wahba solution (or the given
+//! one).
+//!
+//! # Certificate
+//! `conv(SO(3))` is the spectrahedron `{A(Z) : Z ⪰ 0 (4×4), tr Z = 1}`, `R(q) = A(q qᵀ)`
+//! for the unit quaternion q (Saunderson, Parrilo & Willsky 2015). Clarabel's PSD cone
+//! needs a system BLAS/LAPACK (its `sdp` feature), which this build does not have, so
+//! the relaxation `min F over conv(SO(3))` is not solved directly: its optimality
+//! condition is checked at the solution instead. `F` is convex, so for the gradient
+//! `G = ∂F/∂R` at `R̂ = R(q̂)` (plus `μ ∂c/∂R` for an active tolerance cone `c ≤ 0`,
+//! `μ ≥ 0` its multiplier) and `Q(G)` the 4×4 matrix with `qᵀ Q q = ⟨G, R(q)⟩`,
+//!
+//! ```text
+//!   F(R̂) − min_{conv} F  ≤  gap = q̂ᵀ Q q̂ − λ_min(Q) − μ c(R̂)
+//! ```
+//!
+//! (a linear function over `conv(SO(3))` is least at a rotation, `min ⟨G, R(q)⟩ =
+//! λ_min(Q)`). With `Exact` the relaxation is the disk and `gap = ‖g‖ + gᵀx̂`, `g = ∇_x F`.
+//! A gap below [`Constrained::certificate_tolerance`] certifies R̂ as the global optimum
+//! (the relaxation is tight); [`Certificate`] carries the gap, the relaxed optimum's
+//! distance to the feasible rotations (`Exact`) and the solver status. Tight is the rule
+//! for noise-free data and for a misfit that pulls R outward from the hull; where the
+//! data would fit best a contraction (shorter tilts) the relaxation is not tight and the
+//! result is a local optimum, said in the report's warnings.
 //!
 //! # Uncertainty
-//! First-order, through the constrained optimality conditions (with the mechanical
-//! constraint, only the angle φ about `u_I,ca` is estimated from the postures; the other
-//! two components of δ follow the mechanical reading's error exactly).
+//! First order, by the sandwich (influence) formula of an M-estimator: the estimating
+//! equation `Σ J_nᵀ ψ(ρ_n) = 0`, `ψ(ρ) = h_k'(‖ρ‖) ρ/‖ρ‖`, linearised in the data gives
+//! `δ = H⁻¹ Σ J_nᵀ D_n M_n e_n`. For a pair within the noise (‖ρ_n‖ below the χ₂ 99.9 %
+//! radius 3.72) `D_n` is the Gaussian expectation: `E[∂ψ/∂ρ] = a I` in `H` and for the
+//! common errors, `E[ψψᵀ] = b I` for the pair's own variance,
+//! `a = P(s ≤ k) + (k/2) E[1/s; s > k]`, `b = ½ E[min(s, k)²]`; for a gross error `D_n`
+//! is the observed `∂ψ/∂ρ = (k/s)(I − ρ̂ρ̂ᵀ)`. With `Exact` (or an active tolerance
+//! cone) only φ about `u_ca` is estimated from the postures and the other two components
+//! of δ follow the mechanical reading's error. Common errors enter as in the other
+//! backends (they do not enter the weights).
 //!
 //! # Requirements
-//! Two postures with distinct spin axes.
+//! Two postures with distinct spin axes (tilt spread above
+//! [`MIN_TILT_SPREAD`](crate::calibration::MIN_TILT_SPREAD)); the modes that use the
+//! mechanical adjustment need its reading (without one, R has three degrees of freedom).
+//!
+//! # Reference
+//! Paper eq. 9 (pairs), 10–13 (objective, orthonormality eq. 11 held exactly by
+//! working on SO(3), mechanical adjustment eq. 12); P. J. Huber, "Robust estimation of a
+//! location parameter", Ann. Math. Statist. 35 (1964); J. Saunderson, P. A. Parrilo,
+//! A. S. Willsky, "Semidefinite descriptions of the convex hull of rotation matrices",
+//! SIAM J. Optim. 25 (2015).
 //!
 //! # Errors
-//! [`CalibrationError::TooFewPostures`], [`CalibrationError::Degenerate`],
+//! [`CalibrationError::TooFewPostures`], [`CalibrationError::Degenerate`] (tilts that
+//! do not determine R, a singular pair covariance), [`CalibrationError::BadSetting`],
 //! [`CalibrationError::Solver`] when Clarabel does not solve a program.
 
-use super::influence::{covariance, Influence};
-use super::linear::{solve_linear, Linear};
-use super::penalty_lm::warn_hard_mechanical;
+use super::optimal::tangent_basis;
 use super::CalibrationBackend;
 use crate::calibration::error::CalibrationError;
 use crate::calibration::problem::CalibrationProblem;
 use crate::calibration::report::CalibrationReport;
 use crate::frames::{skew, Rotation, I, T};
+use crate::sensors::ARCSEC;
 use crate::termination::Termination;
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
-    DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT::SecondOrderConeT,
+    DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+    SupportedConeT::{NonnegativeConeT, SecondOrderConeT},
 };
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{DMatrix, Matrix2, Matrix2x3, Matrix3, Matrix4, Vector2, Vector3, Vector4};
 
-/// Settings of the `constrained` backend.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Constrained {
-    /// Trust-region iterations at most (no mechanical adjustment). Default 50.
-    pub max_iterations: usize,
-    /// Stop when the step is below this (rad). Default 1e-12: well below the 1e-9 rad
-    /// the tests ask for, above the round-off floor of the step about the vertical
-    /// (≈ 2e-16 / (√N · tilt spread)) for any spread the problem accepts.
-    pub step_tolerance: f64,
-    /// Initial trust radius (rad). Default 0.05 (≈ 3°): larger than any error of the
-    /// start.
-    pub initial_radius: f64,
-    /// Clarabel's gap and feasibility tolerances. Default 1e-10.
-    pub solver_tolerance: f64,
-}
+/// Huber's threshold (in σ of the whitened 2-D misfit) with 95 % asymptotic efficiency
+/// at the Gaussian in two dimensions: 1.50 (1.345 is the one-dimensional value).
+pub const HUBER_95: f64 = 1.50;
 
-impl Default for Constrained {
-    fn default() -> Self {
-        Self {
-            max_iterations: 50,
-            step_tolerance: 1e-12,
-            initial_radius: 0.05,
-            solver_tolerance: 1e-10,
-        }
-    }
-}
+/// The χ₂ 99.9 % radius, `√(−2 ln 0.001)`: a whitened misfit beyond it is treated as a
+/// gross error in the covariance (its observed influence), one within it as noise.
+const GROSS_RADIUS: f64 = 3.716_922_188;
 
 /// Below this step (rad) the Gauss–Newton model is exact to round-off: steps are taken
 /// without the cost test.
 pub(crate) const QUADRATIC_REGIME: f64 = 1e-8;
 
-fn csc(rows: usize, cols: usize, dense: &[Vec<f64>]) -> CscMatrix<f64> {
+/// How the mechanical-adjustment reading enters (when the problem has one).
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
+pub enum MechanicalMode {
+    /// `R e_z = u_I,ca` exactly (paper eq. 12): roll and pitch follow that one reading.
+    Exact,
+    /// `‖R e_z − u_I,ca‖ ≤ ε` (one second-order cone); `None`: ε = 3 σ_ca (σ_ca the
+    /// mechanical reading's σ per axis, floored at 1e-9 rad).
+    Tolerance {
+        /// ε (rad), or `None` for 3 σ_ca.
+        epsilon: Option<f64>,
+    },
+    /// The pair `(e_z, u_I,ca)` as one more robust pair weighted by its own σ.
+    Weighted,
+}
+
+/// Settings of the `constrained` backend.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Constrained {
+    /// How the mechanical adjustment enters. Default [`MechanicalMode::Exact`], as the
+    /// paper: the report warns that it pins roll and pitch to that one reading.
+    pub mechanical: MechanicalMode,
+    /// Huber's threshold k in σ of the whitened misfit; `f64::INFINITY` for least
+    /// squares. Default [`HUBER_95`].
+    pub huber_threshold: f64,
+    /// Sequential-SOCP iterations at most (three-degree-of-freedom modes). Default 30:
+    /// from the Wahba start one or two steps reach the polishing regime.
+    pub max_iterations: usize,
+    /// Stop when the step is below this (rad). Default 1e-12: the Newton polish
+    /// converges quadratically, and 1e-12 is above the round-off of the step about the
+    /// vertical for any accepted tilt spread.
+    pub step_tolerance: f64,
+    /// Initial trust radius (rad). Default 0.05 (≈ 3°): larger than any error of the
+    /// start.
+    pub initial_radius: f64,
+    /// Clarabel's gap and feasibility tolerances. Default 1e-9: the SOCP only has to
+    /// settle the active set (the polish does the last digits); tighter costs
+    /// iterations for nothing.
+    pub solver_tolerance: f64,
+    /// The largest duality gap (in units of the cost, whose value is about half the
+    /// number of misfit components) that certifies global optimality. Default 1e-6:
+    /// with the cost's curvature this puts R̂ within about 0.0014 σ of the relaxation's
+    /// optimum, far above the round-off of the gap (≈ 1e-10).
+    pub certificate_tolerance: f64,
+}
+
+impl Default for Constrained {
+    fn default() -> Self {
+        Self {
+            mechanical: MechanicalMode::Exact,
+            huber_threshold: HUBER_95,
+            max_iterations: 30,
+            step_tolerance: 1e-12,
+            initial_radius: 0.05,
+            solver_tolerance: 1e-9,
+            certificate_tolerance: 1e-6,
+        }
+    }
+}
+
+/// Which convex relaxation certified (or failed to certify) the result.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum Relaxation {
+    /// The disk `conv{R : R e_z = u_ca}`, solved by Clarabel (`Exact` mode).
+    Disk,
+    /// `conv(SO(3))` (Saunderson et al. 2015), its optimality condition checked at the
+    /// solution (three degrees of freedom).
+    ConvSo3,
+}
+
+/// The optimality certificate of a `constrained` solve.
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub struct Certificate {
+    /// Whether the result is certified globally optimal: `gap ≤ certificate_tolerance`
+    /// (the relaxation is tight). Otherwise it is a local optimum.
+    pub certified: bool,
+    /// The relaxation the gap refers to.
+    pub relaxation: Relaxation,
+    /// `F(R̂) − min over the relaxation` is at most this (cost units); the global
+    /// minimum over the rotations lies between the two.
+    pub gap: f64,
+    /// The distance of the relaxation's own optimum to the feasible rotations (`Disk`:
+    /// `1 − ‖x̂‖`), where the relaxation was solved; `None` for `ConvSo3`.
+    pub relaxation_distance: Option<f64>,
+    /// Whether the result was polished (projected onto the rotations, then Newton)
+    /// from a relaxed optimum that was not a rotation.
+    pub projected: bool,
+    /// The cost F at the result.
+    pub cost: f64,
+    /// Clarabel's status on the last program.
+    pub solver_status: &'static str,
+}
+
+/// One pair of the robust problem: `ρ = M (R u − v)`.
+#[derive(Debug, Clone, Copy)]
+struct Pair {
+    u: Vector3<f64>,
+    v: Vector3<f64>,
+    m: Matrix2x3<f64>,
+}
+
+/// Huber's cost, weight `h'(s)/s` and `∂ψ/∂ρ` at misfit ρ.
+fn huber_cost(s: f64, k: f64) -> f64 {
+    if s <= k {
+        0.5 * s * s
+    } else {
+        k * s - 0.5 * k * k
+    }
+}
+
+fn huber_weight(s: f64, k: f64) -> f64 {
+    if s <= k {
+        1.0
+    } else {
+        k / s
+    }
+}
+
+fn huber_jacobian(rho: &Vector2<f64>, k: f64) -> Matrix2<f64> {
+    let s = rho.norm();
+    if s <= k {
+        Matrix2::identity()
+    } else {
+        let r = rho / s;
+        (Matrix2::identity() - r * r.transpose()) * (k / s)
+    }
+}
+
+/// Gaussian expectations `a = E[∂ψ/∂ρ]` (per axis) and `b = E[ψψᵀ]` (per axis) of the
+/// 2-D Huber ψ for a whitened misfit `N(0, I₂)`.
+fn huber_moments(k: f64) -> (f64, f64) {
+    if !k.is_finite() {
+        return (1.0, 1.0);
+    }
+    let tail = (-0.5 * k * k).exp(); // P(s > k)
+    let inside_sq = 2.0 - (k * k + 2.0) * tail; // E[s²; s ≤ k]
+    let inv = (2.0 * std::f64::consts::PI).sqrt() * crate::stats::normal_sf(k); // E[1/s; s > k]
+    let a = (1.0 - tail) + 0.5 * k * inv;
+    let b = 0.5 * (inside_sq + k * k * tail);
+    (a, b)
+}
+
+fn csc(rows: usize, cols: usize, trip: &[(usize, usize, f64)]) -> CscMatrix<f64> {
     let (mut ii, mut jj, mut vv) = (Vec::new(), Vec::new(), Vec::new());
-    for (i, row) in dense.iter().enumerate() {
-        for (j, &v) in row.iter().enumerate() {
-            if v != 0.0 {
-                ii.push(i);
-                jj.push(j);
-                vv.push(v);
-            }
+    for &(i, j, v) in trip {
+        if v != 0.0 {
+            ii.push(i);
+            jj.push(j);
+            vv.push(v);
         }
     }
     CscMatrix::new_from_triplets(rows, cols, ii, jj, vv)
+}
+
+/// `Q(G)`: the symmetric 4×4 matrix with `qᵀ Q q = ⟨G, R(q)⟩`, q = (w, x, y, z).
+fn quaternion_form(g: &Matrix3<f64>) -> Matrix4<f64> {
+    let (g00, g01, g02) = (g[(0, 0)], g[(0, 1)], g[(0, 2)]);
+    let (g10, g11, g12) = (g[(1, 0)], g[(1, 1)], g[(1, 2)]);
+    let (g20, g21, g22) = (g[(2, 0)], g[(2, 1)], g[(2, 2)]);
+    Matrix4::new(
+        g00 + g11 + g22,
+        g21 - g12,
+        g02 - g20,
+        g10 - g01,
+        g21 - g12,
+        g00 - g11 - g22,
+        g01 + g10,
+        g02 + g20,
+        g02 - g20,
+        g01 + g10,
+        -g00 + g11 - g22,
+        g12 + g21,
+        g10 - g01,
+        g02 + g20,
+        g12 + g21,
+        -g00 - g11 + g22,
+    )
+}
+
+/// The smallest rotation taking e_z to unit `u`.
+fn tilt_to(u: &Vector3<f64>) -> Rotation<T, I> {
+    let ez = Vector3::z();
+    let axis = ez.cross(u);
+    let ang = axis.norm().atan2(ez.dot(u));
+    if axis.norm() > 0.0 {
+        Rotation::from_axis_angle(&axis, ang)
+    } else if ez.dot(u) > 0.0 {
+        Rotation::identity()
+    } else {
+        Rotation::from_axis_angle(&Vector3::x(), std::f64::consts::PI)
+    }
+}
+
+/// The active mechanical constraint of a three-degree-of-freedom solve.
+#[derive(Debug, Clone, Copy)]
+struct Ball {
+    u: Vector3<f64>,
+    eps: f64,
+}
+
+impl Ball {
+    /// `c(R) = ‖R e_z − u‖ − ε`.
+    fn value(&self, r: &Rotation<T, I>) -> f64 {
+        (r.z_image() - self.u).norm() - self.eps
+    }
+}
+
+/// What a solve found, before the report.
+struct Solution {
+    r: Rotation<T, I>,
+    iterations: usize,
+    termination: Termination,
+    certificate: Certificate,
+    /// Whether the mechanical direction is held (Exact, or an active tolerance cone).
+    held: bool,
+}
+
+impl Constrained {
+    /// The default settings with the mechanical adjustment held exactly
+    /// ([`MechanicalMode::Exact`], the paper's eq. 12; the default).
+    pub fn exact() -> Self {
+        Self::default()
+    }
+
+    /// The default settings with the mechanical adjustment held within `ε`
+    /// ([`MechanicalMode::Tolerance`]: `‖R e_z − u_I,ca‖ ≤ ε`; `None` for 3 σ_ca).
+    pub fn tolerance(epsilon: Option<f64>) -> Self {
+        Self {
+            mechanical: MechanicalMode::Tolerance { epsilon },
+            ..Self::default()
+        }
+    }
+
+    /// The default settings with the mechanical pair weighted by its σ
+    /// ([`MechanicalMode::Weighted`]).
+    pub fn weighted() -> Self {
+        Self {
+            mechanical: MechanicalMode::Weighted,
+            ..Self::default()
+        }
+    }
 }
 
 impl Constrained {
@@ -114,20 +396,20 @@ impl Constrained {
             tol_gap_abs: self.solver_tolerance,
             tol_gap_rel: self.solver_tolerance,
             tol_feas: self.solver_tolerance,
-            max_iter: 100,
+            max_iter: 60,
             ..DefaultSettings::default()
         }
     }
 
-    /// Runs Clarabel; returns x.
+    /// Runs Clarabel; returns (x, objective, status).
     fn run(
         &self,
         p: &CscMatrix<f64>,
         q: &[f64],
         a: &CscMatrix<f64>,
         b: &[f64],
-        cones: &[clarabel::solver::SupportedConeT<f64>],
-    ) -> Result<(Vec<f64>, &'static str), CalibrationError> {
+        cones: &[SupportedConeT<f64>],
+    ) -> Result<(Vec<f64>, f64, &'static str), CalibrationError> {
         let mut solver = DefaultSolver::new(p, q, a, b, cones, self.settings()).map_err(|e| {
             CalibrationError::Solver {
                 backend: "constrained",
@@ -135,8 +417,7 @@ impl Constrained {
             }
         })?;
         solver.solve();
-        let status = solver.solution.status;
-        let name = match status {
+        let name = match solver.solution.status {
             SolverStatus::Solved => "Solved",
             SolverStatus::AlmostSolved => "AlmostSolved",
             other => {
@@ -146,158 +427,442 @@ impl Constrained {
                 })
             }
         };
-        Ok((solver.solution.x.clone(), name))
+        if solver.solution.x.iter().any(|v| !v.is_finite()) {
+            return Err(CalibrationError::Solver {
+                backend: "constrained",
+                status: "non-finite solution".into(),
+            });
+        }
+        Ok((solver.solution.x.clone(), solver.solution.obj_val, name))
     }
 
-    fn with_mechanical(
+    fn check_settings(&self) -> Result<(), CalibrationError> {
+        let bad = |item: &'static str, reason: &str| {
+            Err(CalibrationError::BadSetting {
+                item,
+                reason: reason.into(),
+            })
+        };
+        if !(self.huber_threshold > 0.0) {
+            return bad("constrained.huber_threshold", "must be positive (or infinite)");
+        }
+        if !(self.solver_tolerance > 0.0 && self.solver_tolerance < 1.0) {
+            return bad("constrained.solver_tolerance", "must lie in (0, 1)");
+        }
+        if !(self.initial_radius > 0.0 && self.initial_radius.is_finite()) {
+            return bad("constrained.initial_radius", "must be positive and finite");
+        }
+        if !(self.step_tolerance > 0.0 && self.step_tolerance.is_finite()) {
+            return bad("constrained.step_tolerance", "must be positive and finite");
+        }
+        if !(self.certificate_tolerance >= 0.0 && self.certificate_tolerance.is_finite()) {
+            return bad(
+                "constrained.certificate_tolerance",
+                "must be non-negative and finite",
+            );
+        }
+        if let MechanicalMode::Tolerance { epsilon: Some(e) } = self.mechanical {
+            if !(e > 0.0 && e < 1.0) {
+                return bad(
+                    "constrained.mechanical",
+                    "the tolerance ε must lie in (0, 1) rad",
+                );
+            }
+        }
+        Ok(())
+    }
+
+    /// The pairs, whitened at `r0`.
+    fn pairs(
+        &self,
+        problem: &CalibrationProblem,
+        r0: &Rotation<T, I>,
+        weighted_mechanical: bool,
+    ) -> Result<Vec<Pair>, CalibrationError> {
+        let floor = 1e-24;
+        let m0 = r0.matrix();
+        let mut out = Vec::with_capacity(problem.postures().len() + 1);
+        let mut push = |u: Vector3<f64>, v: Vector3<f64>, c3: Matrix3<f64>, item: Option<usize>| {
+            let b = tangent_basis(&v);
+            let mut c2: Matrix2<f64> = b.transpose() * c3 * b;
+            c2 = (c2 + c2.transpose()) * 0.5;
+            c2[(0, 0)] += floor;
+            c2[(1, 1)] += floor;
+            let l = c2.cholesky().ok_or_else(|| match item {
+                Some(posture) => CalibrationError::BadPosture {
+                    posture,
+                    reason: "the pair's covariance is singular".into(),
+                },
+                None => CalibrationError::Degenerate {
+                    reason: "the mechanical pair's covariance is singular".into(),
+                },
+            })?;
+            let li = l
+                .l()
+                .try_inverse()
+                .ok_or_else(|| CalibrationError::Degenerate {
+                    reason: "a pair's covariance is singular".into(),
+                })?;
+            let m = li * b.transpose();
+            if m.iter().any(|x| !x.is_finite()) {
+                return Err(CalibrationError::Degenerate {
+                    reason: "a pair's weight is not finite".into(),
+                });
+            }
+            out.push(Pair { u, v, m });
+            Ok(())
+        };
+        for (n, p) in problem.postures().iter().enumerate() {
+            let c3 = p.u_i.covariance + m0 * p.u_t_covariance * m0.transpose();
+            push(p.u_t, p.u_i.direction, c3, Some(n))?;
+        }
+        if weighted_mechanical {
+            if let Some(m) = problem.mechanical() {
+                push(Vector3::z(), m.direction, m.covariance, None)?;
+            }
+        }
+        Ok(out)
+    }
+
+    fn cost(&self, pairs: &[Pair], r: &Rotation<T, I>) -> f64 {
+        let m = r.matrix();
+        pairs
+            .iter()
+            .map(|p| huber_cost((p.m * (m * p.u - p.v)).norm(), self.huber_threshold))
+            .sum()
+    }
+
+    /// Gradient g (left perturbation), Gauss–Newton Hessian H, and `G = ∂F/∂R`.
+    fn derivatives(
+        &self,
+        pairs: &[Pair],
+        r: &Rotation<T, I>,
+    ) -> (Vector3<f64>, Matrix3<f64>, Matrix3<f64>) {
+        let k = self.huber_threshold;
+        let m = r.matrix();
+        let mut g = Vector3::zeros();
+        let mut h = Matrix3::zeros();
+        let mut gr = Matrix3::zeros();
+        for p in pairs {
+            let ru = m * p.u;
+            let rho = p.m * (ru - p.v);
+            let w = huber_weight(rho.norm(), k);
+            let j = -(p.m * skew(&ru));
+            let psi = rho * w;
+            g += j.transpose() * psi;
+            h += j.transpose() * huber_jacobian(&rho, k) * j;
+            gr += p.m.transpose() * psi * p.u.transpose();
+        }
+        (g, h, gr)
+    }
+
+    /// `Exact`: the disk relaxation, then the polish on the circle.
+    fn solve_exact(
         &self,
         problem: &CalibrationProblem,
         u_ca: &Vector3<f64>,
-    ) -> Result<(Rotation<T, I>, &'static str), CalibrationError> {
-        // R0: the smallest rotation taking e_z to u_ca.
-        let ez = Vector3::z();
-        let axis = ez.cross(u_ca);
-        let ang = axis.norm().atan2(ez.dot(u_ca));
-        let r0: Rotation<T, I> = Rotation::from_axis_angle(&axis, ang);
-        let m0 = r0.matrix();
-        let mut g = [0.0f64; 2];
+    ) -> Result<Solution, CalibrationError> {
+        let k = self.huber_threshold;
+        let tilt = tilt_to(u_ca);
+        // Whitening at the unweighted least-squares member of the family, in closed
+        // form (eq. 10 on the circle is linear in (cos φ, sin φ)); C_n depends on R only
+        // to second order.
+        let mt = tilt.matrix();
+        let mut g0 = Vector2::zeros();
         for p in problem.postures() {
-            let u = p.u_t;
-            let a = Vector3::new(u.x, u.y, 0.0);
-            let b = Vector3::new(-u.y, u.x, 0.0);
-            g[0] += (m0 * a).dot(&p.u_i.direction);
-            g[1] += (m0 * b).dot(&p.u_i.direction);
+            let a = Vector3::new(p.u_t.x, p.u_t.y, 0.0);
+            let b = Vector3::new(-p.u_t.y, p.u_t.x, 0.0);
+            g0 += Vector2::new((mt * a).dot(&p.u_i.direction), (mt * b).dot(&p.u_i.direction));
         }
-        let gn = (g[0] * g[0] + g[1] * g[1]).sqrt();
-        if !(gn > 0.0) {
+        let r0 = tilt * Rotation::<T, T>::rz(g0.y.atan2(g0.x));
+        let pairs = self.pairs(problem, &r0, false)?;
+        let m0 = r0.matrix();
+        let amat = Matrix3::new(1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0);
+        let bmat = skew(&Vector3::z());
+        let cmat = Matrix3::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0);
+        let np = pairs.len();
+        let coef: Vec<(Vector2<f64>, Vector2<f64>, Vector2<f64>)> = pairs
+            .iter()
+            .map(|p| {
+                (
+                    p.m * (m0 * amat * p.u),
+                    p.m * (m0 * bmat * p.u),
+                    p.m * (m0 * cmat * p.u - p.v),
+                )
+            })
+            .collect();
+        let huber = k.is_finite();
+        // Variables: x (2), a (np), b (np if Huber).
+        let nv = 2 + np + if huber { np } else { 0 };
+        let (ia, ib) = (2, 2 + np);
+        let mut trip = Vec::new();
+        let mut bv = Vec::new();
+        let mut cones = Vec::new();
+        // (1, x) ∈ SOC₃
+        bv.extend_from_slice(&[1.0, 0.0, 0.0]);
+        trip.push((1, 0, -1.0));
+        trip.push((2, 1, -1.0));
+        cones.push(SecondOrderConeT(3));
+        for (n, (al, be, ga)) in coef.iter().enumerate() {
+            let row = bv.len();
+            trip.push((row, ia + n, -1.0));
+            if huber {
+                trip.push((row, ib + n, -1.0));
+            }
+            bv.push(0.0);
+            for i in 0..2 {
+                trip.push((row + 1 + i, 0, -al[i]));
+                trip.push((row + 1 + i, 1, -be[i]));
+                bv.push(ga[i]);
+            }
+            cones.push(SecondOrderConeT(3));
+        }
+        if huber {
+            let row = bv.len();
+            for n in 0..np {
+                trip.push((row + n, ib + n, -1.0));
+                bv.push(0.0);
+            }
+            cones.push(NonnegativeConeT(np));
+        }
+        let a = csc(bv.len(), nv, &trip);
+        let ptrip: Vec<(usize, usize, f64)> = (0..np).map(|n| (ia + n, ia + n, 1.0)).collect();
+        let p = csc(nv, nv, &ptrip);
+        let mut q = vec![0.0; nv];
+        if huber {
+            for qn in q.iter_mut().skip(ib) {
+                *qn = k;
+            }
+        }
+        let (x, _, status) = self.run(&p, &q, &a, &bv, &cones)?;
+        let xn = (x[0] * x[0] + x[1] * x[1]).sqrt();
+        if !(xn > 0.0) {
             return Err(CalibrationError::Degenerate {
                 reason: "constrained: the postures do not determine the rotation about the mechanical axis".into(),
             });
         }
-        // Scale the objective to unit size for the solver.
-        let q = [-g[0] / gn, -g[1] / gn];
-        let p = CscMatrix::zeros((2, 2));
-        let a = csc(3, 2, &[vec![0.0, 0.0], vec![-1.0, 0.0], vec![0.0, -1.0]]);
-        let b = [1.0, 0.0, 0.0];
-        let (x, status) = self.run(&p, &q, &a, &b, &[SecondOrderConeT(3)])?;
-        // Polish onto the circle (the relaxation is tight: the optimum is on it).
-        let phi = x[1].atan2(x[0]);
-        let r = r0 * Rotation::<T, T>::rz(phi);
-        Ok((r, status))
+        let distance = 1.0 - xn;
+        // Project onto the circle and polish by Newton in φ (rotation about u_ca).
+        let mut r = r0 * Rotation::<T, T>::rz(x[1].atan2(x[0]));
+        let axis = r.z_image();
+        let mut iterations = 1;
+        let mut last = f64::INFINITY;
+        let mut cost = self.cost(&pairs, &r);
+        for _ in 0..20 {
+            let (g, h, _) = self.derivatives(&pairs, &r);
+            let (gp, hp) = (axis.dot(&g), (axis.transpose() * h * axis)[(0, 0)]);
+            if !(hp > 0.0) {
+                return Err(CalibrationError::Degenerate {
+                    reason: "constrained: the postures do not determine the rotation about the mechanical axis".into(),
+                });
+            }
+            let mut step = -gp / hp;
+            // Backtrack on the cost outside the quadratic regime.
+            let mut accepted = false;
+            for _ in 0..30 {
+                let cand = r.retract(&(axis * step));
+                let c2 = self.cost(&pairs, &cand);
+                if c2 <= cost || step.abs() < QUADRATIC_REGIME {
+                    r = cand;
+                    cost = c2;
+                    accepted = true;
+                    break;
+                }
+                step *= 0.5;
+            }
+            iterations += 1;
+            last = step.abs();
+            if !accepted || last < self.step_tolerance {
+                break;
+            }
+        }
+        // The certificate on the disk: g = ∇_x F at x̂ = (cos φ, sin φ) relative to R₀.
+        let phi = {
+            let rel = r0.inverse() * r;
+            let m = rel.matrix();
+            m[(1, 0)].atan2(m[(0, 0)])
+        };
+        let xh = Vector2::new(phi.cos(), phi.sin());
+        let rm = r.matrix();
+        let mut gx = Vector2::zeros();
+        for (pr, (al, be, _)) in pairs.iter().zip(&coef) {
+            let rho = pr.m * (rm * pr.u - pr.v);
+            let psi = rho * huber_weight(rho.norm(), k);
+            gx += Vector2::new(psi.dot(al), psi.dot(be));
+        }
+        let gap = (gx.norm() + gx.dot(&xh)).max(0.0);
+        let certified = gap <= self.certificate_tolerance;
+        let termination = if last < self.step_tolerance || last < QUADRATIC_REGIME {
+            Termination::Solver { status }
+        } else {
+            Termination::NoProgress {
+                damping: 1.0 / last.max(f64::MIN_POSITIVE),
+                limit: 1.0 / QUADRATIC_REGIME,
+            }
+        };
+        Ok(Solution {
+            r,
+            iterations,
+            termination,
+            certificate: Certificate {
+                certified,
+                relaxation: Relaxation::Disk,
+                gap,
+                relaxation_distance: Some(distance),
+                projected: distance.abs() > 1e-9,
+                cost,
+                solver_status: status,
+            },
+            held: true,
+        })
     }
 
-    fn without_mechanical(
+    /// The weighted Wahba start.
+    fn wahba(pairs: &[Pair]) -> Result<Rotation<T, I>, CalibrationError> {
+        let mut b = Matrix3::zeros();
+        for p in pairs {
+            b += p.v * p.u.transpose() * (p.m.norm_squared() / 2.0);
+        }
+        Ok(Rotation::nearest(&b, "constrained start")?)
+    }
+
+    /// One trust-region SOCP at `r`: the step δ (rad) and the model's value.
+    fn socp_step(
+        &self,
+        pairs: &[Pair],
+        r: &Rotation<T, I>,
+        radius: f64,
+        ball: Option<&Ball>,
+    ) -> Result<(Vector3<f64>, f64, &'static str), CalibrationError> {
+        let k = self.huber_threshold;
+        let huber = k.is_finite();
+        let np = pairs.len();
+        let m = r.matrix();
+        // Variables: y = δ / radius (3), a (np), b (np if Huber).
+        let nv = 3 + np + if huber { np } else { 0 };
+        let (ia, ib) = (3, 3 + np);
+        let mut trip = Vec::new();
+        let mut bv = Vec::new();
+        let mut cones = Vec::new();
+        bv.extend_from_slice(&[1.0, 0.0, 0.0, 0.0]);
+        for i in 0..3 {
+            trip.push((1 + i, i, -1.0));
+        }
+        cones.push(SecondOrderConeT(4));
+        for (n, p) in pairs.iter().enumerate() {
+            let ru = m * p.u;
+            let rho = p.m * (ru - p.v);
+            let j = -(p.m * skew(&ru)) * radius;
+            let row = bv.len();
+            trip.push((row, ia + n, -1.0));
+            if huber {
+                trip.push((row, ib + n, -1.0));
+            }
+            bv.push(0.0);
+            for i in 0..2 {
+                for c in 0..3 {
+                    trip.push((row + 1 + i, c, -j[(i, c)]));
+                }
+                bv.push(rho[i]);
+            }
+            cones.push(SecondOrderConeT(3));
+        }
+        if huber {
+            let row = bv.len();
+            for n in 0..np {
+                trip.push((row + n, ib + n, -1.0));
+                bv.push(0.0);
+            }
+            cones.push(NonnegativeConeT(np));
+        }
+        if let Some(ball) = ball {
+            // (ε, e − [m]× δ) ∈ SOC₄, e = R e_z − u, scaled by 1/ε.
+            let mz = r.z_image();
+            let e = (mz - ball.u) / ball.eps;
+            let sk = skew(&mz) * (radius / ball.eps);
+            let row = bv.len();
+            bv.push(1.0);
+            for i in 0..3 {
+                for c in 0..3 {
+                    trip.push((row + 1 + i, c, sk[(i, c)]));
+                }
+                bv.push(e[i]);
+            }
+            cones.push(SecondOrderConeT(4));
+        }
+        let a = csc(bv.len(), nv, &trip);
+        let ptrip: Vec<(usize, usize, f64)> = (0..np).map(|n| (ia + n, ia + n, 1.0)).collect();
+        let p = csc(nv, nv, &ptrip);
+        let mut q = vec![0.0; nv];
+        if huber {
+            for qn in q.iter_mut().skip(ib) {
+                *qn = k;
+            }
+        }
+        let (x, obj, status) = self.run(&p, &q, &a, &bv, &cones)?;
+        Ok((Vector3::new(x[0], x[1], x[2]) * radius, obj, status))
+    }
+
+    /// Three degrees of freedom: sequential SOCPs, Newton polish, the conv(SO(3))
+    /// certificate.
+    fn solve_free(
         &self,
         problem: &CalibrationProblem,
         start: Option<&Rotation<T, I>>,
-    ) -> Result<(Rotation<T, I>, usize, Termination), CalibrationError> {
-        let mut r: Rotation<T, I> = match start {
+        ball: Option<Ball>,
+        weighted_mechanical: bool,
+    ) -> Result<Solution, CalibrationError> {
+        // Whiten at the start (or at the unweighted-Wahba rotation), start from the
+        // weighted Wahba solution.
+        let provisional = match start {
             Some(s) => *s,
             None => {
-                // The linear solution, or with fewer than three independent axes the
-                // unweighted Wahba solution.
-                let m = match solve_linear(problem, Linear::default().min_reciprocal_condition) {
-                    Ok((r_lin, _)) => r_lin,
-                    Err(_) => problem.postures().iter().fold(Matrix3::zeros(), |b, p| {
-                        b + p.u_i.direction * p.u_t.transpose()
-                    }),
-                };
-                Rotation::nearest(&m, "constrained start")?
+                let mut b = Matrix3::zeros();
+                for p in problem.postures() {
+                    b += p.u_i.direction * p.u_t.transpose();
+                }
+                if weighted_mechanical {
+                    if let Some(m) = problem.mechanical() {
+                        b += m.direction * Vector3::z().transpose();
+                    }
+                }
+                Rotation::nearest(&b, "constrained start")?
             }
         };
-        let cost_at = |r: &Rotation<T, I>| -> f64 {
-            problem
-                .postures()
-                .iter()
-                .map(|p| (r.matrix() * p.u_t - p.u_i.direction).norm_squared())
-                .sum()
+        let pairs = self.pairs(problem, &provisional, weighted_mechanical)?;
+        let mut r = match start {
+            Some(s) => *s,
+            None => Self::wahba(&pairs)?,
         };
-        let mut cost = cost_at(&r);
+        let mut cost = self.cost(&pairs, &r);
         let mut radius = self.initial_radius;
         let mut iterations = 0;
+        let mut status = "Solved";
         let mut termination = Termination::MaxIterations {
             limit: self.max_iterations,
         };
+        let mut polish = false;
         while iterations < self.max_iterations {
             iterations += 1;
-            let m = r.matrix();
-            let mut h = Matrix3::zeros();
-            let mut gr = Vector3::zeros();
-            for p in problem.postures() {
-                let v = m * p.u_t;
-                let j = -skew(&v);
-                h += j.transpose() * j;
-                gr += j.transpose() * (v - p.u_i.direction);
-            }
-            let chol = h.cholesky().ok_or_else(|| CalibrationError::Degenerate {
-                reason:
-                    "constrained: the postures do not determine R_TI (singular Gauss–Newton matrix)"
-                        .into(),
-            })?;
-            let gn = -chol.solve(&gr);
-            if gn.norm() < self.step_tolerance {
-                termination = Termination::StepSmall {
-                    step: gn.norm(),
-                    threshold: self.step_tolerance,
-                };
-                break;
-            }
-            let l = chol.l();
-            let w = l.solve_lower_triangular(&gr).unwrap_or_else(Vector3::zeros);
-            // Scale for the solver: δ in units of the radius, t in units bounded away
-            // from zero (the model's value at δ = 0 or its change over the region).
-            let scale = w.norm().max(l.norm() * radius).max(1e-300);
-            let lt = l.transpose() * radius / scale;
-            let ws = w / scale;
-            let rows = vec![
-                vec![0.0, 0.0, 0.0, -1.0],
-                vec![-lt[(0, 0)], -lt[(0, 1)], -lt[(0, 2)], 0.0],
-                vec![-lt[(1, 0)], -lt[(1, 1)], -lt[(1, 2)], 0.0],
-                vec![-lt[(2, 0)], -lt[(2, 1)], -lt[(2, 2)], 0.0],
-                vec![0.0, 0.0, 0.0, 0.0],
-                vec![-1.0, 0.0, 0.0, 0.0],
-                vec![0.0, -1.0, 0.0, 0.0],
-                vec![0.0, 0.0, -1.0, 0.0],
-            ];
-            let a = csc(8, 4, &rows);
-            let b = [0.0, ws.x, ws.y, ws.z, 1.0, 0.0, 0.0, 0.0];
-            let p = CscMatrix::zeros((4, 4));
-            let q = [0.0, 0.0, 0.0, 1.0];
-            let inside = gn.norm() <= radius * (1.0 - 1e-6);
-            let mut step =
-                match self.run(&p, &q, &a, &b, &[SecondOrderConeT(4), SecondOrderConeT(4)]) {
-                    Ok((x, _)) => Vector3::new(x[0], x[1], x[2]) * radius,
-                    // The subproblem's solution is known exactly when the region is inactive.
-                    Err(_) if inside => gn,
-                    Err(e) => return Err(e),
-                };
-            // Polish: inactive trust region → the reduced KKT system is the GN step.
-            if inside && step.norm() < radius * (1.0 - 1e-4) {
-                step = gn;
-            }
+            let (step, model, st) = self.socp_step(&pairs, &r, radius, ball.as_ref())?;
+            status = st;
             let size = step.norm();
-            let pred = -(2.0 * gr.dot(&step) + (step.transpose() * h * step)[(0, 0)]);
             let cand = r.retract(&step);
-            let c2 = cost_at(&cand);
+            let c2 = self.cost(&pairs, &cand);
+            let pred = cost - model;
             let ratio = if pred > 0.0 { (cost - c2) / pred } else { -1.0 };
-            // Near the solution the cost's change is below its round-off; the
-            // Gauss–Newton step (exact model, tiny misfits) is taken without the test.
-            let quadratic = inside && size < QUADRATIC_REGIME;
-            if ratio > 0.0 || quadratic {
+            if ratio > 0.0 || size < QUADRATIC_REGIME {
                 r = cand;
                 cost = c2;
                 if ratio > 0.75 && size > 0.99 * radius {
                     radius *= 2.0;
                 }
             }
-            if ratio < 0.25 && !quadratic {
+            if ratio < 0.25 && size >= QUADRATIC_REGIME {
                 radius /= 4.0;
             }
-            if size < self.step_tolerance {
-                termination = Termination::StepSmall {
-                    step: size,
-                    threshold: self.step_tolerance,
-                };
+            if size < 1e-6 * radius.max(1e-3) || size < QUADRATIC_REGIME {
+                polish = true;
                 break;
             }
             if radius < self.step_tolerance {
@@ -308,7 +873,279 @@ impl Constrained {
                 break;
             }
         }
-        Ok((r, iterations, termination))
+        // Newton polish on the settled active set.
+        let mut active = ball.is_some_and(|b| b.value(&r) > -1e-6 * b.eps);
+        if polish {
+            termination = Termination::MaxIterations { limit: 20 };
+            for _ in 0..20 {
+                iterations += 1;
+                let (g, h, _) = self.derivatives(&pairs, &r);
+                let step = match (active, ball) {
+                    (true, Some(b)) => {
+                        // KKT with the cone's boundary as one equality:
+                        // [H a; aᵀ 0][δ; μ] = [−g; −c], a = ∇c = [m]× ê.
+                        let mz = r.z_image();
+                        let e = mz - b.u;
+                        let en = e.norm();
+                        if !(en > 0.0) {
+                            break;
+                        }
+                        let av = skew(&mz) * (e / en);
+                        let mut kkt = Matrix4::zeros();
+                        kkt.fixed_view_mut::<3, 3>(0, 0).copy_from(&h);
+                        kkt.fixed_view_mut::<3, 1>(0, 3).copy_from(&av);
+                        kkt.fixed_view_mut::<1, 3>(3, 0).copy_from(&av.transpose());
+                        let rhs = Vector4::new(-g.x, -g.y, -g.z, -(en - b.eps));
+                        match kkt.lu().solve(&rhs) {
+                            Some(s) => Vector3::new(s[0], s[1], s[2]),
+                            None => break,
+                        }
+                    }
+                    _ => match h.cholesky() {
+                        Some(c) => -c.solve(&g),
+                        None => {
+                            return Err(CalibrationError::Degenerate {
+                                reason: "constrained: the postures do not determine R_TI (singular Hessian)".into(),
+                            })
+                        }
+                    },
+                };
+                let size = step.norm();
+                if !size.is_finite() {
+                    break;
+                }
+                let cand = r.retract(&step);
+                // A free step that leaves the tolerance ball makes the cone active.
+                if let (false, Some(b)) = (active, ball) {
+                    if b.value(&cand) > 0.0 {
+                        active = true;
+                        continue;
+                    }
+                }
+                let c2 = self.cost(&pairs, &cand);
+                if c2 <= cost + 1e-12 * cost.abs().max(1.0) || size < QUADRATIC_REGIME || active
+                {
+                    r = cand;
+                    cost = c2;
+                } else {
+                    termination = Termination::StepSmall {
+                        step: size,
+                        threshold: self.step_tolerance,
+                    };
+                    break;
+                }
+                if size < self.step_tolerance {
+                    termination = Termination::StepSmall {
+                        step: size,
+                        threshold: self.step_tolerance,
+                    };
+                    break;
+                }
+            }
+        }
+        // The certificate: F + μ c over conv(SO(3)).
+        let (g, _, mut gr) = self.derivatives(&pairs, &r);
+        let mut slack_term = 0.0;
+        if let (true, Some(b)) = (active, ball) {
+            let mz = r.z_image();
+            let e = mz - b.u;
+            let en = e.norm();
+            if en > 0.0 {
+                let av = skew(&mz) * (e / en);
+                let mu = (-(g.dot(&av)) / av.norm_squared()).max(0.0);
+                gr += (e / en) * Vector3::z().transpose() * mu;
+                slack_term = -mu * b.value(&r).min(0.0);
+            }
+        }
+        let qm = quaternion_form(&gr);
+        let qh = r.to_unit_quaternion();
+        let qv = Vector4::new(qh.w, qh.i, qh.j, qh.k);
+        let at = (qv.transpose() * qm * qv)[(0, 0)];
+        let lmin = qm.symmetric_eigenvalues().min();
+        let gap = (at - lmin + slack_term).max(0.0);
+        Ok(Solution {
+            r,
+            iterations,
+            termination,
+            certificate: Certificate {
+                certified: gap <= self.certificate_tolerance,
+                relaxation: Relaxation::ConvSo3,
+                gap,
+                relaxation_distance: None,
+                projected: false,
+                cost,
+                solver_status: status,
+            },
+            held: active,
+        })
+    }
+
+    /// The covariance of δ by the sandwich formula (module doc, Uncertainty).
+    fn covariance(
+        &self,
+        problem: &CalibrationProblem,
+        r: &Rotation<T, I>,
+        held: bool,
+        weighted_mechanical: bool,
+    ) -> Result<Matrix3<f64>, CalibrationError> {
+        let k = self.huber_threshold;
+        let (ea, eb) = huber_moments(k);
+        let pairs = self.pairs(problem, r, weighted_mechanical)?;
+        let rm = r.matrix();
+        let np = problem.postures().len();
+        // Per pair: J, D for H and the common errors, D for the pair's own variance.
+        let mut js = Vec::with_capacity(pairs.len());
+        let mut dh = Vec::with_capacity(pairs.len());
+        let mut dv = Vec::with_capacity(pairs.len());
+        for p in &pairs {
+            let ru = rm * p.u;
+            let rho = p.m * (ru - p.v);
+            js.push(-(p.m * skew(&ru)));
+            if rho.norm() > GROSS_RADIUS.max(k) {
+                let d = huber_jacobian(&rho, k);
+                dh.push(d);
+                dv.push(d);
+            } else {
+                dh.push(Matrix2::identity() * ea);
+                dv.push(Matrix2::identity() * eb.sqrt());
+            }
+        }
+        // Influence matrices: posture variance (av), common errors (ah), mechanical.
+        let (av, ah, amech): (Vec<Matrix3<f64>>, Vec<Matrix3<f64>>, Option<Matrix3<f64>>) =
+            if held {
+                let u = r.z_image();
+                let mut d = 0.0;
+                let mut s = Vector3::zeros().transpose();
+                for ((j, dhn), _) in js.iter().zip(&dh).zip(&pairs) {
+                    let jn = j * u;
+                    d += (jn.transpose() * dhn * jn)[(0, 0)];
+                    s += jn.transpose() * dhn * j;
+                }
+                if !(d > 0.0) {
+                    return Err(CalibrationError::Degenerate {
+                        reason: "constrained: the postures do not determine the rotation about the mechanical axis".into(),
+                    });
+                }
+                let make = |ds: &[Matrix2<f64>]| -> Vec<Matrix3<f64>> {
+                    js.iter()
+                        .zip(ds)
+                        .zip(&pairs)
+                        .map(|((j, dn), p)| u * ((j * u).transpose() * dn * p.m) / d)
+                        .collect()
+                };
+                let ux = skew(&u);
+                (make(&dv), make(&dh), Some(ux - u * (s * ux) / d))
+            } else {
+                let mut h = Matrix3::zeros();
+                for (j, dhn) in js.iter().zip(&dh) {
+                    h += j.transpose() * dhn * j;
+                }
+                let hi = h
+                    .try_inverse()
+                    .filter(|x| x.iter().all(|v| v.is_finite()))
+                    .ok_or_else(|| CalibrationError::Degenerate {
+                        reason: "constrained: singular information matrix: the postures do not determine R_TI".into(),
+                    })?;
+                let make = |ds: &[Matrix2<f64>]| -> Vec<Matrix3<f64>> {
+                    js.iter()
+                        .zip(ds)
+                        .zip(&pairs)
+                        .map(|((j, dn), p)| hi * j.transpose() * dn * p.m)
+                        .collect()
+                };
+                (make(&dv), make(&dh), None)
+            };
+        let mut cov = Matrix3::zeros();
+        for (n, a) in av.iter().enumerate() {
+            let c3 = if n < np {
+                let p = &problem.postures()[n];
+                p.u_i.covariance + rm * p.u_t_covariance * rm.transpose()
+            } else {
+                problem
+                    .mechanical()
+                    .map(|m| m.covariance)
+                    .unwrap_or_else(Matrix3::zeros)
+            };
+            cov += a * c3 * a.transpose();
+        }
+        if let (Some(a), Some(m)) = (amech, problem.mechanical()) {
+            cov += a * m.covariance * a.transpose();
+        }
+        if let Some(common) = problem.common_errors() {
+            let me = common.covariance.nrows();
+            let mut g = DMatrix::<f64>::zeros(3, me);
+            for ((a, p), s) in ah.iter().zip(problem.postures()).zip(&common.sensitivities) {
+                let kk = a * rm * skew(&p.u_t);
+                g += DMatrix::from_column_slice(3, 3, kk.as_slice()) * s;
+            }
+            let c = &g * &common.covariance * g.transpose();
+            for i in 0..3 {
+                for j in 0..3 {
+                    cov[(i, j)] += c[(i, j)];
+                }
+            }
+        }
+        Ok((cov + cov.transpose()) * 0.5)
+    }
+
+    /// Solves the problem and returns the report with the optimality [`Certificate`].
+    ///
+    /// The report's `termination` is Clarabel's status (`Exact`) or the iteration's
+    /// (`StepSmall`, …); a result that is not certified globally optimal adds a warning
+    /// saying so, with the gap.
+    ///
+    /// # Errors
+    /// As the module's (see [Errors](self#errors)).
+    pub fn solve_certified(
+        &self,
+        problem: &CalibrationProblem,
+        start: Option<&Rotation<T, I>>,
+    ) -> Result<(CalibrationReport, Certificate), CalibrationError> {
+        let obs = problem.check_common("constrained", 2)?;
+        self.check_settings()?;
+        let (sol, weighted) = match (problem.mechanical(), self.mechanical) {
+            (Some(m), MechanicalMode::Exact) => (self.solve_exact(problem, &m.direction)?, false),
+            (Some(m), MechanicalMode::Tolerance { epsilon }) => {
+                let eps = epsilon.unwrap_or(3.0 * problem.noise().mechanical_adjustment.max(1e-9));
+                let ball = Ball {
+                    u: m.direction,
+                    eps,
+                };
+                (self.solve_free(problem, start, Some(ball), false)?, false)
+            }
+            (Some(_), MechanicalMode::Weighted) => (self.solve_free(problem, start, None, true)?, true),
+            (None, _) => (self.solve_free(problem, start, None, false)?, false),
+        };
+        let cov = self.covariance(problem, &sol.r, sol.held, weighted)?;
+        let mut report = CalibrationReport::assemble(
+            "constrained",
+            problem,
+            sol.r,
+            Some(cov),
+            sol.iterations,
+            sol.certificate.cost,
+            sol.termination,
+            obs,
+        );
+        if sol.held && problem.mechanical().is_some() {
+            super::penalty_lm::warn_hard_mechanical(&mut report, problem);
+        }
+        let c = &sol.certificate;
+        if !c.certified {
+            let what = match c.relaxation {
+                Relaxation::Disk => format!(
+                    "the disk relaxation's optimum lies {:.2e} inside the circle of rotations",
+                    c.relaxation_distance.unwrap_or(0.0)
+                ),
+                Relaxation::ConvSo3 => "the conv(SO(3)) relaxation is not tight here".into(),
+            };
+            report.warnings.push(format!(
+                "constrained: global optimality not certified ({what}; duality gap {:.3e} above {:.1e}): the result is a local optimum of the robust cost",
+                c.gap, self.certificate_tolerance
+            ));
+        }
+        let _ = ARCSEC;
+        Ok((report, sol.certificate))
     }
 }
 
@@ -322,79 +1159,30 @@ impl CalibrationBackend for Constrained {
         problem: &CalibrationProblem,
         start: Option<&Rotation<T, I>>,
     ) -> Result<CalibrationReport, CalibrationError> {
-        let obs = problem.check_common("constrained", 2)?;
-        if !(self.solver_tolerance > 0.0) || !(self.initial_radius > 0.0) {
-            return Err(CalibrationError::BadSetting {
-                item: "constrained",
-                reason: "solver_tolerance and initial_radius must be positive".into(),
-            });
-        }
-        let (r, iterations, termination) = match problem.mechanical() {
-            Some(m) => {
-                let (r, status) = self.with_mechanical(problem, &m.direction)?;
-                (r, 1, Termination::Solver { status })
-            }
-            None => self.without_mechanical(problem, start)?,
-        };
-        let rm = r.matrix();
-        let vs: Vec<Vector3<f64>> = problem.postures().iter().map(|p| rm * p.u_t).collect();
-        let inf = match problem.mechanical() {
-            None => {
-                let mut h = Matrix3::zeros();
-                for v in &vs {
-                    let k = skew(v);
-                    h += k.transpose() * k;
-                }
-                let hi = h
-                    .try_inverse()
-                    .ok_or_else(|| CalibrationError::Degenerate {
-                        reason: "constrained: singular information matrix".into(),
-                    })?;
-                Influence {
-                    postures: vs.iter().map(|v| hi * skew(v)).collect(),
-                    mechanical: None,
-                }
-            }
-            Some(m) => {
-                let u = m.direction;
-                // k_n = J_n u = −v_n × u ; D = Σ ‖k_n‖²
-                let ks: Vec<Vector3<f64>> = vs.iter().map(|v| -v.cross(&u)).collect();
-                let d: f64 = ks.iter().map(|k| k.norm_squared()).sum();
-                if !(d > 0.0) {
-                    return Err(CalibrationError::Degenerate {
-                        reason: "constrained: the postures do not determine the rotation about the mechanical axis".into(),
-                    });
-                }
-                let mut s = Vector3::zeros().transpose();
-                for (k, v) in ks.iter().zip(&vs) {
-                    s += k.transpose() * (-skew(v));
-                }
-                let ux = skew(&u);
-                Influence {
-                    postures: ks.iter().map(|k| u * k.transpose() / d).collect(),
-                    mechanical: Some(ux - u * (s * ux) / d),
-                }
-            }
-        };
-        let cov = covariance(problem, &r, &inf);
-        let cost = vs
-            .iter()
-            .zip(problem.postures())
-            .map(|(v, p)| (v - p.u_i.direction).norm_squared())
-            .sum();
-        let mut report = CalibrationReport::assemble(
-            "constrained",
-            problem,
-            r,
-            Some(cov),
-            iterations,
-            cost,
-            termination,
-            obs,
-        );
-        if problem.mechanical().is_some() {
-            warn_hard_mechanical(&mut report, problem);
-        }
-        Ok(report)
+        self.solve_certified(problem, start).map(|(r, _)| r)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn quaternion_form_matches_the_rotation() {
+        let g = Matrix3::new(0.3, -1.2, 0.5, 2.0, 0.1, -0.7, 0.4, 0.9, -1.5);
+        let q = nalgebra::UnitQuaternion::from_euler_angles(0.3, -0.8, 1.9);
+        let r = q.to_rotation_matrix();
+        let qv = Vector4::new(q.w, q.i, q.j, q.k);
+        let lhs = (qv.transpose() * quaternion_form(&g) * qv)[(0, 0)];
+        let rhs = g.component_mul(r.matrix()).sum();
+        assert!((lhs - rhs).abs() < 1e-12, "{lhs} vs {rhs}");
+    }
+
+    #[test]
+    fn huber_moments_give_95_percent_efficiency() {
+        let (a, b) = huber_moments(HUBER_95);
+        let eff = a * a / b;
+        assert!((eff - 0.95).abs() < 2e-3, "{eff}");
+        assert_eq!(huber_moments(f64::INFINITY), (1.0, 1.0));
     }
 }
