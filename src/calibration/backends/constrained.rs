@@ -140,6 +140,11 @@ pub const HUBER_95: f64 = 1.50;
 /// gross error in the covariance (its observed influence), one within it as noise.
 const GROSS_RADIUS: f64 = 3.716_922_188;
 
+/// The exact-penalty weight of the tolerance cone's elastic slack (cost units per ε):
+/// far above any multiplier of the cone (the cost changes by O(1) when the axis moves
+/// by ε).
+const ELASTIC_PENALTY: f64 = 1e6;
+
 /// Below this step (rad) the Gauss–Newton model is exact to round-off: steps are taken
 /// without the cost test.
 pub(crate) const QUADRATIC_REGIME: f64 = 1e-8;
@@ -738,8 +743,11 @@ impl Constrained {
         let huber = k.is_finite();
         let np = pairs.len();
         let m = r.matrix();
-        // Variables: y = δ / radius (3), a (np), b (np if Huber).
-        let nv = 3 + np + if huber { np } else { 0 };
+        // Variables: y = δ / radius (3), a (np), b (np if Huber), and with the
+        // tolerance cone its elastic slack t ≥ 0 (exact penalty: a linearised cone
+        // that the current iterate cannot reach within the trust region stays feasible).
+        let nb = 3 + np + if huber { np } else { 0 };
+        let nv = nb + usize::from(ball.is_some());
         let (ia, ib) = (3, 3 + np);
         let mut trip = Vec::new();
         let mut bv = Vec::new();
@@ -782,6 +790,7 @@ impl Constrained {
             let sk = skew(&mz) * (radius / ball.eps);
             let row = bv.len();
             bv.push(1.0);
+            trip.push((row, nb, -1.0));
             for i in 0..3 {
                 for c in 0..3 {
                     trip.push((row + 1 + i, c, sk[(i, c)]));
@@ -789,6 +798,10 @@ impl Constrained {
                 bv.push(e[i]);
             }
             cones.push(SecondOrderConeT(4));
+            let row = bv.len();
+            trip.push((row, nb, -1.0));
+            bv.push(0.0);
+            cones.push(NonnegativeConeT(1));
         }
         let a = csc(bv.len(), nv, &trip);
         let ptrip: Vec<(usize, usize, f64)> = (0..np).map(|n| (ia + n, ia + n, 1.0)).collect();
@@ -799,41 +812,29 @@ impl Constrained {
                 *qn = k;
             }
         }
+        if ball.is_some() {
+            q[nb] = ELASTIC_PENALTY;
+        }
         let (x, obj, status) = self.run(&p, &q, &a, &bv, &cones)?;
+        let obj = if ball.is_some() {
+            obj - ELASTIC_PENALTY * x[nb]
+        } else {
+            obj
+        };
         Ok((Vector3::new(x[0], x[1], x[2]) * radius, obj, status))
     }
 
-    /// Three degrees of freedom: sequential SOCPs, Newton polish, the conv(SO(3))
-    /// certificate.
-    fn solve_free(
+    /// Sequential SOCPs from `r`, then the Newton polish: (R, iterations,
+    /// termination, solver status, tolerance cone active, cost).
+    #[allow(clippy::type_complexity)]
+    fn descend(
         &self,
-        problem: &CalibrationProblem,
-        start: Option<&Rotation<T, I>>,
+        pairs: &[Pair],
+        start: Rotation<T, I>,
         ball: Option<Ball>,
-        weighted_mechanical: bool,
-    ) -> Result<Solution, CalibrationError> {
-        // Whiten at the start (or at the unweighted-Wahba rotation), start from the
-        // weighted Wahba solution.
-        let provisional = match start {
-            Some(s) => *s,
-            None => {
-                let mut b = Matrix3::zeros();
-                for p in problem.postures() {
-                    b += p.u_i.direction * p.u_t.transpose();
-                }
-                if weighted_mechanical {
-                    if let Some(m) = problem.mechanical() {
-                        b += m.direction * Vector3::z().transpose();
-                    }
-                }
-                Rotation::nearest(&b, "constrained start")?
-            }
-        };
-        let pairs = self.pairs(problem, &provisional, weighted_mechanical)?;
-        let mut r = match start {
-            Some(s) => *s,
-            None => Self::wahba(&pairs)?,
-        };
+    ) -> Result<(Rotation<T, I>, usize, Termination, &'static str, bool, f64), CalibrationError> {
+        let pairs = pairs;
+        let mut r = start;
         let mut cost = self.cost(&pairs, &r);
         let mut radius = self.initial_radius;
         let mut iterations = 0;
@@ -890,9 +891,18 @@ impl Constrained {
                         if !(en > 0.0) {
                             break;
                         }
-                        let av = skew(&mz) * (e / en);
+                        let eh = e / en;
+                        let av = skew(&mz) * eh;
+                        // The Lagrangian's Hessian H + μ ∇²c, μ from the gradient.
+                        let mu = (-(g.dot(&av)) / av.norm_squared()).max(0.0);
+                        let sk = skew(&mz);
+                        let c2 = sk.transpose() * (Matrix3::identity() - eh * eh.transpose()) * sk
+                            / en
+                            + (eh * mz.transpose() + mz * eh.transpose()) * 0.5
+                            - Matrix3::identity() * eh.dot(&mz);
+                        let hl = h + c2 * mu;
                         let mut kkt = Matrix4::zeros();
-                        kkt.fixed_view_mut::<3, 3>(0, 0).copy_from(&h);
+                        kkt.fixed_view_mut::<3, 3>(0, 0).copy_from(&hl);
                         kkt.fixed_view_mut::<3, 1>(0, 3).copy_from(&av);
                         kkt.fixed_view_mut::<1, 3>(3, 0).copy_from(&av.transpose());
                         let rhs = Vector4::new(-g.x, -g.y, -g.z, -(en - b.eps));
@@ -943,6 +953,62 @@ impl Constrained {
                 }
             }
         }
+        Ok((r, iterations, termination, status, active, cost))
+    }
+
+    /// Three degrees of freedom: sequential SOCPs, Newton polish, the conv(SO(3))
+    /// certificate.
+    fn solve_free(
+        &self,
+        problem: &CalibrationProblem,
+        start: Option<&Rotation<T, I>>,
+        ball: Option<Ball>,
+        weighted_mechanical: bool,
+    ) -> Result<Solution, CalibrationError> {
+        // Whiten at the start (or at the unweighted-Wahba rotation), start from the
+        // weighted Wahba solution.
+        let provisional = match start {
+            Some(s) => *s,
+            None => {
+                let mut b = Matrix3::zeros();
+                for p in problem.postures() {
+                    b += p.u_i.direction * p.u_t.transpose();
+                }
+                if weighted_mechanical {
+                    if let Some(m) = problem.mechanical() {
+                        b += m.direction * Vector3::z().transpose();
+                    }
+                }
+                Rotation::nearest(&b, "constrained start")?
+            }
+        };
+        let mut pairs = self.pairs(problem, &provisional, weighted_mechanical)?;
+        let mut r = match start {
+            Some(s) => *s,
+            None => Self::wahba(&pairs)?,
+        };
+        // Descend; re-whiten where the result is far from where the weights were
+        // evaluated (a far start), and descend again from there.
+        let mut whitened_at = provisional;
+        let mut total = 0;
+        let (mut termination, mut status, mut active, mut cost);
+        let mut pass = 0;
+        loop {
+            let d = self.descend(&pairs, r, ball)?;
+            r = d.0;
+            total += d.1;
+            termination = d.2;
+            status = d.3;
+            active = d.4;
+            cost = d.5;
+            pass += 1;
+            if r.angle_to(&whitened_at) <= 1e-6 || pass >= 4 {
+                break;
+            }
+            whitened_at = r;
+            pairs = self.pairs(problem, &r, weighted_mechanical)?;
+        }
+        let iterations = total;
         // The certificate: F + μ c over conv(SO(3)).
         let (g, _, mut gr) = self.derivatives(&pairs, &r);
         let mut slack_term = 0.0;
