@@ -107,7 +107,8 @@ fn within(rep: &CalibrationReport, m: f64) -> bool {
 
 fn is_rotation(r: &Rotation<T, I>) -> bool {
     let m = r.matrix();
-    (m.transpose() * m - Matrix3::identity()).amax() < 1e-12 && (m.determinant() - 1.0).abs() < 1e-12
+    (m.transpose() * m - Matrix3::identity()).amax() < 1e-12
+        && (m.determinant() - 1.0).abs() < 1e-12
 }
 
 #[test]
@@ -123,7 +124,11 @@ fn noise_free_recovery_is_certified_in_every_mode() {
             for b in &modes {
                 let (rep, cert) = b.solve_certified(&p, None).unwrap();
                 let err = rep.rotation.angle_to(&truth());
-                assert!(err < 1e-8, "{:?} mech {mech} N {count}: {err:e}", b.mechanical);
+                assert!(
+                    err < 1e-8,
+                    "{:?} mech {mech} N {count}: {err:e}",
+                    b.mechanical
+                );
                 assert!(cert.certified, "{:?}: {cert:?}", b.mechanical);
                 assert!(cert.gap <= 1e-6, "{cert:?}");
                 assert!(rep.termination.converged(), "{}", rep.termination);
@@ -160,9 +165,15 @@ fn a_knocked_posture_does_not_drag_the_robust_estimate() {
     }
     // Clean, all three angles within 2σ: ≈ 0.95³ ≈ 86 %.
     assert!(clean_ok >= 75, "clean {clean_ok}/{trials}");
-    assert!(robust_ok + 10 >= clean_ok, "robust {robust_ok} vs clean {clean_ok}");
+    assert!(
+        robust_ok + 10 >= clean_ok,
+        "robust {robust_ok} vs clean {clean_ok}"
+    );
     assert!(ls_ok <= 10, "least squares within 2σ in {ls_ok}/{trials}");
-    assert!(worse >= 80, "least squares farther from the truth in {worse}/{trials}");
+    assert!(
+        worse >= 80,
+        "least squares farther from the truth in {worse}/{trials}"
+    );
 }
 
 #[test]
@@ -175,7 +186,13 @@ fn clean_spread_is_near_optimal_and_matches_its_sigma() {
         let mut se = [[0.0f64; 3]; 2];
         let mut pred = [0.0f64; 3];
         for t in 0..trials {
-            let p = make(90_000 + t + if mech { 10_000 } else { 0 }, 14, mech, true, None);
+            let p = make(
+                90_000 + t + if mech { 10_000 } else { 0 },
+                14,
+                mech,
+                true,
+                None,
+            );
             // with the adjustment, compare like with like: both weight it
             let con = if mech {
                 Constrained::weighted().solve(&p).unwrap()
@@ -195,7 +212,12 @@ fn clean_spread_is_near_optimal_and_matches_its_sigma() {
         }
         for a in 0..3 {
             let (c, o, pr) = (se[0][a].sqrt(), se[1][a].sqrt(), pred[a].sqrt());
-            assert!(c <= 1.10 * o, "mech {mech} axis {a}: {:.3}″ vs optimal {:.3}″", c / ARCSEC, o / ARCSEC);
+            assert!(
+                c <= 1.10 * o,
+                "mech {mech} axis {a}: {:.3}″ vs optimal {:.3}″",
+                c / ARCSEC,
+                o / ARCSEC
+            );
             assert!(
                 (c / pr - 1.0).abs() < 0.15,
                 "mech {mech} axis {a}: spread {:.3}″ vs predicted {:.3}″",
@@ -221,7 +243,10 @@ fn exact_mode_certifies_tight_cases_and_polishes_the_others() {
         let d = cert.relaxation_distance.unwrap();
         if cert.certified {
             tight += 1;
-            assert!(d.abs() < 1e-5, "certified with the relaxed optimum {d:e} off the circle");
+            assert!(
+                d.abs() < 1e-5,
+                "certified with the relaxed optimum {d:e} off the circle"
+            );
         } else {
             loose += 1;
             assert!(cert.projected && d > 0.0, "{cert:?}");
@@ -274,14 +299,22 @@ fn a_local_optimum_is_reported_as_not_certified() {
         });
     }
     let p = CalibrationProblem::new(postures, None, inc, NoiseModel::default()).unwrap();
-    let (rep, cert) = Constrained::default().solve_certified(&p, Some(&other)).unwrap();
+    let (rep, cert) = Constrained::default()
+        .solve_certified(&p, Some(&other))
+        .unwrap();
     assert!(is_rotation(&rep.rotation));
     // near the minority's rotation (the majority pulls on it with bounded force)
-    assert!(rep.rotation.angle_to(&other) < 1e-2, "{}", rep.rotation.angle_to(&other));
+    assert!(
+        rep.rotation.angle_to(&other) < 1e-2,
+        "{}",
+        rep.rotation.angle_to(&other)
+    );
     assert!(!cert.certified, "{cert:?}");
     assert!(rep.warnings.iter().any(|w| w.contains("not certified")));
     // from the majority's side it finds the majority's rotation, with a lower cost
-    let (rep2, cert2) = Constrained::default().solve_certified(&p, Some(&truth())).unwrap();
+    let (rep2, cert2) = Constrained::default()
+        .solve_certified(&p, Some(&truth()))
+        .unwrap();
     assert!(rep2.rotation.angle_to(&truth()) < 1e-2);
     assert!(cert2.cost < cert.cost);
 }
@@ -299,8 +332,15 @@ fn adversarial_inputs_are_refused_without_panic() {
         })
         .collect();
     let p = CalibrationProblem::new(same.clone(), None, inc, NoiseModel::default()).unwrap();
-    for b in [Constrained::exact(), Constrained::tolerance(None), Constrained::weighted()] {
-        assert!(matches!(b.solve(&p), Err(CalibrationError::Degenerate { .. })));
+    for b in [
+        Constrained::exact(),
+        Constrained::tolerance(None),
+        Constrained::weighted(),
+    ] {
+        assert!(matches!(
+            b.solve(&p),
+            Err(CalibrationError::Degenerate { .. })
+        ));
     }
     // one posture
     let p1 = CalibrationProblem::new(same[..1].to_vec(), None, inc, NoiseModel::default()).unwrap();
@@ -332,7 +372,10 @@ fn adversarial_inputs_are_refused_without_panic() {
         },
         Constrained::tolerance(Some(-1.0)),
     ] {
-        assert!(matches!(b.solve(&good), Err(CalibrationError::BadSetting { .. })));
+        assert!(matches!(
+            b.solve(&good),
+            Err(CalibrationError::BadSetting { .. })
+        ));
     }
     // least squares (k = ∞), and zero noise everywhere: still a rotation, no panic
     let ls = Constrained {
@@ -359,18 +402,28 @@ fn adversarial_inputs_are_refused_without_panic() {
         .collect();
     let mech = inc.reading_from_up(&truth().z_image()).unwrap();
     let pz = CalibrationProblem::new(ps, Some(mech), inc, zero).unwrap();
-    for b in [Constrained::exact(), Constrained::tolerance(None), Constrained::weighted()] {
+    for b in [
+        Constrained::exact(),
+        Constrained::tolerance(None),
+        Constrained::weighted(),
+    ] {
         if let Ok(r) = b.solve(&pz) {
             assert!(is_rotation(&r.rotation));
         }
     }
     // a far start converges to the same answer
-    let (a, _) = Constrained::default().solve_certified(&good.without_mechanical(), None).unwrap();
+    let (a, _) = Constrained::default()
+        .solve_certified(&good.without_mechanical(), None)
+        .unwrap();
     let far = a.rotation.retract(&Vector3::new(0.05, -0.04, 0.3));
     let b = Constrained::default()
         .solve_from(&good.without_mechanical(), Some(&far))
         .unwrap();
-    assert!(b.rotation.angle_to(&a.rotation) < 1e-9, "{:e}", b.rotation.angle_to(&a.rotation));
+    assert!(
+        b.rotation.angle_to(&a.rotation) < 1e-9,
+        "{:e}",
+        b.rotation.angle_to(&a.rotation)
+    );
 }
 
 #[test]
@@ -382,8 +435,11 @@ fn tolerance_mode_keeps_the_axis_within_epsilon() {
         let (rep, _cert) = b.solve_certified(&p, None).unwrap();
         let u = p.mechanical().unwrap().direction;
         let d = (rep.rotation.z_image() - u).norm();
-        assert!(d <= eps * (1.0 + 1e-6), "seed {seed}: {:.4}″ > ε", d / ARCSEC);
+        assert!(
+            d <= eps * (1.0 + 1e-6),
+            "seed {seed}: {:.4}″ > ε",
+            d / ARCSEC
+        );
         assert!(rep.termination.converged(), "{}", rep.termination);
     }
 }
-

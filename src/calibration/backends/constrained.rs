@@ -145,6 +145,11 @@ const GROSS_RADIUS: f64 = 3.716_922_188;
 /// by ε).
 const ELASTIC_PENALTY: f64 = 1e6;
 
+/// The pairs are whitened again where the estimate ends farther than this (rad) from
+/// where their covariances were evaluated: `C_n` changes by a relative 1e-4 there,
+/// which moves the estimate by a negligible 1e-4 of its σ.
+const REWHITEN: f64 = 1e-4;
+
 /// Below this step (rad) the Gauss–Newton model is exact to round-off: steps are taken
 /// without the cost test.
 pub(crate) const QUADRATIC_REGIME: f64 = 1e-8;
@@ -184,9 +189,9 @@ pub struct Constrained {
     /// Initial trust radius (rad). Default 0.05 (≈ 3°): larger than any error of the
     /// start.
     pub initial_radius: f64,
-    /// Clarabel's gap and feasibility tolerances. Default 1e-9: the SOCP only has to
-    /// settle the active set (the polish does the last digits); tighter costs
-    /// iterations for nothing.
+    /// Clarabel's gap and feasibility tolerances. Default 1e-8: the SOCP only has to
+    /// settle the active set and come within the polish's reach (the Newton polish
+    /// does the last digits); tighter costs interior-point iterations for nothing.
     pub solver_tolerance: f64,
     /// The largest duality gap (in units of the cost, whose value is about half the
     /// number of misfit components) that certifies global optimality. Default 1e-6:
@@ -203,7 +208,7 @@ impl Default for Constrained {
             max_iterations: 30,
             step_tolerance: 1e-12,
             initial_radius: 0.05,
-            solver_tolerance: 1e-9,
+            solver_tolerance: 1e-8,
             certificate_tolerance: 1e-6,
         }
     }
@@ -449,7 +454,10 @@ impl Constrained {
             })
         };
         if !(self.huber_threshold > 0.0) {
-            return bad("constrained.huber_threshold", "must be positive (or infinite)");
+            return bad(
+                "constrained.huber_threshold",
+                "must be positive (or infinite)",
+            );
         }
         if !(self.solver_tolerance > 0.0 && self.solver_tolerance < 1.0) {
             return bad("constrained.solver_tolerance", "must lie in (0, 1)");
@@ -577,7 +585,10 @@ impl Constrained {
         for p in problem.postures() {
             let a = Vector3::new(p.u_t.x, p.u_t.y, 0.0);
             let b = Vector3::new(-p.u_t.y, p.u_t.x, 0.0);
-            g0 += Vector2::new((mt * a).dot(&p.u_i.direction), (mt * b).dot(&p.u_i.direction));
+            g0 += Vector2::new(
+                (mt * a).dot(&p.u_i.direction),
+                (mt * b).dot(&p.u_i.direction),
+            );
         }
         let r0 = tilt * Rotation::<T, T>::rz(g0.y.atan2(g0.x));
         let pairs = self.pairs(problem, &r0, false)?;
@@ -832,8 +843,8 @@ impl Constrained {
         pairs: &[Pair],
         start: Rotation<T, I>,
         ball: Option<Ball>,
-    ) -> Result<(Rotation<T, I>, usize, Termination, &'static str, bool, f64), CalibrationError> {
-        let pairs = pairs;
+    ) -> Result<(Rotation<T, I>, usize, Termination, &'static str, bool, f64), CalibrationError>
+    {
         let mut r = start;
         let mut cost = self.cost(&pairs, &r);
         let mut radius = self.initial_radius;
@@ -845,8 +856,36 @@ impl Constrained {
         let mut polish = false;
         while iterations < self.max_iterations {
             iterations += 1;
-            let (step, model, st) = self.socp_step(&pairs, &r, radius, ball.as_ref())?;
-            status = st;
+            let (step, model) = match self.socp_step(pairs, &r, radius, ball.as_ref()) {
+                Ok((step, model, st)) => {
+                    status = st;
+                    (step, model)
+                }
+                // A program Clarabel cannot solve (badly scaled, misfits of thousands
+                // of σ): the Gauss–Newton step of the Huber cost, clipped to the trust
+                // region, with its quadratic model.
+                Err(CalibrationError::Solver { .. }) => {
+                    status = "fallback";
+                    let (g, h, _) = self.derivatives(pairs, &r);
+                    let full = h.cholesky().map(|c| -c.solve(&g)).ok_or_else(|| {
+                        CalibrationError::Degenerate {
+                            reason:
+                                "constrained: the postures do not determine R_TI (singular Hessian)"
+                                    .into(),
+                        }
+                    })?;
+                    let step = if full.norm() > radius {
+                        full * (radius / full.norm())
+                    } else {
+                        full
+                    };
+                    (
+                        step,
+                        cost + g.dot(&step) + 0.5 * (step.transpose() * h * step)[(0, 0)],
+                    )
+                }
+                Err(e) => return Err(e),
+            };
             let size = step.norm();
             let cand = r.retract(&step);
             let c2 = self.cost(&pairs, &cand);
@@ -862,7 +901,10 @@ impl Constrained {
             if ratio < 0.25 && size >= QUADRATIC_REGIME {
                 radius /= 4.0;
             }
-            if size < 1e-6 * radius.max(1e-3) || size < QUADRATIC_REGIME {
+            // A step the trust region did not clip has settled the active set (which
+            // misfits are beyond k, whether the tolerance cone binds): Newton from here.
+            // (1e-4 rad: the linearisation's error there is 1e-8 of the step.)
+            if (ratio > 0.0 && size < 0.5 * radius && size < 1e-4) || size < QUADRATIC_REGIME {
                 polish = true;
                 break;
             }
@@ -913,11 +955,11 @@ impl Constrained {
                     }
                     _ => match h.cholesky() {
                         Some(c) => -c.solve(&g),
-                        None => {
-                            return Err(CalibrationError::Degenerate {
-                                reason: "constrained: the postures do not determine R_TI (singular Hessian)".into(),
-                            })
-                        }
+                        None => return Err(CalibrationError::Degenerate {
+                            reason:
+                                "constrained: the postures do not determine R_TI (singular Hessian)"
+                                    .into(),
+                        }),
                     },
                 };
                 let size = step.norm();
@@ -933,14 +975,13 @@ impl Constrained {
                     }
                 }
                 let c2 = self.cost(&pairs, &cand);
-                if c2 <= cost + 1e-12 * cost.abs().max(1.0) || size < QUADRATIC_REGIME || active
-                {
+                if c2 <= cost + 1e-12 * cost.abs().max(1.0) || size < QUADRATIC_REGIME || active {
                     r = cand;
                     cost = c2;
                 } else {
-                    termination = Termination::StepSmall {
-                        step: size,
-                        threshold: self.step_tolerance,
+                    termination = Termination::NoProgress {
+                        damping: 1.0 / size,
+                        limit: 1.0 / QUADRATIC_REGIME,
                     };
                     break;
                 }
@@ -1002,7 +1043,7 @@ impl Constrained {
             active = d.4;
             cost = d.5;
             pass += 1;
-            if r.angle_to(&whitened_at) <= 1e-6 || pass >= 4 {
+            if r.angle_to(&whitened_at) <= REWHITEN || pass >= 4 {
                 break;
             }
             whitened_at = r;
@@ -1077,50 +1118,50 @@ impl Constrained {
             }
         }
         // Influence matrices: posture variance (av), common errors (ah), mechanical.
-        let (av, ah, amech): (Vec<Matrix3<f64>>, Vec<Matrix3<f64>>, Option<Matrix3<f64>>) =
-            if held {
-                let u = r.z_image();
-                let mut d = 0.0;
-                let mut s = Vector3::zeros().transpose();
-                for ((j, dhn), _) in js.iter().zip(&dh).zip(&pairs) {
-                    let jn = j * u;
-                    d += (jn.transpose() * dhn * jn)[(0, 0)];
-                    s += jn.transpose() * dhn * j;
-                }
-                if !(d > 0.0) {
-                    return Err(CalibrationError::Degenerate {
+        let (av, ah, amech): (Vec<Matrix3<f64>>, Vec<Matrix3<f64>>, Option<Matrix3<f64>>) = if held
+        {
+            let u = r.z_image();
+            let mut d = 0.0;
+            let mut s = Vector3::zeros().transpose();
+            for ((j, dhn), _) in js.iter().zip(&dh).zip(&pairs) {
+                let jn = j * u;
+                d += (jn.transpose() * dhn * jn)[(0, 0)];
+                s += jn.transpose() * dhn * j;
+            }
+            if !(d > 0.0) {
+                return Err(CalibrationError::Degenerate {
                         reason: "constrained: the postures do not determine the rotation about the mechanical axis".into(),
                     });
-                }
-                let make = |ds: &[Matrix2<f64>]| -> Vec<Matrix3<f64>> {
-                    js.iter()
-                        .zip(ds)
-                        .zip(&pairs)
-                        .map(|((j, dn), p)| u * ((j * u).transpose() * dn * p.m) / d)
-                        .collect()
-                };
-                let ux = skew(&u);
-                (make(&dv), make(&dh), Some(ux - u * (s * ux) / d))
-            } else {
-                let mut h = Matrix3::zeros();
-                for (j, dhn) in js.iter().zip(&dh) {
-                    h += j.transpose() * dhn * j;
-                }
-                let hi = h
+            }
+            let make = |ds: &[Matrix2<f64>]| -> Vec<Matrix3<f64>> {
+                js.iter()
+                    .zip(ds)
+                    .zip(&pairs)
+                    .map(|((j, dn), p)| u * ((j * u).transpose() * dn * p.m) / d)
+                    .collect()
+            };
+            let ux = skew(&u);
+            (make(&dv), make(&dh), Some(ux - u * (s * ux) / d))
+        } else {
+            let mut h = Matrix3::zeros();
+            for (j, dhn) in js.iter().zip(&dh) {
+                h += j.transpose() * dhn * j;
+            }
+            let hi = h
                     .try_inverse()
                     .filter(|x| x.iter().all(|v| v.is_finite()))
                     .ok_or_else(|| CalibrationError::Degenerate {
                         reason: "constrained: singular information matrix: the postures do not determine R_TI".into(),
                     })?;
-                let make = |ds: &[Matrix2<f64>]| -> Vec<Matrix3<f64>> {
-                    js.iter()
-                        .zip(ds)
-                        .zip(&pairs)
-                        .map(|((j, dn), p)| hi * j.transpose() * dn * p.m)
-                        .collect()
-                };
-                (make(&dv), make(&dh), None)
+            let make = |ds: &[Matrix2<f64>]| -> Vec<Matrix3<f64>> {
+                js.iter()
+                    .zip(ds)
+                    .zip(&pairs)
+                    .map(|((j, dn), p)| hi * j.transpose() * dn * p.m)
+                    .collect()
             };
+            (make(&dv), make(&dh), None)
+        };
         let mut cov = Matrix3::zeros();
         for (n, a) in av.iter().enumerate() {
             let c3 = if n < np {
@@ -1179,7 +1220,9 @@ impl Constrained {
                 };
                 (self.solve_free(problem, start, Some(ball), false)?, false)
             }
-            (Some(_), MechanicalMode::Weighted) => (self.solve_free(problem, start, None, true)?, true),
+            (Some(_), MechanicalMode::Weighted) => {
+                (self.solve_free(problem, start, None, true)?, true)
+            }
             (None, _) => (self.solve_free(problem, start, None, false)?, false),
         };
         let cov = self.covariance(problem, &sol.r, sol.held, weighted)?;
