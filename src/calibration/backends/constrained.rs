@@ -846,7 +846,7 @@ impl Constrained {
     ) -> Result<(Rotation<T, I>, usize, Termination, &'static str, bool, f64), CalibrationError>
     {
         let mut r = start;
-        let mut cost = self.cost(&pairs, &r);
+        let mut cost = self.cost(pairs, &r);
         let mut radius = self.initial_radius;
         let mut iterations = 0;
         let mut status = "Solved";
@@ -888,7 +888,7 @@ impl Constrained {
             };
             let size = step.norm();
             let cand = r.retract(&step);
-            let c2 = self.cost(&pairs, &cand);
+            let c2 = self.cost(pairs, &cand);
             let pred = cost - model;
             let ratio = if pred > 0.0 { (cost - c2) / pred } else { -1.0 };
             if ratio > 0.0 || size < QUADRATIC_REGIME {
@@ -922,7 +922,7 @@ impl Constrained {
             termination = Termination::MaxIterations { limit: 20 };
             for _ in 0..20 {
                 iterations += 1;
-                let (g, h, _) = self.derivatives(&pairs, &r);
+                let (g, h, _) = self.derivatives(pairs, &r);
                 let step = match (active, ball) {
                     (true, Some(b)) => {
                         // KKT with the cone's boundary as one equality:
@@ -974,7 +974,7 @@ impl Constrained {
                         continue;
                     }
                 }
-                let c2 = self.cost(&pairs, &cand);
+                let c2 = self.cost(pairs, &cand);
                 if c2 <= cost + 1e-12 * cost.abs().max(1.0) || size < QUADRATIC_REGIME || active {
                     r = cand;
                     cost = c2;
@@ -1118,6 +1118,7 @@ impl Constrained {
             }
         }
         // Influence matrices: posture variance (av), common errors (ah), mechanical.
+        #[allow(clippy::type_complexity)]
         let (av, ah, amech): (Vec<Matrix3<f64>>, Vec<Matrix3<f64>>, Option<Matrix3<f64>>) = if held
         {
             let u = r.z_image();
