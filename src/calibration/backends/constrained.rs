@@ -22,7 +22,7 @@
 //!
 //! quadratic for a misfit the noise explains, linear beyond `k`: a knocked posture pulls
 //! on R with a bounded force instead of one proportional to its misfit, so it does not
-//! drag R_TI (no rejection step). `k` defaults to [`HUBER_95`] = 1.50, the threshold at
+//! drag R_TI (no rejection step). `k` defaults to `HUBER_95` = 1.50, the threshold at
 //! which the estimator has 95 % asymptotic efficiency at the Gaussian in two dimensions
 //! (misfit norms χ₂-distributed): its spread is `1/√0.95 ≈ 1.026` times the maximum
 //! likelihood's. `h_k` is second-order-cone representable,
@@ -34,7 +34,7 @@
 //! so `F` over a convex set of R is an SOCP with the quadratic objective `½ Σ a_n²`
 //! (Clarabel's `P`), one `SOC₃` per pair and `b ≥ 0`. `k = ∞` is weighted least squares.
 //!
-//! **The mechanical adjustment**, [`MechanicalMode`]:
+//! **The mechanical adjustment**, `MechanicalMode`:
 //! - `Exact` (the paper's eq. 12, the default): `R e_z = u_I,ca`. Every such R is
 //!   `R₀ Rz(φ)` with `R₀ e_z = u_I,ca`; writing `x = (cos φ, sin φ)`,
 //!   `R(x) = R₀(x₁ A + x₂ B + e_z e_zᵀ)` (A = diag(1, 1, 0), B = [e_z]×) is affine in x,
@@ -82,7 +82,7 @@
 //! (a linear function over `conv(SO(3))` is least at a rotation, `min ⟨G, R(q)⟩ =
 //! λ_min(Q)`). With `Exact` the relaxation is the disk and `gap = ‖g‖ + gᵀx̂`, `g = ∇_x F`.
 //! A gap below [`Constrained::certificate_tolerance`] certifies R̂ as the global optimum
-//! (the relaxation is tight); [`Certificate`] carries the gap, the relaxed optimum's
+//! (the relaxation is tight); `Certificate` carries the gap, the relaxed optimum's
 //! distance to the feasible rotations (`Exact`) and the solver status. Tight is the rule
 //! for noise-free data and for a misfit that pulls R outward from the hull; where the
 //! data would fit best a contraction (shorter tilts) the relaxation is not tight and the
@@ -173,11 +173,11 @@ pub enum MechanicalMode {
 /// Settings of the `constrained` backend.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Constrained {
-    /// How the mechanical adjustment enters. Default [`MechanicalMode::Exact`], as the
+    /// How the mechanical adjustment enters. Default `MechanicalMode::Exact`, as the
     /// paper: the report warns that it pins roll and pitch to that one reading.
     pub mechanical: MechanicalMode,
     /// Huber's threshold k in σ of the whitened misfit; `f64::INFINITY` for least
-    /// squares. Default [`HUBER_95`].
+    /// squares. Default `HUBER_95`.
     pub huber_threshold: f64,
     /// Sequential-SOCP iterations at most (three-degree-of-freedom modes). Default 30:
     /// from the Wahba start one or two steps reach the polishing regime.
@@ -375,13 +375,13 @@ struct Solution {
 
 impl Constrained {
     /// The default settings with the mechanical adjustment held exactly
-    /// ([`MechanicalMode::Exact`], the paper's eq. 12; the default).
+    /// (`MechanicalMode::Exact`, the paper's eq. 12; the default).
     pub fn exact() -> Self {
         Self::default()
     }
 
     /// The default settings with the mechanical adjustment held within `ε`
-    /// ([`MechanicalMode::Tolerance`]: `‖R e_z − u_I,ca‖ ≤ ε`; `None` for 3 σ_ca).
+    /// (`MechanicalMode::Tolerance`: `‖R e_z − u_I,ca‖ ≤ ε`; `None` for 3 σ_ca).
     pub fn tolerance(epsilon: Option<f64>) -> Self {
         Self {
             mechanical: MechanicalMode::Tolerance { epsilon },
@@ -390,7 +390,7 @@ impl Constrained {
     }
 
     /// The default settings with the mechanical pair weighted by its σ
-    /// ([`MechanicalMode::Weighted`]).
+    /// (`MechanicalMode::Weighted`).
     pub fn weighted() -> Self {
         Self {
             mechanical: MechanicalMode::Weighted,
@@ -1196,7 +1196,7 @@ impl Constrained {
         Ok((cov + cov.transpose()) * 0.5)
     }
 
-    /// Solves the problem and returns the report with the optimality [`Certificate`].
+    /// Solves the problem and returns the report with the optimality `Certificate`.
     ///
     /// The report's `termination` is Clarabel's status (`Exact`) or the iteration's
     /// (`StepSmall`, …); a result that is not certified globally optimal adds a warning
