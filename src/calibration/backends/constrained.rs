@@ -1203,7 +1203,9 @@ impl Constrained {
     /// saying so, with the gap.
     ///
     /// # Errors
-    /// As the module's (see [Errors](self#errors)).
+    /// [`CalibrationError::TooFewPostures`], [`CalibrationError::Degenerate`] (tilts that do
+    /// not determine R, a singular pair covariance), [`CalibrationError::BadSetting`],
+    /// [`CalibrationError::Solver`] when Clarabel fails on the disk program.
     pub fn solve_certified(
         &self,
         problem: &CalibrationProblem,
