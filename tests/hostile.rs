@@ -116,9 +116,12 @@ fn check_accepted(name: &str, backend: &str, v: &Value, t: &Truth) {
     }
 }
 
-/// The corrupted datasets: (name, text, whether a gross error the calibration can find
-/// and remove was injected, as (kind, posture) when so).
-fn cases(good: &Value) -> Vec<(String, String, Option<(&'static str, usize)>)> {
+/// One corrupted dataset: its name, its text, and — when the corruption is a gross error
+/// the calibration can find and remove — the item as (kind, posture).
+type Case = (String, String, Option<(&'static str, usize)>);
+
+/// The corrupted datasets.
+fn cases(good: &Value) -> Vec<Case> {
     let mut out = Vec::new();
     let mut push = |name: String, v: Value, named: Option<(&'static str, usize)>| {
         out.push((name, serde_json::to_string(&v).unwrap(), named))
@@ -300,6 +303,7 @@ fn no_corruption_of_a_good_dataset_passes_silently() {
 
     let mut accepted = 0;
     let mut refused = 0;
+    let mut model_test_failed = 0;
     let mut corrected = 0;
     let all = cases(&good);
     for (i, (name, text, named)) in all.iter().enumerate() {
@@ -329,8 +333,9 @@ fn no_corruption_of_a_good_dataset_passes_silently() {
                         }
                     }
                 }
-                Outcome::Refused { line, .. } => {
+                Outcome::Refused { status, line } => {
                     refused += 1;
+                    model_test_failed += usize::from(status == 3);
                     assert!(!line.is_empty());
                 }
             }
@@ -338,7 +343,7 @@ fn no_corruption_of_a_good_dataset_passes_silently() {
     }
     let _ = std::fs::remove_dir_all(&dir);
     eprintln!(
-        "{} corruptions: {accepted} runs accepted within σ ({corrected} after removing a named gross error), {refused} refused",
+        "{} corruptions: {accepted} runs accepted within σ ({corrected} after removing a named gross error), {refused} refused ({model_test_failed} of them with status 3, a failed model test)",
         all.len()
     );
     assert!(refused > 0 && accepted > 0);

@@ -14,8 +14,8 @@ mod report;
 pub mod resection;
 
 pub use backends::{
-    calibrate, covariance_at, Backend, CalibrationBackend, Chain, Constrained, Linear, Optimal,
-    PenaltyLm,
+    calibrate, covariance_at, Backend, CalibrationBackend, Certificate, Chain, Constrained, Linear,
+    MechanicalMode, Optimal, PenaltyLm, Relaxation, HUBER_95,
 };
 pub use data::{CalibrationDataset, NoiseModel, Observation, Posture, Target};
 pub use error::CalibrationError;

@@ -6,7 +6,7 @@ mod linear;
 pub mod optimal;
 mod penalty_lm;
 
-pub use constrained::Constrained;
+pub use constrained::{Certificate, Constrained, MechanicalMode, Relaxation, HUBER_95};
 pub use linear::Linear;
 pub use optimal::{covariance_at, Optimal};
 pub use penalty_lm::PenaltyLm;
