@@ -105,9 +105,9 @@ pub enum PositioningError {
         item: String,
     },
     /// A scan angle outside `[0, 2π)`.
-    #[error("positioning: transmitter {transmitter}, fan {fan}: scan angle {angle} rad is outside [0, 2π)")]
+    #[error("positioning: transmitter {}, fan {}: scan angle {angle} rad is outside [0, 2π)", .transmitter + 1, .fan + 1)]
     AngleOutOfRange {
-        /// Index of the sighting.
+        /// Index of the sighting (0-based; messages count from 1).
         transmitter: usize,
         /// The fan (0-based).
         fan: usize,
@@ -115,9 +115,9 @@ pub enum PositioningError {
         angle: f64,
     },
     /// At an iterate a fan cannot reach the receiver, or the transmitter lacks a fan.
-    #[error("positioning: transmitter {transmitter}: {source}")]
+    #[error("positioning: transmitter {}: {source}", .transmitter + 1)]
     Sensor {
-        /// Index of the sighting.
+        /// Index of the sighting (0-based; messages count from 1).
         transmitter: usize,
         /// The sensor model's error.
         #[source]

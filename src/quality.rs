@@ -36,22 +36,33 @@ pub const DEFAULT_SIGNIFICANCE: f64 = 1e-3;
 /// The default power for minimal detectable biases: 80 % (Baarda's B-method).
 pub const DEFAULT_POWER: f64 = 0.8;
 
+/// JSON has no NaN or ∞: serde_json writes them as `null`; read back as NaN (the
+/// critical value of a test with no redundancy is then NaN rather than ∞, and its
+/// `passed` is kept as written).
+fn nan_if_null<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+}
+
 /// The global model test of a weighted least-squares fit (module docs).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[non_exhaustive]
 pub struct ModelTest {
     /// `Ω = vᵀ W v`, the weighted residual sum under the declared (a-priori) noise.
+    #[serde(deserialize_with = "nan_if_null")]
     pub weighted_sum: f64,
     /// `r = n − u`, the redundancy (degrees of freedom of `Ω`).
     pub redundancy: usize,
     /// `σ̂₀² = Ω / r`, the a-posteriori variance factor (1 when the declared noise is
     /// right); NaN when `r = 0`.
+    #[serde(deserialize_with = "nan_if_null")]
     pub variance_factor: f64,
     /// `P(χ²_r ≥ Ω)`; 1 when `r = 0` (nothing to test).
+    #[serde(deserialize_with = "nan_if_null")]
     pub p_value: f64,
     /// The significance α the test was made at.
     pub significance: f64,
     /// The critical value `χ²_{r, 1−α}` (∞ when `r = 0`).
+    #[serde(deserialize_with = "nan_if_null")]
     pub critical: f64,
     /// `Ω ≤ critical`: the data fit the model at significance α.
     pub passed: bool,
@@ -216,6 +227,15 @@ mod tests {
         assert!(!nan.passed);
         let zero = ModelTest::new(0.0, 0, 1e-3);
         assert!(zero.passed && zero.variance_factor.is_nan());
+    }
+
+    #[test]
+    fn a_test_with_no_redundancy_survives_json() {
+        let t = ModelTest::new(0.0, 0, 1e-3);
+        let text = serde_json::to_string(&t).unwrap();
+        let back: ModelTest = serde_json::from_str(&text).unwrap();
+        assert!(back.critical.is_nan() && back.variance_factor.is_nan());
+        assert_eq!((back.passed, back.redundancy), (t.passed, 0));
     }
 
     #[test]

@@ -163,6 +163,9 @@ fn a_knocked_posture_does_not_drag_the_robust_estimate() {
         worse += (opt.rotation.angle_to(&truth()) > con.rotation.angle_to(&truth())) as usize;
         assert_eq!(con.posture_residuals.len(), 14, "no rejection");
     }
+    eprintln!(
+        "knocked 60″: constrained within 2σ in {robust_ok}/{trials} (clean data {clean_ok}), optimal in {ls_ok}; optimal farther from the truth in {worse}"
+    );
     // Clean, all three angles within 2σ: ≈ 0.95³ ≈ 86 %.
     assert!(clean_ok >= 75, "clean {clean_ok}/{trials}");
     assert!(
@@ -212,6 +215,13 @@ fn clean_spread_is_near_optimal_and_matches_its_sigma() {
         }
         for a in 0..3 {
             let (c, o, pr) = (se[0][a].sqrt(), se[1][a].sqrt(), pred[a].sqrt());
+            eprintln!(
+                "mech {mech} {}: spread {:.3}″ = {:.3} × optimal's, predicted σ {:.3}″",
+                ["roll", "pitch", "yaw"][a],
+                c / ARCSEC,
+                c / o,
+                pr / ARCSEC
+            );
             assert!(
                 c <= 1.10 * o,
                 "mech {mech} axis {a}: {:.3}″ vs optimal {:.3}″",

@@ -395,7 +395,8 @@ impl CalibrationReport {
                 );
                 (
                     ModelTest::new(f64::NAN, 0, alpha),
-                    ModelTest::new(0.0, 0, alpha),
+                    // not made: reported as failed, never as a pass
+                    ModelTest::new(f64::NAN, 0, alpha),
                     Vec::new(),
                     None,
                     f64::NAN,

@@ -275,7 +275,7 @@ pub enum ResectionError {
         second: usize,
     },
     /// A scan angle outside `[0, 2π)`.
-    #[error("resection: target {id}, fan {fan}: scan angle {angle} rad is outside [0, 2π)")]
+    #[error("resection: target {id}, fan {}: scan angle {angle} rad is outside [0, 2π)", .fan + 1)]
     AngleOutOfRange {
         /// The target's id.
         id: String,
@@ -555,7 +555,7 @@ impl ResectionReport {
 
     /// Whether the pose can be used: the model test passed.
     pub fn is_trusted(&self) -> bool {
-        self.fit.passed
+        self.fit.passed && self.termination.converged()
     }
 }
 
@@ -1144,7 +1144,7 @@ fn collect(
             if let Some(a) = ob.angles[m] {
                 if !a.is_finite() {
                     return Err(ResectionError::NonFinite {
-                        item: format!("scan angle of fan {m} on target {}", tg.id),
+                        item: format!("scan angle of fan {} on target {}", m + 1, tg.id),
                     });
                 }
                 if !(0.0..TAU).contains(&a) {

@@ -123,8 +123,14 @@ impl AtomicFile {
                 reason: "already staged".into(),
             });
         };
-        let file = w.into_inner().map_err(|e| err(e.into_error()))?;
-        file.sync_all().map_err(err)?;
+        // On failure the temporary file is removed here: `Drop` no longer sees it open.
+        let temp = self.temp.clone();
+        let fail = |e: IoError| {
+            let _ = std::fs::remove_file(&temp);
+            e
+        };
+        let file = w.into_inner().map_err(|e| fail(err(e.into_error())))?;
+        file.sync_all().map_err(|e| fail(err(e)))?;
         drop(file);
         let staged = StagedFile {
             target: std::mem::take(&mut self.target),

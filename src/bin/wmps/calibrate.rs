@@ -39,13 +39,13 @@ pub fn run(args: &CalibrateArgs) -> Result<Option<String>, String> {
     outln!("{}", write_calibration_output(&output));
 
     // The worst failed test, in the order a user should look at them: a posture whose
-    // resection does not fit, then the calibration's own fit, then the backend's
+    // resection does not fit (or did not converge), then the calibration's own fit, then the backend's
     // estimate against the maximum-likelihood one.
     let used = |n: usize| report.posture_labels.contains(&n);
     if let Some((n, r)) = resections
         .iter()
         .enumerate()
-        .filter(|(n, r)| !r.fit.passed && used(*n))
+        .filter(|(n, r)| !r.is_trusted() && used(*n))
         .max_by(|a, b| a.1.fit.weighted_sum.total_cmp(&b.1.fit.weighted_sum))
     {
         let worst = match &r.worst {
@@ -55,6 +55,13 @@ pub fn run(args: &CalibrateArgs) -> Result<Option<String>, String> {
             },
             None => String::new(),
         };
+        if !r.termination.converged() {
+            return Ok(Some(format!(
+                "{name}: posture {}: resection did not converge ({})",
+                n + 1,
+                r.termination
+            )));
+        }
         return Ok(Some(format!(
             "{name}: posture {}: resection fails its model test ({}){worst}",
             n + 1,

@@ -431,10 +431,23 @@ impl Constrained {
             SolverStatus::Solved => "Solved",
             SolverStatus::AlmostSolved => "AlmostSolved",
             other => {
+                let status = match other {
+                    SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
+                        "primal infeasible"
+                    }
+                    SolverStatus::DualInfeasible | SolverStatus::AlmostDualInfeasible => {
+                        "dual infeasible"
+                    }
+                    SolverStatus::MaxIterations => "iteration limit reached",
+                    SolverStatus::MaxTime => "time limit reached",
+                    SolverStatus::NumericalError => "numerical error",
+                    SolverStatus::InsufficientProgress => "insufficient progress",
+                    _ => "unsolved",
+                };
                 return Err(CalibrationError::Solver {
                     backend: "constrained",
-                    status: format!("{other:?}"),
-                })
+                    status: status.to_string(),
+                });
             }
         };
         if solver.solution.x.iter().any(|v| !v.is_finite()) {

@@ -111,10 +111,14 @@ pub fn calibrate(
     let mut notes: Vec<String> = Vec::new();
     while !report.fit.passed && report.fit.weighted_sum.is_finite() {
         if rejections.len() >= opts.max_rejections {
-            notes.push(format!(
-                "the model test still fails after {} rejections: the data are not a few gross errors (check the noise model)",
-                rejections.len()
-            ));
+            notes.push(if opts.max_rejections == 0 {
+                "the model test fails and the search for gross errors is off (tests.max_rejections = 0)".to_string()
+            } else {
+                format!(
+                    "the model test still fails after {} rejections: the data are not a few gross errors (check the noise model)",
+                    rejections.len()
+                )
+            });
             break;
         }
         let worst = report

@@ -68,7 +68,7 @@ impl GrossError {
     /// normal when the angle is sound), for a single scan angle; `None` for a target.
     pub fn w(&self) -> Option<f64> {
         let m = self.fan?;
-        let b = self.bias[m]?;
+        let b = self.bias.get(m).copied().flatten()?;
         Some(self.statistic.sqrt().copysign(b))
     }
 }
@@ -86,7 +86,7 @@ impl fmt::Display for GrossError {
                 self.w().unwrap_or(f64::NAN),
                 self.statistic,
                 self.critical,
-                self.bias[m].unwrap_or(f64::NAN) / ARCSEC
+                self.bias.get(m).copied().flatten().unwrap_or(f64::NAN) / ARCSEC
             )?,
             None => {
                 write!(
