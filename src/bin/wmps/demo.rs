@@ -144,6 +144,25 @@ pub fn run(args: &DemoArgs) -> Result<(), String> {
                     warnings.push(w);
                 }
             }
+            if b == Backend::Optimal {
+                // The model test of the data and the least reliable reading.
+                let weakest = rep
+                    .posture_tests
+                    .iter()
+                    .filter_map(|t| {
+                        let m = t.mdb[0].max(t.mdb[1]);
+                        m.is_finite().then_some((t.item, m))
+                    })
+                    .max_by(|a, b| a.1.total_cmp(&b.1));
+                outln!("       model test: {}", rep.fit);
+                if let Some((item, m)) = weakest {
+                    outln!(
+                        "       minimal detectable bias (80 % power) {:.1}″, in {item}'s reading, the least reliable; gross errors found: {}",
+                        m / ARCSEC,
+                        rep.rejections.len()
+                    );
+                }
+            }
             if b == Backend::Optimal && p.mechanical().is_some() {
                 optimal = Some(rep);
             }
