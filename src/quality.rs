@@ -89,8 +89,25 @@ impl ModelTest {
                 passed: weighted_sum.is_finite(),
             };
         }
+        Self::with_critical(
+            weighted_sum,
+            redundancy,
+            alpha,
+            chi2_upper_quantile(alpha, redundancy as f64),
+        )
+    }
+
+    /// The same test with its critical value `χ²_{r, 1−α}` already computed (an
+    /// estimator repeated on data of one shape caches the quantile, which costs more
+    /// than a small solve). `redundancy > 0` and `significance ∈ (0, 1)` are the
+    /// caller's to ensure; [`new`](Self::new) is the checked entry.
+    pub fn with_critical(
+        weighted_sum: f64,
+        redundancy: usize,
+        significance: f64,
+        critical: f64,
+    ) -> Self {
         let r = redundancy as f64;
-        let critical = chi2_upper_quantile(alpha, r);
         let p_value = if weighted_sum.is_finite() {
             chi2_sf(weighted_sum.max(0.0), r)
         } else {
@@ -101,7 +118,7 @@ impl ModelTest {
             redundancy,
             variance_factor: weighted_sum / r,
             p_value,
-            significance: alpha,
+            significance,
             critical,
             passed: weighted_sum.is_finite() && weighted_sum <= critical,
         }

@@ -346,5 +346,10 @@ fn no_corruption_of_a_good_dataset_passes_silently() {
         "{} corruptions: {accepted} runs accepted within σ ({corrected} after removing a named gross error), {refused} refused ({model_test_failed} of them with status 3, a failed model test)",
         all.len()
     );
-    assert!(refused > 0 && accepted > 0);
+    // The runs are deterministic: the counts the README gives (231 accepted, 143 of them
+    // after a removal, 46 refused) may move with a better estimator, but not collapse.
+    assert!(
+        accepted >= 200 && corrected >= 120 && refused >= 30,
+        "counts changed"
+    );
 }

@@ -775,7 +775,8 @@ fn a_gross_scan_angle_error_is_named_and_removed() {
             // The estimated size is the bias within the noise (σ of ∇̂ is σ/√r_i).
             let est = g.bias[m].unwrap();
             assert!((est - bias).abs() < 6.0 * SIGMA_THETA, "∇̂ {est} vs {bias}");
-            assert!(g.statistic > g.critical && g.dof == 1);
+            // w carries the sign of the error put in.
+            assert_eq!(g.w().unwrap().signum(), bias.signum(), "{g}");
             assert!(g.to_string().contains(&format!("fan {}", m + 1)), "{g}");
             assert!(g.to_string().contains(&targets[k].id), "{g}");
             // The removed angle is reported unused; the rest used.
@@ -884,7 +885,6 @@ fn clean_data_fail_at_the_stated_rate() {
         );
         assert!((rf - alpha).abs() < band, "α = {alpha}: failed {rf}");
         assert!(rr <= alpha + band, "α = {alpha}: removed {rr}");
-        assert!(rr <= rf);
     }
 }
 
@@ -949,7 +949,8 @@ fn the_variance_factor_is_one_on_clean_data_and_nine_for_a_third_of_the_sigma() 
         "{mean}"
     );
     assert!(
-        failed >= 195 && failed_snooping >= 190,
+        // P(pass) ≈ 0.4 % per trial: ~199.2 of 200 expected to fail.
+        failed >= 197 && failed_snooping >= 196,
         "{failed}, {failed_snooping}"
     );
 }

@@ -435,20 +435,7 @@ pub(crate) fn model_test(
     if redundancy == 0 {
         return ModelTest::new(weighted_sum, 0, significance);
     }
-    let r = redundancy as f64;
-    ModelTest {
-        weighted_sum,
-        redundancy,
-        variance_factor: weighted_sum / r,
-        p_value: if weighted_sum.is_finite() {
-            crate::stats::chi2_sf(weighted_sum.max(0.0), r)
-        } else {
-            0.0
-        },
-        significance,
-        critical,
-        passed: weighted_sum.is_finite() && weighted_sum <= critical,
-    }
+    ModelTest::with_critical(weighted_sum, redundancy, significance, critical)
 }
 
 /// The model test and the item tests at the maximum-likelihood solution `ml`.

@@ -181,7 +181,7 @@ use super::data::{Observation, Target};
 use crate::frames::{Pose, Rotation, H, T};
 use crate::quality::{item_significance, minimal_detectable_bias, ModelTest, TestOptions};
 use crate::sensors::{FanPlane, RotaryLaserTransmitter, SensorError};
-use crate::stats::{chi2_sf, chi2_upper_quantile};
+use crate::stats::chi2_upper_quantile;
 use crate::termination::Termination;
 use nalgebra::{
     DMatrix, Matrix2, Matrix2x6, Matrix3, Matrix6, Matrix6x3, SMatrix, SVector, Vector2, Vector3,
@@ -1433,19 +1433,7 @@ fn model_test(omega: f64, redundancy: usize, alpha: f64) -> ModelTest {
     }
     let r = redundancy as f64;
     let critical = cached(0, alpha, r, || chi2_upper_quantile(alpha, r));
-    ModelTest {
-        weighted_sum: omega,
-        redundancy,
-        variance_factor: omega / r,
-        p_value: if omega.is_finite() {
-            chi2_sf(omega.max(0.0), r)
-        } else {
-            0.0
-        },
-        significance: alpha,
-        critical,
-        passed: omega.is_finite() && omega <= critical,
-    }
+    ModelTest::with_critical(omega, redundancy, alpha, critical)
 }
 
 /// `δ₀ = z_{1−α₀/2} + z_γ` ([`minimal_detectable_bias`] of unit σ and redundancy

@@ -280,6 +280,26 @@ pub struct Findings {
     pub compared: usize,
 }
 
+impl std::fmt::Display for Findings {
+    /// One line: "spreads shrink with N (roll/pitch/yaw): yes/yes/yes; yaw largest: yes;
+    /// smaller with the mechanical adjustment at a/b/c of n N".
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let yn = |b: bool| if b { "yes" } else { "no" };
+        write!(
+            f,
+            "spreads shrink with N (roll/pitch/yaw): {}/{}/{}; yaw largest: {}; smaller with the mechanical adjustment at {}/{}/{} of {} N",
+            yn(self.shrinks_with_n[0]),
+            yn(self.shrinks_with_n[1]),
+            yn(self.shrinks_with_n[2]),
+            yn(self.yaw_largest),
+            self.mechanical_helps[0],
+            self.mechanical_helps[1],
+            self.mechanical_helps[2],
+            self.compared
+        )
+    }
+}
+
 impl MonteCarloTable {
     /// The paper's findings for `backend` (`None` without rows for it). Spreads are
     /// compared as they are, without a statistical margin: read them beside the

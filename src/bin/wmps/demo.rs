@@ -285,18 +285,7 @@ pub fn run(args: &DemoArgs) -> Result<(), String> {
         cells as f64 / mc_secs
     );
     if let Some(f) = table.findings(Backend::Optimal) {
-        let yn = |b: bool| if b { "yes" } else { "no" };
-        outln!(
-            "   the paper's findings (optimal): spreads shrink with N (roll/pitch/yaw) {}/{}/{}; yaw largest {}; the adjustment helps in {}/{}/{} of {} N",
-            yn(f.shrinks_with_n[0]),
-            yn(f.shrinks_with_n[1]),
-            yn(f.shrinks_with_n[2]),
-            yn(f.yaw_largest),
-            f.mechanical_helps[0],
-            f.mechanical_helps[1],
-            f.mechanical_helps[2],
-            f.compared
-        );
+        outln!("   the paper's findings (optimal): {f}");
     }
     let csv = args.out.join("montecarlo.csv");
     wmps::io::write_file_atomic(&csv, table.to_csv().as_bytes()).map_err(|e| e.to_string())?;

@@ -116,20 +116,9 @@ pub fn run(args: &MontecarloArgs) -> Result<(), String> {
     for p in plots {
         outln!("{}", p.display());
     }
-    let yn = |b: bool| if b { "yes" } else { "no" };
     for b in &config.backends {
         if let Some(f) = table.findings(*b) {
-            outln!(
-                "{b}: spreads shrink with N (roll/pitch/yaw): {}/{}/{}; yaw largest: {}; smaller with the mechanical adjustment at {}/{}/{} of {} N",
-                yn(f.shrinks_with_n[0]),
-                yn(f.shrinks_with_n[1]),
-                yn(f.shrinks_with_n[2]),
-                yn(f.yaw_largest),
-                f.mechanical_helps[0],
-                f.mechanical_helps[1],
-                f.mechanical_helps[2],
-                f.compared
-            );
+            outln!("{b}: {f}");
         }
     }
     Ok(())

@@ -123,7 +123,6 @@ use crate::calibration::misfit::tangent_basis;
 use crate::calibration::problem::CalibrationProblem;
 use crate::calibration::report::CalibrationReport;
 use crate::frames::{skew, Rotation, I, T};
-use crate::sensors::ARCSEC;
 use crate::termination::Termination;
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
@@ -1269,7 +1268,6 @@ impl Constrained {
                 c.gap, self.certificate_tolerance
             ));
         }
-        let _ = ARCSEC;
         report.certificate = Some(sol.certificate.clone());
         Ok((report, sol.certificate))
     }

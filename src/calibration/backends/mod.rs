@@ -165,15 +165,13 @@ pub fn calibrate(
             Some(k) => base.without_posture(k),
             None => Ok(base.without_mechanical()),
         };
-        let rerun = if opts.reject {
-            reduced.and_then(|p| solve(&p).map(|r| (p, r)))
-        } else {
-            Err(CalibrationError::BadSetting {
-                item: "tests.reject",
-                reason: "off".into(),
-            })
-        };
-        let removed = opts.reject && rerun.is_ok();
+        // With rejection off the item is only named; otherwise the backend is re-run
+        // without it (`None` also when that re-run cannot be made).
+        let rerun = opts
+            .reject
+            .then(|| reduced.and_then(|p| solve(&p).map(|r| (p, r))).ok())
+            .flatten();
+        let removed = rerun.is_some();
         let message = format!(
             "gross error in {what}{axis}: T = {:.1} above {:.1} (w_α = {:.1}, w_β = {:.1}, model test {}){}",
             test.statistic,
@@ -197,11 +195,11 @@ pub fn calibrate(
             message,
         });
         match rerun {
-            Ok((p, r)) => {
+            Some((p, r)) => {
                 current = Some(p);
                 report = r;
             }
-            Err(_) => break,
+            None => break,
         }
     }
     report
