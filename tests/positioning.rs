@@ -303,15 +303,26 @@ fn invalid_options() {
 
 /// A transmitter with a single fan.
 struct OneFan([wmps::sensors::FanPlane; 1]);
-impl RotaryLaserTransmitter for OneFan {
-    fn fans(&self) -> &[wmps::sensors::FanPlane] {
-        &self.0
-    }
-    fn timing(&self) -> wmps::sensors::ScanTiming {
-        wmps::sensors::ScanTiming::default()
+impl wmps::sensors::SweepModel for OneFan {
+    fn fan_count(&self) -> usize {
+        1
     }
     fn scan_angle_sigma(&self) -> f64 {
         SIGMA_THETA
+    }
+    fn scan_angle(&self, m: usize, p: &Vector3<f64>) -> Result<f64, SensorError> {
+        if m > 0 {
+            return Err(SensorError::NoSuchFan { fan: m, count: 1 });
+        }
+        self.0[0].scan_angle(p)
+    }
+    fn scan_angle_with_gradient(
+        &self,
+        m: usize,
+        p: &Vector3<f64>,
+    ) -> Result<(f64, Vector3<f64>), SensorError> {
+        let th = wmps::sensors::SweepModel::scan_angle(self, m, p)?;
+        Ok((th, self.0[0].scan_angle_gradient(th, p)))
     }
 }
 

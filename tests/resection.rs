@@ -11,7 +11,7 @@ use wmps::calibration::{resect, Observation, ResectionError, ResectionOptions, T
 use wmps::frames::{Point, Pose, Rotation, H, T};
 use wmps::quality::TestOptions;
 use wmps::sensors::{
-    FanPlane, FanTransmitter, RotaryLaserTransmitter, ScanTiming, SensorError, ARCSEC,
+    FanPlane, FanTransmitter, RotaryLaserTransmitter, SensorError, ARCSEC,
 };
 use wmps::sim::RigConfig;
 use wmps::Termination;
@@ -520,15 +520,26 @@ fn with_tests(f: impl Fn(&mut TestOptions)) -> ResectionOptions {
 
 /// A transmitter with a single fan.
 struct OneFan([FanPlane; 1]);
-impl RotaryLaserTransmitter for OneFan {
-    fn fans(&self) -> &[FanPlane] {
-        &self.0
-    }
-    fn timing(&self) -> ScanTiming {
-        ScanTiming::default()
+impl wmps::sensors::SweepModel for OneFan {
+    fn fan_count(&self) -> usize {
+        1
     }
     fn scan_angle_sigma(&self) -> f64 {
         SIGMA_THETA
+    }
+    fn scan_angle(&self, m: usize, p: &Vector3<f64>) -> Result<f64, SensorError> {
+        if m > 0 {
+            return Err(SensorError::NoSuchFan { fan: m, count: 1 });
+        }
+        self.0[0].scan_angle(p)
+    }
+    fn scan_angle_with_gradient(
+        &self,
+        m: usize,
+        p: &Vector3<f64>,
+    ) -> Result<(f64, Vector3<f64>), SensorError> {
+        let th = wmps::sensors::SweepModel::scan_angle(self, m, p)?;
+        Ok((th, self.0[0].scan_angle_gradient(th, p)))
     }
 }
 

@@ -11,7 +11,7 @@ mod error;
 mod misfit;
 mod problem;
 mod report;
-pub mod resection;
+pub use crate::network::resection;
 
 pub use backends::{
     calibrate, covariance_at, Backend, CalibrationBackend, Certificate, Chain, Constrained, Linear,

@@ -58,6 +58,21 @@ pub enum SensorError {
         /// Why.
         reason: &'static str,
     },
+    /// A sweep model refused a point for a reason of its own (the model's message
+    /// wrapped so that it names the fan).
+    #[error("fan {}: the model refuses point ({x:.4}, {y:.4}, {z:.4}) m in T: {reason}", .fan + 1)]
+    FanModel {
+        /// Index of the fan (0-based; 1-based in the message).
+        fan: usize,
+        /// The point, in T.
+        x: f64,
+        /// The point, in T.
+        y: f64,
+        /// The point, in T.
+        z: f64,
+        /// The model's message.
+        reason: String,
+    },
     /// A fan index beyond the transmitter's fans.
     #[error("fan {}: the transmitter has only {count} fans", .fan + 1)]
     NoSuchFan {

@@ -130,6 +130,19 @@ pub trait SweepModel: Send + Sync {
         Ok(None)
     }
 
+    /// The fans as flat [`FanPlane`]s, where every sweep of the model is exactly a flat
+    /// fan; `None` (the default) otherwise. Solvers then use their fast flat-fan kernel
+    /// (one `atan2` per scan angle) in place of
+    /// [`scan_angle_with_gradient`](Self::scan_angle_with_gradient).
+    ///
+    /// # Contract
+    /// `Some(fans)` only with `fans.len() == fan_count()` and
+    /// `scan_angle(m, p) == fans[m].scan_angle(p)` for every fan and point (errors
+    /// included): a model that overrides the scan angle returns `None`.
+    fn flat_fans(&self) -> Option<&[FanPlane]> {
+        None
+    }
+
     /// The scan angles of every fan at `p_T`, in fan order.
     ///
     /// # Errors
@@ -217,6 +230,9 @@ impl SweepModel for FanTransmitter {
     fn local_plane(&self, m: usize, theta: f64) -> Result<Option<SweepPlane>, SensorError> {
         check_fan(m, 2)?;
         flat_fan_plane(&self.fan_planes()[m], theta)
+    }
+    fn flat_fans(&self) -> Option<&[FanPlane]> {
+        Some(self.fan_planes())
     }
 }
 
@@ -326,6 +342,9 @@ impl SweepModel for MultiFanTransmitter {
         check_fan(m, self.fans.len())?;
         flat_fan_plane(&self.fans[m], theta)
     }
+    fn flat_fans(&self) -> Option<&[FanPlane]> {
+        Some(&self.fans)
+    }
 }
 
 macro_rules! forward_sweep_model {
@@ -363,6 +382,9 @@ macro_rules! forward_sweep_model {
                 theta: f64,
             ) -> Result<Option<SweepPlane>, SensorError> {
                 (**self).local_plane(m, theta)
+            }
+            fn flat_fans(&self) -> Option<&[FanPlane]> {
+                (**self).flat_fans()
             }
             fn scan_angles(&self, p_t: &Vector3<f64>) -> Result<Vec<f64>, SensorError> {
                 (**self).scan_angles(p_t)

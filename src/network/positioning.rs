@@ -54,9 +54,9 @@
 // `!(x > 0.0)` rejects NaN as well as non-positive values: on purpose throughout.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
-use crate::calibration::resection::{angle_difference, Fan};
+use super::kernel::{model_plane, model_residual, name_fan, Fan, Seen};
 use crate::frames::{Point, Pose, H, T};
-use crate::sensors::{RotaryLaserTransmitter, SensorError};
+use crate::sensors::{SensorError, SweepModel};
 use crate::termination::Termination;
 use nalgebra::{Matrix3, Matrix6, Vector3};
 use std::f64::consts::TAU;
@@ -136,22 +136,40 @@ pub enum PositioningError {
 }
 
 /// What one transmitter saw of the receiver.
-#[derive(Clone, Copy)]
-pub struct Sighting<'a> {
-    /// The transmitter's model (its fans).
-    pub transmitter: &'a dyn RotaryLaserTransmitter,
+///
+/// The transmitter is any [`SweepModel`] (`dyn`, so that one network can mix models;
+/// a model with flat fans is evaluated by the flat-fan kernel, without a virtual call
+/// in the iterations). Generic over the container of its scan angles `A`: by default
+/// the first two fans' `[Option<f64>; 2]`; any `AsRef<[Option<f64>]>`, e.g.
+/// `[Option<f64>; 3]` or a `Vec`, for more fans.
+pub struct Sighting<'a, A = [Option<f64>; 2]> {
+    /// The transmitter's model.
+    pub transmitter: &'a dyn SweepModel,
     /// Its pose, `p_T = R_HT p_H + t_HT` (from resection).
     pub pose: Pose<H, T>,
-    /// The scan angle of each of its first two fans, radians in `[0, 2π)`; `None` where
-    /// that fan was not seen.
-    pub angles: [Option<f64>; 2],
+    /// The scan angle of each of its fans in fan order, radians in `[0, 2π)`; `None`
+    /// where that fan was not seen.
+    pub angles: A,
     /// The 6×6 covariance of the pose, `(δ, ε)` with `R ← exp([δ]×) R` (δ in T) and
     /// `t ← t + ε` — as [`ResectionReport::covariance`](crate::calibration::ResectionReport)
     /// gives it; `None` treats the pose as exact.
     pub pose_covariance: Option<Matrix6<f64>>,
 }
 
-impl std::fmt::Debug for Sighting<'_> {
+impl<A: Clone> Clone for Sighting<'_, A> {
+    fn clone(&self) -> Self {
+        Self {
+            transmitter: self.transmitter,
+            pose: self.pose,
+            angles: self.angles.clone(),
+            pose_covariance: self.pose_covariance,
+        }
+    }
+}
+
+impl<A: Copy> Copy for Sighting<'_, A> {}
+
+impl<A: std::fmt::Debug> std::fmt::Debug for Sighting<'_, A> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Sighting")
             .field("pose", &self.pose)
@@ -165,7 +183,7 @@ impl std::fmt::Debug for Sighting<'_> {
 pub struct PositioningOptions {
     /// 1σ of a scan angle, radians, for every transmitter; `None` (the default) takes
     /// each transmitter's own
-    /// [`scan_angle_sigma`](RotaryLaserTransmitter::scan_angle_sigma).
+    /// [`scan_angle_sigma`](SweepModel::scan_angle_sigma).
     pub scan_angle_sigma: Option<f64>,
     /// Iteration limit of Gauss–Newton. Default 20: from the linear intersection it
     /// converges in 2–3 iterations.
@@ -232,7 +250,9 @@ pub struct PlaneResidual {
     /// `wrap(θ_obs − θ̂)`, radians in (−π, π].
     pub angle: f64,
     /// The signed distance of the position from the swept plane,
-    /// `(Rz(θ_obs) n_m) · p_T + d_m`, metres (paper eq. 6).
+    /// `(Rz(θ_obs) n_m) · p_T + d_m`, metres (paper eq. 6): from the model's local
+    /// plane at the observed angle (a fitted one where it has none; NaN where none
+    /// could be had).
     pub distance: f64,
 }
 
@@ -261,19 +281,40 @@ pub struct PositionReport {
     pub termination: Termination,
 }
 
+/// How a plane's scan angle is computed: the fast flat-fan kernel where the model
+/// declares its fans flat ([`SweepModel::flat_fans`]), else the model itself.
+enum Sweep<'a> {
+    Flat(Fan<'a>),
+    Model(&'a dyn SweepModel),
+}
+
 /// One swept plane, validated.
 struct Plane<'a> {
     transmitter: usize,
     fan_index: usize,
-    fan: Fan<'a>,
+    sweep: Sweep<'a>,
     r: Matrix3<f64>,
     t: Vector3<f64>,
-    /// `(cos θ, sin θ)` of the observed angle.
-    cs: (f64, f64),
+    /// The observed angle with its cosine and sine.
+    seen: Seen,
+    /// The plane `(n, d)` of the fan at the observed angle, in T, where there is one.
+    local: Option<(Vector3<f64>, f64)>,
     weight: f64,
     /// Residual and gradient `∂θ̂/∂p_H` at the last evaluation.
     res: f64,
     grad: Vector3<f64>,
+}
+
+impl Plane<'_> {
+    /// `wrap(θ_obs − θ̂)` and `∂θ̂/∂p_T` at `p_T`.
+    #[inline]
+    fn residual(&self, p_t: &Vector3<f64>) -> Result<(f64, Vector3<f64>), SensorError> {
+        match &self.sweep {
+            Sweep::Flat(fan) => fan.residual(self.fan_index, &self.seen, p_t),
+            Sweep::Model(tx) => model_residual(*tx, self.fan_index, &self.seen, p_t),
+        }
+        .map_err(|e| name_fan(self.fan_index, p_t, e))
+    }
 }
 
 use crate::linalg::sym3_eigenvalues;
@@ -294,8 +335,8 @@ use crate::linalg::sym3_eigenvalues;
 /// for a fan the transmitter lacks; too few transmitters or planes; nearly parallel
 /// planes (the condition number and its threshold); a fan that cannot reach an
 /// iterate.
-pub fn locate(
-    sightings: &[Sighting<'_>],
+pub fn locate<A: AsRef<[Option<f64>]>>(
+    sightings: &[Sighting<'_, A>],
     options: &PositioningOptions,
 ) -> Result<PositionReport, PositioningError> {
     options.validate()?;
@@ -314,7 +355,9 @@ pub fn locate(
             None => s.transmitter.scan_angle_sigma(),
         };
         let mut any = false;
-        for (m, angle) in s.angles.iter().enumerate() {
+        let nf = s.transmitter.fan_count();
+        let flat = s.transmitter.flat_fans().filter(|f| f.len() == nf);
+        for (m, angle) in s.angles.as_ref().iter().enumerate() {
             let Some(a) = *angle else { continue };
             if !a.is_finite() {
                 return Err(PositioningError::NonFinite {
@@ -335,21 +378,31 @@ pub fn locate(
                     reason: "must be positive and finite",
                 });
             }
-            let plane = s
-                .transmitter
-                .fan(m)
-                .map_err(|source| PositioningError::Sensor {
+            if m >= nf {
+                return Err(PositioningError::Sensor {
                     transmitter: j,
-                    source,
-                })?;
-            let (sn, cn) = a.sin_cos();
+                    source: SensorError::NoSuchFan { fan: m, count: nf },
+                });
+            }
+            let seen = Seen::new(a);
+            let (sweep, local) = match flat {
+                Some(fans) => {
+                    let fan = Fan::new(&fans[m]);
+                    (Sweep::Flat(fan), Some((fan.normal_at(seen.cs), fan.d)))
+                }
+                None => (
+                    Sweep::Model(s.transmitter),
+                    model_plane(s.transmitter, m, a),
+                ),
+            };
             planes.push(Plane {
                 transmitter: j,
                 fan_index: m,
-                fan: Fan::new(plane),
+                sweep,
                 r,
                 t,
-                cs: (cn, sn),
+                seen,
+                local,
                 weight: 1.0 / (sigma * sigma),
                 res: 0.0,
                 grad: Vector3::zeros(),
@@ -374,9 +427,9 @@ pub fn locate(
     let mut ata = Matrix3::zeros();
     let mut atb = Vector3::zeros();
     for pl in &planes {
-        let a_t = pl.fan.normal_at(pl.cs);
+        let Some((a_t, d)) = pl.local else { continue };
         let n_h = pl.r.tr_mul(&a_t);
-        let e = a_t.dot(&pl.t) + pl.fan.d;
+        let e = a_t.dot(&pl.t) + d;
         ata += n_h * n_h.transpose();
         atb -= n_h * e;
     }
@@ -413,15 +466,14 @@ pub fn locate(
         let mut b = Vector3::zeros();
         for pl in planes.iter_mut() {
             let p_t = pl.r * p + pl.t;
-            let Some((c, s)) = pl.fan.sweep(&p_t) else {
-                return Err(PositioningError::Sensor {
+            let (res, g_t) = pl
+                .residual(&p_t)
+                .map_err(|source| PositioningError::Sensor {
                     transmitter: pl.transmitter,
-                    source: pl.fan.sweep_error(pl.fan_index, &p_t),
-                });
-            };
-            let (co, so) = pl.cs;
-            pl.res = angle_difference((co, so), (c, s));
-            pl.grad = pl.r.tr_mul(&pl.fan.gradient((c, s), &p_t));
+                    source,
+                })?;
+            pl.res = res;
+            pl.grad = pl.r.tr_mul(&g_t);
             n += pl.grad * pl.grad.transpose() * pl.weight;
             b += pl.grad * (pl.weight * pl.res);
         }
@@ -487,7 +539,7 @@ pub fn locate(
                 transmitter: pl.transmitter,
                 fan: pl.fan_index,
                 angle,
-                distance: pl.fan.normal_at(pl.cs).dot(&p_t) + pl.fan.d,
+                distance: pl.local.map_or(f64::NAN, |(n, d)| n.dot(&p_t) + d),
             }
         })
         .collect();
@@ -521,6 +573,7 @@ mod tests {
         let p = Vector3::new(3.0, 2.0, 0.5);
         for m in 0..2 {
             let fan = Fan::new(&tx.fan_planes()[m]);
+            use crate::sensors::SweepModel;
             let r = *pose.rotation.matrix();
             let cs = fan.sweep(&pose.transform(&p)).unwrap();
             let g = r.tr_mul(&fan.gradient(cs, &pose.transform(&p)));

@@ -5,7 +5,7 @@
 use super::{Obs, TargetTerms};
 use crate::quality::item_critical;
 use crate::sensors::ARCSEC;
-use nalgebra::{Matrix2, Matrix6, Vector2};
+use nalgebra::{Matrix6, SMatrix, SVector};
 use std::fmt;
 
 /// An item below this fraction of its own weight in `W Q_v W` (a redundancy number
@@ -36,9 +36,14 @@ pub struct GrossError {
     /// [`item_critical`](crate::quality::item_critical)`(α, m, q)` for the `m`
     /// candidates of that search.
     pub critical: f64,
-    /// The estimated error `∇̂ = (CᵀW Q_v W C)⁻¹ CᵀWv` of each fan's scan angle,
-    /// radians, in the sense `θ_observed − θ_true` (`None` for a fan not in the item).
+    /// The estimated error `∇̂ = (CᵀW Q_v W C)⁻¹ CᵀWv` of the scan angles of fans 1
+    /// and 2, radians, in the sense `θ_observed − θ_true` (`None` for a fan not in the
+    /// item); every fan's in [`biases`](Self::biases).
     pub bias: [Option<f64>; 2],
+    /// The estimated error of every fan's scan angle, in fan order (as
+    /// [`bias`](Self::bias), for transmitters of any number of fans; `None` past the
+    /// last fan).
+    pub biases: Vec<Option<f64>>,
     /// The scale guard `s = min(σ̂₀²(−i), ŝ²(−i))`: two estimates of the variance
     /// factor with the item removed — `σ̂₀²(−i) = (Ω − T) / (r − q)` (exact for the
     /// linearised fit; efficient, but inflated by any other gross error) and the
@@ -68,7 +73,7 @@ impl GrossError {
     /// normal when the angle is sound), for a single scan angle; `None` for a target.
     pub fn w(&self) -> Option<f64> {
         let m = self.fan?;
-        let b = self.bias.get(m).copied().flatten()?;
+        let b = self.biases.get(m).copied().flatten()?;
         Some(self.statistic.sqrt().copysign(b))
     }
 }
@@ -86,7 +91,7 @@ impl fmt::Display for GrossError {
                 self.w().unwrap_or(f64::NAN),
                 self.statistic,
                 self.critical,
-                self.bias.get(m).copied().flatten().unwrap_or(f64::NAN) / ARCSEC
+                self.biases.get(m).copied().flatten().unwrap_or(f64::NAN) / ARCSEC
             )?,
             None => {
                 write!(
@@ -101,7 +106,7 @@ impl fmt::Display for GrossError {
                     self.dof
                 )?;
                 let mut sep = " ";
-                for (m, b) in self.bias.iter().enumerate() {
+                for (m, b) in self.biases.iter().enumerate() {
                     if let Some(b) = b {
                         write!(f, "{sep}{:.2}″ (fan {})", b / ARCSEC, m + 1)?;
                         sep = ", ";
@@ -128,15 +133,15 @@ impl fmt::Display for GrossError {
 /// `A = W_k − W_k H W_k` (its block of `W Q_v W`, `H = J_k N⁻¹ J_kᵀ`) and
 /// `HW = H W_k` (so that the redundancy numbers are `1 − (HW)_mm`).
 #[derive(Debug, Clone, Copy)]
-pub(super) struct Blocks {
-    pub g: Vector2<f64>,
-    pub a: Matrix2<f64>,
-    pub hw: Matrix2<f64>,
+pub(super) struct Blocks<const F: usize> {
+    pub g: SVector<f64, F>,
+    pub a: SMatrix<f64, F, F>,
+    pub hw: SMatrix<f64, F, F>,
 }
 
 /// The blocks of one target (zero rows and columns for a fan not seen).
 #[inline]
-pub(super) fn blocks(tt: &TargetTerms, n_inv: &Matrix6<f64>) -> Blocks {
+pub(super) fn blocks<const F: usize>(tt: &TargetTerms<F>, n_inv: &Matrix6<f64>) -> Blocks<F> {
     let h = tt.j * n_inv * tt.j.transpose();
     let hw = h * tt.w;
     let a = tt.w - tt.w * hw;
@@ -150,20 +155,41 @@ pub(super) fn blocks(tt: &TargetTerms, n_inv: &Matrix6<f64>) -> Blocks {
 /// Whether the angle of fan `m` of a target with blocks `b` and weight `w` is checked
 /// by the fit (its redundancy number is above [`UNTESTABLE`]).
 #[inline]
-pub(super) fn testable(b: &Blocks, tt: &TargetTerms, m: usize) -> bool {
+pub(super) fn testable<const F: usize>(b: &Blocks<F>, tt: &TargetTerms<F>, m: usize) -> bool {
     b.a[(m, m)] > UNTESTABLE * tt.w[(m, m)]
 }
 
-/// The number of candidates of a search: every testable scan angle, and every target
-/// with two testable angles (a target with one angle is the same item as that angle).
-pub(super) fn candidates(obs: &[Obs], terms: &[TargetTerms], n_inv: &Matrix6<f64>) -> usize {
-    let mut m = 0;
-    for (o, tt) in obs.iter().zip(terms) {
-        let b = blocks(tt, n_inv);
-        let k = (0..2).filter(|&f| o.seen[f] && testable(&b, tt, f)).count();
-        m += k + usize::from(k == 2);
+/// The seen and testable fans of a target, and their number.
+fn testable_fans<const F: usize>(
+    o: &Obs<F>,
+    b: &Blocks<F>,
+    tt: &TargetTerms<F>,
+) -> ([bool; F], usize) {
+    let mut ok = [false; F];
+    let mut k = 0;
+    for f in 0..F {
+        ok[f] = o.seen[f] && testable(b, tt, f);
+        k += usize::from(ok[f]);
     }
-    m
+    (ok, k)
+}
+
+/// The number of candidates of a search from the targets' blocks: every testable
+/// scan angle, and every target with two or more testable angles (a target with one
+/// angle is the same item as that angle).
+pub(super) fn count_candidates<const F: usize>(
+    obs: &[Obs<F>],
+    terms: &[TargetTerms<F>],
+    blocks: &[Blocks<F>],
+) -> usize {
+    obs.iter()
+        .zip(terms)
+        .zip(blocks)
+        .map(|((o, tt), b)| {
+            let (_, k) = testable_fans(o, b, tt);
+            k + usize::from(k >= 2)
+        })
+        .sum()
 }
 
 /// The robust part of the scale guard, `ŝ²(−i) = (1.4826 · median_j |w_j(−i)|)²`: the w-statistics of every
@@ -173,25 +199,25 @@ pub(super) fn candidates(obs: &[Obs], terms: &[TargetTerms], n_inv: &Matrix6<f64
 /// kept). With the candidate gone a single gross error no longer spreads into the
 /// others' residuals, and the median ignores a few more; what is left is the spread
 /// of the w's, 1 when the declared σ hold. 1 when there are too few angles.
-fn robust_scale(
-    obs: &[Obs],
-    terms: &[TargetTerms],
+fn robust_scale<const F: usize>(
+    obs: &[Obs<F>],
+    terms: &[TargetTerms<F>],
+    blocks: &[Blocks<F>],
     n_inv: &Matrix6<f64>,
     pos: usize,
-    bias: &[Option<f64>; 2],
+    bias: &[Option<f64>; F],
 ) -> f64 {
     let tk = &terms[pos];
-    let nabla = Vector2::new(bias[0].unwrap_or(0.0), bias[1].unwrap_or(0.0));
+    let nabla = SVector::<f64, F>::from_fn(|i, _| bias[i].unwrap_or(0.0));
     let shift = n_inv * (tk.j.transpose() * (tk.w * nabla));
-    let mut abs_w = Vec::with_capacity(2 * obs.len());
-    for (j, (o, tt)) in obs.iter().zip(terms).enumerate() {
+    let mut abs_w = Vec::with_capacity(F * obs.len());
+    for (j, ((o, tt), b)) in obs.iter().zip(terms).zip(blocks).enumerate() {
         if j == pos {
             continue;
         }
-        let b = blocks(tt, n_inv);
         let g = tt.w * (tt.r + tt.j * shift);
-        for f in 0..2 {
-            if o.seen[f] && testable(&b, tt, f) {
+        for f in 0..F {
+            if o.seen[f] && testable(b, tt, f) {
                 abs_w.push(g[f].abs() / b.a[(f, f)].sqrt());
             }
         }
@@ -205,100 +231,109 @@ fn robust_scale(
 }
 
 /// A candidate of the search: its target's position in obs, the fan (`None`: the
-/// whole target), `T` and `∇̂`.
+/// whole target), `T`, its degrees of freedom and `∇̂`.
 #[derive(Debug, Clone, Copy)]
-struct Candidate {
+struct Candidate<const F: usize> {
     pos: usize,
     fan: Option<usize>,
     t: f64,
-    bias: [Option<f64>; 2],
-}
-
-impl Candidate {
-    fn q(&self) -> usize {
-        if self.fan.is_some() {
-            1
-        } else {
-            2
-        }
-    }
+    q: usize,
+    bias: [Option<f64>; F],
 }
 
 /// The candidate with the largest `T / critical` among every scan angle and every
-/// two-angle target: `(its position in obs, the item)` (`removed: false`), or `None`
-/// when nothing is testable.
-pub(super) fn worst_item(
-    obs: &[Obs],
-    terms: &[TargetTerms],
+/// target with two or more testable angles: `(its position in obs, the item)`
+/// (`removed: false`), or `None` when nothing is testable.
+pub(super) fn worst_item<const F: usize>(
+    obs: &[Obs<F>],
+    terms: &[TargetTerms<F>],
     n_inv: &Matrix6<f64>,
     significance: f64,
     ids: impl Fn(usize) -> String,
 ) -> Option<(usize, GrossError)> {
-    let m = candidates(obs, terms, n_inv);
+    let blocks: Vec<Blocks<F>> = terms.iter().map(|tt| blocks(tt, n_inv)).collect();
+    let m = count_candidates(obs, terms, &blocks);
     if m == 0 {
         return None;
     }
-    let crit = [
-        item_critical(significance, m, 1),
-        item_critical(significance, m, 2),
-    ];
-    let mut best: Option<Candidate> = None;
-    let mut consider = |cand: Candidate| {
-        let q = if cand.fan.is_some() { 1 } else { 2 };
-        let ratio = cand.t / crit[q - 1];
-        if ratio.is_finite() && best.is_none_or(|b| ratio > b.t / crit[b.q() - 1]) {
+    // crit[q − 1] for q = 1 … F degrees of freedom.
+    let mut crit = [f64::NAN; F];
+    for (q, c) in crit.iter_mut().enumerate() {
+        *c = item_critical(significance, m, q + 1);
+    }
+    let mut best: Option<Candidate<F>> = None;
+    let mut consider = |cand: Candidate<F>| {
+        let ratio = cand.t / crit[cand.q - 1];
+        if ratio.is_finite() && best.is_none_or(|b| ratio > b.t / crit[b.q - 1]) {
             best = Some(cand);
         }
     };
-    for (pos, (o, tt)) in obs.iter().zip(terms).enumerate() {
-        let b = blocks(tt, n_inv);
-        let ok = [
-            o.seen[0] && testable(&b, tt, 0),
-            o.seen[1] && testable(&b, tt, 1),
-        ];
-        for f in 0..2 {
+    for (pos, ((o, tt), b)) in obs.iter().zip(terms).zip(&blocks).enumerate() {
+        let (ok, k) = testable_fans(o, b, tt);
+        for f in 0..F {
             if ok[f] {
                 let a = b.a[(f, f)];
                 let t = b.g[f] * b.g[f] / a;
-                let mut bias = [None; 2];
+                let mut bias = [None; F];
                 bias[f] = Some(b.g[f] / a);
                 consider(Candidate {
                     pos,
                     fan: Some(f),
                     t,
+                    q: 1,
                     bias,
                 });
             }
         }
-        if ok[0] && ok[1] {
-            if let Some(ai) = b.a.try_inverse() {
-                let nabla = ai * b.g;
-                let t = b.g.dot(&nabla);
+        if k >= 2 {
+            // The block of the testable fans, the unit diagonal elsewhere.
+            let mut a = b.a;
+            let mut g = b.g;
+            for f in 0..F {
+                if !ok[f] {
+                    a.row_mut(f).fill(0.0);
+                    a.column_mut(f).fill(0.0);
+                    a[(f, f)] = 1.0;
+                    g[f] = 0.0;
+                }
+            }
+            if let Some(ai) = a.try_inverse() {
+                let nabla = ai * g;
+                let t = g.dot(&nabla);
                 if t >= 0.0 {
+                    let mut bias = [None; F];
+                    for f in 0..F {
+                        if ok[f] {
+                            bias[f] = Some(nabla[f]);
+                        }
+                    }
                     consider(Candidate {
                         pos,
                         fan: None,
                         t,
-                        bias: [Some(nabla[0]), Some(nabla[1])],
+                        q: k,
+                        bias,
                     });
                 }
             }
         }
     }
-    let Candidate { pos, fan, t, bias } = best?;
+    let Candidate {
+        pos,
+        fan,
+        t,
+        q,
+        bias,
+    } = best?;
     let (omega, n) = super::weighted_sum(obs, terms);
-    let q = if fan.is_some() { 1 } else { 2 };
     let left = n.saturating_sub(6 + q);
     let loo = if left > 0 {
         (omega - t).max(0.0) / left as f64
     } else {
         1.0
     };
-    let scale = loo.min(robust_scale(obs, terms, n_inv, pos, &bias));
-    let dof = match fan {
-        Some(_) => 1,
-        None => 2,
-    };
+    let scale = loo.min(robust_scale(obs, terms, &blocks, n_inv, pos, &bias));
+    let biases: Vec<Option<f64>> = bias.to_vec();
     Some((
         pos,
         GrossError {
@@ -306,9 +341,10 @@ pub(super) fn worst_item(
             id: ids(obs[pos].target),
             fan,
             statistic: t,
-            dof,
-            critical: crit[dof - 1],
-            bias,
+            dof: q,
+            critical: crit[q - 1],
+            bias: [bias[0], bias.get(1).copied().flatten()],
+            biases,
             scale,
             removed: false,
         },

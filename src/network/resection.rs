@@ -177,16 +177,16 @@ mod snooping;
 
 pub use snooping::GrossError;
 
-use super::data::{Observation, Target};
+use super::kernel::{name_fan, FanAngles, FlatKernel, Kernel, ModelKernel, Seen, MAX_FANS};
+#[cfg(doc)]
+use crate::calibration::Observation;
+use crate::calibration::Target;
 use crate::frames::{Pose, Rotation, H, T};
 use crate::quality::{item_significance, minimal_detectable_bias, ModelTest, TestOptions};
-use crate::sensors::{FanPlane, RotaryLaserTransmitter, SensorError};
+use crate::sensors::{SensorError, SweepModel};
 use crate::stats::chi2_upper_quantile;
 use crate::termination::Termination;
-use nalgebra::{
-    DMatrix, Matrix2, Matrix2x6, Matrix3, Matrix6, Matrix6x3, SMatrix, SVector, Vector2, Vector3,
-    Vector6,
-};
+use nalgebra::{DMatrix, Matrix3, Matrix6, Matrix6x3, SMatrix, SVector, Vector3, Vector6};
 use std::f64::consts::TAU;
 use thiserror::Error;
 
@@ -306,6 +306,14 @@ pub enum ResectionError {
     /// A sensor-model error (e.g. a fan the transmitter does not have).
     #[error("resection: {0}")]
     Sensor(#[from] SensorError),
+    /// The transmitter has more fans than resection handles.
+    #[error("resection: the transmitter has {count} fans, at most {max} are supported")]
+    TooManyFans {
+        /// Its fans.
+        count: usize,
+        /// [`MAX_FANS`].
+        max: usize,
+    },
 }
 
 /// Settings of [`resect`]. Every default is documented with its reason.
@@ -559,19 +567,29 @@ impl ResectionReport {
     }
 }
 
-/// One usable observation, validated.
+/// One usable observation, validated, for a transmitter of at most `F` fans.
 #[derive(Debug, Clone, Copy)]
-struct Obs {
+pub(super) struct Obs<const F: usize> {
     /// Index in the observation slice.
     index: usize,
     /// Index of the target.
-    target: usize,
+    pub(super) target: usize,
     /// `p_H`.
     p: Vector3<f64>,
     /// Which fans were seen.
-    seen: [bool; 2],
-    /// `(cos θ, sin θ)` of each observed angle.
-    cs: [(f64, f64); 2],
+    pub(super) seen: [bool; F],
+    /// Each observed angle with its cosine and sine.
+    ang: [Seen; F],
+    /// The plane `(n, d)` of each seen fan at its observed angle (the model's local
+    /// plane, or one fitted to its surface), for the linear start and the distances.
+    plane: [Option<(Vector3<f64>, f64)>; F],
+}
+
+impl<const F: usize> Obs<F> {
+    /// The number of fans seen.
+    pub(super) fn count(&self) -> usize {
+        self.seen.iter().filter(|&&s| s).count()
+    }
 }
 
 /// The normal equations at one pose.
@@ -582,167 +600,40 @@ struct Normal {
     cost: f64,
 }
 
-/// Wraps an angle to (−π, π].
-#[cfg(test)]
-fn wrap_angle(x: f64) -> f64 {
-    let y = x.rem_euclid(TAU);
-    if y > std::f64::consts::PI {
-        y - TAU
-    } else {
-        y
-    }
-}
-
-/// A fan with the constants of its scan-angle formula cached, so that the inner loop
-/// needs no trigonometric call but one `atan2` per residual.
-///
-/// With `n = (s cos μ, s sin μ, c)`, `p = (ρ cos ϕ, ρ sin ϕ, z)` and
-/// `κ = −(c z + d)/(s ρ)`, the scan angle is `θ = (ϕ − μ) − sign · acos κ`
-/// ([`FanPlane::scan_angle`]); its cosine and sine follow by the angle-difference
-/// formulas from `cos ϕ = x/ρ`, `cos(acos κ) = κ`, `sin(acos κ) = √(1 − κ²)`. The gradient
-/// is [`FanPlane::scan_angle_gradient`], `∂θ/∂p = −a / ((e_z × a) · p)` with
-/// `a = Rz(θ) n` (the denominator `s ρ sin(ϕ − θ − μ)` rewritten).
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct Fan<'a> {
-    plane: &'a FanPlane,
-    n: Vector3<f64>,
-    pub(crate) d: f64,
-    s: f64,
-    cmu: f64,
-    smu: f64,
-    sign: f64,
-}
-
-impl<'a> Fan<'a> {
-    pub(crate) fn new(plane: &'a FanPlane) -> Self {
-        let n = *plane.normal();
-        let s = (n.x * n.x + n.y * n.y).sqrt();
-        let f = plane.fan();
-        let sign = if f.y * n.x - f.x * n.y >= 0.0 {
-            1.0
-        } else {
-            -1.0
-        };
-        Self {
-            plane,
-            n,
-            d: plane.offset(),
-            s,
-            cmu: n.x / s,
-            smu: n.y / s,
-            sign,
-        }
-    }
-
-    /// `(cos θ, sin θ)` of the scan angle at which the fan sweeps `p` (in T), or `None`
-    /// where it never does.
-    #[inline]
-    pub(crate) fn sweep(&self, p: &Vector3<f64>) -> Option<(f64, f64)> {
-        let rho = (p.x * p.x + p.y * p.y).sqrt();
-        if !(rho > 0.0) {
-            return None;
-        }
-        let kappa = -(self.n.z * p.z + self.d) / (self.s * rho);
-        if !(kappa.abs() < 1.0) {
-            return None;
-        }
-        let (cphi, sphi) = (p.x / rho, p.y / rho);
-        let ca = cphi * self.cmu + sphi * self.smu;
-        let sa = sphi * self.cmu - cphi * self.smu;
-        let sb = self.sign * (1.0 - kappa * kappa).sqrt();
-        Some((ca * kappa + sa * sb, sa * kappa - ca * sb))
-    }
-
-    /// The error the sensor model gives for a point [`sweep`](Self::sweep) refused.
-    #[cold]
-    pub(crate) fn sweep_error(&self, m: usize, p: &Vector3<f64>) -> SensorError {
-        self.plane
-            .scan_angle_indexed(m, p)
-            .err()
-            .unwrap_or(SensorError::Unreachable {
-                fan: m,
-                x: p.x,
-                y: p.y,
-                z: p.z,
-                reason: "at the edge of the fan's reach",
-            })
-    }
-
-    /// The normal `Rz(θ) n` from `(cos θ, sin θ)`.
-    #[inline]
-    pub(crate) fn normal_at(&self, (c, s): (f64, f64)) -> Vector3<f64> {
-        Vector3::new(
-            c * self.n.x - s * self.n.y,
-            s * self.n.x + c * self.n.y,
-            self.n.z,
-        )
-    }
-
-    /// `∂θ/∂p` at the scan angle `(cos θ, sin θ)` that sweeps `p`.
-    #[inline]
-    pub(crate) fn gradient(&self, cs: (f64, f64), p: &Vector3<f64>) -> Vector3<f64> {
-        let a = self.normal_at(cs);
-        -a / (a.x * p.y - a.y * p.x)
-    }
-}
-
-/// `wrap(α − β)` in (−π, π] from `(cos, sin)` of both angles: one `atan2`.
-#[inline]
-pub(crate) fn angle_difference((ca, sa): (f64, f64), (cb, sb): (f64, f64)) -> f64 {
-    let d = (sa * cb - ca * sb).atan2(ca * cb + sa * sb);
-    // atan2 returns −π for a negative-zero sine; the convention is (−π, π].
-    if d <= -std::f64::consts::PI {
-        std::f64::consts::PI
-    } else {
-        d
-    }
-}
-
-type Fans<'a> = [Option<Fan<'a>>; 2];
-
-fn fans_of(transmitter: &dyn RotaryLaserTransmitter) -> Fans<'_> {
-    let f = transmitter.fans();
-    [f.first().map(Fan::new), f.get(1).map(Fan::new)]
-}
-
-/// Per target: the 2×6 Jacobian `∂θ̂/∂(δ, ε)`, the 2×3 `∂θ̂/∂p_T`, residuals, and the
+/// Per target: the F×6 Jacobian `∂θ̂/∂(δ, ε)`, the F×3 `∂θ̂/∂p_T`, residuals, and the
 /// weight `C_k⁻¹` (zero rows/columns for a fan not seen).
 #[derive(Debug, Clone, Copy)]
-struct TargetTerms {
-    j: Matrix2x6<f64>,
+pub(super) struct TargetTerms<const F: usize> {
+    pub(super) j: SMatrix<f64, F, 6>,
     /// `∂θ̂/∂p_T` (rows); `∂θ̂/∂p_H = g R`.
-    g: nalgebra::Matrix2x3<f64>,
-    r: Vector2<f64>,
-    w: Matrix2<f64>,
-    c: Matrix2<f64>,
+    g: SMatrix<f64, F, 3>,
+    pub(super) r: SVector<f64, F>,
+    pub(super) w: SMatrix<f64, F, F>,
+    /// The diagonal of `C_k`.
+    c: SVector<f64, F>,
 }
 
-fn target_terms(
-    fans: &Fans<'_>,
+fn target_terms<K: Kernel, const F: usize>(
+    kernel: &K,
     r_ht: &Matrix3<f64>,
     t: &Vector3<f64>,
-    o: &Obs,
+    o: &Obs<F>,
     var_theta: f64,
     var_p: f64,
-) -> Result<TargetTerms, SensorError> {
+) -> Result<TargetTerms<F>, SensorError> {
     let q = r_ht * o.p;
     let p_t = q + t;
-    let mut j = Matrix2x6::zeros();
-    let mut gt = nalgebra::Matrix2x3::zeros();
-    let mut r = Vector2::zeros();
-    let mut g = [Vector3::zeros(); 2];
-    for m in 0..2 {
+    let mut j = SMatrix::<f64, F, 6>::zeros();
+    let mut gt = SMatrix::<f64, F, 3>::zeros();
+    let mut r = SVector::<f64, F>::zeros();
+    for m in 0..F {
         if !o.seen[m] {
             continue;
         }
-        let Some(fan) = &fans[m] else { continue };
-        let Some((c, s)) = fan.sweep(&p_t) else {
-            return Err(fan.sweep_error(m, &p_t));
-        };
-        // wrap(θ_obs − θ̂) = atan2(sin, cos) of the difference, in (−π, π].
-        let (co, so) = o.cs[m];
-        r[m] = angle_difference((co, so), (c, s));
-        let gm = fan.gradient((c, s), &p_t);
+        let (res, gm) = kernel
+            .residual(m, &o.ang[m], &p_t)
+            .map_err(|e| name_fan(m, &p_t, e))?;
+        r[m] = res;
         // ∂θ/∂δ = gᵀ(−[q]×) = (q × g)ᵀ ; ∂θ/∂ε = gᵀ ; ∂θ/∂p_H = gᵀ R.
         let qg = q.cross(&gm);
         j[(m, 0)] = qg.x;
@@ -754,43 +645,57 @@ fn target_terms(
         gt[(m, 0)] = gm.x;
         gt[(m, 1)] = gm.y;
         gt[(m, 2)] = gm.z;
-        g[m] = gm;
     }
     // C_k = σ_θ² I + σ_p² G Gᵀ (R drops out: G = [gᵀR], G Gᵀ = [g_i · g_j]).
-    let mut c = Matrix2::zeros();
-    let mut w = Matrix2::zeros();
-    match o.seen {
-        [true, true] => {
-            c = Matrix2::new(
-                var_theta + var_p * g[0].dot(&g[0]),
-                var_p * g[0].dot(&g[1]),
-                var_p * g[0].dot(&g[1]),
-                var_theta + var_p * g[1].dot(&g[1]),
-            );
-            let det = c[(0, 0)] * c[(1, 1)] - c[(0, 1)] * c[(1, 0)];
-            w = Matrix2::new(c[(1, 1)], -c[(0, 1)], -c[(1, 0)], c[(0, 0)]) / det;
+    let mut c = SVector::<f64, F>::zeros();
+    let mut w = SMatrix::<f64, F, F>::zeros();
+    if var_p == 0.0 || o.count() == 1 {
+        for m in 0..F {
+            if o.seen[m] {
+                c[m] = var_theta + var_p * gt.row(m).norm_squared();
+                w[(m, m)] = 1.0 / c[m];
+            }
         }
-        _ => {
-            for m in 0..2 {
-                if o.seen[m] {
-                    c[(m, m)] = var_theta + var_p * g[m].dot(&g[m]);
-                    w[(m, m)] = 1.0 / c[(m, m)];
-                }
+    } else {
+        // Unseen rows of G are zero, so their part of C is the unit diagonal here.
+        let mut cm = gt * gt.transpose() * var_p;
+        for m in 0..F {
+            if o.seen[m] {
+                cm[(m, m)] += var_theta;
+                c[m] = cm[(m, m)];
+            } else {
+                cm[(m, m)] = 1.0;
+            }
+        }
+        if F == 2 {
+            let det = cm[(0, 0)] * cm[(1, 1)] - cm[(0, 1)] * cm[(1, 0)];
+            w[(0, 0)] = cm[(1, 1)] / det;
+            w[(1, 1)] = cm[(0, 0)] / det;
+            w[(0, 1)] = -cm[(0, 1)] / det;
+            w[(1, 0)] = -cm[(1, 0)] / det;
+        } else {
+            w = cm.try_inverse().ok_or_else(|| SensorError::NonFinite {
+                item: "weight matrix of a target's scan angles".into(),
+            })?;
+        }
+        for m in 0..F {
+            if !o.seen[m] {
+                w[(m, m)] = 0.0;
             }
         }
     }
     Ok(TargetTerms { j, g: gt, r, w, c })
 }
 
-struct Problem<'a> {
+struct Problem<'a, K> {
     targets: &'a [Target],
-    fans: Fans<'a>,
+    kernel: &'a K,
     var_theta: f64,
     var_p: f64,
 }
 
-impl Problem<'_> {
-    fn unreachable(&self, o: &Obs, source: SensorError) -> ResectionError {
+impl<K: Kernel> Problem<'_, K> {
+    fn unreachable<const F: usize>(&self, o: &Obs<F>, source: SensorError) -> ResectionError {
         ResectionError::Unreachable {
             id: self.targets[o.target].id.clone(),
             source,
@@ -798,19 +703,19 @@ impl Problem<'_> {
     }
 
     /// `JᵀWJ`, `JᵀWr` and the cost at a pose. No allocation.
-    fn normal(
+    fn normal<const F: usize>(
         &self,
-        obs: &[Obs],
+        obs: &[Obs<F>],
         r_ht: &Matrix3<f64>,
         t: &Vector3<f64>,
-        terms: &mut Vec<TargetTerms>,
+        terms: &mut Vec<TargetTerms<F>>,
     ) -> Result<Normal, ResectionError> {
         let mut n = Matrix6::zeros();
         let mut b = Vector6::zeros();
         let mut cost = 0.0;
         terms.clear();
         for o in obs {
-            let tt = target_terms(&self.fans, r_ht, t, o, self.var_theta, self.var_p)
+            let tt = target_terms(self.kernel, r_ht, t, o, self.var_theta, self.var_p)
                 .map_err(|e| self.unreachable(o, e))?;
             let wj = tt.w * tt.j;
             n += tt.j.transpose() * wj;
@@ -824,9 +729,9 @@ impl Problem<'_> {
 
     /// The homogeneous linear start (see the module docs). Returns the pose and the
     /// conditioning `κ` of the reduced system.
-    fn linear_start(
+    fn linear_start<const F: usize>(
         &self,
-        obs: &[Obs],
+        obs: &[Obs<F>],
         threshold: f64,
     ) -> Result<(Matrix3<f64>, Vector3<f64>, f64), ResectionError> {
         let nt = obs.len() as f64;
@@ -838,10 +743,10 @@ impl Problem<'_> {
         // make G_tt below nearly singular).
         let (mut rows, mut dsum) = (0usize, 0.0);
         for o in obs {
-            for m in 0..2 {
-                if let (true, Some(fan)) = (o.seen[m], &self.fans[m]) {
+            for m in 0..F {
+                if let (true, Some((_, d))) = (o.seen[m], o.plane[m]) {
                     rows += 1;
-                    dsum += fan.d * fan.d;
+                    dsum += d * d;
                 }
             }
         }
@@ -854,12 +759,11 @@ impl Problem<'_> {
         let mut g = SMatrix::<f64, 13, 13>::zeros();
         for o in obs {
             let pp = (o.p - c) / s;
-            for m in 0..2 {
+            for m in 0..F {
                 if !o.seen[m] {
                     continue;
                 }
-                let Some(fan) = &self.fans[m] else { continue };
-                let an = fan.normal_at(o.cs[m]);
+                let Some((an, d)) = o.plane[m] else { continue };
                 let mut row = SVector::<f64, 13>::zeros();
                 for r in 0..3 {
                     for col in 0..3 {
@@ -867,7 +771,7 @@ impl Problem<'_> {
                     }
                     row[9 + r] = an[r];
                 }
-                row[12] = kappa * fan.d;
+                row[12] = kappa * d;
                 g.syger(1.0, &row, &row, 1.0);
             }
         }
@@ -958,9 +862,9 @@ impl Problem<'_> {
     }
 
     /// `t` by least squares with `R` held: `Σ a aᵀ t = −Σ a (d + a · R p)`.
-    fn solve_translation(
+    fn solve_translation<const F: usize>(
         &self,
-        obs: &[Obs],
+        obs: &[Obs<F>],
         r_ht: &Matrix3<f64>,
         ratio: f64,
         threshold: f64,
@@ -969,14 +873,13 @@ impl Problem<'_> {
         let mut atb = Vector3::zeros();
         for o in obs {
             let q = r_ht * o.p;
-            for m in 0..2 {
+            for m in 0..F {
                 if !o.seen[m] {
                     continue;
                 }
-                let Some(fan) = &self.fans[m] else { continue };
-                let an = fan.normal_at(o.cs[m]);
+                let Some((an, d)) = o.plane[m] else { continue };
                 ata += an * an.transpose();
-                atb -= an * (fan.d + an.dot(&q));
+                atb -= an * (d + an.dot(&q));
             }
         }
         ata.cholesky()
@@ -991,14 +894,14 @@ impl Problem<'_> {
     /// Levenberg–Marquardt from `(r, t)`. Returns the final pose, its normal equations,
     /// iterations and termination.
     #[allow(clippy::type_complexity)]
-    fn refine(
+    fn refine<const F: usize>(
         &self,
-        obs: &[Obs],
+        obs: &[Obs<F>],
         mut r_ht: Matrix3<f64>,
         mut t: Vector3<f64>,
         opts: &ResectionOptions,
         start_conditioning: Option<f64>,
-        terms: &mut Vec<TargetTerms>,
+        terms: &mut Vec<TargetTerms<F>>,
     ) -> Result<(Matrix3<f64>, Vector3<f64>, Normal, usize, Termination), ResectionError> {
         let nt = obs.len() as f64;
         let scale = (obs
@@ -1120,16 +1023,17 @@ fn symmetric_eigenvalues(m: &Matrix9) -> Option<Vec<f64>> {
     a.self_adjoint_eigenvalues(faer::Side::Lower).ok()
 }
 
-/// Validates the input and builds the usable observations.
-fn collect(
-    transmitter: &dyn RotaryLaserTransmitter,
+/// Validates the input and builds the usable observations (`nf` fans, `nf ≤ F`).
+fn collect<K: Kernel, O: FanAngles, const F: usize>(
+    kernel: &K,
+    nf: usize,
     targets: &[Target],
-    observations: &[Observation],
-) -> Result<Vec<Obs>, ResectionError> {
+    observations: &[O],
+) -> Result<Vec<Obs<F>>, ResectionError> {
     let mut first_seen: Vec<Option<usize>> = vec![None; targets.len()];
     let mut out = Vec::with_capacity(observations.len());
     for (i, ob) in observations.iter().enumerate() {
-        let k = ob.target;
+        let k = ob.target();
         if k >= targets.len() {
             return Err(ResectionError::TargetOutOfRange {
                 observation: i,
@@ -1138,29 +1042,29 @@ fn collect(
             });
         }
         let tg = &targets[k];
-        let mut seen = [false; 2];
-        let mut cs = [(1.0, 0.0); 2];
-        for m in 0..2 {
-            if let Some(a) = ob.angles[m] {
-                if !a.is_finite() {
-                    return Err(ResectionError::NonFinite {
-                        item: format!("scan angle of fan {} on target {}", m + 1, tg.id),
-                    });
-                }
-                if !(0.0..TAU).contains(&a) {
-                    return Err(ResectionError::AngleOutOfRange {
-                        id: tg.id.clone(),
-                        fan: m,
-                        angle: a,
-                    });
-                }
-                transmitter.fan(m)?;
-                seen[m] = true;
-                let (sn, cn) = a.sin_cos();
-                cs[m] = (cn, sn);
+        let mut seen = [false; F];
+        let mut ang = [Seen::default(); F];
+        for (m, angle) in ob.angles().iter().enumerate() {
+            let Some(a) = *angle else { continue };
+            if !a.is_finite() {
+                return Err(ResectionError::NonFinite {
+                    item: format!("scan angle of fan {} on target {}", m + 1, tg.id),
+                });
             }
+            if !(0.0..TAU).contains(&a) {
+                return Err(ResectionError::AngleOutOfRange {
+                    id: tg.id.clone(),
+                    fan: m,
+                    angle: a,
+                });
+            }
+            if m >= nf {
+                return Err(SensorError::NoSuchFan { fan: m, count: nf }.into());
+            }
+            seen[m] = true;
+            ang[m] = Seen::new(a);
         }
-        if !(seen[0] || seen[1]) {
+        if !seen.iter().any(|&s| s) {
             continue;
         }
         if let Some(first) = first_seen[k] {
@@ -1176,12 +1080,19 @@ fn collect(
                 item: format!("position of target {}", tg.id),
             });
         }
+        let mut plane = [None; F];
+        for m in 0..F {
+            if seen[m] {
+                plane[m] = kernel.plane(m, &ang[m]);
+            }
+        }
         out.push(Obs {
             index: i,
             target: k,
             p: *tg.position.coords(),
             seen,
-            cs,
+            ang,
+            plane,
         });
     }
     Ok(out)
@@ -1191,6 +1102,15 @@ fn collect(
 /// the scan angles of at least [`MIN_TARGETS`] known targets, by a linear start and
 /// maximum-likelihood refinement, with the global model test, data snooping of single
 /// scan angles and whole targets, and per-angle reliability (see the module docs).
+///
+/// The transmitter is any [`SweepModel`] (monomorphised; `&dyn SweepModel` works too)
+/// with at most [`MAX_FANS`] fans: the linear start uses its
+/// [`local_plane`](SweepModel::local_plane) at each observed angle (a plane fitted to
+/// the swept surface where it has none), the refinement and everything after it
+/// [`scan_angle_with_gradient`](SweepModel::scan_angle_with_gradient) — or the fast
+/// flat-fan kernel where the model declares its fans flat
+/// ([`SweepModel::flat_fans`]). The observations are two-fan [`Observation`]s or
+/// [`MultiFanObservation`](super::MultiFanObservation)s (any [`FanAngles`]).
 ///
 /// **Check [`ResectionReport::fit`]**: `Ok` with `fit.passed == false` means the data
 /// do not fit the model at the stated significance even after removing what the
@@ -1210,30 +1130,65 @@ fn collect(
 /// Paper section 3.3 (ref. 11), eq. 6 (the swept plane); MODEL.md, "Space resection".
 ///
 /// # Errors
-/// Invalid options; an observation of a target index out of range, or of the same
-/// target twice; a non-finite target position or angle (naming the target); an angle
-/// outside `[0, 2π)`; an angle for a fan the transmitter does not have; fewer than six
-/// targets or twelve angles; degenerate geometry (the measured conditioning and its
-/// threshold); a fan that cannot reach a target at the solved pose; a singular normal
-/// matrix at the solution.
-pub fn resect(
-    transmitter: &dyn RotaryLaserTransmitter,
+/// Invalid options; a transmitter of more than [`MAX_FANS`] fans; an observation of a
+/// target index out of range, or of the same target twice; a non-finite target
+/// position or angle (naming the target); an angle outside `[0, 2π)`; an angle for a
+/// fan the transmitter does not have; fewer than six targets or twelve angles;
+/// degenerate geometry (the measured conditioning and its threshold); a fan that cannot
+/// reach a target at the solved pose (naming the target and the fan); a singular
+/// normal matrix at the solution.
+pub fn resect<M: SweepModel + ?Sized, O: FanAngles>(
+    transmitter: &M,
     targets: &[Target],
-    observations: &[Observation],
+    observations: &[O],
     options: &ResectionOptions,
 ) -> Result<ResectionReport, ResectionError> {
     options.validate()?;
-    let mut obs = collect(transmitter, targets, observations)?;
+    let nf = transmitter.fan_count();
+    match transmitter.flat_fans() {
+        Some(fans) if fans.len() == nf => {
+            let kernel = FlatKernel::new(fans);
+            resect_with(&kernel, nf, targets, observations, options)
+        }
+        _ => resect_with(&ModelKernel(transmitter), nf, targets, observations, options),
+    }
+}
+
+/// [`resect`] with the kernel chosen: the per-target blocks sized for the fans.
+fn resect_with<K: Kernel, O: FanAngles>(
+    kernel: &K,
+    nf: usize,
+    targets: &[Target],
+    observations: &[O],
+    options: &ResectionOptions,
+) -> Result<ResectionReport, ResectionError> {
+    if nf <= 2 {
+        solve::<K, O, 2>(kernel, nf, targets, observations, options)
+    } else if nf <= MAX_FANS {
+        solve::<K, O, MAX_FANS>(kernel, nf, targets, observations, options)
+    } else {
+        Err(ResectionError::TooManyFans {
+            count: nf,
+            max: MAX_FANS,
+        })
+    }
+}
+
+fn solve<K: Kernel, O: FanAngles, const F: usize>(
+    kernel: &K,
+    nf: usize,
+    targets: &[Target],
+    observations: &[O],
+    options: &ResectionOptions,
+) -> Result<ResectionReport, ResectionError> {
+    let mut obs = collect::<K, O, F>(kernel, nf, targets, observations)?;
     if obs.len() < MIN_TARGETS {
         return Err(ResectionError::TooFewTargets {
             needed: MIN_TARGETS,
             got: obs.len(),
         });
     }
-    let n_angles: usize = obs
-        .iter()
-        .map(|o| o.seen.iter().filter(|&&x| x).count())
-        .sum();
+    let n_angles: usize = obs.iter().map(Obs::count).sum();
     if n_angles < MIN_OBSERVATIONS {
         return Err(ResectionError::TooFewObservations {
             needed: MIN_OBSERVATIONS,
@@ -1242,7 +1197,7 @@ pub fn resect(
     }
     let problem = Problem {
         targets,
-        fans: fans_of(transmitter),
+        kernel,
         var_theta: options.scan_angle_sigma.powi(2),
         var_p: options.target_sigma.powi(2),
     };
@@ -1250,7 +1205,7 @@ pub fn resect(
     let alpha = options.tests.significance;
     let id_of = |k: usize| targets[k].id.clone();
     // Removed angles (an `Obs` with only the removed fans marked seen).
-    let mut removed_obs: Vec<Obs> = Vec::new();
+    let mut removed_obs: Vec<Obs<F>> = Vec::new();
     let mut rejected = Vec::new();
     let mut gross_errors: Vec<GrossError> = Vec::new();
     let mut worst = None;
@@ -1304,13 +1259,14 @@ pub fn resect(
         let mut gone = *o;
         match item.fan {
             Some(m) => {
-                gone.seen = [m == 0, m == 1];
+                gone.seen = [false; F];
+                gone.seen[m] = true;
                 o.seen[m] = false;
             }
-            None => o.seen = [false; 2],
+            None => o.seen = [false; F],
         }
         removed_obs.push(gone);
-        if !(obs[pos].seen[0] || obs[pos].seen[1]) {
+        if obs[pos].count() == 0 {
             let o = obs.remove(pos);
             rejected.push(RejectedTarget {
                 target: o.target,
@@ -1322,27 +1278,17 @@ pub fn resect(
         gross_errors.push(item);
     };
     // Uncertainty, residuals and reliability at the solution.
-    let blocks: Vec<snooping::Blocks> = terms
+    let blocks: Vec<snooping::Blocks<F>> = terms
         .iter()
         .map(|tt| snooping::blocks(tt, &n_inv))
         .collect();
-    let candidates = obs
-        .iter()
-        .zip(&terms)
-        .zip(&blocks)
-        .map(|((o, tt), b)| {
-            let k = (0..2)
-                .filter(|&f| o.seen[f] && snooping::testable(b, tt, f))
-                .count();
-            k + usize::from(k == 2)
-        })
-        .sum::<usize>();
+    let candidates = snooping::count_candidates(&obs, &terms, &blocks);
     // δ₀ = z_{1−α₀/2} + z_γ, once: the MDB of an item is δ₀ / √(W Q_v W)_ii.
     let delta0 = cached_delta0(item_significance(alpha, candidates), options.tests.power);
     let k3 = 3 * targets.len();
     let mut sens = DMatrix::zeros(6, k3);
     let mut scan = Matrix6::zeros();
-    let mut residuals = Vec::with_capacity(2 * (obs.len() + removed_obs.len()));
+    let mut residuals = Vec::with_capacity(F * (obs.len() + removed_obs.len()));
     let mut sumsq = 0.0;
     let mut count = 0usize;
     for ((o, tt), b) in obs.iter().zip(&terms).zip(&blocks) {
@@ -1352,32 +1298,17 @@ pub fn resect(
         let block: Matrix6x3<f64> = -(n_inv * (wj.transpose() * jp));
         sens.fixed_view_mut::<6, 3>(0, 3 * o.target)
             .copy_from(&block);
-        for m in 0..2 {
+        for m in 0..F {
             if o.seen[m] {
                 sumsq += tt.r[m] * tt.r[m];
                 count += 1;
             }
         }
-        push_residuals(
-            &mut residuals,
-            &problem,
-            o,
-            tt,
-            &r_ht,
-            &t,
-            Some((b, delta0)),
-        );
+        push_residuals(&mut residuals, o, tt, &r_ht, &t, Some((b, delta0)));
     }
     for o in &removed_obs {
-        if let Ok(tt) = target_terms(
-            &problem.fans,
-            &r_ht,
-            &t,
-            o,
-            problem.var_theta,
-            problem.var_p,
-        ) {
-            push_residuals(&mut residuals, &problem, o, &tt, &r_ht, &t, None);
+        if let Ok(tt) = target_terms(kernel, &r_ht, &t, o, problem.var_theta, problem.var_p) {
+            push_residuals(&mut residuals, o, &tt, &r_ht, &t, None);
         }
     }
     if !removed_obs.is_empty() {
@@ -1445,21 +1376,29 @@ fn cached_delta0(alpha0: f64, power: f64) -> f64 {
 }
 
 /// `Ω = Σ_k r_kᵀ W_k r_k` over the used angles, and their number.
-fn weighted_sum(obs: &[Obs], terms: &[TargetTerms]) -> (f64, usize) {
+pub(super) fn weighted_sum<const F: usize>(
+    obs: &[Obs<F>],
+    terms: &[TargetTerms<F>],
+) -> (f64, usize) {
     let mut omega = 0.0;
     let mut n = 0;
     for (o, tt) in obs.iter().zip(terms) {
         omega += tt.r.dot(&(tt.w * tt.r));
-        n += usize::from(o.seen[0]) + usize::from(o.seen[1]);
+        n += o.count();
     }
     (omega, n)
 }
 
 /// Whether removing the item (fan `Some(m)` of `obs[pos]`, or the whole target) leaves
 /// at least [`MIN_TARGETS`] targets and [`MIN_OBSERVATIONS`] angles.
-fn keeps_minimum(obs: &[Obs], pos: usize, fan: Option<usize>, used: usize) -> bool {
+fn keeps_minimum<const F: usize>(
+    obs: &[Obs<F>],
+    pos: usize,
+    fan: Option<usize>,
+    used: usize,
+) -> bool {
     let o = &obs[pos];
-    let seen = usize::from(o.seen[0]) + usize::from(o.seen[1]);
+    let seen = o.count();
     let lost = if fan.is_some() { 1 } else { seen };
     let targets_left = obs.len() - usize::from(lost == seen);
     targets_left >= MIN_TARGETS && used - lost >= MIN_OBSERVATIONS
@@ -1501,23 +1440,19 @@ fn invert_normal(n: &Matrix6<f64>, threshold: f64) -> Result<(Matrix6<f64>, f64)
     Ok((inv, c))
 }
 
-fn push_residuals(
+fn push_residuals<const F: usize>(
     out: &mut Vec<ObservationResidual>,
-    problem: &Problem<'_>,
-    o: &Obs,
-    tt: &TargetTerms,
+    o: &Obs<F>,
+    tt: &TargetTerms<F>,
     r_ht: &Matrix3<f64>,
     t: &Vector3<f64>,
-    reliability: Option<(&snooping::Blocks, f64)>,
+    reliability: Option<(&snooping::Blocks<F>, f64)>,
 ) {
     let p_t = r_ht * o.p + t;
-    for m in 0..2 {
+    for m in 0..F {
         if !o.seen[m] {
             continue;
         }
-        let Some(fan) = &problem.fans[m] else {
-            continue;
-        };
         let (w, redundancy_number, mdb) = match reliability {
             Some((b, delta0)) => {
                 let a = b.a[(m, m)];
@@ -1534,8 +1469,8 @@ fn push_residuals(
             target: o.target,
             fan: m,
             angle: tt.r[m],
-            distance: fan.normal_at(o.cs[m]).dot(&p_t) + fan.d,
-            normalised: tt.r[m] / tt.c[(m, m)].sqrt(),
+            distance: o.plane[m].map_or(f64::NAN, |(n, d)| n.dot(&p_t) + d),
+            normalised: tt.r[m] / tt.c[m].sqrt(),
             w,
             redundancy_number,
             mdb,
@@ -1546,11 +1481,12 @@ fn push_residuals(
 
 #[cfg(test)]
 mod tests {
+    use super::super::kernel::wrap as wrap_angle;
     use super::*;
+    use crate::calibration::Observation;
     use crate::frames::Point;
-    use crate::sensors::FanTransmitter;
+    use crate::sensors::{FanTransmitter, SweepModel};
     use approx::assert_relative_eq;
-    use std::f64::consts::PI;
 
     fn scene(truth: &Pose<H, T>) -> (FanTransmitter, Vec<Target>, Vec<Observation>) {
         let tx = FanTransmitter::typical();
@@ -1605,67 +1541,14 @@ mod tests {
     }
 
     #[test]
-    fn angle_difference_is_wrapped() {
-        let cs = |a: f64| (a.cos(), a.sin());
-        for (a, b) in [(0.1, 6.2), (6.2, 0.1), (3.0, -0.1), (1.0, 1.0)] {
-            assert_relative_eq!(
-                angle_difference(cs(a), cs(b)),
-                wrap_angle(a - b),
-                epsilon = 1e-14
-            );
-        }
-        assert_eq!(angle_difference((-1.0, 0.0), (1.0, -0.0)), PI);
-    }
-
-    #[test]
-    fn wrap_is_half_open() {
-        assert_relative_eq!(wrap_angle(PI), PI);
-        assert_relative_eq!(wrap_angle(-PI), PI);
-        assert_relative_eq!(wrap_angle(TAU - 1e-3), -1e-3, epsilon = 1e-15);
-        assert_relative_eq!(wrap_angle(0.2), 0.2);
-    }
-
-    #[test]
-    fn cached_fan_matches_the_sensor_model() {
-        let tx = FanTransmitter::typical();
-        let fans = fans_of(&tx);
-        for p in [
-            Vector3::new(2.0, -3.0, 0.7),
-            Vector3::new(-5.0, 1.0, -1.3),
-            Vector3::new(0.3, 6.0, 2.0),
-            Vector3::new(-2.0, -2.0, 0.0),
-        ] {
-            for (plane, fan) in tx.fan_planes().iter().zip(&fans) {
-                let fan = fan.unwrap();
-                let p = &p;
-                let th = plane.scan_angle(p).unwrap();
-                let (c, s) = fan.sweep(p).unwrap();
-                assert_relative_eq!(c, th.cos(), epsilon = 1e-14);
-                assert_relative_eq!(s, th.sin(), epsilon = 1e-14);
-                assert_relative_eq!(
-                    fan.gradient((c, s), p),
-                    plane.scan_angle_gradient(th, p),
-                    max_relative = 1e-12
-                );
-                assert_relative_eq!(fan.normal_at((c, s)), plane.normal_at(th), epsilon = 1e-15);
-            }
-        }
-        let above = Vector3::new(0.0, 0.0, 1.0);
-        assert!(fans[0].unwrap().sweep(&above).is_none());
-        assert!(matches!(
-            fans[0].unwrap().sweep_error(0, &above),
-            SensorError::Unreachable { fan: 0, .. }
-        ));
-    }
-
-    #[test]
     fn linear_start_is_exact_without_noise() {
         let truth = truth();
         let (tx, targets, obs) = scene(&truth);
-        let o = collect(&tx, &targets, &obs).unwrap();
+        let kernel = FlatKernel::new(tx.fan_planes());
+        let o = collect::<_, _, 2>(&kernel, 2, &targets, &obs).unwrap();
         let p = Problem {
             targets: &targets,
-            fans: fans_of(&tx),
+            kernel: &kernel,
             var_theta: 1e-12,
             var_p: 0.0,
         };
@@ -1679,8 +1562,8 @@ mod tests {
     fn jacobians_match_finite_differences() {
         let truth = truth();
         let (tx, targets, obs) = scene(&truth);
-        let o = collect(&tx, &targets, &obs).unwrap();
-        let fans = fans_of(&tx);
+        let fans = FlatKernel::new(tx.fan_planes());
+        let o = collect::<_, _, 2>(&fans, 2, &targets, &obs).unwrap();
         let r = *truth.rotation.matrix();
         let t = truth.translation;
         let h = 1e-6;

@@ -1,0 +1,479 @@
+//! The sweep kernels of resection and positioning: what the solvers ask of a
+//! transmitter, answered either by the fast flat-fan kernel or by any
+//! [`SweepModel`] (issue 10).
+//!
+//! * [`FlatKernel`]: the fans of a model that declares them flat
+//!   ([`SweepModel::flat_fans`]), with the constants of the scan-angle formula cached
+//!   ([`Fan`]): one `atan2` per residual and no other transcendental function.
+//! * [`ModelKernel`]: any model, through
+//!   [`scan_angle_with_gradient`](SweepModel::scan_angle_with_gradient) for the
+//!   refinement and [`local_plane`](SweepModel::local_plane) for the linear start (a
+//!   plane fitted to points of the swept surface where the model has none,
+//!   [`fitted_plane`]).
+//!
+//! Also the observation type of a resection with any number of fans,
+//! [`MultiFanObservation`], and the trait [`FanAngles`] that resection reads
+//! observations through.
+
+// `!(x > 0.0)` rejects NaN as well as non-positive values: on purpose throughout.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
+use crate::calibration::Observation;
+use crate::sensors::{FanPlane, SensorError, SweepModel};
+use nalgebra::{Matrix3, Vector3};
+use std::f64::consts::{PI, TAU};
+
+/// The most fans a transmitter may have in [`resect`](super::resect): the per-target
+/// blocks are fixed-size (2 for transmitters of one or two fans, 4 otherwise).
+pub const MAX_FANS: usize = 4;
+
+/// The scan angles one receiver on one target recorded, as resection reads them:
+/// implemented by the two-fan [`Observation`] and by [`MultiFanObservation`] (any
+/// number of fans).
+pub trait FanAngles {
+    /// Index of the target in the target list.
+    fn target(&self) -> usize;
+    /// The scan angle of each fan in fan order, radians in `[0, 2π)`; `None` where that
+    /// fan was not seen.
+    fn angles(&self) -> &[Option<f64>];
+}
+
+impl FanAngles for Observation {
+    fn target(&self) -> usize {
+        self.target
+    }
+    fn angles(&self) -> &[Option<f64>] {
+        &self.angles[..]
+    }
+}
+
+/// The scan angles of one target for a transmitter of any number of fans (e.g. the
+/// three-fan [`MultiFanTransmitter`](crate::sensors::MultiFanTransmitter)).
+#[derive(Debug, Clone, PartialEq)]
+pub struct MultiFanObservation {
+    /// Index of the target in the target list.
+    pub target: usize,
+    /// The scan angle of each fan, radians in `[0, 2π)`; `None` where that fan was not
+    /// seen.
+    pub angles: Vec<Option<f64>>,
+}
+
+impl FanAngles for MultiFanObservation {
+    fn target(&self) -> usize {
+        self.target
+    }
+    fn angles(&self) -> &[Option<f64>] {
+        &self.angles
+    }
+}
+
+impl<A: FanAngles + ?Sized> FanAngles for &A {
+    fn target(&self) -> usize {
+        (**self).target()
+    }
+    fn angles(&self) -> &[Option<f64>] {
+        (**self).angles()
+    }
+}
+
+/// An observed scan angle with its cosine and sine (computed once).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Seen {
+    pub theta: f64,
+    pub cs: (f64, f64),
+}
+
+impl Seen {
+    pub(crate) fn new(theta: f64) -> Self {
+        let (s, c) = theta.sin_cos();
+        Self { theta, cs: (c, s) }
+    }
+}
+
+impl Default for Seen {
+    fn default() -> Self {
+        Self {
+            theta: 0.0,
+            cs: (1.0, 0.0),
+        }
+    }
+}
+
+/// What resection and positioning ask of a transmitter.
+pub(crate) trait Kernel {
+    /// `wrap(θ_obs − θ̂_m(p))` in (−π, π] and `∂θ̂_m/∂p` at `p` (in T).
+    fn residual(
+        &self,
+        m: usize,
+        seen: &Seen,
+        p: &Vector3<f64>,
+    ) -> Result<(f64, Vector3<f64>), SensorError>;
+
+    /// The plane `(n, d)`, `n · p + d = 0` (`n` unit), that fan `m` occupies at the
+    /// observed angle, for linear starts; `None` where none can be had.
+    fn plane(&self, m: usize, seen: &Seen) -> Option<(Vector3<f64>, f64)>;
+}
+
+/// The flat-fan kernel (module docs).
+pub(crate) struct FlatKernel<'a> {
+    pub fans: Vec<Fan<'a>>,
+}
+
+impl<'a> FlatKernel<'a> {
+    pub(crate) fn new(fans: &'a [FanPlane]) -> Self {
+        Self {
+            fans: fans.iter().map(Fan::new).collect(),
+        }
+    }
+}
+
+impl Kernel for FlatKernel<'_> {
+    #[inline]
+    fn residual(
+        &self,
+        m: usize,
+        seen: &Seen,
+        p: &Vector3<f64>,
+    ) -> Result<(f64, Vector3<f64>), SensorError> {
+        self.fans[m].residual(m, seen, p)
+    }
+    #[inline]
+    fn plane(&self, m: usize, seen: &Seen) -> Option<(Vector3<f64>, f64)> {
+        let f = &self.fans[m];
+        Some((f.normal_at(seen.cs), f.d))
+    }
+}
+
+/// The kernel of any sweep model (module docs).
+pub(crate) struct ModelKernel<'a, M: ?Sized>(pub &'a M);
+
+impl<M: SweepModel + ?Sized> Kernel for ModelKernel<'_, M> {
+    #[inline]
+    fn residual(
+        &self,
+        m: usize,
+        seen: &Seen,
+        p: &Vector3<f64>,
+    ) -> Result<(f64, Vector3<f64>), SensorError> {
+        model_residual(self.0, m, seen, p)
+    }
+    fn plane(&self, m: usize, seen: &Seen) -> Option<(Vector3<f64>, f64)> {
+        model_plane(self.0, m, seen.theta)
+    }
+}
+
+/// [`Kernel::residual`] of any model.
+#[inline]
+pub(crate) fn model_residual<M: SweepModel + ?Sized>(
+    tx: &M,
+    m: usize,
+    seen: &Seen,
+    p: &Vector3<f64>,
+) -> Result<(f64, Vector3<f64>), SensorError> {
+    let (theta, g) = tx.scan_angle_with_gradient(m, p)?;
+    if !(theta.is_finite() && g.iter().all(|x| x.is_finite())) {
+        return Err(SensorError::NonFinite {
+            item: format!("scan angle or gradient of fan {} given by the model", m + 1),
+        });
+    }
+    Ok((wrap(seen.theta - theta), g))
+}
+
+/// [`Kernel::plane`] of any model: its local plane, or one fitted to its surface.
+pub(crate) fn model_plane<M: SweepModel + ?Sized>(
+    tx: &M,
+    m: usize,
+    theta: f64,
+) -> Option<(Vector3<f64>, f64)> {
+    match tx.local_plane(m, theta) {
+        Ok(Some(pl)) if pl.normal.iter().all(|x| x.is_finite()) && pl.offset.is_finite() => {
+            Some((pl.normal, pl.offset))
+        }
+        _ => fitted_plane(tx, m, theta),
+    }
+}
+
+/// A sensor error that names fan `m`: the model's own where it does, else wrapped in
+/// [`SensorError::FanModel`].
+pub(crate) fn name_fan(m: usize, p: &Vector3<f64>, e: SensorError) -> SensorError {
+    match e {
+        SensorError::Unreachable { .. }
+        | SensorError::SweepUnreachable { .. }
+        | SensorError::OutsideFieldOfView { .. }
+        | SensorError::NoSuchFan { .. }
+        | SensorError::FanModel { .. } => e,
+        other => SensorError::FanModel {
+            fan: m,
+            x: p.x,
+            y: p.y,
+            z: p.z,
+            reason: other.to_string(),
+        },
+    }
+}
+
+/// Wraps an angle to (−π, π].
+#[inline]
+pub(crate) fn wrap(x: f64) -> f64 {
+    let y = x.rem_euclid(TAU);
+    if y > PI {
+        y - TAU
+    } else {
+        y
+    }
+}
+
+/// A plane fitted to the surface fan `m` sweeps at head angle `theta`, for a model
+/// without a [`local_plane`](SweepModel::local_plane): points of the surface at ranges
+/// 1 m and 5 m and elevations ±0.15 and ±0.4 rad, found by Newton's method on the
+/// azimuth (the scan angle grows with it at about one to one), and the plane of least
+/// squares through them (normal: the eigenvector of the scatter matrix of least
+/// eigenvalue). `None` when fewer than four points are found. Good for a linear start,
+/// which the maximum-likelihood refinement then corrects through the model itself.
+pub(crate) fn fitted_plane<M: SweepModel + ?Sized>(
+    tx: &M,
+    m: usize,
+    theta: f64,
+) -> Option<(Vector3<f64>, f64)> {
+    let mut pts = [Vector3::zeros(); 8];
+    let mut n = 0;
+    for &rho in &[1.0, 5.0] {
+        for &el in &[-0.4f64, -0.15, 0.15, 0.4] {
+            let (se, ce) = el.sin_cos();
+            let at = |a: f64| Vector3::new(a.cos() * ce, a.sin() * ce, se) * rho;
+            let mut a = wrap(theta);
+            let mut found = false;
+            for _ in 0..12 {
+                let p = at(a);
+                let Ok((th, g)) = tx.scan_angle_with_gradient(m, &p) else {
+                    break;
+                };
+                let dp = Vector3::new(-a.sin() * ce, a.cos() * ce, 0.0) * rho;
+                let slope = g.dot(&dp);
+                if !(slope.abs() > 1e-6) || !slope.is_finite() {
+                    break;
+                }
+                let step = wrap(theta - th) / slope;
+                a += step.clamp(-0.5, 0.5);
+                if step.abs() < 1e-12 {
+                    found = true;
+                    break;
+                }
+            }
+            if found {
+                pts[n] = at(a);
+                n += 1;
+            }
+        }
+    }
+    if n < 4 {
+        return None;
+    }
+    let pts = &pts[..n];
+    let c = pts.iter().sum::<Vector3<f64>>() / n as f64;
+    let scatter: Matrix3<f64> = pts
+        .iter()
+        .map(|p| (p - c) * (p - c).transpose())
+        .sum();
+    let eig = scatter.symmetric_eigen();
+    let k = eig.eigenvalues.imin();
+    let normal: Vector3<f64> = eig.eigenvectors.column(k).into_owned();
+    let normal = normal.try_normalize(1e-12)?;
+    Some((normal, -normal.dot(&c)))
+}
+
+/// A fan with the constants of its scan-angle formula cached, so that the inner loop
+/// needs no trigonometric call but one `atan2` per residual.
+///
+/// With `n = (s cos μ, s sin μ, c)`, `p = (ρ cos ϕ, ρ sin ϕ, z)` and
+/// `κ = −(c z + d)/(s ρ)`, the scan angle is `θ = (ϕ − μ) − sign · acos κ`
+/// ([`FanPlane::scan_angle`]); its cosine and sine follow by the angle-difference
+/// formulas from `cos ϕ = x/ρ`, `cos(acos κ) = κ`, `sin(acos κ) = √(1 − κ²)`. The gradient
+/// is [`FanPlane::scan_angle_gradient`], `∂θ/∂p = −a / ((e_z × a) · p)` with
+/// `a = Rz(θ) n` (the denominator `s ρ sin(ϕ − θ − μ)` rewritten).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Fan<'a> {
+    plane: &'a FanPlane,
+    n: Vector3<f64>,
+    pub(crate) d: f64,
+    s: f64,
+    cmu: f64,
+    smu: f64,
+    sign: f64,
+}
+
+impl<'a> Fan<'a> {
+    pub(crate) fn new(plane: &'a FanPlane) -> Self {
+        let n = *plane.normal();
+        let s = (n.x * n.x + n.y * n.y).sqrt();
+        let f = plane.fan();
+        let sign = if f.y * n.x - f.x * n.y >= 0.0 {
+            1.0
+        } else {
+            -1.0
+        };
+        Self {
+            plane,
+            n,
+            d: plane.offset(),
+            s,
+            cmu: n.x / s,
+            smu: n.y / s,
+            sign,
+        }
+    }
+
+    /// `(cos θ, sin θ)` of the scan angle at which the fan sweeps `p` (in T), or `None`
+    /// where it never does.
+    #[inline]
+    pub(crate) fn sweep(&self, p: &Vector3<f64>) -> Option<(f64, f64)> {
+        let rho = (p.x * p.x + p.y * p.y).sqrt();
+        if !(rho > 0.0) {
+            return None;
+        }
+        let kappa = -(self.n.z * p.z + self.d) / (self.s * rho);
+        if !(kappa.abs() < 1.0) {
+            return None;
+        }
+        let (cphi, sphi) = (p.x / rho, p.y / rho);
+        let ca = cphi * self.cmu + sphi * self.smu;
+        let sa = sphi * self.cmu - cphi * self.smu;
+        let sb = self.sign * (1.0 - kappa * kappa).sqrt();
+        Some((ca * kappa + sa * sb, sa * kappa - ca * sb))
+    }
+
+    /// `wrap(θ_obs − θ̂)` and `∂θ̂/∂p`, or the sensor model's error.
+    #[inline]
+    pub(crate) fn residual(
+        &self,
+        m: usize,
+        seen: &Seen,
+        p: &Vector3<f64>,
+    ) -> Result<(f64, Vector3<f64>), SensorError> {
+        let Some(cs) = self.sweep(p) else {
+            return Err(self.sweep_error(m, p));
+        };
+        Ok((angle_difference(seen.cs, cs), self.gradient(cs, p)))
+    }
+
+    /// The error the sensor model gives for a point [`sweep`](Self::sweep) refused.
+    #[cold]
+    pub(crate) fn sweep_error(&self, m: usize, p: &Vector3<f64>) -> SensorError {
+        self.plane
+            .scan_angle_indexed(m, p)
+            .err()
+            .unwrap_or(SensorError::Unreachable {
+                fan: m,
+                x: p.x,
+                y: p.y,
+                z: p.z,
+                reason: "at the edge of the fan's reach",
+            })
+    }
+
+    /// The normal `Rz(θ) n` from `(cos θ, sin θ)`.
+    #[inline]
+    pub(crate) fn normal_at(&self, (c, s): (f64, f64)) -> Vector3<f64> {
+        Vector3::new(
+            c * self.n.x - s * self.n.y,
+            s * self.n.x + c * self.n.y,
+            self.n.z,
+        )
+    }
+
+    /// `∂θ/∂p` at the scan angle `(cos θ, sin θ)` that sweeps `p`.
+    #[inline]
+    pub(crate) fn gradient(&self, cs: (f64, f64), p: &Vector3<f64>) -> Vector3<f64> {
+        let a = self.normal_at(cs);
+        -a / (a.x * p.y - a.y * p.x)
+    }
+}
+
+/// `wrap(α − β)` in (−π, π] from `(cos, sin)` of both angles: one `atan2`.
+#[inline]
+pub(crate) fn angle_difference((ca, sa): (f64, f64), (cb, sb): (f64, f64)) -> f64 {
+    let d = (sa * cb - ca * sb).atan2(ca * cb + sa * sb);
+    // atan2 returns −π for a negative-zero sine; the convention is (−π, π].
+    if d <= -PI {
+        PI
+    } else {
+        d
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sensors::{FanTransmitter, LighthouseV2, SweepCalibration};
+    use approx::assert_relative_eq;
+
+    #[test]
+    fn angle_difference_is_wrapped() {
+        let cs = |a: f64| (a.cos(), a.sin());
+        for (a, b) in [(0.1, 6.2), (6.2, 0.1), (3.0, -0.1), (1.0, 1.0)] {
+            assert_relative_eq!(
+                angle_difference(cs(a), cs(b)),
+                wrap(a - b),
+                epsilon = 1e-14
+            );
+        }
+        assert_eq!(angle_difference((-1.0, 0.0), (1.0, -0.0)), PI);
+        assert_relative_eq!(wrap(PI), PI);
+        assert_relative_eq!(wrap(-PI), PI);
+        assert_relative_eq!(wrap(TAU - 1e-3), -1e-3, epsilon = 1e-15);
+    }
+
+    #[test]
+    fn cached_fan_matches_the_sensor_model() {
+        let tx = FanTransmitter::typical();
+        let k = FlatKernel::new(tx.fan_planes());
+        for p in [
+            Vector3::new(2.0, -3.0, 0.7),
+            Vector3::new(-5.0, 1.0, -1.3),
+            Vector3::new(0.3, 6.0, 2.0),
+            Vector3::new(-2.0, -2.0, 0.0),
+        ] {
+            for (m, (plane, fan)) in tx.fan_planes().iter().zip(&k.fans).enumerate() {
+                let th = plane.scan_angle(&p).unwrap();
+                let (c, s) = fan.sweep(&p).unwrap();
+                assert_relative_eq!(c, th.cos(), epsilon = 1e-14);
+                assert_relative_eq!(s, th.sin(), epsilon = 1e-14);
+                assert_relative_eq!(
+                    fan.gradient((c, s), &p),
+                    plane.scan_angle_gradient(th, &p),
+                    max_relative = 1e-12
+                );
+                assert_relative_eq!(fan.normal_at((c, s)), plane.normal_at(th), epsilon = 1e-15);
+                // The flat kernel and the model kernel agree.
+                let seen = Seen::new((th + 1e-5).rem_euclid(TAU));
+                let (r1, g1) = k.residual(m, &seen, &p).unwrap();
+                let (r2, g2) = ModelKernel(&tx).residual(m, &seen, &p).unwrap();
+                assert_relative_eq!(r1, r2, epsilon = 1e-13);
+                assert_relative_eq!(g1, g2, max_relative = 1e-10);
+            }
+        }
+        let above = Vector3::new(0.0, 0.0, 1.0);
+        assert!(k.fans[0].sweep(&above).is_none());
+        assert!(matches!(
+            k.fans[0].sweep_error(0, &above),
+            SensorError::Unreachable { fan: 0, .. }
+        ));
+    }
+
+    #[test]
+    fn fitted_plane_is_the_local_plane_of_a_flat_model() {
+        let lh = LighthouseV2::new([
+            SweepCalibration::new(-0.004, 0.002, 0.0, 0.0),
+            SweepCalibration::new(0.005, -0.001, 0.0, 0.0),
+        ])
+        .unwrap();
+        for m in 0..2 {
+            for theta in [0.3, 6.0, 1.0] {
+                let exact = lh.local_plane(m, theta).unwrap().unwrap();
+                let (n, d) = fitted_plane(&lh, m, theta).unwrap();
+                assert!(n.cross(&exact.normal).norm() < 1e-9, "{n} {}", exact.normal);
+                assert!(d.abs() < 1e-9);
+            }
+        }
+    }
+}
