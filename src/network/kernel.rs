@@ -389,10 +389,20 @@ impl<'a> Fan<'a> {
     }
 }
 
-/// `wrap(α − β)` in (−π, π] from `(cos, sin)` of both angles: one `atan2`.
+/// `wrap(α − β)` in (−π, π] from `(cos, sin)` of both angles: one `atan2`, or for a
+/// small difference (`|tan| < 10⁻³`, every residual of a converging fit) its series
+/// `atan x = x − x³/3 + x⁵/5` (the next term is below 10⁻²¹ of `x`: exact to
+/// rounding).
 #[inline]
 pub(crate) fn angle_difference((ca, sa): (f64, f64), (cb, sb): (f64, f64)) -> f64 {
-    let d = (sa * cb - ca * sb).atan2(ca * cb + sa * sb);
+    let s = sa * cb - ca * sb;
+    let c = ca * cb + sa * sb;
+    if c > 0.0 && s.abs() < 1e-3 * c {
+        let x = s / c;
+        let x2 = x * x;
+        return x * (1.0 - x2 * (1.0 / 3.0 - x2 * 0.2));
+    }
+    let d = s.atan2(c);
     // atan2 returns −π for a negative-zero sine; the convention is (−π, π].
     if d <= -PI {
         PI
@@ -410,12 +420,26 @@ mod tests {
     #[test]
     fn angle_difference_is_wrapped() {
         let cs = |a: f64| (a.cos(), a.sin());
-        for (a, b) in [(0.1, 6.2), (6.2, 0.1), (3.0, -0.1), (1.0, 1.0)] {
+        for (a, b) in [
+            (0.1, 6.2),
+            (6.2, 0.1),
+            (3.0, -0.1),
+            (1.0, 1.0),
+            (1.0, 1.0 + 1e-5),
+            (6.28, 6.28 - 9.9e-4),
+            (0.5, 0.5 + 1.01e-3),
+            (2.0, 2.0 - 1e-9),
+        ] {
             assert_relative_eq!(
                 angle_difference(cs(a), cs(b)),
                 wrap(a - b),
                 epsilon = 1e-14
             );
+            // The series branch against atan2 itself, to rounding.
+            let (ca, sa) = cs(a);
+            let (cb, sb) = cs(b);
+            let exact = (sa * cb - ca * sb).atan2(ca * cb + sa * sb);
+            assert_relative_eq!(angle_difference(cs(a), cs(b)), exact, max_relative = 4e-16);
         }
         assert_eq!(angle_difference((-1.0, 0.0), (1.0, -0.0)), PI);
         assert_relative_eq!(wrap(PI), PI);

@@ -755,27 +755,62 @@ impl<K: Kernel> Problem<'_, K> {
         } else {
             0.0
         };
-        // Gram matrix G = AᵀA of the 13 columns [a ⊗ p', a, κ d].
-        let mut g = SMatrix::<f64, 13, 13>::zeros();
+        // Gram matrix G = AᵀA of the 13 columns [a ⊗ p', a, κ d], target by target:
+        // with S = Σ_m a_m a_mᵀ, u = Σ_m κ d_m a_m and e = Σ_m κ² d_m² over its fans,
+        // G_rr += S ⊗ p'p'ᵀ, G_rt += S ⊗ p', G_rw += u ⊗ p', G_tt += S, G_tw += u,
+        // G_ww += e (the upper triangle; fixed-size loops).
+        let mut gu = [[0.0f64; 13]; 13];
         for o in obs {
-            let pp = (o.p - c) / s;
+            let mut sm = [[0.0f64; 3]; 3];
+            let mut u = [0.0f64; 3];
+            let mut e = 0.0;
+            let mut any = false;
             for m in 0..F {
                 if !o.seen[m] {
                     continue;
                 }
                 let Some((an, d)) = o.plane[m] else { continue };
-                let mut row = SVector::<f64, 13>::zeros();
+                any = true;
+                let kd = kappa * d;
                 for r in 0..3 {
-                    for col in 0..3 {
-                        row[3 * r + col] = an[r] * pp[col];
+                    for q in 0..3 {
+                        sm[r][q] += an[r] * an[q];
                     }
-                    row[9 + r] = an[r];
+                    u[r] += kd * an[r];
                 }
-                row[12] = kappa * d;
-                g.syger(1.0, &row, &row, 1.0);
+                e += kd * kd;
             }
+            if !any {
+                continue;
+            }
+            let pv = (o.p - c) / s;
+            let pp = [pv.x, pv.y, pv.z];
+            for r in 0..3 {
+                for q in 0..3 {
+                    let srq = sm[r][q];
+                    for (cc, &pc) in pp.iter().enumerate() {
+                        let row = &mut gu[3 * r + cc];
+                        for (ee, &pe) in pp.iter().enumerate() {
+                            row[3 * q + ee] += srq * pc * pe;
+                        }
+                        row[9 + q] += srq * pc;
+                    }
+                    gu[9 + r][9 + q] += srq;
+                }
+                for (cc, &pc) in pp.iter().enumerate() {
+                    gu[3 * r + cc][12] += u[r] * pc;
+                }
+                gu[9 + r][12] += u[r];
+            }
+            gu[12][12] += e;
         }
-        g.fill_upper_triangle_with_lower_triangle();
+        let g = SMatrix::<f64, 13, 13>::from_fn(|i, j| {
+            if j >= i {
+                gu[i][j]
+            } else {
+                gu[j][i]
+            }
+        });
         let degenerate = |value: f64| {
             ResectionError::DegenerateGeometry {
             quantity: "conditioning of the linear start (relative second-smallest singular value after eliminating t)",
