@@ -306,3 +306,229 @@ proptest! {
         }
     }
 }
+
+// ---------------------------------------------------------------------------------
+// Resection and positioning with Lighthouse v2 stations (issue 10).
+
+mod network {
+    use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+    use rand_distr::{Distribution, Normal};
+    use std::f64::consts::TAU;
+    use wmps::calibration::{resect, Observation, ResectionError, ResectionOptions, Target};
+    use wmps::frames::{Point, Pose, Rotation, H, T};
+    use wmps::positioning::{locate, PositioningOptions, Sighting};
+    use wmps::sensors::{LighthouseV2, SweepCalibration, SweepModel};
+
+    /// A calibrated station, gibbous terms included (its local plane is then only
+    /// approximate: the linear start is refined through the model).
+    fn station() -> LighthouseV2 {
+        LighthouseV2::new([
+            SweepCalibration::new(-0.004, 0.002, 1.1, 0.003),
+            SweepCalibration::new(0.005, -0.001, -0.4, -0.002),
+        ])
+        .unwrap()
+    }
+
+    fn truth(rng: &mut ChaCha8Rng) -> Pose<H, T> {
+        Pose::new(
+            Rotation::from_euler_zyx(
+                rng.random_range(-0.3..0.3),
+                rng.random_range(-0.3..0.3),
+                rng.random_range(0.0..TAU),
+            ),
+            Vector3::new(
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-0.5..0.5),
+            ),
+        )
+    }
+
+    /// `k` targets in the station's field of view: azimuth ±60°, elevation ±35°,
+    /// 1.5–6 m (in T), given in H.
+    fn targets(rng: &mut ChaCha8Rng, pose: &Pose<H, T>, k: usize) -> Vec<Target> {
+        (0..k)
+            .map(|i| {
+                let az = (-60.0 + 120.0 * (i as f64 + rng.random_range(0.0..0.9)) / k as f64)
+                    .to_radians();
+                let el = rng.random_range(-35f64..35.0).to_radians();
+                let rho = rng.random_range(1.5..6.0);
+                let p_t = Vector3::new(az.cos() * el.cos(), az.sin() * el.cos(), el.sin()) * rho;
+                let p_h = pose.rotation.matrix().transpose() * (p_t - pose.translation);
+                Target {
+                    id: format!("L{i:02}"),
+                    position: Point::new(p_h.x, p_h.y, p_h.z),
+                }
+            })
+            .collect()
+    }
+
+    fn observe(
+        lh: &LighthouseV2,
+        pose: &Pose<H, T>,
+        targets: &[Target],
+        noise: Option<&mut ChaCha8Rng>,
+    ) -> Vec<Observation> {
+        let nd = Normal::new(0.0, lh.sigma).unwrap();
+        let mut noise = noise;
+        targets
+            .iter()
+            .enumerate()
+            .map(|(k, tg)| {
+                let p = pose.transform(tg.position.coords());
+                let mut angles = [lh.scan_angle(0, &p).ok(), lh.scan_angle(1, &p).ok()];
+                if let Some(rng) = noise.as_deref_mut() {
+                    for a in angles.iter_mut().flatten() {
+                        *a = (*a + nd.sample(rng)).rem_euclid(TAU);
+                    }
+                }
+                Observation { target: k, angles }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn noise_free_lighthouse_resection_is_exact() {
+        let lh = station();
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        for _ in 0..20 {
+            let pose = truth(&mut rng);
+            let tg = targets(&mut rng, &pose, 10);
+            let obs = observe(&lh, &pose, &tg, None);
+            let rep = resect(&lh, &tg, &obs, &ResectionOptions::default()).unwrap();
+            assert!(rep.is_trusted(), "{}", rep.fit);
+            assert!(rep.pose.rotation.angle_to(&pose.rotation) < 1e-9);
+            assert!((rep.pose.translation - pose.translation).norm() < 1e-9);
+            // The same through `&dyn SweepModel`.
+            let dynamic: &dyn SweepModel = &lh;
+            let again = resect(dynamic, &tg, &obs, &ResectionOptions::default()).unwrap();
+            assert_eq!(again.pose, rep.pose);
+        }
+    }
+
+    /// Seeded: 200 noisy resections of a calibrated station (gibbous terms included).
+    /// The spread of the pose error matches the reported covariance: mean NEES (6 dof)
+    /// within 4σ of 6 (σ = √(12/200) ≈ 0.24); the model test fails at most 3 times
+    /// (α = 0.1 %, 0.2 expected).
+    #[test]
+    fn lighthouse_resection_spread_matches_its_covariance() {
+        let lh = station();
+        let mut rng = ChaCha8Rng::seed_from_u64(2024);
+        let opts = ResectionOptions {
+            scan_angle_sigma: lh.sigma,
+            ..ResectionOptions::default()
+        };
+        let n = 200;
+        let (mut nees, mut failed) = (0.0, 0);
+        for _ in 0..n {
+            let pose = truth(&mut rng);
+            let tg = targets(&mut rng, &pose, 10);
+            let obs = observe(&lh, &pose, &tg, Some(&mut rng));
+            let rep = resect(&lh, &tg, &obs, &opts).unwrap();
+            failed += usize::from(!rep.fit.passed);
+            let d = pose.rotation.local(&rep.pose.rotation);
+            let e = rep.pose.translation - pose.translation;
+            let x = Vector6::new(d.x, d.y, d.z, e.x, e.y, e.z);
+            let ci: Matrix6<f64> = rep.covariance.try_inverse().unwrap();
+            nees += x.dot(&(ci * x));
+        }
+        let mean = nees / n as f64;
+        eprintln!("Lighthouse resection: mean NEES {mean:.3} (6 expected), {failed} of {n} model tests failed");
+        assert!(
+            (mean - 6.0).abs() < 4.0 * (12.0 / n as f64).sqrt(),
+            "mean NEES {mean}"
+        );
+        assert!(failed <= 3, "{failed} model tests failed");
+    }
+
+    /// A target outside the field of view at the solved pose: the error names the
+    /// target and the sweep (from 1).
+    #[test]
+    fn a_target_behind_the_station_is_named() {
+        let lh = station();
+        let mut rng = ChaCha8Rng::seed_from_u64(8);
+        let pose = truth(&mut rng);
+        let mut tg = targets(&mut rng, &pose, 10);
+        let mut obs = observe(&lh, &pose, &tg, None);
+        let p_t = Vector3::new(-3.0, 0.5, 0.2);
+        let p_h = pose.rotation.matrix().transpose() * (p_t - pose.translation);
+        tg.push(Target {
+            id: "BEHIND".into(),
+            position: Point::new(p_h.x, p_h.y, p_h.z),
+        });
+        obs.push(Observation {
+            target: 10,
+            angles: [Some(3.0), None],
+        });
+        let e = resect(&lh, &tg, &obs, &ResectionOptions::default()).unwrap_err();
+        assert!(matches!(e, ResectionError::Unreachable { .. }), "{e}");
+        let msg = e.to_string();
+        assert!(
+            msg.contains("target BEHIND") && msg.contains("sweep 1"),
+            "{msg}"
+        );
+    }
+
+    /// Four stations facing a 6 m × 6 m area (poses from resection covariances left
+    /// out: exact), 200 receivers: mean NEES (3 dof) within 4σ of 3.
+    #[test]
+    fn lighthouse_positioning_spread_matches_its_covariance() {
+        let lh = station();
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let nd = Normal::new(0.0, lh.sigma).unwrap();
+        // Stations at the corners, 2.5 m up, facing the centre (3, 3, 0.5), tilted down.
+        let centre = Vector3::new(3.0, 3.0, 0.5);
+        let poses: Vec<Pose<H, T>> = [(0.0, 0.0), (6.0, 0.0), (6.0, 6.0), (0.0, 6.0)]
+            .iter()
+            .map(|&(x, y)| {
+                let c = Vector3::new(x, y, 2.5);
+                let d: Vector3<f64> = centre - c;
+                let yaw = d.y.atan2(d.x);
+                let pitch = -(d.z.atan2((d.x * d.x + d.y * d.y).sqrt()));
+                // R_TH: the station's x axis along d.
+                let r_ht: Rotation<H, T> = Rotation::from_euler_zyx(0.0, pitch, yaw).inverse();
+                Pose::new(r_ht, -(r_ht.matrix() * c))
+            })
+            .collect();
+        let n = 200;
+        let mut nees = 0.0;
+        for _ in 0..n {
+            let receiver = Vector3::new(
+                rng.random_range(1.5..4.5),
+                rng.random_range(1.5..4.5),
+                rng.random_range(0.0..1.2),
+            );
+            let sightings: Vec<Sighting> = poses
+                .iter()
+                .map(|pose| {
+                    let p_t = pose.transform(&receiver);
+                    let angles = [0, 1].map(|m| {
+                        lh.scan_angle(m, &p_t)
+                            .ok()
+                            .map(|a| (a + nd.sample(&mut rng)).rem_euclid(TAU))
+                    });
+                    assert!(angles.iter().all(Option::is_some), "in view");
+                    Sighting {
+                        transmitter: &lh,
+                        pose: *pose,
+                        angles,
+                        pose_covariance: None,
+                    }
+                })
+                .collect();
+            let rep = locate(&sightings, &PositioningOptions::default()).unwrap();
+            assert!(rep.termination.converged());
+            let e = rep.position.coords() - receiver;
+            let ci: Matrix3<f64> = rep.covariance.try_inverse().unwrap();
+            nees += e.dot(&(ci * e));
+        }
+        let mean = nees / n as f64;
+        eprintln!("Lighthouse positioning: mean NEES {mean:.3} (3 expected)");
+        assert!(
+            (mean - 3.0).abs() < 4.0 * (6.0 / n as f64).sqrt(),
+            "mean NEES {mean}"
+        );
+    }
+}

@@ -412,3 +412,58 @@ fn pose_uncertainty_enters_the_covariance_consistently() {
         "scan-only NEES {nees_scan:.3} should be far above 3"
     );
 }
+
+/// Seeded: a receiver positioned from four three-fan transmitters (angles as
+/// `[Option<f64>; 3]`), 200 trials: mean NEES (3 dof) within 4σ of 3, and all twelve
+/// angles used.
+#[test]
+fn three_fan_transmitters_position_within_their_covariance() {
+    use wmps::sensors::{FanPlane, MultiFanTransmitter, SweepModel};
+    let deg = PI / 180.0;
+    let tx = MultiFanTransmitter::new(vec![
+        FanPlane::typical(0.0, 30.0 * deg, 0.003).unwrap(),
+        FanPlane::typical(120.0 * deg, -30.0 * deg, -0.002).unwrap(),
+        FanPlane::typical(240.0 * deg, 20.0 * deg, 0.001).unwrap(),
+    ])
+    .unwrap();
+    let (_, poses, _) = case(21);
+    let mut rng = ChaCha8Rng::seed_from_u64(22);
+    let nd = Normal::new(0.0, tx.sigma).unwrap();
+    let n = 200;
+    let mut nees = 0.0;
+    for _ in 0..n {
+        let p = Vector3::new(
+            rng.random_range(2.0..7.0),
+            rng.random_range(2.0..7.0),
+            rng.random_range(-0.5..1.0),
+        );
+        let s: Vec<Sighting<'_, [Option<f64>; 3]>> = poses
+            .iter()
+            .map(|pose| {
+                let p_t = pose.transform(&p);
+                Sighting {
+                    transmitter: &tx,
+                    pose: *pose,
+                    angles: [0, 1, 2].map(|m| {
+                        SweepModel::scan_angle(&tx, m, &p_t)
+                            .ok()
+                            .map(|a| (a + nd.sample(&mut rng)).rem_euclid(TAU))
+                    }),
+                    pose_covariance: None,
+                }
+            })
+            .collect();
+        let used: usize = s.iter().map(|x| x.angles.iter().flatten().count()).sum();
+        let rep = locate(&s, &PositioningOptions::default()).unwrap();
+        assert_eq!(rep.residuals.len(), used);
+        assert!(rep.residuals.iter().any(|r| r.fan == 2));
+        let e = rep.position.coords() - p;
+        nees += e.dot(&(rep.covariance.try_inverse().unwrap() * e));
+    }
+    let mean = nees / n as f64;
+    eprintln!("three fans, positioning: mean NEES {mean:.3} (3 expected)");
+    assert!(
+        (mean - 3.0).abs() < 4.0 * (6.0 / n as f64).sqrt(),
+        "mean NEES {mean}"
+    );
+}

@@ -10,9 +10,7 @@ use wmps::calibration::resection::{ObservationResidual, MIN_TARGETS};
 use wmps::calibration::{resect, Observation, ResectionError, ResectionOptions, Target};
 use wmps::frames::{Point, Pose, Rotation, H, T};
 use wmps::quality::TestOptions;
-use wmps::sensors::{
-    FanPlane, FanTransmitter, RotaryLaserTransmitter, SensorError, ARCSEC,
-};
+use wmps::sensors::{FanPlane, FanTransmitter, RotaryLaserTransmitter, SensorError, ARCSEC};
 use wmps::sim::RigConfig;
 use wmps::Termination;
 
@@ -1219,4 +1217,153 @@ fn normal_conditioning_distribution() {
             eprintln!("{case}: ok {} min {:.2e} median {:.2e}, passing {n_pass}: mean χ² {:.2}, worst {worst_chi2:.1}; {errs:?}", v.len(), v[0], v[v.len() / 2], sum_chi2 / n_pass as f64);
         }
     }
+}
+
+/// The three-fan head of the examples: ζ = 0°, 120°, 240°, τ = +30°, −30°, +20°.
+fn three_fans() -> wmps::sensors::MultiFanTransmitter {
+    let deg = PI / 180.0;
+    wmps::sensors::MultiFanTransmitter::new(vec![
+        FanPlane::typical(0.0, 30.0 * deg, 0.003).unwrap(),
+        FanPlane::typical(120.0 * deg, -30.0 * deg, -0.002).unwrap(),
+        FanPlane::typical(240.0 * deg, 20.0 * deg, 0.001).unwrap(),
+    ])
+    .unwrap()
+}
+
+fn observe_three(
+    tx: &wmps::sensors::MultiFanTransmitter,
+    pose: &Pose<H, T>,
+    targets: &[Target],
+    mut noise: Option<&mut ChaCha8Rng>,
+) -> Vec<wmps::network::MultiFanObservation> {
+    use wmps::sensors::SweepModel;
+    let nd = Normal::new(0.0, SIGMA_THETA).unwrap();
+    targets
+        .iter()
+        .enumerate()
+        .map(|(k, tg)| {
+            let p = pose.transform(tg.position.coords());
+            let angles = (0..3)
+                .map(|m| {
+                    let a = SweepModel::scan_angle(tx, m, &p).ok()?;
+                    Some(match noise.as_deref_mut() {
+                        Some(rng) => (a + nd.sample(rng)).rem_euclid(TAU),
+                        None => a,
+                    })
+                })
+                .collect();
+            wmps::network::MultiFanObservation { target: k, angles }
+        })
+        .collect()
+}
+
+#[test]
+fn three_fan_transmitter_is_resected_exactly_without_noise() {
+    let tx = three_fans();
+    let mut rng = ChaCha8Rng::seed_from_u64(31);
+    for _ in 0..20 {
+        let truth = Pose::new(
+            Rotation::from_euler_zyx(
+                rng.random_range(-0.05..0.05),
+                rng.random_range(-0.05..0.05),
+                rng.random_range(0.0..TAU),
+            ),
+            Vector3::new(
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+                0.1,
+            ),
+        );
+        let targets = random_targets(&mut rng, &truth, 8);
+        let obs = observe_three(&tx, &truth, &targets, None);
+        let rep = resect(&tx, &targets, &obs, &ResectionOptions::default()).unwrap();
+        assert!(rep.is_trusted(), "{}", rep.fit);
+        assert!(rep.pose.rotation.angle_to(&truth.rotation) < 1e-9);
+        assert!((rep.pose.translation - truth.translation).norm() < 1e-9);
+        let angles: usize = obs.iter().map(|o| o.angles.iter().flatten().count()).sum();
+        assert_eq!(rep.fit.redundancy, angles - 6);
+        assert!(rep.residuals.iter().any(|r| r.fan == 2));
+    }
+}
+
+/// Seeded: 200 noisy resections of the three-fan head with target noise: mean NEES
+/// (6 dof) within 4σ of 6; model test failures at most 3 (α = 0.1 %); and a 12σ error
+/// in a third-fan angle is named (target and fan 3) and removed.
+#[test]
+fn three_fan_resection_spread_and_snooping() {
+    let tx = three_fans();
+    let mut rng = ChaCha8Rng::seed_from_u64(32);
+    let opts = ResectionOptions {
+        target_sigma: 25e-6,
+        ..ResectionOptions::default()
+    };
+    let n = 200;
+    let (mut nees, mut failed, mut named) = (0.0, 0, 0);
+    for i in 0..n {
+        let truth = Pose::new(
+            Rotation::from_euler_zyx(0.02, -0.01, rng.random_range(0.0..TAU)),
+            Vector3::new(0.3, -0.2, 0.05),
+        );
+        let mut targets = random_targets(&mut rng, &truth, 10);
+        let mut obs = observe_three(&tx, &truth, &targets, Some(&mut rng));
+        // The targets as measured: 25 µm per coordinate.
+        let nt = Normal::new(0.0, opts.target_sigma).unwrap();
+        for t in targets.iter_mut() {
+            let p = t.position.coords()
+                + Vector3::new(
+                    nt.sample(&mut rng),
+                    nt.sample(&mut rng),
+                    nt.sample(&mut rng),
+                );
+            t.position = Point::from_nalgebra(p);
+        }
+        let rep = resect(&tx, &targets, &obs, &opts).unwrap();
+        failed += usize::from(!rep.fit.passed);
+        let d = truth.rotation.local(&rep.pose.rotation);
+        let e = rep.pose.translation - truth.translation;
+        let x = Vector6::new(d.x, d.y, d.z, e.x, e.y, e.z);
+        nees += x.dot(&(rep.covariance.try_inverse().unwrap() * x));
+        if i % 10 == 0 {
+            let k = i % 7;
+            if let Some(a) = obs[k].angles[2].as_mut() {
+                *a = (*a + 12.0 * SIGMA_THETA).rem_euclid(TAU);
+                let rep = resect(&tx, &targets, &obs, &opts).unwrap();
+                let g = &rep.gross_errors[0];
+                assert!(g.removed && g.target == k && g.fan == Some(2), "{g}");
+                assert!(g.to_string().contains("fan 3"), "{g}");
+                assert!(rep.fit.passed);
+                named += 1;
+            }
+        }
+    }
+    let mean = nees / n as f64;
+    eprintln!("three fans: mean NEES {mean:.3} (6 expected), {failed} of {n} model tests failed, {named} gross errors named");
+    assert!(
+        (mean - 6.0).abs() < 4.0 * (12.0 / n as f64).sqrt(),
+        "mean NEES {mean}"
+    );
+    assert!(failed <= 3);
+    assert!(named >= 15);
+}
+
+#[test]
+fn too_many_fans_and_a_missing_fan_are_errors() {
+    let deg = PI / 180.0;
+    let fans: Vec<FanPlane> = (0..5)
+        .map(|i| FanPlane::typical(i as f64 * 72.0 * deg, 25.0 * deg, 0.0).unwrap())
+        .collect();
+    let five = wmps::sensors::MultiFanTransmitter::new(fans).unwrap();
+    let (_, targets, obs, _) = clean_case(3, 8);
+    assert_eq!(
+        resect(&five, &targets, &obs, &ResectionOptions::default()).unwrap_err(),
+        ResectionError::TooManyFans { count: 5, max: 4 }
+    );
+    let tx = three_fans();
+    let mut o = observe_three(&tx, &Pose::identity(), &targets, None);
+    o[0].angles.push(Some(1.0));
+    let e = resect(&tx, &targets, &o, &ResectionOptions::default()).unwrap_err();
+    assert_eq!(
+        e,
+        ResectionError::Sensor(SensorError::NoSuchFan { fan: 3, count: 3 })
+    );
 }

@@ -271,10 +271,7 @@ pub(crate) fn fitted_plane<M: SweepModel + ?Sized>(
     }
     let pts = &pts[..n];
     let c = pts.iter().sum::<Vector3<f64>>() / n as f64;
-    let scatter: Matrix3<f64> = pts
-        .iter()
-        .map(|p| (p - c) * (p - c).transpose())
-        .sum();
+    let scatter: Matrix3<f64> = pts.iter().map(|p| (p - c) * (p - c).transpose()).sum();
     let eig = scatter.symmetric_eigen();
     let k = eig.eigenvalues.imin();
     let normal: Vector3<f64> = eig.eigenvectors.column(k).into_owned();
@@ -430,11 +427,7 @@ mod tests {
             (0.5, 0.5 + 1.01e-3),
             (2.0, 2.0 - 1e-9),
         ] {
-            assert_relative_eq!(
-                angle_difference(cs(a), cs(b)),
-                wrap(a - b),
-                epsilon = 1e-14
-            );
+            assert_relative_eq!(angle_difference(cs(a), cs(b)), wrap(a - b), epsilon = 1e-14);
             // The series branch against atan2 itself, to rounding.
             let (ca, sa) = cs(a);
             let (cb, sb) = cs(b);

@@ -804,13 +804,7 @@ impl<K: Kernel> Problem<'_, K> {
             }
             gu[12][12] += e;
         }
-        let g = SMatrix::<f64, 13, 13>::from_fn(|i, j| {
-            if j >= i {
-                gu[i][j]
-            } else {
-                gu[j][i]
-            }
-        });
+        let g = SMatrix::<f64, 13, 13>::from_fn(|i, j| if j >= i { gu[i][j] } else { gu[j][i] });
         let degenerate = |value: f64| {
             ResectionError::DegenerateGeometry {
             quantity: "conditioning of the linear start (relative second-smallest singular value after eliminating t)",
@@ -1185,7 +1179,13 @@ pub fn resect<M: SweepModel + ?Sized, O: FanAngles>(
             let kernel = FlatKernel::new(fans);
             resect_with(&kernel, nf, targets, observations, options)
         }
-        _ => resect_with(&ModelKernel(transmitter), nf, targets, observations, options),
+        _ => resect_with(
+            &ModelKernel(transmitter),
+            nf,
+            targets,
+            observations,
+            options,
+        ),
     }
 }
 
