@@ -3,8 +3,8 @@
 
 use super::CompensationError;
 use crate::frames::{skew, Point, Rotation, H, I, T};
-use crate::sensors::{Inclinometer, TiltReading, TiltSensor};
-use nalgebra::{Matrix3, SymmetricEigen, Vector3};
+use crate::sensors::{Inclinometer, SensorError, SensorReading, TiltReading, TiltSensorModel};
+use nalgebra::{DMatrix, Matrix3, SymmetricEigen, Vector3};
 use serde::{Deserialize, Serialize};
 
 /// How the rotation about the vertical — which no tilt sensor sees — is fixed in the
@@ -53,33 +53,50 @@ pub enum HeadingStatus {
 }
 
 /// The state at network calibration: the transmitter's orientation (from resection)
-/// and the inclinometer reading taken then (paper section 4, `(C_T)_old`,
-/// `α_old, β_old`).
+/// and the tilt-sensor reading taken then (paper section 4, `(C_T)_old`,
+/// `α_old, β_old` for the inclinometer, the default reading type `R`).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ReferenceState {
+pub struct ReferenceState<R = TiltReading> {
     /// `R_HT,old`: `v_T = R_HT,old · v_H`.
     pub rotation: Rotation<H, T>,
-    /// `(α, β)_old`, radians.
-    pub reading: TiltReading,
+    /// The reading then: `(α, β)_old` in radians for the inclinometer.
+    pub reading: R,
     /// `t_HT,old` (metres), needed only for the position correction about a pivot.
     pub translation: Option<Vector3<f64>>,
 }
 
-/// Settings of a [`Compensator`]. The defaults: the paper's gauge, no position
-/// correction, the MODEL.md inclinometer (±10°, σ = 2″).
+/// Settings of a [`Compensator`] over the tilt sensor `S`. The defaults: the paper's
+/// gauge, no position correction, the sensor's default (for the MODEL.md inclinometer
+/// ±10°, σ = 2″).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct CompensatorOptions {
+pub struct CompensatorOptions<S = Inclinometer> {
     /// The heading gauge. Default [`HeadingGauge::SameHeading`] (eq. 15).
     pub gauge: HeadingGauge,
     /// The point of H the stand tilts about (the levelling base below the spin axis).
     /// `None` (the default): position correction off, the translation is not
     /// compensated. Needs [`ReferenceState::translation`].
     pub pivot: Option<Point<H>>,
-    /// The inclinometer: its range refuses readings, its σ enters the uncertainty.
-    pub inclinometer: Inclinometer,
-    /// 1σ of each axis of the reference reading, radians. `None` (the default): the
-    /// inclinometer's σ, as for a single reading; use σ/√n for an average of n.
+    /// The tilt sensor: its checks ([`TiltSensorModel::validate`]) refuse readings,
+    /// its attitude family gives eq. 14–15, its noise enters the uncertainty and the
+    /// thresholds.
+    pub sensor: S,
+    /// 1σ of each component of the reference reading, in the reading's unit (radians
+    /// for the inclinometer, g for the accelerometer). `None` (the default): the
+    /// sensor's own noise, as for a single reading; use σ/√n for an average of n.
     pub reference_sigma: Option<f64>,
+}
+
+impl<S> CompensatorOptions<S> {
+    /// The default settings (the paper's gauge, no position correction, the sensor's
+    /// own noise for the reference reading) with this sensor.
+    pub fn with_sensor(sensor: S) -> Self {
+        Self {
+            gauge: HeadingGauge::default(),
+            pivot: None,
+            sensor,
+            reference_sigma: None,
+        }
+    }
 }
 
 /// One compensated orientation.
@@ -101,7 +118,8 @@ pub struct Compensation {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TiltUncertainty {
     /// From the noise of the new and the reference readings:
-    /// `Σ = R_TIᵀ (J_new Σ_αβ J_newᵀ + J_old Σ_ref J_oldᵀ) R_TI`.
+    /// `Σ = R_TIᵀ (J_new Σ_r J_newᵀ + J_old Σ_ref J_oldᵀ) R_TI` (the sensor's
+    /// [`up_vector`](TiltSensorModel::up_vector) covariances).
     pub from_readings: f64,
     /// From the covariance `Σ_R` of `R_TI` (its left perturbation δ, in I), when known:
     /// `u_T,new = R_TIᵀ ΔR_I R_TI u_T,old` moves by `R_TIᵀ G δ`,
@@ -111,19 +129,21 @@ pub struct TiltUncertainty {
     pub total: f64,
 }
 
-/// Online compensation of a transmitter's orientation from its inclinometer (paper
-/// section 4, eq. 14–15; MODEL.md, "Compensation").
+/// Online compensation of a transmitter's orientation from its tilt sensor `S` (paper
+/// section 4, eq. 14–15; MODEL.md, "Compensation"), the inclinometer by default; any
+/// [`TiltSensorModel`] plugs in (monomorphised).
 ///
-/// Given the calibrated `R_TI` and the reference state `(R_HT,old, (α, β)_old)`, each new
-/// reading `(α, β)_new` gives
+/// Given the calibrated `R_TI` and the reference state `(R_HT,old, r_old)`, each new
+/// reading `r_new` gives, with the sensor's attitude family `R_HI(ψ)`
+/// ([`TiltSensorModel::attitude`]; eq. 2–3 for the inclinometer),
 ///
 /// ```text
 /// R_HT,new = R_TIᵀ · ΔR_I · R_TI · R_HT,old                              (eq. 15)
-/// ΔR_I     = R_HI,new(ψ) · R_HI,old(ψ)ᵀ = Ry(γ_new)Rx(θ_new) · (Ry(γ_old)Rx(θ_old))ᵀ
+/// ΔR_I     = R_HI,new(ψ) · R_HI,old(ψ)ᵀ   (inclinometer: Ry(γ_new)Rx(θ_new) · (Ry(γ_old)Rx(θ_old))ᵀ)
 /// ```
 ///
 /// (eq. 14: `R_HI = R_TI · R_HT` before and after, with H fixed). ψ cancels. What the
-/// inclinometer fixes exactly is the tilt, `u_T,new = R_HT,new e_z = R_TIᵀ u_I,new`; the
+/// sensor fixes exactly is the tilt, `u_T,new = R_HT,new e_z = R_TIᵀ u_I,new`; the
 /// heading is a gauge ([`HeadingGauge`]) and the result says so
 /// ([`HeadingStatus::NotObserved`]).
 ///
@@ -158,11 +178,11 @@ pub struct TiltUncertainty {
 /// # Ok::<(), Box<dyn std::error::Error>>(())
 /// ```
 #[derive(Debug, Clone, PartialEq)]
-pub struct Compensator {
+pub struct Compensator<S: TiltSensorModel = Inclinometer> {
     r_ti: Rotation<T, I>,
     covariance: Option<Matrix3<f64>>,
-    reference: ReferenceState,
-    options: CompensatorOptions,
+    reference: ReferenceState<S::Reading>,
+    options: CompensatorOptions<S>,
     // Precomputed: R_TIᵀ; K = R_HI,old(0)ᵀ R_TI R_HT,old (same-heading gauge);
     // W = R_TI R_HT,old; u_I,old and R_TIᵀ u_I,old (no-twist gauge); t_old + R_old c.
     r_it: Matrix3<f64>,
@@ -171,46 +191,10 @@ pub struct Compensator {
     u_old: Vector3<f64>,
     u_old_t: Vector3<f64>,
     pivot: Option<(Vector3<f64>, Vector3<f64>)>,
-}
-
-/// Whether a reading is usable (finite, within ±`range`, `sin²α + sin²β < 1`), without
-/// trigonometry when the range is below 45° (then the last condition always holds).
-#[inline]
-pub(crate) fn usable(r: &TiltReading, range: f64) -> bool {
-    if !(r.alpha.abs() <= range && r.beta.abs() <= range) {
-        return false; // also catches NaN
-    }
-    range < std::f64::consts::FRAC_PI_4 || r.alpha.sin().powi(2) + r.beta.sin().powi(2) < 1.0
-}
-
-/// The reading's up vector and eq. 2–3 attitude `Ry(γ)Rx(θ)` without allocation; `None`
-/// when the reading is unusable (the caller then asks the sensor for the reason).
-#[inline]
-pub(crate) fn up_and_attitude(
-    r: &TiltReading,
-    range: f64,
-    need_attitude: bool,
-) -> Option<(Vector3<f64>, Matrix3<f64>)> {
-    if !(r.alpha.abs() <= range && r.beta.abs() <= range) {
-        return None; // also catches NaN
-    }
-    let sa = r.alpha.sin();
-    let (sb, cb) = r.beta.sin_cos();
-    let z2 = 1.0 - sa * sa - sb * sb;
-    if z2.is_nan() || z2 <= 0.0 {
-        return None;
-    }
-    let uz = z2.sqrt();
-    let u = Vector3::new(sa, sb, uz);
-    if !need_attitude {
-        return Some((u, Matrix3::zeros()));
-    }
-    // R_HI(0) = Ry(γ) Rx(θ), θ = −β, sin γ = sin α / cos β (MODEL.md).
-    let sg = (sa / cb).clamp(-1.0, 1.0);
-    let cg = (1.0 - sg * sg).sqrt();
-    let (st, ct) = (-sb, cb);
-    let a = Matrix3::new(cg, sg * st, sg * ct, 0.0, ct, -st, -sg, cg * st, cg * ct);
-    Some((u, a))
+    // The covariances (in I) of a reading's up vector at the reference and of the
+    // reference reading's up vector.
+    up_cov: Matrix3<f64>,
+    ref_cov: Matrix3<f64>,
 }
 
 fn check_covariance(c: &Matrix3<f64>) -> Result<(), CompensationError> {
@@ -232,40 +216,102 @@ fn check_covariance(c: &Matrix3<f64>) -> Result<(), CompensationError> {
 }
 
 impl Compensator {
-    /// A compensator from the calibration `R_TI` (with the covariance of its left
-    /// perturbation, rad² in I, if known) and the reference state.
+    /// A compensator with the inclinometer of `options` (the default sensor) from the
+    /// calibration `R_TI` (with the covariance of its left perturbation, rad² in I, if
+    /// known) and the reference state. For another sensor:
+    /// [`with_sensor`](Compensator::with_sensor).
     ///
     /// # Errors
-    /// An invalid reference reading (non-finite, outside the inclinometer's range); a
-    /// covariance that is not finite, symmetric and positive semi-definite; a
-    /// non-finite reference translation or pivot; a pivot without a reference
-    /// translation; an invalid inclinometer or reference σ.
+    /// As [`with_sensor`](Compensator::with_sensor); an inclinometer σ that is not
+    /// non-negative and finite.
     pub fn new(
         r_ti: Rotation<T, I>,
         covariance: Option<Matrix3<f64>>,
         reference: ReferenceState,
         options: CompensatorOptions,
     ) -> Result<Self, CompensationError> {
-        let inc = options.inclinometer;
+        let inc = options.sensor;
         if !(inc.sigma >= 0.0 && inc.sigma.is_finite()) {
             return Err(CompensationError::Setting {
                 item: "inclinometer sigma",
                 reason: format!("{} is not a non-negative finite angle", inc.sigma),
             });
         }
+        Self::with_sensor(r_ti, covariance, reference, options)
+    }
+}
+
+/// The covariance of the up vector at `reading` and of the reference reading's up
+/// vector: the sensor's, or from `reference_sigma` per component.
+fn reference_up_covariance<S: TiltSensorModel>(
+    sensor: &S,
+    reading: &S::Reading,
+    reference_sigma: Option<f64>,
+) -> Result<Matrix3<f64>, SensorError> {
+    match reference_sigma {
+        None => Ok(sensor.up_vector(reading)?.covariance),
+        Some(s) => {
+            let j = sensor.up_jacobian(reading)?;
+            let n = j.ncols();
+            let c = &j * DMatrix::<f64>::identity(n, n) * (s * s) * j.transpose();
+            Ok(Matrix3::from_fn(|i, k| c[(i, k)]))
+        }
+    }
+}
+
+impl<S: TiltSensorModel> Compensator<S> {
+    /// A compensator over the tilt sensor `options.sensor` from the calibration `R_TI`
+    /// (with the covariance of its left perturbation, rad² in I, if known) and the
+    /// reference state.
+    ///
+    /// # Errors
+    /// An invalid reference reading (the sensor's [`TiltSensorModel::validate`]); a
+    /// covariance that is not finite, symmetric and positive semi-definite; a
+    /// non-finite reference translation or pivot; a pivot without a reference
+    /// translation; a reference σ that is not non-negative and finite; a sensor whose
+    /// up-vector covariance is not finite.
+    pub fn with_sensor(
+        r_ti: Rotation<T, I>,
+        covariance: Option<Matrix3<f64>>,
+        reference: ReferenceState<S::Reading>,
+        options: CompensatorOptions<S>,
+    ) -> Result<Self, CompensationError> {
         if let Some(s) = options.reference_sigma {
             if !(s >= 0.0 && s.is_finite()) {
                 return Err(CompensationError::Setting {
                     item: "reference sigma",
-                    reason: format!("{s} is not a non-negative finite angle"),
+                    reason: format!("{s} is not non-negative and finite"),
                 });
             }
         }
-        inc.validate(&reference.reading)
-            .map_err(|source| CompensationError::Reading {
-                item: "reference reading",
-                source,
-            })?;
+        let sensor = &options.sensor;
+        let reading_err = |source| CompensationError::Reading {
+            item: "reference reading",
+            source,
+        };
+        sensor.validate(&reference.reading).map_err(reading_err)?;
+        if S::Reading::AXES.len() > crate::sensors::MAX_READING_AXES {
+            return Err(CompensationError::Setting {
+                item: "tilt sensor",
+                reason: format!(
+                    "its reading has {} components, at most {} are supported",
+                    S::Reading::AXES.len(),
+                    crate::sensors::MAX_READING_AXES
+                ),
+            });
+        }
+        let up_cov = sensor
+            .up_vector(&reference.reading)
+            .map_err(reading_err)?
+            .covariance;
+        let ref_cov = reference_up_covariance(sensor, &reference.reading, options.reference_sigma)
+            .map_err(reading_err)?;
+        if up_cov.iter().chain(ref_cov.iter()).any(|x| !x.is_finite()) {
+            return Err(CompensationError::Setting {
+                item: "tilt sensor",
+                reason: "the covariance of its up vector is not finite".into(),
+            });
+        }
         if let Some(c) = &covariance {
             check_covariance(c)?;
         }
@@ -297,12 +343,12 @@ impl Compensator {
                 Some((t + reference.rotation.matrix() * c, c))
             }
         };
-        let (u_old, a_old) =
-            up_and_attitude(&reference.reading, inc.range, true).ok_or_else(|| {
-                CompensationError::Setting {
-                    item: "reference reading",
-                    reason: "unusable".into(),
-                }
+        let (u_old, a_old) = options
+            .sensor
+            .up_and_attitude(&reference.reading)
+            .ok_or_else(|| CompensationError::Setting {
+                item: "reference reading",
+                reason: "the sensor gives no attitude for it".into(),
             })?;
         let w = r_ti.matrix() * reference.rotation.matrix();
         Ok(Self {
@@ -316,6 +362,8 @@ impl Compensator {
             u_old,
             u_old_t: r_ti.matrix().transpose() * u_old,
             pivot,
+            up_cov,
+            ref_cov,
         })
     }
 
@@ -328,12 +376,27 @@ impl Compensator {
         self.covariance.as_ref()
     }
     /// The reference state.
-    pub fn reference(&self) -> &ReferenceState {
+    pub fn reference(&self) -> &ReferenceState<S::Reading> {
         &self.reference
     }
     /// The settings.
-    pub fn options(&self) -> &CompensatorOptions {
+    pub fn options(&self) -> &CompensatorOptions<S> {
         &self.options
+    }
+    /// The tilt sensor.
+    pub fn sensor(&self) -> &S {
+        &self.options.sensor
+    }
+    /// The covariance (rad², in I) of the up vector of one reading at the reference
+    /// attitude, `J Σ_r Jᵀ` ([`TiltSensorModel::up_vector`]).
+    pub fn reading_up_covariance(&self) -> &Matrix3<f64> {
+        &self.up_cov
+    }
+    /// The covariance (rad², in I) of the reference reading's up vector: as
+    /// [`reading_up_covariance`](Self::reading_up_covariance), or from
+    /// [`CompensatorOptions::reference_sigma`] per component.
+    pub fn reference_up_covariance(&self) -> &Matrix3<f64> {
+        &self.ref_cov
     }
     /// `u_I,old`, the up vector of the reference reading.
     pub fn reference_up(&self) -> &Vector3<f64> {
@@ -352,15 +415,16 @@ impl Compensator {
     /// the translation when the position correction is on.
     ///
     /// # Errors
-    /// A reading that is non-finite, outside the inclinometer's range or impossible.
-    pub fn compensate(&self, reading: &TiltReading) -> Result<Compensation, CompensationError> {
+    /// A reading the sensor refuses (for the inclinometer: non-finite, outside its
+    /// range or impossible).
+    pub fn compensate(&self, reading: &S::Reading) -> Result<Compensation, CompensationError> {
         match self.compensate_fast(reading) {
             Some(c) => Ok(c),
             None => Err(CompensationError::Reading {
                 item: "reading",
-                source: self.options.inclinometer.validate(reading).err().unwrap_or(
-                    crate::sensors::SensorError::NonFinite {
-                        item: "inclinometer reading".into(),
+                source: self.options.sensor.validate(reading).err().unwrap_or(
+                    SensorError::BadAttitude {
+                        reason: format!("the {} gives no attitude for it", S::Reading::SENSOR),
                     },
                 ),
             }),
@@ -370,9 +434,13 @@ impl Compensator {
     /// The allocation-free core of [`compensate`](Self::compensate): `None` for an
     /// unusable reading.
     #[inline]
-    pub(crate) fn compensate_fast(&self, reading: &TiltReading) -> Option<Compensation> {
+    pub(crate) fn compensate_fast(&self, reading: &S::Reading) -> Option<Compensation> {
         let same = self.options.gauge == HeadingGauge::SameHeading;
-        let (u, a) = up_and_attitude(reading, self.options.inclinometer.range, same)?;
+        let (u, a) = if same {
+            self.options.sensor.up_and_attitude(reading)?
+        } else {
+            (self.options.sensor.up_direction(reading)?, Matrix3::zeros())
+        };
         let v = self.u_old.cross(&u);
         let c = self.u_old.dot(&u);
         let m = if same {
@@ -406,16 +474,16 @@ impl Compensator {
 
     /// The tilt change (rad) between the reference reading and `reading`, or `None` for
     /// an unusable reading.
-    pub fn tilt_change(&self, reading: &TiltReading) -> Option<f64> {
-        let (u, _) = up_and_attitude(reading, self.options.inclinometer.range, false)?;
+    pub fn tilt_change(&self, reading: &S::Reading) -> Option<f64> {
+        let u = self.options.sensor.up_direction(reading)?;
         Some(self.u_old.cross(&u).norm().atan2(self.u_old.dot(&u)))
     }
 
-    /// 1σ of the reference reading per axis (the setting, or the inclinometer's σ).
+    /// 1σ per axis (rad) of the reference reading's up vector: the setting's σ for the
+    /// inclinometer, in general the larger tangential σ of
+    /// [`reference_up_covariance`](Self::reference_up_covariance).
     pub fn reference_sigma(&self) -> f64 {
-        self.options
-            .reference_sigma
-            .unwrap_or(self.options.inclinometer.sigma)
+        sigma_max(&self.ref_cov)
     }
 
     /// The uncertainty of the compensated tilt at `reading` ([`TiltUncertainty`]).
@@ -424,19 +492,15 @@ impl Compensator {
     /// An unusable reading.
     pub fn tilt_uncertainty(
         &self,
-        reading: &TiltReading,
+        reading: &S::Reading,
     ) -> Result<TiltUncertainty, CompensationError> {
-        let inc = &self.options.inclinometer;
         let err = |source| CompensationError::Reading {
             item: "reading",
             source,
         };
-        let up_new = inc.up_vector(reading).map_err(err)?;
-        let mut ref_inc = *inc;
-        ref_inc.sigma = self.reference_sigma();
-        let up_old = ref_inc.up_vector(&self.reference.reading).map_err(err)?;
+        let up_new = self.options.sensor.up_vector(reading).map_err(err)?;
         let rt = self.r_it;
-        let s_read = rt * (up_new.covariance + up_old.covariance) * rt.transpose();
+        let s_read = rt * (up_new.covariance + self.ref_cov) * rt.transpose();
         let from_readings = (s_read.trace().max(0.0) / 2.0).sqrt();
         let from_calibration = self.covariance.map(|cov| {
             let comp = self
@@ -459,4 +523,9 @@ impl Compensator {
             total,
         })
     }
+}
+
+/// `√λ_max` of a symmetric covariance (0 for a non-positive one).
+pub(crate) fn sigma_max(c: &Matrix3<f64>) -> f64 {
+    SymmetricEigen::new(*c).eigenvalues.max().max(0.0).sqrt()
 }

@@ -1,7 +1,7 @@
 //! Smoothing of the live readings: a running median that a spike does not drag, and a
 //! first-order low-pass.
 
-use crate::sensors::TiltReading;
+use crate::sensors::{SensorReading, MAX_READING_AXES};
 use std::fmt;
 use std::str::FromStr;
 
@@ -10,6 +10,10 @@ pub const MAX_MEDIAN_WINDOW: usize = 31;
 
 /// How readings are smoothed before the tilt change is judged (paper section 2: the
 /// inclinometer's bandwidth is 5 Hz, the stand moves much more slowly).
+///
+/// Each component of the reading is filtered on its own (α and β for the
+/// inclinometer, `a_x, a_y, a_z` for the accelerometer; the sensor then turns the
+/// filtered reading into its up vector):
 ///
 /// * the **median** of the last `window` readings (each axis) ignores a spike of up to
 ///   `(window − 1)/2` consecutive samples entirely — a mean would be dragged by it;
@@ -172,14 +176,15 @@ impl FromStr for Filter {
     }
 }
 
-/// The running state of a [`Filter`]: fixed-size, no allocation per sample.
+/// The running state of a [`Filter`] over readings `R`: fixed-size, no allocation per
+/// sample.
 #[derive(Debug, Clone, PartialEq)]
-pub(crate) struct FilterState {
+pub(crate) struct FilterState<R> {
     filter: Filter,
-    ring: [TiltReading; MAX_MEDIAN_WINDOW],
+    ring: [R; MAX_MEDIAN_WINDOW],
     len: usize,
     head: usize,
-    low: Option<(f64, TiltReading)>,
+    low: Option<(f64, R)>,
     // The last (Δt, gain): readings mostly come at a fixed rate.
     gain: (f64, f64),
 }
@@ -203,11 +208,20 @@ fn median(values: &mut [f64]) -> f64 {
     }
 }
 
-impl FilterState {
-    pub(crate) fn new(filter: Filter) -> Self {
+/// A reading from its components, or `fallback` should the type refuse them (it never
+/// does for a well-formed [`SensorReading`]: the length is its own).
+#[inline]
+fn from_values<R: SensorReading>(values: &[f64], fallback: R) -> R {
+    R::from_components(R::SENSOR, values).unwrap_or(fallback)
+}
+
+impl<R: SensorReading> FilterState<R> {
+    /// A filter state; the reading `init` only fills the ring (never read before it is
+    /// overwritten).
+    pub(crate) fn new(filter: Filter, init: R) -> Self {
         Self {
             filter,
-            ring: [TiltReading::default(); MAX_MEDIAN_WINDOW],
+            ring: [init; MAX_MEDIAN_WINDOW],
             len: 0,
             head: 0,
             low: None,
@@ -221,31 +235,34 @@ impl FilterState {
         self.low = None;
     }
 
-    fn push_median(&mut self, window: usize, x: TiltReading) -> TiltReading {
+    fn push_median(&mut self, window: usize, x: R) -> R {
         let window = window.clamp(1, MAX_MEDIAN_WINDOW);
         self.ring[self.head] = x;
         self.head = (self.head + 1) % window;
         self.len = (self.len + 1).min(window);
         if self.len <= 8 {
-            self.median_of::<8>()
+            self.median_of::<8>(x)
         } else {
-            self.median_of::<MAX_MEDIAN_WINDOW>()
+            self.median_of::<MAX_MEDIAN_WINDOW>(x)
         }
     }
 
     /// The per-axis median of the `len` samples, sorted in scratch arrays of `N`.
-    fn median_of<const N: usize>(&self) -> TiltReading {
+    fn median_of<const N: usize>(&self, fallback: R) -> R {
         let n = self.len.min(N);
+        let axes = R::AXES.len().min(MAX_READING_AXES);
+        let mut out = [0.0; MAX_READING_AXES];
         let mut a = [0.0; N];
-        let mut b = [0.0; N];
-        for k in 0..n {
-            a[k] = self.ring[k].alpha;
-            b[k] = self.ring[k].beta;
+        for (k, o) in out.iter_mut().enumerate().take(axes) {
+            for (j, v) in a.iter_mut().enumerate().take(n) {
+                *v = self.ring[j].component(k);
+            }
+            *o = median(&mut a[..n]);
         }
-        TiltReading::new(median(&mut a[..n]), median(&mut b[..n]))
+        from_values(&out[..axes], fallback)
     }
 
-    fn push_low(&mut self, tau: f64, t: f64, x: TiltReading) -> TiltReading {
+    fn push_low(&mut self, tau: f64, t: f64, x: R) -> R {
         let y = match self.low {
             None => x,
             Some((t0, y)) => {
@@ -259,10 +276,13 @@ impl FilterState {
                     self.gain = (dt, g);
                     g
                 };
-                TiltReading::new(
-                    y.alpha + g * (x.alpha - y.alpha),
-                    y.beta + g * (x.beta - y.beta),
-                )
+                let axes = R::AXES.len().min(MAX_READING_AXES);
+                let mut out = [0.0; MAX_READING_AXES];
+                for (k, o) in out.iter_mut().enumerate().take(axes) {
+                    let (yk, xk) = (y.component(k), x.component(k));
+                    *o = yk + g * (xk - yk);
+                }
+                from_values(&out[..axes], x)
             }
         };
         self.low = Some((t, y));
@@ -271,7 +291,7 @@ impl FilterState {
 
     /// Adds a (valid) sample at time `t` (strictly after the previous one) and returns
     /// the filtered reading.
-    pub(crate) fn push(&mut self, t: f64, x: TiltReading) -> TiltReading {
+    pub(crate) fn push(&mut self, t: f64, x: R) -> R {
         match self.filter {
             Filter::None => x,
             Filter::Median { window } => self.push_median(window, x),

@@ -51,8 +51,9 @@ mod error;
 mod filter;
 mod monitor;
 mod network;
-mod persist;
 
+/// The versioned persistence files are written and read in one place, [`crate::io`].
+pub use crate::io::{StoredCalibration, PERSIST_VERSION};
 pub use compensator::{
     Compensation, Compensator, CompensatorOptions, HeadingGauge, HeadingStatus, ReferenceState,
     TiltUncertainty,
@@ -64,4 +65,3 @@ pub use monitor::{
     DEFAULT_FALSE_ALARM_RATE, DEFAULT_MAX_GAP, DEFAULT_MAX_LIMIT,
 };
 pub use network::Network;
-pub use persist::{StoredCalibration, PERSIST_VERSION};

@@ -1,12 +1,12 @@
 //! The monitor of paper section 2: each timestamped reading is stable, compensated,
 //! a warning that recalibration is needed, or a fault.
 
-use super::compensator::usable;
+use super::compensator::sigma_max;
 use super::filter::FilterState;
 use super::{CompensationError, Compensator, Filter, HeadingStatus};
 use crate::frames::{Rotation, H, T};
-use crate::sensors::TiltReading;
-use nalgebra::{SymmetricEigen, Vector3};
+use crate::sensors::{Inclinometer, ReadingFault, SensorReading, TiltReading, TiltSensorModel};
+use nalgebra::Vector3;
 use std::fmt;
 
 /// Default false-alarm probability of the stable threshold, per reading: 1e-3.
@@ -40,8 +40,9 @@ pub struct MonitorSettings {
     /// [`DEFAULT_FALSE_ALARM_RATE`].
     pub false_alarm_rate: f64,
     /// The 1σ compensation error (rad) the calibration's uncertainty may add before
-    /// recalibration is called for. `None`: the inclinometer's σ (the calibration may
-    /// add as much error as the sensor's own noise).
+    /// recalibration is called for. `None`: the sensor's own tilt noise, the larger
+    /// tangential σ of one reading's up vector at the reference (the inclinometer's σ;
+    /// the calibration may add as much error as the sensor's own noise).
     pub allowed_error: Option<f64>,
     /// Upper bound of the derived recalibration limit (rad). Default
     /// [`DEFAULT_MAX_LIMIT`].
@@ -76,7 +77,11 @@ pub enum ThresholdBasis {
     Given,
     /// `s · √(−2 ln p_fa)`: the tilt change between two noisy up vectors is Rayleigh
     /// distributed with scale `s = √(σ_I² + σ_ref²)` (σ per axis of the new and the
-    /// reference reading), so noise alone exceeds it with probability `p_fa`.
+    /// reference reading's up vector), so noise alone exceeds it with probability
+    /// `p_fa`. From the sensor's up-vector covariances at the reference,
+    /// `s² = λ_max(Σ_u,new + Σ_u,ref)` (rad²): exact for a sensor whose tilt noise is
+    /// the same in every direction (the inclinometer, an accelerometer with one σ on
+    /// every axis), conservative otherwise (the larger variance on both axes).
     ///
     /// `p_fa` is for unfiltered readings and averaged over the reference reading's own
     /// error (drawn once, at network calibration): a filter lowers the noise of the
@@ -151,26 +156,36 @@ impl fmt::Display for Status {
 }
 
 /// Why a reading was a fault. Plain data (no allocation), so a stream of faults costs
-/// no more than a stream of good readings.
+/// no more than a stream of good readings. `R` is the sensor's reading (the
+/// inclinometer's by default).
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[non_exhaustive]
-pub enum Fault {
-    /// α or β is NaN or infinite.
+pub enum Fault<R = TiltReading> {
+    /// A component (α or β) is NaN or infinite.
     NotFinite {
         /// The reading.
-        reading: TiltReading,
+        reading: R,
     },
-    /// α or β lies outside the inclinometer's range ±`range`.
+    /// A component (α or β) lies outside the sensor's range ±`range`.
     OutOfRange {
         /// The reading.
-        reading: TiltReading,
-        /// The range's half-width, rad.
+        reading: R,
+        /// The range's half-width, in the reading's unit.
         range: f64,
     },
-    /// `sin²α + sin²β ≥ 1`: no attitude has these inclinations.
+    /// No attitude gives the reading (inclinometer: `sin²α + sin²β ≥ 1`).
     Impossible {
         /// The reading.
-        reading: TiltReading,
+        reading: R,
+    },
+    /// The sensor refuses the reading for another reason: an accelerometer's shock,
+    /// free fall or saturation, a custom sensor's own check
+    /// ([`TiltSensorModel::check`]).
+    Sensor {
+        /// The reading.
+        reading: R,
+        /// Why.
+        fault: ReadingFault,
     },
     /// The time is not finite.
     BadTime {
@@ -198,23 +213,66 @@ pub enum Fault {
     },
 }
 
-impl fmt::Display for Fault {
+/// `(c1, c2, …)` of a reading, each with `precision` digits in scientific notation
+/// when given.
+struct Shown<'a, R>(&'a R, Option<usize>);
+
+impl<R: SensorReading> fmt::Display for Shown<'_, R> {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str("(")?;
+        for k in 0..R::AXES.len() {
+            if k > 0 {
+                f.write_str(", ")?;
+            }
+            let v = self.0.component(k);
+            match self.1 {
+                Some(p) => write!(f, "{v:.p$e}")?,
+                None => write!(f, "{v}")?,
+            }
+        }
+        f.write_str(")")
+    }
+}
+
+/// The unit after a number, with its space (none when the reading has no unit).
+fn unit<R: SensorReading>() -> String {
+    if R::UNIT.is_empty() {
+        String::new()
+    } else {
+        format!(" {}", R::UNIT)
+    }
+}
+
+impl<R: SensorReading> fmt::Display for Fault<R> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let sensor = R::SENSOR;
         match self {
             Fault::NotFinite { reading } => write!(
                 f,
-                "inclinometer reading ({}, {}) is not finite",
-                reading.alpha, reading.beta
+                "{sensor} reading {} is not finite",
+                Shown(reading, None)
             ),
             Fault::OutOfRange { reading, range } => write!(
                 f,
-                "inclinometer reading ({:.6e}, {:.6e}) rad is outside the range ±{range:.6e} rad",
-                reading.alpha, reading.beta
+                "{sensor} reading {}{u} is outside the range ±{range:.6e}{u}",
+                Shown(reading, Some(6)),
+                u = unit::<R>()
+            ),
+            Fault::Impossible { reading } if R::AXES == ["alpha", "beta"] => write!(
+                f,
+                "{sensor} reading {}: sin²α + sin²β ≥ 1",
+                Shown(reading, None)
             ),
             Fault::Impossible { reading } => write!(
                 f,
-                "inclinometer reading ({}, {}): sin²α + sin²β ≥ 1",
-                reading.alpha, reading.beta
+                "{sensor} reading {}: no attitude gives it",
+                Shown(reading, None)
+            ),
+            Fault::Sensor { reading, fault } => write!(
+                f,
+                "{sensor} reading {}{}: {fault}",
+                Shown(reading, None),
+                unit::<R>()
             ),
             Fault::BadTime { time } => write!(f, "time {time} is not finite"),
             Fault::TimeNotIncreasing { time, previous } => {
@@ -231,9 +289,10 @@ impl fmt::Display for Fault {
     }
 }
 
-/// The monitor's verdict on one reading.
+/// The monitor's verdict on one reading (`R`: the sensor's reading, the inclinometer's
+/// by default).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Update {
+pub struct Update<R = TiltReading> {
     /// The reading's time, seconds.
     pub time: f64,
     /// The classification.
@@ -241,7 +300,7 @@ pub struct Update {
     /// The filtered tilt change (rad) from the reference; `None` for a fault.
     pub tilt_change: Option<f64>,
     /// The filtered reading; `None` for a fault.
-    pub filtered: Option<TiltReading>,
+    pub filtered: Option<R>,
     /// `R_HT`: `R_HT,old` when stable, eq. 15's `R_HT,new` when compensated or
     /// recalibrate, `None` for a fault.
     pub rotation: Option<Rotation<H, T>>,
@@ -250,7 +309,7 @@ pub struct Update {
     /// The heading is never observed (the gauge used); `None` for a fault.
     pub heading: Option<HeadingStatus>,
     /// Why the reading was a fault.
-    pub fault: Option<Fault>,
+    pub fault: Option<Fault<R>>,
     /// Whether the filter restarted with this reading (after a gap longer than
     /// [`MonitorSettings::max_gap`], or a clock set back; see [`Monitor`]): it then
     /// carries no memory of earlier readings.
@@ -258,10 +317,13 @@ pub struct Update {
 }
 
 /// Classifies each timestamped reading of one transmitter and compensates its
-/// orientation (paper section 2 and section 4).
+/// orientation (paper section 2 and section 4), over the tilt sensor `S` of its
+/// [`Compensator`] (the inclinometer by default; monomorphised).
 ///
 /// For a reading at time `t`: faults first (non-finite time, time not after the last
-/// accepted reading, a reading that is non-finite, out of range or impossible); a fault
+/// accepted reading, a reading the sensor refuses — [`TiltSensorModel::check`]: for
+/// the inclinometer non-finite, out of range or impossible, for the accelerometer also
+/// shock, free fall or saturation); a fault
 /// leaves the state exactly as it was, so the next good reading is handled as if the
 /// bad one never came. After a gap above [`MonitorSettings::max_gap`] the filter
 /// restarts with the reading, which is used.
@@ -283,8 +345,8 @@ pub struct Update {
 /// * otherwise (`t_last − g ≤ t ≤ t_last`: a repeated or slightly early time):
 ///   [`Fault::TimeNotIncreasing`]; the stream goes on when times pass `t_last` again.
 ///
-/// A good reading is filtered; the tilt change `τ` = angle between `u_I,old`
-/// and the filtered `u_I,new` is compared with the [`Thresholds`]:
+/// A good reading is filtered (each component); the tilt change `τ` = angle between
+/// `u_I,old` and the filtered reading's up vector `u_I,new` is compared with the [`Thresholds`]:
 /// `τ ≤ stable` → [`Status::Stable`] (`R_HT,old`), `stable < τ ≤ limit` →
 /// [`Status::Compensated`], `τ > limit` → [`Status::Recalibrate`] (both with eq. 15's
 /// `R_HT,new` from the filtered reading).
@@ -308,21 +370,21 @@ pub struct Update {
 /// # Ok::<(), Box<dyn std::error::Error>>(())
 /// ```
 #[derive(Debug, Clone, PartialEq)]
-pub struct Monitor {
-    compensator: Compensator,
+pub struct Monitor<S: TiltSensorModel = Inclinometer> {
+    compensator: Compensator<S>,
     settings: MonitorSettings,
     thresholds: Thresholds,
-    filter: FilterState,
+    filter: FilterState<S::Reading>,
     last_time: Option<f64>,
     /// After an accepted forward jump beyond `max_gap`: the time and filter state
     /// before it (to go back to if the jump proves a glitch).
-    before_jump: Option<(f64, FilterState)>,
+    before_jump: Option<(f64, FilterState<S::Reading>)>,
     /// The last rejected time more than `max_gap` before the last accepted one (a clock
     /// set back, if the next reading follows it).
     set_back: Option<f64>,
 }
 
-impl Monitor {
+impl<S: TiltSensorModel> Monitor<S> {
     /// A monitor over `compensator`.
     ///
     /// # Errors
@@ -330,7 +392,7 @@ impl Monitor {
     /// cap or gap limit not positive and finite; a stable threshold not below the
     /// recalibration limit.
     pub fn new(
-        compensator: Compensator,
+        compensator: Compensator<S>,
         settings: MonitorSettings,
     ) -> Result<Self, CompensationError> {
         let setting =
@@ -358,8 +420,9 @@ impl Monitor {
         let (stable, stable_basis) = match settings.stable_threshold {
             Some(s) => (positive("stable threshold", s)?, ThresholdBasis::Given),
             None => {
-                let inc = compensator.options().inclinometer.sigma;
-                let scale = (inc * inc + compensator.reference_sigma().powi(2)).sqrt();
+                let scale = sigma_max(
+                    &(compensator.reading_up_covariance() + compensator.reference_up_covariance()),
+                );
                 let s = scale * (-2.0 * p.ln()).sqrt();
                 (
                     positive("stable threshold (from the noise)", s)?,
@@ -374,11 +437,11 @@ impl Monitor {
                     "allowed error",
                     settings
                         .allowed_error
-                        .unwrap_or(compensator.options().inclinometer.sigma),
+                        .unwrap_or_else(|| sigma_max(compensator.reading_up_covariance())),
                 )?;
                 match compensator.covariance() {
                     Some(c) => {
-                        let sigma_max = SymmetricEigen::new(*c).eigenvalues.max().max(0.0).sqrt();
+                        let sigma_max = sigma_max(c);
                         let derived = allowed / sigma_max;
                         if derived.is_finite() && derived < settings.max_limit {
                             (
@@ -401,9 +464,10 @@ impl Monitor {
                 ),
             ));
         }
+        let init = compensator.reference().reading;
         Ok(Self {
             compensator,
-            filter: FilterState::new(settings.filter),
+            filter: FilterState::new(settings.filter, init),
             settings,
             thresholds: Thresholds {
                 stable,
@@ -426,7 +490,7 @@ impl Monitor {
         &self.settings
     }
     /// The compensator.
-    pub fn compensator(&self) -> &Compensator {
+    pub fn compensator(&self) -> &Compensator<S> {
         &self.compensator
     }
     /// The time of the last accepted reading.
@@ -441,7 +505,7 @@ impl Monitor {
         self.set_back = None;
     }
 
-    fn fault(time: f64, fault: Fault) -> Update {
+    fn fault(time: f64, fault: Fault<S::Reading>) -> Update<S::Reading> {
         Update {
             time,
             status: Status::Fault,
@@ -458,22 +522,17 @@ impl Monitor {
     /// Classifies the reading taken at `time` (seconds) and compensates the orientation.
     /// Never fails: an unusable input is a [`Status::Fault`] that leaves the state
     /// unchanged.
-    pub fn update(&mut self, time: f64, reading: &TiltReading) -> Update {
+    pub fn update(&mut self, time: f64, reading: &S::Reading) -> Update<S::Reading> {
         if !time.is_finite() {
             return Self::fault(time, Fault::BadTime { time });
         }
-        let inc = &self.compensator.options().inclinometer;
-        if !usable(reading, inc.range) {
+        if let Err(why) = self.compensator.sensor().check(reading) {
             let reading = *reading;
-            let fault = if !(reading.alpha.is_finite() && reading.beta.is_finite()) {
-                Fault::NotFinite { reading }
-            } else if reading.alpha.abs() > inc.range || reading.beta.abs() > inc.range {
-                Fault::OutOfRange {
-                    reading,
-                    range: inc.range,
-                }
-            } else {
-                Fault::Impossible { reading }
+            let fault = match why {
+                ReadingFault::NotFinite => Fault::NotFinite { reading },
+                ReadingFault::OutOfRange { range, .. } => Fault::OutOfRange { reading, range },
+                ReadingFault::Impossible => Fault::Impossible { reading },
+                fault => Fault::Sensor { reading, fault },
             };
             // A bad reading leaves the state as it was, time bookkeeping included.
             if let Some(prev) = self.last_time {
@@ -545,8 +604,21 @@ impl Monitor {
         let filtered = self.filter.push(time, *reading);
         self.last_time = Some(time);
         let Some(c) = self.compensator.compensate_fast(&filtered) else {
-            // A median of valid readings is valid; kept for safety.
-            return Self::fault(time, Fault::NotFinite { reading: filtered });
+            // A median of valid inclinometer readings is valid; a filtered reading of
+            // another sensor may not be (an accelerometer's near the magnitude limit).
+            let fault = self
+                .compensator
+                .sensor()
+                .check(&filtered)
+                .err()
+                .unwrap_or(ReadingFault::Refused);
+            return Self::fault(
+                time,
+                Fault::Sensor {
+                    reading: filtered,
+                    fault,
+                },
+            );
         };
         let th = &self.thresholds;
         let (status, rotation, translation) = if c.tilt_change <= th.stable {

@@ -1,13 +1,14 @@
 //! Several transmitters, each with its own monitor and compensator.
 
 use super::{CompensationError, Monitor, Update};
-use crate::sensors::TiltReading;
+use crate::sensors::{Inclinometer, TiltSensorModel};
 use std::borrow::Borrow;
 use std::collections::BTreeMap;
 use std::fmt::Display;
 
 /// A measurement network: one [`Monitor`] (with its [`Compensator`](super::Compensator))
-/// per transmitter, keyed by an id (`String` by default), iterated in id order.
+/// per transmitter, keyed by an id (`String` by default), iterated in id order. All
+/// transmitters share one tilt-sensor model `S` (the inclinometer by default).
 ///
 /// ```
 /// # use wmps::compensation::*;
@@ -26,11 +27,11 @@ use std::fmt::Display;
 /// # Ok::<(), Box<dyn std::error::Error>>(())
 /// ```
 #[derive(Debug, Clone, PartialEq)]
-pub struct Network<K: Ord = String> {
-    monitors: BTreeMap<K, Monitor>,
+pub struct Network<K: Ord = String, S: TiltSensorModel = Inclinometer> {
+    monitors: BTreeMap<K, Monitor<S>>,
 }
 
-impl<K: Ord> Default for Network<K> {
+impl<K: Ord, S: TiltSensorModel> Default for Network<K, S> {
     fn default() -> Self {
         Self {
             monitors: BTreeMap::new(),
@@ -38,38 +39,38 @@ impl<K: Ord> Default for Network<K> {
     }
 }
 
-impl<K: Ord> Network<K> {
+impl<K: Ord, S: TiltSensorModel> Network<K, S> {
     /// An empty network.
     pub fn new() -> Self {
         Self::default()
     }
     /// Adds (or replaces, returning the old one) the monitor of transmitter `id`.
-    pub fn insert(&mut self, id: K, monitor: Monitor) -> Option<Monitor> {
+    pub fn insert(&mut self, id: K, monitor: Monitor<S>) -> Option<Monitor<S>> {
         self.monitors.insert(id, monitor)
     }
     /// Removes a transmitter.
-    pub fn remove<Q: Ord + ?Sized>(&mut self, id: &Q) -> Option<Monitor>
+    pub fn remove<Q: Ord + ?Sized>(&mut self, id: &Q) -> Option<Monitor<S>>
     where
         K: Borrow<Q>,
     {
         self.monitors.remove(id)
     }
     /// The monitor of a transmitter.
-    pub fn get<Q: Ord + ?Sized>(&self, id: &Q) -> Option<&Monitor>
+    pub fn get<Q: Ord + ?Sized>(&self, id: &Q) -> Option<&Monitor<S>>
     where
         K: Borrow<Q>,
     {
         self.monitors.get(id)
     }
     /// The monitor of a transmitter, mutable.
-    pub fn get_mut<Q: Ord + ?Sized>(&mut self, id: &Q) -> Option<&mut Monitor>
+    pub fn get_mut<Q: Ord + ?Sized>(&mut self, id: &Q) -> Option<&mut Monitor<S>>
     where
         K: Borrow<Q>,
     {
         self.monitors.get_mut(id)
     }
     /// The transmitters, in id order.
-    pub fn iter(&self) -> impl Iterator<Item = (&K, &Monitor)> {
+    pub fn iter(&self) -> impl Iterator<Item = (&K, &Monitor<S>)> {
         self.monitors.iter()
     }
     /// Number of transmitters.
@@ -89,8 +90,8 @@ impl<K: Ord> Network<K> {
         &mut self,
         id: &Q,
         time: f64,
-        reading: &TiltReading,
-    ) -> Result<Update, CompensationError>
+        reading: &S::Reading,
+    ) -> Result<Update<S::Reading>, CompensationError>
     where
         K: Borrow<Q>,
     {

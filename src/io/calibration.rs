@@ -1,15 +1,22 @@
-//! The output of `wmps calibrate` (INTERFACE.md) and the reference state read by
-//! `wmps compensate`.
+//! The output of `wmps calibrate` (INTERFACE.md), the reference state read by
+//! `wmps compensate`, and the versioned persistence files of the compensation layer
+//! ([`StoredCalibration`], [`ReferenceState::to_json`]): the one place where
+//! calibrations and references are written and read.
 
+use super::write_file_atomic;
 use super::{matrix_rows, parse_value, rotation_from_rows, rows, IoError};
 use crate::calibration::resection::ResectionReport;
 use crate::calibration::{CalibrationReport, EulerSigma, TestedItem};
-use crate::compensation::ReferenceState;
+use crate::compensation::{PersistError, ReferenceState};
 use crate::frames::{Pose, Rotation, H, I, T};
 use crate::quality::ModelTest;
-use crate::sensors::{Inclinometer, TiltReading, TiltSensor};
+use crate::sensors::{
+    Accelerometer, AccelerometerReading, Inclinometer, SensorReading, TiltReading, TiltSensorModel,
+};
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
+use serde_json::Value;
+use std::collections::BTreeMap;
 
 /// The JSON that `wmps calibrate` prints (INTERFACE.md):
 ///
@@ -330,65 +337,118 @@ pub fn read_calibration_file(path: &std::path::Path) -> Result<CalibrationFile, 
     read_calibration(&super::read_text(path)?)
 }
 
-#[derive(Serialize, Deserialize)]
-struct ReferenceRead {
-    rotation: [[f64; 3]; 3],
-    inclinometer: [f64; 2],
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    translation: Option<[f64; 3]>,
+/// The reading of a reference state under its key (`"inclinometer": [α, β]`,
+/// `"accelerometer": [ax, ay, az]`: [`SensorReading::SENSOR`]), `item` naming it in
+/// messages (`"reference inclinometer"`).
+fn reading_under_key<R: SensorReading>(
+    v: &serde_json::Value,
+    item: &str,
+) -> Result<Result<R, String>, serde_json::Error> {
+    let key = R::SENSOR;
+    let Some(x) = v.get(key) else {
+        return Ok(Err(format!("missing key \"{key}\"")));
+    };
+    let values = Vec::<f64>::deserialize(x)?;
+    Ok(R::from_components(R::SENSOR, &values).map_err(|e| format!("{item}: {e}")))
+}
+
+/// A reference state as written, keys in this order (the one writer of both formats:
+/// [`write_reference`] and [`ReferenceState::to_json`]): the version header when
+/// given, `rotation`, the reading under its key, `translation` (omitted when `None`
+/// unless `null_translation`).
+struct ReferenceOut<'a, R> {
+    header: Option<(u64, &'static str)>,
+    reference: &'a ReferenceState<R>,
+    null_translation: bool,
+}
+
+impl<R: SensorReading> Serialize for ReferenceOut<'_, R> {
+    fn serialize<Z: serde::Serializer>(&self, z: Z) -> Result<Z::Ok, Z::Error> {
+        use serde::ser::SerializeMap;
+        let r = self.reference;
+        let mut m = z.serialize_map(None)?;
+        if let Some((version, kind)) = self.header {
+            m.serialize_entry("version", &version)?;
+            m.serialize_entry("kind", kind)?;
+        }
+        m.serialize_entry("rotation", &rows(&r.rotation))?;
+        m.serialize_entry(R::SENSOR, &r.reading.components())?;
+        match r.translation {
+            Some(t) => m.serialize_entry("translation", &[t.x, t.y, t.z])?,
+            None if self.null_translation => m.serialize_entry("translation", &None::<()>)?,
+            None => {}
+        }
+        m.end()
+    }
 }
 
 /// Reads the reference state of `wmps compensate` (INTERFACE.md):
 /// `{ "rotation": R_HT_old, "inclinometer": [alpha, beta] }`, plus an optional
 /// `"translation": t_HT_old` (metres) for the position correction about a pivot.
 /// The rotation must be one within 1e-9; the reading must be valid for
-/// [`Inclinometer::default`].
+/// [`Inclinometer::default`]. Another sensor: [`read_reference_for`].
 ///
 /// # Errors
 /// [`IoError::Syntax`], or [`IoError::Invalid`] naming `reference rotation`,
 /// `reference inclinometer` or `reference translation`.
 pub fn read_reference(text: &str) -> Result<ReferenceState, IoError> {
+    read_reference_for(text, &Inclinometer::default())
+}
+
+/// Reads a reference state whose reading is the sensor's (INTERFACE.md): under the key
+/// [`SensorReading::SENSOR`] of its reading type — `"inclinometer": [alpha, beta]`
+/// (rad), `"accelerometer": [ax, ay, az]` (g) — checked by the sensor's
+/// [`TiltSensorModel::validate`].
+///
+/// # Errors
+/// [`IoError::Syntax`], or [`IoError::Invalid`] naming `reference rotation`,
+/// `reference <sensor>` or `reference translation`.
+pub fn read_reference_for<S: TiltSensorModel>(
+    text: &str,
+    sensor: &S,
+) -> Result<ReferenceState<S::Reading>, IoError> {
     let v = parse_value("reference", text)?;
+    reference_from_value(&v, sensor)
+}
+
+fn reference_from_value<S: TiltSensorModel>(
+    v: &serde_json::Value,
+    sensor: &S,
+) -> Result<ReferenceState<S::Reading>, IoError> {
     if !v.is_object() {
         return Err(IoError::invalid("reference", "expected a JSON object"));
     }
-    for (key, item) in [
-        ("rotation", "reference rotation"),
-        ("inclinometer", "reference inclinometer"),
-    ] {
-        match v.get(key) {
-            None => {
-                return Err(IoError::invalid(
-                    "reference",
-                    format!("missing key \"{key}\""),
-                ))
-            }
-            Some(x) => {
-                let r = if key == "rotation" {
-                    <[[f64; 3]; 3]>::deserialize(x).map(|_| ())
-                } else {
-                    <[f64; 2]>::deserialize(x).map(|_| ())
-                };
-                if let Err(e) = r {
-                    return Err(IoError::serde(item, &e));
-                }
-            }
+    let key = S::Reading::SENSOR;
+    let item = format!("reference {key}");
+    let Some(rv) = v.get("rotation") else {
+        return Err(IoError::invalid("reference", "missing key \"rotation\""));
+    };
+    let rot =
+        <[[f64; 3]; 3]>::deserialize(rv).map_err(|e| IoError::serde("reference rotation", &e))?;
+    let reading = match reading_under_key::<S::Reading>(v, &item) {
+        Err(e) => return Err(IoError::serde(item, &e)),
+        Ok(Err(reason)) if reason.starts_with("missing") => {
+            return Err(IoError::invalid("reference", reason))
         }
-    }
-    let r = ReferenceRead::deserialize(&v).map_err(|e| IoError::serde("reference", &e))?;
-    let rotation = rotation_from_rows("reference rotation", &r.rotation)?;
-    let reading = TiltReading::new(r.inclinometer[0], r.inclinometer[1]);
-    Inclinometer::default()
+        Ok(Err(reason)) => return Err(IoError::invalid(item, reason)),
+        Ok(Ok(r)) => r,
+    };
+    let rotation = rotation_from_rows("reference rotation", &rot)?;
+    sensor
         .validate(&reading)
-        .map_err(|e| IoError::invalid("reference inclinometer", e.to_string()))?;
-    let translation = match r.translation {
-        None => None,
-        Some(t) if t.iter().all(|x| x.is_finite()) => Some(Vector3::from(t)),
-        Some(_) => {
-            return Err(IoError::invalid(
-                "reference translation",
-                "not a finite number",
-            ))
+        .map_err(|e| IoError::invalid(item, e.to_string()))?;
+    let translation = match v.get("translation") {
+        None | Some(serde_json::Value::Null) => None,
+        Some(x) => {
+            let t = <[f64; 3]>::deserialize(x)
+                .map_err(|e| IoError::serde("reference translation", &e))?;
+            if !t.iter().all(|x| x.is_finite()) {
+                return Err(IoError::invalid(
+                    "reference translation",
+                    "not a finite number",
+                ));
+            }
+            Some(Vector3::from(t))
         }
     };
     Ok(ReferenceState {
@@ -406,14 +466,77 @@ pub fn read_reference_file(path: &std::path::Path) -> Result<ReferenceState, IoE
     read_reference(&super::read_text(path)?)
 }
 
-/// Writes a reference state in the format [`read_reference`] reads (bit-exact).
-pub fn write_reference(reference: &ReferenceState) -> String {
-    let r = ReferenceRead {
-        rotation: rows(&reference.rotation),
-        inclinometer: [reference.reading.alpha, reference.reading.beta],
-        translation: reference.translation.map(|t| [t.x, t.y, t.z]),
-    };
-    serde_json::to_string_pretty(&r).unwrap_or_default()
+/// A reference state of either of the crate's tilt sensors, as `wmps compensate`
+/// reads it: the key present (`"inclinometer"` or `"accelerometer"`) says which.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
+pub enum SensorReference {
+    /// `"inclinometer": [alpha, beta]` (rad), checked by [`Inclinometer::default`].
+    Inclinometer(ReferenceState<TiltReading>),
+    /// `"accelerometer": [ax, ay, az]` (g), checked by [`Accelerometer::default`].
+    Accelerometer(ReferenceState<AccelerometerReading>),
+}
+
+/// Reads a reference state of either sensor ([`SensorReference`]).
+///
+/// # Errors
+/// As [`read_reference_for`]; a file with both keys or neither.
+pub fn read_sensor_reference(text: &str) -> Result<SensorReference, IoError> {
+    let v = parse_value("reference", text)?;
+    let inc = v.get(TiltReading::SENSOR).is_some();
+    let acc = v.get(AccelerometerReading::SENSOR).is_some();
+    match (inc, acc) {
+        (true, true) => Err(IoError::invalid(
+            "reference",
+            "both \"inclinometer\" and \"accelerometer\" are given; one sensor's reading is expected",
+        )),
+        (false, true) => Ok(SensorReference::Accelerometer(reference_from_value(
+            &v,
+            &Accelerometer::default(),
+        )?)),
+        (_, false) => {
+            if v.is_object() && !inc {
+                return Err(IoError::invalid(
+                    "reference",
+                    "missing key \"inclinometer\" (or \"accelerometer\")",
+                ));
+            }
+            Ok(SensorReference::Inclinometer(reference_from_value(
+                &v,
+                &Inclinometer::default(),
+            )?))
+        }
+    }
+}
+
+/// [`read_sensor_reference`] from a file.
+///
+/// # Errors
+/// [`IoError::File`] when it cannot be read; otherwise as [`read_sensor_reference`].
+pub fn read_sensor_reference_file(path: &std::path::Path) -> Result<SensorReference, IoError> {
+    read_sensor_reference(&super::read_text(path)?)
+}
+
+/// Writes a reference state in the format [`read_reference`] (or, for another sensor,
+/// [`read_reference_for`]) reads (bit-exact).
+pub fn write_reference<R: SensorReading>(reference: &ReferenceState<R>) -> String {
+    serde_json::to_string_pretty(&ReferenceOut {
+        header: None,
+        reference,
+        null_translation: false,
+    })
+    .unwrap_or_default()
+}
+
+/// [`write_reference`] into a file, completely or not at all ([`write_file_atomic`]).
+///
+/// # Errors
+/// [`IoError::File`] when it cannot be written.
+pub fn write_reference_file<R: SensorReading>(
+    path: &std::path::Path,
+    reference: &ReferenceState<R>,
+) -> Result<(), IoError> {
+    super::write_text(path, &write_reference(reference))
 }
 
 fn check_covariance(item: &str, r: &[[f64; 3]; 3]) -> Result<Matrix3<f64>, IoError> {
@@ -429,4 +552,261 @@ fn check_covariance(item: &str, r: &[[f64; 3]; 3]) -> Result<Matrix3<f64>, IoErr
         return Err(IoError::invalid(item, "negative variance on the diagonal"));
     }
     Ok(m)
+}
+
+/// The version of the persistence format written by this build (and the only one it
+/// reads).
+pub const PERSIST_VERSION: u64 = 1;
+
+const CAL_KIND: &str = "wmps-calibration";
+const REF_KIND: &str = "wmps-reference";
+
+/// A calibration as a compensator needs it, for saving: `R_TI`, its covariance and
+/// free-form metadata (backend, date, instrument serial, …).
+///
+/// Stored as
+/// `{ "version": 1, "kind": "wmps-calibration", "rotation": rows, "covariance": rows | null, "metadata": { … } }`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StoredCalibration {
+    /// `R_TI`: `p_I = R_TI p_T`.
+    pub rotation: Rotation<T, I>,
+    /// Covariance of the left perturbation of `R_TI` (rad², in I).
+    pub covariance: Option<Matrix3<f64>>,
+    /// Free-form key/value metadata.
+    pub metadata: BTreeMap<String, String>,
+}
+
+#[derive(Serialize, Deserialize)]
+struct CalFile {
+    version: u64,
+    kind: String,
+    rotation: [[f64; 3]; 3],
+    covariance: Option<[[f64; 3]; 3]>,
+    #[serde(default)]
+    metadata: BTreeMap<String, String>,
+}
+
+#[derive(Deserialize)]
+struct RefFile {
+    rotation: [[f64; 3]; 3],
+    #[serde(default)]
+    translation: Option<[f64; 3]>,
+}
+
+fn from_rows(r: &[[f64; 3]; 3]) -> Matrix3<f64> {
+    Matrix3::from_fn(|i, j| r[i][j])
+}
+
+/// Parses, and checks version and kind before anything else.
+fn header(kind: &'static str, expected: &'static str, text: &str) -> Result<Value, PersistError> {
+    // A repeated key is refused (serde_json would keep the last one silently).
+    let v: Value = crate::io::json::parse_checked(text).map_err(|e| match e {
+        crate::io::json::ParseError::Syntax(e) => {
+            let full = e.to_string();
+            let reason = match full.rfind(" at line ") {
+                Some(k) => full[..k].to_string(),
+                None => full,
+            };
+            PersistError::Syntax {
+                kind,
+                line: e.line(),
+                column: e.column(),
+                reason,
+            }
+        }
+        crate::io::json::ParseError::Repeated(r) => PersistError::Invalid {
+            kind,
+            item: if r.path.is_empty() {
+                "top level".into()
+            } else {
+                r.path
+            },
+            reason: format!(
+                "key \"{}\" appears twice (line {}, column {})",
+                r.key, r.line, r.column
+            ),
+        },
+    })?;
+    let version = match v.get("version") {
+        None => {
+            return Err(PersistError::NoVersion {
+                kind,
+                reason: "missing key \"version\" (not a wmps persistence file?)".into(),
+            })
+        }
+        Some(x) => x.as_u64().ok_or_else(|| PersistError::NoVersion {
+            kind,
+            reason: format!("\"version\" is {x}, not a non-negative integer"),
+        })?,
+    };
+    if version != PERSIST_VERSION {
+        return Err(PersistError::Version {
+            kind,
+            found: version,
+            supported: PERSIST_VERSION,
+        });
+    }
+    match v.get("kind").and_then(Value::as_str) {
+        Some(k) if k == expected => Ok(v),
+        Some(k) => Err(PersistError::Kind {
+            kind,
+            found: k.to_string(),
+            expected,
+        }),
+        None => Err(PersistError::Invalid {
+            kind,
+            item: "kind".into(),
+            reason: "missing or not a string".into(),
+        }),
+    }
+}
+
+fn invalid(kind: &'static str, item: &str, reason: impl Into<String>) -> PersistError {
+    PersistError::Invalid {
+        kind,
+        item: item.into(),
+        reason: reason.into(),
+    }
+}
+
+fn serde_err(kind: &'static str, e: &serde_json::Error) -> PersistError {
+    let m = e.to_string();
+    match m
+        .strip_prefix("missing field `")
+        .and_then(|r| r.strip_suffix('`'))
+    {
+        Some(k) => invalid(kind, k, "missing"),
+        None => invalid(kind, "file", m),
+    }
+}
+
+fn rotation<A: crate::frames::Frame, B: crate::frames::Frame>(
+    kind: &'static str,
+    r: &[[f64; 3]; 3],
+) -> Result<Rotation<A, B>, PersistError> {
+    Rotation::from_matrix(&from_rows(r)).map_err(|e| invalid(kind, "rotation", e.to_string()))
+}
+
+impl StoredCalibration {
+    /// From a calibration report: its rotation and covariance, with the metadata
+    /// `backend` and `termination`.
+    pub fn from_report(report: &CalibrationReport) -> Self {
+        let mut metadata = BTreeMap::new();
+        metadata.insert("backend".to_string(), report.backend.to_string());
+        metadata.insert("termination".to_string(), report.termination.to_string());
+        Self {
+            rotation: report.rotation,
+            covariance: report.covariance,
+            metadata,
+        }
+    }
+
+    /// As versioned JSON (pretty; numbers bit-exact on loading).
+    pub fn to_json(&self) -> String {
+        let f = CalFile {
+            version: PERSIST_VERSION,
+            kind: CAL_KIND.into(),
+            rotation: matrix_rows(self.rotation.matrix()),
+            covariance: self.covariance.as_ref().map(matrix_rows),
+            metadata: self.metadata.clone(),
+        };
+        serde_json::to_string_pretty(&f).unwrap_or_default()
+    }
+
+    /// From versioned JSON written by [`to_json`](Self::to_json): exact.
+    ///
+    /// # Errors
+    /// [`PersistError::Syntax`] (damaged), [`PersistError::NoVersion`],
+    /// [`PersistError::Version`] (another version), [`PersistError::Kind`] (another
+    /// kind of file), [`PersistError::Invalid`] (a missing key, a matrix that is not a
+    /// rotation within 1e-9, a covariance not finite).
+    pub fn from_json(text: &str) -> Result<Self, PersistError> {
+        let kind = "calibration";
+        let v = header(kind, CAL_KIND, text)?;
+        let f = CalFile::deserialize(&v).map_err(|e| serde_err(kind, &e))?;
+        let rotation = rotation(kind, &f.rotation)?;
+        let covariance = f.covariance.map(|r| from_rows(&r));
+        if let Some(c) = &covariance {
+            if c.iter().any(|x| !x.is_finite()) {
+                return Err(invalid(kind, "covariance", "not finite"));
+            }
+        }
+        Ok(Self {
+            rotation,
+            covariance,
+            metadata: f.metadata,
+        })
+    }
+}
+
+impl<R: SensorReading> ReferenceState<R> {
+    /// As versioned JSON:
+    /// `{ "version": 1, "kind": "wmps-reference", "rotation": R_HT_old, "inclinometer": [α, β], "translation": t | null }`
+    /// (for another sensor its reading under its key, e.g. `"accelerometer": [ax, ay, az]`).
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(&ReferenceOut {
+            header: Some((PERSIST_VERSION, REF_KIND)),
+            reference: self,
+            null_translation: true,
+        })
+        .unwrap_or_default()
+    }
+
+    /// From versioned JSON written by [`to_json`](Self::to_json), the reading under the
+    /// key of `R` ([`SensorReading::SENSOR`]): exact.
+    ///
+    /// # Errors
+    /// As [`StoredCalibration::from_json`]; also a missing, malformed or non-finite
+    /// reading or translation.
+    pub fn from_json_of(text: &str) -> Result<Self, PersistError> {
+        let kind = "reference";
+        let v = header(kind, REF_KIND, text)?;
+        let f = RefFile::deserialize(&v).map_err(|e| serde_err(kind, &e))?;
+        let rotation = rotation(kind, &f.rotation)?;
+        let key = R::SENSOR;
+        let reading: R = match reading_under_key::<R>(&v, key) {
+            Err(e) => return Err(invalid(kind, key, e.to_string())),
+            Ok(Err(reason)) if reason.starts_with("missing") => {
+                return Err(invalid(kind, key, "missing"))
+            }
+            Ok(Err(reason)) => return Err(invalid(kind, key, reason)),
+            Ok(Ok(r)) => r,
+        };
+        if (0..R::AXES.len()).any(|k| !reading.component(k).is_finite()) {
+            return Err(invalid(kind, key, "not finite"));
+        }
+        if let Some(t) = f.translation {
+            if t.iter().any(|x| !x.is_finite()) {
+                return Err(invalid(kind, "translation", "not finite"));
+            }
+        }
+        Ok(Self {
+            rotation,
+            reading,
+            translation: f.translation.map(Vector3::from),
+        })
+    }
+}
+
+impl ReferenceState {
+    /// From versioned JSON written by [`to_json`](Self::to_json), with the inclinometer
+    /// reading (`"inclinometer": [α, β]`); another sensor's:
+    /// [`from_json_of`](Self::from_json_of). Exact.
+    ///
+    /// # Errors
+    /// As [`from_json_of`](Self::from_json_of).
+    pub fn from_json(text: &str) -> Result<Self, PersistError> {
+        Self::from_json_of(text)
+    }
+}
+
+impl StoredCalibration {
+    /// [`to_json`](Self::to_json) into a file, completely or not at all
+    /// ([`write_file_atomic`]).
+    ///
+    /// # Errors
+    /// [`IoError::File`] when it cannot be written.
+    pub fn save(&self, path: &std::path::Path) -> Result<(), IoError> {
+        write_file_atomic(path, self.to_json().as_bytes())
+    }
 }

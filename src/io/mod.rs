@@ -55,15 +55,16 @@ pub use atomic::{
 
 pub use calibration::{
     add_resection_tests, calibration_output, read_calibration, read_calibration_file,
-    read_reference, read_reference_file, write_calibration_output, write_reference,
+    read_reference, read_reference_file, read_reference_for, read_sensor_reference,
+    read_sensor_reference_file, write_calibration_output, write_reference, write_reference_file,
     CalibrationFile, CalibrationOutput, PostureOutput, RejectionOutput, ReliabilityOutput,
-    ResectionRejectionOutput, SigmaOutput,
+    ResectionRejectionOutput, SensorReference, SigmaOutput, StoredCalibration, PERSIST_VERSION,
 };
 pub use dataset::{read_dataset, read_dataset_file, write_dataset, write_dataset_file};
 pub use error::IoError;
 pub use readings::{
-    compensate_stream, StreamError, StreamSummary, COMPENSATED_HEADER, MAX_LINE_BYTES,
-    READINGS_HEADER,
+    compensate_stream, readings_header, StreamError, StreamSummary, COMPENSATED_HEADER,
+    MAX_LINE_BYTES, READINGS_HEADER,
 };
 pub use truth::{read_truth, read_truth_file, write_truth, write_truth_file, Truth};
 

@@ -1,13 +1,26 @@
 //! The readings CSV of `wmps compensate` and its output (INTERFACE.md), as a stream.
 
 use super::IoError;
-use crate::compensation::{Monitor, Status};
-use crate::sensors::TiltReading;
+use crate::compensation::{Fault, Monitor, Status};
+use crate::sensors::{SensorReading, TiltSensorModel, MAX_READING_AXES};
+use std::fmt;
 use std::io::{BufRead, Write};
 use thiserror::Error;
 
 /// The header of the readings CSV: time (s) and the inclinometer's α, β (rad).
+/// Another sensor's: [`readings_header`] (`time,ax,ay,az` for the accelerometer, g).
 pub const READINGS_HEADER: &str = "time,alpha,beta";
+
+/// The header of the readings CSV for readings `R`: `time` and the reading's
+/// components ([`SensorReading::AXES`]): `time,alpha,beta`, `time,ax,ay,az`.
+pub fn readings_header<R: SensorReading>() -> String {
+    let mut h = String::from("time");
+    for a in R::AXES {
+        h.push(',');
+        h.push_str(a);
+    }
+    h
+}
 
 /// The header of the output: the time as read, the [`Status`] name and the nine
 /// entries of `R_HT` row by row (empty for a fault).
@@ -92,50 +105,112 @@ fn shown(text: &str) -> String {
     s
 }
 
-/// A field echoed into the output CSV, quoted when it holds a quote.
-fn csv_field(text: &str) -> String {
+/// Writes a field echoed into the output CSV, quoted when it holds a quote, a comma
+/// or an end of line.
+fn write_csv_field<W: Write>(out: &mut W, text: &str) -> std::io::Result<()> {
     if text.contains(['"', ',', '\n', '\r']) {
-        format!("\"{}\"", text.replace('"', "\"\""))
+        out.write_all(b"\"")?;
+        for (k, part) in text.split('"').enumerate() {
+            if k > 0 {
+                out.write_all(b"\"\"")?;
+            }
+            out.write_all(part.as_bytes())?;
+        }
+        out.write_all(b"\"")
     } else {
-        text.to_string()
+        out.write_all(text.as_bytes())
     }
 }
 
-/// A parsed row, or the reason it is a fault (with the time text to echo).
-fn parse_row(line: &str) -> Result<(f64, TiltReading), String> {
-    let f: Vec<&str> = line.split(',').map(str::trim).collect();
-    if f.len() != 3 {
-        return Err(format!(
-            "{} fields, expected 3 ({READINGS_HEADER})",
-            f.len()
-        ));
-    }
-    let mut v = [0.0; 3];
-    for (k, name) in ["time", "alpha", "beta"].iter().enumerate() {
-        if f[k].is_empty() {
-            return Err(format!("{name} is empty"));
+/// Why a row is a fault, as borrowed data: formatted only for the first fault, so a
+/// stream of faults allocates nothing per row.
+#[derive(Debug, Clone, Copy)]
+enum RowFault<'a, R> {
+    /// Not the number of fields the header has.
+    Fields { got: usize, expected: usize },
+    /// A field is empty.
+    Empty { name: &'a str },
+    /// A field is not a number.
+    NotNumber { name: &'a str, text: &'a str },
+    /// A line too long.
+    TooLong,
+    /// Not UTF-8 text.
+    NotText,
+    /// The monitor's fault.
+    Monitor(Option<Fault<R>>),
+}
+
+impl<R: SensorReading> fmt::Display for RowFault<'_, R> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            RowFault::Fields { got, expected } => {
+                write!(f, "{got} fields, expected {expected} (time")?;
+                for a in R::AXES {
+                    write!(f, ",{a}")?;
+                }
+                write!(f, ")")
+            }
+            RowFault::Empty { name } => write!(f, "{name} is empty"),
+            RowFault::NotNumber { name, text } => {
+                write!(f, "{name} is not a number (\"{}\")", shown(text))
+            }
+            RowFault::TooLong => write!(f, "line longer than {MAX_LINE_BYTES} bytes"),
+            RowFault::NotText => write!(f, "not UTF-8 text"),
+            RowFault::Monitor(Some(fault)) => write!(f, "{fault}"),
+            RowFault::Monitor(None) => write!(f, "unusable reading"),
         }
-        v[k] = f[k]
-            .parse::<f64>()
-            .map_err(|_| format!("{name} is not a number (\"{}\")", shown(f[k])))?;
     }
-    Ok((v[0], TiltReading::new(v[1], v[2])))
+}
+
+/// A parsed row, or the reason it is a fault. No allocation.
+fn parse_row<R: SensorReading>(line: &str) -> Result<(f64, R), RowFault<'_, R>> {
+    let expected = R::AXES.len() + 1;
+    let mut v = [0.0; MAX_READING_AXES + 1];
+    let mut got = 0;
+    let mut first_bad: Option<RowFault<'_, R>> = None;
+    for (k, field) in line.split(',').map(str::trim).enumerate() {
+        got += 1;
+        if k >= expected || first_bad.is_some() {
+            continue;
+        }
+        let name = if k == 0 { "time" } else { R::AXES[k - 1] };
+        if field.is_empty() {
+            first_bad = Some(RowFault::Empty { name });
+        } else {
+            match field.parse::<f64>() {
+                Ok(x) => v[k] = x,
+                Err(_) => first_bad = Some(RowFault::NotNumber { name, text: field }),
+            }
+        }
+    }
+    if got != expected {
+        return Err(RowFault::Fields { got, expected });
+    }
+    if let Some(e) = first_bad {
+        return Err(e);
+    }
+    let reading = R::from_components(R::SENSOR, &v[1..expected])
+        .map_err(|_| RowFault::Fields { got, expected })?;
+    Ok((v[0], reading))
 }
 
 /// Compensates a stream of readings (INTERFACE.md, `wmps compensate`): reads the CSV
-/// `time,alpha,beta` line by line from `input`, and writes to `output` the header
+/// `time,alpha,beta` (for the monitor's sensor: [`readings_header`], e.g.
+/// `time,ax,ay,az` for the accelerometer) line by line from `input`, and writes to `output` the header
 /// [`COMPENSATED_HEADER`] and then, for each reading as soon as it is read, one row:
 /// the time as written, the [`Status`] of [`Monitor::update`] and `R_HT`.
 ///
 /// Memory is bounded: one line (at most [`MAX_LINE_BYTES`]) is held at a time and
 /// nothing is kept of the rows already written (pass a buffered `output`; it is
-/// flushed at the end).
+/// flushed at the end). Nothing is allocated per row (the first fault's reason
+/// excepted).
 ///
 /// A row that cannot be used is a `fault` row — the time as written and nine empty
 /// fields — and the stream goes on: a value missing, empty or not a number, a row of
-/// other than three fields, a line longer than [`MAX_LINE_BYTES`] or not UTF-8 text,
+/// other than the header's number of fields, a line longer than [`MAX_LINE_BYTES`] or not UTF-8 text,
 /// and whatever the monitor calls a fault (a time or reading NaN or infinite, a reading
-/// outside the inclinometer's range, a time not after the last accepted one — see
+/// the sensor refuses — outside the inclinometer's range, an accelerometer's shock,
+/// free fall or saturation —, a time not after the last accepted one — see
 /// [`Monitor`] for the resynchronisation after a time glitch). A fault leaves the
 /// monitor's state as it was. Blank lines are skipped; a byte-order mark before the
 /// header is ignored.
@@ -163,13 +238,14 @@ fn parse_row(line: &str) -> Result<(f64, TiltReading), String> {
 ///
 /// # Errors
 /// [`StreamError::Input`] when the input cannot be read, is empty or its header is not
-/// `time,alpha,beta` (nothing is written then); [`StreamError::Output`] when `output`
-/// fails.
-pub fn compensate_stream<R: BufRead, W: Write>(
-    monitor: &mut Monitor,
+/// `time,alpha,beta` ([`readings_header`]; nothing is written then);
+/// [`StreamError::Output`] when `output` fails.
+pub fn compensate_stream<S: TiltSensorModel, R: BufRead, W: Write>(
+    monitor: &mut Monitor<S>,
     mut input: R,
     mut output: W,
 ) -> Result<StreamSummary, StreamError> {
+    let header = readings_header::<S::Reading>();
     let read_err = |n: u64, e: std::io::Error| {
         StreamError::Input(IoError::invalid(
             format!("readings line {n}"),
@@ -185,15 +261,13 @@ pub fn compensate_stream<R: BufRead, W: Write>(
             None => {
                 return Err(StreamError::Input(IoError::invalid(
                     "readings",
-                    format!("empty file, expected the header \"{READINGS_HEADER}\""),
+                    format!("empty file, expected the header \"{header}\""),
                 )))
             }
             Some(false) => {
                 return Err(StreamError::Input(IoError::invalid(
                     format!("readings line {n}"),
-                    format!(
-                        "header longer than {MAX_LINE_BYTES} bytes, expected \"{READINGS_HEADER}\""
-                    ),
+                    format!("header longer than {MAX_LINE_BYTES} bytes, expected \"{header}\""),
                 )))
             }
             Some(true) => {}
@@ -203,14 +277,14 @@ pub fn compensate_stream<R: BufRead, W: Write>(
         if head.is_empty() {
             continue;
         }
-        let fields: Vec<&str> = head.split(',').map(str::trim).collect();
-        if fields != ["time", "alpha", "beta"] {
+        let same = head
+            .split(',')
+            .map(str::trim)
+            .eq(std::iter::once("time").chain(S::Reading::AXES.iter().copied()));
+        if !same {
             return Err(StreamError::Input(IoError::invalid(
                 format!("readings line {n}"),
-                format!(
-                    "header is \"{}\", expected \"{READINGS_HEADER}\"",
-                    shown(head)
-                ),
+                format!("header is \"{}\", expected \"{header}\"", shown(head)),
             )));
         }
         break;
@@ -223,20 +297,17 @@ pub fn compensate_stream<R: BufRead, W: Write>(
             break;
         };
         let (time_text, result) = if !fits {
-            (
-                String::new(),
-                Err(format!("line longer than {MAX_LINE_BYTES} bytes")),
-            )
+            ("", Err(RowFault::TooLong))
         } else {
             match std::str::from_utf8(&buf) {
-                Err(_) => (String::new(), Err("not UTF-8 text".to_string())),
+                Err(_) => ("", Err(RowFault::NotText)),
                 Ok(line) => {
                     let line = line.trim();
                     if line.is_empty() {
                         continue;
                     }
                     let time_text = line.split(',').next().unwrap_or("").trim();
-                    (csv_field(time_text), parse_row(line))
+                    (time_text, parse_row::<S::Reading>(line))
                 }
             }
         };
@@ -244,18 +315,17 @@ pub fn compensate_stream<R: BufRead, W: Write>(
         let verdict = result.and_then(|(time, reading)| {
             let u = monitor.update(time, &reading);
             match (u.status, u.rotation) {
-                (Status::Fault, _) | (_, None) => Err(u
-                    .fault
-                    .map_or_else(|| "unusable reading".to_string(), |f| f.to_string())),
+                (Status::Fault, _) | (_, None) => Err(RowFault::Monitor(u.fault)),
                 (status, Some(r)) => Ok((status, r)),
             }
         });
+        write_csv_field(&mut output, time_text).map_err(StreamError::Output)?;
         match verdict {
             Ok((status, r)) => {
                 let m = r.matrix();
                 writeln!(
                     output,
-                    "{time_text},{},{},{},{},{},{},{},{},{},{}",
+                    ",{},{},{},{},{},{},{},{},{},{}",
                     status.name(),
                     m[(0, 0)],
                     m[(0, 1)],
@@ -273,7 +343,7 @@ pub fn compensate_stream<R: BufRead, W: Write>(
                 if summary.first_fault.is_none() {
                     summary.first_fault = Some(format!("readings line {n}: {reason}"));
                 }
-                writeln!(output, "{time_text},fault,,,,,,,,,")
+                writeln!(output, ",fault,,,,,,,,,")
             }
         }
         .map_err(StreamError::Output)?;

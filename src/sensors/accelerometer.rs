@@ -2,7 +2,7 @@
 //! three-axis accelerometer"; issue 10).
 //! (the model is documented on [`Accelerometer`]).
 
-use super::tilt::{reading_length_error, SensorReading, TiltSensorModel};
+use super::tilt::{reading_length_error, ReadingFault, SensorReading, TiltSensorModel};
 use super::{SensorError, UpVector};
 use crate::frames::{Rotation, H, I};
 use nalgebra::{DMatrix, Matrix3, Matrix3xX, Vector3};
@@ -57,8 +57,18 @@ impl From<Vector3<f64>> for AccelerometerReading {
 /// `[ax, ay, az]`, g.
 impl SensorReading for AccelerometerReading {
     const AXES: &'static [&'static str] = &["ax", "ay", "az"];
+    const SENSOR: &'static str = "accelerometer";
+    const UNIT: &'static str = "g";
     fn components(&self) -> Vec<f64> {
         vec![self.ax, self.ay, self.az]
+    }
+    fn component(&self, k: usize) -> f64 {
+        match k {
+            0 => self.ax,
+            1 => self.ay,
+            2 => self.az,
+            _ => f64::NAN,
+        }
     }
     fn from_components(sensor: &'static str, values: &[f64]) -> Result<Self, SensorError> {
         match values {
@@ -290,6 +300,54 @@ impl TiltSensorModel for Accelerometer {
         let r = AccelerometerReading::from(up / n);
         self.validate(&r)?;
         Ok(r)
+    }
+
+    /// As [`validate`](TiltSensorModel::validate), without allocation.
+    #[inline]
+    fn check(&self, r: &AccelerometerReading) -> Result<(), ReadingFault> {
+        let a = [r.ax, r.ay, r.az];
+        if a.iter().any(|v| !v.is_finite()) {
+            return Err(ReadingFault::NotFinite);
+        }
+        if self.check_parameters().is_err() {
+            return Err(ReadingFault::Refused);
+        }
+        for (k, v) in a.iter().enumerate() {
+            if v.abs() >= self.full_scale {
+                return Err(ReadingFault::Saturated {
+                    axis: AXES[k],
+                    full_scale: self.full_scale,
+                });
+            }
+        }
+        let magnitude = r.magnitude();
+        let tolerance = self.magnitude_tolerance;
+        if magnitude > 1.0 + tolerance {
+            return Err(ReadingFault::Shock {
+                magnitude,
+                tolerance,
+            });
+        }
+        if magnitude < 1.0 - tolerance {
+            return Err(ReadingFault::FreeFall {
+                magnitude,
+                tolerance,
+            });
+        }
+        Ok(())
+    }
+
+    #[inline]
+    fn up_direction(&self, r: &AccelerometerReading) -> Option<Vector3<f64>> {
+        self.check(r).ok()?;
+        Some(r.vector().normalize())
+    }
+
+    /// `u = a/‖a‖` and `R_0(u)` ([`Accelerometer::base_attitude`]).
+    #[inline]
+    fn up_and_attitude(&self, r: &AccelerometerReading) -> Option<(Vector3<f64>, Matrix3<f64>)> {
+        let u = self.up_direction(r)?;
+        Some((u, *Self::base_attitude(&u).matrix()))
     }
 }
 

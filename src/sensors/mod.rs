@@ -34,7 +34,7 @@ pub use error::SensorError;
 pub use inclinometer::{Inclinometer, TiltReading, TiltSensor, UpVector};
 pub use lighthouse::{FieldOfView, LighthouseV2, SweepCalibration, SWEEP_PLANE_TILTS};
 pub use sweep::{MultiFanTransmitter, SweepModel, SweepPlane};
-pub use tilt::{SensorReading, TiltSensorModel};
+pub use tilt::{ReadingFault, SensorReading, TiltSensorModel, MAX_READING_AXES};
 pub use transmitter::{FanPlane, FanTransmitter, RotaryLaserTransmitter, ScanTiming};
 
 /// One arc-second in radians (`π / 648000`). Reports use arc-seconds; code and files use

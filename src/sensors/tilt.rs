@@ -5,17 +5,34 @@
 
 use super::{Inclinometer, SensorError, TiltReading, TiltSensor, UpVector};
 use crate::frames::{Rotation, H, I};
-use nalgebra::{DMatrix, Matrix2, Matrix3xX, Vector3};
+use nalgebra::{DMatrix, Matrix2, Matrix3, Matrix3xX, Vector3};
 use std::fmt::Debug;
 
 /// A sensor reading with named components (radians for an inclinometer, g for an
 /// accelerometer): what io parses and the monitor records.
 pub trait SensorReading: Copy + Debug + PartialEq + Send + Sync + 'static {
     /// The component names, in order (e.g. `["alpha", "beta"]`, `["ax", "ay", "az"]`).
+    /// At most [`MAX_READING_AXES`] for the monitor's filter.
     const AXES: &'static [&'static str];
+
+    /// The kind of sensor that reads it, in messages and as the reading's key in the
+    /// reference file of `wmps compensate` (`"inclinometer"`, `"accelerometer"`;
+    /// INTERFACE.md). Default `"tilt sensor"`.
+    const SENSOR: &'static str = "tilt sensor";
+
+    /// The unit of the components in messages (`"rad"`, `"g"`). Default empty.
+    const UNIT: &'static str = "";
 
     /// The components, in the order of [`AXES`](Self::AXES).
     fn components(&self) -> Vec<f64>;
+
+    /// Component `k` (in the order of [`AXES`](Self::AXES)); NaN for `k` beyond them.
+    /// The default goes through [`components`](Self::components) (allocating);
+    /// the crate's readings override it without allocation, as a reading read at a
+    /// high rate should.
+    fn component(&self, k: usize) -> f64 {
+        self.components().get(k).copied().unwrap_or(f64::NAN)
+    }
 
     /// A reading from its components, in the order of [`AXES`](Self::AXES).
     ///
@@ -23,6 +40,115 @@ pub trait SensorReading: Copy + Debug + PartialEq + Send + Sync + 'static {
     /// [`SensorError::ReadingLength`] for a slice of another length. Values are not
     /// checked here (that is the sensor's [`TiltSensorModel::validate`]).
     fn from_components(sensor: &'static str, values: &[f64]) -> Result<Self, SensorError>;
+}
+
+/// The most components a [`SensorReading`] may have for the monitor's filter and the
+/// readings stream.
+pub const MAX_READING_AXES: usize = 8;
+
+/// Why a reading cannot be used, as plain data (no allocation): what the monitor
+/// reports per reading, so that a stream of faults costs no more than one of good
+/// readings. [`TiltSensorModel::check`] gives it; it agrees with
+/// [`TiltSensorModel::validate`] (`check` is `Ok` exactly when `validate` is).
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
+pub enum ReadingFault {
+    /// A component is NaN or infinite.
+    NotFinite,
+    /// A component lies outside the sensor's range `±range` (inclinometer).
+    OutOfRange {
+        /// The component's name.
+        axis: &'static str,
+        /// The half-width of the range, in the reading's unit.
+        range: f64,
+    },
+    /// No attitude gives this reading (an inclinometer's `sin²α + sin²β ≥ 1`).
+    Impossible,
+    /// An axis at or beyond its full scale (accelerometer).
+    Saturated {
+        /// The component's name.
+        axis: &'static str,
+        /// The full scale, in the reading's unit.
+        full_scale: f64,
+    },
+    /// `‖a‖` exceeds 1 g by more than the tolerance (accelerometer).
+    Shock {
+        /// `‖a‖`, g.
+        magnitude: f64,
+        /// The tolerance.
+        tolerance: f64,
+    },
+    /// `‖a‖` falls short of 1 g by more than the tolerance (accelerometer).
+    FreeFall {
+        /// `‖a‖`, g.
+        magnitude: f64,
+        /// The tolerance.
+        tolerance: f64,
+    },
+    /// Another reason the sensor's [`validate`](TiltSensorModel::validate) gives (an
+    /// invalid sensor parameter, a reading of the wrong length, …).
+    Refused,
+}
+
+impl From<&SensorError> for ReadingFault {
+    fn from(e: &SensorError) -> Self {
+        match *e {
+            SensorError::NonFinite { .. } => Self::NotFinite,
+            SensorError::OutOfRange { axis, range, .. } => Self::OutOfRange { axis, range },
+            SensorError::ImpossibleReading { .. } => Self::Impossible,
+            SensorError::Saturated {
+                axis, full_scale, ..
+            } => Self::Saturated { axis, full_scale },
+            SensorError::Shock {
+                magnitude,
+                tolerance,
+            } => Self::Shock {
+                magnitude,
+                tolerance,
+            },
+            SensorError::FreeFall {
+                magnitude,
+                tolerance,
+            } => Self::FreeFall {
+                magnitude,
+                tolerance,
+            },
+            _ => Self::Refused,
+        }
+    }
+}
+
+impl std::fmt::Display for ReadingFault {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::NotFinite => write!(f, "not finite"),
+            Self::OutOfRange { axis, range } => {
+                write!(f, "{axis} is outside the range ±{range:.6e}")
+            }
+            Self::Impossible => write!(f, "no attitude gives this reading"),
+            Self::Saturated { axis, full_scale } => {
+                write!(
+                    f,
+                    "{axis} is at or beyond the full scale ±{full_scale:.4} (saturated)"
+                )
+            }
+            Self::Shock {
+                magnitude,
+                tolerance,
+            } => write!(
+                f,
+                "|a| = {magnitude:.6} g exceeds 1 g by more than {tolerance:.4} (shock)"
+            ),
+            Self::FreeFall {
+                magnitude,
+                tolerance,
+            } => write!(
+                f,
+                "|a| = {magnitude:.6} g falls short of 1 g by more than {tolerance:.4} (free fall)"
+            ),
+            Self::Refused => write!(f, "refused by the sensor model"),
+        }
+    }
 }
 
 /// Builds the length error of [`SensorReading::from_components`].
@@ -113,13 +239,47 @@ pub trait TiltSensorModel: Send + Sync {
     /// # Errors
     /// Non-finite or zero `u`; an up vector the sensor cannot read.
     fn reading_from_up(&self, up: &Vector3<f64>) -> Result<Self::Reading, SensorError>;
+
+    /// [`validate`](Self::validate) as plain data, for the hot paths (the monitor):
+    /// `Ok` exactly when `validate` is. The default maps `validate`'s error; the
+    /// crate's sensors override it without allocation.
+    ///
+    /// # Errors
+    /// The [`ReadingFault`] of an unusable reading.
+    fn check(&self, reading: &Self::Reading) -> Result<(), ReadingFault> {
+        self.validate(reading).map_err(|e| ReadingFault::from(&e))
+    }
+
+    /// The up vector alone (no covariance), `None` for an unusable reading. The default
+    /// is [`up_vector`](Self::up_vector)'s direction; override it where that is cheaper.
+    fn up_direction(&self, reading: &Self::Reading) -> Option<Vector3<f64>> {
+        self.up_vector(reading).ok().map(|u| u.direction)
+    }
+
+    /// The up vector `u` and the member `R_HS(0)` of the attitude family (paper eq. 2–3
+    /// for the inclinometer), `None` for an unusable reading: eq. 14–15's inputs. The
+    /// default is [`attitude`](Self::attitude) at ψ = 0 (with `u = R_HS(0) e_z`);
+    /// override it where that is cheaper.
+    fn up_and_attitude(&self, reading: &Self::Reading) -> Option<(Vector3<f64>, Matrix3<f64>)> {
+        let a = self.attitude(reading, 0.0).ok()?;
+        Some((a.z_image(), *a.matrix()))
+    }
 }
 
 /// `[alpha, beta]`, radians.
 impl SensorReading for TiltReading {
     const AXES: &'static [&'static str] = &["alpha", "beta"];
+    const SENSOR: &'static str = "inclinometer";
+    const UNIT: &'static str = "rad";
     fn components(&self) -> Vec<f64> {
         vec![self.alpha, self.beta]
+    }
+    fn component(&self, k: usize) -> f64 {
+        match k {
+            0 => self.alpha,
+            1 => self.beta,
+            _ => f64::NAN,
+        }
     }
     fn from_components(sensor: &'static str, values: &[f64]) -> Result<Self, SensorError> {
         match values {
@@ -163,6 +323,68 @@ impl TiltSensorModel for Inclinometer {
     fn reading_from_up(&self, up: &Vector3<f64>) -> Result<TiltReading, SensorError> {
         TiltSensor::reading_from_up(self, up)
     }
+    /// Without trigonometry when the range is below 45° (then `sin²α + sin²β < 1`
+    /// always holds).
+    #[inline]
+    fn check(&self, r: &TiltReading) -> Result<(), ReadingFault> {
+        let range = self.range;
+        if !(r.alpha.is_finite() && r.beta.is_finite()) {
+            return Err(ReadingFault::NotFinite);
+        }
+        if !(range > 0.0 && range.is_finite()) {
+            return Err(ReadingFault::Refused);
+        }
+        for (axis, v) in [("alpha", r.alpha), ("beta", r.beta)] {
+            if v.abs() > range {
+                return Err(ReadingFault::OutOfRange { axis, range });
+            }
+        }
+        if range < std::f64::consts::FRAC_PI_4 || r.alpha.sin().powi(2) + r.beta.sin().powi(2) < 1.0
+        {
+            Ok(())
+        } else {
+            Err(ReadingFault::Impossible)
+        }
+    }
+    #[inline]
+    fn up_direction(&self, r: &TiltReading) -> Option<Vector3<f64>> {
+        inclinometer_up_and_attitude(r, self.range, false).map(|(u, _)| u)
+    }
+    #[inline]
+    fn up_and_attitude(&self, r: &TiltReading) -> Option<(Vector3<f64>, Matrix3<f64>)> {
+        inclinometer_up_and_attitude(r, self.range, true)
+    }
+}
+
+/// The inclinometer's up vector and eq. 2–3 attitude `Ry(γ)Rx(θ)` without allocation or
+/// inverse trigonometry; `None` when the reading is unusable. (The zero matrix when
+/// `need_attitude` is false.)
+#[inline]
+fn inclinometer_up_and_attitude(
+    r: &TiltReading,
+    range: f64,
+    need_attitude: bool,
+) -> Option<(Vector3<f64>, Matrix3<f64>)> {
+    if !(r.alpha.abs() <= range && r.beta.abs() <= range) {
+        return None; // also catches NaN
+    }
+    let sa = r.alpha.sin();
+    let (sb, cb) = r.beta.sin_cos();
+    let z2 = 1.0 - sa * sa - sb * sb;
+    if z2.is_nan() || z2 <= 0.0 {
+        return None;
+    }
+    let uz = z2.sqrt();
+    let u = Vector3::new(sa, sb, uz);
+    if !need_attitude {
+        return Some((u, Matrix3::zeros()));
+    }
+    // R_HI(0) = Ry(γ) Rx(θ), θ = −β, sin γ = sin α / cos β (MODEL.md).
+    let sg = (sa / cb).clamp(-1.0, 1.0);
+    let cg = (1.0 - sg * sg).sqrt();
+    let (st, ct) = (-sb, cb);
+    let a = Matrix3::new(cg, sg * st, sg * ct, 0.0, ct, -st, -sg, cg * st, cg * ct);
+    Some((u, a))
 }
 
 #[cfg(test)]

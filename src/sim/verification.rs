@@ -272,7 +272,7 @@ pub fn verification(config: &VerificationConfig) -> Result<VerificationTable, Si
             },
             CompensatorOptions {
                 gauge,
-                inclinometer: config.rig.inclinometer,
+                sensor: config.rig.inclinometer,
                 ..CompensatorOptions::default()
             },
         )

@@ -5,13 +5,17 @@
 //! is used for the recalibration limit when present), the reference state from REF and
 //! the readings from CSV (`time,alpha,beta`, radians and seconds), and prints one CSV row
 //! per reading: `time,status,r11,…,r33` with the compensated `R_HT` (eq. 15, the
-//! paper's heading gauge).
+//! paper's heading gauge). With an accelerometer REF carries
+//! `"accelerometer": [ax, ay, az]` instead of `"inclinometer"` and the CSV has the
+//! header `time,ax,ay,az` (g); the sensor is then [`wmps::sensors::Accelerometer`]'s
+//! default (1e-4 g per axis, faults beyond 5 % of 1 g or at 2 g full scale).
 //!
 //! The readings are a stream ([`wmps::io::compensate_stream`]): read line by line, each
 //! output row written as soon as its reading is read (stdout buffered, flushed at the
 //! end), in constant memory whatever the length of the file. A row that cannot be used
 //! — a value missing, empty, not a number, NaN or infinite, a reading outside the
-//! inclinometer's ±10°, a row of other than three fields, a time not after the last
+//! inclinometer's ±10°, an accelerometer's shock, free fall or saturation, a row of
+//! other than the header's number of fields, a time not after the last
 //! accepted one — is a `fault` row with nine empty fields, and the stream goes on; a
 //! time glitch costs one fault row, then the stream resynchronises (the rule is
 //! [`wmps::compensation::Monitor`]'s). When there were faults, one line on stderr says
@@ -21,9 +25,11 @@
 //! output).
 
 use crate::CompensateArgs;
-use wmps::compensation::{Compensator, CompensatorOptions, Filter, Monitor, MonitorSettings};
-use wmps::io::StreamError;
-use wmps::sensors::ARCSEC;
+use wmps::compensation::{
+    Compensator, CompensatorOptions, Filter, Monitor, MonitorSettings, ReferenceState,
+};
+use wmps::io::{SensorReference, StreamError};
+use wmps::sensors::{Accelerometer, Inclinometer, TiltSensorModel, ARCSEC};
 
 /// The filter when `--filter` is not given (the help text's default).
 const DEFAULT_FILTER: &str = "median";
@@ -49,14 +55,8 @@ pub fn run(args: &CompensateArgs) -> Result<(), String> {
         .parse()
         .map_err(|e| format!("--filter: {e}"))?;
     let cal = wmps::io::read_calibration_file(&args.calibration).map_err(|e| e.to_string())?;
-    let reference = wmps::io::read_reference_file(&args.reference).map_err(|e| e.to_string())?;
-    let compensator = Compensator::new(
-        cal.rotation,
-        cal.covariance,
-        reference,
-        CompensatorOptions::default(),
-    )
-    .map_err(|e| e.to_string())?;
+    let reference =
+        wmps::io::read_sensor_reference_file(&args.reference).map_err(|e| e.to_string())?;
     let mut settings = MonitorSettings {
         stable_threshold: stable,
         recalibrate_limit: limit,
@@ -66,11 +66,49 @@ pub fn run(args: &CompensateArgs) -> Result<(), String> {
     if let Some(g) = args.max_gap {
         settings.max_gap = g;
     }
+    let cal = (cal.rotation, cal.covariance);
+    match reference {
+        SensorReference::Inclinometer(r) => stream(
+            args,
+            cal,
+            r,
+            Inclinometer::default(),
+            settings,
+            (stable, limit),
+        ),
+        SensorReference::Accelerometer(r) => stream(
+            args,
+            cal,
+            r,
+            Accelerometer::default(),
+            settings,
+            (stable, limit),
+        ),
+        _ => Err("the reference's tilt sensor is not supported by this command".into()),
+    }
+}
+
+type Calibration = (
+    wmps::frames::Rotation<wmps::frames::T, wmps::frames::I>,
+    Option<nalgebra::Matrix3<f64>>,
+);
+
+/// Compensates the readings CSV with the sensor `sensor` (monomorphised).
+fn stream<S: TiltSensorModel>(
+    args: &CompensateArgs,
+    (rotation, covariance): Calibration,
+    reference: ReferenceState<S::Reading>,
+    sensor: S,
+    settings: MonitorSettings,
+    th: (Option<f64>, Option<f64>),
+) -> Result<(), String> {
+    let options = CompensatorOptions::with_sensor(sensor);
+    let compensator = Compensator::with_sensor(rotation, covariance, reference, options)
+        .map_err(|e| e.to_string())?;
     let mut monitor = Monitor::new(compensator, settings).map_err(|e| {
         // Name the options rather than the internal settings.
         let msg = e.to_string();
         if msg.starts_with("thresholds") {
-            let th = (stable, limit);
             format!(
                 "--stable/--limit: the stable threshold must be below the limit (given {} and {})",
                 shown(th.0),
