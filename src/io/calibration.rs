@@ -338,18 +338,17 @@ pub fn read_calibration_file(path: &std::path::Path) -> Result<CalibrationFile, 
 }
 
 /// The reading of a reference state under its key (`"inclinometer": [α, β]`,
-/// `"accelerometer": [ax, ay, az]`: [`SensorReading::SENSOR`]), `item` naming it in
-/// messages (`"reference inclinometer"`).
+/// `"accelerometer": [ax, ay, az]`: [`SensorReading::SENSOR`]). The reason for a
+/// missing key starts with "missing".
 fn reading_under_key<R: SensorReading>(
     v: &serde_json::Value,
-    item: &str,
 ) -> Result<Result<R, String>, serde_json::Error> {
     let key = R::SENSOR;
     let Some(x) = v.get(key) else {
         return Ok(Err(format!("missing key \"{key}\"")));
     };
     let values = Vec::<f64>::deserialize(x)?;
-    Ok(R::from_components(R::SENSOR, &values).map_err(|e| format!("{item}: {e}")))
+    Ok(R::from_components(R::SENSOR, &values).map_err(|e| e.to_string()))
 }
 
 /// A reference state as written, keys in this order (the one writer of both formats:
@@ -425,7 +424,7 @@ fn reference_from_value<S: TiltSensorModel>(
     };
     let rot =
         <[[f64; 3]; 3]>::deserialize(rv).map_err(|e| IoError::serde("reference rotation", &e))?;
-    let reading = match reading_under_key::<S::Reading>(v, &item) {
+    let reading = match reading_under_key::<S::Reading>(v) {
         Err(e) => return Err(IoError::serde(item, &e)),
         Ok(Err(reason)) if reason.starts_with("missing") => {
             return Err(IoError::invalid("reference", reason))
@@ -764,7 +763,7 @@ impl<R: SensorReading> ReferenceState<R> {
         let f = RefFile::deserialize(&v).map_err(|e| serde_err(kind, &e))?;
         let rotation = rotation(kind, &f.rotation)?;
         let key = R::SENSOR;
-        let reading: R = match reading_under_key::<R>(&v, key) {
+        let reading: R = match reading_under_key::<R>(&v) {
             Err(e) => return Err(invalid(kind, key, e.to_string())),
             Ok(Err(reason)) if reason.starts_with("missing") => {
                 return Err(invalid(kind, key, "missing"))
