@@ -446,3 +446,195 @@ fn a_closed_stdout_is_not_a_panic() {
     assert!(!err.contains("panicked"), "{err}");
     assert!(head.starts_with(b"time,status,"));
 }
+
+// ---------------------------------------------------------------------------------
+// With an accelerometer: REF carries "accelerometer": [ax, ay, az], the CSV has the
+// header time,ax,ay,az (g), streamed with fault rows as for the inclinometer.
+
+fn accelerometer_reading(
+    r_ti: &Rotation<T, I>,
+    r_ht: &Rotation<H, T>,
+    arcsec: f64,
+) -> wmps::sensors::AccelerometerReading {
+    let q = Rotation::<H, H>::rx(arcsec * ARCSEC);
+    wmps::sensors::TiltSensorModel::predict(
+        &wmps::sensors::Accelerometer::default(),
+        &(*r_ti * *r_ht * q),
+    )
+    .unwrap()
+}
+
+fn accelerometer_inputs(f: &Files, csv: &str) -> (String, String, String) {
+    let (r_ti, r_ht, _) = setup();
+    let old = accelerometer_reading(&r_ti, &r_ht, 0.0);
+    let cal = format!("{{ \"rotation\": {} }}", rows(&r_ti));
+    let reference = format!(
+        "{{ \"rotation\": {}, \"accelerometer\": [{:?}, {:?}, {:?}] }}",
+        rows(&r_ht),
+        old.ax,
+        old.ay,
+        old.az
+    );
+    (
+        f.write("cal.json", &cal).display().to_string(),
+        f.write("ref.json", &reference).display().to_string(),
+        f.write("readings.csv", csv).display().to_string(),
+    )
+}
+
+#[test]
+fn accelerometer_readings_are_compensated_with_fault_rows() {
+    use wmps::sensors::{Accelerometer, AccelerometerReading};
+    let (r_ti, r_ht, _) = setup();
+    let old = accelerometer_reading(&r_ti, &r_ht, 0.0);
+    let r20 = accelerometer_reading(&r_ti, &r_ht, 20.0);
+    let r500 = accelerometer_reading(&r_ti, &r_ht, 500.0);
+    let row = |t: f64, a: &AccelerometerReading| format!("{t},{:?},{:?},{:?}", a.ax, a.ay, a.az);
+    let rows_in: Vec<(String, &str)> = vec![
+        (row(0.0, &old), "stable"),
+        (row(0.1, &r20), "compensated"),
+        (row(0.2, &r500), "recalibrate"),
+        ("0.3,0,0,1.2".into(), "fault"), // shock
+        ("0.4,0,0,0.5".into(), "fault"), // free fall
+        ("0.5,2.5,0,0".into(), "fault"), // saturated
+        ("0.6,NaN,0,1".into(), "fault"), // NaN
+        ("0.7,0,1".into(), "fault"),     // an inclinometer row: three fields
+        ("0.8,0,0,1,0".into(), "fault"), // five fields
+        ("0.9,0,x,1".into(), "fault"),   // text
+        (row(0.15, &r20), "fault"),      // time backwards
+        (row(1.0, &r20), "compensated"), // the stream goes on
+    ];
+    let mut csv = String::from("time,ax,ay,az\n");
+    for (r, _) in &rows_in {
+        csv.push_str(r);
+        csv.push('\n');
+    }
+    let f = Files::new("accelerometer");
+    let (cal, reference, readings) = accelerometer_inputs(&f, &csv);
+    let (code, out, err) = run(&[
+        "compensate",
+        "--calibration",
+        &cal,
+        "--reference",
+        &reference,
+        "--readings",
+        &readings,
+        "--filter",
+        "none",
+        "--stable",
+        "10",
+        "--limit",
+        "100",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let lines: Vec<&str> = out.lines().collect();
+    assert_eq!(lines[0], "time,status,r11,r12,r13,r21,r22,r23,r31,r32,r33");
+    assert_eq!(lines.len(), rows_in.len() + 1);
+    for (k, (input, want)) in rows_in.iter().enumerate() {
+        let l = lines[k + 1];
+        assert_eq!(
+            l.split(',').nth(1),
+            Some(*want),
+            "row {k}: {input} gave {l}"
+        );
+        let time = input.split(',').next().unwrap();
+        if *want == "fault" {
+            assert_eq!(l, format!("{time},fault,,,,,,,,,"));
+        }
+    }
+    // stderr: how many and the first one's reason (the shock).
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(err.contains("8 of 12 readings are faults"), "{err}");
+    assert!(
+        err.contains("readings line 5: accelerometer reading"),
+        "{err}"
+    );
+    assert!(err.contains("shock"), "{err}");
+    // The rows are the library's: stable is R_HT,old exactly, compensated eq. 15.
+    let parse =
+        |l: &str| -> Vec<f64> { l.split(',').skip(2).map(|x| x.parse().unwrap()).collect() };
+    let flat = |r: &Rotation<H, T>| -> Vec<f64> {
+        let m = *r.matrix();
+        (0..3)
+            .flat_map(|i| (0..3).map(move |j| m[(i, j)]))
+            .collect()
+    };
+    assert_eq!(parse(lines[1]), flat(&r_ht));
+    let reference_state = ReferenceState {
+        rotation: r_ht,
+        reading: old,
+        translation: None,
+    };
+    let c = Compensator::with_sensor(
+        r_ti,
+        None,
+        reference_state,
+        CompensatorOptions::with_sensor(Accelerometer::default()),
+    )
+    .unwrap();
+    let want = c.compensate(&r20).unwrap().rotation;
+    assert_eq!(parse(lines[2]), flat(&want));
+    // …and that is the tilted stand's tilt to 1e-12 rad.
+    let truth = r_ht * Rotation::<H, H>::rx(20.0 * ARCSEC);
+    assert!(want.z_image().cross(&truth.z_image()).norm() < 1e-12);
+}
+
+#[test]
+fn accelerometer_reference_needs_its_header_and_a_valid_reading() {
+    let (r_ti, r_ht, _) = setup();
+    let old = accelerometer_reading(&r_ti, &r_ht, 0.0);
+    let f = Files::new("accelerometer-bad");
+    let good = format!("time,ax,ay,az\n0,{:?},{:?},{:?}\n", old.ax, old.ay, old.az);
+    let args = |cal: &str, reference: &str, readings: &str| {
+        run(&[
+            "compensate",
+            "--calibration",
+            cal,
+            "--reference",
+            reference,
+            "--readings",
+            readings,
+        ])
+    };
+    // The inclinometer's header with an accelerometer reference.
+    let (cal, reference, readings) = accelerometer_inputs(&f, "time,alpha,beta\n0,0,0\n");
+    let (code, out, err) = args(&cal, &reference, &readings);
+    assert!(code != 0 && code != 101, "exit {code}");
+    assert!(out.is_empty());
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(
+        err.contains("readings line 1: header is \"time,alpha,beta\", expected \"time,ax,ay,az\""),
+        "{err}"
+    );
+    // The default filter and thresholds run with the accelerometer.
+    let (cal, reference, readings) = accelerometer_inputs(&f, &good);
+    let (code, out, err) = args(&cal, &reference, &readings);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(
+        out.lines().nth(1).unwrap().split(',').nth(1),
+        Some("stable")
+    );
+    // A reference reading in free fall, and one with both keys.
+    for (text, frag) in [
+        (
+            format!(
+                "{{ \"rotation\": {}, \"accelerometer\": [0, 0, 0.5] }}",
+                rows(&r_ht)
+            ),
+            "reference accelerometer: accelerometer reading: |a| = 0.500000 g falls short",
+        ),
+        (
+            format!(
+                "{{ \"rotation\": {}, \"accelerometer\": [0, 0, 1], \"inclinometer\": [0, 0] }}",
+                rows(&r_ht)
+            ),
+            "both \"inclinometer\" and \"accelerometer\"",
+        ),
+    ] {
+        let bad = f.write("badref.json", &text).display().to_string();
+        let (code, _, err) = args(&cal, &bad, &readings);
+        assert!(code != 0 && code != 101, "exit {code}");
+        assert_eq!(err.lines().count(), 1, "{err}");
+        assert!(err.contains(frag), "gave: {err}\nwant: {frag}");
+    }
+}
