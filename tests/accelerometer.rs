@@ -607,9 +607,8 @@ mod compensation {
             .to_string();
         assert!(e.contains("both"), "{e}");
         // Two components for three axes.
-        let short =
-            format!("{{ \"rotation\": [[1,0,0],[0,1,0],[0,0,1]], \"accelerometer\": [0, 1] }}");
-        let e = wmps::io::read_sensor_reference(&short)
+        let short = r#"{ "rotation": [[1,0,0],[0,1,0],[0,0,1]], "accelerometer": [0, 1] }"#;
+        let e = wmps::io::read_sensor_reference(short)
             .unwrap_err()
             .to_string();
         assert_eq!(

@@ -119,7 +119,7 @@ impl TiltSensorModel for SlopeSensor {
         Ok(Rotation::<H, I>::ry(gamma) * Rotation::<H, H>::rx(theta) * Rotation::<H, H>::rz(psi))
     }
     fn reading_from_up(&self, up: &Vector3<f64>) -> Result<Slopes, SensorError> {
-        if !(up.z > 0.0) {
+        if up.z.is_nan() || up.z <= 0.0 {
             return Err(SensorError::BadAttitude {
                 reason: "the slope sensor reads only upright".into(),
             });

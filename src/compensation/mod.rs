@@ -1,5 +1,11 @@
 //! Online compensation of a transmitter's orientation from its inclinometer (paper
-//! section 2 and section 4, eq. 14–15; MODEL.md, "Compensation").
+//! section 2 and section 4, eq. 14–15; MODEL.md, "Compensation"), or from any tilt
+//! sensor: the [`Compensator`], [`Monitor`] and [`Network`] are generic over
+//! [`TiltSensorModel`](crate::sensors::TiltSensorModel) with the
+//! [`Inclinometer`](crate::sensors::Inclinometer) as the default type parameter
+//! ([`Compensator::with_sensor`]; the [`Accelerometer`](crate::sensors::Accelerometer)
+//! runs through the same code, monomorphised). Eq. 14–15 take the sensor's attitude
+//! family, the monitor its checks and the covariance of its up vector.
 //!
 //! At network calibration a transmitter's orientation `R_HT,old` is measured (space
 //! resection) together with its inclinometer reading `(α, β)_old`. Later the stand
@@ -24,12 +30,13 @@
 //! fault, then the monitor resynchronises (the rule is in [`Monitor`]'s doc);
 //! [`crate::io::compensate_stream`] runs a monitor over a CSV stream. A
 //! [`Network`] holds one monitor per transmitter. [`StoredCalibration`] and
-//! [`ReferenceState`] save to and load from versioned JSON.
+//! [`ReferenceState`] save to and load from versioned JSON, written and read in one
+//! place, [`crate::io`] (with the plain reference file of `wmps compensate`).
 //!
 //! ```
 //! use wmps::compensation::*;
 //! use wmps::frames::{Rotation, H, T, I};
-//! use wmps::sensors::{Inclinometer, TiltSensor, ARCSEC};
+//! use wmps::sensors::{Inclinometer, TiltSensorModel, ARCSEC};
 //! let r_ti: Rotation<T, I> = Rotation::from_euler_zyx(0.001, 0.002, 0.5);
 //! let r_ht: Rotation<H, T> = Rotation::from_euler_zyx(0.004, -0.002, 2.0);
 //! let inc = Inclinometer::default();

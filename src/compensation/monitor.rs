@@ -354,7 +354,7 @@ pub struct Update<R = TiltReading> {
 /// ```
 /// use wmps::compensation::*;
 /// use wmps::frames::{Rotation, H, T, I};
-/// use wmps::sensors::{Inclinometer, TiltReading, TiltSensor, ARCSEC};
+/// use wmps::sensors::{Inclinometer, TiltReading, TiltSensorModel, ARCSEC};
 /// let r_ti: Rotation<T, I> = Rotation::from_euler_zyx(0.002, -0.001, 1.2);
 /// let r_ht: Rotation<H, T> = Rotation::rz(0.4);
 /// let inc = Inclinometer::default();

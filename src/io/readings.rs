@@ -218,7 +218,7 @@ fn parse_row<R: SensorReading>(line: &str) -> Result<(f64, R), RowFault<'_, R>> 
 /// ```
 /// # use wmps::compensation::*;
 /// # use wmps::frames::{Rotation, H, T, I};
-/// # use wmps::sensors::{Inclinometer, TiltSensor};
+/// # use wmps::sensors::{Inclinometer, TiltSensorModel};
 /// # let r_ti: Rotation<T, I> = Rotation::rx(0.001);
 /// # let r_ht: Rotation<H, T> = Rotation::rz(0.3);
 /// # let reading = Inclinometer::default().predict(&(r_ti * r_ht))?;

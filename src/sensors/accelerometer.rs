@@ -343,11 +343,21 @@ impl TiltSensorModel for Accelerometer {
         Some(r.vector().normalize())
     }
 
-    /// `u = a/‖a‖` and `R_0(u)` ([`Accelerometer::base_attitude`]).
+    /// `u = a/‖a‖` and `R_0(u)` ([`Accelerometer::base_attitude`]) without
+    /// trigonometry: `cos θ = √(u_x² + u_z²)`, `sin θ = −u_y`, `sin γ = u_x / cos θ`,
+    /// `cos γ = u_z / cos θ` (γ = 0 where `cos θ = 0`, as `atan2(0, 0)`).
     #[inline]
     fn up_and_attitude(&self, r: &AccelerometerReading) -> Option<(Vector3<f64>, Matrix3<f64>)> {
         let u = self.up_direction(r)?;
-        Some((u, *Self::base_attitude(&u).matrix()))
+        let ct = (u.x * u.x + u.z * u.z).sqrt();
+        let st = -u.y;
+        let (sg, cg) = if ct > 0.0 {
+            (u.x / ct, u.z / ct)
+        } else {
+            (0.0, 1.0)
+        };
+        let a = Matrix3::new(cg, sg * st, sg * ct, 0.0, ct, -st, -sg, cg * st, cg * ct);
+        Some((u, a))
     }
 }
 
@@ -364,6 +374,24 @@ mod tests {
         let a = Accelerometer::base_attitude(&u) * Rotation::<H, H>::rz(0.8);
         let b = TiltSensor::attitude(&inc, &r, 0.8).unwrap();
         assert!((a.matrix() - b.matrix()).norm() < 1e-15);
+    }
+
+    #[test]
+    fn fast_attitude_is_the_base_attitude() {
+        let acc = Accelerometer::default();
+        for a in [
+            Vector3::new(0.01, -0.02, 0.999),
+            Vector3::new(0.5, 0.3, -0.8),
+            Vector3::new(-0.7, 0.7, 0.1),
+            Vector3::new(0.0, 1.0, 0.0),
+            Vector3::new(0.0, -1.0, 0.0),
+        ] {
+            let r = AccelerometerReading::from(a.normalize());
+            let (u, m) = acc.up_and_attitude(&r).unwrap();
+            let b = Accelerometer::base_attitude(&u);
+            assert!((m - b.matrix()).abs().max() < 1e-15, "{a}");
+            assert!((m * Vector3::z() - u).norm() < 1e-15);
+        }
     }
 
     #[test]
