@@ -2,7 +2,7 @@
 //! three-axis accelerometer"; issue 10).
 //! (the model is documented on [`Accelerometer`]).
 
-use super::tilt::{reading_length_error, SensorReading, TiltSensorModel};
+use super::tilt::{reading_length_error, ReadingFault, SensorReading, TiltSensorModel};
 use super::{SensorError, UpVector};
 use crate::frames::{Rotation, H, I};
 use nalgebra::{DMatrix, Matrix3, Matrix3xX, Vector3};
@@ -57,8 +57,18 @@ impl From<Vector3<f64>> for AccelerometerReading {
 /// `[ax, ay, az]`, g.
 impl SensorReading for AccelerometerReading {
     const AXES: &'static [&'static str] = &["ax", "ay", "az"];
+    const SENSOR: &'static str = "accelerometer";
+    const UNIT: &'static str = "g";
     fn components(&self) -> Vec<f64> {
         vec![self.ax, self.ay, self.az]
+    }
+    fn component(&self, k: usize) -> f64 {
+        match k {
+            0 => self.ax,
+            1 => self.ay,
+            2 => self.az,
+            _ => f64::NAN,
+        }
     }
     fn from_components(sensor: &'static str, values: &[f64]) -> Result<Self, SensorError> {
         match values {
@@ -291,6 +301,64 @@ impl TiltSensorModel for Accelerometer {
         self.validate(&r)?;
         Ok(r)
     }
+
+    /// As [`validate`](TiltSensorModel::validate), without allocation.
+    #[inline]
+    fn check(&self, r: &AccelerometerReading) -> Result<(), ReadingFault> {
+        let a = [r.ax, r.ay, r.az];
+        if a.iter().any(|v| !v.is_finite()) {
+            return Err(ReadingFault::NotFinite);
+        }
+        if self.check_parameters().is_err() {
+            return Err(ReadingFault::Refused);
+        }
+        for (k, v) in a.iter().enumerate() {
+            if v.abs() >= self.full_scale {
+                return Err(ReadingFault::Saturated {
+                    axis: AXES[k],
+                    full_scale: self.full_scale,
+                });
+            }
+        }
+        let magnitude = r.magnitude();
+        let tolerance = self.magnitude_tolerance;
+        if magnitude > 1.0 + tolerance {
+            return Err(ReadingFault::Shock {
+                magnitude,
+                tolerance,
+            });
+        }
+        if magnitude < 1.0 - tolerance {
+            return Err(ReadingFault::FreeFall {
+                magnitude,
+                tolerance,
+            });
+        }
+        Ok(())
+    }
+
+    #[inline]
+    fn up_direction(&self, r: &AccelerometerReading) -> Option<Vector3<f64>> {
+        self.check(r).ok()?;
+        Some(r.vector().normalize())
+    }
+
+    /// `u = a/‖a‖` and `R_0(u)` ([`Accelerometer::base_attitude`]) without
+    /// trigonometry: `cos θ = √(u_x² + u_z²)`, `sin θ = −u_y`, `sin γ = u_x / cos θ`,
+    /// `cos γ = u_z / cos θ` (γ = 0 where `cos θ = 0`, as `atan2(0, 0)`).
+    #[inline]
+    fn up_and_attitude(&self, r: &AccelerometerReading) -> Option<(Vector3<f64>, Matrix3<f64>)> {
+        let u = self.up_direction(r)?;
+        let ct = (u.x * u.x + u.z * u.z).sqrt();
+        let st = -u.y;
+        let (sg, cg) = if ct > 0.0 {
+            (u.x / ct, u.z / ct)
+        } else {
+            (0.0, 1.0)
+        };
+        let a = Matrix3::new(cg, sg * st, sg * ct, 0.0, ct, -st, -sg, cg * st, cg * ct);
+        Some((u, a))
+    }
 }
 
 #[cfg(test)]
@@ -306,6 +374,24 @@ mod tests {
         let a = Accelerometer::base_attitude(&u) * Rotation::<H, H>::rz(0.8);
         let b = TiltSensor::attitude(&inc, &r, 0.8).unwrap();
         assert!((a.matrix() - b.matrix()).norm() < 1e-15);
+    }
+
+    #[test]
+    fn fast_attitude_is_the_base_attitude() {
+        let acc = Accelerometer::default();
+        for a in [
+            Vector3::new(0.01, -0.02, 0.999),
+            Vector3::new(0.5, 0.3, -0.8),
+            Vector3::new(-0.7, 0.7, 0.1),
+            Vector3::new(0.0, 1.0, 0.0),
+            Vector3::new(0.0, -1.0, 0.0),
+        ] {
+            let r = AccelerometerReading::from(a.normalize());
+            let (u, m) = acc.up_and_attitude(&r).unwrap();
+            let b = Accelerometer::base_attitude(&u);
+            assert!((m - b.matrix()).abs().max() < 1e-15, "{a}");
+            assert!((m * Vector3::z() - u).norm() < 1e-15);
+        }
     }
 
     #[test]
