@@ -303,7 +303,7 @@ fn syntax_errors_have_line_and_column_and_extra_keys_are_ignored() {
     let extra = good
         .replacen(
             "\"transmitter\": {",
-            "\"comment\": \"x\", \"transmitter\": { \"model\": 7,",
+            "\"comment\": \"x\", \"transmitter\": { \"maker\": 7,",
             1,
         )
         .replacen(
@@ -312,6 +312,13 @@ fn syntax_errors_have_line_and_column_and_extra_keys_are_ignored() {
             1,
         );
     assert_eq!(read_dataset(&extra).unwrap(), read_dataset(&good).unwrap());
+    // "model" is a key of the format (INTERFACE.md, "Other models"): a wrong type is
+    // refused, naming it.
+    let model = good.replacen("\"transmitter\": {", "\"transmitter\": { \"model\": 7,", 1);
+    assert_eq!(
+        read_dataset(&model).unwrap_err().to_string(),
+        "transmitter model: expected a string"
+    );
     // noise is optional, and so is each key of it.
     let mut v: serde_json::Value = serde_json::from_str(&good).unwrap();
     v.as_object_mut().unwrap().remove("noise");
@@ -380,6 +387,7 @@ mod round_trip_property {
                 .collect();
             let d0 = CalibrationDataset {
                 transmitter: FanTransmitter::new(planes),
+                tilt_sensor: Default::default(),
                 targets,
                 postures: vec![Posture { observations, inclinometer: TiltReading::new(tilt.0, tilt.1) }],
                 mechanical_adjustment: Some(TiltReading::new(tilt.1, -tilt.0)),

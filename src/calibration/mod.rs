@@ -17,7 +17,10 @@ pub use backends::{
     calibrate, covariance_at, Backend, CalibrationBackend, Certificate, Chain, Constrained, Linear,
     MechanicalMode, Optimal, PenaltyLm, Relaxation, HUBER_95,
 };
-pub use data::{CalibrationDataset, NoiseModel, Observation, Posture, Target};
+pub use data::{
+    AnyDataset, CalibrationDataset, FanAngles, NoiseModel, Observation, ObservationAngles, Posture,
+    Target,
+};
 pub use error::CalibrationError;
 pub use problem::{
     CalibrationProblem, CommonErrors, Observability, PostureData, PostureEstimate, MIN_TILT_SPREAD,

@@ -1,11 +1,18 @@
 //! The calibration dataset of INTERFACE.md, with serde types of its own converted at the
-//! boundary to and from [`CalibrationDataset`].
+//! boundary to and from [`CalibrationDataset`]: the original format (two flat fans, an
+//! inclinometer; [`read_dataset`]) and every model a file may name ("Other models":
+//! any number of flat fans, the Lighthouse v2 station, the accelerometer;
+//! [`read_any_dataset`]).
 
 use super::{parse_value, IoError};
-use crate::calibration::{CalibrationDataset, NoiseModel, Observation, Posture, Target};
+use crate::calibration::{
+    AnyDataset, CalibrationDataset, NoiseModel, Observation, ObservationAngles, Posture, Target,
+};
 use crate::frames::Point;
 use crate::sensors::{
-    FanPlane, FanTransmitter, Inclinometer, SensorError, TiltReading, TiltSensor,
+    Accelerometer, AccelerometerReading, FanPlane, FanTransmitter, Inclinometer, LighthouseV2,
+    MultiFanTransmitter, SensorError, SweepCalibration, TiltReading, TiltSensorKind,
+    TiltSensorModel, TiltSensorReading, TransmitterModel,
 };
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
@@ -16,17 +23,25 @@ use std::f64::consts::TAU;
 #[derive(Debug, Serialize, Deserialize)]
 struct DatasetFile {
     transmitter: TransmitterFile,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    tilt_sensor: Option<TiltSensorFile>,
     targets: Vec<TargetFile>,
     postures: Vec<PostureFile>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    mechanical_adjustment: Option<[f64; 2]>,
+    mechanical_adjustment: Option<Vec<f64>>,
     #[serde(default)]
     noise: Option<NoiseFile>,
 }
 
 #[derive(Debug, Serialize, Deserialize)]
-struct TransmitterFile {
-    planes: Vec<PlaneFile>,
+/// The `"transmitter"` object (private to io: `dataset` is a private module).
+pub struct TransmitterFile {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    model: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    planes: Option<Vec<PlaneFile>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    sweeps: Option<Vec<SweepFile>>,
 }
 
 #[derive(Debug, Serialize, Deserialize)]
@@ -34,6 +49,24 @@ struct PlaneFile {
     normal: [f64; 3],
     offset: f64,
     fan: [f64; 3],
+}
+
+#[derive(Debug, Default, Serialize, Deserialize)]
+#[serde(default)]
+struct SweepFile {
+    tilt: f64,
+    phase: f64,
+    gibphase: f64,
+    gibmag: f64,
+    curve: f64,
+    ogeephase: f64,
+    ogeemag: f64,
+}
+
+#[derive(Debug, Serialize, Deserialize)]
+/// The `"tilt_sensor"` object (private to io).
+pub struct TiltSensorFile {
+    model: String,
 }
 
 #[derive(Debug, Serialize, Deserialize)]
@@ -45,21 +78,26 @@ struct TargetFile {
 #[derive(Debug, Serialize, Deserialize)]
 struct PostureFile {
     observations: Vec<ObservationFile>,
-    inclinometer: [f64; 2],
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    inclinometer: Option<[f64; 2]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    accelerometer: Option<[f64; 3]>,
 }
 
 #[derive(Debug, Serialize, Deserialize)]
 struct ObservationFile {
     target: String,
-    angles: [Option<f64>; 2],
+    angles: Vec<Option<f64>>,
 }
 
 #[derive(Debug, Default, Serialize, Deserialize)]
 struct NoiseFile {
     #[serde(default)]
     scan_angle: Option<f64>,
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     inclinometer: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    accelerometer: Option<f64>,
     #[serde(default)]
     mechanical_adjustment: Option<f64>,
     #[serde(default)]
@@ -68,16 +106,20 @@ struct NoiseFile {
     horizontal_frame: Option<f64>,
 }
 
-/// Reads a calibration dataset (INTERFACE.md, "Calibration dataset") from JSON text.
+/// Reads a calibration dataset of the original format (INTERFACE.md, "Calibration
+/// dataset") from JSON text: two flat fans (`"model": "fan-plane"` or no model) and an
+/// inclinometer (no `"tilt_sensor"`, or `"inclinometer"`). A file naming another model
+/// is refused in one line naming it; [`read_any_dataset`] reads every model.
 ///
 /// Checks, each refused with one [`IoError`] naming the item (1-based indices) and the
-/// reason: JSON syntax (line and column), missing keys and wrong types, exactly two
-/// transmitter planes each valid by [`FanPlane::new_indexed`] (unit normal within 1e-9,
-/// normalised; fan unit, horizontal and in the plane within 1e-9), unique non-empty
-/// target ids, finite positions, every observation naming a known target at most once
-/// per posture, scan angles in `[0, 2π)` or `null` for a missed fan, and every
-/// inclinometer reading (postures and mechanical adjustment) valid for
-/// [`Inclinometer::default`] (finite, within ±10°, `sin²α + sin²β < 1`).
+/// reason: JSON syntax (line and column), keys repeated within an object, missing keys
+/// and wrong types, exactly two transmitter planes each valid by
+/// [`FanPlane::new_indexed`] (unit normal within 1e-9, normalised; fan unit, horizontal
+/// and in the plane within 1e-9), unique non-empty target ids, finite positions, every
+/// observation naming a known target at most once per posture with one angle per fan,
+/// scan angles in `[0, 2π)` or `null` for a missed fan, and every inclinometer reading
+/// (postures and mechanical adjustment) valid for [`Inclinometer::default`] (finite,
+/// within ±10°, `sin²α + sin²β < 1`).
 ///
 /// Keys not in the format are ignored. `noise` is optional, and so is each of its keys:
 /// what is absent takes the value of [`NoiseModel::default`]; a present σ must be finite
@@ -85,6 +127,7 @@ struct NoiseFile {
 ///
 /// The transmitter gets the default [`ScanTiming`](crate::sensors::ScanTiming) and σ of
 /// [`FanTransmitter::new`]: the format holds the scan-angle σ in `noise.scan_angle`.
+/// The tilt sensor is [`Inclinometer::default`].
 ///
 /// ```
 /// let text = r#"{ "transmitter": { "planes": [
@@ -104,12 +147,54 @@ struct NoiseFile {
 /// # Errors
 /// [`IoError::Syntax`] for text that is not JSON, [`IoError::Invalid`] for the rest.
 pub fn read_dataset(text: &str) -> Result<CalibrationDataset, IoError> {
-    let value = parse_value("dataset", text)?;
-    let file = match DatasetFile::deserialize(&value) {
-        Ok(f) => f,
-        Err(e) => return Err(locate(&value, &e)),
-    };
-    to_core(file)
+    let file = parse_file(text)?;
+    let d = to_core(file, Reader::Original)?;
+    Ok(narrow(d))
+}
+
+/// Reads a calibration dataset of any model (INTERFACE.md, "Other models") from JSON
+/// text:
+///
+/// * `"transmitter"`: `"model": "fan-plane"` (or no model) with any number (≥ 1) of
+///   `"planes"`, checked as by [`read_dataset`], giving
+///   [`TransmitterModel::FanPlane`]; or `"model": "lighthouse-v2"` with two
+///   `"sweeps"` (keys `tilt`, `phase`, `gibphase`, `gibmag`, `curve`, `ogeephase`,
+///   `ogeemag`, each optional, default 0; checked by [`LighthouseV2::from_sweeps`],
+///   which refuses a non-zero `curve` or `ogeemag`), giving
+///   [`TransmitterModel::LighthouseV2`];
+/// * `"tilt_sensor"`: absent or `{"model": "inclinometer"}` — postures and
+///   `mechanical_adjustment` carry `"inclinometer": [alpha, beta]` (rad), σ
+///   `noise.inclinometer`; or `{"model": "accelerometer"}` — they carry
+///   `"accelerometer": [ax, ay, az]` (g), each reading checked by
+///   [`Accelerometer`]'s `validate` (finite, not saturated, magnitude within 5 % of
+///   1 g), σ per axis `noise.accelerometer` (g, positive; default 1e-4 g), and
+///   `noise.mechanical_adjustment` in g (default: the accelerometer's σ);
+/// * every observation has one angle per fan (`null` for a missed fan).
+///
+/// Every other check is that of [`read_dataset`]; errors name the item (posture k,
+/// target id, key) and the reason.
+///
+/// ```
+/// let text = r#"{ "transmitter": { "model": "lighthouse-v2",
+///                                  "sweeps": [ { "phase": 0.001 }, { "tilt": 0.002 } ] },
+///   "tilt_sensor": { "model": "accelerometer" },
+///   "targets": [ { "id": "P01", "position": [3, 1, 0.5] } ],
+///   "postures": [ { "observations": [ { "target": "P01", "angles": [1.0, null] } ],
+///                   "accelerometer": [0.001, -0.002, 1.0] } ],
+///   "noise": { "accelerometer": 2e-4 } }"#;
+/// let d = wmps::io::read_any_dataset(text)?;
+/// assert_eq!(d.transmitter.name(), "lighthouse-v2");
+/// assert_eq!(d.postures[0].observations[0].angles, vec![Some(1.0), None]);
+/// // The original reader names the model it does not take.
+/// let e = wmps::io::read_dataset(text).unwrap_err().to_string();
+/// assert!(e.starts_with("transmitter: model \"lighthouse-v2\""), "{e}");
+/// # Ok::<(), wmps::io::IoError>(())
+/// ```
+///
+/// # Errors
+/// [`IoError::Syntax`] for text that is not JSON, [`IoError::Invalid`] for the rest.
+pub fn read_any_dataset(text: &str) -> Result<AnyDataset, IoError> {
+    to_core(parse_file(text)?, Reader::Any)
 }
 
 /// [`read_dataset`] from a file.
@@ -119,6 +204,179 @@ pub fn read_dataset(text: &str) -> Result<CalibrationDataset, IoError> {
 pub fn read_dataset_file(path: &std::path::Path) -> Result<CalibrationDataset, IoError> {
     read_dataset(&super::read_text(path)?)
 }
+
+/// [`read_any_dataset`] from a file.
+///
+/// # Errors
+/// [`IoError::File`] when the file cannot be read; otherwise as [`read_any_dataset`].
+pub fn read_any_dataset_file(path: &std::path::Path) -> Result<AnyDataset, IoError> {
+    read_any_dataset(&super::read_text(path)?)
+}
+
+fn parse_file(text: &str) -> Result<DatasetFile, IoError> {
+    let value = parse_value("dataset", text)?;
+    match DatasetFile::deserialize(&value) {
+        Ok(f) => Ok(f),
+        Err(e) => Err(locate(&value, &e)),
+    }
+}
+
+/// A transmitter model the dataset writer knows (sealed): what it writes under
+/// `"transmitter"`.
+pub trait DatasetTransmitter: private::Sealed {
+    /// The fan count the observations must have.
+    #[doc(hidden)]
+    fn file_fans(&self) -> usize;
+}
+
+/// A tilt sensor the dataset writer knows (sealed): what it writes under
+/// `"tilt_sensor"`, in the postures and in `noise`.
+pub trait DatasetTiltSensor: TiltSensorModel + private::SealedSensor {}
+
+mod private {
+    use super::*;
+
+    pub trait Sealed {
+        fn file(&self) -> TransmitterFile;
+    }
+
+    pub trait SealedSensor: TiltSensorModel {
+        /// `Some` for a model other than the default inclinometer.
+        fn file(&self) -> Option<TiltSensorFile>;
+        /// (inclinometer, accelerometer) arrays of a reading.
+        fn arrays(r: &Self::Reading) -> (Option<[f64; 2]>, Option<[f64; 3]>);
+        /// (noise.inclinometer, noise.accelerometer) given the noise model's.
+        fn noise(&self, inclinometer: f64) -> (Option<f64>, Option<f64>);
+    }
+
+    pub(super) fn plane_files(fans: &[FanPlane]) -> TransmitterFile {
+        let arr3 = |v: &Vector3<f64>| [v.x, v.y, v.z];
+        TransmitterFile {
+            model: None,
+            planes: Some(
+                fans.iter()
+                    .map(|p| PlaneFile {
+                        normal: arr3(p.normal()),
+                        offset: p.offset(),
+                        fan: arr3(p.fan()),
+                    })
+                    .collect(),
+            ),
+            sweeps: None,
+        }
+    }
+
+    impl Sealed for FanTransmitter {
+        fn file(&self) -> TransmitterFile {
+            plane_files(self.fan_planes())
+        }
+    }
+    impl Sealed for MultiFanTransmitter {
+        fn file(&self) -> TransmitterFile {
+            plane_files(self.fan_planes())
+        }
+    }
+    impl Sealed for LighthouseV2 {
+        fn file(&self) -> TransmitterFile {
+            TransmitterFile {
+                model: Some("lighthouse-v2".into()),
+                planes: None,
+                sweeps: Some(
+                    self.sweeps()
+                        .iter()
+                        .map(|s| SweepFile {
+                            tilt: s.tilt,
+                            phase: s.phase,
+                            gibphase: s.gibphase,
+                            gibmag: s.gibmag,
+                            curve: s.curve,
+                            ogeephase: s.ogeephase,
+                            ogeemag: s.ogeemag,
+                        })
+                        .collect(),
+                ),
+            }
+        }
+    }
+    impl Sealed for TransmitterModel {
+        fn file(&self) -> TransmitterFile {
+            match self {
+                TransmitterModel::FanPlane(t) => t.file(),
+                TransmitterModel::LighthouseV2(t) => t.file(),
+            }
+        }
+    }
+
+    impl SealedSensor for Inclinometer {
+        fn file(&self) -> Option<TiltSensorFile> {
+            None
+        }
+        fn arrays(r: &TiltReading) -> (Option<[f64; 2]>, Option<[f64; 3]>) {
+            (Some([r.alpha, r.beta]), None)
+        }
+        fn noise(&self, inclinometer: f64) -> (Option<f64>, Option<f64>) {
+            (Some(inclinometer), None)
+        }
+    }
+    impl SealedSensor for Accelerometer {
+        fn file(&self) -> Option<TiltSensorFile> {
+            Some(TiltSensorFile {
+                model: "accelerometer".into(),
+            })
+        }
+        fn arrays(r: &AccelerometerReading) -> (Option<[f64; 2]>, Option<[f64; 3]>) {
+            (None, Some([r.ax, r.ay, r.az]))
+        }
+        fn noise(&self, _inclinometer: f64) -> (Option<f64>, Option<f64>) {
+            // One σ per axis in the format: the largest (conservative) of the three.
+            (None, Some(self.sigma.iter().copied().fold(0.0, f64::max)))
+        }
+    }
+    impl SealedSensor for TiltSensorKind {
+        fn file(&self) -> Option<TiltSensorFile> {
+            match self {
+                TiltSensorKind::Inclinometer(s) => s.file(),
+                TiltSensorKind::Accelerometer(s) => s.file(),
+            }
+        }
+        fn arrays(r: &TiltSensorReading) -> (Option<[f64; 2]>, Option<[f64; 3]>) {
+            match r {
+                TiltSensorReading::Inclinometer(r) => Inclinometer::arrays(r),
+                TiltSensorReading::Accelerometer(r) => Accelerometer::arrays(r),
+            }
+        }
+        fn noise(&self, inclinometer: f64) -> (Option<f64>, Option<f64>) {
+            match self {
+                TiltSensorKind::Inclinometer(s) => s.noise(inclinometer),
+                TiltSensorKind::Accelerometer(s) => s.noise(inclinometer),
+            }
+        }
+    }
+}
+
+impl DatasetTransmitter for FanTransmitter {
+    fn file_fans(&self) -> usize {
+        2
+    }
+}
+impl DatasetTransmitter for MultiFanTransmitter {
+    fn file_fans(&self) -> usize {
+        self.fan_planes().len()
+    }
+}
+impl DatasetTransmitter for LighthouseV2 {
+    fn file_fans(&self) -> usize {
+        2
+    }
+}
+impl DatasetTransmitter for TransmitterModel {
+    fn file_fans(&self) -> usize {
+        crate::sensors::SweepModel::fan_count(self)
+    }
+}
+impl DatasetTiltSensor for Inclinometer {}
+impl DatasetTiltSensor for Accelerometer {}
+impl DatasetTiltSensor for TiltSensorKind {}
 
 /// Writes a dataset as JSON (INTERFACE.md), pretty-printed. Numbers are written in the
 /// shortest form that reads back to the same `f64`, so
@@ -133,6 +391,21 @@ pub fn read_dataset_file(path: &std::path::Path) -> Result<CalibrationDataset, I
 /// An observation whose target index lies beyond the target list is written with the
 /// id `"#k"` (k its 0-based index), which the reader refuses.
 pub fn write_dataset(dataset: &CalibrationDataset) -> String {
+    write_any_dataset(dataset)
+}
+
+/// Writes a dataset of any model the format knows (INTERFACE.md, "Other models"): as
+/// [`write_dataset`], with `"model"` keys only for a model other than the default
+/// (`"lighthouse-v2"`, `"tilt_sensor": {"model": "accelerometer"}`), so a dataset of
+/// the default models is written exactly as by [`write_dataset`]. An accelerometer's σ
+/// is written as one `noise.accelerometer`, the largest of its three axes.
+/// [`read_any_dataset`] reads it back.
+pub fn write_any_dataset<M, S, A>(dataset: &CalibrationDataset<M, S, A>) -> String
+where
+    M: DatasetTransmitter,
+    S: DatasetTiltSensor,
+    A: ObservationAngles,
+{
     let file = from_core(dataset);
     serde_json::to_string_pretty(&file).unwrap_or_default()
 }
@@ -148,18 +421,30 @@ pub fn write_dataset_file(
     super::write_text(path, &write_dataset(dataset))
 }
 
-fn from_core(d: &CalibrationDataset) -> DatasetFile {
+/// [`write_any_dataset`] to a file.
+///
+/// # Errors
+/// [`IoError::File`] when the file cannot be written.
+pub fn write_any_dataset_file<M, S, A>(
+    dataset: &CalibrationDataset<M, S, A>,
+    path: &std::path::Path,
+) -> Result<(), IoError>
+where
+    M: DatasetTransmitter,
+    S: DatasetTiltSensor,
+    A: ObservationAngles,
+{
+    super::write_text(path, &write_any_dataset(dataset))
+}
+
+fn from_core<M, S, A>(d: &CalibrationDataset<M, S, A>) -> DatasetFile
+where
+    M: DatasetTransmitter,
+    S: DatasetTiltSensor,
+    A: ObservationAngles,
+{
+    use private::{Sealed, SealedSensor};
     let arr3 = |v: &Vector3<f64>| [v.x, v.y, v.z];
-    let planes = d
-        .transmitter
-        .fan_planes()
-        .iter()
-        .map(|p| PlaneFile {
-            normal: arr3(p.normal()),
-            offset: p.offset(),
-            fan: arr3(p.fan()),
-        })
-        .collect();
     let targets = d
         .targets
         .iter()
@@ -171,30 +456,42 @@ fn from_core(d: &CalibrationDataset) -> DatasetFile {
     let postures = d
         .postures
         .iter()
-        .map(|p| PostureFile {
-            observations: p
-                .observations
-                .iter()
-                .map(|o| ObservationFile {
-                    target: d
-                        .targets
-                        .get(o.target)
-                        .map(|t| t.id.clone())
-                        .unwrap_or_else(|| format!("#{}", o.target)),
-                    angles: o.angles,
-                })
-                .collect(),
-            inclinometer: [p.inclinometer.alpha, p.inclinometer.beta],
+        .map(|p| {
+            let (inclinometer, accelerometer) = S::arrays(&p.inclinometer);
+            PostureFile {
+                observations: p
+                    .observations
+                    .iter()
+                    .map(|o| ObservationFile {
+                        target: d
+                            .targets
+                            .get(o.target)
+                            .map(|t| t.id.clone())
+                            .unwrap_or_else(|| format!("#{}", o.target)),
+                        angles: o.angles.as_ref().to_vec(),
+                    })
+                    .collect(),
+                inclinometer,
+                accelerometer,
+            }
         })
         .collect();
+    let mechanical_adjustment = d.mechanical_adjustment.map(|r| match S::arrays(&r) {
+        (Some(a), _) => a.to_vec(),
+        (None, Some(a)) => a.to_vec(),
+        (None, None) => Vec::new(),
+    });
+    let (inclinometer, accelerometer) = d.tilt_sensor.noise(d.noise.inclinometer);
     DatasetFile {
-        transmitter: TransmitterFile { planes },
+        transmitter: Sealed::file(&d.transmitter),
+        tilt_sensor: SealedSensor::file(&d.tilt_sensor),
         targets,
         postures,
-        mechanical_adjustment: d.mechanical_adjustment.map(|r| [r.alpha, r.beta]),
+        mechanical_adjustment,
         noise: Some(NoiseFile {
             scan_angle: Some(d.noise.scan_angle),
-            inclinometer: Some(d.noise.inclinometer),
+            inclinometer,
+            accelerometer,
             mechanical_adjustment: Some(d.noise.mechanical_adjustment),
             target: Some(d.noise.target),
             horizontal_frame: (d.noise.horizontal_frame > 0.0).then_some(d.noise.horizontal_frame),
@@ -242,27 +539,73 @@ fn unit_fixed_point(v: Vector3<f64>) -> Vector3<f64> {
     w
 }
 
-fn reading_check(item: &str, r: [f64; 2]) -> Result<TiltReading, IoError> {
-    let reading = TiltReading::new(r[0], r[1]);
-    Inclinometer::default()
-        .validate(&reading)
-        .map_err(|e| IoError::invalid(item, e.to_string()))?;
-    Ok(reading)
+/// Which reader: the original format only, or every model.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Reader {
+    Original,
+    Any,
 }
 
-fn to_core(f: DatasetFile) -> Result<CalibrationDataset, IoError> {
-    // Transmitter.
-    if f.transmitter.planes.len() != 2 {
+fn reading_error(item: &str, e: SensorError) -> IoError {
+    IoError::invalid(item, e.to_string())
+}
+
+/// The transmitter of the file.
+fn transmitter(t: &TransmitterFile, reader: Reader) -> Result<TransmitterModel, IoError> {
+    let model = t.model.as_deref().unwrap_or("fan-plane");
+    match model {
+        "fan-plane" => {}
+        "lighthouse-v2" if reader == Reader::Any => {
+            let Some(sweeps) = &t.sweeps else {
+                return Err(IoError::invalid(
+                    "transmitter",
+                    "missing key \"sweeps\" (model \"lighthouse-v2\")",
+                ));
+            };
+            let cal: Vec<SweepCalibration> = sweeps
+                .iter()
+                .map(|s| SweepCalibration {
+                    curve: s.curve,
+                    ogeephase: s.ogeephase,
+                    ogeemag: s.ogeemag,
+                    ..SweepCalibration::new(s.tilt, s.phase, s.gibphase, s.gibmag)
+                })
+                .collect();
+            return LighthouseV2::from_sweeps(&cal)
+                .map(TransmitterModel::LighthouseV2)
+                .map_err(|e| IoError::invalid("transmitter", e.to_string()));
+        }
+        "lighthouse-v2" => {
+            return Err(IoError::invalid(
+                "transmitter",
+                "model \"lighthouse-v2\" is not the original format (two fan planes); \
+                 read it with read_any_dataset",
+            ))
+        }
+        other => {
+            return Err(IoError::invalid(
+                "transmitter",
+                format!("unknown model \"{other}\" (known: \"fan-plane\", \"lighthouse-v2\")"),
+            ))
+        }
+    }
+    let Some(planes) = &t.planes else {
+        return Err(IoError::invalid("transmitter", "missing key \"planes\""));
+    };
+    if reader == Reader::Original && planes.len() != 2 {
         return Err(IoError::invalid(
             "transmitter",
-            format!(
-                "{} planes given, exactly 2 needed",
-                f.transmitter.planes.len()
-            ),
+            format!("{} planes given, exactly 2 needed", planes.len()),
         ));
     }
-    let mut planes = Vec::with_capacity(2);
-    for (i, p) in f.transmitter.planes.iter().enumerate() {
+    if planes.is_empty() {
+        return Err(IoError::invalid(
+            "transmitter",
+            "0 planes given, at least 1 needed",
+        ));
+    }
+    let mut fans = Vec::with_capacity(planes.len());
+    for (i, p) in planes.iter().enumerate() {
         let item = format!("transmitter plane {}", i + 1);
         let plane = FanPlane::new_indexed(
             i,
@@ -274,9 +617,124 @@ fn to_core(f: DatasetFile) -> Result<CalibrationDataset, IoError> {
             SensorError::InvalidPlane { reason, .. } => IoError::invalid(&item, reason),
             other => IoError::invalid(&item, other.to_string()),
         })?;
-        planes.push(plane);
+        fans.push(plane);
     }
-    let transmitter = FanTransmitter::new([planes[0], planes[1]]);
+    MultiFanTransmitter::new(fans)
+        .map(TransmitterModel::FanPlane)
+        .map_err(|e| IoError::invalid("transmitter", e.to_string()))
+}
+
+/// The tilt sensor of the file (its σ set later from `noise`).
+fn tilt_sensor(t: Option<&TiltSensorFile>, reader: Reader) -> Result<TiltSensorKind, IoError> {
+    match t.map(|t| t.model.as_str()).unwrap_or("inclinometer") {
+        "inclinometer" => Ok(TiltSensorKind::Inclinometer(Inclinometer::default())),
+        "accelerometer" if reader == Reader::Any => {
+            Ok(TiltSensorKind::Accelerometer(Accelerometer::default()))
+        }
+        "accelerometer" => Err(IoError::invalid(
+            "tilt_sensor",
+            "model \"accelerometer\" is not the original format (an inclinometer); \
+             read it with read_any_dataset",
+        )),
+        other => Err(IoError::invalid(
+            "tilt_sensor",
+            format!("unknown model \"{other}\" (known: \"inclinometer\", \"accelerometer\")"),
+        )),
+    }
+}
+
+/// A reading of the sensor from the posture's arrays, checked by the sensor.
+fn reading(
+    sensor: &TiltSensorKind,
+    item: &str,
+    inclinometer: Option<[f64; 2]>,
+    accelerometer: Option<[f64; 3]>,
+) -> Result<TiltSensorReading, IoError> {
+    let r = match sensor {
+        TiltSensorKind::Inclinometer(_) => match inclinometer {
+            Some(a) => TiltSensorReading::Inclinometer(TiltReading::new(a[0], a[1])),
+            None => return Err(IoError::invalid(item, "missing key \"inclinometer\"")),
+        },
+        TiltSensorKind::Accelerometer(_) => match accelerometer {
+            Some(a) => TiltSensorReading::Accelerometer(AccelerometerReading::from_g(a)),
+            None => {
+                return Err(IoError::invalid(
+                    item,
+                    "missing key \"accelerometer\" (tilt_sensor model \"accelerometer\")",
+                ))
+            }
+        },
+    };
+    sensor.validate(&r).map_err(|e| reading_error(item, e))?;
+    Ok(r)
+}
+
+fn to_core(f: DatasetFile, reader: Reader) -> Result<AnyDataset, IoError> {
+    let mut transmitter = transmitter(&f.transmitter, reader)?;
+    let fans = crate::sensors::SweepModel::fan_count(&transmitter);
+    let mut sensor = tilt_sensor(f.tilt_sensor.as_ref(), reader)?;
+
+    // Noise first: the accelerometer's σ belongs to the sensor.
+    let mut noise = NoiseModel::default();
+    let nf = f.noise.unwrap_or_default();
+    let accelerometer = matches!(sensor, TiltSensorKind::Accelerometer(_));
+    for (name, given, slot) in [
+        ("noise.scan_angle", nf.scan_angle, &mut noise.scan_angle),
+        (
+            "noise.inclinometer",
+            nf.inclinometer,
+            &mut noise.inclinometer,
+        ),
+        (
+            "noise.mechanical_adjustment",
+            nf.mechanical_adjustment,
+            &mut noise.mechanical_adjustment,
+        ),
+        ("noise.target", nf.target, &mut noise.target),
+        (
+            "noise.horizontal_frame",
+            nf.horizontal_frame,
+            &mut noise.horizontal_frame,
+        ),
+    ] {
+        if let Some(v) = given {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(IoError::invalid(
+                    name,
+                    format!("{v} is not a non-negative finite σ"),
+                ));
+            }
+            *slot = v;
+        }
+    }
+    if let TiltSensorKind::Accelerometer(acc) = &mut sensor {
+        if let Some(v) = nf.accelerometer {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(IoError::invalid(
+                    "noise.accelerometer",
+                    format!("{v} is not a positive finite σ (g)"),
+                ));
+            }
+            acc.sigma = [v; 3];
+        }
+        if nf.mechanical_adjustment.is_none() {
+            noise.mechanical_adjustment = acc.sigma[0];
+        }
+    } else if nf.accelerometer.is_some() && reader == Reader::Any {
+        return Err(IoError::invalid(
+            "noise.accelerometer",
+            "given, but the tilt sensor is an inclinometer (no tilt_sensor model \
+             \"accelerometer\")",
+        ));
+    }
+    if let TiltSensorKind::Inclinometer(inc) = &mut sensor {
+        if reader == Reader::Any {
+            inc.sigma = noise.inclinometer;
+        }
+    }
+    if reader == Reader::Any {
+        transmitter.set_scan_angle_sigma(noise.scan_angle);
+    }
 
     // Targets.
     let mut index: HashMap<&str, usize> = HashMap::with_capacity(f.targets.len());
@@ -306,10 +764,10 @@ fn to_core(f: DatasetFile) -> Result<CalibrationDataset, IoError> {
 
     // Postures.
     let mut postures = Vec::with_capacity(f.postures.len());
-    for (n, p) in f.postures.iter().enumerate() {
+    for (n, p) in f.postures.into_iter().enumerate() {
         let mut seen: HashMap<usize, usize> = HashMap::with_capacity(p.observations.len());
         let mut observations = Vec::with_capacity(p.observations.len());
-        for (k, o) in p.observations.iter().enumerate() {
+        for (k, o) in p.observations.into_iter().enumerate() {
             let item = format!("posture {}, observation {}", n + 1, k + 1);
             let Some(&target) = index.get(o.target.as_str()) else {
                 return Err(IoError::invalid(
@@ -328,6 +786,15 @@ fn to_core(f: DatasetFile) -> Result<CalibrationDataset, IoError> {
                 ));
             }
             seen.insert(target, k);
+            if o.angles.len() != fans {
+                return Err(IoError::invalid(
+                    item,
+                    format!(
+                        "invalid length {}, expected {fans} angles (one per fan)",
+                        o.angles.len()
+                    ),
+                ));
+            }
             for (m, a) in o.angles.iter().enumerate() {
                 if let Some(a) = a {
                     if !(a.is_finite() && *a >= 0.0 && *a < TAU) {
@@ -343,58 +810,92 @@ fn to_core(f: DatasetFile) -> Result<CalibrationDataset, IoError> {
                 angles: o.angles,
             });
         }
-        let inclinometer = reading_check(&format!("posture {}", n + 1), p.inclinometer)?;
+        let r = reading(
+            &sensor,
+            &format!("posture {}", n + 1),
+            p.inclinometer,
+            p.accelerometer,
+        )?;
         postures.push(Posture {
             observations,
-            inclinometer,
+            inclinometer: r,
         });
     }
 
     let mechanical_adjustment = match f.mechanical_adjustment {
         None => None,
-        Some(r) => Some(reading_check("mechanical_adjustment", r)?),
-    };
-
-    let mut noise = NoiseModel::default();
-    if let Some(nf) = f.noise {
-        for (name, given, slot) in [
-            ("noise.scan_angle", nf.scan_angle, &mut noise.scan_angle),
-            (
-                "noise.inclinometer",
-                nf.inclinometer,
-                &mut noise.inclinometer,
-            ),
-            (
-                "noise.mechanical_adjustment",
-                nf.mechanical_adjustment,
-                &mut noise.mechanical_adjustment,
-            ),
-            ("noise.target", nf.target, &mut noise.target),
-            (
-                "noise.horizontal_frame",
-                nf.horizontal_frame,
-                &mut noise.horizontal_frame,
-            ),
-        ] {
-            if let Some(v) = given {
-                if !(v.is_finite() && v >= 0.0) {
-                    return Err(IoError::invalid(
-                        name,
-                        format!("{v} is not a non-negative finite σ"),
-                    ));
+        Some(v) => {
+            let item = "mechanical_adjustment";
+            let r = match (&sensor, v.as_slice()) {
+                (TiltSensorKind::Inclinometer(_), &[a, b]) => reading(&sensor, item, Some([a, b]), None)?,
+                (TiltSensorKind::Accelerometer(_), &[x, y, z]) => {
+                    reading(&sensor, item, None, Some([x, y, z]))?
                 }
-                *slot = v;
-            }
+                (s, v) => {
+                    return Err(IoError::invalid(
+                        item,
+                        format!(
+                            "invalid length {}, expected {} ({} reading)",
+                            v.len(),
+                            if accelerometer { 3 } else { 2 },
+                            s.name()
+                        ),
+                    ))
+                }
+            };
+            Some(r)
         }
-    }
+    };
 
     Ok(CalibrationDataset {
         transmitter,
+        tilt_sensor: sensor,
         targets,
         postures,
         mechanical_adjustment,
         noise,
     })
+}
+
+/// The original format's dataset from a general one read by [`Reader::Original`] (two
+/// flat fans, inclinometer readings, two angles each: checked there).
+fn narrow(d: AnyDataset) -> CalibrationDataset {
+    let transmitter = match d.transmitter {
+        TransmitterModel::FanPlane(t) => {
+            let f = t.fan_planes();
+            FanTransmitter::new([f[0], f[1]])
+        }
+        TransmitterModel::LighthouseV2(_) => FanTransmitter::typical(),
+    };
+    let tilt = |r: TiltSensorReading| match r {
+        TiltSensorReading::Inclinometer(r) => r,
+        TiltSensorReading::Accelerometer(_) => TiltReading::new(0.0, 0.0),
+    };
+    CalibrationDataset {
+        transmitter,
+        tilt_sensor: Inclinometer::default(),
+        targets: d.targets,
+        postures: d
+            .postures
+            .into_iter()
+            .map(|p| Posture {
+                observations: p
+                    .observations
+                    .into_iter()
+                    .map(|o| Observation {
+                        target: o.target,
+                        angles: [
+                            o.angles.first().copied().flatten(),
+                            o.angles.get(1).copied().flatten(),
+                        ],
+                    })
+                    .collect(),
+                inclinometer: tilt(p.inclinometer),
+            })
+            .collect(),
+        mechanical_adjustment: d.mechanical_adjustment.map(tilt),
+        noise: d.noise,
+    }
 }
 
 /// Finds the item that made the typed deserialisation fail, by deserialising the
@@ -410,12 +911,11 @@ fn locate(v: &Value, whole: &serde_json::Error) -> IoError {
     }
     // Transmitter.
     let tx = &obj["transmitter"];
-    match tx.as_object().and_then(|o| o.get("planes")) {
-        None if !tx.is_object() => {
-            return IoError::invalid("transmitter", "expected an object");
-        }
-        None => return IoError::invalid("transmitter", "missing key \"planes\""),
-        Some(planes) => match planes.as_array() {
+    let Some(txo) = tx.as_object() else {
+        return IoError::invalid("transmitter", "expected an object");
+    };
+    if let Some(planes) = txo.get("planes") {
+        match planes.as_array() {
             None => return IoError::invalid("transmitter planes", "expected an array"),
             Some(a) => {
                 for (i, p) in a.iter().enumerate() {
@@ -424,7 +924,29 @@ fn locate(v: &Value, whole: &serde_json::Error) -> IoError {
                     }
                 }
             }
-        },
+        }
+    }
+    if let Some(sweeps) = txo.get("sweeps") {
+        match sweeps.as_array() {
+            None => return IoError::invalid("transmitter sweeps", "expected an array"),
+            Some(a) => {
+                for (i, p) in a.iter().enumerate() {
+                    if let Err(e) = SweepFile::deserialize(p) {
+                        return IoError::serde(format!("transmitter sweep {}", i + 1), &e);
+                    }
+                }
+            }
+        }
+    }
+    if let Some(m) = txo.get("model") {
+        if !m.is_string() {
+            return IoError::invalid("transmitter model", "expected a string");
+        }
+    }
+    if let Some(t) = obj.get("tilt_sensor") {
+        if let Err(e) = <Option<TiltSensorFile>>::deserialize(t) {
+            return IoError::serde("tilt_sensor", &e);
+        }
     }
     // Targets.
     match obj["targets"].as_array() {
@@ -479,19 +1001,21 @@ fn locate(v: &Value, whole: &serde_json::Error) -> IoError {
                         }
                     },
                 }
-                match po.get("inclinometer") {
-                    None => return IoError::invalid(item, "missing key \"inclinometer\""),
-                    Some(r) => {
-                        if let Err(e) = <[f64; 2]>::deserialize(r) {
-                            return IoError::serde(format!("{item}, inclinometer"), &e);
-                        }
+                if let Some(r) = po.get("inclinometer") {
+                    if let Err(e) = <Option<[f64; 2]>>::deserialize(r) {
+                        return IoError::serde(format!("{item}, inclinometer"), &e);
+                    }
+                }
+                if let Some(r) = po.get("accelerometer") {
+                    if let Err(e) = <Option<[f64; 3]>>::deserialize(r) {
+                        return IoError::serde(format!("{item}, accelerometer"), &e);
                     }
                 }
             }
         }
     }
     if let Some(m) = obj.get("mechanical_adjustment") {
-        if let Err(e) = <Option<[f64; 2]>>::deserialize(m) {
+        if let Err(e) = <Option<Vec<f64>>>::deserialize(m) {
             return IoError::serde("mechanical_adjustment", &e);
         }
     }

@@ -59,7 +59,11 @@ pub use calibration::{
     CalibrationFile, CalibrationOutput, PostureOutput, RejectionOutput, ReliabilityOutput,
     ResectionRejectionOutput, SigmaOutput,
 };
-pub use dataset::{read_dataset, read_dataset_file, write_dataset, write_dataset_file};
+pub use dataset::{
+    read_any_dataset, read_any_dataset_file, read_dataset, read_dataset_file, write_any_dataset,
+    write_any_dataset_file, write_dataset, write_dataset_file, DatasetTiltSensor,
+    DatasetTransmitter,
+};
 pub use error::IoError;
 pub use readings::{
     compensate_stream, StreamError, StreamSummary, COMPENSATED_HEADER, MAX_LINE_BYTES,

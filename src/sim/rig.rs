@@ -814,6 +814,7 @@ impl Rig {
         transmitter.sigma = self.config.declared_noise().scan_angle;
         Ok(CalibrationDataset {
             transmitter,
+            tilt_sensor: Inclinometer::default(),
             targets: self.targets_measured.clone(),
             postures,
             mechanical_adjustment,
@@ -876,6 +877,7 @@ pub fn simulate<R: Rng + ?Sized>(
     Ok(SimulatedCalibration {
         dataset: CalibrationDataset {
             transmitter,
+            tilt_sensor: Inclinometer::default(),
             targets: rig.targets_measured.clone(),
             postures,
             mechanical_adjustment,
