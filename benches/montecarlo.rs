@@ -3,6 +3,10 @@
 //! calibration with the `optimal` backend, and the Cramér–Rao bound — then a batch of
 //! 2000 trials through rayon on all cores, reported as trials per second.
 //!
+//! The simulation alone is measured twice: from the configuration (`simulate_seeded`,
+//! which checks it and computes its fixed part every time) and from a prepared rig
+//! ([`RigSetup`], what the Monte Carlo uses for every trial of a cell).
+//!
 //! `cargo bench --bench montecarlo`
 
 use criterion::{criterion_group, criterion_main, Criterion};
@@ -10,8 +14,11 @@ use rayon::prelude::*;
 use std::hint::black_box;
 use std::time::Instant;
 use wmps::calibration::{calibrate, Backend, CalibrationProblem};
-use wmps::sim::montecarlo::{run_trial, trial_seed};
-use wmps::sim::{simulate_seeded, RigConfig};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use std::sync::Arc;
+use wmps::sim::montecarlo::{run_prepared_trial, run_trial, trial_seed};
+use wmps::sim::{simulate_seeded, RigConfig, RigSetup};
 
 fn bench(c: &mut Criterion) {
     let rig = RigConfig::default().with_postures(14).with_mechanical(true);
@@ -22,6 +29,14 @@ fn bench(c: &mut Criterion) {
         b.iter(|| {
             k += 1;
             black_box(simulate_seeded(&rig, trial_seed(1, 14, true, k)))
+        })
+    });
+    let setup = Arc::new(RigSetup::new(&rig).expect("the default rig is valid"));
+    c.bench_function("simulate only, prepared rig (10 targets, 14 postures)", |b| {
+        b.iter(|| {
+            k += 1;
+            let mut rng = ChaCha8Rng::seed_from_u64(trial_seed(1, 14, true, k));
+            black_box(setup.simulate(&mut rng))
         })
     });
     let sim = simulate_seeded(&rig, 3).ok();
@@ -45,6 +60,20 @@ fn bench(c: &mut Criterion) {
             black_box(run_trial(&rig, &backends, trial_seed(1, 14, true, k), true))
         })
     });
+    c.bench_function(
+        "montecarlo trial, prepared rig (14 postures, optimal, with CRLB)",
+        |b| {
+            b.iter(|| {
+                k += 1;
+                black_box(run_prepared_trial(
+                    &setup,
+                    &backends,
+                    trial_seed(1, 14, true, k),
+                    true,
+                ))
+            })
+        },
+    );
     c.bench_function("montecarlo trial (14 postures, optimal, no CRLB)", |b| {
         b.iter(|| {
             k += 1;
@@ -64,9 +93,9 @@ fn bench(c: &mut Criterion) {
         let ok = (0..n)
             .into_par_iter()
             .map(|i| {
-                run_trial(&rig, &backends, trial_seed(2, 14, true, i), crlb)
-                    .map(|o| o.failure.is_none())
-                    .unwrap_or(false)
+                run_prepared_trial(&setup, &backends, trial_seed(2, 14, true, i), crlb)
+                    .failure
+                    .is_none()
             })
             .filter(|&ok| ok)
             .count();

@@ -209,7 +209,7 @@ fn simulated_dataset_calibrates_near_its_truth() {
     )
     .unwrap();
     let t = wmps::io::read_truth_file(&truth).unwrap();
-    let e = t.rotation.euler_zyx();
+    let e = t.r_ti.euler_zyx();
     let arcsec = std::f64::consts::PI / 648_000.0;
     let dr = (rep.euler.roll - e.roll).abs() / arcsec;
     let dp = (rep.euler.pitch - e.pitch).abs() / arcsec;
@@ -349,5 +349,89 @@ fn plot_errors_are_one_plain_line() {
     assert_eq!(err.trim_end().lines().count(), 1, "{err}");
     for debug in ["Os {", "Some(", "Error("] {
         assert!(!err.contains(debug), "{err}");
+    }
+}
+
+fn simulate_to(d: &std::path::Path, tag: &str, extra: &[&str]) -> (Vec<u8>, Vec<u8>, String) {
+    let out = d.join(format!("{tag}.json"));
+    let truth = d.join(format!("{tag}.truth.json"));
+    let st = wmps()
+        .args(["simulate", "--postures", "6", "--seed", "7"])
+        .args(extra)
+        .arg("--out")
+        .arg(&out)
+        .arg("--truth")
+        .arg(&truth)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&st.stderr).to_string();
+    if !st.status.success() {
+        return (Vec::new(), Vec::new(), err);
+    }
+    (std::fs::read(out).unwrap(), std::fs::read(truth).unwrap(), err)
+}
+
+#[test]
+fn default_simulation_writes_todays_files_byte_for_byte() {
+    let d = tmp("golden");
+    let data = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data");
+    let want = std::fs::read(data.join("simulate-6-postures-seed-7.json")).unwrap();
+    let want_truth = std::fs::read(data.join("simulate-6-postures-seed-7.truth.json")).unwrap();
+    for flags in [
+        &[][..],
+        &["--transmitter", "fan-plane", "--tilt-sensor", "inclinometer"][..],
+    ] {
+        let (ds, truth, err) = simulate_to(&d, "g", flags);
+        assert!(err.is_empty(), "{err}");
+        assert!(ds == want, "{flags:?}: the dataset differs from the committed one");
+        assert!(truth == want_truth, "{flags:?}: the truth differs");
+    }
+}
+
+#[test]
+fn simulate_writes_every_model_and_calibrate_names_the_ones_it_does_not_take() {
+    let d = tmp("models");
+    for (t, s) in [
+        ("fan-plane", "accelerometer"),
+        ("lighthouse-v2", "inclinometer"),
+        ("lighthouse-v2", "accelerometer"),
+    ] {
+        let tag = format!("{t}-{s}");
+        let flags = ["--transmitter", t, "--tilt-sensor", s];
+        let (a, at, err) = simulate_to(&d, &tag, &flags);
+        assert!(err.is_empty(), "{tag}: {err}");
+        let (b, bt, _) = simulate_to(&d, &format!("{tag}-again"), &flags);
+        assert!(a == b && at == bt, "{tag}: same seed, other files");
+        let text = String::from_utf8(a).unwrap();
+        let any = wmps::io::read_any_dataset(&text).unwrap();
+        assert_eq!(any.transmitter.name(), t);
+        assert_eq!(wmps::sensors::TiltSensorModel::name(&any.tilt_sensor), s);
+        assert_eq!(any.postures.len(), 6);
+        assert!(any.postures.iter().all(|p| p.observations.len() == 10), "{tag}");
+        let truth = wmps::io::read_truth(&String::from_utf8(at).unwrap()).unwrap();
+        assert_eq!(truth.postures.len(), 6);
+        // wmps calibrate refuses it in one line naming both models.
+        let out = wmps()
+            .arg("calibrate")
+            .arg(d.join(format!("{tag}.json")))
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(1), "{tag}");
+        assert!(out.stdout.is_empty());
+        let e = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(e.trim_end().lines().count(), 1, "{e}");
+        assert!(
+            e.contains(&format!("transmitter model \"{t}\"")) && e.contains(&format!("tilt sensor \"{s}\"")),
+            "{e}"
+        );
+    }
+    for (flags, frag) in [
+        (&["--transmitter", "laser"][..], "--transmitter laser: unknown (known: fan-plane, lighthouse-v2)"),
+        (&["--tilt-sensor", "gyro"][..], "--tilt-sensor gyro: unknown (known: inclinometer, accelerometer)"),
+    ] {
+        let (ds, _, err) = simulate_to(&d, "bad", flags);
+        assert!(ds.is_empty());
+        assert!(err.contains(frag) && err.trim_end().lines().count() == 1, "{err}");
+        assert!(!d.join("bad.json").exists());
     }
 }

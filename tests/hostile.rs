@@ -281,7 +281,7 @@ fn no_corruption_of_a_good_dataset_passes_silently() {
     let text = std::fs::read_to_string(data("rig-8-postures.json")).unwrap();
     let good: Value = serde_json::from_str(&text).unwrap();
     let truth = wmps::io::read_truth_file(&data("rig-8-postures.truth.json")).unwrap();
-    let e = truth.rotation.euler_zyx();
+    let e = truth.r_ti.euler_zyx();
     let t = Truth {
         roll: e.roll,
         pitch: e.pitch,

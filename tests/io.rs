@@ -42,7 +42,7 @@ fn reads_the_example_datasets_and_truths() {
         // The truth's R_TI maps u_T of each posture near to its reading's u_I: the
         // files share MODEL.md's conventions.
         for (p, pose) in d.postures.iter().zip(&truth.postures) {
-            let u_i = truth.rotation.matrix() * pose.rotation.z_image();
+            let u_i = truth.r_ti.matrix() * pose.rotation.z_image();
             let (sa, sb) = (p.inclinometer.alpha.sin(), p.inclinometer.beta.sin());
             assert!(
                 (u_i.x - sa).abs() < 1e-4 && (u_i.y - sb).abs() < 1e-4,

@@ -246,7 +246,149 @@ fn simulated_dataset_round_trips_through_the_file_format() {
     assert_eq!(back.postures, s.dataset.postures);
     assert_eq!(back.mechanical_adjustment, s.dataset.mechanical_adjustment);
     assert_eq!(back.noise, s.dataset.noise);
-    let t = wmps::io::read_truth(&wmps::io::write_truth(&s.truth.to_io())).unwrap();
-    assert_eq!(t.rotation, s.truth.r_ti);
+    let t = wmps::io::read_truth(&wmps::io::write_truth(&s.truth)).unwrap();
+    assert_eq!(t.r_ti, s.truth.r_ti);
     assert_eq!(t.postures, s.truth.postures);
+}
+
+// ---- Any transmitter model, any tilt sensor (issue 10) ------------------------------
+
+mod models {
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+    use std::sync::Arc;
+    use wmps::sensors::{
+        Accelerometer, FanPlane, Inclinometer, LighthouseV2, MultiFanTransmitter,
+        SweepCalibration, SweepModel, TiltSensorModel,
+    };
+    use wmps::sim::{simulate_seeded, RigConfig, RigSetup};
+
+    const DEG: f64 = std::f64::consts::PI / 180.0;
+
+    fn station() -> LighthouseV2 {
+        LighthouseV2::new([
+            SweepCalibration::new(-0.0021, 0.0012, 0.35, 0.0016),
+            SweepCalibration::new(0.0017, -0.0008, -0.42, -0.0011),
+        ])
+        .unwrap()
+    }
+
+    fn wrap(a: f64) -> f64 {
+        (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
+    }
+
+    #[test]
+    fn noise_free_lighthouse_and_accelerometer_record_the_models_exactly() {
+        let cfg = RigConfig::lighthouse(station(), Accelerometer::default())
+            .noise_free()
+            .with_postures(8);
+        let s = simulate_seeded(&cfg, 5).unwrap();
+        let d = &s.dataset;
+        let acc = &d.tilt_sensor;
+        // The dataset declares the default σ (a noise-free dataset weighted as a real one).
+        assert_eq!(acc.sigma, Accelerometer::default().sigma);
+        assert_eq!(d.noise.mechanical_adjustment, 1e-4);
+        for (pose, post) in s.truth.postures.iter().zip(&d.postures) {
+            for o in &post.observations {
+                // Noise-free, the measured target is the true one (up to the frame
+                // construction's rounding).
+                let p_t = pose.transform(d.targets[o.target].position.coords());
+                for m in 0..2 {
+                    let model = SweepModel::scan_angle(&d.transmitter, m, &p_t).unwrap();
+                    let got = o.angles[m].unwrap();
+                    assert!(wrap(got - model).abs() < 1e-12, "{got} vs {model}");
+                }
+            }
+            let want = acc.predict(&(s.truth.r_ti * pose.rotation)).unwrap();
+            let r = post.inclinometer;
+            assert!((r.vector() - want.vector()).norm() < 1e-15, "{r:?} vs {want:?}");
+            assert!((r.magnitude() - 1.0).abs() < 1e-15);
+        }
+        let m = d.mechanical_adjustment.unwrap();
+        let u = acc.up_vector(&m).unwrap().direction;
+        assert!((u - s.truth.r_ti.z_image()).norm() < 1e-15);
+    }
+
+    #[test]
+    fn lighthouse_angles_and_accelerometer_readings_carry_their_noise() {
+        // Residuals against the noise-free draw of the same seed: the same geometry
+        // (the tracker's and level's errors are off in both), only the sensors' noise.
+        let base = RigConfig::lighthouse(station(), Accelerometer::default()).with_postures(40);
+        let mut quiet = base.clone();
+        quiet.tracker.angular_sigma = 0.0;
+        quiet.tracker.angular_sigma_per_m = 0.0;
+        quiet.tracker.distance_sigma = 0.0;
+        quiet.tracker.distance_sigma_per_m = 0.0;
+        quiet.level.settling_sigma = 0.0;
+        let exact = simulate_seeded(&quiet.clone().noise_free(), 9).unwrap();
+        let noisy = simulate_seeded(&quiet, 9).unwrap();
+        let sigma = SweepModel::scan_angle_sigma(&base.transmitter);
+        let (mut ss, mut n) = (0.0, 0usize);
+        let (mut sa, mut na) = (0.0, 0usize);
+        for (pe, pn) in exact.dataset.postures.iter().zip(&noisy.dataset.postures) {
+            for (oe, on) in pe.observations.iter().zip(&pn.observations) {
+                for m in 0..2 {
+                    let r = wrap(on.angles[m].unwrap() - oe.angles[m].unwrap()) / sigma;
+                    ss += r * r;
+                    n += 1;
+                }
+            }
+            let de = pn.inclinometer.vector() - pe.inclinometer.vector();
+            for k in 0..3 {
+                let r = de[k] / 1e-4;
+                sa += r * r;
+                na += 1;
+            }
+        }
+        // Mean square of standard normals: 1 ± 3·√(2/n).
+        let (ms, ma) = (ss / n as f64, sa / na as f64);
+        assert!((ms - 1.0).abs() < 3.0 * (2.0 / n as f64).sqrt(), "angles: {ms} over {n}");
+        assert!((ma - 1.0).abs() < 3.0 * (2.0 / na as f64).sqrt(), "readings: {ma} over {na}");
+    }
+
+    #[test]
+    fn a_three_fan_transmitter_records_three_angles() {
+        let tx = MultiFanTransmitter::new(vec![
+            FanPlane::typical(0.0, 30.0 * DEG, 0.003).unwrap(),
+            FanPlane::typical(120.0 * DEG, -30.0 * DEG, -0.002).unwrap(),
+            FanPlane::typical(240.0 * DEG, 20.0 * DEG, 0.001).unwrap(),
+        ])
+        .unwrap();
+        let cfg = RigConfig::with_models(tx, Inclinometer::default()).noise_free();
+        let s = simulate_seeded(&cfg.with_postures(3), 2).unwrap();
+        for (pose, post) in s.truth.postures.iter().zip(&s.dataset.postures) {
+            for o in &post.observations {
+                assert_eq!(o.angles.len(), 3);
+                let p_t = pose.transform(s.dataset.targets[o.target].position.coords());
+                for (m, a) in o.angles.iter().enumerate() {
+                    let th = SweepModel::scan_angle(&s.dataset.transmitter, m, &p_t).unwrap();
+                    assert!(wrap(a.unwrap() - th).abs() < 1e-12);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_prepared_rig_draws_what_simulate_draws() {
+        for mech in [true, false] {
+            let cfg = RigConfig::default().with_postures(7).with_mechanical(mech);
+            let setup = Arc::new(RigSetup::new(&cfg).unwrap());
+            for seed in [1, 2, 3] {
+                let mut rng = ChaCha8Rng::seed_from_u64(seed);
+                assert_eq!(setup.simulate(&mut rng).unwrap(), simulate_seeded(&cfg, seed).unwrap());
+            }
+        }
+        // A bad configuration is refused once, when the rig is prepared.
+        let mut bad = RigConfig::default();
+        bad.stand.tilt_range = [0.1, 0.0];
+        assert!(RigSetup::new(&bad).is_err());
+    }
+
+    #[test]
+    fn a_lighthouse_target_out_of_view_is_named() {
+        let mut cfg = RigConfig::lighthouse(station(), Inclinometer::default()).with_postures(2);
+        cfg.targets[4].position = nalgebra::Vector3::new(-3.0, 0.5, 0.4); // behind
+        let e = simulate_seeded(&cfg, 1).unwrap_err().to_string();
+        assert!(e.starts_with("posture 1, target P05: sweep 1:"), "{e}");
+    }
 }

@@ -173,3 +173,33 @@ impl<M, S: TiltSensorModel, A: ObservationAngles> CalibrationDataset<M, S, A> {
         }
     }
 }
+
+impl<M, S, A> CalibrationDataset<M, S, A>
+where
+    M: Into<TransmitterModel>,
+    S: TiltSensorModel + Into<TiltSensorKind>,
+    S::Reading: Into<crate::sensors::TiltSensorReading>,
+    A: ObservationAngles,
+{
+    /// The same dataset as an [`AnyDataset`]: the models in their dispatch enums, the
+    /// angles as [`FanAngles`] — what [`crate::io::read_any_dataset`] gives for the
+    /// file [`crate::io::write_any_dataset`] writes of it.
+    pub fn into_any(self) -> AnyDataset {
+        let d = self.with_fan_angles();
+        CalibrationDataset {
+            transmitter: d.transmitter.into(),
+            tilt_sensor: d.tilt_sensor.into(),
+            targets: d.targets,
+            postures: d
+                .postures
+                .into_iter()
+                .map(|p| Posture {
+                    observations: p.observations,
+                    inclinometer: p.inclinometer.into(),
+                })
+                .collect(),
+            mechanical_adjustment: d.mechanical_adjustment.map(Into::into),
+            noise: d.noise,
+        }
+    }
+}

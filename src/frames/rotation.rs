@@ -52,6 +52,22 @@ impl EulerZyx {
         Self { roll, pitch, yaw }
     }
 
+    /// As an array `[roll, pitch, yaw]`.
+    pub fn to_array(&self) -> [f64; 3] {
+        [self.roll, self.pitch, self.yaw]
+    }
+
+    /// From an array `[roll, pitch, yaw]`.
+    pub fn from_array(a: [f64; 3]) -> Self {
+        Self::new(a[0], a[1], a[2])
+    }
+
+    /// The three values divided by one arc-second (for reports).
+    pub fn to_arcsec(&self) -> Self {
+        let s = std::f64::consts::PI / 648_000.0;
+        Self::new(self.roll / s, self.pitch / s, self.yaw / s)
+    }
+
     /// `Rz(yaw) · Ry(pitch) · Rx(roll)`.
     pub fn matrix(&self) -> Matrix3<f64> {
         rz(self.yaw) * ry(self.pitch) * rx(self.roll)

@@ -7,11 +7,15 @@ use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
-/// The true values behind a simulated dataset.
-#[derive(Debug, Clone, PartialEq)]
+/// The true values behind a simulated dataset: the one truth type of the crate (the
+/// simulator's [`SimulatedCalibration::truth`](crate::sim::SimulatedCalibration::truth)
+/// and the file's). Its serde form is the file's (INTERFACE.md); [`read_truth`] is the
+/// checked reader.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Truth {
-    /// `R_TI`: `p_I = R_TI · p_T`.
-    pub rotation: Rotation<T, I>,
+    /// `R_TI`: `p_I = R_TI · p_T` (the file's `"rotation"`).
+    #[serde(rename = "rotation")]
+    pub r_ti: Rotation<T, I>,
     /// Per posture, `p_T = R_HT · p_H + t_HT`.
     pub postures: Vec<Pose<H, T>>,
 }
@@ -50,7 +54,10 @@ pub fn read_truth(text: &str) -> Result<Truth, IoError> {
         }
         postures.push(Pose::new(r, Vector3::from(p.translation)));
     }
-    Ok(Truth { rotation, postures })
+    Ok(Truth {
+        r_ti: rotation,
+        postures,
+    })
 }
 
 /// [`read_truth`] from a file.
@@ -64,7 +71,7 @@ pub fn read_truth_file(path: &std::path::Path) -> Result<Truth, IoError> {
 /// Writes a truth file (pretty JSON, bit-exact on reading back).
 pub fn write_truth(truth: &Truth) -> String {
     let file = TruthFile {
-        rotation: rows(&truth.rotation),
+        rotation: rows(&truth.r_ti),
         postures: truth
             .postures
             .iter()

@@ -21,13 +21,13 @@
 //! Trials run in parallel (rayon) and are reduced in a fixed order, so a seed gives
 //! bit-identical numbers whatever the thread count.
 
-use super::rig::{simulate, RigConfig};
+use super::rig::{RigConfig, RigSetup};
+use std::sync::Arc;
 use super::SimError;
 use crate::calibration::{
     calibrate, Backend, CalibrationBackend, CalibrationError, CalibrationProblem,
 };
 use crate::frames::{Rotation, I, T};
-use crate::sensors::ARCSEC;
 use nalgebra::Matrix3;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -36,35 +36,8 @@ use std::fmt::Write as _;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// Three angles (roll, pitch, yaw), radians: a spread, a mean or a σ of the ZYX Euler
-/// angles of R_TI.
-#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
-pub struct Rpy {
-    /// About x.
-    pub roll: f64,
-    /// About y.
-    pub pitch: f64,
-    /// About z.
-    pub yaw: f64,
-}
-
-impl Rpy {
-    /// The three values.
-    pub fn new(roll: f64, pitch: f64, yaw: f64) -> Self {
-        Self { roll, pitch, yaw }
-    }
-    /// As an array `[roll, pitch, yaw]`.
-    pub fn to_array(&self) -> [f64; 3] {
-        [self.roll, self.pitch, self.yaw]
-    }
-    /// From an array `[roll, pitch, yaw]`.
-    pub fn from_array(a: [f64; 3]) -> Self {
-        Self::new(a[0], a[1], a[2])
-    }
-    /// Scaled to arc-seconds.
-    pub fn to_arcsec(&self) -> Self {
-        Self::new(self.roll / ARCSEC, self.pitch / ARCSEC, self.yaw / ARCSEC)
-    }
-}
+/// angles of R_TI — the crate's one roll/pitch/yaw type, [`EulerZyx`](crate::frames::EulerZyx).
+pub type Rpy = crate::frames::EulerZyx;
 
 /// The settings of a Monte Carlo run.
 #[derive(Debug, Clone, PartialEq)]
@@ -431,22 +404,38 @@ pub fn run_trial(
     seed: u64,
     crlb: bool,
 ) -> Result<TrialOutcome, SimError> {
-    rig.validate()?;
+    Ok(run_prepared_trial(
+        &Arc::new(RigSetup::new(rig)?),
+        backends,
+        seed,
+        crlb,
+    ))
+}
+
+/// [`run_trial`] on a rig checked and prepared once ([`RigSetup::new`]): what [`run`]
+/// does for every trial of a cell. The same seed gives the same outcome as
+/// [`run_trial`].
+pub fn run_prepared_trial(
+    setup: &Arc<RigSetup>,
+    backends: &[(Backend, Box<dyn CalibrationBackend>)],
+    seed: u64,
+    crlb: bool,
+) -> TrialOutcome {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let fail = |msg: String| TrialOutcome {
         backends: Vec::new(),
         crlb_variance: None,
         failure: Some(msg),
     };
-    let sim = match simulate(rig, &mut rng) {
+    let sim = match setup.simulate(&mut rng) {
         Ok(s) => s,
-        Err(e) => return Ok(fail(format!("simulation: {e}"))),
+        Err(e) => return fail(format!("simulation: {e}")),
     };
     let problem = match CalibrationProblem::from_dataset(&sim.dataset)
         .and_then(|p| p.with_horizontal_tilt(&sim.horizontal_tilt_covariance))
     {
         Ok(p) => p,
-        Err(e) => return Ok(fail(format!("resection: {e}"))),
+        Err(e) => return fail(format!("resection: {e}")),
     };
     let truth = sim.truth.r_ti;
     let outcomes = backends
@@ -468,11 +457,11 @@ pub fn run_trial(
     } else {
         None
     };
-    Ok(TrialOutcome {
+    TrialOutcome {
         backends: outcomes,
         crlb_variance,
         failure: None,
-    })
+    }
 }
 
 /// Variances of the Euler angles of `r` from the covariance of its left perturbation.
@@ -521,10 +510,12 @@ pub fn run(
         .iter()
         .flat_map(|&n| config.mechanical.iter().map(move |&m| (n, m)))
         .collect();
-    let rigs: Vec<RigConfig> = cells
+    let rigs: Vec<Arc<RigSetup>> = cells
         .iter()
-        .map(|&(n, m)| config.rig.clone().with_postures(n).with_mechanical(m))
-        .collect();
+        .map(|&(n, m)| {
+            RigSetup::new(&config.rig.clone().with_postures(n).with_mechanical(m)).map(Arc::new)
+        })
+        .collect::<Result<_, _>>()?;
     let m = config.trials;
     let total = cells
         .len()
@@ -540,12 +531,12 @@ pub fn run(
     let mut start = 0usize;
     while start < total {
         let end = (start + CHUNK).min(total);
-        let outcomes: Vec<Result<TrialOutcome, SimError>> = (start..end)
+        let outcomes: Vec<TrialOutcome> = (start..end)
             .into_par_iter()
             .map(|i| {
                 let (c, k) = (i / m, i % m);
                 let (n, mech) = cells[c];
-                let r = run_trial(
+                let r = run_prepared_trial(
                     &rigs[c],
                     &instances,
                     trial_seed(config.seed, n, mech, k),
@@ -557,7 +548,7 @@ pub fn run(
             })
             .collect();
         for (i, o) in (start..end).zip(outcomes) {
-            acc[i / m].add(&o?, i % m);
+            acc[i / m].add(&o, i % m);
         }
         start = end;
     }

@@ -11,8 +11,10 @@ use crate::CalibrateArgs;
 use wmps::calibration::{calibrate, Backend, CalibrationProblem, TestedItem};
 use wmps::frames::{Pose, H, T};
 use wmps::io::{
-    add_resection_tests, calibration_output, read_dataset_file, write_calibration_output,
+    add_resection_tests, calibration_output, read_any_dataset_file, read_dataset_file,
+    write_calibration_output,
 };
+use wmps::sensors::{SweepModel, TiltSensorModel};
 
 /// The exit status of a run whose model test failed.
 pub const MODEL_TEST_FAILED: u8 = 3;
@@ -25,7 +27,22 @@ pub fn run(args: &CalibrateArgs) -> Result<Option<String>, String> {
         .parse()
         .map_err(|e| format!("--backend: {e}"))?;
     let name = args.dataset.display().to_string();
-    let dataset = read_dataset_file(&args.dataset).map_err(|e| e.to_string())?;
+    let dataset = match read_dataset_file(&args.dataset) {
+        Ok(d) => d,
+        // A valid dataset of another model: say which, in one line.
+        Err(e) => {
+            return Err(match read_any_dataset_file(&args.dataset) {
+                Ok(any) => format!(
+                    "{name}: transmitter model \"{}\" with {} fans, tilt sensor \"{}\": \
+                     wmps calibrate takes the fan-plane model with 2 planes and the inclinometer",
+                    any.transmitter.name(),
+                    SweepModel::fan_count(&any.transmitter),
+                    any.tilt_sensor.name()
+                ),
+                Err(_) => e.to_string(),
+            })
+        }
+    };
     let problem = CalibrationProblem::from_dataset(&dataset).map_err(|e| format!("{name}: {e}"))?;
     let report =
         calibrate(&problem, backend.instance().as_ref()).map_err(|e| format!("{name}: {e}"))?;

@@ -85,7 +85,8 @@ pub struct CompensateArgs {
     pub filter: Option<String>,
 }
 
-/// `wmps simulate --postures N --seed S [--no-mechanical] --out DATASET --truth TRUTH`
+/// `wmps simulate --postures N --seed S [--no-mechanical] [--transmitter M]
+/// [--tilt-sensor S] --out DATASET --truth TRUTH`
 #[derive(Args, Debug)]
 pub struct SimulateArgs {
     /// Number of postures.
@@ -97,6 +98,13 @@ pub struct SimulateArgs {
     /// Leave out the mechanical adjustment.
     #[arg(long)]
     pub no_mechanical: bool,
+    /// The transmitter model: fan-plane (two flat fans, the rig of MODEL.md) or
+    /// lighthouse-v2 (a Lighthouse v2 base station, targets in its field of view).
+    #[arg(long, default_value = "fan-plane")]
+    pub transmitter: String,
+    /// The tilt sensor: inclinometer or accelerometer.
+    #[arg(long = "tilt-sensor", default_value = "inclinometer")]
+    pub tilt_sensor: String,
     /// Where to write the dataset.
     #[arg(long)]
     pub out: PathBuf,
