@@ -10,13 +10,13 @@
 //! `cargo bench --bench montecarlo`
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use rayon::prelude::*;
-use std::hint::black_box;
-use std::time::Instant;
-use wmps::calibration::{calibrate, Backend, CalibrationProblem};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use std::hint::black_box;
 use std::sync::Arc;
+use std::time::Instant;
+use wmps::calibration::{calibrate, Backend, CalibrationProblem};
 use wmps::sim::montecarlo::{run_prepared_trial, run_trial, trial_seed};
 use wmps::sim::{simulate_seeded, RigConfig, RigSetup};
 
@@ -32,13 +32,16 @@ fn bench(c: &mut Criterion) {
         })
     });
     let setup = Arc::new(RigSetup::new(&rig).expect("the default rig is valid"));
-    c.bench_function("simulate only, prepared rig (10 targets, 14 postures)", |b| {
-        b.iter(|| {
-            k += 1;
-            let mut rng = ChaCha8Rng::seed_from_u64(trial_seed(1, 14, true, k));
-            black_box(setup.simulate(&mut rng))
-        })
-    });
+    c.bench_function(
+        "simulate only, prepared rig (10 targets, 14 postures)",
+        |b| {
+            b.iter(|| {
+                k += 1;
+                let mut rng = ChaCha8Rng::seed_from_u64(trial_seed(1, 14, true, k));
+                black_box(setup.simulate(&mut rng))
+            })
+        },
+    );
     let sim = simulate_seeded(&rig, 3).ok();
     if let Some(sim) = &sim {
         c.bench_function(

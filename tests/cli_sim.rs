@@ -368,7 +368,11 @@ fn simulate_to(d: &std::path::Path, tag: &str, extra: &[&str]) -> (Vec<u8>, Vec<
     if !st.status.success() {
         return (Vec::new(), Vec::new(), err);
     }
-    (std::fs::read(out).unwrap(), std::fs::read(truth).unwrap(), err)
+    (
+        std::fs::read(out).unwrap(),
+        std::fs::read(truth).unwrap(),
+        err,
+    )
 }
 
 #[test]
@@ -379,11 +383,19 @@ fn default_simulation_writes_todays_files_byte_for_byte() {
     let want_truth = std::fs::read(data.join("simulate-6-postures-seed-7.truth.json")).unwrap();
     for flags in [
         &[][..],
-        &["--transmitter", "fan-plane", "--tilt-sensor", "inclinometer"][..],
+        &[
+            "--transmitter",
+            "fan-plane",
+            "--tilt-sensor",
+            "inclinometer",
+        ][..],
     ] {
         let (ds, truth, err) = simulate_to(&d, "g", flags);
         assert!(err.is_empty(), "{err}");
-        assert!(ds == want, "{flags:?}: the dataset differs from the committed one");
+        assert!(
+            ds == want,
+            "{flags:?}: the dataset differs from the committed one"
+        );
         assert!(truth == want_truth, "{flags:?}: the truth differs");
     }
 }
@@ -407,7 +419,10 @@ fn simulate_writes_every_model_and_calibrate_names_the_ones_it_does_not_take() {
         assert_eq!(any.transmitter.name(), t);
         assert_eq!(wmps::sensors::TiltSensorModel::name(&any.tilt_sensor), s);
         assert_eq!(any.postures.len(), 6);
-        assert!(any.postures.iter().all(|p| p.observations.len() == 10), "{tag}");
+        assert!(
+            any.postures.iter().all(|p| p.observations.len() == 10),
+            "{tag}"
+        );
         let truth = wmps::io::read_truth(&String::from_utf8(at).unwrap()).unwrap();
         assert_eq!(truth.postures.len(), 6);
         // wmps calibrate refuses it in one line naming both models.
@@ -421,17 +436,27 @@ fn simulate_writes_every_model_and_calibrate_names_the_ones_it_does_not_take() {
         let e = String::from_utf8_lossy(&out.stderr);
         assert_eq!(e.trim_end().lines().count(), 1, "{e}");
         assert!(
-            e.contains(&format!("transmitter model \"{t}\"")) && e.contains(&format!("tilt sensor \"{s}\"")),
+            e.contains(&format!("transmitter model \"{t}\""))
+                && e.contains(&format!("tilt sensor \"{s}\"")),
             "{e}"
         );
     }
     for (flags, frag) in [
-        (&["--transmitter", "laser"][..], "--transmitter laser: unknown (known: fan-plane, lighthouse-v2)"),
-        (&["--tilt-sensor", "gyro"][..], "--tilt-sensor gyro: unknown (known: inclinometer, accelerometer)"),
+        (
+            &["--transmitter", "laser"][..],
+            "--transmitter laser: unknown (known: fan-plane, lighthouse-v2)",
+        ),
+        (
+            &["--tilt-sensor", "gyro"][..],
+            "--tilt-sensor gyro: unknown (known: inclinometer, accelerometer)",
+        ),
     ] {
         let (ds, _, err) = simulate_to(&d, "bad", flags);
         assert!(ds.is_empty());
-        assert!(err.contains(frag) && err.trim_end().lines().count() == 1, "{err}");
+        assert!(
+            err.contains(frag) && err.trim_end().lines().count() == 1,
+            "{err}"
+        );
         assert!(!d.join("bad.json").exists());
     }
 }

@@ -202,7 +202,10 @@ mod models {
 
     fn every_model() -> Vec<(&'static str, AnyDataset)> {
         vec![
-            ("fan-plane + inclinometer", simulated(RigConfig::default(), 1)),
+            (
+                "fan-plane + inclinometer",
+                simulated(RigConfig::default(), 1),
+            ),
             (
                 "fan-plane + accelerometer",
                 simulated(
@@ -212,7 +215,10 @@ mod models {
             ),
             (
                 "three fans + inclinometer",
-                simulated(RigConfig::with_models(three_fans(), Inclinometer::default()), 3),
+                simulated(
+                    RigConfig::with_models(three_fans(), Inclinometer::default()),
+                    3,
+                ),
             ),
             (
                 "lighthouse-v2 + inclinometer",
@@ -220,7 +226,10 @@ mod models {
             ),
             (
                 "lighthouse-v2 + accelerometer",
-                simulated(RigConfig::lighthouse(station(), Accelerometer::default()), 5),
+                simulated(
+                    RigConfig::lighthouse(station(), Accelerometer::default()),
+                    5,
+                ),
             ),
         ]
     }
@@ -234,7 +243,10 @@ mod models {
             // nearest fixed points of the normalisation (≤ 1e-15 away, see
             // write_dataset), after which the round trip is exact.
             assert_eq!(back.postures, d.postures, "{name}");
-            assert_eq!(back.mechanical_adjustment, d.mechanical_adjustment, "{name}");
+            assert_eq!(
+                back.mechanical_adjustment, d.mechanical_adjustment,
+                "{name}"
+            );
             assert_eq!(back.targets, d.targets, "{name}");
             assert_eq!(back.noise, d.noise, "{name}");
             assert_eq!(back.tilt_sensor, d.tilt_sensor, "{name}");
@@ -249,7 +261,11 @@ mod models {
             }
             let again = read_any_dataset(&write_any_dataset(&back)).unwrap();
             assert_eq!(again, back, "{name}");
-            assert_eq!(write_any_dataset(&again), write_any_dataset(&back), "{name}");
+            assert_eq!(
+                write_any_dataset(&again),
+                write_any_dataset(&back),
+                "{name}"
+            );
             let fans = SweepModel::fan_count(&d.transmitter);
             for p in &back.postures {
                 for o in &p.observations {
@@ -270,8 +286,16 @@ mod models {
                 lighthouse.then_some("lighthouse-v2"),
                 "{name}"
             );
-            assert_eq!(v["transmitter"].get("sweeps").is_some(), lighthouse, "{name}");
-            assert_eq!(v["transmitter"].get("planes").is_some(), !lighthouse, "{name}");
+            assert_eq!(
+                v["transmitter"].get("sweeps").is_some(),
+                lighthouse,
+                "{name}"
+            );
+            assert_eq!(
+                v["transmitter"].get("planes").is_some(),
+                !lighthouse,
+                "{name}"
+            );
             assert_eq!(
                 v.get("tilt_sensor").map(|t| t["model"].clone()),
                 accelerometer.then(|| json!("accelerometer")),
@@ -280,8 +304,16 @@ mod models {
             let p0 = &v["postures"][0];
             assert_eq!(p0.get("accelerometer").is_some(), accelerometer, "{name}");
             assert_eq!(p0.get("inclinometer").is_some(), !accelerometer, "{name}");
-            assert_eq!(v["noise"].get("accelerometer").is_some(), accelerometer, "{name}");
-            assert_eq!(v["noise"].get("inclinometer").is_some(), !accelerometer, "{name}");
+            assert_eq!(
+                v["noise"].get("accelerometer").is_some(),
+                accelerometer,
+                "{name}"
+            );
+            assert_eq!(
+                v["noise"].get("inclinometer").is_some(),
+                !accelerometer,
+                "{name}"
+            );
             let mech = v["mechanical_adjustment"].as_array().unwrap().len();
             assert_eq!(mech, if accelerometer { 3 } else { 2 }, "{name}");
             if name.starts_with("three") {
@@ -318,10 +350,19 @@ mod models {
         // Two flat fans and an inclinometer: read by both.
         assert!(read_dataset(&text(0)).is_ok());
         for (k, frag) in [
-            (1, "tilt_sensor: model \"accelerometer\" is not the original format"),
+            (
+                1,
+                "tilt_sensor: model \"accelerometer\" is not the original format",
+            ),
             (2, "transmitter: 3 planes given, exactly 2 needed"),
-            (3, "transmitter: model \"lighthouse-v2\" is not the original format"),
-            (4, "transmitter: model \"lighthouse-v2\" is not the original format"),
+            (
+                3,
+                "transmitter: model \"lighthouse-v2\" is not the original format",
+            ),
+            (
+                4,
+                "transmitter: model \"lighthouse-v2\" is not the original format",
+            ),
         ] {
             let e = read_dataset(&text(k)).unwrap_err().to_string();
             assert!(e.starts_with(frag), "{}: {e}", all[k].0);
@@ -475,10 +516,17 @@ mod models {
     fn repeated_keys_in_the_new_objects_are_refused() {
         let d = &every_model()[4].1;
         let text = write_any_dataset(d);
-        for (key, object) in [("\"phase\"", "transmitter, sweep 1"), ("\"model\"", "tilt_sensor")] {
+        for (key, object) in [
+            ("\"phase\"", "transmitter, sweep 1"),
+            ("\"model\"", "tilt_sensor"),
+        ] {
             let at = match object {
-                "tilt_sensor" => text.find("\"tilt_sensor\"").unwrap()
-                    + text[text.find("\"tilt_sensor\"").unwrap()..].find(key).unwrap(),
+                "tilt_sensor" => {
+                    text.find("\"tilt_sensor\"").unwrap()
+                        + text[text.find("\"tilt_sensor\"").unwrap()..]
+                            .find(key)
+                            .unwrap()
+                }
                 _ => text.find(key).unwrap(),
             };
             let bad = format!("{}{key}: 0, {}", &text[..at], &text[at..]);
@@ -496,7 +544,10 @@ mod models {
         let d = &every_model()[1].1;
         let mut v: Value = serde_json::from_str(&write_any_dataset(d)).unwrap();
         v["noise"]["accelerometer"] = json!(3e-4);
-        v["noise"].as_object_mut().unwrap().remove("mechanical_adjustment");
+        v["noise"]
+            .as_object_mut()
+            .unwrap()
+            .remove("mechanical_adjustment");
         let back = read_any_dataset(&v.to_string()).unwrap();
         match back.tilt_sensor {
             TiltSensorKind::Accelerometer(a) => assert_eq!(a.sigma, [3e-4; 3]),

@@ -258,8 +258,8 @@ mod models {
     use rand_chacha::ChaCha8Rng;
     use std::sync::Arc;
     use wmps::sensors::{
-        Accelerometer, FanPlane, Inclinometer, LighthouseV2, MultiFanTransmitter,
-        SweepCalibration, SweepModel, TiltSensorModel,
+        Accelerometer, FanPlane, Inclinometer, LighthouseV2, MultiFanTransmitter, SweepCalibration,
+        SweepModel, TiltSensorModel,
     };
     use wmps::sim::{simulate_seeded, RigConfig, RigSetup};
 
@@ -301,7 +301,10 @@ mod models {
             }
             let want = acc.predict(&(s.truth.r_ti * pose.rotation)).unwrap();
             let r = post.inclinometer;
-            assert!((r.vector() - want.vector()).norm() < 1e-15, "{r:?} vs {want:?}");
+            assert!(
+                (r.vector() - want.vector()).norm() < 1e-15,
+                "{r:?} vs {want:?}"
+            );
             assert!((r.magnitude() - 1.0).abs() < 1e-15);
         }
         let m = d.mechanical_adjustment.unwrap();
@@ -342,8 +345,14 @@ mod models {
         }
         // Mean square of standard normals: 1 ± 3·√(2/n).
         let (ms, ma) = (ss / n as f64, sa / na as f64);
-        assert!((ms - 1.0).abs() < 3.0 * (2.0 / n as f64).sqrt(), "angles: {ms} over {n}");
-        assert!((ma - 1.0).abs() < 3.0 * (2.0 / na as f64).sqrt(), "readings: {ma} over {na}");
+        assert!(
+            (ms - 1.0).abs() < 3.0 * (2.0 / n as f64).sqrt(),
+            "angles: {ms} over {n}"
+        );
+        assert!(
+            (ma - 1.0).abs() < 3.0 * (2.0 / na as f64).sqrt(),
+            "readings: {ma} over {na}"
+        );
     }
 
     #[test]
@@ -375,7 +384,10 @@ mod models {
             let setup = Arc::new(RigSetup::new(&cfg).unwrap());
             for seed in [1, 2, 3] {
                 let mut rng = ChaCha8Rng::seed_from_u64(seed);
-                assert_eq!(setup.simulate(&mut rng).unwrap(), simulate_seeded(&cfg, seed).unwrap());
+                assert_eq!(
+                    setup.simulate(&mut rng).unwrap(),
+                    simulate_seeded(&cfg, seed).unwrap()
+                );
             }
         }
         // A bad configuration is refused once, when the rig is prepared.

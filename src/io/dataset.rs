@@ -827,7 +827,9 @@ fn to_core(f: DatasetFile, reader: Reader) -> Result<AnyDataset, IoError> {
         Some(v) => {
             let item = "mechanical_adjustment";
             let r = match (&sensor, v.as_slice()) {
-                (TiltSensorKind::Inclinometer(_), &[a, b]) => reading(&sensor, item, Some([a, b]), None)?,
+                (TiltSensorKind::Inclinometer(_), &[a, b]) => {
+                    reading(&sensor, item, Some([a, b]), None)?
+                }
                 (TiltSensorKind::Accelerometer(_), &[x, y, z]) => {
                     reading(&sensor, item, None, Some([x, y, z]))?
                 }

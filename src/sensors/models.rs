@@ -161,9 +161,9 @@ impl TiltSensorReading {
 /// The components of the variant: `[alpha, beta]` (rad) or `[ax, ay, az]` (g).
 ///
 /// [`AXES`](SensorReading::AXES) is the union `alpha, beta, ax, ay, az`: the axes of one
-/// reading depend on its variant (two or three components); [`from_components`]
-/// (SensorReading::from_components) takes two for an inclinometer and three for an
-/// accelerometer reading.
+/// reading depend on its variant (two or three components);
+/// [`from_components`](SensorReading::from_components) takes two for an inclinometer
+/// and three for an accelerometer reading.
 impl SensorReading for TiltSensorReading {
     const AXES: &'static [&'static str] = &["alpha", "beta", "ax", "ay", "az"];
     fn components(&self) -> Vec<f64> {
@@ -328,5 +328,4 @@ mod tests {
         );
         assert!(TiltSensorReading::from_components("x", &[1.0]).is_err());
     }
-
 }

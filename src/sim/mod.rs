@@ -42,8 +42,7 @@ pub mod verification;
 pub use error::SimError;
 pub use montecarlo::{Findings, MonteCarloConfig, MonteCarloRow, MonteCarloTable, Rpy};
 pub use rig::{
-    simulate, simulate_seeded, LevelConfig, Rig, RigConfig, RigSetup, RotationTruth,
-    SimTiltSensor, SimTransmitter, SimulatedCalibration, StandConfig, TargetSpec, TrackerConfig,
-    Truth,
+    simulate, simulate_seeded, LevelConfig, Rig, RigConfig, RigSetup, RotationTruth, SimTiltSensor,
+    SimTransmitter, SimulatedCalibration, StandConfig, TargetSpec, TrackerConfig, Truth,
 };
 pub use verification::{verification, VerificationConfig, VerificationRow, VerificationTable};

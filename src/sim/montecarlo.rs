@@ -2,7 +2,7 @@
 //! "Monte Carlo").
 //!
 //! For every posture count N, with and without the mechanical adjustment, each trial
-//! draws every error source afresh ([`simulate`]: the levelled plane —
+//! draws every error source afresh ([`simulate`](super::simulate): the levelled plane —
 //! hence the tilt of H — once per trial, common to its postures), runs resection of
 //! every posture ([`CalibrationProblem::from_dataset`]), adds the tilt of H as a common
 //! error ([`CalibrationProblem::with_horizontal_tilt`], with the rig's analytic
@@ -22,7 +22,6 @@
 //! bit-identical numbers whatever the thread count.
 
 use super::rig::{RigConfig, RigSetup};
-use std::sync::Arc;
 use super::SimError;
 use crate::calibration::{
     calibrate, Backend, CalibrationBackend, CalibrationError, CalibrationProblem,
@@ -34,6 +33,7 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use std::fmt::Write as _;
 use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Arc;
 
 /// Three angles (roll, pitch, yaw), radians: a spread, a mean or a σ of the ZYX Euler
 /// angles of R_TI — the crate's one roll/pitch/yaw type, [`EulerZyx`](crate::frames::EulerZyx).

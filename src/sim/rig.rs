@@ -4,7 +4,7 @@
 //! A transmitter stands on a levelling base among targets. A laser tracker (frame L)
 //! measures the targets; an automatic level brought some of them to one height; the
 //! horizontal frame H is built from the measured levelled points
-//! ([`HorizontalFrame::from_levelled_points`]). The transmitter is then tilted through
+//! ([`HorizontalFrame::from_levelled_points`](crate::frames::HorizontalFrame::from_levelled_points)). The transmitter is then tilted through
 //! the levelling base into N postures; in each, it scans every target (every fan) and
 //! the tilt sensor is read. Optionally the spin axis is first made plumb (the mechanical
 //! adjustment, paper section 3.2) and the inclinometer read then.
@@ -50,11 +50,11 @@ mod reference;
 mod sensing;
 mod stand;
 
+pub use crate::io::Truth;
 pub use config::{
     LevelConfig, RigConfig, RotationTruth, SimTiltSensor, SimTransmitter, StandConfig, TargetSpec,
     TrackerConfig,
 };
-pub use crate::io::Truth;
 
 use super::SimError;
 use crate::calibration::{CalibrationDataset, NoiseModel, Target};
@@ -206,7 +206,10 @@ impl<M: SimTransmitter, S: SimTiltSensor> Rig<M, S> {
     ///
     /// # Errors
     /// An invalid configuration; levelled targets that do not define a plane.
-    pub fn sample<R: Rng + ?Sized>(config: &RigConfig<M, S>, rng: &mut R) -> Result<Self, SimError> {
+    pub fn sample<R: Rng + ?Sized>(
+        config: &RigConfig<M, S>,
+        rng: &mut R,
+    ) -> Result<Self, SimError> {
         Arc::new(RigSetup::new(config)?).sample(rng)
     }
 
@@ -311,11 +314,10 @@ pub fn simulate_seeded<M: SimTransmitter, S: SimTiltSensor>(
     simulate(config, &mut rng)
 }
 
-
 #[cfg(test)]
 mod tests {
-    use super::*;
     use super::config::DEG;
+    use super::*;
     use crate::sensors::ARCSEC;
 
     #[test]

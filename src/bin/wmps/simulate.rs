@@ -14,9 +14,7 @@
 //! the same file (in any spelling) are refused before anything is simulated.
 use crate::SimulateArgs;
 use wmps::io::{DatasetTiltSensor, DatasetTransmitter};
-use wmps::sensors::{
-    Accelerometer, FanTransmitter, Inclinometer, LighthouseV2, SweepCalibration,
-};
+use wmps::sensors::{Accelerometer, FanTransmitter, Inclinometer, LighthouseV2, SweepCalibration};
 use wmps::sim::{simulate_seeded, RigConfig, SimTiltSensor, SimTransmitter};
 
 /// The Lighthouse station simulated: calibration terms of the size a real station
@@ -39,7 +37,8 @@ pub fn run(args: &SimulateArgs) -> Result<(), String> {
     }
     wmps::io::check_distinct(&[("--out", &args.out), ("--truth", &args.truth)])
         .map_err(|e| e.to_string())?;
-    let unknown = |flag: &str, v: &str, known: &str| format!("{flag} {v}: unknown (known: {known})");
+    let unknown =
+        |flag: &str, v: &str, known: &str| format!("{flag} {v}: unknown (known: {known})");
     match (args.transmitter.as_str(), args.tilt_sensor.as_str()) {
         ("fan-plane", "inclinometer") => write(RigConfig::default(), args),
         ("fan-plane", "accelerometer") => write(

@@ -3,14 +3,14 @@
 //! noise, and the true `R_TI` — and the simulation traits [`SimTransmitter`] and
 //! [`SimTiltSensor`] that let the rig simulate any model.
 
-use crate::sim::SimError;
 use crate::calibration::{FanAngles, NoiseModel, ObservationAngles};
 use crate::frames::EulerZyx;
 use crate::sensors::{
-    Accelerometer, FanTransmitter, Inclinometer, LighthouseV2, MultiFanTransmitter, SweepModel,
-    TiltReading, TiltSensorKind, TiltSensorModel, TiltSensorReading, TransmitterModel,
-    AccelerometerReading, ARCSEC,
+    Accelerometer, AccelerometerReading, FanTransmitter, Inclinometer, LighthouseV2,
+    MultiFanTransmitter, SweepModel, TiltReading, TiltSensorKind, TiltSensorModel,
+    TiltSensorReading, TransmitterModel, ARCSEC,
 };
+use crate::sim::SimError;
 use nalgebra::{Vector2, Vector3};
 use rand::Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -51,7 +51,8 @@ macro_rules! sim_transmitter {
 sim_transmitter!(FanTransmitter, [Option<f64>; 2], |t, s| t.sigma = s);
 sim_transmitter!(LighthouseV2, [Option<f64>; 2], |t, s| t.sigma = s);
 sim_transmitter!(MultiFanTransmitter, FanAngles, |t, s| t.sigma = s);
-sim_transmitter!(TransmitterModel, FanAngles, |t, s| t.set_scan_angle_sigma(s));
+sim_transmitter!(TransmitterModel, FanAngles, |t, s| t
+    .set_scan_angle_sigma(s));
 
 /// A tilt sensor the rig can simulate: how its readings get their noise, and what a
 /// dataset declares for it.
@@ -93,17 +94,29 @@ impl SimTiltSensor for Inclinometer {
         Inclinometer::default().sigma
     }
     fn noise_free(&self) -> Self {
-        Self { sigma: 0.0, ..*self }
+        Self {
+            sigma: 0.0,
+            ..*self
+        }
     }
     fn declare_noise(&self, noise: &mut NoiseModel) {
         noise.inclinometer = self.declared().sigma;
     }
     fn declared(&self) -> Self {
-        let sigma = if self.sigma > 0.0 { self.sigma } else { self.default_sigma() };
+        let sigma = if self.sigma > 0.0 {
+            self.sigma
+        } else {
+            self.default_sigma()
+        };
         Self { sigma, ..*self }
     }
     #[inline]
-    fn noisy<R: Rng + ?Sized>(&self, r: &TiltReading, sigma: Option<f64>, rng: &mut R) -> TiltReading {
+    fn noisy<R: Rng + ?Sized>(
+        &self,
+        r: &TiltReading,
+        sigma: Option<f64>,
+        rng: &mut R,
+    ) -> TiltReading {
         let s = sigma.unwrap_or(self.sigma);
         TiltReading::new(r.alpha + s * gauss(rng), r.beta + s * gauss(rng))
     }
@@ -118,7 +131,10 @@ impl SimTiltSensor for Accelerometer {
         Accelerometer::default().sigma[0]
     }
     fn noise_free(&self) -> Self {
-        Self { sigma: [0.0; 3], ..*self }
+        Self {
+            sigma: [0.0; 3],
+            ..*self
+        }
     }
     fn declare_noise(&self, _noise: &mut NoiseModel) {}
     fn declared(&self) -> Self {
@@ -581,7 +597,7 @@ impl<M: SimTransmitter, S: SimTiltSensor> RigConfig<M, S> {
     }
 
     /// The noise model the dataset declares (without the tilt of H, which
-    /// [`Rig::declared_noise`] adds): the rig's σ, where one is zero the
+    /// [`Rig::declared_noise`](super::Rig::declared_noise) adds): the rig's σ, where one is zero the
     /// default of [`NoiseModel`] (so that a noise-free dataset is weighted like a real
     /// one). The target σ is the rms, over the targets and their three coordinates, of
     /// the tracker's σ at each target's distance.

@@ -5,7 +5,9 @@
 
 use super::config::{gauss, RigConfig, RotationTruth};
 use crate::calibration::Target;
-use crate::frames::{Frame, HorizontalFrame, HorizontalFrameOptions, Point, Pose, Rotation, H, I, L, T};
+use crate::frames::{
+    Frame, HorizontalFrame, HorizontalFrameOptions, Point, Pose, Rotation, H, I, L, T,
+};
 use crate::sim::SimError;
 use nalgebra::{Matrix2, Matrix3, Vector2, Vector3};
 use rand::{Rng, RngExt};
@@ -65,9 +67,9 @@ impl Chain {
         let h_true =
             HorizontalFrame::from_levelled_points(&nominal_l, &HorizontalFrameOptions::default())
                 .map_err(|e| SimError::Frame {
-                    item: "true horizontal frame".into(),
-                    source: e,
-                })?;
+                item: "true horizontal frame".into(),
+                source: e,
+            })?;
         let pose_sh = h_true.pose_lh * pose_sl;
         let mut chain = Self {
             pose_sl,

@@ -43,8 +43,7 @@ impl<M: SimTransmitter, S: SimTiltSensor> Rig<M, S> {
                     item: format!("target {}", cfg.targets[k].id),
                     source: e,
                 })?;
-                let noisy = (th + sigma * gauss(rng)).rem_euclid(TAU);
-                *a = Some(if noisy >= TAU { 0.0 } else { noisy });
+                *a = Some(wrap_once(th + sigma * gauss(rng)));
             }
             observations.push(Observation { target: k, angles });
         }
@@ -114,5 +113,56 @@ impl<M: SimTransmitter, S: SimTiltSensor> Rig<M, S> {
             mechanical_adjustment,
             noise: self.setup.noise,
         })
+    }
+}
+
+/// `x.rem_euclid(2π)` (then 2π itself, where rounding gives it, as 0) for
+/// `x ∈ (−2π, 4π)`, without the `fmod` call: bit for bit the same there, since
+/// `x − 2π` is exact for `x ∈ [2π, 4π)` (Sterbenz) and `fmod` returns `x` itself for
+/// `|x| < 2π`. A scan angle in `[0, 2π)` plus noise far below 2π always lies there;
+/// anything else takes `rem_euclid`.
+#[inline]
+fn wrap_once(x: f64) -> f64 {
+    let r = if (0.0..TAU).contains(&x) {
+        x
+    } else if (TAU..2.0 * TAU).contains(&x) {
+        x - TAU
+    } else if x < 0.0 && x > -TAU {
+        x + TAU
+    } else {
+        x.rem_euclid(TAU)
+    };
+    if r >= TAU {
+        0.0
+    } else {
+        r
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wrap_once_is_rem_euclid_bit_for_bit() {
+        let tiny = f64::MIN_POSITIVE;
+        let mut xs = vec![0.0, -0.0, tiny, -tiny, TAU, -TAU, 2.0 * TAU, 1e300, -1e300];
+        for k in 0..20_000 {
+            let t = (k as f64) * 0.000_731 - 7.0;
+            xs.extend([t, t.next_up(), t.next_down()]);
+        }
+        xs.extend([TAU.next_down(), TAU.next_up(), (-TAU).next_up(), -1e-300]);
+        for x in xs {
+            let want = {
+                let r = x.rem_euclid(TAU);
+                if r >= TAU {
+                    0.0
+                } else {
+                    r
+                }
+            };
+            assert_eq!(wrap_once(x).to_bits(), want.to_bits(), "{x:e}");
+        }
+        assert!(wrap_once(f64::NAN).is_nan());
     }
 }
