@@ -158,3 +158,44 @@ fn non_finite_and_degenerate_inputs_are_errors() {
     assert!(ScanTiming { period: 0.0 }.angle(0.0, 1.0).is_err());
     assert!(ScanTiming { period: f64::NAN }.time(0.0, 1.0).is_err());
 }
+
+// A dataset of any model reads back bit for bit: a Lighthouse station with any
+// supported calibration, an accelerometer with any reading it accepts, any angles.
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+    #[test]
+    fn any_model_dataset_round_trips(
+        sweeps in proptest::collection::vec((-0.01..0.01f64, -0.01..0.01f64, -PI..PI, -0.005..0.005f64), 2),
+        readings in proptest::collection::vec((-0.03..0.03f64, -0.03..0.03f64, 0.98..1.02f64), 3),
+        angles in proptest::collection::vec(proptest::option::of(0.0..TAU), 6),
+        sigma in 1e-6..1e-3f64,
+    ) {
+        use wmps::calibration::{CalibrationDataset, NoiseModel, Observation, Posture, Target};
+        use wmps::frames::Point;
+        use wmps::sensors::{Accelerometer, AccelerometerReading, LighthouseV2, SweepCalibration};
+        let lh = LighthouseV2::new([
+            SweepCalibration::new(sweeps[0].0, sweeps[0].1, sweeps[0].2, sweeps[0].3),
+            SweepCalibration::new(sweeps[1].0, sweeps[1].1, sweeps[1].2, sweeps[1].3),
+        ]).unwrap();
+        let r = |k: usize| AccelerometerReading::new(readings[k].0, readings[k].1, readings[k].2);
+        let obs = |k: usize| Observation { target: k, angles: [angles[2 * k], angles[2 * k + 1]] };
+        let d = CalibrationDataset {
+            transmitter: lh,
+            tilt_sensor: Accelerometer::new(sigma),
+            targets: (0..3).map(|k| Target { id: format!("T{k}"), position: Point::new(k as f64, 1.0, 0.5) }).collect(),
+            postures: vec![
+                Posture { observations: vec![obs(0), obs(1)], inclinometer: r(0) },
+                Posture { observations: vec![obs(2)], inclinometer: r(1) },
+            ],
+            mechanical_adjustment: Some(r(2)),
+            noise: NoiseModel { mechanical_adjustment: sigma, scan_angle: 1e-5, ..NoiseModel::default() },
+        };
+        let mut any = d.into_any();
+        // The reader sets the station's σ from noise.scan_angle (the format holds it there).
+        any.transmitter.set_scan_angle_sigma(1e-5);
+        let text = wmps::io::write_any_dataset(&any);
+        let back = wmps::io::read_any_dataset(&text).unwrap();
+        prop_assert_eq!(&back, &any);
+        prop_assert_eq!(wmps::io::write_any_dataset(&back), text);
+    }
+}
