@@ -61,10 +61,12 @@
 //! ```
 //!
 //! gives the step; Δ follows the ratio of actual to predicted decrease, and every
-//! iterate is a rotation. Once the steps are small the active set is settled and the
-//! step is polished by Newton on the Huber cost (with the active tolerance cone as one
-//! equality), as OSQP polishes. The start is the weighted Wahba solution (or the given
-//! one).
+//! iterate is a rotation. Once a step is not clipped by the trust region the active set
+//! (which misfits are beyond k, whether the tolerance cone binds) is settled and the
+//! estimate is polished by Newton on the Huber cost (with the active tolerance cone as
+//! one equality), as OSQP polishes; where Newton cannot lower the cost the SOCPs go on.
+//! A re-whitening (a far start) only polishes again. From the weighted Wahba start
+//! (or the given one) one SOCP is the rule.
 //!
 //! # Certificate
 //! `conv(SO(3))` is the spectrahedron `{A(Z) : Z ⪰ 0 (4×4), tr Z = 1}`, `R(q) = A(q qᵀ)`
@@ -406,6 +408,10 @@ impl Constrained {
             tol_gap_rel: self.solver_tolerance,
             tol_feas: self.solver_tolerance,
             max_iter: 60,
+            // Iterative refinement of the KKT solves costs a quarter of the solve on
+            // these small, well-conditioned systems and changes no digit the polish
+            // keeps (the Newton polish does the last digits).
+            iterative_refinement_enable: false,
             ..DefaultSettings::default()
         }
     }
@@ -847,26 +853,138 @@ impl Constrained {
         Ok((Vector3::new(x[0], x[1], x[2]) * radius, obj, status))
     }
 
+    /// The Newton polish on the settled active set (which misfits are beyond k,
+    /// whether the tolerance cone binds) from `r` at cost `cost`: (R, iterations,
+    /// termination, tolerance cone active, cost). A step that does not lower the cost
+    /// ends it as `NoProgress` (the active set was not settled: the caller goes back to
+    /// the SOCPs).
+    #[allow(clippy::type_complexity)]
+    fn polish(
+        &self,
+        pairs: &[Pair],
+        start: Rotation<T, I>,
+        start_cost: f64,
+        ball: Option<Ball>,
+    ) -> Result<(Rotation<T, I>, usize, Termination, bool, f64), CalibrationError> {
+        let mut r = start;
+        let mut cost = start_cost;
+        let mut iterations = 0;
+        let mut termination;
+        let mut active = ball.is_some_and(|b| b.value(&r) > -1e-6 * b.eps);
+        termination = Termination::MaxIterations { limit: 20 };
+        for _ in 0..20 {
+            iterations += 1;
+            let (g, h, _) = self.derivatives(pairs, &r);
+            let step = match (active, ball) {
+                (true, Some(b)) => {
+                    // KKT with the cone's boundary as one equality:
+                    // [H a; aᵀ 0][δ; μ] = [−g; −c], a = ∇c = [m]× ê.
+                    let mz = r.z_image();
+                    let e = mz - b.u;
+                    let en = e.norm();
+                    if !(en > 0.0) {
+                        break;
+                    }
+                    let eh = e / en;
+                    let av = skew(&mz) * eh;
+                    // The Lagrangian's Hessian H + μ ∇²c, μ from the gradient.
+                    let mu = (-(g.dot(&av)) / av.norm_squared()).max(0.0);
+                    let sk = skew(&mz);
+                    let c2 = sk.transpose() * (Matrix3::identity() - eh * eh.transpose()) * sk
+                        / en
+                        + (eh * mz.transpose() + mz * eh.transpose()) * 0.5
+                        - Matrix3::identity() * eh.dot(&mz);
+                    let hl = h + c2 * mu;
+                    let mut kkt = Matrix4::zeros();
+                    kkt.fixed_view_mut::<3, 3>(0, 0).copy_from(&hl);
+                    kkt.fixed_view_mut::<3, 1>(0, 3).copy_from(&av);
+                    kkt.fixed_view_mut::<1, 3>(3, 0).copy_from(&av.transpose());
+                    let rhs = Vector4::new(-g.x, -g.y, -g.z, -(en - b.eps));
+                    match kkt.lu().solve(&rhs) {
+                        Some(s) => Vector3::new(s[0], s[1], s[2]),
+                        None => break,
+                    }
+                }
+                _ => match h.cholesky() {
+                    Some(c) => -c.solve(&g),
+                    None => return Err(CalibrationError::Degenerate {
+                        reason:
+                            "constrained: the postures do not determine R_TI (singular Hessian)"
+                                .into(),
+                    }),
+                },
+            };
+            let size = step.norm();
+            if !size.is_finite() {
+                break;
+            }
+            let cand = r.retract(&step);
+            // A free step that leaves the tolerance ball makes the cone active.
+            if let (false, Some(b)) = (active, ball) {
+                if b.value(&cand) > 0.0 {
+                    active = true;
+                    continue;
+                }
+            }
+            let c2 = self.cost(pairs, &cand);
+            if c2 <= cost + 1e-12 * cost.abs().max(1.0) || size < QUADRATIC_REGIME || active {
+                r = cand;
+                cost = c2;
+            } else {
+                termination = Termination::NoProgress {
+                    damping: 1.0 / size,
+                    limit: 1.0 / QUADRATIC_REGIME,
+                };
+                break;
+            }
+            if size < self.step_tolerance {
+                termination = Termination::StepSmall {
+                    step: size,
+                    threshold: self.step_tolerance,
+                };
+                break;
+            }
+        }
+        Ok((r, iterations, termination, active, cost))
+    }
+
     /// Sequential SOCPs from `r`, then the Newton polish: (R, iterations,
-    /// termination, solver status, tolerance cone active, cost).
+    /// termination, solver status, tolerance cone active, cost). With `settled` (the
+    /// active set found by an earlier pass, the pairs only re-whitened since) the polish
+    /// is tried first, and the SOCPs run only if it does not converge; `status` is the
+    /// solver status to report when no program is solved.
     #[allow(clippy::type_complexity)]
     fn descend(
         &self,
         pairs: &[Pair],
         start: Rotation<T, I>,
         ball: Option<Ball>,
+        settled: bool,
+        status: &'static str,
     ) -> Result<(Rotation<T, I>, usize, Termination, &'static str, bool, f64), CalibrationError>
     {
         let mut r = start;
         let mut cost = self.cost(pairs, &r);
         let mut radius = self.initial_radius;
         let mut iterations = 0;
-        let mut status = "Solved";
+        let mut status = status;
         let mut termination = Termination::MaxIterations {
             limit: self.max_iterations,
         };
-        let mut polish = false;
-        while iterations < self.max_iterations {
+        if settled {
+            let (r2, it, term, active, c2) = self.polish(pairs, r, cost, ball)?;
+            iterations += it;
+            if term.converged() {
+                return Ok((r2, iterations, term, status, active, c2));
+            }
+            if c2 < cost {
+                r = r2;
+                cost = c2;
+            }
+        }
+        let mut programs = 0;
+        while programs < self.max_iterations {
+            programs += 1;
             iterations += 1;
             let (step, model) = match self.socp_step(pairs, &r, radius, ball.as_ref()) {
                 Ok((step, model, st)) => {
@@ -913,12 +1031,20 @@ impl Constrained {
             if ratio < 0.25 && size >= QUADRATIC_REGIME {
                 radius /= 4.0;
             }
-            // A step the trust region did not clip has settled the active set (which
-            // misfits are beyond k, whether the tolerance cone binds): Newton from here.
-            // (1e-4 rad: the linearisation's error there is 1e-8 of the step.)
-            if (ratio > 0.0 && size < 0.5 * radius && size < 1e-4) || size < QUADRATIC_REGIME {
-                polish = true;
-                break;
+            // A step the trust region did not clip has (nearly always) settled the
+            // active set (which misfits are beyond k, whether the tolerance cone binds):
+            // Newton from here. Newton re-evaluates the active set at every step, and
+            // where it cannot lower the cost the SOCPs go on from the better point.
+            if (ratio > 0.0 && size < 0.5 * radius) || size < QUADRATIC_REGIME {
+                let (r2, it, term, active, c2) = self.polish(pairs, r, cost, ball)?;
+                iterations += it;
+                if term.converged() || size < QUADRATIC_REGIME {
+                    return Ok((r2, iterations, term, status, active, c2));
+                }
+                if c2 < cost {
+                    r = r2;
+                    cost = c2;
+                }
             }
             if radius < self.step_tolerance {
                 termination = Termination::NoProgress {
@@ -928,84 +1054,7 @@ impl Constrained {
                 break;
             }
         }
-        // Newton polish on the settled active set.
-        let mut active = ball.is_some_and(|b| b.value(&r) > -1e-6 * b.eps);
-        if polish {
-            termination = Termination::MaxIterations { limit: 20 };
-            for _ in 0..20 {
-                iterations += 1;
-                let (g, h, _) = self.derivatives(pairs, &r);
-                let step = match (active, ball) {
-                    (true, Some(b)) => {
-                        // KKT with the cone's boundary as one equality:
-                        // [H a; aᵀ 0][δ; μ] = [−g; −c], a = ∇c = [m]× ê.
-                        let mz = r.z_image();
-                        let e = mz - b.u;
-                        let en = e.norm();
-                        if !(en > 0.0) {
-                            break;
-                        }
-                        let eh = e / en;
-                        let av = skew(&mz) * eh;
-                        // The Lagrangian's Hessian H + μ ∇²c, μ from the gradient.
-                        let mu = (-(g.dot(&av)) / av.norm_squared()).max(0.0);
-                        let sk = skew(&mz);
-                        let c2 = sk.transpose() * (Matrix3::identity() - eh * eh.transpose()) * sk
-                            / en
-                            + (eh * mz.transpose() + mz * eh.transpose()) * 0.5
-                            - Matrix3::identity() * eh.dot(&mz);
-                        let hl = h + c2 * mu;
-                        let mut kkt = Matrix4::zeros();
-                        kkt.fixed_view_mut::<3, 3>(0, 0).copy_from(&hl);
-                        kkt.fixed_view_mut::<3, 1>(0, 3).copy_from(&av);
-                        kkt.fixed_view_mut::<1, 3>(3, 0).copy_from(&av.transpose());
-                        let rhs = Vector4::new(-g.x, -g.y, -g.z, -(en - b.eps));
-                        match kkt.lu().solve(&rhs) {
-                            Some(s) => Vector3::new(s[0], s[1], s[2]),
-                            None => break,
-                        }
-                    }
-                    _ => match h.cholesky() {
-                        Some(c) => -c.solve(&g),
-                        None => return Err(CalibrationError::Degenerate {
-                            reason:
-                                "constrained: the postures do not determine R_TI (singular Hessian)"
-                                    .into(),
-                        }),
-                    },
-                };
-                let size = step.norm();
-                if !size.is_finite() {
-                    break;
-                }
-                let cand = r.retract(&step);
-                // A free step that leaves the tolerance ball makes the cone active.
-                if let (false, Some(b)) = (active, ball) {
-                    if b.value(&cand) > 0.0 {
-                        active = true;
-                        continue;
-                    }
-                }
-                let c2 = self.cost(pairs, &cand);
-                if c2 <= cost + 1e-12 * cost.abs().max(1.0) || size < QUADRATIC_REGIME || active {
-                    r = cand;
-                    cost = c2;
-                } else {
-                    termination = Termination::NoProgress {
-                        damping: 1.0 / size,
-                        limit: 1.0 / QUADRATIC_REGIME,
-                    };
-                    break;
-                }
-                if size < self.step_tolerance {
-                    termination = Termination::StepSmall {
-                        step: size,
-                        threshold: self.step_tolerance,
-                    };
-                    break;
-                }
-            }
-        }
+        let active = ball.is_some_and(|b| b.value(&r) > -1e-6 * b.eps);
         Ok((r, iterations, termination, status, active, cost))
     }
 
@@ -1044,10 +1093,11 @@ impl Constrained {
         // evaluated (a far start), and descend again from there.
         let mut whitened_at = provisional;
         let mut total = 0;
-        let (mut termination, mut status, mut active, mut cost);
+        let (mut termination, mut active, mut cost);
+        let mut status = "Solved";
         let mut pass = 0;
         loop {
-            let d = self.descend(&pairs, r, ball)?;
+            let d = self.descend(&pairs, r, ball, pass > 0, status)?;
             r = d.0;
             total += d.1;
             termination = d.2;
