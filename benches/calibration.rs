@@ -4,9 +4,11 @@
 //!
 //! `cargo bench --bench calibration` (targets: linear and optimal < 5 µs, penalty-lm
 //! < 50 µs, constrained < 2 ms; `calibrate` adds the model test and data snooping to
-//! the backend's `solve`).
+//! the backend's `solve`). Every iteration solves a fresh clone of the problem: a
+//! problem computes its maximum-likelihood solution once and keeps it, so solving the
+//! same value again would measure the cache.
 
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use nalgebra::{DMatrix, Matrix2, Matrix3, Vector3};
 use std::hint::black_box;
 use wmps::calibration::{
@@ -72,7 +74,11 @@ fn bench(c: &mut Criterion) {
     for b in Backend::ALL {
         let backend = b.instance();
         g.bench_function(b.name(), |bench| {
-            bench.iter(|| calibrate(black_box(&p), backend.as_ref()).expect("solves"))
+            bench.iter_batched_ref(
+                || p.clone(),
+                |p| calibrate(black_box(p), backend.as_ref()).expect("solves"),
+                BatchSize::SmallInput,
+            )
         });
     }
     g.finish();
@@ -80,17 +86,31 @@ fn bench(c: &mut Criterion) {
     let backend = Backend::Constrained.instance();
     c.bench_function(
         "calibration_14_postures/constrained_sequential_socp",
-        |bench| bench.iter(|| calibrate(black_box(&q), backend.as_ref()).expect("solves")),
+        |bench| {
+            bench.iter_batched_ref(
+                || q.clone(),
+                |p| calibrate(black_box(p), backend.as_ref()).expect("solves"),
+                BatchSize::SmallInput,
+            )
+        },
     );
     // The backend alone (no data snooping layer) and without common errors.
     let opt = Optimal::default();
     let mut g = c.benchmark_group("optimal_solve_14_postures");
     g.bench_function("no_common_errors", |bench| {
-        bench.iter(|| opt.solve(black_box(&p)).expect("solves"))
+        bench.iter_batched_ref(
+            || p.clone(),
+            |p| opt.solve(black_box(p)).expect("solves"),
+            BatchSize::SmallInput,
+        )
     });
     let p10 = with_common(14, 10);
     g.bench_function("10_targets_solve", |bench| {
-        bench.iter(|| opt.solve(black_box(&p10)).expect("solves"))
+        bench.iter_batched_ref(
+            || p10.clone(),
+            |p| opt.solve(black_box(p)).expect("solves"),
+            BatchSize::SmallInput,
+        )
     });
     g.finish();
     let mut g = c.benchmark_group("optimal_common_errors_14_postures");
@@ -98,7 +118,11 @@ fn bench(c: &mut Criterion) {
     for targets in [10usize, 1_000, 10_000] {
         let p = with_common(14, targets);
         g.bench_function(format!("{targets}_targets"), |bench| {
-            bench.iter(|| calibrate(black_box(&p), &opt).expect("solves"))
+            bench.iter_batched_ref(
+                || p.clone(),
+                |p| calibrate(black_box(p), &opt).expect("solves"),
+                BatchSize::LargeInput,
+            )
         });
     }
     g.finish();
@@ -107,7 +131,11 @@ fn bench(c: &mut Criterion) {
     for n in [14usize, 1_000, 10_000] {
         let p = with_common(n, 10);
         g.bench_function(format!("{n}_postures"), |bench| {
-            bench.iter(|| calibrate(black_box(&p), &opt).expect("solves"))
+            bench.iter_batched_ref(
+                || p.clone(),
+                |p| calibrate(black_box(p), &opt).expect("solves"),
+                BatchSize::LargeInput,
+            )
         });
     }
     g.finish();

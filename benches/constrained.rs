@@ -3,9 +3,10 @@
 //! (sequential SOCP on SO(3)), each with its certificate.
 //!
 //! `cargo bench --bench constrained -- --warm-up-time 1 --measurement-time 3` (target:
-//! ≤ 200 µs for 14 postures).
+//! ≤ 200 µs for 14 postures). Each iteration solves a fresh clone of the problem (a
+//! problem keeps its maximum-likelihood solution once computed).
 
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use nalgebra::{Matrix3, Vector3};
 use std::hint::black_box;
 use wmps::calibration::{CalibrationProblem, Constrained, NoiseModel, PostureEstimate};
@@ -53,7 +54,11 @@ fn bench(c: &mut Criterion) {
         ("no_mechanical", Constrained::default(), &q),
     ] {
         g.bench_function(name, |bench| {
-            bench.iter(|| b.solve_certified(black_box(prob), None).expect("solves"))
+            bench.iter_batched_ref(
+                || prob.clone(),
+                |p| b.solve_certified(black_box(p), None).expect("solves"),
+                BatchSize::SmallInput,
+            )
         });
     }
     g.finish();

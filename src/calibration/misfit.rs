@@ -85,8 +85,9 @@ pub(crate) enum Weights {
         dinv_u: DMatrix<f64>,
         k: nalgebra::Cholesky<f64, nalgebra::Dyn>,
     },
-    /// The dense `C`'s Cholesky factor.
-    Dense(nalgebra::Cholesky<f64, nalgebra::Dyn>),
+    /// The dense `C = L Lᵀ` by its whitening `L⁻¹` (lower triangular):
+    /// `W = L⁻ᵀ L⁻¹`, so `xᵀ W y = (L⁻¹x)ᵀ (L⁻¹y)` costs one product per operand.
+    Dense(DMatrix<f64>),
 }
 
 fn not_pd() -> CalibrationError {
@@ -157,7 +158,12 @@ impl Weights {
                     }
                 }
             }
-            c.cholesky().map(Weights::Dense).ok_or_else(not_pd)
+            let l = c.cholesky().ok_or_else(not_pd)?.unpack();
+            let mut whiten = DMatrix::<f64>::identity(dim, dim);
+            if !l.solve_lower_triangular_mut(&mut whiten) {
+                return Err(not_pd());
+            }
+            Ok(Weights::Dense(whiten))
         }
     }
 
@@ -178,7 +184,7 @@ impl Weights {
                 let t = k.solve(&(dinv_u.transpose() * x));
                 y - dinv_u * t
             }
-            Weights::Dense(chol) => chol.solve(x),
+            Weights::Dense(li) => li.tr_mul(&(li * x)),
         }
     }
 
@@ -197,10 +203,16 @@ impl Weights {
                     })
                     .collect()
             }
-            Weights::Dense(chol) => {
-                let w = chol.inverse();
-                (0..w.nrows() / 2)
-                    .map(|n| Matrix2::from_fn(|i, j| w[(2 * n + i, 2 * n + j)]))
+            Weights::Dense(li) => {
+                // W_kk = (L⁻¹ E_k)ᵀ (L⁻¹ E_k); L⁻¹ is lower triangular, so only the
+                // rows from 2k down contribute.
+                let dim = li.nrows();
+                (0..dim / 2)
+                    .map(|n| {
+                        let c = li.view((2 * n, 2 * n), (dim - 2 * n, 2));
+                        let w = c.tr_mul(&c);
+                        Matrix2::from_fn(|i, j| w[(i, j)])
+                    })
                     .collect()
             }
         }
@@ -222,6 +234,25 @@ fn stacked(pairs: &[Pair], r: &Rotation<T, I>) -> (DMatrix<f64>, DMatrix<f64>) {
             .copy_from(&(-(p.basis.transpose() * skew(&v))));
     }
     (rd, jd)
+}
+
+/// `[J ρ]` (2P × 4) at `r`: the stacked Jacobian beside the stacked misfit.
+fn stacked_both(pairs: &[Pair], r: &Rotation<T, I>) -> DMatrix<f64> {
+    let m = r.matrix();
+    let mut both = DMatrix::<f64>::zeros(2 * pairs.len(), 4);
+    for (k, p) in pairs.iter().enumerate() {
+        let v = m * p.u_t;
+        let bt = p.basis.transpose();
+        let rk = bt * (v - p.u_i);
+        let jk = -(bt * skew(&v));
+        for i in 0..2 {
+            for c in 0..3 {
+                both[(2 * k + i, c)] = jk[(i, c)];
+            }
+            both[(2 * k + i, 3)] = rk[i];
+        }
+    }
+    both
 }
 
 /// Gauss–Newton normal equations at `r` with fixed weights: (H, g, cost).
@@ -246,7 +277,15 @@ pub(crate) fn normal_equations(
                 cost += (rh.transpose() * w * rh)[(0, 0)];
             }
         }
-        _ => {
+        Weights::Dense(li) => {
+            // Whitened: y = L⁻¹ [J ρ], H = yᵀy over the first three columns.
+            let y = li * stacked_both(pairs, r);
+            let hd = y.tr_mul(&y);
+            h = Matrix3::from_fn(|i, j| hd[(i, j)]);
+            g = Vector3::new(hd[(0, 3)], hd[(1, 3)], hd[(2, 3)]);
+            cost = hd[(3, 3)];
+        }
+        Weights::Woodbury { .. } => {
             let (rd, jd) = stacked(pairs, r);
             let mut both = DMatrix::<f64>::zeros(rd.nrows(), 4);
             both.columns_mut(0, 3).copy_from(&jd);
@@ -284,7 +323,7 @@ pub(crate) fn invert(h: &Matrix3<f64>) -> Result<Matrix3<f64>, CalibrationError>
 }
 
 /// The settings of the maximum-likelihood solve.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct MlSettings {
     pub max_iterations: usize,
     pub step_tolerance: f64,
@@ -391,6 +430,27 @@ pub(crate) fn ml_solve(
     })
 }
 
+/// The maximum-likelihood solution of a problem with its diagnostics: what every report
+/// needs, computed once per problem ([`CalibrationProblem::ml`]).
+pub(crate) struct MlOutcome {
+    pub solution: MlSolution,
+    pub diagnostics: Diagnostics,
+}
+
+/// [`ml_solve`], then [`diagnostics`] at its solution.
+pub(crate) fn ml_outcome(
+    problem: &CalibrationProblem,
+    start: Option<Rotation<T, I>>,
+    s: &MlSettings,
+) -> Result<MlOutcome, CalibrationError> {
+    let solution = ml_solve(problem, start, s)?;
+    let diagnostics = diagnostics(problem, &solution);
+    Ok(MlOutcome {
+        solution,
+        diagnostics,
+    })
+}
+
 /// The item tests of one candidate gross error (a posture's tilt reading, or the
 /// mechanical adjustment), at the maximum-likelihood solution.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -458,21 +518,48 @@ pub(crate) fn diagnostics(problem: &CalibrationProblem, ml: &MlSolution) -> Diag
             ml_covariance,
         };
     };
-    let (rd, jd) = stacked(&ml.pairs, &ml.rotation);
-    let mut both = DMatrix::<f64>::zeros(rd.nrows(), 4);
-    both.columns_mut(0, 3).copy_from(&jd);
-    both.column_mut(3).copy_from(&rd.column(0));
-    let wb = ml.weights.apply(&both);
-    let wblocks = ml.weights.diagonal_blocks();
+    // Per pair: (W J)_k, (W v)_k and W_kk, in fixed-size pieces when W is block
+    // diagonal.
+    #[allow(clippy::type_complexity)]
+    let (wjv, wblocks): (
+        Vec<(Matrix2x3<f64>, Vector2<f64>)>,
+        std::borrow::Cow<[Matrix2<f64>]>,
+    ) = match &ml.weights {
+        Weights::Blocks(dinv) => {
+            let m = ml.rotation.matrix();
+            let wjv = ml
+                .pairs
+                .iter()
+                .zip(dinv)
+                .map(|(p, w)| {
+                    let v = m * p.u_t;
+                    let bt = p.basis.transpose();
+                    (w * -(bt * skew(&v)), w * (bt * (v - p.u_i)))
+                })
+                .collect();
+            (wjv, std::borrow::Cow::Borrowed(&dinv[..]))
+        }
+        _ => {
+            let wb = ml.weights.apply(&stacked_both(&ml.pairs, &ml.rotation));
+            let wjv = (0..np)
+                .map(|k| {
+                    (
+                        Matrix2x3::from_fn(|i, c| wb[(2 * k + i, c)]),
+                        Vector2::new(wb[(2 * k, 3)], wb[(2 * k + 1, 3)]),
+                    )
+                })
+                .collect();
+            (wjv, std::borrow::Cow::Owned(ml.weights.diagonal_blocks()))
+        }
+    };
     let inc = problem.inclinometer();
     let mut mech_inc = *inc;
     mech_inc.sigma = problem.noise().mechanical_adjustment;
     let stats = |k: usize, reading_jac: Option<Matrix3x2<f64>>, sigma: f64| -> ItemStats {
-        let wj = Matrix2x3::from_fn(|i, c| wb[(2 * k + i, c)]);
+        let (wj, wv) = wjv[k];
         // (W Q_v W)_kk = W_kk − (WJ)_k H⁻¹ (WJ)_kᵀ
         let q = wblocks[k] - wj * hinv * wj.transpose();
         let q = (q + q.transpose()) * 0.5;
-        let wv = Vector2::new(wb[(2 * k, 3)], wb[(2 * k + 1, 3)]);
         let (vals, vecs) = sym2_eigen(&q);
         let top = vals[0].abs().max(vals[1].abs()).max(f64::MIN_POSITIVE);
         let mut statistic = 0.0;

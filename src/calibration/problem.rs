@@ -2,12 +2,14 @@
 
 use super::data::{CalibrationDataset, NoiseModel};
 use super::error::CalibrationError;
+use super::misfit::{ml_outcome, MlOutcome};
 use super::resection::{resect, ResectionOptions, ResectionReport};
 use crate::frames::{skew, Rotation, H, T};
 use crate::linalg::sym3_eigenvalues;
 use crate::quality::TestOptions;
 use crate::sensors::{Inclinometer, TiltReading, TiltSensor, UpVector};
 use nalgebra::{DMatrix, Matrix3, Vector3};
+use std::sync::{Arc, OnceLock};
 
 /// One posture as the calibration sees it: `R_HT` with the 3×3 covariance of its
 /// rotation (left perturbation `R ← exp([δ]×) R`, δ in T) and the inclinometer reading
@@ -294,6 +296,38 @@ pub struct CalibrationProblem {
     /// The critical values of the tests for this problem's size, computed when it
     /// changes (they cost microseconds each: more than a calibration).
     constants: TestConstants,
+    /// The maximum-likelihood solution and its diagnostics, computed on first use.
+    ml: MlCache,
+}
+
+/// The maximum-likelihood solution of a problem (default `optimal` settings, weighted
+/// Wahba start) with its model test and item tests, computed once: every backend's
+/// report needs it, and the `optimal` backend is it. Empty again after any change to the
+/// problem, and in a clone (which is then changed, e.g. a posture removed); ignored by
+/// `==`.
+#[derive(Default)]
+struct MlCache(OnceLock<Result<Arc<MlOutcome>, CalibrationError>>);
+
+impl Clone for MlCache {
+    fn clone(&self) -> Self {
+        Self::default()
+    }
+}
+
+impl PartialEq for MlCache {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
+}
+
+impl std::fmt::Debug for MlCache {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(if self.0.get().is_some() {
+            "MlCache(computed)"
+        } else {
+            "MlCache(empty)"
+        })
+    }
 }
 
 /// The constants of the model test and of data snooping for one problem size.
@@ -411,6 +445,7 @@ impl CalibrationProblem {
                 postures_len,
                 mechanical.is_some(),
             ),
+            ml: MlCache::default(),
         })
     }
 
@@ -432,6 +467,7 @@ impl CalibrationProblem {
             });
         }
         self.common = Some(common);
+        self.refresh();
         Ok(self)
     }
 
@@ -483,6 +519,7 @@ impl CalibrationProblem {
         });
         let mut p = self;
         p.common = Some(base.appended(&extra));
+        p.refresh();
         Ok(p)
     }
 
@@ -666,6 +703,22 @@ impl CalibrationProblem {
     fn refresh(&mut self) {
         self.constants =
             TestConstants::new(&self.tests, self.postures.len(), self.mechanical.is_some());
+        self.ml = MlCache::default();
+    }
+    /// The maximum-likelihood solution of the problem and its diagnostics ([`MlCache`]),
+    /// computed on the first call.
+    pub(crate) fn ml(&self) -> Result<Arc<MlOutcome>, CalibrationError> {
+        self.ml
+            .0
+            .get_or_init(|| {
+                ml_outcome(
+                    self,
+                    None,
+                    &crate::calibration::backends::optimal::Optimal::default().settings(),
+                )
+                .map(Arc::new)
+            })
+            .clone()
     }
     pub(crate) fn test_constants(&self) -> &TestConstants {
         &self.constants

@@ -1,7 +1,6 @@
 //! The result of a rotation calibration, common to all backends.
 
-use super::backends::optimal::Optimal;
-use super::misfit::{diagnostics, ml_solve, model_test, Diagnostics, ItemStats, MlSolution};
+use super::misfit::{model_test, Diagnostics, ItemStats, MlOutcome};
 use super::problem::{CalibrationProblem, Observability, WARN_TILT_SPREAD};
 use crate::frames::{EulerZyx, Rotation, I, T};
 use crate::linalg::angle_between;
@@ -172,8 +171,9 @@ pub struct CalibrationReport {
     /// The global model test of the data: `Ω = ρᵀ C⁻¹ ρ` of the stacked misfits
     /// `ρ_n = B_nᵀ (R u_T,n − u_I,n)` (and the mechanical pair), `C` their covariance
     /// under the declared noise (readings, resection, mechanical σ and the common
-    /// errors' `G Σ_e Gᵀ`), at the maximum-likelihood rotation reached from this
-    /// backend's estimate; redundancy `2N (+2 with the mechanical adjustment) − 3`.
+    /// errors' `G Σ_e Gᵀ`), at the maximum-likelihood rotation of the data (the
+    /// `optimal` backend's, computed once per problem and shared by every backend's
+    /// report); redundancy `2N (+2 with the mechanical adjustment) − 3`.
     /// For the `optimal` backend that rotation is its own estimate; another backend's
     /// estimate differs from it by its inefficiency, which is not a misfit of the data
     /// and is checked by [`ml_agreement`](Self::ml_agreement) instead.
@@ -269,7 +269,7 @@ fn agreement(
 
 impl CalibrationReport {
     /// Assembles a report: computes Euler angles, σ, residuals, the model test at the
-    /// maximum-likelihood rotation reached from `rotation`, the item tests, and the
+    /// problem's maximum-likelihood rotation, the item tests, and the
     /// warnings the geometry and the tests call for.
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn assemble(
@@ -282,10 +282,10 @@ impl CalibrationReport {
         termination: Termination,
         observability: Observability,
     ) -> Self {
-        let d = ml_solve(problem, Some(rotation), &Optimal::default().settings())
+        let ml = problem
+            .ml()
             .ok()
-            .filter(|ml| ml.termination.converged())
-            .map(|ml| diagnostics(problem, &ml));
+            .filter(|ml| ml.solution.termination.converged());
         Self::build(
             backend,
             problem,
@@ -295,7 +295,7 @@ impl CalibrationReport {
             cost,
             termination,
             observability,
-            d,
+            ml.as_ref().map(|ml| &ml.diagnostics),
         )
     }
 
@@ -303,21 +303,21 @@ impl CalibrationReport {
     pub(crate) fn assemble_ml(
         backend: &'static str,
         problem: &CalibrationProblem,
-        ml: &MlSolution,
+        ml: &MlOutcome,
         covariance: Option<Matrix3<f64>>,
         observability: Observability,
     ) -> Self {
-        let d = diagnostics(problem, ml);
+        let sol = &ml.solution;
         Self::build(
             backend,
             problem,
-            ml.rotation,
+            sol.rotation,
             covariance,
-            ml.iterations,
-            ml.cost,
-            ml.termination,
+            sol.iterations,
+            sol.cost,
+            sol.termination,
             observability,
-            Some(d),
+            Some(&ml.diagnostics),
         )
     }
 
@@ -331,7 +331,7 @@ impl CalibrationReport {
         cost: f64,
         termination: Termination,
         observability: Observability,
-        d: Option<Diagnostics>,
+        d: Option<&Diagnostics>,
     ) -> Self {
         let r = rotation.matrix();
         let posture_residuals = problem
@@ -366,7 +366,7 @@ impl CalibrationReport {
                 "the {backend} backend did not converge: {termination}"
             ));
         }
-        let (fit, ml_agreement, posture_tests, mechanical_test, item_critical) = match &d {
+        let (fit, ml_agreement, posture_tests, mechanical_test, item_critical) = match d {
             Some(d) => (
                 d.fit,
                 agreement(
@@ -412,7 +412,7 @@ impl CalibrationReport {
         if !ml_agreement.passed {
             warnings.push(format!(
                 "the {backend} estimate is {:.0}″ from the maximum-likelihood estimate of the same data, more than their σ explain ({ml_agreement}); use the optimal backend",
-                d.as_ref().map_or(f64::NAN, |d| d.ml_rotation.angle_to(&rotation)) / ARCSEC
+                d.map_or(f64::NAN, |d| d.ml_rotation.angle_to(&rotation)) / ARCSEC
             ));
         }
         let factor = fit.variance_factor;

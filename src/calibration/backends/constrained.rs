@@ -890,8 +890,7 @@ impl Constrained {
                     // The Lagrangian's Hessian H + μ ∇²c, μ from the gradient.
                     let mu = (-(g.dot(&av)) / av.norm_squared()).max(0.0);
                     let sk = skew(&mz);
-                    let c2 = sk.transpose() * (Matrix3::identity() - eh * eh.transpose()) * sk
-                        / en
+                    let c2 = sk.transpose() * (Matrix3::identity() - eh * eh.transpose()) * sk / en
                         + (eh * mz.transpose() + mz * eh.transpose()) * 0.5
                         - Matrix3::identity() * eh.dot(&mz);
                     let hl = h + c2 * mu;
@@ -905,14 +904,16 @@ impl Constrained {
                         None => break,
                     }
                 }
-                _ => match h.cholesky() {
-                    Some(c) => -c.solve(&g),
-                    None => return Err(CalibrationError::Degenerate {
-                        reason:
-                            "constrained: the postures do not determine R_TI (singular Hessian)"
-                                .into(),
-                    }),
-                },
+                _ => {
+                    match h.cholesky() {
+                        Some(c) => -c.solve(&g),
+                        None => return Err(CalibrationError::Degenerate {
+                            reason:
+                                "constrained: the postures do not determine R_TI (singular Hessian)"
+                                    .into(),
+                        }),
+                    }
+                }
             };
             let size = step.norm();
             if !size.is_finite() {

@@ -43,12 +43,13 @@
 use super::CalibrationBackend;
 use crate::calibration::error::CalibrationError;
 use crate::calibration::misfit::{
-    invert, ml_solve, normal_equations, pairs, wahba, MlSettings, Weights,
+    invert, ml_outcome, normal_equations, pairs, wahba, MlSettings, Weights,
 };
 use crate::calibration::problem::CalibrationProblem;
 use crate::calibration::report::CalibrationReport;
 use crate::frames::{Rotation, I, T};
 use nalgebra::Matrix3;
+use std::sync::Arc;
 
 /// Settings of the `optimal` backend.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -126,14 +127,23 @@ impl CalibrationBackend for Optimal {
                 reason: "variance_floor and step_tolerance must be positive".into(),
             });
         }
-        let ml = ml_solve(problem, start.copied(), &self.settings())?;
-        if !ml.termination.converged() {
+        // The problem's own maximum-likelihood solution (computed once, shared with
+        // every report) when this is it: the default settings from the default start.
+        let ml = if start.is_none() && self.settings() == Optimal::default().settings() {
+            problem.ml()?
+        } else {
+            Arc::new(ml_outcome(problem, start.copied(), &self.settings())?)
+        };
+        if !ml.solution.termination.converged() {
             return Err(CalibrationError::NotConverged {
                 backend: "optimal",
-                termination: ml.termination.to_string(),
+                termination: ml.solution.termination.to_string(),
             });
         }
-        let cov = invert(&ml.information)?;
+        let cov = match ml.diagnostics.ml_covariance {
+            Some(c) => c,
+            None => invert(&ml.solution.information)?,
+        };
         Ok(CalibrationReport::assemble_ml(
             "optimal",
             problem,
