@@ -346,7 +346,36 @@ pub(crate) struct TestConstants {
 }
 
 impl TestConstants {
+    /// The constants for this size, remembered per thread for the last few sizes (a
+    /// Monte Carlo run builds thousands of problems of one size; the quantiles cost
+    /// more than the calibration).
     fn new(tests: &TestOptions, postures: usize, mechanical: bool) -> Self {
+        type Key = (u64, u64, usize, bool);
+        thread_local! {
+            static MEMO: std::cell::RefCell<Vec<(Key, TestConstants)>> =
+                const { std::cell::RefCell::new(Vec::new()) };
+        }
+        let key = (
+            tests.significance.to_bits(),
+            tests.power.to_bits(),
+            postures,
+            mechanical,
+        );
+        if let Some(c) = MEMO.with(|m| m.borrow().iter().find(|(k, _)| *k == key).map(|e| e.1)) {
+            return c;
+        }
+        let c = Self::compute(tests, postures, mechanical);
+        MEMO.with(|m| {
+            let mut m = m.borrow_mut();
+            if m.len() >= 8 {
+                m.remove(0);
+            }
+            m.push((key, c));
+        });
+        c
+    }
+
+    fn compute(tests: &TestOptions, postures: usize, mechanical: bool) -> Self {
         let pairs = postures + usize::from(mechanical);
         let r = (2 * pairs).saturating_sub(3);
         let global_critical = if r == 0 {
