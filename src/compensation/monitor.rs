@@ -10,6 +10,12 @@ use nalgebra::Vector3;
 use std::fmt;
 
 /// Default false-alarm probability of the stable threshold, per reading: 1e-3.
+///
+/// Stated for both of the crate's sensors and checked by seeded tests (the count of
+/// alarms within 4 binomial σ of `n · p_fa`, unfiltered readings): the inclinometer
+/// (σ = 2″ per axis: with a single reference reading `s = 2√2″`, threshold
+/// `s √(−2 ln 1e-3)` ≈ 10.5″) and the accelerometer (1e-4 g per axis, tangential
+/// σ_u = 1e-4 rad ≈ 20.6″ at 1 g: `s` ≈ 29.2″, threshold ≈ 108″).
 pub const DEFAULT_FALSE_ALARM_RATE: f64 = 1e-3;
 
 /// Default cap on the recalibration limit: 1°. The calibration's postures span the

@@ -328,6 +328,14 @@ impl TiltSensorModel for Inclinometer {
     #[inline]
     fn check(&self, r: &TiltReading) -> Result<(), ReadingFault> {
         let range = self.range;
+        // The common case in four comparisons (false for NaN, so NaN goes on below).
+        if r.alpha.abs() <= range
+            && r.beta.abs() <= range
+            && range > 0.0
+            && range < std::f64::consts::FRAC_PI_4
+        {
+            return Ok(());
+        }
         if !(r.alpha.is_finite() && r.beta.is_finite()) {
             return Err(ReadingFault::NotFinite);
         }
@@ -390,6 +398,50 @@ fn inclinometer_up_and_attitude(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `check` is `Ok` exactly when `validate` is, and classifies as `validate` does,
+    /// at the range's edges, for NaN and infinities, and for a wide range.
+    #[test]
+    fn check_agrees_with_validate() {
+        use crate::sensors::Accelerometer;
+        let vals = [
+            0.0,
+            0.1,
+            -0.1745,
+            0.17453292519943295,
+            0.1746,
+            0.9,
+            1.2,
+            f64::NAN,
+            f64::INFINITY,
+        ];
+        for inc in [Inclinometer::default(), Inclinometer::new(1.5, 1e-5)] {
+            for a in vals {
+                for b in vals {
+                    let r = TiltReading::new(a, b);
+                    let v = TiltSensorModel::validate(&inc, &r);
+                    let c = TiltSensorModel::check(&inc, &r);
+                    assert_eq!(
+                        c,
+                        v.as_ref().map(|_| ()).map_err(ReadingFault::from),
+                        "{r:?}"
+                    );
+                }
+            }
+        }
+        let acc = Accelerometer::default();
+        for a in [0.0, 0.3, 0.96, 1.0, 1.04, 1.06, 2.0, f64::NAN] {
+            for b in [0.0, 0.2, -0.99, 1.5] {
+                let r = crate::sensors::AccelerometerReading::new(b, 0.1, a);
+                let v = acc.validate(&r);
+                assert_eq!(
+                    acc.check(&r),
+                    v.as_ref().map(|_| ()).map_err(ReadingFault::from),
+                    "{r:?}"
+                );
+            }
+        }
+    }
 
     #[test]
     fn inclinometer_model_is_the_old_trait_bit_for_bit() {
