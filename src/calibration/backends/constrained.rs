@@ -146,6 +146,10 @@ const GROSS_RADIUS: f64 = 3.716_922_188;
 /// by ε).
 const ELASTIC_PENALTY: f64 = 1e6;
 
+/// The solver status of an `Exact` solve that needed no program: the polish from the
+/// least-squares member already satisfied the disk certificate.
+const NOT_NEEDED: &str = "not needed (certified at the polished least-squares member)";
+
 /// The pairs are whitened again where the estimate ends farther than this (rad) from
 /// where their covariances were evaluated: `C_n` changes by a relative 1e-4 there,
 /// which moves the estimate by a negligible 1e-4 of its σ.
@@ -246,7 +250,9 @@ pub struct Certificate {
     pub projected: bool,
     /// The cost F at the result.
     pub cost: f64,
-    /// Clarabel's status on the last program.
+    /// Clarabel's status on the last program, or (`Exact`) `"not needed (certified at
+    /// the polished least-squares member)"` when the disk certificate already held
+    /// there and no program was solved.
     pub solver_status: &'static str,
 }
 
@@ -587,6 +593,74 @@ impl Constrained {
         (g, h, gr)
     }
 
+    /// Newton in φ (rotation about the mechanical axis) from `start`, backtracking on
+    /// the cost outside the quadratic regime: (R, iterations, last step, cost).
+    fn polish_circle(
+        &self,
+        pairs: &[Pair],
+        start: Rotation<T, I>,
+    ) -> Result<(Rotation<T, I>, usize, f64, f64), CalibrationError> {
+        let mut r = start;
+        let axis = r.z_image();
+        let mut iterations = 0;
+        let mut last = f64::INFINITY;
+        let mut cost = self.cost(pairs, &r);
+        for _ in 0..20 {
+            let (g, h, _) = self.derivatives(pairs, &r);
+            let (gp, hp) = (axis.dot(&g), (axis.transpose() * h * axis)[(0, 0)]);
+            if !(hp > 0.0) {
+                return Err(CalibrationError::Degenerate {
+                    reason: "constrained: the postures do not determine the rotation about the mechanical axis".into(),
+                });
+            }
+            let mut step = -gp / hp;
+            // Backtrack on the cost outside the quadratic regime.
+            let mut accepted = false;
+            for _ in 0..30 {
+                let cand = r.retract(&(axis * step));
+                let c2 = self.cost(pairs, &cand);
+                if c2 <= cost || step.abs() < QUADRATIC_REGIME {
+                    r = cand;
+                    cost = c2;
+                    accepted = true;
+                    break;
+                }
+                step *= 0.5;
+            }
+            iterations += 1;
+            last = step.abs();
+            if !accepted || last < self.step_tolerance {
+                break;
+            }
+        }
+        Ok((r, iterations, last, cost))
+    }
+
+    /// The disk certificate at `r` on the circle `R₀ Rz(φ)`: `gap = ‖g‖ + gᵀx̂`, `g = ∇_x F`
+    /// at `x̂ = (cos φ, sin φ)`.
+    fn disk_gap(
+        pairs: &[Pair],
+        coef: &[(Vector2<f64>, Vector2<f64>, Vector2<f64>)],
+        r0: &Rotation<T, I>,
+        r: &Rotation<T, I>,
+        k: f64,
+    ) -> f64 {
+        let phi = {
+            let rel = r0.inverse() * *r;
+            let m = rel.matrix();
+            m[(1, 0)].atan2(m[(0, 0)])
+        };
+        let xh = Vector2::new(phi.cos(), phi.sin());
+        let rm = r.matrix();
+        let mut gx = Vector2::zeros();
+        for (pr, (al, be, _)) in pairs.iter().zip(coef) {
+            let rho = pr.m * (rm * pr.u - pr.v);
+            let psi = rho * huber_weight(rho.norm(), k);
+            gx += Vector2::new(psi.dot(al), psi.dot(be));
+        }
+        (gx.norm() + gx.dot(&xh)).max(0.0)
+    }
+
     /// `Exact`: the disk relaxation, then the polish on the circle.
     fn solve_exact(
         &self,
@@ -625,6 +699,35 @@ impl Constrained {
                 )
             })
             .collect();
+        // The polish from the least-squares member first: where the disk certificate
+        // holds there, that point is the relaxation's optimum (F is convex on the disk
+        // and the gap bounds F(x̂) − min F), so no program is needed. Otherwise (a
+        // relaxation that is not tight, or a local optimum) Clarabel solves the disk.
+        if let Ok((r_quick, it_quick, last_quick, cost_quick)) = self.polish_circle(&pairs, r0) {
+            let gap_quick = Self::disk_gap(&pairs, &coef, &r0, &r_quick, k);
+            if gap_quick <= self.certificate_tolerance
+                && (last_quick < self.step_tolerance || last_quick < QUADRATIC_REGIME)
+            {
+                return Ok(Solution {
+                    r: r_quick,
+                    iterations: it_quick,
+                    termination: Termination::StepSmall {
+                        step: last_quick,
+                        threshold: self.step_tolerance,
+                    },
+                    certificate: Certificate {
+                        certified: true,
+                        relaxation: Relaxation::Disk,
+                        gap: gap_quick,
+                        relaxation_distance: Some(0.0),
+                        projected: false,
+                        cost: cost_quick,
+                        solver_status: NOT_NEEDED,
+                    },
+                    held: true,
+                });
+            }
+        }
         let huber = k.is_finite();
         // Variables: x (2), a (np), b (np if Huber).
         let nv = 2 + np + if huber { np } else { 0 };
@@ -677,54 +780,10 @@ impl Constrained {
         }
         let distance = 1.0 - xn;
         // Project onto the circle and polish by Newton in φ (rotation about u_ca).
-        let mut r = r0 * Rotation::<T, T>::rz(x[1].atan2(x[0]));
-        let axis = r.z_image();
-        let mut iterations = 1;
-        let mut last = f64::INFINITY;
-        let mut cost = self.cost(&pairs, &r);
-        for _ in 0..20 {
-            let (g, h, _) = self.derivatives(&pairs, &r);
-            let (gp, hp) = (axis.dot(&g), (axis.transpose() * h * axis)[(0, 0)]);
-            if !(hp > 0.0) {
-                return Err(CalibrationError::Degenerate {
-                    reason: "constrained: the postures do not determine the rotation about the mechanical axis".into(),
-                });
-            }
-            let mut step = -gp / hp;
-            // Backtrack on the cost outside the quadratic regime.
-            let mut accepted = false;
-            for _ in 0..30 {
-                let cand = r.retract(&(axis * step));
-                let c2 = self.cost(&pairs, &cand);
-                if c2 <= cost || step.abs() < QUADRATIC_REGIME {
-                    r = cand;
-                    cost = c2;
-                    accepted = true;
-                    break;
-                }
-                step *= 0.5;
-            }
-            iterations += 1;
-            last = step.abs();
-            if !accepted || last < self.step_tolerance {
-                break;
-            }
-        }
-        // The certificate on the disk: g = ∇_x F at x̂ = (cos φ, sin φ) relative to R₀.
-        let phi = {
-            let rel = r0.inverse() * r;
-            let m = rel.matrix();
-            m[(1, 0)].atan2(m[(0, 0)])
-        };
-        let xh = Vector2::new(phi.cos(), phi.sin());
-        let rm = r.matrix();
-        let mut gx = Vector2::zeros();
-        for (pr, (al, be, _)) in pairs.iter().zip(&coef) {
-            let rho = pr.m * (rm * pr.u - pr.v);
-            let psi = rho * huber_weight(rho.norm(), k);
-            gx += Vector2::new(psi.dot(al), psi.dot(be));
-        }
-        let gap = (gx.norm() + gx.dot(&xh)).max(0.0);
+        let (r, it, last, cost) =
+            self.polish_circle(&pairs, r0 * Rotation::<T, T>::rz(x[1].atan2(x[0])))?;
+        let iterations = 1 + it;
+        let gap = Self::disk_gap(&pairs, &coef, &r0, &r, k);
         let certified = gap <= self.certificate_tolerance;
         let termination = if last < self.step_tolerance || last < QUADRATIC_REGIME {
             Termination::Solver { status }
