@@ -432,9 +432,22 @@ pub(crate) fn ml_solve(
 
 /// The maximum-likelihood solution of a problem with its diagnostics: what every report
 /// needs, computed once per problem ([`CalibrationProblem::ml`]).
+///
+/// The solve's weights and pairs are dropped once the diagnostics are made (with many
+/// postures the weights are the largest part); what is kept is O(postures).
 pub(crate) struct MlOutcome {
-    pub solution: MlSolution,
+    pub solution: MlSummary,
     pub diagnostics: Diagnostics,
+}
+
+/// What is kept of an [`MlSolution`].
+pub(crate) struct MlSummary {
+    pub rotation: Rotation<T, I>,
+    /// `H = Jᵀ W J` at the solution.
+    pub information: Matrix3<f64>,
+    pub cost: f64,
+    pub iterations: usize,
+    pub termination: Termination,
 }
 
 /// [`ml_solve`], then [`diagnostics`] at its solution.
@@ -443,10 +456,16 @@ pub(crate) fn ml_outcome(
     start: Option<Rotation<T, I>>,
     s: &MlSettings,
 ) -> Result<MlOutcome, CalibrationError> {
-    let solution = ml_solve(problem, start, s)?;
-    let diagnostics = diagnostics(problem, &solution);
+    let ml = ml_solve(problem, start, s)?;
+    let diagnostics = diagnostics(problem, &ml);
     Ok(MlOutcome {
-        solution,
+        solution: MlSummary {
+            rotation: ml.rotation,
+            information: ml.information,
+            cost: ml.cost,
+            iterations: ml.iterations,
+            termination: ml.termination,
+        },
         diagnostics,
     })
 }
