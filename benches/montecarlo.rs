@@ -52,8 +52,14 @@ fn bench(c: &mut Criterion) {
             .and_then(|p| p.with_horizontal_tilt(&sim.horizontal_tilt_covariance))
         {
             let optimal = Backend::Optimal.instance();
+            // A fresh clone each iteration: the problem caches its maximum-likelihood
+            // solve, so reusing one would time the cache.
             c.bench_function("calibration, optimal (14 postures)", |b| {
-                b.iter(|| black_box(calibrate(&problem, optimal.as_ref())))
+                b.iter_batched_ref(
+                    || problem.clone(),
+                    |p| black_box(calibrate(p, optimal.as_ref())),
+                    criterion::BatchSize::SmallInput,
+                )
             });
         }
     }

@@ -6,7 +6,7 @@
 
 use super::tilt::{SensorReading, TiltSensorModel};
 use super::{
-    Accelerometer, AccelerometerReading, FanTransmitter, Inclinometer, LighthouseV2,
+    Accelerometer, AccelerometerReading, FanPlane, FanTransmitter, Inclinometer, LighthouseV2,
     MultiFanTransmitter, SensorError, SweepModel, SweepPlane, TiltReading, UpVector,
 };
 use crate::frames::{Rotation, H, I};
@@ -96,6 +96,9 @@ impl SweepModel for TransmitterModel {
     }
     fn local_plane(&self, m: usize, theta: f64) -> Result<Option<SweepPlane>, SensorError> {
         dispatch!(self, t => t.local_plane(m, theta))
+    }
+    fn flat_fans(&self) -> Option<&[FanPlane]> {
+        dispatch!(self, t => t.flat_fans())
     }
 }
 
