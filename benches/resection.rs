@@ -1,6 +1,6 @@
 //! Benchmarks of space resection (linear start, refinement, model test and the
-//! reliability numbers, on clean data: 10, 1,000 and 10,000 targets) and of receiver
-//! positioning (one receiver, 4 transmitters).
+//! reliability numbers, on clean data: 10, 1,000 and 10,000 targets; flat fans and a
+//! Lighthouse v2 station) and of receiver positioning (one receiver, 4 transmitters).
 //!
 //! `cargo bench --bench resection`
 
@@ -10,7 +10,7 @@ use std::hint::black_box;
 use wmps::calibration::{resect, Observation, ResectionOptions, Target};
 use wmps::frames::{Point, Pose, Rotation, H, T};
 use wmps::positioning::{locate, PositioningOptions, Sighting};
-use wmps::sensors::{FanTransmitter, RotaryLaserTransmitter, ARCSEC};
+use wmps::sensors::{FanTransmitter, LighthouseV2, SweepCalibration, SweepModel, ARCSEC};
 
 /// Ten targets at 3–8 m around a slightly tilted transmitter, with small deterministic
 /// angle errors (≈ 1″).
@@ -56,6 +56,53 @@ fn resection_problem_of(k: usize) -> (FanTransmitter, Vec<Target>, Vec<Observati
     (tx, targets, obs)
 }
 
+/// Ten targets in the field of view of a calibrated Lighthouse v2 station (gibbous
+/// terms included), 1.5–6 m, with deterministic angle errors of a fraction of σ_θ.
+fn lighthouse_problem() -> (LighthouseV2, Vec<Target>, Vec<Observation>) {
+    let lh = LighthouseV2::new([
+        SweepCalibration::new(-0.004, 0.002, 1.1, 0.003),
+        SweepCalibration::new(0.005, -0.001, -0.4, -0.002),
+    ])
+    .unwrap();
+    let truth: Pose<H, T> = Pose::new(
+        Rotation::from_euler_zyx(0.1, -0.2, 1.1),
+        Vector3::new(0.2, -0.3, 0.1),
+    );
+    let targets: Vec<Target> = (0..10)
+        .map(|i| {
+            let az = (-55.0 + 12.0 * i as f64).to_radians();
+            let el = (((i * 7) % 5) as f64 * 15.0 - 30.0).to_radians();
+            let rho = 1.5 + 0.5 * (i % 9) as f64;
+            let p_t = Vector3::new(az.cos() * el.cos(), az.sin() * el.cos(), el.sin()) * rho;
+            let p_h = truth.rotation.matrix().transpose() * (p_t - truth.translation);
+            Target {
+                id: format!("L{i:02}"),
+                position: Point::new(p_h.x, p_h.y, p_h.z),
+            }
+        })
+        .collect();
+    let obs = targets
+        .iter()
+        .enumerate()
+        .map(|(k, t)| {
+            let p = truth.transform(t.position.coords());
+            let e = |m: usize| ((k * 2 + m) as f64 * 1.7).sin() * 0.8 * ARCSEC;
+            Observation {
+                target: k,
+                angles: [
+                    lh.scan_angle(0, &p)
+                        .ok()
+                        .map(|a| (a + e(0)).rem_euclid(std::f64::consts::TAU)),
+                    lh.scan_angle(1, &p)
+                        .ok()
+                        .map(|a| (a + e(1)).rem_euclid(std::f64::consts::TAU)),
+                ],
+            }
+        })
+        .collect();
+    (lh, targets, obs)
+}
+
 fn bench_resection(c: &mut Criterion) {
     let (tx, targets, obs) = resection_problem();
     let opts = ResectionOptions {
@@ -71,6 +118,20 @@ fn bench_resection(c: &mut Criterion) {
     };
     c.bench_function("resection 10 targets, no gross-error test", |b| {
         b.iter(|| resect(black_box(&tx), black_box(&targets), black_box(&obs), &fixed).unwrap())
+    });
+    let (lh, lh_targets, lh_obs) = lighthouse_problem();
+    let rep = resect(&lh, &lh_targets, &lh_obs, &opts).unwrap();
+    assert!(rep.fit.passed, "Lighthouse: {}", rep.fit);
+    c.bench_function("resection 10 targets, Lighthouse v2", |b| {
+        b.iter(|| {
+            resect(
+                black_box(&lh),
+                black_box(&lh_targets),
+                black_box(&lh_obs),
+                &opts,
+            )
+            .unwrap()
+        })
     });
     let mut group = c.benchmark_group("resection with snooping, clean data");
     group.sample_size(10);

@@ -50,7 +50,8 @@ impl ConeScanner {
         } else {
             f64::INFINITY
         };
-        if !(w.abs() < 0.95) {
+        // NaN-safe: an infinite or NaN w is refused too.
+        if w.is_nan() || w.abs() >= 0.95 {
             return Err(SensorError::Unreachable {
                 fan: m,
                 x: p.x,

@@ -12,19 +12,28 @@
 //! least squares (three or more planes from two or more transmitters), then refines
 //! the position by maximum likelihood: Gauss–Newton on the three coordinates,
 //! minimising `Σ (θ_jm − θ̂_jm(p_H))² / σ_j²` with the angle residuals wrapped to
-//! (−π, π] and the analytic gradient `∂θ̂/∂p_H = R_jᵀ ∂θ/∂p_T`
-//! ([`FanPlane::scan_angle_gradient`](crate::sensors::FanPlane::scan_angle_gradient)).
+//! (−π, π] and the analytic gradient `∂θ̂/∂p_H = R_jᵀ ∂θ/∂p_T`.
+//!
+//! Each transmitter is any [`SweepModel`]: the planes of the linear intersection are its
+//! [`local_plane`](SweepModel::local_plane)s at the observed angles (fitted to its swept
+//! surface where it has none; for a curved sweep the start is approximate and
+//! Gauss–Newton corrects it), and the refinement uses
+//! [`scan_angle_with_gradient`](SweepModel::scan_angle_with_gradient) — or the flat-fan
+//! kernel for a model that declares its fans flat ([`SweepModel::flat_fans`]). Any
+//! number of fans per transmitter (the angles of a [`Sighting`] are any
+//! `AsRef<[Option<f64>]>`).
 //! The report carries the 3×3 covariance `(JᵀWJ)⁻¹` (scan-angle noise; the
 //! transmitters' poses are taken as exact).
 //!
-//! One receiver from four transmitters takes about 1.4 µs (criterion,
-//! `cargo bench --bench resection`): the inner loop computes no trigonometric function
-//! but one `atan2` per scan angle.
+//! One receiver from four transmitters takes about 9.3 thousand instructions
+//! (callgrind; `cargo bench --bench resection` for the time): with flat fans the inner
+//! loop computes no transcendental function (the small residuals are wrapped by the
+//! `atan` series).
 //!
 //! ```
 //! use wmps::frames::{Pose, Rotation, H, T};
 //! use wmps::positioning::{locate, PositioningOptions, Sighting};
-//! use wmps::sensors::{FanTransmitter, RotaryLaserTransmitter};
+//! use wmps::sensors::{FanTransmitter, SweepModel};
 //! let tx = FanTransmitter::typical();
 //! let poses: Vec<Pose<H, T>> = [(0.0, 0.0, 0.3), (6.0, 0.0, 2.0), (0.0, 6.0, -1.5)]
 //!     .iter()

@@ -3,12 +3,28 @@
 //!
 //! Given targets `p_H,k` (known in H) and the scan angles `θ_k,m` at which fan `m` of the
 //! transmitter swept each of them, [`resect`] finds the pose `(R_HT, t_HT)`,
-//! `p_T = R_HT p_H + t_HT`, such that every target lies on its swept plane (paper eq. 6,
-//! MODEL.md):
+//! `p_T = R_HT p_H + t_HT`, such that every target lies on its swept surface: for flat
+//! fans its swept plane (paper eq. 6, MODEL.md)
 //!
 //! ```text
-//! (Rz(θ_k,m) n_m) · (R_HT p_H,k + t_HT) + d_m = 0
+//! (Rz(θ_k,m) n_m) · (R_HT p_H,k + t_HT) + d_m = 0,
 //! ```
+//!
+//! and for any model `θ_m(R_HT p_H,k + t_HT) = θ_k,m`.
+//!
+//! # The transmitter model
+//!
+//! The transmitter is any [`SweepModel`] (issue 10), reached only through the trait and
+//! monomorphised (`&dyn SweepModel` works too): the linear start uses its
+//! [`local_plane`](SweepModel::local_plane) at each observed angle (`a`, `d_m` below;
+//! exact for flat fans and the Lighthouse station without gibbous terms, approximate
+//! with them, and a plane fitted to points of the swept surface for a model with none),
+//! and the refinement, the model test, snooping and the uncertainty use
+//! [`scan_angle_with_gradient`](SweepModel::scan_angle_with_gradient). A model whose
+//! fans are exactly flat says so ([`SweepModel::flat_fans`]) and gets the flat-fan
+//! kernel of the same numbers without transcendental calls. Up to [`MAX_FANS`] fans;
+//! two-fan [`Observation`]s or [`MultiFanObservation`](super::MultiFanObservation)s
+//! for more.
 //!
 //! # Method
 //!
@@ -37,7 +53,7 @@
 //!    `R ← exp([δ]×) R` (δ in T) and `t ← t + ε` minimises
 //!    `Σ_k r_kᵀ C_k⁻¹ r_k`, `r_k = wrap(θ_k − θ̂_k)` (the two fans' residuals, wrapped
 //!    to (−π, π]), where `θ̂` is the model scan angle of `p_T = R p_H + t`. The
-//!    Jacobians are analytic: `∂θ̂/∂p_T = g` ([`FanPlane::scan_angle_gradient`]),
+//!    Jacobians are analytic: `∂θ̂/∂p_T = g` (the model's gradient),
 //!    `∂p_T/∂δ = −[R p_H]×`, `∂p_T/∂ε = I`. The target positions are uncertain too
 //!    (errors in variables, to first order): `C_k = σ_θ² I₂ + σ_p² G_k G_kᵀ` with
 //!    `G_k = ∂(θ_1, θ_2)/∂p_H`, re-evaluated at each iterate. The normal equations are
@@ -133,9 +149,12 @@
 //!
 //! # Speed
 //!
-//! Ten targets, linear start, refinement, model test and reliability: about 9 µs on
-//! an idle machine (criterion, `cargo bench --bench resection`); snooping runs only
-//! when the global test fails. 1,000 and 10,000 targets: linear in the number.
+//! Ten targets, linear start, refinement, model test and reliability (`cargo bench
+//! --bench resection`): about 61.5 thousand instructions with flat fans (callgrind;
+//! 70.8 thousand before the move to the sweep model), so some 9–12 µs on the 2-core
+//! machine; snooping runs only when the global test fails. The per-target blocks are
+//! fixed-size (2 or 4 fans), the inner loop does not allocate. 1,000 and 10,000
+//! targets: linear in the number.
 //!
 //! # Uncertainty
 //!
@@ -150,7 +169,7 @@
 //! ```
 //! use wmps::calibration::{resect, Observation, ResectionOptions, Target};
 //! use wmps::frames::{Point, Pose, Rotation, H, T};
-//! use wmps::sensors::{FanTransmitter, RotaryLaserTransmitter};
+//! use wmps::sensors::{FanTransmitter, SweepModel};
 //! let tx = FanTransmitter::typical();
 //! let truth: Pose<H, T> =
 //!     Pose::new(Rotation::from_euler_zyx(0.01, -0.02, 0.7), nalgebra::Vector3::new(0.1, -0.2, 0.05));
@@ -172,6 +191,8 @@
 
 // `!(x > 0.0)` rejects NaN as well as non-positive values: on purpose throughout.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
+// Fan loops index several per-fan arrays and matrices by the same `m`: clearer so.
+#![allow(clippy::needless_range_loop)]
 
 mod snooping;
 
@@ -446,7 +467,8 @@ pub struct ObservationResidual {
     pub angle: f64,
     /// The signed distance of the target from the plane of the fan at the observed
     /// angle, `(Rz(θ_obs) n_m) · p_T + d_m`, metres (paper eq. 6): the residual in
-    /// metres at the target's range.
+    /// metres at the target's range. From the model's local plane (fitted to its swept
+    /// surface where it has none; NaN where none could be had).
     pub distance: f64,
     /// `angle` divided by its effective σ, `√(C_k)_mm` (scan angle and target).
     pub normalised: f64,

@@ -276,6 +276,10 @@ impl ScanTiming {
 ///
 /// Object-safe, so a network can hold `Box<dyn RotaryLaserTransmitter>` of several
 /// models.
+///
+/// **To be removed** (issue 10): resection and positioning no longer use it; they take
+/// any [`SweepModel`](super::SweepModel). It stays only while the simulator and the
+/// examples still call it; new code implements [`SweepModel`](super::SweepModel).
 pub trait RotaryLaserTransmitter: Send + Sync {
     /// The fans, in order (fan 0 is "laser module 1").
     fn fans(&self) -> &[FanPlane];
