@@ -139,6 +139,8 @@ pub struct LighthouseV2 {
     fov: FieldOfView,
     // cached k_m = tan(t_m − tilt_m)
     k: [f64; 2],
+    // cached tan(half_elevation) (for the field-of-view test without an atan2)
+    tan_el: f64,
     /// 1σ of a scan angle, radians. Default 2.6″/3 ≈ 0.87″, as for the fan-plane model
     /// (MODEL.md: "as for the fan-plane model unless stated").
     pub sigma: f64,
@@ -157,6 +159,7 @@ impl LighthouseV2 {
             sweeps: [SweepCalibration::default(); 2],
             fov: FieldOfView::default(),
             k: [SWEEP_PLANE_TILTS[0].tan(), SWEEP_PLANE_TILTS[1].tan()],
+            tan_el: FieldOfView::default().half_elevation.tan(),
             sigma: 2.6 / 3.0 * ARCSEC,
         }
     }
@@ -250,6 +253,7 @@ impl LighthouseV2 {
             });
         }
         self.fov = fov;
+        self.tan_el = fov.half_elevation.tan();
         Ok(self)
     }
 
@@ -304,12 +308,14 @@ impl LighthouseV2 {
             });
         }
         let a = p.y.atan2(p.x);
-        let el = p.z.atan2(r);
-        if !(a.abs() <= self.fov.half_azimuth && el.abs() <= self.fov.half_elevation) {
+        // |atan2(z, r)| ≤ h ⟺ |z| ≤ r tan h (r > 0, h ≤ π/2); the angle itself only for
+        // the message.
+        let inside_elevation = self.fov.half_elevation >= FRAC_PI_2 || p.z.abs() <= r * self.tan_el;
+        if !(a.abs() <= self.fov.half_azimuth && inside_elevation) {
             return Err(SensorError::OutsideFieldOfView {
                 sweep: m,
                 azimuth: a,
-                elevation: el,
+                elevation: p.z.atan2(r),
                 half_azimuth: self.fov.half_azimuth,
                 half_elevation: self.fov.half_elevation,
             });
@@ -330,7 +336,13 @@ impl LighthouseV2 {
     #[inline]
     fn angle_from(&self, m: usize, a: f64, w: f64) -> f64 {
         let s = &self.sweeps[m];
-        let th = (a + w.asin() - s.phase + s.gibmag * (a + s.gibphase).cos()).rem_euclid(TAU);
+        // sin_cos, as scan_angle_with_gradient: the same number bit for bit.
+        let gc = if s.gibmag != 0.0 {
+            (a + s.gibphase).sin_cos().1
+        } else {
+            0.0
+        };
+        let th = (a + w.asin() - s.phase + s.gibmag * gc).rem_euclid(TAU);
         if th >= TAU {
             0.0
         } else {
@@ -362,11 +374,18 @@ impl SweepModel for LighthouseV2 {
         let s = &self.sweeps[m];
         let (x, y, z) = (p_t.x, p_t.y, p_t.z);
         let r2 = r * r;
-        let ga = 1.0 - s.gibmag * (a + s.gibphase).sin();
+        // One sin_cos for the gibbous term of the angle and of its gradient.
+        let (gs, gc) = if s.gibmag != 0.0 {
+            (a + s.gibphase).sin_cos()
+        } else {
+            (0.0, 0.0)
+        };
+        let ga = 1.0 - s.gibmag * gs;
         let kq = self.k[m] / (r * (1.0 - w * w).sqrt());
         let zr2 = z / r2;
         let grad = Vector3::new(-y / r2 * ga - kq * zr2 * x, x / r2 * ga - kq * zr2 * y, kq);
-        Ok((self.angle_from(m, a, w), grad))
+        let th = (a + w.asin() - s.phase + s.gibmag * gc).rem_euclid(TAU);
+        Ok((if th >= TAU { 0.0 } else { th }, grad))
     }
     /// The plane `x sin θ' − y cos θ' − k_m z = 0` (`θ' = θ + phase_m`), normalised, with
     /// `f = (cos θ', sin θ', 0)`: exact without the gibbous term, and within
@@ -401,6 +420,40 @@ mod tests {
             // n ∝ (0, cos t, sin t) up to sign
             assert!((n.cross(&Vector3::new(0.0, t.cos(), t.sin()))).norm() < 1e-15);
         }
+    }
+
+    #[test]
+    fn angle_with_gradient_is_the_angle_bit_for_bit() {
+        let lh = LighthouseV2::new([
+            SweepCalibration::new(-0.004, 0.002, 1.1, 0.003),
+            SweepCalibration::new(0.005, -0.001, -0.4, -0.002),
+        ])
+        .unwrap();
+        for i in 0..200 {
+            let f = i as f64;
+            let p = Vector3::new(
+                1.0 + (f * 0.37).sin().abs() * 4.0,
+                (f * 0.91).cos() * 3.0,
+                (f * 1.3).sin() * 1.5,
+            );
+            for m in 0..2 {
+                match (lh.scan_angle(m, &p), lh.scan_angle_with_gradient(m, &p)) {
+                    (Ok(a), Ok((b, _))) => assert_eq!(a.to_bits(), b.to_bits()),
+                    (Err(e1), Err(e2)) => assert_eq!(e1, e2),
+                    other => panic!("{other:?}"),
+                }
+            }
+        }
+        // The field-of-view test without atan2 agrees with the angles at its edge.
+        let fov = lh.field_of_view();
+        let r = 3.0;
+        let inside = Vector3::new(r, 0.0, r * (fov.half_elevation - 1e-9).tan());
+        let outside = Vector3::new(r, 0.0, r * (fov.half_elevation + 1e-9).tan());
+        assert!(lh.scan_angle(1, &inside).is_ok() || lh.scan_angle(0, &inside).is_ok());
+        assert!(matches!(
+            lh.scan_angle(0, &outside),
+            Err(SensorError::OutsideFieldOfView { .. })
+        ));
     }
 
     #[test]
