@@ -41,7 +41,7 @@
 //! scan angle θ solving `n_m · (Rz(−θ) p_T) + d_m = 0` with `f_m · (Rz(−θ) p_T) > 0`.
 //! Timing: `θ = 2π (t − t_sync) / T_rev mod 2π`. Default σ_θ = 2.6″/3.
 //!
-//! ## Space resection (paper section 3.3; [`calibration::resection`])
+//! ## Space resection (paper section 3.3; [`network::resection`])
 //! `(Rz(θ) n_m) · (R_HT p_H + t_HT) = −d_m` for every target and fan: linear in
 //! `(vec R, t)` for the start, then the maximum-likelihood pose.
 //!
@@ -60,10 +60,15 @@
 //! The tilt (`u_T`) is compensated exactly; the heading is a gauge choice.
 //!
 //! # Layout
-//! Data flows one way: [`frames`] (knows nothing of sensors) → [`sensors`] →
-//! [`calibration`] (resection, the calibration problem and backends) →
-//! [`compensation`]; [`positioning`] is the calculation engine; [`sim`] (simulated rig,
-//! Monte Carlo, plots) and [`io`] (the file formats) sit on top. Nothing below `sim`
+//! Data flows one way: [`frames`] (knows nothing of sensors) → [`sensors`] (the
+//! traits [`sensors::SweepModel`] and [`sensors::TiltSensorModel`], with the fan-plane
+//! transmitter, the Lighthouse v2 base station, the inclinometer and the accelerometer
+//! behind them) → [`network`] (space resection and receiver positioning, generic over
+//! the transmitter model) → [`calibration`] (the calibration problem and its backends) →
+//! [`compensation`] (generic over the tilt sensor); [`sim`] (simulated rig of any
+//! model, Monte Carlo, plots) and [`io`] (the file formats, every model) sit on top. The
+//! old paths `calibration::resection` and [`positioning`] re-export the [`network`]
+//! modules. Nothing below `sim`
 //! prints. Every fallible call returns an error that names the item and the reason;
 //! nothing panics on any input.
 //!
