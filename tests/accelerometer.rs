@@ -428,6 +428,11 @@ mod compensation {
         let check = |alarms: usize, n: usize, p: f64| {
             let mean = n as f64 * p;
             let sd = (n as f64 * p * (1.0 - p)).sqrt();
+            eprintln!(
+                "accelerometer false alarms: {alarms} in {n} at a stated rate {p} (expected {:.0} ± {:.1})",
+                n as f64 * p,
+                (n as f64 * p * (1.0 - p)).sqrt()
+            );
             assert!(
                 (alarms as f64 - mean).abs() < 4.0 * sd,
                 "{alarms} alarms in {n}, expected {mean} ± {sd}"

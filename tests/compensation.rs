@@ -476,6 +476,7 @@ fn false_alarm_rate_matches_its_statement() {
     let check = |alarms: usize, n: usize, p: f64| {
         let mean = n as f64 * p;
         let sd = (n as f64 * p * (1.0 - p)).sqrt();
+        eprintln!("inclinometer false alarms: {alarms} in {n} at a stated rate {p} (expected {mean:.0} ± {sd:.1})");
         assert!(
             (alarms as f64 - mean).abs() < 4.0 * sd,
             "{alarms} alarms in {n}, expected {mean} ± {sd}"
