@@ -175,31 +175,50 @@ impl FanPlane {
         fan: usize,
         p: &Vector3<f64>,
     ) -> Result<f64, SensorError> {
-        if p.iter().any(|x| !x.is_finite()) {
-            return Err(SensorError::NonFinite {
-                item: format!("point swept by fan {}", fan + 1),
-            });
+        let polar = FanPolar::of(fan, p)?;
+        self.scan_angle_polar(fan, p, &polar)
+    }
+
+    /// The scan angles of every fan of `fans` at `p`, handed to `each(m, θ_m)` in fan
+    /// order, with one `atan2` and one `√` for all of them: bit for bit
+    /// `fans[m].scan_angle(p)` for each fan (errors included, the first fan's first).
+    pub(crate) fn scan_angles_each(
+        fans: &[FanPlane],
+        p: &Vector3<f64>,
+        mut each: impl FnMut(usize, f64),
+    ) -> Result<(), SensorError> {
+        if fans.is_empty() {
+            return Ok(());
         }
-        let rho = (p.x * p.x + p.y * p.y).sqrt();
+        let polar = FanPolar::of(0, p)?;
+        for (m, f) in fans.iter().enumerate() {
+            each(m, f.scan_angle_polar(m, p, &polar)?);
+        }
+        Ok(())
+    }
+
+    /// The scan angle from the point's shared [`FanPolar`] (ρ, ϕ): bit for bit
+    /// [`scan_angle_indexed`](Self::scan_angle_indexed), with one `atan2` for every fan
+    /// that sweeps the same point.
+    fn scan_angle_polar(
+        &self,
+        fan: usize,
+        p: &Vector3<f64>,
+        polar: &FanPolar,
+    ) -> Result<f64, SensorError> {
+        let rho = polar.rho;
         let rhs = -(self.normal.z * p.z + self.offset);
-        let unreachable = |reason| SensorError::Unreachable {
-            fan,
-            x: p.x,
-            y: p.y,
-            z: p.z,
-            reason,
-        };
-        if !(rho > 0.0) {
-            return Err(unreachable("the point lies on the spin axis"));
-        }
         let kappa = rhs / (self.s * rho);
         if !(kappa.abs() < 1.0) {
-            return Err(unreachable(
-                "the plane passes above or below it at every head angle",
-            ));
+            return Err(SensorError::Unreachable {
+                fan,
+                x: p.x,
+                y: p.y,
+                z: p.z,
+                reason: "the plane passes above or below it at every head angle",
+            });
         }
-        let phi = p.y.atan2(p.x);
-        let theta = (phi - self.mu - self.sign * kappa.acos()).rem_euclid(TAU);
+        let theta = (polar.phi - self.mu - self.sign * kappa.acos()).rem_euclid(TAU);
         // rem_euclid can round up to TAU itself.
         Ok(if theta >= TAU { 0.0 } else { theta })
     }
@@ -212,6 +231,42 @@ impl FanPlane {
         // ∂g/∂θ = s ρ sin(ϕ − θ − μ) = s · sign · (f · q)
         let dg_dtheta = self.s * self.sign * self.fan.dot(&q);
         -self.normal_at(theta) / dg_dtheta
+    }
+}
+
+/// A point's polar coordinates about the spin axis, `ρ = √(x² + y²) > 0` and
+/// `ϕ = atan2(y, x)`, shared by every flat fan that sweeps it (the same numbers for
+/// each fan, so sharing them changes no scan angle).
+#[derive(Debug, Clone, Copy)]
+struct FanPolar {
+    rho: f64,
+    phi: f64,
+}
+
+impl FanPolar {
+    /// The polar coordinates of `p`, with fan `fan`'s errors for a non-finite point or
+    /// one on the spin axis.
+    #[inline]
+    fn of(fan: usize, p: &Vector3<f64>) -> Result<Self, SensorError> {
+        if p.iter().any(|x| !x.is_finite()) {
+            return Err(SensorError::NonFinite {
+                item: format!("point swept by fan {}", fan + 1),
+            });
+        }
+        let rho = (p.x * p.x + p.y * p.y).sqrt();
+        if !(rho > 0.0) {
+            return Err(SensorError::Unreachable {
+                fan,
+                x: p.x,
+                y: p.y,
+                z: p.z,
+                reason: "the point lies on the spin axis",
+            });
+        }
+        Ok(Self {
+            rho,
+            phi: p.y.atan2(p.x),
+        })
     }
 }
 
@@ -451,5 +506,43 @@ mod tests {
         assert!(FanPlane::new(Vector3::y(), 0.0, Vector3::z()).is_err());
         assert!(FanPlane::new(Vector3::y(), 0.0, Vector3::y()).is_err());
         assert!(FanPlane::new(Vector3::y(), f64::NAN, Vector3::x()).is_err());
+    }
+
+    #[test]
+    fn shared_polar_angles_are_the_per_fan_angles_bit_for_bit() {
+        let tx = FanTransmitter::typical();
+        let mut pts = vec![
+            Vector3::new(0.0, 0.0, 1.0),
+            Vector3::new(1.0, 0.0, 5.0),
+            Vector3::new(f64::NAN, 0.0, 0.0),
+            Vector3::new(-3.0, -0.0, 0.2),
+        ];
+        for k in 0..500 {
+            let a = k as f64 * 0.377;
+            let r = 0.5 + (k % 13) as f64 * 0.7;
+            pts.push(Vector3::new(
+                r * a.cos(),
+                r * a.sin(),
+                (k % 9) as f64 * 0.6 - 2.4,
+            ));
+        }
+        for p in pts {
+            let mut got = Vec::new();
+            let shared = FanPlane::scan_angles_each(&tx.fans, &p, |m, th| got.push((m, th)));
+            let want: Vec<_> = (0..2).map(|m| tx.scan_angle(m, &p)).collect();
+            match want.iter().position(|w| w.is_err()) {
+                Some(first) => {
+                    assert_eq!(shared.unwrap_err(), *want[first].as_ref().unwrap_err());
+                    assert_eq!(got.len(), first);
+                }
+                None => {
+                    assert!(shared.is_ok());
+                    assert_eq!(got.len(), 2);
+                }
+            }
+            for (m, th) in got {
+                assert_eq!(th.to_bits(), want[m].as_ref().unwrap().to_bits(), "{p:?}");
+            }
+        }
     }
 }

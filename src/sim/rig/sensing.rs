@@ -5,6 +5,7 @@
 use super::{Rig, SimTiltSensor, SimTransmitter};
 use crate::calibration::{CalibrationDataset, Observation, ObservationAngles, Posture};
 use crate::frames::{Pose, H, T};
+use crate::sensors::FanPlane;
 use crate::sim::SimError;
 use nalgebra::Vector3;
 use rand::Rng;
@@ -38,12 +39,26 @@ impl<M: SimTransmitter, S: SimTiltSensor> Rig<M, S> {
                     format!("{fans} fans do not fit the dataset's observations"),
                 ));
             };
-            for (m, a) in angles.as_mut().iter_mut().enumerate() {
-                let th = tx.scan_angle(m, &p_t).map_err(|e| SimError::Sensor {
-                    item: format!("target {}", cfg.targets[k].id),
-                    source: e,
-                })?;
-                *a = Some(wrap_once(th + sigma * gauss(rng)));
+            let err = |e| SimError::Sensor {
+                item: format!("target {}", cfg.targets[k].id),
+                source: e,
+            };
+            let slots = angles.as_mut();
+            match tx.flat_fans() {
+                // flat fans: one atan2 for both (the same angles bit for bit, the same
+                // draws in the same order)
+                Some(flat) if flat.len() == slots.len() => {
+                    FanPlane::scan_angles_each(flat, &p_t, |m, th| {
+                        slots[m] = Some(wrap_once(th + sigma * gauss(rng)));
+                    })
+                    .map_err(err)?;
+                }
+                _ => {
+                    for (m, a) in slots.iter_mut().enumerate() {
+                        let th = tx.scan_angle(m, &p_t).map_err(err)?;
+                        *a = Some(wrap_once(th + sigma * gauss(rng)));
+                    }
+                }
             }
             observations.push(Observation { target: k, angles });
         }
