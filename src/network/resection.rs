@@ -739,12 +739,30 @@ impl<K: Kernel> Problem<'_, K> {
         for o in obs {
             let tt = target_terms(self.kernel, r_ht, t, o, self.var_theta, self.var_p)
                 .map_err(|e| self.unreachable(o, e))?;
+            // The upper triangle of JᵀWJ only (fixed-size loops), mirrored below.
             let wj = tt.w * tt.j;
-            n += tt.j.transpose() * wj;
             let wr = tt.w * tt.r;
-            b += tt.j.transpose() * wr;
+            for a in 0..6 {
+                for c in a..6 {
+                    let mut sum = 0.0;
+                    for m in 0..F {
+                        sum += tt.j[(m, a)] * wj[(m, c)];
+                    }
+                    n[(a, c)] += sum;
+                }
+                let mut sum = 0.0;
+                for m in 0..F {
+                    sum += tt.j[(m, a)] * wr[m];
+                }
+                b[a] += sum;
+            }
             cost += tt.r.dot(&wr);
             terms.push(tt);
+        }
+        for a in 0..6 {
+            for c in 0..a {
+                n[(a, c)] = n[(c, a)];
+            }
         }
         Ok(Normal { n, b, cost })
     }
