@@ -84,6 +84,8 @@ pub struct ScenarioResult {
     pub stable_threshold: f64,
     /// The tilt applied to the moved stand, rad.
     pub tilt: f64,
+    /// The heading gauge of the compensation.
+    pub gauge: HeadingGauge,
     /// The tilt change the moved transmitter's monitor saw, rad.
     pub tilt_change: f64,
     /// Its compensated up vector's error against the truth, rad.
@@ -399,6 +401,7 @@ pub fn run_network<M: SweepModel, S: TiltSensorModel + Clone>(
         status: last.iter().map(|u| u.status).collect(),
         stable_threshold,
         tilt: setup.tilt,
+        gauge: setup.gauge,
         tilt_change: last[MOVED].tilt_change.unwrap_or(f64::NAN),
         up_error,
         rotation_error,
@@ -423,8 +426,13 @@ pub fn run_lighthouse(seed: u64) -> Result<ScenarioResult, Box<dyn std::error::E
 #[allow(dead_code)]
 fn print(title: &str, r: &ScenarioResult) {
     let moved = &r.ids[MOVED];
+    let gauge = match r.gauge {
+        HeadingGauge::SameHeading => "eq. 15, same heading",
+        HeadingGauge::NoTwist => "no twist",
+        _ => "another gauge",
+    };
     println!(
-        "{title}; {moved} tilts by {:.0}″ about its pivot.\n",
+        "{title}; {moved} tilts by {:.0}″ about its pivot (compensation gauge: {gauge}).\n",
         r.tilt / ARCSEC
     );
     for (id, s) in r.ids.iter().zip(&r.status) {
