@@ -22,10 +22,9 @@
 //! (`P m² + m³/3` against `P² m + 8P³/3`).
 
 use super::error::CalibrationError;
-use super::problem::CalibrationProblem;
+use super::problem::{CalibrationProblem, CalibrationSensor};
 use crate::frames::{skew, Rotation, I, T};
 use crate::quality::ModelTest;
-use crate::sensors::TiltSensor;
 use crate::termination::Termination;
 use nalgebra::{DMatrix, Matrix2, Matrix2x3, Matrix3, Matrix3x2, Vector2, Vector3};
 
@@ -51,7 +50,7 @@ pub(crate) struct Pair {
 }
 
 /// The postures' pairs, then the mechanical pair if any.
-pub(crate) fn pairs(problem: &CalibrationProblem) -> Vec<Pair> {
+pub(crate) fn pairs<S: CalibrationSensor>(problem: &CalibrationProblem<S>) -> Vec<Pair> {
     let mut v: Vec<Pair> = problem
         .postures()
         .iter()
@@ -99,8 +98,8 @@ fn not_pd() -> CalibrationError {
 impl Weights {
     /// The weights at rotation `r`. They depend on `r` only to second order, so a solve
     /// evaluates them once, at its start.
-    pub(crate) fn at(
-        problem: &CalibrationProblem,
+    pub(crate) fn at<S: CalibrationSensor>(
+        problem: &CalibrationProblem<S>,
         pairs: &[Pair],
         r: &Rotation<T, I>,
         floor: f64,
@@ -349,8 +348,8 @@ const QUADRATIC_REGIME: f64 = 1e-8;
 /// Gauss–Newton on SO(3) from `start`, minimising `ρᵀ W ρ`, with a backtracking line
 /// search (a far start can overshoot); the weights are evaluated at the start and
 /// again wherever the estimate has moved by more than 1e-6 rad.
-pub(crate) fn ml_solve(
-    problem: &CalibrationProblem,
+pub(crate) fn ml_solve<S: CalibrationSensor>(
+    problem: &CalibrationProblem<S>,
     start: Option<Rotation<T, I>>,
     s: &MlSettings,
 ) -> Result<MlSolution, CalibrationError> {
@@ -451,8 +450,8 @@ pub(crate) struct MlSummary {
 }
 
 /// [`ml_solve`], then [`diagnostics`] at its solution.
-pub(crate) fn ml_outcome(
-    problem: &CalibrationProblem,
+pub(crate) fn ml_outcome<S: CalibrationSensor>(
+    problem: &CalibrationProblem<S>,
     start: Option<Rotation<T, I>>,
     s: &MlSettings,
 ) -> Result<MlOutcome, CalibrationError> {
@@ -518,7 +517,10 @@ pub(crate) fn model_test(
 }
 
 /// The model test and the item tests at the maximum-likelihood solution `ml`.
-pub(crate) fn diagnostics(problem: &CalibrationProblem, ml: &MlSolution) -> Diagnostics {
+pub(crate) fn diagnostics<S: CalibrationSensor>(
+    problem: &CalibrationProblem<S>,
+    ml: &MlSolution,
+) -> Diagnostics {
     let opts = problem.tests();
     let tc = problem.test_constants();
     let np = ml.pairs.len();
@@ -571,10 +573,24 @@ pub(crate) fn diagnostics(problem: &CalibrationProblem, ml: &MlSolution) -> Diag
             (wjv, std::borrow::Cow::Owned(ml.weights.diagonal_blocks()))
         }
     };
-    let inc = problem.inclinometer();
-    let mut mech_inc = *inc;
-    mech_inc.sigma = problem.noise().mechanical_adjustment;
-    let stats = |k: usize, reading_jac: Option<Matrix3x2<f64>>, sigma: f64| -> ItemStats {
+    let sensor = problem.sensor();
+    // The σ of each reading axis: the sensor's own for a posture, σ_ca for the
+    // mechanical adjustment.
+    let sigma_r = sensor.reading_covariance();
+    let axis_sigma = |a: usize| -> f64 {
+        sigma_r
+            .get((a, a))
+            .copied()
+            .unwrap_or(f64::NAN)
+            .max(0.0)
+            .sqrt()
+    };
+    // The first two reading axes' columns of ∂u_I/∂r (α, β; ax, ay), if it has them.
+    let jac2 = |r: &S::Reading| -> Option<Matrix3x2<f64>> {
+        let j = sensor.up_jacobian(r).ok()?;
+        (j.ncols() >= 2).then(|| Matrix3x2::from_fn(|i, c| j[(i, c)]))
+    };
+    let stats = |k: usize, reading_jac: Option<Matrix3x2<f64>>, sigmas: [f64; 2]| -> ItemStats {
         let (wj, wv) = wjv[k];
         // (W Q_v W)_kk = W_kk − (WJ)_k H⁻¹ (WJ)_kᵀ
         let q = wblocks[k] - wj * hinv * wj.transpose();
@@ -597,6 +613,7 @@ pub(crate) fn diagnostics(problem: &CalibrationProblem, ml: &MlSolution) -> Diag
             // A bias b in reading axis a changes ρ_k by c b, c = −B_kᵀ ∂u_I/∂a.
             let cmat = -(ml.pairs[k].basis.transpose() * jr);
             for a in 0..2 {
+                let sigma = sigmas[a];
                 let c = cmat.column(a).into_owned();
                 let cqc = (c.transpose() * q * c)[(0, 0)];
                 if cqc > 0.0 {
@@ -623,14 +640,11 @@ pub(crate) fn diagnostics(problem: &CalibrationProblem, ml: &MlSolution) -> Diag
         .postures()
         .iter()
         .enumerate()
-        .map(|(k, p)| stats(k, inc.jacobian(&p.estimate.reading).ok(), inc.sigma))
+        .map(|(k, p)| stats(k, jac2(&p.estimate.reading), [axis_sigma(0), axis_sigma(1)]))
         .collect();
     let mechanical = problem.mechanical_reading().map(|r| {
-        stats(
-            np - 1,
-            mech_inc.jacobian(&r).ok(),
-            problem.noise().mechanical_adjustment,
-        )
+        let s = problem.noise().mechanical_adjustment;
+        stats(np - 1, jac2(&r), [s, s])
     });
     Diagnostics {
         fit,

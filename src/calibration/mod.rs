@@ -23,8 +23,8 @@ pub use data::{
 };
 pub use error::CalibrationError;
 pub use problem::{
-    CalibrationProblem, CommonErrors, Observability, PostureData, PostureEstimate, MIN_TILT_SPREAD,
-    WARN_TILT_SPREAD,
+    CalibrationProblem, CalibrationSensor, CommonErrors, Observability, PostureData,
+    PostureEstimate, MIN_TILT_SPREAD, WARN_TILT_SPREAD,
 };
 pub use report::{CalibrationReport, EulerSigma, ItemTest, Rejection, TestedItem, WARN_YAW_SIGMA};
 pub use resection::{resect, ResectionError, ResectionOptions, ResectionReport};

@@ -6,22 +6,50 @@ use super::misfit::{ml_outcome, MlOutcome};
 use super::resection::{resect, ResectionOptions, ResectionReport};
 use crate::frames::{skew, Rotation, H, T};
 use crate::linalg::sym3_eigenvalues;
+use crate::network::kernel::FanAngles as ObservedAngles;
 use crate::quality::TestOptions;
-use crate::sensors::{Inclinometer, TiltReading, TiltSensor, UpVector};
+use crate::sensors::SweepModel;
+use crate::sensors::{Inclinometer, SensorReading, TiltSensorModel, UpVector};
 use nalgebra::{DMatrix, Matrix3, Vector3};
 use std::sync::{Arc, OnceLock};
 
+/// A tilt sensor the calibration can use: any [`TiltSensorModel`] that is `Clone`,
+/// `Debug` and `'static` (a problem is cloned when a posture is removed). Implemented
+/// for every such type.
+pub trait CalibrationSensor: TiltSensorModel + Clone + std::fmt::Debug + 'static {}
+impl<S: TiltSensorModel + Clone + std::fmt::Debug + 'static> CalibrationSensor for S {}
+
 /// One posture as the calibration sees it: `R_HT` with the 3×3 covariance of its
-/// rotation (left perturbation `R ← exp([δ]×) R`, δ in T) and the inclinometer reading
-/// taken there.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PostureEstimate {
+/// rotation (left perturbation `R ← exp([δ]×) R`, δ in T) and the tilt sensor's reading
+/// taken there (`S::Reading`; `(α, β)` for the default inclinometer).
+pub struct PostureEstimate<S: TiltSensorModel = Inclinometer> {
     /// `R_HT,n`, typically from resection.
     pub r_ht: Rotation<H, T>,
     /// Covariance of δ (rad²), the part independent between postures.
     pub covariance: Matrix3<f64>,
-    /// The inclinometer reading `(α_n, β_n)`.
-    pub reading: TiltReading,
+    /// The tilt sensor's reading (the inclinometer's `(α_n, β_n)`).
+    pub reading: S::Reading,
+}
+
+impl<S: TiltSensorModel> Clone for PostureEstimate<S> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+impl<S: TiltSensorModel> Copy for PostureEstimate<S> {}
+impl<S: TiltSensorModel> PartialEq for PostureEstimate<S> {
+    fn eq(&self, o: &Self) -> bool {
+        self.r_ht == o.r_ht && self.covariance == o.covariance && self.reading == o.reading
+    }
+}
+impl<S: TiltSensorModel> std::fmt::Debug for PostureEstimate<S> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("PostureEstimate")
+            .field("r_ht", &self.r_ht)
+            .field("covariance", &self.covariance)
+            .field("reading", &self.reading)
+            .finish()
+    }
 }
 
 /// Errors shared by all postures (the targets' positions, the tilt of H): a vector `e`
@@ -240,16 +268,41 @@ fn check_sensitivities(s: &[DMatrix<f64>], m: usize) -> Result<(), CalibrationEr
 }
 
 /// A posture with its derived quantities.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PostureData {
+pub struct PostureData<S: TiltSensorModel = Inclinometer> {
     /// The input.
-    pub estimate: PostureEstimate,
+    pub estimate: PostureEstimate<S>,
     /// `u_T,n = R_HT,n e_z` (paper eq. 9's left factor).
     pub u_t: Vector3<f64>,
     /// Covariance of `u_T,n`: `[u_T]× Σ_δ [u_T]×ᵀ`.
     pub u_t_covariance: Matrix3<f64>,
-    /// `u_I(α_n, β_n)` with its covariance.
+    /// `u_I` from the reading (`u_I(α_n, β_n)` for the inclinometer) with its
+    /// covariance `J Σ_r Jᵀ`.
     pub u_i: UpVector,
+}
+
+impl<S: TiltSensorModel> Clone for PostureData<S> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+impl<S: TiltSensorModel> Copy for PostureData<S> {}
+impl<S: TiltSensorModel> PartialEq for PostureData<S> {
+    fn eq(&self, o: &Self) -> bool {
+        self.estimate == o.estimate
+            && self.u_t == o.u_t
+            && self.u_t_covariance == o.u_t_covariance
+            && self.u_i == o.u_i
+    }
+}
+impl<S: TiltSensorModel> std::fmt::Debug for PostureData<S> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("PostureData")
+            .field("estimate", &self.estimate)
+            .field("u_t", &self.u_t)
+            .field("u_t_covariance", &self.u_t_covariance)
+            .field("u_i", &self.u_i)
+            .finish()
+    }
 }
 
 /// How well the postures determine R_TI, computed from the tilts alone.
@@ -280,12 +333,18 @@ pub const WARN_TILT_SPREAD: f64 = 0.25 * std::f64::consts::PI / 180.0;
 /// The calibration problem: postures (each `R_HT` with covariance and a reading), the
 /// optional mechanical-adjustment reading, and the noise model. It owns the data; a
 /// backend owns only its settings.
+///
+/// Generic over the tilt sensor `S` (default the inclinometer): its readings give the
+/// up vectors `u_I,n` with covariance `J Σ_r Jᵀ`; every backend is monomorphised over it.
 #[derive(Debug, Clone, PartialEq)]
-pub struct CalibrationProblem {
-    postures: Vec<PostureData>,
+pub struct CalibrationProblem<S: TiltSensorModel = Inclinometer> {
+    postures: Vec<PostureData<S>>,
     mechanical: Option<UpVector>,
-    mechanical_reading: Option<TiltReading>,
-    inclinometer: Inclinometer,
+    mechanical_reading: Option<S::Reading>,
+    sensor: S,
+    /// The σ of one reading axis, `√(tr Σ_r / k)` (the inclinometer's is
+    /// `noise.inclinometer`).
+    reading_sigma: f64,
     noise: NoiseModel,
     common: Option<CommonErrors>,
     resection: Vec<ResectionReport>,
@@ -398,33 +457,95 @@ impl TestConstants {
 impl CalibrationProblem {
     /// A problem from postures a caller already has.
     ///
-    /// `inclinometer` gives the reading range and noise; `noise.mechanical_adjustment`
-    /// the σ of the mechanical reading.
+    /// `inclinometer` gives the reading range; its σ is `noise.inclinometer`;
+    /// `noise.mechanical_adjustment` the σ of the mechanical reading.
     ///
     /// # Errors
     /// A reading outside the inclinometer's range or non-finite (naming the posture); a
     /// non-finite or negative covariance.
     pub fn new(
         postures: Vec<PostureEstimate>,
-        mechanical_adjustment: Option<TiltReading>,
+        mechanical_adjustment: Option<crate::sensors::TiltReading>,
         inclinometer: Inclinometer,
         noise: NoiseModel,
     ) -> Result<Self, CalibrationError> {
-        for (name, v) in [
-            ("noise.inclinometer", noise.inclinometer),
-            ("noise.mechanical_adjustment", noise.mechanical_adjustment),
-            ("noise.scan_angle", noise.scan_angle),
-            ("noise.target", noise.target),
-        ] {
-            if !(v >= 0.0) || !v.is_finite() {
-                return Err(CalibrationError::BadSetting {
-                    item: name,
-                    reason: format!("{v} is not a non-negative finite σ"),
-                });
-            }
-        }
+        check_noise(&noise)?;
         let mut inc = inclinometer;
         inc.sigma = noise.inclinometer;
+        Self::with_sensor(postures, mechanical_adjustment, inc, noise)
+    }
+
+    /// The inclinometer model (range, and σ from the noise model).
+    pub fn inclinometer(&self) -> &Inclinometer {
+        &self.sensor
+    }
+}
+
+fn check_noise(noise: &NoiseModel) -> Result<(), CalibrationError> {
+    for (name, v) in [
+        ("noise.inclinometer", noise.inclinometer),
+        ("noise.mechanical_adjustment", noise.mechanical_adjustment),
+        ("noise.scan_angle", noise.scan_angle),
+        ("noise.target", noise.target),
+    ] {
+        if !(v >= 0.0) || !v.is_finite() {
+            return Err(CalibrationError::BadSetting {
+                item: name,
+                reason: format!("{v} is not a non-negative finite σ"),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// `J Σ Jᵀ` for a 3 × k Jacobian and a k × k covariance.
+fn propagate(j: &nalgebra::Matrix3xX<f64>, c: &DMatrix<f64>) -> Option<Matrix3<f64>> {
+    if j.ncols() != c.nrows() || c.ncols() != c.nrows() {
+        return None;
+    }
+    let m = j * c * j.transpose();
+    let m = Matrix3::from_fn(|a, b| m[(a, b)]);
+    m.iter().all(|x| x.is_finite()).then_some(m)
+}
+
+impl<S: CalibrationSensor> CalibrationProblem<S> {
+    /// A problem from postures a caller already has, for any tilt sensor: each reading
+    /// gives `u_I,n` through the sensor ([`TiltSensorModel::up_vector`], covariance
+    /// `J Σ_r Jᵀ` with the sensor's own `Σ_r`); the mechanical reading's covariance is
+    /// `J (σ_ca² I) Jᵀ`, `σ_ca = noise.mechanical_adjustment` in the reading's unit.
+    /// (For the inclinometer, [`new`](CalibrationProblem::new) sets its σ from
+    /// `noise.inclinometer` first.)
+    ///
+    /// # Errors
+    /// A reading the sensor refuses (naming the posture); a non-finite or negative
+    /// covariance or σ.
+    pub fn with_sensor(
+        postures: Vec<PostureEstimate<S>>,
+        mechanical_adjustment: Option<S::Reading>,
+        sensor: S,
+        noise: NoiseModel,
+    ) -> Result<Self, CalibrationError> {
+        check_noise(&noise)?;
+        let sigma_r = sensor.reading_covariance();
+        let k = sigma_r.nrows();
+        if k == 0
+            || sigma_r.ncols() != k
+            || k != S::Reading::AXES.len()
+            || sigma_r.iter().any(|x| !x.is_finite())
+        {
+            return Err(CalibrationError::BadSetting {
+                item: "tilt sensor",
+                reason: format!(
+                    "the {} reading covariance is {}×{}, not a finite {}×{} matrix",
+                    sensor.name(),
+                    sigma_r.nrows(),
+                    sigma_r.ncols(),
+                    S::Reading::AXES.len(),
+                    S::Reading::AXES.len()
+                ),
+            });
+        }
+        let reading_sigma = (sigma_r.trace().max(0.0) / k as f64).sqrt();
         let postures_len = postures.len();
         let mut data = Vec::with_capacity(postures_len);
         for (n, p) in postures.into_iter().enumerate() {
@@ -436,34 +557,64 @@ impl CalibrationProblem {
             }
             check_covariance3(&p.covariance)
                 .map_err(|reason| CalibrationError::BadPosture { posture: n, reason })?;
-            let u_i = inc
+            let u_i = sensor
                 .up_vector(&p.reading)
                 .map_err(|source| CalibrationError::Reading { posture: n, source })?;
+            if u_i
+                .direction
+                .iter()
+                .chain(u_i.covariance.iter())
+                .any(|x| !x.is_finite())
+            {
+                return Err(CalibrationError::BadPosture {
+                    posture: n,
+                    reason: format!("the {} gives a non-finite up vector", sensor.name()),
+                });
+            }
             let u_t = p.r_ht.z_image();
-            let k = skew(&u_t);
+            let kx = skew(&u_t);
             data.push(PostureData {
                 estimate: p,
                 u_t,
-                u_t_covariance: k * p.covariance * k.transpose(),
+                u_t_covariance: kx * p.covariance * kx.transpose(),
                 u_i,
             });
         }
         let (mechanical, mechanical_reading) = match mechanical_adjustment {
             None => (None, None),
             Some(r) => {
-                let mut m = inc;
-                m.sigma = noise.mechanical_adjustment;
-                let u = m
+                let u = sensor
                     .up_vector(&r)
                     .map_err(CalibrationError::MechanicalReading)?;
-                (Some(u), Some(r))
+                let j = sensor
+                    .up_jacobian(&r)
+                    .map_err(CalibrationError::MechanicalReading)?;
+                let s2 = noise.mechanical_adjustment.powi(2);
+                let covariance =
+                    propagate(&j, &(DMatrix::identity(k, k) * s2)).ok_or_else(|| {
+                        CalibrationError::BadSetting {
+                            item: "mechanical adjustment",
+                            reason: format!(
+                                "the {} up-vector Jacobian is not a finite 3×{k} matrix",
+                                sensor.name()
+                            ),
+                        }
+                    })?;
+                (
+                    Some(UpVector {
+                        direction: u.direction,
+                        covariance,
+                    }),
+                    Some(r),
+                )
             }
         };
         Ok(Self {
             postures: data,
             mechanical,
             mechanical_reading,
-            inclinometer: inc,
+            sensor,
+            reading_sigma,
             noise,
             common: None,
             resection: Vec::new(),
@@ -559,12 +710,24 @@ impl CalibrationProblem {
     /// The tilt of H itself (the levelled plane's error, common to every posture) enters
     /// when the dataset declares it (`noise.horizontal_frame`, σ about each horizontal
     /// axis, through [`with_horizontal_tilt`](Self::with_horizontal_tilt)); a dataset
-    /// that does not declare it gets a covariance optimistic by that much. Readings are checked against the default
-    /// inclinometer range (±10°).
+    /// that does not declare it gets a covariance optimistic by that much.
+    ///
+    /// Any transmitter model `M` (resection through
+    /// [`resect`](crate::network::resection::resect)) and tilt sensor `S`: the readings
+    /// are checked and turned into up vectors by the dataset's sensor
+    /// ([`with_sensor`](Self::with_sensor)); an inclinometer reading `(α, β)` has the σ
+    /// `noise.inclinometer` (as in [`new`](CalibrationProblem::new)), any other sensor
+    /// its own.
     ///
     /// # Errors
     /// The first posture whose resection fails, or whose reading is unusable.
-    pub fn from_dataset(dataset: &CalibrationDataset) -> Result<Self, CalibrationError> {
+    pub fn from_dataset<M, A>(
+        dataset: &CalibrationDataset<M, S, A>,
+    ) -> Result<Self, CalibrationError>
+    where
+        M: SweepModel,
+        crate::calibration::Observation<A>: ObservedAngles,
+    {
         #[allow(clippy::needless_update)]
         let opts = ResectionOptions {
             scan_angle_sigma: dataset.noise.scan_angle,
@@ -591,10 +754,10 @@ impl CalibrationProblem {
                 reading: p.inclinometer,
             })
             .collect();
-        let mut problem = Self::new(
+        let mut problem = Self::with_sensor(
             estimates,
             dataset.mechanical_adjustment,
-            Inclinometer::default(),
+            inclinometer_sigma(dataset.tilt_sensor.clone(), &dataset.noise),
             dataset.noise,
         )?;
         // The targets' coordinates: independent, σ_p each; only the targets some
@@ -636,7 +799,7 @@ impl CalibrationProblem {
     }
 
     /// The postures.
-    pub fn postures(&self) -> &[PostureData] {
+    pub fn postures(&self) -> &[PostureData<S>] {
         &self.postures
     }
     /// The mechanical-adjustment up vector `u_I(α_ca, β_ca)` with its covariance.
@@ -644,7 +807,7 @@ impl CalibrationProblem {
         self.mechanical.as_ref()
     }
     /// The mechanical-adjustment reading.
-    pub fn mechanical_reading(&self) -> Option<TiltReading> {
+    pub fn mechanical_reading(&self) -> Option<S::Reading> {
         self.mechanical_reading
     }
     /// The same problem without the mechanical adjustment.
@@ -655,9 +818,15 @@ impl CalibrationProblem {
         p.refresh();
         p
     }
-    /// The inclinometer model (range, and σ from the noise model).
-    pub fn inclinometer(&self) -> &Inclinometer {
-        &self.inclinometer
+    /// The tilt sensor model (for the inclinometer, its σ is `noise.inclinometer`).
+    pub fn sensor(&self) -> &S {
+        &self.sensor
+    }
+    /// The σ of one reading axis, `√(tr Σ_r / k)` for the sensor's `k × k` reading
+    /// covariance `Σ_r` (for the inclinometer, `noise.inclinometer`): the reading noise
+    /// in the mechanical weight and the yaw-σ floor.
+    pub fn reading_sigma(&self) -> f64 {
+        self.reading_sigma
     }
     /// The noise model.
     pub fn noise(&self) -> &NoiseModel {
@@ -779,8 +948,7 @@ impl CalibrationProblem {
     /// zero σ means "nearly exact", never a division by zero.
     pub fn mechanical_weight(&self) -> f64 {
         let floor = 1e-24;
-        (self.noise.inclinometer.powi(2) + floor)
-            / (self.noise.mechanical_adjustment.powi(2) + floor)
+        (self.reading_sigma.powi(2) + floor) / (self.noise.mechanical_adjustment.powi(2) + floor)
     }
 
     /// The tilt geometry ([`Observability`]).
@@ -818,7 +986,7 @@ impl CalibrationProblem {
             f64::INFINITY
         };
         let yaw_sigma_floor = if lmin > 0.0 {
-            self.noise.inclinometer / lmin.sqrt()
+            self.reading_sigma / lmin.sqrt()
         } else {
             f64::INFINITY
         };
@@ -855,6 +1023,21 @@ impl CalibrationProblem {
         }
         Ok(obs)
     }
+}
+
+/// The dataset's sensor, with the σ of an inclinometer reading `(α, β)` set to
+/// `noise.inclinometer` (the noise model's σ of that reading); any other sensor as it is.
+fn inclinometer_sigma<S: CalibrationSensor>(sensor: S, noise: &NoiseModel) -> S {
+    let mut s = sensor;
+    let any: &mut dyn std::any::Any = &mut s;
+    if let Some(inc) = any.downcast_mut::<Inclinometer>() {
+        inc.sigma = noise.inclinometer;
+    } else if let Some(crate::sensors::TiltSensorKind::Inclinometer(inc)) =
+        any.downcast_mut::<crate::sensors::TiltSensorKind>()
+    {
+        inc.sigma = noise.inclinometer;
+    }
+    s
 }
 
 /// Checks a 3×3 covariance: finite, symmetric, positive semidefinite (to round-off).

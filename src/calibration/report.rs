@@ -1,7 +1,7 @@
 //! The result of a rotation calibration, common to all backends.
 
 use super::misfit::{model_test, Diagnostics, ItemStats, MlOutcome};
-use super::problem::{CalibrationProblem, Observability, WARN_TILT_SPREAD};
+use super::problem::{CalibrationProblem, CalibrationSensor, Observability, WARN_TILT_SPREAD};
 use crate::frames::{EulerZyx, Rotation, I, T};
 use crate::linalg::angle_between;
 use crate::quality::ModelTest;
@@ -272,9 +272,9 @@ impl CalibrationReport {
     /// problem's maximum-likelihood rotation, the item tests, and the
     /// warnings the geometry and the tests call for.
     #[allow(clippy::too_many_arguments)]
-    pub(crate) fn assemble(
+    pub(crate) fn assemble<S: CalibrationSensor>(
         backend: &'static str,
-        problem: &CalibrationProblem,
+        problem: &CalibrationProblem<S>,
         rotation: Rotation<T, I>,
         covariance: Option<Matrix3<f64>>,
         iterations: usize,
@@ -300,9 +300,9 @@ impl CalibrationReport {
     }
 
     /// Assembles the report of the maximum-likelihood solution itself.
-    pub(crate) fn assemble_ml(
+    pub(crate) fn assemble_ml<S: CalibrationSensor>(
         backend: &'static str,
-        problem: &CalibrationProblem,
+        problem: &CalibrationProblem<S>,
         ml: &MlOutcome,
         covariance: Option<Matrix3<f64>>,
         observability: Observability,
@@ -322,9 +322,9 @@ impl CalibrationReport {
     }
 
     #[allow(clippy::too_many_arguments)]
-    fn build(
+    fn build<S: CalibrationSensor>(
         backend: &'static str,
-        problem: &CalibrationProblem,
+        problem: &CalibrationProblem<S>,
         rotation: Rotation<T, I>,
         covariance: Option<Matrix3<f64>>,
         iterations: usize,

@@ -38,12 +38,12 @@ pub trait FanAngles {
     fn angles(&self) -> &[Option<f64>];
 }
 
-impl FanAngles for Observation {
+impl<A: AsRef<[Option<f64>]>> FanAngles for Observation<A> {
     fn target(&self) -> usize {
         self.target
     }
     fn angles(&self) -> &[Option<f64>] {
-        &self.angles[..]
+        self.angles.as_ref()
     }
 }
 

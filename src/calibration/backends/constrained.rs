@@ -122,7 +122,7 @@
 use super::CalibrationBackend;
 use crate::calibration::error::CalibrationError;
 use crate::calibration::misfit::tangent_basis;
-use crate::calibration::problem::CalibrationProblem;
+use crate::calibration::problem::{CalibrationProblem, CalibrationSensor};
 use crate::calibration::report::CalibrationReport;
 use crate::frames::{skew, Rotation, I, T};
 use crate::termination::Termination;
@@ -510,9 +510,9 @@ impl Constrained {
     }
 
     /// The pairs, whitened at `r0`.
-    fn pairs(
+    fn pairs<S: CalibrationSensor>(
         &self,
-        problem: &CalibrationProblem,
+        problem: &CalibrationProblem<S>,
         r0: &Rotation<T, I>,
         weighted_mechanical: bool,
     ) -> Result<Vec<Pair>, CalibrationError> {
@@ -662,9 +662,9 @@ impl Constrained {
     }
 
     /// `Exact`: the disk relaxation, then the polish on the circle.
-    fn solve_exact(
+    fn solve_exact<S: CalibrationSensor>(
         &self,
-        problem: &CalibrationProblem,
+        problem: &CalibrationProblem<S>,
         u_ca: &Vector3<f64>,
     ) -> Result<Solution, CalibrationError> {
         let k = self.huber_threshold;
@@ -1120,9 +1120,9 @@ impl Constrained {
 
     /// Three degrees of freedom: sequential SOCPs, Newton polish, the conv(SO(3))
     /// certificate.
-    fn solve_free(
+    fn solve_free<S: CalibrationSensor>(
         &self,
-        problem: &CalibrationProblem,
+        problem: &CalibrationProblem<S>,
         start: Option<&Rotation<T, I>>,
         ball: Option<Ball>,
         weighted_mechanical: bool,
@@ -1210,9 +1210,9 @@ impl Constrained {
     }
 
     /// The covariance of δ by the sandwich formula (module doc, Uncertainty).
-    fn covariance(
+    fn covariance<S: CalibrationSensor>(
         &self,
-        problem: &CalibrationProblem,
+        problem: &CalibrationProblem<S>,
         r: &Rotation<T, I>,
         held: bool,
         weighted_mechanical: bool,
@@ -1328,9 +1328,9 @@ impl Constrained {
     /// [`CalibrationError::TooFewPostures`], [`CalibrationError::Degenerate`] (tilts that do
     /// not determine R, a singular pair covariance), [`CalibrationError::BadSetting`],
     /// [`CalibrationError::Solver`] when Clarabel fails on the disk program.
-    pub fn solve_certified(
+    pub fn solve_certified<S: CalibrationSensor>(
         &self,
-        problem: &CalibrationProblem,
+        problem: &CalibrationProblem<S>,
         start: Option<&Rotation<T, I>>,
     ) -> Result<(CalibrationReport, Certificate), CalibrationError> {
         let obs = problem.check_common("constrained", 2)?;
@@ -1383,14 +1383,14 @@ impl Constrained {
     }
 }
 
-impl CalibrationBackend for Constrained {
+impl<S: CalibrationSensor> CalibrationBackend<S> for Constrained {
     fn name(&self) -> &'static str {
         "constrained"
     }
 
     fn solve_from(
         &self,
-        problem: &CalibrationProblem,
+        problem: &CalibrationProblem<S>,
         start: Option<&Rotation<T, I>>,
     ) -> Result<CalibrationReport, CalibrationError> {
         self.solve_certified(problem, start).map(|(r, _)| r)

@@ -15,7 +15,7 @@
 //! computed as `(G L)(G L)ᵀ` from the square-root sensitivities `S_n L` (3 × m): O(N m).
 //! Each backend supplies its own `A_n`, `A_ca`.
 
-use crate::calibration::problem::CalibrationProblem;
+use crate::calibration::problem::{CalibrationProblem, CalibrationSensor};
 use crate::frames::{skew, Rotation, I, T};
 use nalgebra::{DMatrix, Matrix3};
 
@@ -26,8 +26,8 @@ pub(crate) struct Influence {
 }
 
 /// `C_n = Σ_uI,n + R Σ_uT,n Rᵀ` for every posture.
-pub(crate) fn pair_covariances(
-    problem: &CalibrationProblem,
+pub(crate) fn pair_covariances<S: CalibrationSensor>(
+    problem: &CalibrationProblem<S>,
     r: &Rotation<T, I>,
 ) -> Vec<Matrix3<f64>> {
     let m = r.matrix();
@@ -40,8 +40,8 @@ pub(crate) fn pair_covariances(
 
 /// `Cov(δ)` from the influence matrices, with the common errors if the problem has
 /// them.
-pub(crate) fn covariance(
-    problem: &CalibrationProblem,
+pub(crate) fn covariance<S: CalibrationSensor>(
+    problem: &CalibrationProblem<S>,
     r: &Rotation<T, I>,
     inf: &Influence,
 ) -> Matrix3<f64> {

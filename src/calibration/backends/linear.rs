@@ -34,7 +34,7 @@
 use super::influence::{covariance, Influence};
 use super::CalibrationBackend;
 use crate::calibration::error::CalibrationError;
-use crate::calibration::problem::CalibrationProblem;
+use crate::calibration::problem::{CalibrationProblem, CalibrationSensor};
 use crate::calibration::report::CalibrationReport;
 use crate::frames::{skew, Rotation, I, T};
 use crate::linalg::sym3_eigenvalues;
@@ -65,8 +65,8 @@ impl Default for Linear {
 }
 
 /// The linear solution: (R_lin, M⁻¹) or an error.
-pub(crate) fn solve_linear(
-    problem: &CalibrationProblem,
+pub(crate) fn solve_linear<S: CalibrationSensor>(
+    problem: &CalibrationProblem<S>,
     min_rcond: f64,
 ) -> Result<(Matrix3<f64>, Matrix3<f64>), CalibrationError> {
     let mut m = Matrix3::zeros();
@@ -108,14 +108,14 @@ pub(crate) fn solve_linear(
     Ok((b * mi, mi))
 }
 
-impl CalibrationBackend for Linear {
+impl<S: CalibrationSensor> CalibrationBackend<S> for Linear {
     fn name(&self) -> &'static str {
         "linear"
     }
 
     fn solve_from(
         &self,
-        problem: &CalibrationProblem,
+        problem: &CalibrationProblem<S>,
         _start: Option<&Rotation<T, I>>,
     ) -> Result<CalibrationReport, CalibrationError> {
         let obs = problem.check_common("linear", 3)?;

@@ -12,28 +12,35 @@ pub use optimal::{covariance_at, Optimal};
 pub use penalty_lm::PenaltyLm;
 
 use super::error::CalibrationError;
-use super::problem::CalibrationProblem;
+use super::problem::{CalibrationProblem, CalibrationSensor};
 use super::report::{CalibrationReport, Rejection, TestedItem};
 use crate::frames::{Rotation, I, T};
+use crate::sensors::Inclinometer;
 use std::fmt;
 use std::str::FromStr;
 
 /// A solver of the transmitter-to-inclinometer rotation. A backend owns only its
 /// settings; the [`CalibrationProblem`] owns the data. Object-safe: one entry point,
 /// [`calibrate`], runs any of them.
-pub trait CalibrationBackend: Send + Sync {
+///
+/// Generic over the tilt sensor `S` (default the inclinometer); every built-in backend
+/// implements it for every [`CalibrationSensor`].
+pub trait CalibrationBackend<S: CalibrationSensor = Inclinometer>: Send + Sync {
     /// A short name ("linear", "penalty-lm", …).
     fn name(&self) -> &'static str;
     /// Solves the problem from the backend's own start (or the given one, for
     /// iterative backends; closed forms ignore it).
     fn solve_from(
         &self,
-        problem: &CalibrationProblem,
+        problem: &CalibrationProblem<S>,
         start: Option<&Rotation<T, I>>,
     ) -> Result<CalibrationReport, CalibrationError>;
 
     /// Solves the problem from the backend's own start.
-    fn solve(&self, problem: &CalibrationProblem) -> Result<CalibrationReport, CalibrationError> {
+    fn solve(
+        &self,
+        problem: &CalibrationProblem<S>,
+    ) -> Result<CalibrationReport, CalibrationError> {
         self.solve_from(problem, None)
     }
 }
@@ -46,20 +53,20 @@ pub trait CalibrationBackend: Send + Sync {
 /// let chain = Chain { first: Box::new(Linear::default()), then: Box::new(Optimal::default()) };
 /// # let _ = chain;
 /// ```
-pub struct Chain {
+pub struct Chain<S: CalibrationSensor = Inclinometer> {
     /// The backend whose result starts the second.
-    pub first: Box<dyn CalibrationBackend>,
+    pub first: Box<dyn CalibrationBackend<S>>,
     /// The backend that produces the report.
-    pub then: Box<dyn CalibrationBackend>,
+    pub then: Box<dyn CalibrationBackend<S>>,
 }
 
-impl CalibrationBackend for Chain {
+impl<S: CalibrationSensor> CalibrationBackend<S> for Chain<S> {
     fn name(&self) -> &'static str {
         self.then.name()
     }
     fn solve_from(
         &self,
-        problem: &CalibrationProblem,
+        problem: &CalibrationProblem<S>,
         start: Option<&Rotation<T, I>>,
     ) -> Result<CalibrationReport, CalibrationError> {
         let first = self.first.solve_from(problem, start)?;
@@ -90,12 +97,12 @@ impl CalibrationBackend for Chain {
 ///
 /// # Errors
 /// The backend's, on the problem as given.
-pub fn calibrate(
-    problem: &CalibrationProblem,
-    backend: &dyn CalibrationBackend,
+pub fn calibrate<S: CalibrationSensor>(
+    problem: &CalibrationProblem<S>,
+    backend: &dyn CalibrationBackend<S>,
 ) -> Result<CalibrationReport, CalibrationError> {
     let opts = *problem.tests();
-    let solve = |p: &CalibrationProblem| -> Result<CalibrationReport, CalibrationError> {
+    let solve = |p: &CalibrationProblem<S>| -> Result<CalibrationReport, CalibrationError> {
         let rep = backend.solve(p)?;
         if !rep.termination.converged() {
             return Err(CalibrationError::NotConverged {
@@ -106,7 +113,7 @@ pub fn calibrate(
         Ok(rep)
     };
     let mut report = solve(problem)?;
-    let mut current: Option<CalibrationProblem> = None;
+    let mut current: Option<CalibrationProblem<S>> = None;
     let mut rejections: Vec<Rejection> = Vec::new();
     let mut notes: Vec<String> = Vec::new();
     while !report.fit.passed && report.fit.weighted_sum.is_finite() {
@@ -233,8 +240,9 @@ impl Backend {
         Backend::Optimal,
     ];
 
-    /// The backend with its default settings.
-    pub fn instance(&self) -> Box<dyn CalibrationBackend> {
+    /// The backend with its default settings (for the tilt sensor `S` of the problem it
+    /// will solve; the inclinometer where nothing else fixes it).
+    pub fn instance<S: CalibrationSensor>(&self) -> Box<dyn CalibrationBackend<S>> {
         match self {
             Backend::Linear => Box::new(Linear::default()),
             Backend::PenaltyLm => Box::new(PenaltyLm::default()),

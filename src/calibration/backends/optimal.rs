@@ -45,7 +45,7 @@ use crate::calibration::error::CalibrationError;
 use crate::calibration::misfit::{
     invert, ml_outcome, normal_equations, pairs, wahba, MlSettings, Weights,
 };
-use crate::calibration::problem::CalibrationProblem;
+use crate::calibration::problem::{CalibrationProblem, CalibrationSensor};
 use crate::calibration::report::CalibrationReport;
 use crate::frames::{Rotation, I, T};
 use nalgebra::Matrix3;
@@ -88,8 +88,8 @@ impl Optimal {
 }
 
 /// The weighted Wahba solution of a problem (the closed form of `optimal`).
-pub(crate) fn closed_form(
-    problem: &CalibrationProblem,
+pub(crate) fn closed_form<S: CalibrationSensor>(
+    problem: &CalibrationProblem<S>,
 ) -> Result<Rotation<T, I>, CalibrationError> {
     wahba(&pairs(problem), Optimal::default().variance_floor)
 }
@@ -100,8 +100,8 @@ pub(crate) fn closed_form(
 ///
 /// # Errors
 /// A singular information matrix (postures that do not determine R_TI).
-pub fn covariance_at(
-    problem: &CalibrationProblem,
+pub fn covariance_at<S: CalibrationSensor>(
+    problem: &CalibrationProblem<S>,
     rotation: &Rotation<T, I>,
 ) -> Result<Matrix3<f64>, CalibrationError> {
     let pairs = pairs(problem);
@@ -110,14 +110,14 @@ pub fn covariance_at(
     invert(&h)
 }
 
-impl CalibrationBackend for Optimal {
+impl<S: CalibrationSensor> CalibrationBackend<S> for Optimal {
     fn name(&self) -> &'static str {
         "optimal"
     }
 
     fn solve_from(
         &self,
-        problem: &CalibrationProblem,
+        problem: &CalibrationProblem<S>,
         start: Option<&Rotation<T, I>>,
     ) -> Result<CalibrationReport, CalibrationError> {
         let obs = problem.check_common("optimal", 2)?;

@@ -57,7 +57,7 @@ use super::influence::{covariance, Influence};
 use super::linear::{solve_linear, Linear};
 use super::CalibrationBackend;
 use crate::calibration::error::CalibrationError;
-use crate::calibration::problem::CalibrationProblem;
+use crate::calibration::problem::{CalibrationProblem, CalibrationSensor};
 use crate::calibration::report::CalibrationReport;
 use crate::frames::{Rotation, I, T};
 use crate::sensors::ARCSEC;
@@ -117,7 +117,10 @@ impl PenaltyLm {
     /// `x_i` of R, the matrix `U = [u_T,1ᵀ; …; u_T,Nᵀ; √N e_zᵀ]`: one QR of `U` reduces them
     /// to `‖R_U x_i − c_i‖² + rest_i` (`R_U` 3×3, `c_i = (Q_Uᵀ b_i)₁..₃`), so each
     /// iteration works on 15 rows whatever the number of postures.
-    fn reduce(&self, problem: &CalibrationProblem) -> Result<Reduced, CalibrationError> {
+    fn reduce<S: CalibrationSensor>(
+        &self,
+        problem: &CalibrationProblem<S>,
+    ) -> Result<Reduced, CalibrationError> {
         let np = problem.postures().len();
         let nm = usize::from(problem.mechanical().is_some());
         let rows = np + nm;
@@ -211,14 +214,14 @@ impl PenaltyLm {
     }
 }
 
-impl CalibrationBackend for PenaltyLm {
+impl<S: CalibrationSensor> CalibrationBackend<S> for PenaltyLm {
     fn name(&self) -> &'static str {
         "penalty-lm"
     }
 
     fn solve_from(
         &self,
-        problem: &CalibrationProblem,
+        problem: &CalibrationProblem<S>,
         start: Option<&Rotation<T, I>>,
     ) -> Result<CalibrationReport, CalibrationError> {
         let obs = problem.check_common("penalty-lm", 3)?;
@@ -429,7 +432,10 @@ impl CalibrationBackend for PenaltyLm {
 }
 
 /// The warning for backends that hold the mechanical adjustment (nearly) exactly.
-pub(crate) fn warn_hard_mechanical(report: &mut CalibrationReport, problem: &CalibrationProblem) {
+pub(crate) fn warn_hard_mechanical<S: CalibrationSensor>(
+    report: &mut CalibrationReport,
+    problem: &CalibrationProblem<S>,
+) {
     report.warnings.push(format!(
         "the mechanical adjustment is held as a constraint: roll and pitch are pinned to that one reading's error (σ {:.1}″ per axis) whatever the postures give; the optimal backend weights it instead",
         problem.noise().mechanical_adjustment / ARCSEC
