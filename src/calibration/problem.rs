@@ -9,7 +9,7 @@ use crate::linalg::sym3_eigenvalues;
 use crate::network::kernel::FanAngles as ObservedAngles;
 use crate::quality::TestOptions;
 use crate::sensors::SweepModel;
-use crate::sensors::{Inclinometer, SensorReading, TiltSensorModel, UpVector};
+use crate::sensors::{Inclinometer, TiltSensorModel, UpVector};
 use nalgebra::{DMatrix, Matrix3, Vector3};
 use std::sync::{Arc, OnceLock};
 
@@ -528,20 +528,14 @@ impl<S: CalibrationSensor> CalibrationProblem<S> {
         check_noise(&noise)?;
         let sigma_r = sensor.reading_covariance();
         let k = sigma_r.nrows();
-        if k == 0
-            || sigma_r.ncols() != k
-            || k != S::Reading::AXES.len()
-            || sigma_r.iter().any(|x| !x.is_finite())
-        {
+        if k == 0 || sigma_r.ncols() != k || sigma_r.iter().any(|x| !x.is_finite()) {
             return Err(CalibrationError::BadSetting {
                 item: "tilt sensor",
                 reason: format!(
-                    "the {} reading covariance is {}×{}, not a finite {}×{} matrix",
+                    "the {} reading covariance is {}×{}, not a finite square matrix",
                     sensor.name(),
                     sigma_r.nrows(),
                     sigma_r.ncols(),
-                    S::Reading::AXES.len(),
-                    S::Reading::AXES.len()
                 ),
             });
         }

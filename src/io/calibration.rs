@@ -91,6 +91,27 @@ pub struct CalibrationOutput {
     /// Internal reliability of each posture used.
     #[serde(default)]
     pub reliability: Vec<ReliabilityOutput>,
+    /// The tilt sensor's model (`{"model": "accelerometer"}`), for a sensor other
+    /// than the default inclinometer; absent for the inclinometer.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tilt_sensor: Option<TiltSensorOutput>,
+}
+
+/// The tilt sensor a calibration was made with (`"tilt_sensor"` of the output).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[non_exhaustive]
+pub struct TiltSensorOutput {
+    /// The model's name, as in a dataset (`"accelerometer"`).
+    pub model: String,
+}
+
+impl TiltSensorOutput {
+    /// The output naming the model `model`.
+    pub fn new(model: impl Into<String>) -> Self {
+        Self {
+            model: model.into(),
+        }
+    }
 }
 
 /// A gross error found by the calibration's data snooping.
@@ -253,6 +274,7 @@ pub fn calibration_output(
                 _ => None,
             })
             .collect(),
+        tilt_sensor: None,
     }
 }
 

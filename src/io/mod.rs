@@ -58,7 +58,8 @@ pub use calibration::{
     read_reference, read_reference_file, read_reference_for, read_sensor_reference,
     read_sensor_reference_file, write_calibration_output, write_reference, write_reference_file,
     CalibrationFile, CalibrationOutput, PostureOutput, RejectionOutput, ReliabilityOutput,
-    ResectionRejectionOutput, SensorReference, SigmaOutput, StoredCalibration, PERSIST_VERSION,
+    ResectionRejectionOutput, SensorReference, SigmaOutput, StoredCalibration, TiltSensorOutput,
+    PERSIST_VERSION,
 };
 pub use dataset::{
     read_any_dataset, read_any_dataset_file, read_dataset, read_dataset_file, write_any_dataset,

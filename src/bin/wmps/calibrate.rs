@@ -8,13 +8,13 @@
 //! when the input is refused (one line on stderr, nothing on stdout).
 
 use crate::CalibrateArgs;
-use wmps::calibration::{calibrate, Backend, CalibrationProblem, TestedItem};
+use wmps::calibration::{calibrate, Backend, CalibrationProblem, CalibrationSensor, TestedItem};
 use wmps::frames::{Pose, H, T};
 use wmps::io::{
     add_resection_tests, calibration_output, read_any_dataset_file, read_dataset_file,
-    write_calibration_output,
+    write_calibration_output, TiltSensorOutput,
 };
-use wmps::sensors::{SweepModel, TiltSensorModel};
+use wmps::sensors::{TiltSensorKind, TiltSensorModel};
 
 /// The exit status of a run whose model test failed.
 pub const MODEL_TEST_FAILED: u8 = 3;
@@ -27,31 +27,43 @@ pub fn run(args: &CalibrateArgs) -> Result<Option<String>, String> {
         .parse()
         .map_err(|e| format!("--backend: {e}"))?;
     let name = args.dataset.display().to_string();
-    let dataset = match read_dataset_file(&args.dataset) {
-        Ok(d) => d,
-        // A valid dataset of another model: say which, in one line.
-        Err(e) => {
-            return Err(match read_any_dataset_file(&args.dataset) {
-                Ok(any) => format!(
-                    "{name}: transmitter model \"{}\" with {} fans, tilt sensor \"{}\": \
-                     wmps calibrate takes the fan-plane model with 2 planes and the inclinometer",
-                    any.transmitter.name(),
-                    SweepModel::fan_count(&any.transmitter),
-                    any.tilt_sensor.name()
-                ),
-                Err(_) => e.to_string(),
-            })
+    match read_dataset_file(&args.dataset) {
+        Ok(dataset) => {
+            let problem =
+                CalibrationProblem::from_dataset(&dataset).map_err(|e| format!("{name}: {e}"))?;
+            finish(&problem, backend, &name, None)
         }
-    };
-    let problem = CalibrationProblem::from_dataset(&dataset).map_err(|e| format!("{name}: {e}"))?;
+        // A valid dataset of another model (INTERFACE.md, "Other models"): calibrated
+        // with that model, the tilt sensor named in the output.
+        Err(e) => {
+            let any = read_any_dataset_file(&args.dataset).map_err(|_| e.to_string())?;
+            let problem =
+                CalibrationProblem::from_dataset(&any).map_err(|e| format!("{name}: {e}"))?;
+            let sensor = match &any.tilt_sensor {
+                TiltSensorKind::Inclinometer(_) => None,
+                other => Some(TiltSensorOutput::new(other.name())),
+            };
+            finish(&problem, backend, &name, sensor)
+        }
+    }
+}
+
+/// Calibrates `problem` with `backend`, prints the JSON and names the worst failed test.
+fn finish<S: CalibrationSensor>(
+    problem: &CalibrationProblem<S>,
+    backend: Backend,
+    name: &str,
+    tilt_sensor: Option<TiltSensorOutput>,
+) -> Result<Option<String>, String> {
     let report =
-        calibrate(&problem, backend.instance().as_ref()).map_err(|e| format!("{name}: {e}"))?;
+        calibrate(problem, backend.instance().as_ref()).map_err(|e| format!("{name}: {e}"))?;
     let resections = problem.resection_reports();
     let postures: Vec<(Pose<H, T>, f64)> = resections
         .iter()
         .map(|r| (r.pose, r.rms_residual))
         .collect();
     let mut output = calibration_output(&report, &postures);
+    output.tilt_sensor = tilt_sensor;
     add_resection_tests(&mut output, resections);
     outln!("{}", write_calibration_output(&output));
 
