@@ -72,3 +72,91 @@ fn bad_input_ends_with_one_line_and_a_nonzero_status() {
         assert_eq!(err.trim_end().lines().count(), 1, "{args:?}: {err}");
     }
 }
+
+/// `wmps simulate --transmitter lighthouse-v2 --tilt-sensor accelerometer`, then
+/// `wmps calibrate` on it: the output names the sensor, and the estimate lies within
+/// its σ of the truth (`e = δᵀ Σ⁻¹ δ` per seed; their sum over the seeds inside the
+/// χ²₃ₙ band at 2·10⁻⁴).
+#[test]
+fn calibrates_a_simulated_lighthouse_and_accelerometer_dataset() {
+    let dir = std::env::temp_dir().join(format!("wmps-cli-gencal-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let rows = |v: &serde_json::Value| -> nalgebra::Matrix3<f64> {
+        nalgebra::Matrix3::from_fn(|i, j| v[i][j].as_f64().unwrap())
+    };
+    let n = 8u64;
+    let mut sum = 0.0;
+    let mut failed = 0;
+    for seed in 0..n {
+        let ds = dir.join(format!("ds{seed}.json"));
+        let truth = dir.join(format!("truth{seed}.json"));
+        let out = wmps()
+            .args([
+                "simulate",
+                "--transmitter",
+                "lighthouse-v2",
+                "--tilt-sensor",
+                "accelerometer",
+            ])
+            .args(["--postures", "12", "--seed", &(40 + seed).to_string()])
+            .arg("--out")
+            .arg(&ds)
+            .arg("--truth")
+            .arg(&truth)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let out = wmps().arg("calibrate").arg(&ds).output().unwrap();
+        // 0, or 3 when a model test (of 12 resections and the calibration, each at
+        // α = 0.1 %) fails: the JSON is printed either way.
+        match out.status.code() {
+            Some(0) => {}
+            Some(3) => failed += 1,
+            _ => panic!("{}", String::from_utf8_lossy(&out.stderr)),
+        }
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!(v["tilt_sensor"]["model"], "accelerometer");
+        let t: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&truth).unwrap()).unwrap();
+        let r = rows(&v["rotation"]);
+        let r0 = rows(&t["rotation"]);
+        let d = r * r0.transpose();
+        // log of a small rotation: the skew part.
+        let delta = nalgebra::Vector3::new(
+            d[(2, 1)] - d[(1, 2)],
+            d[(0, 2)] - d[(2, 0)],
+            d[(1, 0)] - d[(0, 1)],
+        ) * 0.5;
+        let c = rows(&v["covariance"]);
+        sum += (delta.transpose() * c.try_inverse().unwrap() * delta)[(0, 0)];
+    }
+    std::fs::remove_dir_all(&dir).ok();
+    let k = 3.0 * n as f64;
+    let (lo, hi) = (
+        wmps::stats::chi2_upper_quantile(1.0 - 1e-4, k),
+        wmps::stats::chi2_upper_quantile(1e-4, k),
+    );
+    assert!(
+        (lo..=hi).contains(&sum),
+        "Σ e = {sum:.1} outside [{lo:.1}, {hi:.1}]"
+    );
+    // 8 runs × 13 tests at α = 0.1 %: P(more than 2 failing runs) < 2·10⁻⁴.
+    assert!(failed <= 2, "{failed} of {n} runs failed a model test");
+}
+
+/// The default dataset's output has no `"tilt_sensor"` (unchanged for the default
+/// models).
+#[test]
+fn the_default_models_output_names_no_tilt_sensor() {
+    let out = wmps()
+        .args(["calibrate", &data("rig-8-postures.json")])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(v.get("tilt_sensor").is_none());
+}
