@@ -47,7 +47,7 @@ impl DirCosSensor {
                 item: "direction-cosine reading".into(),
             });
         }
-        if !(z2 > 0.0) {
+        if z2.is_nan() || z2 <= 0.0 {
             return Err(SensorError::ImpossibleReading { sum: 1.0 - z2 });
         }
         Ok(Vector3::new(r.x, r.y, z2.sqrt()))
@@ -102,7 +102,7 @@ impl TiltSensorModel for DirCosSensor {
         let u = up.try_normalize(0.0).ok_or(SensorError::BadAttitude {
             reason: "zero up vector".into(),
         })?;
-        if !(u.z > 0.0) {
+        if u.z.is_nan() || u.z <= 0.0 {
             return Err(SensorError::BadAttitude {
                 reason: "up vector points down".into(),
             });
