@@ -401,7 +401,7 @@ fn default_simulation_writes_todays_files_byte_for_byte() {
 }
 
 #[test]
-fn simulate_writes_every_model_and_calibrate_names_the_ones_it_does_not_take() {
+fn simulate_writes_every_model_and_calibrate_takes_each() {
     let d = tmp("models");
     for (t, s) in [
         ("fan-plane", "accelerometer"),
@@ -425,21 +425,27 @@ fn simulate_writes_every_model_and_calibrate_names_the_ones_it_does_not_take() {
         );
         let truth = wmps::io::read_truth(&String::from_utf8(at).unwrap()).unwrap();
         assert_eq!(truth.postures.len(), 6);
-        // wmps calibrate refuses it in one line naming both models.
+        // wmps calibrate takes every model: it prints the calibration (status 0, or 3
+        // when a model test still fails), naming a tilt sensor other than the
+        // inclinometer.
         let out = wmps()
             .arg("calibrate")
             .arg(d.join(format!("{tag}.json")))
             .output()
             .unwrap();
-        assert_eq!(out.status.code(), Some(1), "{tag}");
-        assert!(out.stdout.is_empty());
-        let e = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(e.trim_end().lines().count(), 1, "{e}");
+        let code = out.status.code();
         assert!(
-            e.contains(&format!("transmitter model \"{t}\""))
-                && e.contains(&format!("tilt sensor \"{s}\"")),
-            "{e}"
+            code == Some(0) || code == Some(3),
+            "{tag}: {code:?} {}",
+            String::from_utf8_lossy(&out.stderr)
         );
+        let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert!(json["rotation"].is_array(), "{tag}");
+        if s == "inclinometer" {
+            assert!(json.get("tilt_sensor").is_none(), "{tag}");
+        } else {
+            assert_eq!(json["tilt_sensor"]["model"], s, "{tag}");
+        }
     }
     for (flags, frag) in [
         (
