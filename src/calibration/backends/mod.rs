@@ -50,7 +50,7 @@ pub trait CalibrationBackend<S: CalibrationSensor = Inclinometer>: Send + Sync {
 ///
 /// ```
 /// use wmps::calibration::{Chain, Linear, Optimal};
-/// let chain = Chain { first: Box::new(Linear::default()), then: Box::new(Optimal::default()) };
+/// let chain: Chain = Chain { first: Box::new(Linear::default()), then: Box::new(Optimal::default()) };
 /// # let _ = chain;
 /// ```
 pub struct Chain<S: CalibrationSensor = Inclinometer> {
