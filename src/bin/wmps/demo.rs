@@ -25,19 +25,6 @@ fn err<E: std::fmt::Display>(context: &'static str) -> impl Fn(E) -> String {
     move |e| format!("demo, {context}: {e}")
 }
 
-/// The median time of `f` over `runs` runs, microseconds.
-fn median_micros(runs: usize, mut f: impl FnMut()) -> f64 {
-    let mut t: Vec<f64> = (0..runs)
-        .map(|_| {
-            let s = Instant::now();
-            f();
-            s.elapsed().as_secs_f64() * 1e6
-        })
-        .collect();
-    t.sort_by(f64::total_cmp);
-    t[t.len() / 2]
-}
-
 /// Runs the subcommand.
 pub fn run(args: &DemoArgs) -> Result<(), String> {
     let start = Instant::now();
@@ -120,9 +107,20 @@ pub fn run(args: &DemoArgs) -> Result<(), String> {
         for b in Backend::ALL {
             let backend = b.instance();
             let rep = calibrate(&p, backend.as_ref()).map_err(err("calibration"))?;
-            let micros = median_micros(101, || {
-                let _ = calibrate(&p, backend.as_ref());
-            });
+            // Each run on a fresh clone (not timed): the problem caches its
+            // maximum-likelihood solve, which every backend's report uses.
+            let micros = {
+                let mut t: Vec<f64> = (0..101)
+                    .map(|_| {
+                        let fresh = p.clone();
+                        let s = Instant::now();
+                        let _ = calibrate(&fresh, backend.as_ref());
+                        s.elapsed().as_secs_f64() * 1e6
+                    })
+                    .collect();
+                t.sort_by(f64::total_cmp);
+                t[t.len() / 2]
+            };
             let e = rep.euler;
             let s = rep.sigma.map(|s| [s.roll, s.pitch, s.yaw]);
             let fmt_s =
