@@ -160,3 +160,59 @@ fn the_default_models_output_names_no_tilt_sensor() {
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert!(v.get("tilt_sensor").is_none());
 }
+
+/// A dataset of another model with one bad item is refused in one line naming that
+/// item and its reason — not with the original reader's "not the original format".
+#[test]
+fn a_bad_item_of_another_model_is_named() {
+    let dir = std::env::temp_dir().join(format!("wmps-cli-badmodel-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let ds = dir.join("ds.json");
+    let out = wmps()
+        .args(["simulate", "--transmitter", "lighthouse-v2"])
+        .args([
+            "--tilt-sensor",
+            "accelerometer",
+            "--postures",
+            "6",
+            "--seed",
+            "5",
+        ])
+        .arg("--out")
+        .arg(&ds)
+        .arg("--truth")
+        .arg(dir.join("truth.json"))
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let good: serde_json::Value = serde_json::from_slice(&std::fs::read(&ds).unwrap()).unwrap();
+    let cases: [(&str, fn(&mut serde_json::Value)); 3] = [
+        ("posture 3: accelerometer reading", |v| {
+            let a = &mut v["postures"][2]["accelerometer"];
+            for k in 0..3 {
+                a[k] = serde_json::json!(a[k].as_f64().unwrap() * 2.0);
+            }
+        }),
+        ("a base station has 2 sweeps, 1 given", |v| {
+            v["transmitter"]["sweeps"].as_array_mut().unwrap().pop();
+        }),
+        ("mechanical_adjustment", |v| {
+            v["mechanical_adjustment"] = serde_json::json!([0.0, 0.0]);
+        }),
+    ];
+    for (want, corrupt) in cases {
+        let mut v = good.clone();
+        corrupt(&mut v);
+        let bad = dir.join("bad.json");
+        std::fs::write(&bad, serde_json::to_vec(&v).unwrap()).unwrap();
+        let out = wmps().arg("calibrate").arg(&bad).output().unwrap();
+        let e = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{want}: {e}");
+        assert!(out.stdout.is_empty(), "{want}");
+        assert_eq!(e.trim_end().lines().count(), 1, "{e}");
+        assert!(
+            e.contains(want) && !e.contains("original format"),
+            "{want}: {e}"
+        );
+    }
+}

@@ -36,7 +36,16 @@ pub fn run(args: &CalibrateArgs) -> Result<Option<String>, String> {
         // A valid dataset of another model (INTERFACE.md, "Other models"): calibrated
         // with that model, the tilt sensor named in the output.
         Err(e) => {
-            let any = read_any_dataset_file(&args.dataset).map_err(|_| e.to_string())?;
+            // The original reader refuses another model by its name before reading the
+            // rest; then the general reader's error is the file's real fault.
+            let other_model = e.to_string().contains("is not the original format");
+            let any = read_any_dataset_file(&args.dataset).map_err(|general| {
+                if other_model {
+                    general.to_string()
+                } else {
+                    e.to_string()
+                }
+            })?;
             let problem =
                 CalibrationProblem::from_dataset(&any).map_err(|e| format!("{name}: {e}"))?;
             let sensor = match &any.tilt_sensor {
