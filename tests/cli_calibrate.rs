@@ -186,7 +186,8 @@ fn a_bad_item_of_another_model_is_named() {
         .unwrap();
     assert!(out.status.success());
     let good: serde_json::Value = serde_json::from_slice(&std::fs::read(&ds).unwrap()).unwrap();
-    let cases: [(&str, fn(&mut serde_json::Value)); 3] = [
+    type Corruption = fn(&mut serde_json::Value);
+    let cases: [(&str, Corruption); 3] = [
         ("posture 3: accelerometer reading", |v| {
             let a = &mut v["postures"][2]["accelerometer"];
             for k in 0..3 {
