@@ -16,7 +16,7 @@ use wmps::calibration::{
     PostureEstimate,
 };
 use wmps::frames::{Rotation, H, I, T};
-use wmps::sensors::{Inclinometer, TiltSensor, ARCSEC};
+use wmps::sensors::{Inclinometer, TiltSensorModel, ARCSEC};
 
 /// 14 postures tilted 0.5–2° round the circle, readings with 2″-sized deterministic
 /// perturbations, and the mechanical adjustment.

@@ -11,7 +11,7 @@ use nalgebra::{Matrix3, Vector3};
 use std::hint::black_box;
 use wmps::calibration::{CalibrationProblem, Constrained, NoiseModel, PostureEstimate};
 use wmps::frames::{Rotation, H, I, T};
-use wmps::sensors::{Inclinometer, TiltSensor, ARCSEC};
+use wmps::sensors::{Inclinometer, TiltSensorModel, ARCSEC};
 
 /// 14 postures tilted 0.5–2° round the circle, readings with 2″-sized deterministic
 /// perturbations, posture 5 knocked by 60″, and the mechanical adjustment.

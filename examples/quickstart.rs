@@ -5,7 +5,7 @@
 
 use nalgebra::Vector3;
 use wmps::frames::{Rotation, H, I};
-use wmps::sensors::{FanTransmitter, Inclinometer, RotaryLaserTransmitter, TiltSensor, ARCSEC};
+use wmps::sensors::{FanTransmitter, Inclinometer, SweepModel, TiltSensorModel, ARCSEC};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let tx = FanTransmitter::typical();

@@ -75,7 +75,7 @@
 //! # Example
 //! ```
 //! use wmps::frames::{Rotation, H, I, T};
-//! use wmps::sensors::{Inclinometer, TiltSensor, ARCSEC};
+//! use wmps::sensors::{Inclinometer, TiltSensorModel, ARCSEC};
 //!
 //! let r_ti: Rotation<T, I> = Rotation::from_euler_zyx(0.4f64.to_radians(), -0.2f64.to_radians(), 1.4);
 //! let r_ht: Rotation<H, T> = Rotation::rx(1f64.to_radians());

@@ -12,7 +12,7 @@ use wmps::calibration::{
 };
 use wmps::frames::{Rotation, H, I, T};
 use wmps::quality::TestOptions;
-use wmps::sensors::{Inclinometer, TiltReading, TiltSensor, ARCSEC};
+use wmps::sensors::{Inclinometer, TiltReading, TiltSensorModel, ARCSEC};
 
 fn truth() -> Rotation<T, I> {
     Rotation::from_euler_zyx(

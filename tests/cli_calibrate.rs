@@ -217,3 +217,62 @@ fn a_bad_item_of_another_model_is_named() {
         );
     }
 }
+
+/// A dataset of three flat fans (another model for the original reader, by its plane
+/// count) with one bad reading is refused naming that reading: the fallback to the
+/// general reader is decided on the error's type (`IoError::OtherModel`), not on its
+/// words, so the original reader's "3 planes given" does not hide the real fault.
+#[test]
+fn a_bad_item_of_a_three_fan_dataset_is_named() {
+    let text = std::fs::read_to_string(data("rig-8-postures.json")).unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let first = v["transmitter"]["planes"][0].clone();
+    v["transmitter"]["planes"]
+        .as_array_mut()
+        .unwrap()
+        .push(first);
+    for p in v["postures"].as_array_mut().unwrap() {
+        for o in p["observations"].as_array_mut().unwrap() {
+            o["angles"]
+                .as_array_mut()
+                .unwrap()
+                .push(serde_json::Value::Null);
+        }
+    }
+    let dir = std::env::temp_dir().join(format!("wmps-cli-threefan-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let good = dir.join("good.json");
+    std::fs::write(&good, serde_json::to_vec(&v).unwrap()).unwrap();
+    let typed = wmps::io::read_dataset_file(&good).unwrap_err();
+    assert!(
+        matches!(
+            typed,
+            wmps::io::IoError::OtherModel {
+                planes: Some(3),
+                tilt_sensor: None,
+                ..
+            }
+        ),
+        "{typed:?}"
+    );
+    // The good three-fan dataset calibrates (the general reader).
+    let out = wmps().arg("calibrate").arg(&good).output().unwrap();
+    assert!(
+        matches!(out.status.code(), Some(0 | 3)),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // One reading out of range: refused, naming it.
+    v["postures"][2]["inclinometer"][0] = serde_json::json!(0.5);
+    let bad = dir.join("bad.json");
+    std::fs::write(&bad, serde_json::to_vec(&v).unwrap()).unwrap();
+    let out = wmps().arg("calibrate").arg(&bad).output().unwrap();
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{e}");
+    assert_eq!(e.trim_end().lines().count(), 1, "{e}");
+    assert!(
+        e.contains("posture 3") && e.contains("alpha") && !e.contains("planes given"),
+        "{e}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 use std::process::Command;
 use wmps::compensation::{Compensator, CompensatorOptions, ReferenceState};
 use wmps::frames::{Rotation, H, I, T};
-use wmps::sensors::{Inclinometer, TiltReading, TiltSensor, ARCSEC};
+use wmps::sensors::{Inclinometer, TiltReading, TiltSensorModel, ARCSEC};
 
 struct Files {
     dir: PathBuf,

@@ -8,7 +8,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 use wmps::compensation::*;
 use wmps::frames::{Point, Rotation, H, I, T};
-use wmps::sensors::{Inclinometer, TiltReading, TiltSensor, ARCSEC};
+use wmps::sensors::{Inclinometer, TiltReading, TiltSensorModel, ARCSEC};
 
 fn inc() -> Inclinometer {
     Inclinometer::default()

@@ -11,7 +11,7 @@ use wmps::calibration::{
     NoiseModel, Optimal, PostureEstimate,
 };
 use wmps::frames::{Rotation, H, I, T};
-use wmps::sensors::{Inclinometer, TiltReading, TiltSensor, ARCSEC};
+use wmps::sensors::{Inclinometer, TiltReading, TiltSensorModel, ARCSEC};
 
 fn truth() -> Rotation<T, I> {
     Rotation::from_euler_zyx(

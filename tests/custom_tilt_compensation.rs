@@ -237,13 +237,24 @@ fn a_custom_sensor_is_monitored() {
     assert_eq!(f.status, Status::Fault);
     assert!(matches!(
         f.fault,
-        Some(Fault::OutOfRange { range, .. }) if range == 0.1
+        Some(Fault::OutOfRange { range, axis: "p", .. }) if range == 0.1
     ));
     assert!(f
         .fault
         .unwrap()
         .to_string()
-        .starts_with("slope sensor reading (2.000000e-1, 0.000000e0)"));
+        .starts_with("slope sensor reading (2.000000e-1, 0.000000e0): p is outside"));
+    // The monitor names the sensor's own axis (its `AXES`), not alpha or beta.
+    let f = m.update(t + 0.1, &Slopes { p: 0.0, q: -0.3 });
+    let msg = f.fault.unwrap().to_string();
+    assert!(
+        matches!(f.fault, Some(Fault::OutOfRange { axis: "q", .. })),
+        "{msg}"
+    );
+    assert!(
+        msg.contains(": q is outside") && !msg.contains("alpha") && !msg.contains("beta"),
+        "{msg}"
+    );
     let f = m.update(
         t + 0.2,
         &Slopes {

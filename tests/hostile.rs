@@ -353,3 +353,205 @@ fn no_corruption_of_a_good_dataset_passes_silently() {
         "counts changed"
     );
 }
+
+/// Every leaf of `v` (numbers, strings, booleans, nulls) and every array, by its path.
+fn paths(
+    v: &Value,
+    here: &mut Vec<PathStep>,
+    leaves: &mut Vec<Vec<PathStep>>,
+    arrays: &mut Vec<Vec<PathStep>>,
+) {
+    match v {
+        Value::Object(m) => {
+            for (k, x) in m {
+                here.push(PathStep::Key(k.clone()));
+                paths(x, here, leaves, arrays);
+                here.pop();
+            }
+        }
+        Value::Array(a) => {
+            arrays.push(here.clone());
+            for (i, x) in a.iter().enumerate() {
+                here.push(PathStep::Index(i));
+                paths(x, here, leaves, arrays);
+                here.pop();
+            }
+        }
+        _ => leaves.push(here.clone()),
+    }
+}
+
+#[derive(Debug, Clone)]
+enum PathStep {
+    Key(String),
+    Index(usize),
+}
+
+fn at<'a>(v: &'a mut Value, path: &[PathStep]) -> &'a mut Value {
+    path.iter().fold(v, |v, s| match s {
+        PathStep::Key(k) => &mut v[k.as_str()],
+        PathStep::Index(i) => &mut v[*i],
+    })
+}
+
+/// Feeds `text` to every JSON reader of the crate; a panic fails the test, naming the
+/// case. Refusals and acceptances are both fine here (the CLI test above checks what
+/// an accepted dataset yields).
+fn read_everything(case: &str, text: &str) {
+    use wmps::compensation::ReferenceState;
+    use wmps::io::*;
+    use wmps::sensors::{Accelerometer, AccelerometerReading, Inclinometer, TiltReading};
+    let run = std::panic::catch_unwind(|| {
+        let _ = read_dataset(text);
+        let _ = read_any_dataset(text);
+        let _ = read_truth(text);
+        let _ = read_calibration(text);
+        let _ = read_reference(text);
+        let _ = read_reference_for(text, &Accelerometer::default());
+        let _ = read_reference_for(text, &Inclinometer::new(1.5, 1e-5));
+        let _ = read_sensor_reference(text);
+        let _ = StoredCalibration::from_json(text);
+        let _ = ReferenceState::<TiltReading>::from_json_of(text);
+        let _ = ReferenceState::<AccelerometerReading>::from_json_of(text);
+    });
+    assert!(run.is_ok(), "a reader panicked on {case}");
+}
+
+/// The readers themselves (`wmps::io`), without the calibration behind them: every leaf
+/// of every kind of file replaced by a hostile value (the extremes of f64, a
+/// subnormal, zero, a wrong type), every array one entry short and one long, and the
+/// text cut short at many places. No reader may panic.
+#[test]
+fn no_reader_panics_on_a_hostile_file() {
+    use wmps::compensation::ReferenceState;
+    use wmps::frames::Rotation;
+    use wmps::nalgebra::Vector3;
+    use wmps::sensors::{AccelerometerReading, TiltReading};
+    let dataset = std::fs::read_to_string(data("rig-8-postures.json")).unwrap();
+    let truth = std::fs::read_to_string(data("rig-8-postures.truth.json")).unwrap();
+    let any = wmps::io::write_any_dataset(
+        &wmps::io::read_any_dataset(
+            &std::fs::read_to_string(data("simulate-6-postures-seed-7.json")).unwrap(),
+        )
+        .unwrap(),
+    );
+    let reference = ReferenceState {
+        rotation: Rotation::rz(0.3),
+        reading: TiltReading::new(1e-4, -2e-4),
+        translation: Some(Vector3::new(1.0, 2.0, 3.0)),
+    };
+    let acc_reference = ReferenceState {
+        rotation: Rotation::rz(0.3),
+        reading: AccelerometerReading::new(0.01, -0.02, 0.9997),
+        translation: None,
+    };
+    let texts = [
+        ("dataset", dataset),
+        ("truth", truth),
+        ("any dataset", any),
+        ("reference", wmps::io::write_reference(&reference)),
+        (
+            "accelerometer reference",
+            wmps::io::write_reference(&acc_reference),
+        ),
+        ("stored reference", reference.to_json()),
+        ("stored accelerometer reference", acc_reference.to_json()),
+    ];
+    let hostile = [
+        serde_json::json!(1e308),
+        serde_json::json!(-1e308),
+        serde_json::json!(5e-324),
+        serde_json::json!(0.0),
+        serde_json::json!(-1),
+        serde_json::json!(u64::MAX),
+        serde_json::json!(null),
+        serde_json::json!("x"),
+        serde_json::json!([]),
+        serde_json::json!({}),
+    ];
+    for (name, text) in &texts {
+        read_everything(name, text);
+        let good: Value = serde_json::from_str(text).unwrap();
+        let (mut leaves, mut arrays) = (Vec::new(), Vec::new());
+        paths(&good, &mut Vec::new(), &mut leaves, &mut arrays);
+        assert!(!leaves.is_empty(), "{name}");
+        for path in &leaves {
+            for h in &hostile {
+                let mut v = good.clone();
+                *at(&mut v, path) = h.clone();
+                read_everything(&format!("{name}: {path:?} = {h}"), &v.to_string());
+            }
+        }
+        for path in &arrays {
+            let mut short = good.clone();
+            if let Some(a) = at(&mut short, path).as_array_mut() {
+                a.pop();
+            }
+            read_everything(&format!("{name}: {path:?} one short"), &short.to_string());
+            let mut long = good.clone();
+            if let Some(a) = at(&mut long, path).as_array_mut() {
+                let extra = a.last().cloned().unwrap_or(Value::Null);
+                a.push(extra);
+            }
+            read_everything(&format!("{name}: {path:?} one long"), &long.to_string());
+        }
+        let step = (text.len() / 200).max(1);
+        for cut in (0..text.len()).step_by(step) {
+            if text.is_char_boundary(cut) {
+                read_everything(&format!("{name} cut at byte {cut}"), &text[..cut]);
+            }
+        }
+    }
+}
+
+/// The readings stream of `wmps compensate`: hostile rows (extreme, non-finite and
+/// malformed numbers, too few and too many fields, bytes that are not UTF-8, an endless
+/// line) are fault rows, never a panic, for both sensors.
+#[test]
+fn no_hostile_readings_row_panics() {
+    use wmps::compensation::*;
+    use wmps::frames::{Rotation, H, I, T};
+    use wmps::io::{compensate_stream, readings_header};
+    use wmps::sensors::{Accelerometer, Inclinometer, TiltSensorModel};
+    fn stream<S: TiltSensorModel + Clone>(sensor: S, rows: &[Vec<u8>]) {
+        let r_ti: Rotation<T, I> = Rotation::from_euler_zyx(0.002, -0.001, 1.2);
+        let r_ht: Rotation<H, T> = Rotation::rz(0.4);
+        let reading = sensor.predict(&(r_ti * r_ht)).unwrap();
+        let reference = ReferenceState {
+            rotation: r_ht,
+            reading,
+            translation: None,
+        };
+        let options = CompensatorOptions::with_sensor(sensor);
+        let c = Compensator::with_sensor(r_ti, None, reference, options).unwrap();
+        let mut m = Monitor::new(c, MonitorSettings::default()).unwrap();
+        let mut input = format!("{}\n", readings_header::<S::Reading>()).into_bytes();
+        for r in rows {
+            input.extend_from_slice(r);
+            input.push(b'\n');
+        }
+        let mut out = Vec::new();
+        let run = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            compensate_stream(&mut m, &input[..], &mut out)
+        }));
+        let summary = run.expect("compensate_stream panicked").unwrap();
+        assert!(summary.faults > 0);
+    }
+    let mut rows: Vec<Vec<u8>> = Vec::new();
+    for v in [
+        "1e308", "-1e308", "5e-324", "1e999", "nan", "NaN", "inf", "-inf", "-0", "0x1", "", " ",
+        "1,2", "١",
+    ] {
+        rows.push(format!("{v},0,0").into_bytes());
+        rows.push(format!("0.5,{v},0").into_bytes());
+        rows.push(format!("0.6,0,{v}").into_bytes());
+        rows.push(format!("0.7,0,0,{v}").into_bytes());
+        rows.push(format!("0.8,{v},0,1").into_bytes());
+    }
+    rows.push(vec![0xff, b',', 0xfe, b',', b'0']);
+    rows.push(b"0.9".to_vec());
+    rows.push(b",,,,,,,,,,,,,,,,,,,,,,,,,,".to_vec());
+    rows.push(vec![b'1'; 100_000]);
+    stream(Inclinometer::default(), &rows);
+    stream(Accelerometer::default(), &rows);
+}

@@ -411,7 +411,7 @@ fn calibration_output_from_a_report_and_poses() {
     use nalgebra::{Matrix3, Vector3};
     use wmps::calibration::{calibrate, Backend, CalibrationProblem, NoiseModel, PostureEstimate};
     use wmps::frames::Pose;
-    use wmps::sensors::{Inclinometer, TiltSensor};
+    use wmps::sensors::{Inclinometer, TiltSensorModel};
     // A report is built only by a backend: calibrate six exact postures.
     let truth: Rotation<T, I> = Rotation::from_euler_zyx(0.001, -0.002, 1.4);
     let inc = Inclinometer::default();

@@ -9,8 +9,8 @@ use proptest::prelude::*;
 use serde_json::Value;
 use std::f64::consts::{PI, TAU};
 use wmps::sensors::{
-    FanPlane, FanTransmitter, FieldOfView, LighthouseV2, MultiFanTransmitter,
-    RotaryLaserTransmitter, SensorError, SweepCalibration, SweepModel,
+    FanPlane, FanTransmitter, FieldOfView, LighthouseV2, MultiFanTransmitter, SensorError,
+    SweepCalibration, SweepModel,
 };
 
 fn wrapped(d: f64) -> f64 {
@@ -218,11 +218,11 @@ fn mixed_network_through_the_trait() {
             assert_eq!(tx.scan_angle_gradient(m, &p).unwrap(), gradient(tx, m, &p));
         }
     }
-    // The three-fan head gives the old trait's numbers too.
+    // The three-fan head gives its flat fans' numbers.
     for m in 0..3 {
         assert_eq!(
             SweepModel::scan_angle(&three, m, &p).unwrap(),
-            RotaryLaserTransmitter::scan_angle(&three, m, &p).unwrap()
+            three.fan_planes()[m].scan_angle(&p).unwrap()
         );
     }
 }

@@ -7,7 +7,7 @@ use rand_distr::{Distribution, Normal};
 use std::f64::consts::{PI, TAU};
 use wmps::frames::{Pose, Rotation, H, T};
 use wmps::positioning::{locate, PositioningError, PositioningOptions, Sighting};
-use wmps::sensors::{FanTransmitter, RotaryLaserTransmitter, SensorError, ARCSEC};
+use wmps::sensors::{FanTransmitter, SensorError, SweepModel, ARCSEC};
 use wmps::Termination;
 
 const SIGMA_THETA: f64 = 2.6 / 3.0 * ARCSEC;
@@ -102,8 +102,8 @@ fn forward_model_round_trip() {
         let obs = s[r.transmitter].angles[r.fan].unwrap();
         let d = (obs - model + PI).rem_euclid(TAU) - PI;
         assert!((d - r.angle).abs() < 1e-12, "{d} vs {}", r.angle);
-        let (n, off) = tx.plane_at(r.fan, obs).unwrap();
-        assert!((n.dot(&p_t) + off - r.distance).abs() < 1e-12);
+        let plane = tx.local_plane(r.fan, obs).unwrap().unwrap();
+        assert!((plane.residual(&p_t) - r.distance).abs() < 1e-12);
     }
     // The linear intersection is close, the refinement closer to the maximum of the
     // likelihood: its residuals are smaller in the weighted sense.

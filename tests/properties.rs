@@ -6,7 +6,7 @@ use nalgebra::{Matrix3, Vector3};
 use proptest::prelude::*;
 use std::f64::consts::{FRAC_PI_2, PI, TAU};
 use wmps::frames::{EulerZyx, Rotation, H, I, L, T};
-use wmps::sensors::{FanTransmitter, Inclinometer, RotaryLaserTransmitter, ScanTiming, TiltSensor};
+use wmps::sensors::{FanTransmitter, Inclinometer, ScanTiming, SweepModel, TiltSensorModel};
 
 fn is_rotation(m: &Matrix3<f64>) -> bool {
     (m.transpose() * m - Matrix3::identity()).abs().max() < 1e-12
@@ -114,7 +114,7 @@ proptest! {
         let tx = FanTransmitter::typical();
         let p = Vector3::new(rho * phi.cos(), rho * phi.sin(), z);
         for m in 0..2 {
-            let fan = tx.fan(m).unwrap();
+            let fan = &tx.fan_planes()[m];
             match tx.scan_angle(m, &p) {
                 Ok(th) => {
                     prop_assert!((0.0..TAU).contains(&th));

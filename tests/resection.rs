@@ -10,7 +10,7 @@ use wmps::calibration::resection::{ObservationResidual, MIN_TARGETS};
 use wmps::calibration::{resect, Observation, ResectionError, ResectionOptions, Target};
 use wmps::frames::{Point, Pose, Rotation, H, T};
 use wmps::quality::TestOptions;
-use wmps::sensors::{FanPlane, FanTransmitter, RotaryLaserTransmitter, SensorError, ARCSEC};
+use wmps::sensors::{FanPlane, FanTransmitter, SensorError, SweepModel, ARCSEC};
 use wmps::sim::RigConfig;
 use wmps::Termination;
 

@@ -167,19 +167,23 @@ impl fmt::Display for Status {
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[non_exhaustive]
 pub enum Fault<R = TiltReading> {
-    /// A component (α or β) is NaN or infinite.
+    /// A component (of the sensor's [`SensorReading::AXES`]) is NaN or infinite.
     NotFinite {
         /// The reading.
         reading: R,
     },
-    /// A component (α or β) lies outside the sensor's range ±`range`.
+    /// A component lies outside the sensor's range ±`range`.
     OutOfRange {
         /// The reading.
         reading: R,
+        /// The component, by the sensor's name for it (one of
+        /// [`SensorReading::AXES`]: `"alpha"`, `"beta"` for the inclinometer).
+        axis: &'static str,
         /// The range's half-width, in the reading's unit.
         range: f64,
     },
-    /// No attitude gives the reading (inclinometer: `sin²α + sin²β ≥ 1`).
+    /// No attitude gives the reading (the sensor's [`ReadingFault::Impossible`];
+    /// inclinometer: `sin²α + sin²β ≥ 1`).
     Impossible {
         /// The reading.
         reading: R,
@@ -258,16 +262,15 @@ impl<R: SensorReading> fmt::Display for Fault<R> {
                 "{sensor} reading {} is not finite",
                 Shown(reading, None)
             ),
-            Fault::OutOfRange { reading, range } => write!(
+            Fault::OutOfRange {
+                reading,
+                axis,
+                range,
+            } => write!(
                 f,
-                "{sensor} reading {}{u} is outside the range ±{range:.6e}{u}",
+                "{sensor} reading {}{u}: {axis} is outside the range ±{range:.6e}{u}",
                 Shown(reading, Some(6)),
                 u = unit::<R>()
-            ),
-            Fault::Impossible { reading } if R::AXES == ["alpha", "beta"] => write!(
-                f,
-                "{sensor} reading {}: sin²α + sin²β ≥ 1",
-                Shown(reading, None)
             ),
             Fault::Impossible { reading } => write!(
                 f,
@@ -536,7 +539,11 @@ impl<S: TiltSensorModel> Monitor<S> {
             let reading = *reading;
             let fault = match why {
                 ReadingFault::NotFinite => Fault::NotFinite { reading },
-                ReadingFault::OutOfRange { range, .. } => Fault::OutOfRange { reading, range },
+                ReadingFault::OutOfRange { axis, range } => Fault::OutOfRange {
+                    reading,
+                    axis,
+                    range,
+                },
                 ReadingFault::Impossible => Fault::Impossible { reading },
                 fault => Fault::Sensor { reading, fault },
             };

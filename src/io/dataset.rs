@@ -145,11 +145,12 @@ struct NoiseFile {
 /// ```
 ///
 /// # Errors
-/// [`IoError::Syntax`] for text that is not JSON, [`IoError::Invalid`] for the rest.
+/// [`IoError::Syntax`] for text that is not JSON; [`IoError::OtherModel`] for a file
+/// of another model (a Lighthouse station, other than two planes, an accelerometer);
+/// [`IoError::Invalid`] for the rest.
 pub fn read_dataset(text: &str) -> Result<CalibrationDataset, IoError> {
     let file = parse_file(text)?;
-    let d = to_core(file, Reader::Original)?;
-    Ok(narrow(d))
+    narrow(to_core(file, Reader::Original)?)
 }
 
 /// Reads a calibration dataset of any model (INTERFACE.md, "Other models") from JSON
@@ -550,12 +551,13 @@ fn reading_error(item: &str, e: SensorError) -> IoError {
     IoError::invalid(item, e.to_string())
 }
 
-/// The transmitter of the file.
-fn transmitter(t: &TransmitterFile, reader: Reader) -> Result<TransmitterModel, IoError> {
+/// The transmitter of the file (any model: [`other_models`] has refused, for the
+/// original reader, what it does not take).
+fn transmitter(t: &TransmitterFile) -> Result<TransmitterModel, IoError> {
     let model = t.model.as_deref().unwrap_or("fan-plane");
     match model {
         "fan-plane" => {}
-        "lighthouse-v2" if reader == Reader::Any => {
+        "lighthouse-v2" => {
             let Some(sweeps) = &t.sweeps else {
                 return Err(IoError::invalid(
                     "transmitter",
@@ -575,13 +577,6 @@ fn transmitter(t: &TransmitterFile, reader: Reader) -> Result<TransmitterModel, 
                 .map(TransmitterModel::LighthouseV2)
                 .map_err(|e| IoError::invalid("transmitter", e.to_string()));
         }
-        "lighthouse-v2" => {
-            return Err(IoError::invalid(
-                "transmitter",
-                "model \"lighthouse-v2\" is not the original format (two fan planes); \
-                 read it with read_any_dataset",
-            ))
-        }
         other => {
             return Err(IoError::invalid(
                 "transmitter",
@@ -592,12 +587,6 @@ fn transmitter(t: &TransmitterFile, reader: Reader) -> Result<TransmitterModel, 
     let Some(planes) = &t.planes else {
         return Err(IoError::invalid("transmitter", "missing key \"planes\""));
     };
-    if reader == Reader::Original && planes.len() != 2 {
-        return Err(IoError::invalid(
-            "transmitter",
-            format!("{} planes given, exactly 2 needed", planes.len()),
-        ));
-    }
     if planes.is_empty() {
         return Err(IoError::invalid(
             "transmitter",
@@ -624,18 +613,12 @@ fn transmitter(t: &TransmitterFile, reader: Reader) -> Result<TransmitterModel, 
         .map_err(|e| IoError::invalid("transmitter", e.to_string()))
 }
 
-/// The tilt sensor of the file (its σ set later from `noise`).
-fn tilt_sensor(t: Option<&TiltSensorFile>, reader: Reader) -> Result<TiltSensorKind, IoError> {
+/// The tilt sensor of the file (its σ set later from `noise`; any model, as for
+/// [`transmitter`]).
+fn tilt_sensor(t: Option<&TiltSensorFile>) -> Result<TiltSensorKind, IoError> {
     match t.map(|t| t.model.as_str()).unwrap_or("inclinometer") {
         "inclinometer" => Ok(TiltSensorKind::Inclinometer(Inclinometer::default())),
-        "accelerometer" if reader == Reader::Any => {
-            Ok(TiltSensorKind::Accelerometer(Accelerometer::default()))
-        }
-        "accelerometer" => Err(IoError::invalid(
-            "tilt_sensor",
-            "model \"accelerometer\" is not the original format (an inclinometer); \
-             read it with read_any_dataset",
-        )),
+        "accelerometer" => Ok(TiltSensorKind::Accelerometer(Accelerometer::default())),
         other => Err(IoError::invalid(
             "tilt_sensor",
             format!("unknown model \"{other}\" (known: \"inclinometer\", \"accelerometer\")"),
@@ -669,10 +652,47 @@ fn reading(
     Ok(r)
 }
 
-fn to_core(f: DatasetFile, reader: Reader) -> Result<AnyDataset, IoError> {
-    let mut transmitter = transmitter(&f.transmitter, reader)?;
+/// For the original reader, the [`IoError::OtherModel`] of a file whose models (both
+/// known names) it does not take; `None` for a file of the original models, or one
+/// naming an unknown model (refused by [`transmitter`] or [`tilt_sensor`]).
+fn other_models(f: &DatasetFile) -> Option<IoError> {
+    let tx = f.transmitter.model.as_deref().unwrap_or("fan-plane");
+    let ts = f
+        .tilt_sensor
+        .as_ref()
+        .map_or("inclinometer", |t| t.model.as_str());
+    let planes = match (tx, &f.transmitter.planes) {
+        ("fan-plane", Some(p)) if !p.is_empty() && p.len() != 2 => Some(p.len()),
+        ("fan-plane" | "lighthouse-v2", _) => None,
+        _ => return None,
+    };
+    let transmitter = (tx == "lighthouse-v2" || planes.is_some()).then(|| tx.to_string());
+    let tilt_sensor = match ts {
+        "inclinometer" => None,
+        "accelerometer" => Some(ts.to_string()),
+        _ => return None,
+    };
+    (transmitter.is_some() || tilt_sensor.is_some()).then_some(IoError::OtherModel {
+        transmitter,
+        planes,
+        tilt_sensor,
+    })
+}
+
+/// The dataset of the file, every check made; the observations' angles in the form
+/// `A` (one per fan: `[Option<f64>; 2]` for the original reader, a list for any model).
+fn to_core<A: ObservationAngles>(
+    f: DatasetFile,
+    reader: Reader,
+) -> Result<CalibrationDataset<TransmitterModel, TiltSensorKind, A>, IoError> {
+    if reader == Reader::Original {
+        if let Some(e) = other_models(&f) {
+            return Err(e);
+        }
+    }
+    let mut transmitter = transmitter(&f.transmitter)?;
     let fans = crate::sensors::SweepModel::fan_count(&transmitter);
-    let mut sensor = tilt_sensor(f.tilt_sensor.as_ref(), reader)?;
+    let mut sensor = tilt_sensor(f.tilt_sensor.as_ref())?;
 
     // Noise first: the accelerometer's σ belongs to the sensor.
     let mut noise = NoiseModel::default();
@@ -805,10 +825,16 @@ fn to_core(f: DatasetFile, reader: Reader) -> Result<AnyDataset, IoError> {
                     }
                 }
             }
-            observations.push(Observation {
-                target,
-                angles: o.angles,
-            });
+            let Some(mut angles) = A::unseen(fans) else {
+                return Err(IoError::invalid(
+                    item,
+                    format!("{fans} angles (one per fan) do not fit this reader"),
+                ));
+            };
+            for (slot, a) in angles.as_mut().iter_mut().zip(&o.angles) {
+                *slot = *a;
+            }
+            observations.push(Observation { target, angles });
         }
         let r = reading(
             &sensor,
@@ -859,45 +885,43 @@ fn to_core(f: DatasetFile, reader: Reader) -> Result<AnyDataset, IoError> {
     })
 }
 
-/// The original format's dataset from a general one read by [`Reader::Original`] (two
-/// flat fans, inclinometer readings, two angles each: checked there).
-fn narrow(d: AnyDataset) -> CalibrationDataset {
-    let transmitter = match d.transmitter {
-        TransmitterModel::FanPlane(t) => {
-            let f = t.fan_planes();
-            FanTransmitter::new([f[0], f[1]])
-        }
-        TransmitterModel::LighthouseV2(_) => FanTransmitter::typical(),
+/// The original format's dataset (two flat fans, an inclinometer) from one read by
+/// [`Reader::Original`], whose [`other_models`] check leaves no other model: the
+/// models out of their dispatch enums, the readings with them.
+fn narrow(
+    d: CalibrationDataset<TransmitterModel, TiltSensorKind, [Option<f64>; 2]>,
+) -> Result<CalibrationDataset, IoError> {
+    let other = |transmitter: Option<&str>, tilt_sensor: Option<&str>| IoError::OtherModel {
+        transmitter: transmitter.map(Into::into),
+        planes: None,
+        tilt_sensor: tilt_sensor.map(Into::into),
+    };
+    let transmitter = match &d.transmitter {
+        TransmitterModel::FanPlane(t) => match t.fan_planes() {
+            [a, b] => FanTransmitter::new([*a, *b]),
+            _ => return Err(other(Some("fan-plane"), None)),
+        },
+        TransmitterModel::LighthouseV2(_) => return Err(other(Some("lighthouse-v2"), None)),
     };
     let tilt = |r: TiltSensorReading| match r {
-        TiltSensorReading::Inclinometer(r) => r,
-        TiltSensorReading::Accelerometer(_) => TiltReading::new(0.0, 0.0),
+        TiltSensorReading::Inclinometer(r) => Ok(r),
+        TiltSensorReading::Accelerometer(_) => Err(other(None, Some("accelerometer"))),
     };
-    CalibrationDataset {
+    let mut postures = Vec::with_capacity(d.postures.len());
+    for p in d.postures {
+        postures.push(Posture {
+            observations: p.observations,
+            inclinometer: tilt(p.inclinometer)?,
+        });
+    }
+    Ok(CalibrationDataset {
         transmitter,
         tilt_sensor: Inclinometer::default(),
         targets: d.targets,
-        postures: d
-            .postures
-            .into_iter()
-            .map(|p| Posture {
-                observations: p
-                    .observations
-                    .into_iter()
-                    .map(|o| Observation {
-                        target: o.target,
-                        angles: [
-                            o.angles.first().copied().flatten(),
-                            o.angles.get(1).copied().flatten(),
-                        ],
-                    })
-                    .collect(),
-                inclinometer: tilt(p.inclinometer),
-            })
-            .collect(),
-        mechanical_adjustment: d.mechanical_adjustment.map(tilt),
+        postures,
+        mechanical_adjustment: d.mechanical_adjustment.map(tilt).transpose()?,
         noise: d.noise,
-    }
+    })
 }
 
 /// Finds the item that made the typed deserialisation fail, by deserialising the

@@ -36,6 +36,21 @@ pub enum IoError {
         /// The second, with its label.
         second: String,
     },
+    /// A dataset of a model the original reader ([`read_dataset`](super::read_dataset):
+    /// two flat fans, an inclinometer) does not take, refused before the rest is read:
+    /// [`read_any_dataset`](super::read_any_dataset) reads it (INTERFACE.md, "Other
+    /// models"). Each field is `Some` where the file departs from the original format.
+    #[error("{}", other_model_message(.transmitter.as_deref(), *.planes, .tilt_sensor.as_deref()))]
+    OtherModel {
+        /// The transmitter model the file names where it is not the original two flat
+        /// fans: `"lighthouse-v2"`, or `"fan-plane"` with another number of planes.
+        transmitter: Option<String>,
+        /// The number of planes of a `"fan-plane"` transmitter that has not two.
+        planes: Option<usize>,
+        /// The tilt-sensor model the file names where it is not the inclinometer
+        /// (`"accelerometer"`).
+        tilt_sensor: Option<String>,
+    },
     /// A well-formed document with an item that is missing, of the wrong type or
     /// invalid.
     #[error("{item}: {reason}")]
@@ -82,6 +97,32 @@ impl IoError {
             reason: e.to_string(),
         }
     }
+}
+
+/// The one line of [`IoError::OtherModel`]: the transmitter's departure first, as the
+/// file lists it.
+fn other_model_message(
+    transmitter: Option<&str>,
+    planes: Option<usize>,
+    tilt_sensor: Option<&str>,
+) -> String {
+    let first = match (transmitter, planes) {
+        (_, Some(n)) => {
+            format!("transmitter: {n} planes given, exactly 2 needed in the original format")
+        }
+        (Some(m), None) => {
+            format!("transmitter: model \"{m}\" is not the original format (two fan planes)")
+        }
+        (None, None) => String::new(),
+    };
+    let tilt = match (first.is_empty(), tilt_sensor) {
+        (true, Some(t)) => {
+            format!("tilt_sensor: model \"{t}\" is not the original format (an inclinometer)")
+        }
+        (false, Some(t)) => format!(", nor is tilt_sensor model \"{t}\" (an inclinometer)"),
+        (_, None) => String::new(),
+    };
+    format!("{first}{tilt}; read it with read_any_dataset")
 }
 
 /// serde's messages in the words of a file format.

@@ -367,12 +367,12 @@ mod tests {
 
     #[test]
     fn base_attitude_agrees_with_the_inclinometer_when_upright() {
-        use crate::sensors::{Inclinometer, TiltReading, TiltSensor};
+        use crate::sensors::{Inclinometer, TiltReading};
         let inc = Inclinometer::default();
         let r = TiltReading::new(0.03, -0.05);
-        let u = TiltSensor::up_vector(&inc, &r).unwrap().direction;
+        let u = inc.up_vector(&r).unwrap().direction;
         let a = Accelerometer::base_attitude(&u) * Rotation::<H, H>::rz(0.8);
-        let b = TiltSensor::attitude(&inc, &r, 0.8).unwrap();
+        let b = inc.attitude(&r, 0.8).unwrap();
         assert!((a.matrix() - b.matrix()).norm() < 1e-15);
     }
 

@@ -1,9 +1,10 @@
-//! Tilt sensors and the two-axis inclinometer (paper eq. 2–3; MODEL.md, "Two-axis
+//! The two-axis inclinometer as a tilt sensor (paper eq. 2–3; MODEL.md, "Two-axis
 //! inclinometer").
 
-use super::{SensorError, ARCSEC};
+use super::tilt::{reading_length_error, ReadingFault, SensorReading, TiltSensorModel};
+use super::{SensorError, UpVector, ARCSEC};
 use crate::frames::{Rotation, H, I};
-use nalgebra::{Matrix2, Matrix3, Matrix3x2, Vector3};
+use nalgebra::{DMatrix, Matrix2, Matrix3, Matrix3x2, Matrix3xX, Vector3};
 use serde::{Deserialize, Serialize};
 
 /// A two-angle tilt reading `(α, β)`, radians: the inclinations of the sensor's x and y
@@ -29,52 +30,13 @@ impl From<[f64; 2]> for TiltReading {
     }
 }
 
-/// The up vector (unit, against gravity) seen in the sensor frame, with its 3×3
-/// covariance (rank 2: it lies in the plane orthogonal to the vector).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct UpVector {
-    /// `u_I`, unit.
-    pub direction: Vector3<f64>,
-    /// Covariance of `u_I`, first-order from the reading noise: `J Σ_αβ Jᵀ`.
-    pub covariance: Matrix3<f64>,
-}
-
-/// A sensor of the direction of gravity in its own frame I.
-///
-/// A tilt sensor fixes the attitude `R_HI` only up to the heading ψ about the
-/// vertical: the family `R_HI(ψ)`.
-pub trait TiltSensor {
-    /// Checks a reading: finite, inside the sensor's range, geometrically possible.
-    fn validate(&self, reading: &TiltReading) -> Result<(), SensorError>;
-
-    /// The up vector `u_I` the reading implies, with its covariance.
-    fn up_vector(&self, reading: &TiltReading) -> Result<UpVector, SensorError>;
-
-    /// The Jacobian `∂u_I / ∂(α, β)` at a reading (3×2).
-    fn jacobian(&self, reading: &TiltReading) -> Result<Matrix3x2<f64>, SensorError>;
-
-    /// The reading's covariance `Σ_αβ` (2×2).
-    fn reading_covariance(&self) -> Matrix2<f64>;
-
-    /// One member of the attitude family: `R_HI(ψ)` for heading `psi`.
-    fn attitude(&self, reading: &TiltReading, psi: f64) -> Result<Rotation<H, I>, SensorError>;
-
-    /// The reading the sensor gives at attitude `R_HI` (heading-blind).
-    fn predict(&self, attitude: &Rotation<H, I>) -> Result<TiltReading, SensorError> {
-        self.reading_from_up(&attitude.z_image())
-    }
-
-    /// The reading whose up vector is `u_I` (any non-zero length).
-    fn reading_from_up(&self, up: &Vector3<f64>) -> Result<TiltReading, SensorError>;
-}
-
 /// The two-axis inclinometer of MODEL.md:
 /// `sin α = e_x · u_I`, `sin β = e_y · u_I`, `u_I = (sin α, sin β, √(1 − sin²α − sin²β))`,
 /// and the attitude family `R_HI(ψ) = Ry(γ) · Rx(θ) · Rz(ψ)`, `θ = −β`,
 /// `γ = asin(sin α / cos β)` (paper eq. 2–3, with MODEL.md's axis labels).
 ///
 /// ```
-/// use wmps::sensors::{Inclinometer, TiltReading, TiltSensor, ARCSEC};
+/// use wmps::sensors::{Inclinometer, TiltReading, TiltSensorModel, ARCSEC};
 /// let inc = Inclinometer::default();
 /// let r = TiltReading::new(30.0 * ARCSEC, -12.0 * ARCSEC);
 /// let att = inc.attitude(&r, 0.7)?;          // any heading
@@ -106,9 +68,63 @@ impl Inclinometer {
     pub fn new(range: f64, sigma: f64) -> Self {
         Self { range, sigma }
     }
+
+    /// `∂u_I/∂(α, β)` (3×2) at a valid reading: the fixed-size core of
+    /// [`TiltSensorModel::up_jacobian`].
+    pub(super) fn jacobian_2(&self, r: &TiltReading) -> Result<Matrix3x2<f64>, SensorError> {
+        self.validate(r)?;
+        let (sa, ca) = r.alpha.sin_cos();
+        let (sb, cb) = r.beta.sin_cos();
+        let uz = (1.0 - sa * sa - sb * sb).sqrt();
+        Ok(Matrix3x2::new(
+            ca,
+            0.0,
+            0.0,
+            cb,
+            -sa * ca / uz,
+            -sb * cb / uz,
+        ))
+    }
+
+    /// `Σ_αβ = σ² I₂`: the fixed-size core of [`TiltSensorModel::reading_covariance`].
+    pub(super) fn covariance_2(&self) -> Matrix2<f64> {
+        Matrix2::identity() * self.sigma * self.sigma
+    }
 }
 
-impl TiltSensor for Inclinometer {
+/// `[alpha, beta]`, radians.
+impl SensorReading for TiltReading {
+    const AXES: &'static [&'static str] = &["alpha", "beta"];
+    const SENSOR: &'static str = "inclinometer";
+    const UNIT: &'static str = "rad";
+    fn components(&self) -> Vec<f64> {
+        vec![self.alpha, self.beta]
+    }
+    fn component(&self, k: usize) -> f64 {
+        match k {
+            0 => self.alpha,
+            1 => self.beta,
+            _ => f64::NAN,
+        }
+    }
+    fn from_components(sensor: &'static str, values: &[f64]) -> Result<Self, SensorError> {
+        match values {
+            [a, b] => Ok(Self::new(*a, *b)),
+            _ => Err(reading_length_error::<Self>(sensor, values.len())),
+        }
+    }
+}
+
+/// The two-axis inclinometer of MODEL.md (paper eq. 2–3):
+/// `u_I = (sin α, sin β, √(1 − sin²α − sin²β))`,
+/// `R_HI(ψ) = Ry(γ) Rx(−β) Rz(ψ)`, `γ = asin(sin α / cos β)`,
+/// `∂u/∂(α, β) = [cos α, 0; 0, cos β; −sin α cos α / u_z, −sin β cos β / u_z]`,
+/// `Σ_r = σ² I₂`.
+impl TiltSensorModel for Inclinometer {
+    type Reading = TiltReading;
+    fn name(&self) -> &'static str {
+        "inclinometer"
+    }
     fn validate(&self, r: &TiltReading) -> Result<(), SensorError> {
         if !r.alpha.is_finite() || !r.beta.is_finite() {
             return Err(SensorError::NonFinite {
@@ -136,38 +152,25 @@ impl TiltSensor for Inclinometer {
         }
         Ok(())
     }
-
     fn up_vector(&self, r: &TiltReading) -> Result<UpVector, SensorError> {
         self.validate(r)?;
         let (sa, sb) = (r.alpha.sin(), r.beta.sin());
         let direction = Vector3::new(sa, sb, (1.0 - sa * sa - sb * sb).sqrt());
-        let j = self.jacobian(r)?;
-        let covariance = j * self.reading_covariance() * j.transpose();
+        let j = self.jacobian_2(r)?;
+        let covariance = j * self.covariance_2() * j.transpose();
         Ok(UpVector {
             direction,
             covariance,
         })
     }
-
-    fn jacobian(&self, r: &TiltReading) -> Result<Matrix3x2<f64>, SensorError> {
-        self.validate(r)?;
-        let (sa, ca) = r.alpha.sin_cos();
-        let (sb, cb) = r.beta.sin_cos();
-        let uz = (1.0 - sa * sa - sb * sb).sqrt();
-        Ok(Matrix3x2::new(
-            ca,
-            0.0,
-            0.0,
-            cb,
-            -sa * ca / uz,
-            -sb * cb / uz,
-        ))
+    fn up_jacobian(&self, r: &TiltReading) -> Result<Matrix3xX<f64>, SensorError> {
+        let j = self.jacobian_2(r)?;
+        Ok(Matrix3xX::from_fn(2, |i, k| j[(i, k)]))
     }
-
-    fn reading_covariance(&self) -> Matrix2<f64> {
-        Matrix2::identity() * self.sigma * self.sigma
+    fn reading_covariance(&self) -> DMatrix<f64> {
+        let c = self.covariance_2();
+        DMatrix::from_fn(2, 2, |i, k| c[(i, k)])
     }
-
     fn attitude(&self, r: &TiltReading, psi: f64) -> Result<Rotation<H, I>, SensorError> {
         self.validate(r)?;
         if !psi.is_finite() {
@@ -179,7 +182,6 @@ impl TiltSensor for Inclinometer {
         let gamma = (r.alpha.sin() / r.beta.cos()).clamp(-1.0, 1.0).asin();
         Ok(Rotation::<H, I>::ry(gamma) * Rotation::<H, H>::rx(theta) * Rotation::<H, H>::rz(psi))
     }
-
     fn reading_from_up(&self, up: &Vector3<f64>) -> Result<TiltReading, SensorError> {
         if up.iter().any(|x| !x.is_finite()) {
             return Err(SensorError::NonFinite {
@@ -205,6 +207,76 @@ impl TiltSensor for Inclinometer {
         self.validate(&r)?;
         Ok(r)
     }
+    /// Without trigonometry when the range is below 45° (then `sin²α + sin²β < 1`
+    /// always holds).
+    #[inline]
+    fn check(&self, r: &TiltReading) -> Result<(), ReadingFault> {
+        let range = self.range;
+        // The common case in four comparisons (false for NaN, so NaN goes on below).
+        if r.alpha.abs() <= range
+            && r.beta.abs() <= range
+            && range > 0.0
+            && range < std::f64::consts::FRAC_PI_4
+        {
+            return Ok(());
+        }
+        if !(r.alpha.is_finite() && r.beta.is_finite()) {
+            return Err(ReadingFault::NotFinite);
+        }
+        if !(range > 0.0 && range.is_finite()) {
+            return Err(ReadingFault::Refused);
+        }
+        for (axis, v) in [("alpha", r.alpha), ("beta", r.beta)] {
+            if v.abs() > range {
+                return Err(ReadingFault::OutOfRange { axis, range });
+            }
+        }
+        if range < std::f64::consts::FRAC_PI_4 || r.alpha.sin().powi(2) + r.beta.sin().powi(2) < 1.0
+        {
+            Ok(())
+        } else {
+            Err(ReadingFault::Impossible)
+        }
+    }
+    #[inline]
+    fn up_direction(&self, r: &TiltReading) -> Option<Vector3<f64>> {
+        inclinometer_up_and_attitude(r, self.range, false).map(|(u, _)| u)
+    }
+    #[inline]
+    fn up_and_attitude(&self, r: &TiltReading) -> Option<(Vector3<f64>, Matrix3<f64>)> {
+        inclinometer_up_and_attitude(r, self.range, true)
+    }
+}
+
+/// The inclinometer's up vector and eq. 2–3 attitude `Ry(γ)Rx(θ)` without allocation or
+/// inverse trigonometry; `None` when the reading is unusable. (The zero matrix when
+/// `need_attitude` is false.)
+#[inline]
+fn inclinometer_up_and_attitude(
+    r: &TiltReading,
+    range: f64,
+    need_attitude: bool,
+) -> Option<(Vector3<f64>, Matrix3<f64>)> {
+    if !(r.alpha.abs() <= range && r.beta.abs() <= range) {
+        return None; // also catches NaN
+    }
+    let sa = r.alpha.sin();
+    let (sb, cb) = r.beta.sin_cos();
+    let z2 = 1.0 - sa * sa - sb * sb;
+    if z2.is_nan() || z2 <= 0.0 {
+        return None;
+    }
+    let uz = z2.sqrt();
+    let u = Vector3::new(sa, sb, uz);
+    if !need_attitude {
+        return Some((u, Matrix3::zeros()));
+    }
+    // R_HI(0) = Ry(γ) Rx(θ), θ = −β, sin γ = sin α / cos β (MODEL.md).
+    let sg = (sa / cb).clamp(-1.0, 1.0);
+    let cg = (1.0 - sg * sg).sqrt();
+    let (st, ct) = (-sb, cb);
+    let a = Matrix3::new(cg, sg * st, sg * ct, 0.0, ct, -st, -sg, cg * st, cg * ct);
+    Some((u, a))
 }
 
 #[cfg(test)]
@@ -225,7 +297,11 @@ mod tests {
     fn jacobian_matches_finite_differences() {
         let inc = Inclinometer::default();
         let r = TiltReading::new(0.05, 0.03);
-        let j = inc.jacobian(&r).unwrap();
+        let j = inc.jacobian_2(&r).unwrap();
+        assert_eq!(
+            inc.up_jacobian(&r).unwrap(),
+            Matrix3xX::from_fn(2, |i, k| j[(i, k)])
+        );
         let h = 1e-7;
         let up = |a, b| inc.up_vector(&TiltReading::new(a, b)).unwrap().direction;
         let da = (up(r.alpha + h, r.beta) - up(r.alpha - h, r.beta)) / (2.0 * h);

@@ -1,7 +1,7 @@
 //! The sweep model: what every rotary-laser transmitter is to the solvers (issue 10).
 //! (documented on [`SweepModel`]).
 
-use super::{FanPlane, FanTransmitter, RotaryLaserTransmitter, ScanTiming, SensorError, ARCSEC};
+use super::{FanPlane, FanTransmitter, ScanTiming, SensorError, ARCSEC};
 use crate::frames::rz;
 use nalgebra::Vector3;
 
@@ -296,18 +296,6 @@ impl From<FanTransmitter> for MultiFanTransmitter {
     }
 }
 
-impl RotaryLaserTransmitter for MultiFanTransmitter {
-    fn fans(&self) -> &[FanPlane] {
-        &self.fans
-    }
-    fn timing(&self) -> ScanTiming {
-        self.timing
-    }
-    fn scan_angle_sigma(&self) -> f64 {
-        self.sigma
-    }
-}
-
 /// Fan by fan as for [`FanTransmitter`].
 impl SweepModel for MultiFanTransmitter {
     fn fan_count(&self) -> usize {
@@ -413,7 +401,6 @@ mod tests {
                 assert_eq!(a, th);
                 assert_eq!(g, f.scan_angle_gradient(th, &p));
                 assert_eq!(SweepModel::scan_angle(&tx, m, &p).unwrap(), th);
-                assert_eq!(RotaryLaserTransmitter::scan_angle(&tx, m, &p).unwrap(), th);
             }
         }
         assert!(matches!(

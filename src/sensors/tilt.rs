@@ -3,10 +3,21 @@
 //! the three-axis accelerometer").
 //! (documented on [`TiltSensorModel`]).
 
-use super::{Inclinometer, SensorError, TiltReading, TiltSensor, UpVector};
+use super::SensorError;
 use crate::frames::{Rotation, H, I};
-use nalgebra::{DMatrix, Matrix2, Matrix3, Matrix3xX, Vector3};
+use nalgebra::{DMatrix, Matrix3, Matrix3xX, Vector3};
 use std::fmt::Debug;
+
+/// The up vector (unit, against gravity) seen in the sensor frame, with its 3×3
+/// covariance (rank 2: it lies in the plane orthogonal to the vector): what
+/// [`TiltSensorModel::up_vector`] gives.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct UpVector {
+    /// `u_I`, unit.
+    pub direction: Vector3<f64>,
+    /// Covariance of `u_I`, first-order from the reading noise: `J Σ_r Jᵀ`.
+    pub covariance: Matrix3<f64>,
+}
 
 /// A sensor reading with named components (radians for an inclinometer, g for an
 /// accelerometer): what io parses and the monitor records.
@@ -266,135 +277,6 @@ pub trait TiltSensorModel: Send + Sync {
     }
 }
 
-/// `[alpha, beta]`, radians.
-impl SensorReading for TiltReading {
-    const AXES: &'static [&'static str] = &["alpha", "beta"];
-    const SENSOR: &'static str = "inclinometer";
-    const UNIT: &'static str = "rad";
-    fn components(&self) -> Vec<f64> {
-        vec![self.alpha, self.beta]
-    }
-    fn component(&self, k: usize) -> f64 {
-        match k {
-            0 => self.alpha,
-            1 => self.beta,
-            _ => f64::NAN,
-        }
-    }
-    fn from_components(sensor: &'static str, values: &[f64]) -> Result<Self, SensorError> {
-        match values {
-            [a, b] => Ok(Self::new(*a, *b)),
-            _ => Err(reading_length_error::<Self>(sensor, values.len())),
-        }
-    }
-}
-
-/// The two-axis inclinometer of MODEL.md (paper eq. 2–3): the same numbers as its
-/// [`TiltSensor`] implementation, which this one delegates to —
-/// `u_I = (sin α, sin β, √(1 − sin²α − sin²β))`,
-/// `R_HI(ψ) = Ry(γ) Rx(−β) Rz(ψ)`, `γ = asin(sin α / cos β)`,
-/// `∂u/∂(α, β) = [cos α, 0; 0, cos β; −sin α cos α / u_z, −sin β cos β / u_z]`,
-/// `Σ_r = σ² I₂`.
-impl TiltSensorModel for Inclinometer {
-    type Reading = TiltReading;
-    fn name(&self) -> &'static str {
-        "inclinometer"
-    }
-    fn validate(&self, reading: &TiltReading) -> Result<(), SensorError> {
-        TiltSensor::validate(self, reading)
-    }
-    fn up_vector(&self, reading: &TiltReading) -> Result<UpVector, SensorError> {
-        TiltSensor::up_vector(self, reading)
-    }
-    fn up_jacobian(&self, reading: &TiltReading) -> Result<Matrix3xX<f64>, SensorError> {
-        let j = TiltSensor::jacobian(self, reading)?;
-        Ok(Matrix3xX::from_fn(2, |i, k| j[(i, k)]))
-    }
-    fn reading_covariance(&self) -> DMatrix<f64> {
-        let c: Matrix2<f64> = TiltSensor::reading_covariance(self);
-        DMatrix::from_fn(2, 2, |i, k| c[(i, k)])
-    }
-    fn attitude(&self, reading: &TiltReading, psi: f64) -> Result<Rotation<H, I>, SensorError> {
-        TiltSensor::attitude(self, reading, psi)
-    }
-    fn predict(&self, attitude: &Rotation<H, I>) -> Result<TiltReading, SensorError> {
-        TiltSensor::predict(self, attitude)
-    }
-    fn reading_from_up(&self, up: &Vector3<f64>) -> Result<TiltReading, SensorError> {
-        TiltSensor::reading_from_up(self, up)
-    }
-    /// Without trigonometry when the range is below 45° (then `sin²α + sin²β < 1`
-    /// always holds).
-    #[inline]
-    fn check(&self, r: &TiltReading) -> Result<(), ReadingFault> {
-        let range = self.range;
-        // The common case in four comparisons (false for NaN, so NaN goes on below).
-        if r.alpha.abs() <= range
-            && r.beta.abs() <= range
-            && range > 0.0
-            && range < std::f64::consts::FRAC_PI_4
-        {
-            return Ok(());
-        }
-        if !(r.alpha.is_finite() && r.beta.is_finite()) {
-            return Err(ReadingFault::NotFinite);
-        }
-        if !(range > 0.0 && range.is_finite()) {
-            return Err(ReadingFault::Refused);
-        }
-        for (axis, v) in [("alpha", r.alpha), ("beta", r.beta)] {
-            if v.abs() > range {
-                return Err(ReadingFault::OutOfRange { axis, range });
-            }
-        }
-        if range < std::f64::consts::FRAC_PI_4 || r.alpha.sin().powi(2) + r.beta.sin().powi(2) < 1.0
-        {
-            Ok(())
-        } else {
-            Err(ReadingFault::Impossible)
-        }
-    }
-    #[inline]
-    fn up_direction(&self, r: &TiltReading) -> Option<Vector3<f64>> {
-        inclinometer_up_and_attitude(r, self.range, false).map(|(u, _)| u)
-    }
-    #[inline]
-    fn up_and_attitude(&self, r: &TiltReading) -> Option<(Vector3<f64>, Matrix3<f64>)> {
-        inclinometer_up_and_attitude(r, self.range, true)
-    }
-}
-
-/// The inclinometer's up vector and eq. 2–3 attitude `Ry(γ)Rx(θ)` without allocation or
-/// inverse trigonometry; `None` when the reading is unusable. (The zero matrix when
-/// `need_attitude` is false.)
-#[inline]
-fn inclinometer_up_and_attitude(
-    r: &TiltReading,
-    range: f64,
-    need_attitude: bool,
-) -> Option<(Vector3<f64>, Matrix3<f64>)> {
-    if !(r.alpha.abs() <= range && r.beta.abs() <= range) {
-        return None; // also catches NaN
-    }
-    let sa = r.alpha.sin();
-    let (sb, cb) = r.beta.sin_cos();
-    let z2 = 1.0 - sa * sa - sb * sb;
-    if z2.is_nan() || z2 <= 0.0 {
-        return None;
-    }
-    let uz = z2.sqrt();
-    let u = Vector3::new(sa, sb, uz);
-    if !need_attitude {
-        return Some((u, Matrix3::zeros()));
-    }
-    // R_HI(0) = Ry(γ) Rx(θ), θ = −β, sin γ = sin α / cos β (MODEL.md).
-    let sg = (sa / cb).clamp(-1.0, 1.0);
-    let cg = (1.0 - sg * sg).sqrt();
-    let (st, ct) = (-sb, cb);
-    let a = Matrix3::new(cg, sg * st, sg * ct, 0.0, ct, -st, -sg, cg * st, cg * ct);
-    Some((u, a))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -403,7 +285,7 @@ mod tests {
     /// at the range's edges, for NaN and infinities, and for a wide range.
     #[test]
     fn check_agrees_with_validate() {
-        use crate::sensors::Accelerometer;
+        use crate::sensors::{Accelerometer, Inclinometer, TiltReading};
         let vals = [
             0.0,
             0.1,
@@ -441,41 +323,5 @@ mod tests {
                 );
             }
         }
-    }
-
-    #[test]
-    fn inclinometer_model_is_the_old_trait_bit_for_bit() {
-        let inc = Inclinometer::default();
-        let r = TiltReading::new(0.031, -0.017);
-        assert_eq!(
-            TiltSensorModel::up_vector(&inc, &r).unwrap(),
-            TiltSensor::up_vector(&inc, &r).unwrap()
-        );
-        let j2 = TiltSensor::jacobian(&inc, &r).unwrap();
-        let jx = TiltSensorModel::up_jacobian(&inc, &r).unwrap();
-        assert_eq!(jx.ncols(), 2);
-        for i in 0..3 {
-            for k in 0..2 {
-                assert_eq!(jx[(i, k)], j2[(i, k)]);
-            }
-        }
-        let att = TiltSensorModel::attitude(&inc, &r, 0.4).unwrap();
-        assert_eq!(att, TiltSensor::attitude(&inc, &r, 0.4).unwrap());
-        assert_eq!(
-            TiltSensorModel::predict(&inc, &att).unwrap(),
-            TiltSensor::predict(&inc, &att).unwrap()
-        );
-        let c = TiltSensorModel::reading_covariance(&inc);
-        assert_eq!(c[(0, 0)], inc.sigma * inc.sigma);
-        assert_eq!(c[(0, 1)], 0.0);
-        assert_eq!(
-            TiltReading::from_components("inclinometer", &[0.1, 0.2]).unwrap(),
-            TiltReading::new(0.1, 0.2)
-        );
-        let e = TiltReading::from_components("inclinometer", &[0.1]).unwrap_err();
-        assert_eq!(
-            e.to_string(),
-            "inclinometer reading: expected 2 components (alpha, beta), got 1"
-        );
     }
 }

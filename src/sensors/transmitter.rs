@@ -327,52 +327,6 @@ impl ScanTiming {
     }
 }
 
-/// A rotary-laser transmitter: a head spinning about `z_T` that carries fan planes.
-///
-/// Object-safe, so a network can hold `Box<dyn RotaryLaserTransmitter>` of several
-/// models.
-///
-/// **To be removed** (issue 10): resection and positioning no longer use it; they take
-/// any [`SweepModel`](super::SweepModel). It stays only while the simulator and the
-/// examples still call it; new code implements [`SweepModel`](super::SweepModel).
-pub trait RotaryLaserTransmitter: Send + Sync {
-    /// The fans, in order (fan 0 is "laser module 1").
-    fn fans(&self) -> &[FanPlane];
-
-    /// The head timing.
-    fn timing(&self) -> ScanTiming;
-
-    /// 1σ of one scan angle, radians.
-    fn scan_angle_sigma(&self) -> f64;
-
-    /// Fan `m`, or an error naming it.
-    fn fan(&self, m: usize) -> Result<&FanPlane, SensorError> {
-        let fans = self.fans();
-        fans.get(m).ok_or(SensorError::NoSuchFan {
-            fan: m,
-            count: fans.len(),
-        })
-    }
-
-    /// The plane `(normal, offset)` of fan `m` at head angle θ, in T.
-    fn plane_at(&self, m: usize, theta: f64) -> Result<(Vector3<f64>, f64), SensorError> {
-        let f = self.fan(m)?;
-        Ok((f.normal_at(theta), f.offset()))
-    }
-
-    /// The scan angle at which fan `m` sweeps `p_T`.
-    fn scan_angle(&self, m: usize, p_t: &Vector3<f64>) -> Result<f64, SensorError> {
-        self.fan(m)?.scan_angle_indexed(m, p_t)
-    }
-
-    /// The scan angles of every fan at `p_T`.
-    fn scan_angles(&self, p_t: &Vector3<f64>) -> Result<Vec<f64>, SensorError> {
-        (0..self.fans().len())
-            .map(|m| self.scan_angle(m, p_t))
-            .collect()
-    }
-}
-
 /// The fan-plane transmitter of MODEL.md: two fans, timing and scan-angle noise.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FanTransmitter {
@@ -397,7 +351,7 @@ impl FanTransmitter {
     /// `d = (+3, −2)` mm.
     ///
     /// ```
-    /// use wmps::sensors::{FanTransmitter, RotaryLaserTransmitter};
+    /// use wmps::sensors::{FanTransmitter, SweepModel};
     /// let tx = FanTransmitter::typical();
     /// let th = tx.scan_angles(&nalgebra::Vector3::new(3.0, 1.0, 0.5))?;
     /// assert_eq!(th.len(), 2);
@@ -426,21 +380,10 @@ impl Default for FanTransmitter {
     }
 }
 
-impl RotaryLaserTransmitter for FanTransmitter {
-    fn fans(&self) -> &[FanPlane] {
-        &self.fans
-    }
-    fn timing(&self) -> ScanTiming {
-        self.timing
-    }
-    fn scan_angle_sigma(&self) -> f64 {
-        self.sigma
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::sensors::SweepModel;
     use approx::assert_relative_eq;
 
     #[test]

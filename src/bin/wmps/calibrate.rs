@@ -12,7 +12,7 @@ use wmps::calibration::{calibrate, Backend, CalibrationProblem, CalibrationSenso
 use wmps::frames::{Pose, H, T};
 use wmps::io::{
     add_resection_tests, calibration_output, read_any_dataset_file, read_dataset_file,
-    write_calibration_output, TiltSensorOutput,
+    write_calibration_output, IoError, TiltSensorOutput,
 };
 use wmps::sensors::{TiltSensorKind, TiltSensorModel};
 
@@ -38,7 +38,7 @@ pub fn run(args: &CalibrateArgs) -> Result<Option<String>, String> {
         Err(e) => {
             // The original reader refuses another model by its name before reading the
             // rest; then the general reader's error is the file's real fault.
-            let other_model = e.to_string().contains("is not the original format");
+            let other_model = matches!(e, IoError::OtherModel { .. });
             let any = read_any_dataset_file(&args.dataset).map_err(|general| {
                 if other_model {
                     general.to_string()

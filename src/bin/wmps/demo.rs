@@ -15,7 +15,7 @@ use wmps::compensation::{
     Compensator, CompensatorOptions, Monitor, MonitorSettings, ReferenceState, Status,
 };
 use wmps::frames::{Rotation, H, T};
-use wmps::sensors::{Inclinometer, TiltReading, TiltSensor, ARCSEC};
+use wmps::sensors::{Inclinometer, TiltReading, TiltSensorModel, ARCSEC};
 use wmps::sim::montecarlo::{self, MonteCarloConfig};
 use wmps::sim::plot::{plot_montecarlo, plot_verification};
 use wmps::sim::rig::{simulate, RigConfig};
