@@ -88,6 +88,25 @@ impl Seen {
         let (s, c) = theta.sin_cos();
         Self { theta, cs: (c, s) }
     }
+
+    /// The angle alone, for a kernel that never reads `cs` ([`Kernel::USES_CS`]
+    /// false): `cs` is left at `(1, 0)` and must not be used.
+    pub(crate) fn angle_only(theta: f64) -> Self {
+        Self {
+            theta,
+            cs: (1.0, 0.0),
+        }
+    }
+
+    /// [`new`](Self::new) where the kernel reads `cs`, else [`angle_only`](Self::angle_only).
+    #[inline]
+    pub(crate) fn for_kernel<K: Kernel + ?Sized>(theta: f64) -> Self {
+        if K::USES_CS {
+            Self::new(theta)
+        } else {
+            Self::angle_only(theta)
+        }
+    }
 }
 
 impl Default for Seen {
@@ -101,6 +120,10 @@ impl Default for Seen {
 
 /// What resection and positioning ask of a transmitter.
 pub(crate) trait Kernel {
+    /// Whether the kernel reads the cosine and sine of the observed angle
+    /// ([`Seen::cs`]); where it does not, they are not computed.
+    const USES_CS: bool;
+
     /// `wrap(θ_obs − θ̂_m(p))` in (−π, π] and `∂θ̂_m/∂p` at `p` (in T).
     fn residual(
         &self,
@@ -128,6 +151,7 @@ impl<'a> FlatKernel<'a> {
 }
 
 impl Kernel for FlatKernel<'_> {
+    const USES_CS: bool = true;
     #[inline]
     fn residual(
         &self,
@@ -148,6 +172,7 @@ impl Kernel for FlatKernel<'_> {
 pub(crate) struct ModelKernel<'a, M: ?Sized>(pub &'a M);
 
 impl<M: SweepModel + ?Sized> Kernel for ModelKernel<'_, M> {
+    const USES_CS: bool = false;
     #[inline]
     fn residual(
         &self,
@@ -215,7 +240,17 @@ pub(crate) fn name_fan(m: usize, p: &Vector3<f64>, e: SensorError) -> SensorErro
 /// Wraps an angle to (−π, π].
 #[inline]
 pub(crate) fn wrap(x: f64) -> f64 {
-    let y = x.rem_euclid(TAU);
+    // `rem_euclid` without its `fmod` call where |x| < 2π (every difference of two
+    // angles in [0, 2π)): there `x % 2π = x` exactly, so this is the same number.
+    let y = if x.abs() < TAU {
+        if x < 0.0 {
+            x + TAU
+        } else {
+            x
+        }
+    } else {
+        x.rem_euclid(TAU)
+    };
     if y > PI {
         y - TAU
     } else {

@@ -393,13 +393,19 @@ pub fn locate<A: AsRef<[Option<f64>]>>(
                     source: SensorError::NoSuchFan { fan: m, count: nf },
                 });
             }
-            let seen = Seen::new(a);
-            let (sweep, local) = match flat {
+            // The cosine and sine of the angle only where the flat kernel reads them.
+            let (seen, sweep, local) = match flat {
                 Some(fans) => {
+                    let seen = Seen::new(a);
                     let fan = Fan::new(&fans[m]);
-                    (Sweep::Flat(fan), Some((fan.normal_at(seen.cs), fan.d)))
+                    (
+                        seen,
+                        Sweep::Flat(fan),
+                        Some((fan.normal_at(seen.cs), fan.d)),
+                    )
                 }
                 None => (
+                    Seen::angle_only(a),
                     Sweep::Model(s.transmitter),
                     model_plane(s.transmitter, m, a),
                 ),

@@ -207,7 +207,7 @@ use crate::quality::{item_significance, minimal_detectable_bias, ModelTest, Test
 use crate::sensors::{SensorError, SweepModel};
 use crate::stats::chi2_upper_quantile;
 use crate::termination::Termination;
-use nalgebra::{DMatrix, Matrix3, Matrix6, Matrix6x3, SMatrix, SVector, Vector3, Vector6};
+use nalgebra::{DMatrix, Matrix3, Matrix6, SMatrix, SVector, Vector3, Vector6};
 use std::f64::consts::TAU;
 use thiserror::Error;
 
@@ -825,17 +825,32 @@ impl<K: Kernel> Problem<'_, K> {
             }
             let pv = (o.p - c) / s;
             let pp = [pv.x, pv.y, pv.z];
+            let mut ppt = [[0.0f64; 3]; 3];
+            for cc in 0..3 {
+                for ee in cc..3 {
+                    ppt[cc][ee] = pp[cc] * pp[ee];
+                    ppt[ee][cc] = ppt[cc][ee];
+                }
+            }
             for r in 0..3 {
+                // G_rr: the upper triangle only (q ≥ r, and ee ≥ cc on the diagonal
+                // blocks); the lower one is never read.
+                for q in r..3 {
+                    let srq = sm[r][q];
+                    for cc in 0..3 {
+                        let row = &mut gu[3 * r + cc];
+                        let e0 = if q == r { cc } else { 0 };
+                        for ee in e0..3 {
+                            row[3 * q + ee] += srq * ppt[cc][ee];
+                        }
+                    }
+                    gu[9 + r][9 + q] += srq;
+                }
                 for q in 0..3 {
                     let srq = sm[r][q];
                     for (cc, &pc) in pp.iter().enumerate() {
-                        let row = &mut gu[3 * r + cc];
-                        for (ee, &pe) in pp.iter().enumerate() {
-                            row[3 * q + ee] += srq * pc * pe;
-                        }
-                        row[9 + q] += srq * pc;
+                        gu[3 * r + cc][9 + q] += srq * pc;
                     }
-                    gu[9 + r][9 + q] += srq;
                 }
                 for (cc, &pc) in pp.iter().enumerate() {
                     gu[3 * r + cc][12] += u[r] * pc;
@@ -947,8 +962,17 @@ impl<K: Kernel> Problem<'_, K> {
                     continue;
                 }
                 let Some((an, d)) = o.plane[m] else { continue };
-                ata += an * an.transpose();
+                for i in 0..3 {
+                    for j in i..3 {
+                        ata[(i, j)] += an[i] * an[j];
+                    }
+                }
                 atb -= an * (d + an.dot(&q));
+            }
+        }
+        for i in 0..3 {
+            for j in 0..i {
+                ata[(i, j)] = ata[(j, i)];
             }
         }
         ata.cholesky()
@@ -1099,7 +1123,9 @@ fn collect<K: Kernel, O: FanAngles, const F: usize>(
     targets: &[Target],
     observations: &[O],
 ) -> Result<Vec<Obs<F>>, ResectionError> {
-    let mut first_seen: Vec<Option<usize>> = vec![None; targets.len()];
+    // `first_seen[k]` = 1 + the observation that first saw target k, 0 for none (a
+    // zeroed allocation).
+    let mut first_seen: Vec<usize> = vec![0; targets.len()];
     let mut out = Vec::with_capacity(observations.len());
     for (i, ob) in observations.iter().enumerate() {
         let k = ob.target();
@@ -1131,19 +1157,19 @@ fn collect<K: Kernel, O: FanAngles, const F: usize>(
                 return Err(SensorError::NoSuchFan { fan: m, count: nf }.into());
             }
             seen[m] = true;
-            ang[m] = Seen::new(a);
+            ang[m] = Seen::for_kernel::<K>(a);
         }
         if !seen.iter().any(|&s| s) {
             continue;
         }
-        if let Some(first) = first_seen[k] {
+        if first_seen[k] > 0 {
             return Err(ResectionError::DuplicateTarget {
                 id: tg.id.clone(),
-                first,
+                first: first_seen[k] - 1,
                 second: i,
             });
         }
-        first_seen[k] = Some(i);
+        first_seen[k] = i + 1;
         if !tg.position.is_finite() {
             return Err(ResectionError::NonFinite {
                 item: format!("position of target {}", tg.id),
@@ -1352,33 +1378,83 @@ fn solve<K: Kernel, O: FanAngles, const F: usize>(
         }
         gross_errors.push(item);
     };
-    // Uncertainty, residuals and reliability at the solution.
-    let blocks: Vec<snooping::Blocks<F>> = terms
-        .iter()
-        .map(|tt| snooping::blocks(tt, &n_inv))
-        .collect();
-    let candidates = snooping::count_candidates(&obs, &terms, &blocks);
-    // δ₀ = z_{1−α₀/2} + z_γ, once: the MDB of an item is δ₀ / √(W Q_v W)_ii.
-    let delta0 = cached_delta0(item_significance(alpha, candidates), options.tests.power);
+    // Uncertainty, residuals and reliability at the solution, target by target from
+    // K = N⁻¹ J_kᵀ: the blocks of W Q_v W, the sensitivity block −K W_k G_k R and
+    // the scan-noise sum Σ (W_k J_k)ᵀ (W_k J_k) (its upper triangle).
     let k3 = 3 * targets.len();
-    let mut sens = DMatrix::zeros(6, k3);
-    let mut scan = Matrix6::zeros();
-    let mut residuals = Vec::with_capacity(F * (obs.len() + removed_obs.len()));
+    // Column-major 6 × 3K, zeroed by the allocator; each target's block is contiguous.
+    let mut sens = vec![0.0f64; 6 * k3];
+    let mut scan_u = [[0.0f64; 6]; 6];
+    let mut blocks: Vec<snooping::Blocks<F>> = Vec::with_capacity(obs.len());
     let mut sumsq = 0.0;
     let mut count = 0usize;
-    for ((o, tt), b) in obs.iter().zip(&terms).zip(&blocks) {
-        let wj = tt.w * tt.j;
-        scan += wj.transpose() * wj * problem.var_theta;
-        let jp = tt.g * r_ht;
-        let block: Matrix6x3<f64> = -(n_inv * (wj.transpose() * jp));
-        sens.fixed_view_mut::<6, 3>(0, 3 * o.target)
-            .copy_from(&block);
+    for (o, tt) in obs.iter().zip(&terms) {
+        let (b, kg) = snooping::blocks_and_gain(tt, &n_inv);
+        blocks.push(b);
+        // W J (F×6) and the scan-noise sum.
+        let mut wj = [[0.0f64; 6]; F];
+        for m in 0..F {
+            for a in 0..6 {
+                let mut s = 0.0;
+                for l in 0..F {
+                    s += tt.w[(m, l)] * tt.j[(l, a)];
+                }
+                wj[m][a] = s;
+            }
+        }
+        for a in 0..6 {
+            for c in a..6 {
+                let mut s = 0.0;
+                for m in 0..F {
+                    s += wj[m][a] * wj[m][c];
+                }
+                scan_u[a][c] += s;
+            }
+        }
+        // W G R (F×3), then the block −K (W G R) (6×3).
+        let mut gr = [[0.0f64; 3]; F];
+        for m in 0..F {
+            for c in 0..3 {
+                gr[m][c] = tt.g[(m, 0)] * r_ht[(0, c)]
+                    + tt.g[(m, 1)] * r_ht[(1, c)]
+                    + tt.g[(m, 2)] * r_ht[(2, c)];
+            }
+        }
+        let mut wgr = [[0.0f64; 3]; F];
+        for m in 0..F {
+            for c in 0..3 {
+                let mut s = 0.0;
+                for l in 0..F {
+                    s += tt.w[(m, l)] * gr[l][c];
+                }
+                wgr[m][c] = s;
+            }
+        }
+        let col = &mut sens[18 * o.target..18 * o.target + 18];
+        for c in 0..3 {
+            for i in 0..6 {
+                let mut s = 0.0;
+                for m in 0..F {
+                    s += kg[i][m] * wgr[m][c];
+                }
+                col[6 * c + i] = -s;
+            }
+        }
         for m in 0..F {
             if o.seen[m] {
                 sumsq += tt.r[m] * tt.r[m];
                 count += 1;
             }
         }
+    }
+    let scan = Matrix6::from_fn(|i, j| if j >= i { scan_u[i][j] } else { scan_u[j][i] })
+        * problem.var_theta;
+    let sens = DMatrix::from_vec(6, k3, sens);
+    let candidates = snooping::count_candidates(&obs, &terms, &blocks);
+    // δ₀ = z_{1−α₀/2} + z_γ, once: the MDB of an item is δ₀ / √(W Q_v W)_ii.
+    let delta0 = cached_delta0(item_significance(alpha, candidates), options.tests.power);
+    let mut residuals = Vec::with_capacity(F * (obs.len() + removed_obs.len()));
+    for ((o, tt), b) in obs.iter().zip(&terms).zip(&blocks) {
         push_residuals(&mut residuals, o, tt, &r_ht, &t, Some((b, delta0)));
     }
     for o in &removed_obs {

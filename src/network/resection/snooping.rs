@@ -142,14 +142,49 @@ pub(super) struct Blocks<const F: usize> {
 /// The blocks of one target (zero rows and columns for a fan not seen).
 #[inline]
 pub(super) fn blocks<const F: usize>(tt: &TargetTerms<F>, n_inv: &Matrix6<f64>) -> Blocks<F> {
-    let h = tt.j * n_inv * tt.j.transpose();
+    blocks_and_gain(tt, n_inv).0
+}
+
+/// [`blocks`] and `K = N⁻¹ J_kᵀ` (6×F, row-major), from which `H = J_k K` is formed
+/// and the target's sensitivity `−K W_k G_k R` follows. Fixed-size loops (inlined;
+/// the generic products do not inline for these shapes).
+#[inline]
+pub(super) fn blocks_and_gain<const F: usize>(
+    tt: &TargetTerms<F>,
+    n_inv: &Matrix6<f64>,
+) -> (Blocks<F>, [[f64; F]; 6]) {
+    let mut k = [[0.0f64; F]; 6];
+    for i in 0..6 {
+        for m in 0..F {
+            let mut s = 0.0;
+            for l in 0..6 {
+                s += n_inv[(i, l)] * tt.j[(m, l)];
+            }
+            k[i][m] = s;
+        }
+    }
+    // H = J K (symmetric: the upper triangle, mirrored).
+    let mut h = SMatrix::<f64, F, F>::zeros();
+    for m in 0..F {
+        for q in m..F {
+            let mut s = 0.0;
+            for l in 0..6 {
+                s += tt.j[(m, l)] * k[l][q];
+            }
+            h[(m, q)] = s;
+            h[(q, m)] = s;
+        }
+    }
     let hw = h * tt.w;
     let a = tt.w - tt.w * hw;
-    Blocks {
-        g: tt.w * tt.r,
-        a: (a + a.transpose()) * 0.5,
-        hw,
-    }
+    (
+        Blocks {
+            g: tt.w * tt.r,
+            a: (a + a.transpose()) * 0.5,
+            hw,
+        },
+        k,
+    )
 }
 
 /// Whether the angle of fan `m` of a target with blocks `b` and weight `w` is checked
