@@ -150,9 +150,10 @@
 //! # Speed
 //!
 //! Ten targets, linear start, refinement, model test and reliability (`cargo bench
-//! --bench resection`): about 61.5 thousand instructions with flat fans (callgrind;
-//! 70.8 thousand before the move to the sweep model), so some 9–12 µs on the 2-core
-//! machine; snooping runs only when the global test fails. The per-target blocks are
+//! --bench resection`): about 53 thousand instructions per call with flat fans and
+//! 87 thousand with the Lighthouse station (callgrind; 60 and 98 thousand before the
+//! fixed-size post-processing and the compact Gram sums), some 10 µs idle on the
+//! 2-core machine; snooping runs only when the global test fails. The per-target blocks are
 //! fixed-size (2 or 4 fans), the inner loop does not allocate. 1,000 and 10,000
 //! targets: linear in the number.
 //!
@@ -212,6 +213,17 @@ use std::f64::consts::TAU;
 use thiserror::Error;
 
 type Matrix9 = SMatrix<f64, 9, 9>;
+
+/// The distinct entries `(r, q)`, `r ≤ q`, of a symmetric 3×3 matrix, in the order of
+/// [`sym3`].
+const SYM3: [(usize, usize); 6] = [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)];
+
+/// The index in [`SYM3`] of entry `(r, q)` (either order) of a symmetric 3×3 matrix.
+#[inline]
+fn sym3(r: usize, q: usize) -> usize {
+    const IDX: [[usize; 3]; 3] = [[0, 1, 2], [1, 3, 4], [2, 4, 5]];
+    IDX[r][q]
+}
 
 /// The fewest targets a resection uses: six targets in general position give the twelve
 /// equations the linear start needs (MODEL.md), and gross-error rejection never goes
@@ -635,6 +647,18 @@ pub(super) struct TargetTerms<const F: usize> {
     c: SVector<f64, F>,
 }
 
+impl<const F: usize> TargetTerms<F> {
+    fn zeros() -> Self {
+        Self {
+            j: SMatrix::zeros(),
+            g: SMatrix::zeros(),
+            r: SVector::zeros(),
+            w: SMatrix::zeros(),
+            c: SVector::zeros(),
+        }
+    }
+}
+
 fn target_terms<K: Kernel, const F: usize>(
     kernel: &K,
     r_ht: &Matrix3<f64>,
@@ -643,6 +667,23 @@ fn target_terms<K: Kernel, const F: usize>(
     var_theta: f64,
     var_p: f64,
 ) -> Result<TargetTerms<F>, SensorError> {
+    let mut tt = TargetTerms::zeros();
+    target_terms_into(kernel, r_ht, t, o, var_theta, var_p, &mut tt)?;
+    Ok(tt)
+}
+
+/// [`target_terms`] written in place (the normal equations' loop fills its terms
+/// without moving them).
+#[inline]
+fn target_terms_into<K: Kernel, const F: usize>(
+    kernel: &K,
+    r_ht: &Matrix3<f64>,
+    t: &Vector3<f64>,
+    o: &Obs<F>,
+    var_theta: f64,
+    var_p: f64,
+    out: &mut TargetTerms<F>,
+) -> Result<(), SensorError> {
     let q = r_ht * o.p;
     let p_t = q + t;
     let mut j = SMatrix::<f64, F, 6>::zeros();
@@ -706,7 +747,8 @@ fn target_terms<K: Kernel, const F: usize>(
             }
         }
     }
-    Ok(TargetTerms { j, g: gt, r, w, c })
+    *out = TargetTerms { j, g: gt, r, w, c };
+    Ok(())
 }
 
 struct Problem<'a, K> {
@@ -735,10 +777,12 @@ impl<K: Kernel> Problem<'_, K> {
         let mut n = Matrix6::zeros();
         let mut b = Vector6::zeros();
         let mut cost = 0.0;
-        terms.clear();
-        for o in obs {
-            let tt = target_terms(self.kernel, r_ht, t, o, self.var_theta, self.var_p)
+        // Filled in place: after the first call the length is already right.
+        terms.resize(obs.len(), TargetTerms::zeros());
+        for (o, tt) in obs.iter().zip(terms.iter_mut()) {
+            target_terms_into(self.kernel, r_ht, t, o, self.var_theta, self.var_p, tt)
                 .map_err(|e| self.unreachable(o, e))?;
+            let tt = &*tt;
             // The upper triangle of JᵀWJ only (fixed-size loops), mirrored below.
             let wj = tt.w * tt.j;
             let wr = tt.w * tt.r;
@@ -757,7 +801,6 @@ impl<K: Kernel> Problem<'_, K> {
                 b[a] += sum;
             }
             cost += tt.r.dot(&wr);
-            terms.push(tt);
         }
         for a in 0..6 {
             for c in 0..a {
@@ -798,10 +841,16 @@ impl<K: Kernel> Problem<'_, K> {
         // Gram matrix G = AᵀA of the 13 columns [a ⊗ p', a, κ d], target by target:
         // with S = Σ_m a_m a_mᵀ, u = Σ_m κ d_m a_m and e = Σ_m κ² d_m² over its fans,
         // G_rr += S ⊗ p'p'ᵀ, G_rt += S ⊗ p', G_rw += u ⊗ p', G_tt += S, G_tw += u,
-        // G_ww += e (the upper triangle; fixed-size loops).
-        let mut gu = [[0.0f64; 13]; 13];
+        // G_ww += e. Only the distinct entries are summed (S and p'p'ᵀ symmetric: 6
+        // each, so 36 of G_rr, 18 of G_rt, 6 of G_tt), and G is filled from them once.
+        let mut acc_rr = [0.0f64; 36];
+        let mut acc_rt = [0.0f64; 18];
+        let mut acc_tt = [0.0f64; 6];
+        let mut acc_rw = [0.0f64; 9];
+        let mut acc_tw = [0.0f64; 3];
+        let mut acc_ww = 0.0f64;
         for o in obs {
-            let mut sm = [[0.0f64; 3]; 3];
+            let mut s6 = [0.0f64; 6];
             let mut u = [0.0f64; 3];
             let mut e = 0.0;
             let mut any = false;
@@ -812,10 +861,10 @@ impl<K: Kernel> Problem<'_, K> {
                 let Some((an, d)) = o.plane[m] else { continue };
                 any = true;
                 let kd = kappa * d;
+                for (i, &(r, q)) in SYM3.iter().enumerate() {
+                    s6[i] += an[r] * an[q];
+                }
                 for r in 0..3 {
-                    for q in 0..3 {
-                        sm[r][q] += an[r] * an[q];
-                    }
                     u[r] += kd * an[r];
                 }
                 e += kd * kd;
@@ -825,41 +874,54 @@ impl<K: Kernel> Problem<'_, K> {
             }
             let pv = (o.p - c) / s;
             let pp = [pv.x, pv.y, pv.z];
-            let mut ppt = [[0.0f64; 3]; 3];
-            for cc in 0..3 {
-                for ee in cc..3 {
-                    ppt[cc][ee] = pp[cc] * pp[ee];
-                    ppt[ee][cc] = ppt[cc][ee];
+            let mut p6 = [0.0f64; 6];
+            for (j, &(cc, ee)) in SYM3.iter().enumerate() {
+                p6[j] = pp[cc] * pp[ee];
+            }
+            for i in 0..6 {
+                for j in 0..6 {
+                    acc_rr[6 * i + j] += s6[i] * p6[j];
                 }
+                for cc in 0..3 {
+                    acc_rt[3 * i + cc] += s6[i] * pp[cc];
+                }
+                acc_tt[i] += s6[i];
             }
             for r in 0..3 {
-                // G_rr: the upper triangle only (q ≥ r, and ee ≥ cc on the diagonal
-                // blocks); the lower one is never read.
-                for q in r..3 {
-                    let srq = sm[r][q];
-                    for cc in 0..3 {
-                        let row = &mut gu[3 * r + cc];
-                        let e0 = if q == r { cc } else { 0 };
-                        for ee in e0..3 {
-                            row[3 * q + ee] += srq * ppt[cc][ee];
-                        }
-                    }
-                    gu[9 + r][9 + q] += srq;
+                for cc in 0..3 {
+                    acc_rw[3 * r + cc] += u[r] * pp[cc];
                 }
-                for q in 0..3 {
-                    let srq = sm[r][q];
-                    for (cc, &pc) in pp.iter().enumerate() {
-                        gu[3 * r + cc][9 + q] += srq * pc;
-                    }
-                }
-                for (cc, &pc) in pp.iter().enumerate() {
-                    gu[3 * r + cc][12] += u[r] * pc;
-                }
-                gu[9 + r][12] += u[r];
+                acc_tw[r] += u[r];
             }
-            gu[12][12] += e;
+            acc_ww += e;
         }
-        let g = SMatrix::<f64, 13, 13>::from_fn(|i, j| if j >= i { gu[i][j] } else { gu[j][i] });
+        // G from the sums (rows 0–8: vec R as (r, cc) ↦ 3r + cc; 9–11: t'; 12: w),
+        // by fixed-size loops (unrolled: the indices are constants).
+        let mut g = SMatrix::<f64, 13, 13>::zeros();
+        for r in 0..3 {
+            for cc in 0..3 {
+                let i = 3 * r + cc;
+                for q in 0..3 {
+                    let srq = 6 * sym3(r, q);
+                    for ee in 0..3 {
+                        g[(i, 3 * q + ee)] = acc_rr[srq + sym3(cc, ee)];
+                    }
+                    let v = acc_rt[3 * sym3(r, q) + cc];
+                    g[(i, 9 + q)] = v;
+                    g[(9 + q, i)] = v;
+                }
+                g[(i, 12)] = acc_rw[i];
+                g[(12, i)] = acc_rw[i];
+            }
+        }
+        for r in 0..3 {
+            for q in 0..3 {
+                g[(9 + r, 9 + q)] = acc_tt[sym3(r, q)];
+            }
+            g[(9 + r, 12)] = acc_tw[r];
+            g[(12, 9 + r)] = acc_tw[r];
+        }
+        g[(12, 12)] = acc_ww;
         let degenerate = |value: f64| {
             ResectionError::DegenerateGeometry {
             quantity: "conditioning of the linear start (relative second-smallest singular value after eliminating t)",
@@ -1385,12 +1447,16 @@ fn solve<K: Kernel, O: FanAngles, const F: usize>(
     // Column-major 6 × 3K, zeroed by the allocator; each target's block is contiguous.
     let mut sens = vec![0.0f64; 6 * k3];
     let mut scan_u = [[0.0f64; 6]; 6];
-    let mut blocks: Vec<snooping::Blocks<F>> = Vec::with_capacity(obs.len());
+    // The residuals with their reliability; the MDBs hold √(W Q_v W)_ii until δ₀,
+    // which needs the number of candidates, is known (then δ₀ / that, below).
+    let mut residuals = Vec::with_capacity(F * (obs.len() + removed_obs.len()));
+    let mut candidates = 0usize;
     let mut sumsq = 0.0;
     let mut count = 0usize;
     for (o, tt) in obs.iter().zip(&terms) {
         let (b, kg) = snooping::blocks_and_gain(tt, &n_inv);
-        blocks.push(b);
+        candidates += snooping::target_candidates(o, &b, tt);
+        push_residuals(&mut residuals, o, tt, &r_ht, &t, Some(&b));
         // W J (F×6) and the scan-noise sum.
         let mut wj = [[0.0f64; 6]; F];
         for m in 0..F {
@@ -1450,12 +1516,12 @@ fn solve<K: Kernel, O: FanAngles, const F: usize>(
     let scan = Matrix6::from_fn(|i, j| if j >= i { scan_u[i][j] } else { scan_u[j][i] })
         * problem.var_theta;
     let sens = DMatrix::from_vec(6, k3, sens);
-    let candidates = snooping::count_candidates(&obs, &terms, &blocks);
     // δ₀ = z_{1−α₀/2} + z_γ, once: the MDB of an item is δ₀ / √(W Q_v W)_ii.
     let delta0 = cached_delta0(item_significance(alpha, candidates), options.tests.power);
-    let mut residuals = Vec::with_capacity(F * (obs.len() + removed_obs.len()));
-    for ((o, tt), b) in obs.iter().zip(&terms).zip(&blocks) {
-        push_residuals(&mut residuals, o, tt, &r_ht, &t, Some((b, delta0)));
+    for r in &mut residuals {
+        if r.mdb != f64::INFINITY {
+            r.mdb = delta0 / r.mdb;
+        }
     }
     for o in &removed_obs {
         if let Ok(tt) = target_terms(kernel, &r_ht, &t, o, problem.var_theta, problem.var_p) {
@@ -1597,7 +1663,7 @@ fn push_residuals<const F: usize>(
     tt: &TargetTerms<F>,
     r_ht: &Matrix3<f64>,
     t: &Vector3<f64>,
-    reliability: Option<(&snooping::Blocks<F>, f64)>,
+    reliability: Option<&snooping::Blocks<F>>,
 ) {
     let p_t = r_ht * o.p + t;
     for m in 0..F {
@@ -1605,10 +1671,11 @@ fn push_residuals<const F: usize>(
             continue;
         }
         let (w, redundancy_number, mdb) = match reliability {
-            Some((b, delta0)) => {
+            // The MDB as √(W Q_v W)_ii: the caller divides δ₀ by it.
+            Some(b) => {
                 let a = b.a[(m, m)];
                 if snooping::testable(b, tt, m) {
-                    (b.g[m] / a.sqrt(), 1.0 - b.hw[(m, m)], delta0 / a.sqrt())
+                    (b.g[m] / a.sqrt(), 1.0 - b.hw[(m, m)], a.sqrt())
                 } else {
                     (f64::NAN, (1.0 - b.hw[(m, m)]).max(0.0), f64::INFINITY)
                 }

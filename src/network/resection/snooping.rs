@@ -209,6 +209,17 @@ fn testable_fans<const F: usize>(
     (ok, k)
 }
 
+/// The candidates one target adds to a search ([`count_candidates`]).
+#[inline]
+pub(super) fn target_candidates<const F: usize>(
+    o: &Obs<F>,
+    b: &Blocks<F>,
+    tt: &TargetTerms<F>,
+) -> usize {
+    let (_, k) = testable_fans(o, b, tt);
+    k + usize::from(k >= 2)
+}
+
 /// The number of candidates of a search from the targets' blocks: every testable
 /// scan angle, and every target with two or more testable angles (a target with one
 /// angle is the same item as that angle).
@@ -220,10 +231,7 @@ pub(super) fn count_candidates<const F: usize>(
     obs.iter()
         .zip(terms)
         .zip(blocks)
-        .map(|((o, tt), b)| {
-            let (_, k) = testable_fans(o, b, tt);
-            k + usize::from(k >= 2)
-        })
+        .map(|((o, tt), b)| target_candidates(o, b, tt))
         .sum()
 }
 
