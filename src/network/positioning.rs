@@ -477,7 +477,8 @@ pub fn locate<A: AsRef<[Option<f64>]>>(
     let mut last_step = Vector3::zeros();
     while iterations < options.max_iterations {
         iterations += 1;
-        n = Matrix3::zeros();
+        // The upper triangle of n (xx, xy, xz, yy, yz, zz), mirrored below.
+        let mut nu = [0.0f64; 6];
         let mut b = Vector3::zeros();
         for pl in planes.iter_mut() {
             let p_t = pl.r * p + pl.t;
@@ -488,10 +489,20 @@ pub fn locate<A: AsRef<[Option<f64>]>>(
                     source,
                 })?;
             pl.res = res;
-            pl.grad = pl.r.tr_mul(&g_t);
-            n += pl.grad * pl.grad.transpose() * pl.weight;
-            b += pl.grad * (pl.weight * pl.res);
+            let g = pl.r.tr_mul(&g_t);
+            pl.grad = g;
+            let wg = g * pl.weight;
+            nu[0] += wg.x * g.x;
+            nu[1] += wg.x * g.y;
+            nu[2] += wg.x * g.z;
+            nu[3] += wg.y * g.y;
+            nu[4] += wg.y * g.z;
+            nu[5] += wg.z * g.z;
+            b += wg * res;
         }
+        n = Matrix3::new(
+            nu[0], nu[1], nu[2], nu[1], nu[3], nu[4], nu[2], nu[4], nu[5],
+        );
         let Some(chn) = n.cholesky() else {
             return Err(PositioningError::NearParallelPlanes {
                 condition: f64::INFINITY,
