@@ -1,7 +1,8 @@
 //! One full Monte Carlo trial (paper section 5): the rig of MODEL.md with 10 targets and
 //! 14 postures with the mechanical adjustment — simulation, resection of every posture,
 //! calibration with the `optimal` backend, and the Cramér–Rao bound — then a batch of
-//! 2000 trials through rayon on all cores, reported as trials per second.
+//! 2000 trials through rayon on all cores, reported as trials per second (not run when
+//! the environment variable `WMPS_BENCH_NO_BATCH` is set).
 //!
 //! The simulation alone is measured twice: from the configuration (`simulate_seeded`,
 //! which checks it and computes its fixed part every time) and from a prepared rig
@@ -95,12 +96,17 @@ fn bench(c: &mut Criterion) {
         })
     });
 
-    // A batch through rayon, on every core.
+    // A batch through rayon, on every core (skipped with WMPS_BENCH_NO_BATCH set, e.g.
+    // for a profile of the criterion benches alone).
+    if std::env::var_os("WMPS_BENCH_NO_BATCH").is_some() {
+        return;
+    }
     let n = 2000usize;
     for crlb in [true, false] {
         let t0 = Instant::now();
         let ok = (0..n)
             .into_par_iter()
+            .with_min_len(16)
             .map(|i| {
                 run_prepared_trial(&setup, &backends, trial_seed(2, 14, true, i), crlb)
                     .failure

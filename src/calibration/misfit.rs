@@ -84,9 +84,9 @@ pub(crate) enum Weights {
         dinv_u: DMatrix<f64>,
         k: nalgebra::Cholesky<f64, nalgebra::Dyn>,
     },
-    /// The dense `C = L Lᵀ` by its whitening `L⁻¹` (lower triangular):
-    /// `W = L⁻ᵀ L⁻¹`, so `xᵀ W y = (L⁻¹x)ᵀ (L⁻¹y)` costs one product per operand.
-    Dense(DMatrix<f64>),
+    /// The dense `C = L Lᵀ` by its Cholesky factor: `W = L⁻ᵀ L⁻¹`, so
+    /// `xᵀ W y = (L⁻¹x)ᵀ (L⁻¹y)` costs one triangular solve per operand.
+    Dense(nalgebra::Cholesky<f64, nalgebra::Dyn>),
 }
 
 fn not_pd() -> CalibrationError {
@@ -106,11 +106,13 @@ impl Weights {
     ) -> Result<Self, CalibrationError> {
         let m = r.matrix();
         let mut dinv = Vec::with_capacity(pairs.len());
+        let mut dblocks = Vec::with_capacity(pairs.len());
         for p in pairs {
             let c = p.sigma_i + m * p.sigma_t * m.transpose();
             let mut c2: Matrix2<f64> = p.basis.transpose() * c * p.basis;
             c2[(0, 0)] += floor;
             c2[(1, 1)] += floor;
+            dblocks.push(c2);
             dinv.push(
                 c2.try_inverse()
                     .filter(|w| w.iter().all(|x| x.is_finite()))
@@ -125,17 +127,24 @@ impl Weights {
         let np = pairs.len();
         let dim = 2 * np;
         let ne = common.len();
-        // U, 2P × m (the mechanical rows stay zero).
-        let mut u = DMatrix::<f64>::zeros(dim, ne);
+        // Uᵀ, m × 2P (column r is row r of U; the mechanical rows stay zero), built
+        // with fixed-size 2 × 3 factors: U_k = A_k (S_k L), A_k = B_kᵀ R [u_T,k]×.
+        let mut ut = DMatrix::<f64>::zeros(ne, dim);
         for (k, (p, sl)) in problem.postures().iter().zip(common.weighted()).enumerate() {
-            let k3 = pairs[k].basis.transpose() * m * skew(&p.u_t);
-            let k3d = DMatrix::from_column_slice(2, 3, k3.as_slice());
-            u.view_mut((2 * k, 0), (2, ne)).copy_from(&(k3d * sl));
+            let a = pairs[k].basis.transpose() * m * skew(&p.u_t);
+            let (c0, c1) = ut.as_mut_slice()[2 * k * ne..(2 * k + 2) * ne].split_at_mut(ne);
+            for (j, (x0, x1)) in c0.iter_mut().zip(c1.iter_mut()).enumerate() {
+                let w = Vector3::new(sl[(0, j)], sl[(1, j)], sl[(2, j)]);
+                let v = a * w;
+                *x0 = v[0];
+                *x1 = v[1];
+            }
         }
         let (p_f, m_f) = (np as f64, ne as f64);
         let woodbury = p_f * m_f * m_f + m_f.powi(3) / 3.0;
         let dense = p_f * p_f * m_f + 8.0 * p_f.powi(3) / 3.0;
         if woodbury <= dense {
+            let u = ut.transpose();
             let mut dinv_u = u.clone();
             for (k, w) in dinv.iter().enumerate() {
                 let block = w * u.rows(2 * k, 2);
@@ -148,21 +157,24 @@ impl Weights {
             let k = kmat.cholesky().ok_or_else(not_pd)?;
             Ok(Weights::Woodbury { dinv, dinv_u, k })
         } else {
-            let mut c = &u * u.transpose();
-            for (k, w) in dinv.iter().enumerate() {
-                let d = w.try_inverse().ok_or_else(not_pd)?;
+            // C = D + U Uᵀ, its entries dot products of Uᵀ's contiguous columns.
+            let mut c = DMatrix::<f64>::zeros(dim, dim);
+            let cols: Vec<&[f64]> = ut.as_slice().chunks_exact(ne.max(1)).collect();
+            for a in 0..dim {
+                for b in 0..=a {
+                    let x = dot(cols[a], cols[b]);
+                    c[(a, b)] = x;
+                    c[(b, a)] = x;
+                }
+            }
+            for (k, d) in dblocks.iter().enumerate() {
                 for i in 0..2 {
                     for j in 0..2 {
                         c[(2 * k + i, 2 * k + j)] += d[(i, j)];
                     }
                 }
             }
-            let l = c.cholesky().ok_or_else(not_pd)?.unpack();
-            let mut whiten = DMatrix::<f64>::identity(dim, dim);
-            if !l.solve_lower_triangular_mut(&mut whiten) {
-                return Err(not_pd());
-            }
-            Ok(Weights::Dense(whiten))
+            Ok(Weights::Dense(c.cholesky().ok_or_else(not_pd)?))
         }
     }
 
@@ -183,7 +195,7 @@ impl Weights {
                 let t = k.solve(&(dinv_u.transpose() * x));
                 y - dinv_u * t
             }
-            Weights::Dense(li) => li.tr_mul(&(li * x)),
+            Weights::Dense(ch) => ch.solve(x),
         }
     }
 
@@ -202,20 +214,32 @@ impl Weights {
                     })
                     .collect()
             }
-            Weights::Dense(li) => {
-                // W_kk = (L⁻¹ E_k)ᵀ (L⁻¹ E_k); L⁻¹ is lower triangular, so only the
-                // rows from 2k down contribute.
-                let dim = li.nrows();
+            Weights::Dense(ch) => {
+                // W_kk = (L⁻¹ E_k)ᵀ (L⁻¹ E_k); L is lower triangular, so L⁻¹ E_k is zero
+                // above row 2k and its rows from 2k down solve the trailing block.
+                let l = ch.l_dirty();
+                let dim = l.nrows();
                 (0..dim / 2)
                     .map(|n| {
-                        let c = li.view((2 * n, 2 * n), (dim - 2 * n, 2));
-                        let w = c.tr_mul(&c);
+                        let (s, len) = (2 * n, dim - 2 * n);
+                        let mut x = DMatrix::<f64>::zeros(len, 2);
+                        x[(0, 0)] = 1.0;
+                        x[(1, 1)] = 1.0;
+                        l.view((s, s), (len, len))
+                            .solve_lower_triangular_unchecked_mut(&mut x);
+                        let w = x.tr_mul(&x);
                         Matrix2::from_fn(|i, j| w[(i, j)])
                     })
                     .collect()
             }
         }
     }
+}
+
+/// `Σ a_i b_i`.
+#[inline]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
 /// The stacked misfit `ρ` (2P) and Jacobian `J` (2P × 3) at `r`.
@@ -276,9 +300,10 @@ pub(crate) fn normal_equations(
                 cost += (rh.transpose() * w * rh)[(0, 0)];
             }
         }
-        Weights::Dense(li) => {
+        Weights::Dense(ch) => {
             // Whitened: y = L⁻¹ [J ρ], H = yᵀy over the first three columns.
-            let y = li * stacked_both(pairs, r);
+            let mut y = stacked_both(pairs, r);
+            ch.l_dirty().solve_lower_triangular_unchecked_mut(&mut y);
             let hd = y.tr_mul(&y);
             h = Matrix3::from_fn(|i, j| hd[(i, j)]);
             g = Vector3::new(hd[(0, 3)], hd[(1, 3)], hd[(2, 3)]);

@@ -317,7 +317,7 @@ pub struct Observability {
     /// the Fisher information of R_TI up to the noise scale. Near 1/spread² for small
     /// tilts (smallest eigenvalue `N s²`, the others ≈ N).
     pub condition: f64,
-    /// The yaw 1σ (rad) that the inclinometer noise alone implies with this geometry,
+    /// The yaw 1σ (rad) that the tilt sensor's noise alone implies with this geometry,
     /// `σ_I / √λ_min`.
     pub yaw_sigma_floor: f64,
 }

@@ -12,7 +12,7 @@ use nalgebra::Matrix3;
 use serde::{Deserialize, Serialize};
 use std::fmt;
 
-/// The report warns when the yaw σ that the inclinometer noise alone implies exceeds
+/// The report warns when the yaw σ that the tilt sensor's noise alone implies exceeds
 /// this (rad): one arc-minute, ten times the roll/pitch σ of a good calibration.
 pub const WARN_YAW_SIGMA: f64 = 60.0 * ARCSEC;
 
@@ -356,7 +356,8 @@ impl CalibrationReport {
             && observability.yaw_sigma_floor > WARN_YAW_SIGMA
         {
             warnings.push(format!(
-                "yaw is poorly determined: with this tilt geometry the inclinometer noise alone leaves σ_yaw ≥ {:.0}″ (above {:.0}″); add postures or tilt further",
+                "yaw is poorly determined: with this tilt geometry the {} noise alone leaves σ_yaw ≥ {:.0}″ (above {:.0}″); add postures or tilt further",
+                problem.sensor().name(),
                 observability.yaw_sigma_floor / ARCSEC,
                 WARN_YAW_SIGMA / ARCSEC
             ));

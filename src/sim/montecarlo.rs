@@ -533,6 +533,7 @@ pub fn run(
         let end = (start + CHUNK).min(total);
         let outcomes: Vec<TrialOutcome> = (start..end)
             .into_par_iter()
+            .with_min_len(16)
             .map(|i| {
                 let (c, k) = (i / m, i % m);
                 let (n, mech) = cells[c];
