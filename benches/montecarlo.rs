@@ -43,7 +43,11 @@ fn bench(c: &mut Criterion) {
             })
         },
     );
-    let sim = simulate_seeded(&rig, 3).ok();
+    // The tilt of H once, with the rig's analytic covariance (as a Monte Carlo trial).
+    let sim = simulate_seeded(&rig, 3).ok().map(|mut s| {
+        s.dataset.noise.horizontal_frame = 0.0;
+        s
+    });
     if let Some(sim) = &sim {
         c.bench_function(
             "resection of 14 postures (CalibrationProblem::from_dataset)",

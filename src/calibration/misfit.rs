@@ -24,6 +24,7 @@
 use super::error::CalibrationError;
 use super::problem::{CalibrationProblem, CalibrationSensor};
 use crate::frames::{skew, Rotation, I, T};
+use crate::linalg::{dot, LowerCholesky};
 use crate::quality::ModelTest;
 use crate::termination::Termination;
 use nalgebra::{DMatrix, Matrix2, Matrix2x3, Matrix3, Matrix3x2, Vector2, Vector3};
@@ -86,7 +87,7 @@ pub(crate) enum Weights {
     },
     /// The dense `C = L Lᵀ` by its Cholesky factor: `W = L⁻ᵀ L⁻¹`, so
     /// `xᵀ W y = (L⁻¹x)ᵀ (L⁻¹y)` costs one triangular solve per operand.
-    Dense(nalgebra::Cholesky<f64, nalgebra::Dyn>),
+    Dense(LowerCholesky),
 }
 
 fn not_pd() -> CalibrationError {
@@ -133,11 +134,14 @@ impl Weights {
         for (k, (p, sl)) in problem.postures().iter().zip(common.weighted()).enumerate() {
             let a = pairs[k].basis.transpose() * m * skew(&p.u_t);
             let (c0, c1) = ut.as_mut_slice()[2 * k * ne..(2 * k + 2) * ne].split_at_mut(ne);
-            for (j, (x0, x1)) in c0.iter_mut().zip(c1.iter_mut()).enumerate() {
-                let w = Vector3::new(sl[(0, j)], sl[(1, j)], sl[(2, j)]);
-                let v = a * w;
-                *x0 = v[0];
-                *x1 = v[1];
+            // the columns of the 3 × m S_k L, contiguous
+            for ((x0, x1), w) in c0
+                .iter_mut()
+                .zip(c1.iter_mut())
+                .zip(sl.as_slice().chunks_exact(3))
+            {
+                *x0 = a[(0, 0)] * w[0] + a[(0, 1)] * w[1] + a[(0, 2)] * w[2];
+                *x1 = a[(1, 0)] * w[0] + a[(1, 1)] * w[1] + a[(1, 2)] * w[2];
             }
         }
         let (p_f, m_f) = (np as f64, ne as f64);
@@ -157,24 +161,26 @@ impl Weights {
             let k = kmat.cholesky().ok_or_else(not_pd)?;
             Ok(Weights::Woodbury { dinv, dinv_u, k })
         } else {
-            // C = D + U Uᵀ, its entries dot products of Uᵀ's contiguous columns.
-            let mut c = DMatrix::<f64>::zeros(dim, dim);
-            let cols: Vec<&[f64]> = ut.as_slice().chunks_exact(ne.max(1)).collect();
-            for a in 0..dim {
-                for b in 0..=a {
-                    let x = dot(cols[a], cols[b]);
-                    c[(a, b)] = x;
-                    c[(b, a)] = x;
+            // C = D + U Uᵀ (lower triangle, column-major), its entries dot products
+            // of Uᵀ's contiguous columns.
+            let mut c = vec![0.0; dim * dim];
+            let u = ut.as_slice();
+            for b in 0..dim {
+                let ub = &u[b * ne..(b + 1) * ne];
+                let col = &mut c[b * dim..(b + 1) * dim];
+                for (a, x) in col.iter_mut().enumerate().skip(b) {
+                    *x = dot(&u[a * ne..(a + 1) * ne], ub);
                 }
             }
             for (k, d) in dblocks.iter().enumerate() {
-                for i in 0..2 {
-                    for j in 0..2 {
-                        c[(2 * k + i, 2 * k + j)] += d[(i, j)];
-                    }
-                }
+                let j = 2 * k;
+                c[j * dim + j] += d[(0, 0)];
+                c[j * dim + j + 1] += d[(1, 0)];
+                c[(j + 1) * dim + j + 1] += d[(1, 1)];
             }
-            Ok(Weights::Dense(c.cholesky().ok_or_else(not_pd)?))
+            Ok(Weights::Dense(
+                LowerCholesky::new(c, dim).ok_or_else(not_pd)?,
+            ))
         }
     }
 
@@ -195,7 +201,16 @@ impl Weights {
                 let t = k.solve(&(dinv_u.transpose() * x));
                 y - dinv_u * t
             }
-            Weights::Dense(ch) => ch.solve(x),
+            Weights::Dense(ch) => {
+                let mut y = x.clone();
+                let n = y.nrows();
+                if n > 0 {
+                    for col in y.as_mut_slice().chunks_exact_mut(n) {
+                        ch.solve(col);
+                    }
+                }
+                y
+            }
         }
     }
 
@@ -216,30 +231,27 @@ impl Weights {
             }
             Weights::Dense(ch) => {
                 // W_kk = (L⁻¹ E_k)ᵀ (L⁻¹ E_k); L is lower triangular, so L⁻¹ E_k is zero
-                // above row 2k and its rows from 2k down solve the trailing block.
-                let l = ch.l_dirty();
-                let dim = l.nrows();
+                // above row 2k.
+                let dim = ch.dim();
+                let mut x = vec![0.0; dim];
+                let mut y = vec![0.0; dim];
                 (0..dim / 2)
                     .map(|n| {
-                        let (s, len) = (2 * n, dim - 2 * n);
-                        let mut x = DMatrix::<f64>::zeros(len, 2);
-                        x[(0, 0)] = 1.0;
-                        x[(1, 1)] = 1.0;
-                        l.view((s, s), (len, len))
-                            .solve_lower_triangular_unchecked_mut(&mut x);
-                        let w = x.tr_mul(&x);
-                        Matrix2::from_fn(|i, j| w[(i, j)])
+                        let s = 2 * n;
+                        x.fill(0.0);
+                        y.fill(0.0);
+                        x[s] = 1.0;
+                        y[s + 1] = 1.0;
+                        ch.forward_solve_from(s, &mut x);
+                        ch.forward_solve_from(s, &mut y);
+                        let (xs, ys) = (&x[s..], &y[s..]);
+                        let off = dot(xs, ys);
+                        Matrix2::new(dot(xs, xs), off, off, dot(ys, ys))
                     })
                     .collect()
             }
         }
     }
-}
-
-/// `Σ a_i b_i`.
-#[inline]
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
 /// The stacked misfit `ρ` (2P) and Jacobian `J` (2P × 3) at `r`.
@@ -303,11 +315,21 @@ pub(crate) fn normal_equations(
         Weights::Dense(ch) => {
             // Whitened: y = L⁻¹ [J ρ], H = yᵀy over the first three columns.
             let mut y = stacked_both(pairs, r);
-            ch.l_dirty().solve_lower_triangular_unchecked_mut(&mut y);
-            let hd = y.tr_mul(&y);
-            h = Matrix3::from_fn(|i, j| hd[(i, j)]);
-            g = Vector3::new(hd[(0, 3)], hd[(1, 3)], hd[(2, 3)]);
-            cost = hd[(3, 3)];
+            let n = y.nrows();
+            let cols: Vec<&[f64]> = if n == 0 {
+                Vec::new()
+            } else {
+                let s = y.as_mut_slice();
+                for col in s.chunks_exact_mut(n) {
+                    ch.forward_solve(col);
+                }
+                s.chunks_exact(n).collect()
+            };
+            if cols.len() == 4 {
+                h = Matrix3::from_fn(|i, j| dot(cols[i], cols[j]));
+                g = Vector3::from_fn(|i, _| dot(cols[i], cols[3]));
+                cost = dot(cols[3], cols[3]);
+            }
         }
         Weights::Woodbury { .. } => {
             let (rd, jd) = stacked(pairs, r);

@@ -427,10 +427,13 @@ pub fn run_prepared_trial(
         crlb_variance: None,
         failure: Some(msg),
     };
-    let sim = match setup.simulate(&mut rng) {
+    let mut sim = match setup.simulate(&mut rng) {
         Ok(s) => s,
         Err(e) => return fail(format!("simulation: {e}")),
     };
+    // The tilt of H enters once, with the rig's analytic covariance: not also as the
+    // isotropic σ the dataset declares (`from_dataset` would add that one too).
+    sim.dataset.noise.horizontal_frame = 0.0;
     let problem = match CalibrationProblem::from_dataset(&sim.dataset)
         .and_then(|p| p.with_horizontal_tilt(&sim.horizontal_tilt_covariance))
     {

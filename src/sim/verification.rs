@@ -246,7 +246,10 @@ pub fn verification(config: &VerificationConfig) -> Result<VerificationTable, Si
     let poses: Vec<_> = (0..config.rig.postures)
         .map(|_| rig.random_stand_pose(&mut rng))
         .collect();
-    let ds = rig.dataset(&poses, &mut rng)?;
+    let mut ds = rig.dataset(&poses, &mut rng)?;
+    // The tilt of H enters once, with the rig's analytic covariance: not also as the
+    // isotropic σ the dataset declares (`from_dataset` would add that one too).
+    ds.noise.horizontal_frame = 0.0;
     let cal_err = |source| SimError::Calibration {
         item: format!("verification calibration ({})", config.backend),
         source,
