@@ -175,10 +175,23 @@ impl CommonErrors {
                         .any(|s| s.column(j).iter().any(|x| *x != 0.0))
             })
             .collect();
-        let weighted = sensitivities
-            .iter()
-            .map(|s| DMatrix::from_fn(3, keep.len(), |i, k| s[(i, keep[k])] * sigmas[keep[k]]))
-            .collect();
+        let weighted = if keep.len() == m {
+            // every parameter kept: scale the columns in place
+            let mut v = sensitivities;
+            for s in &mut v {
+                for (col, sigma) in s.as_mut_slice().chunks_exact_mut(3).zip(sigmas) {
+                    for x in col {
+                        *x *= sigma;
+                    }
+                }
+            }
+            v
+        } else {
+            sensitivities
+                .iter()
+                .map(|s| DMatrix::from_fn(3, keep.len(), |i, k| s[(i, keep[k])] * sigmas[keep[k]]))
+                .collect()
+        };
         Ok(Self { weighted })
     }
 
@@ -234,10 +247,11 @@ impl CommonErrors {
                 .iter()
                 .zip(extra)
                 .map(|(w, e)| {
-                    let mut x = DMatrix::zeros(3, m + e.ncols());
-                    x.view_mut((0, 0), (3, m)).copy_from(w);
-                    x.view_mut((0, m), (3, e.ncols())).copy_from(e);
-                    x
+                    // both 3 rows, column-major: the columns one after the other
+                    let mut data = Vec::with_capacity(3 * (m + e.ncols()));
+                    data.extend_from_slice(w.as_slice());
+                    data.extend_from_slice(e.as_slice());
+                    DMatrix::from_vec(3, m + e.ncols(), data)
                 })
                 .collect(),
         }
@@ -679,19 +693,20 @@ impl<S: CalibrationSensor> CalibrationProblem<S> {
         }
         let block = DMatrix::from_column_slice(2, 2, covariance.as_slice());
         let l = sqrt_factor(&block);
+        let l = nalgebra::Matrix2::from_fn(|i, j| l[(i, j)]);
         let extra: Vec<DMatrix<f64>> = self
             .postures
             .iter()
             .map(|p| {
-                let r = p.estimate.r_ht.matrix();
-                let s = DMatrix::from_fn(3, 2, |i, j| -r[(i, j)]);
-                s * &l
+                // S_n = −R_HT,n [e_x e_y], times L
+                let s = -(p.estimate.r_ht.matrix().fixed_columns::<2>(0) * l);
+                DMatrix::from_column_slice(3, 2, s.as_slice())
             })
             .collect();
-        let base = self.common.clone().unwrap_or(CommonErrors {
-            weighted: vec![DMatrix::zeros(3, 0); self.postures.len()],
-        });
         let mut p = self;
+        let base = p.common.take().unwrap_or(CommonErrors {
+            weighted: vec![DMatrix::zeros(3, 0); p.postures.len()],
+        });
         p.common = Some(base.appended(&extra));
         p.refresh();
         Ok(p)
@@ -769,9 +784,19 @@ impl<S: CalibrationSensor> CalibrationProblem<S> {
             .flat_map(|k| 3 * k..3 * k + 3)
             .collect();
         if dataset.noise.target > 0.0 && !cols.is_empty() {
+            let all = cols.len() == 3 * dataset.targets.len();
             let sens = reports
                 .iter()
                 .map(|r| {
+                    let t = &r.target_sensitivity;
+                    if all && t.nrows() >= 3 && t.ncols() == cols.len() {
+                        // every target seen: the rotation rows (δ) of each column
+                        return DMatrix::from_iterator(
+                            3,
+                            cols.len(),
+                            (0..cols.len()).flat_map(|j| (0..3).map(move |i| t[(i, j)])),
+                        );
+                    }
                     DMatrix::from_fn(3, cols.len(), |i, j| {
                         r.target_sensitivity
                             .get((i, cols[j]))
