@@ -146,6 +146,28 @@ impl LowerCholesky {
         }
     }
 
+    /// Solves `L Y = X` in place for `K` right-hand sides at once, `X` stored by rows
+    /// (`x[r]` is row `r`), for rows `from..n`, taking the rows above `from` as zero
+    /// (left untouched): one pass over `L` for all `K` columns.
+    pub(crate) fn forward_solve_rows<const K: usize>(&self, from: usize, x: &mut [[f64; K]]) {
+        let n = self.n;
+        let end = n.min(x.len());
+        for i in from..end {
+            let col = &self.l[i * n + i..(i + 1) * n];
+            let inv = 1.0 / col[0];
+            let mut yi = x[i];
+            for v in &mut yi {
+                *v *= inv;
+            }
+            x[i] = yi;
+            for (xr, l) in x[i + 1..end].iter_mut().zip(&col[1..]) {
+                for k in 0..K {
+                    xr[k] -= l * yi[k];
+                }
+            }
+        }
+    }
+
     /// Solves `L y = x` in place (`y = L⁻¹ x`, the whitened `x`).
     pub(crate) fn forward_solve(&self, x: &mut [f64]) {
         self.forward_solve_from(0, x);
@@ -204,6 +226,23 @@ mod cholesky_tests {
         assert!(l.solve_lower_triangular_mut(&mut full));
         for i in 4..n {
             assert!((e[i] - full[(i, 0)]).abs() < 1e-12, "row {i}");
+        }
+        // two right-hand sides by rows: the same trailing solve
+        let mut rows = vec![[0.0; 2]; n];
+        rows[4] = [1.0, 0.0];
+        rows[5] = [0.0, 1.0];
+        ours.forward_solve_rows(4, &mut rows);
+        let mut two = DMatrix::<f64>::zeros(n, 2);
+        two[(4, 0)] = 1.0;
+        two[(5, 1)] = 1.0;
+        assert!(l.solve_lower_triangular_mut(&mut two));
+        for i in 4..n {
+            for k in 0..2 {
+                assert!(
+                    (rows[i][k] - two[(i, k)]).abs() < 1e-12,
+                    "row {i} column {k}"
+                );
+            }
         }
         assert_eq!(ours.dim(), n);
         let x: Vec<f64> = (0..7).map(|i| i as f64).collect();

@@ -233,20 +233,22 @@ impl Weights {
                 // W_kk = (L⁻¹ E_k)ᵀ (L⁻¹ E_k); L is lower triangular, so L⁻¹ E_k is zero
                 // above row 2k.
                 let dim = ch.dim();
-                let mut x = vec![0.0; dim];
-                let mut y = vec![0.0; dim];
+                let mut x = vec![[0.0; 2]; dim];
                 (0..dim / 2)
                     .map(|n| {
                         let s = 2 * n;
-                        x.fill(0.0);
-                        y.fill(0.0);
-                        x[s] = 1.0;
-                        y[s + 1] = 1.0;
-                        ch.forward_solve_from(s, &mut x);
-                        ch.forward_solve_from(s, &mut y);
-                        let (xs, ys) = (&x[s..], &y[s..]);
-                        let off = dot(xs, ys);
-                        Matrix2::new(dot(xs, xs), off, off, dot(ys, ys))
+                        x[s..].fill([0.0; 2]);
+                        x[s] = [1.0, 0.0];
+                        x[s + 1] = [0.0, 1.0];
+                        ch.forward_solve_rows(s, &mut x);
+                        let mut w = Matrix2::zeros();
+                        for r in &x[s..] {
+                            w[(0, 0)] += r[0] * r[0];
+                            w[(0, 1)] += r[0] * r[1];
+                            w[(1, 1)] += r[1] * r[1];
+                        }
+                        w[(1, 0)] = w[(0, 1)];
+                        w
                     })
                     .collect()
             }
@@ -314,22 +316,28 @@ pub(crate) fn normal_equations(
         }
         Weights::Dense(ch) => {
             // Whitened: y = L⁻¹ [J ρ], H = yᵀy over the first three columns.
-            let mut y = stacked_both(pairs, r);
-            let n = y.nrows();
-            let cols: Vec<&[f64]> = if n == 0 {
-                Vec::new()
-            } else {
-                let s = y.as_mut_slice();
-                for col in s.chunks_exact_mut(n) {
-                    ch.forward_solve(col);
+            let mut y: Vec<[f64; 4]> = Vec::with_capacity(2 * pairs.len());
+            for p in pairs {
+                let v = m * p.u_t;
+                let bt = p.basis.transpose();
+                let rk = bt * (v - p.u_i);
+                let jk = -(bt * skew(&v));
+                for i in 0..2 {
+                    y.push([jk[(i, 0)], jk[(i, 1)], jk[(i, 2)], rk[i]]);
                 }
-                s.chunks_exact(n).collect()
-            };
-            if cols.len() == 4 {
-                h = Matrix3::from_fn(|i, j| dot(cols[i], cols[j]));
-                g = Vector3::from_fn(|i, _| dot(cols[i], cols[3]));
-                cost = dot(cols[3], cols[3]);
             }
+            ch.forward_solve_rows(0, &mut y);
+            let mut hd = [[0.0; 4]; 4];
+            for row in &y {
+                for a in 0..4 {
+                    for b in a..4 {
+                        hd[a][b] += row[a] * row[b];
+                    }
+                }
+            }
+            h = Matrix3::from_fn(|i, j| hd[i.min(j)][i.max(j)]);
+            g = Vector3::new(hd[0][3], hd[1][3], hd[2][3]);
+            cost = hd[3][3];
         }
         Weights::Woodbury { .. } => {
             let (rd, jd) = stacked(pairs, r);

@@ -791,11 +791,12 @@ impl<S: CalibrationSensor> CalibrationProblem<S> {
                     let t = &r.target_sensitivity;
                     if all && t.nrows() >= 3 && t.ncols() == cols.len() {
                         // every target seen: the rotation rows (δ) of each column
-                        return DMatrix::from_iterator(
-                            3,
-                            cols.len(),
-                            (0..cols.len()).flat_map(|j| (0..3).map(move |i| t[(i, j)])),
-                        );
+                        let rows = t.nrows();
+                        let mut data = Vec::with_capacity(3 * cols.len());
+                        for col in t.as_slice().chunks_exact(rows) {
+                            data.extend_from_slice(&col[..3]);
+                        }
+                        return DMatrix::from_vec(3, cols.len(), data);
                     }
                     DMatrix::from_fn(3, cols.len(), |i, j| {
                         r.target_sensitivity
