@@ -130,25 +130,24 @@ impl Weights {
         let ne = common.len();
         // Uᵀ, m × 2P (column r is row r of U; the mechanical rows stay zero), built
         // with fixed-size 2 × 3 factors: U_k = A_k (S_k L), A_k = B_kᵀ R [u_T,k]×.
-        let mut ut = DMatrix::<f64>::zeros(ne, dim);
+        let mut ut = Vec::with_capacity(ne * dim);
         for (k, (p, sl)) in problem.postures().iter().zip(common.weighted()).enumerate() {
             let a = pairs[k].basis.transpose() * m * skew(&p.u_t);
-            let (c0, c1) = ut.as_mut_slice()[2 * k * ne..(2 * k + 2) * ne].split_at_mut(ne);
             // the columns of the 3 × m S_k L, contiguous
-            for ((x0, x1), w) in c0
-                .iter_mut()
-                .zip(c1.iter_mut())
-                .zip(sl.as_slice().chunks_exact(3))
-            {
-                *x0 = a[(0, 0)] * w[0] + a[(0, 1)] * w[1] + a[(0, 2)] * w[2];
-                *x1 = a[(1, 0)] * w[0] + a[(1, 1)] * w[1] + a[(1, 2)] * w[2];
+            for i in 0..2 {
+                ut.extend(
+                    sl.as_slice()
+                        .chunks_exact(3)
+                        .map(|w| a[(i, 0)] * w[0] + a[(i, 1)] * w[1] + a[(i, 2)] * w[2]),
+                );
             }
         }
+        ut.resize(ne * dim, 0.0);
         let (p_f, m_f) = (np as f64, ne as f64);
         let woodbury = p_f * m_f * m_f + m_f.powi(3) / 3.0;
         let dense = p_f * p_f * m_f + 8.0 * p_f.powi(3) / 3.0;
         if woodbury <= dense {
-            let u = ut.transpose();
+            let u = DMatrix::from_vec(ne, dim, ut).transpose();
             let mut dinv_u = u.clone();
             for (k, w) in dinv.iter().enumerate() {
                 let block = w * u.rows(2 * k, 2);
@@ -163,14 +162,11 @@ impl Weights {
         } else {
             // C = D + U Uᵀ (lower triangle, column-major), its entries dot products
             // of Uᵀ's contiguous columns.
-            let mut c = vec![0.0; dim * dim];
-            let u = ut.as_slice();
-            for b in 0..dim {
-                let ub = &u[b * ne..(b + 1) * ne];
-                let col = &mut c[b * dim..(b + 1) * dim];
-                for (a, x) in col.iter_mut().enumerate().skip(b) {
-                    *x = dot(&u[a * ne..(a + 1) * ne], ub);
-                }
+            let rows: Vec<&[f64]> = ut.chunks_exact(ne).collect();
+            let mut c = Vec::with_capacity(dim * dim);
+            for (b, ub) in rows.iter().enumerate() {
+                c.resize(c.len() + b, 0.0);
+                c.extend(rows[b..].iter().map(|ua| dot(ua, ub)));
             }
             for (k, d) in dblocks.iter().enumerate() {
                 let j = 2 * k;
