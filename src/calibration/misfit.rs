@@ -24,6 +24,7 @@
 use super::error::CalibrationError;
 use super::problem::{CalibrationProblem, CalibrationSensor};
 use crate::frames::{skew, Rotation, I, T};
+use crate::linalg::{dot, LowerCholesky};
 use crate::quality::ModelTest;
 use crate::termination::Termination;
 use nalgebra::{DMatrix, Matrix2, Matrix2x3, Matrix3, Matrix3x2, Vector2, Vector3};
@@ -84,9 +85,9 @@ pub(crate) enum Weights {
         dinv_u: DMatrix<f64>,
         k: nalgebra::Cholesky<f64, nalgebra::Dyn>,
     },
-    /// The dense `C = L Lᵀ` by its whitening `L⁻¹` (lower triangular):
-    /// `W = L⁻ᵀ L⁻¹`, so `xᵀ W y = (L⁻¹x)ᵀ (L⁻¹y)` costs one product per operand.
-    Dense(DMatrix<f64>),
+    /// The dense `C = L Lᵀ` by its Cholesky factor: `W = L⁻ᵀ L⁻¹`, so
+    /// `xᵀ W y = (L⁻¹x)ᵀ (L⁻¹y)` costs one triangular solve per operand.
+    Dense(LowerCholesky),
 }
 
 fn not_pd() -> CalibrationError {
@@ -106,11 +107,13 @@ impl Weights {
     ) -> Result<Self, CalibrationError> {
         let m = r.matrix();
         let mut dinv = Vec::with_capacity(pairs.len());
+        let mut dblocks = Vec::with_capacity(pairs.len());
         for p in pairs {
             let c = p.sigma_i + m * p.sigma_t * m.transpose();
             let mut c2: Matrix2<f64> = p.basis.transpose() * c * p.basis;
             c2[(0, 0)] += floor;
             c2[(1, 1)] += floor;
+            dblocks.push(c2);
             dinv.push(
                 c2.try_inverse()
                     .filter(|w| w.iter().all(|x| x.is_finite()))
@@ -125,17 +128,26 @@ impl Weights {
         let np = pairs.len();
         let dim = 2 * np;
         let ne = common.len();
-        // U, 2P × m (the mechanical rows stay zero).
-        let mut u = DMatrix::<f64>::zeros(dim, ne);
+        // Uᵀ, m × 2P (column r is row r of U; the mechanical rows stay zero), built
+        // with fixed-size 2 × 3 factors: U_k = A_k (S_k L), A_k = B_kᵀ R [u_T,k]×.
+        let mut ut = Vec::with_capacity(ne * dim);
         for (k, (p, sl)) in problem.postures().iter().zip(common.weighted()).enumerate() {
-            let k3 = pairs[k].basis.transpose() * m * skew(&p.u_t);
-            let k3d = DMatrix::from_column_slice(2, 3, k3.as_slice());
-            u.view_mut((2 * k, 0), (2, ne)).copy_from(&(k3d * sl));
+            let a = pairs[k].basis.transpose() * m * skew(&p.u_t);
+            // the columns of the 3 × m S_k L, contiguous
+            for i in 0..2 {
+                ut.extend(
+                    sl.as_slice()
+                        .chunks_exact(3)
+                        .map(|w| a[(i, 0)] * w[0] + a[(i, 1)] * w[1] + a[(i, 2)] * w[2]),
+                );
+            }
         }
+        ut.resize(ne * dim, 0.0);
         let (p_f, m_f) = (np as f64, ne as f64);
         let woodbury = p_f * m_f * m_f + m_f.powi(3) / 3.0;
         let dense = p_f * p_f * m_f + 8.0 * p_f.powi(3) / 3.0;
         if woodbury <= dense {
+            let u = DMatrix::from_vec(ne, dim, ut).transpose();
             let mut dinv_u = u.clone();
             for (k, w) in dinv.iter().enumerate() {
                 let block = w * u.rows(2 * k, 2);
@@ -148,21 +160,23 @@ impl Weights {
             let k = kmat.cholesky().ok_or_else(not_pd)?;
             Ok(Weights::Woodbury { dinv, dinv_u, k })
         } else {
-            let mut c = &u * u.transpose();
-            for (k, w) in dinv.iter().enumerate() {
-                let d = w.try_inverse().ok_or_else(not_pd)?;
-                for i in 0..2 {
-                    for j in 0..2 {
-                        c[(2 * k + i, 2 * k + j)] += d[(i, j)];
-                    }
-                }
+            // C = D + U Uᵀ (lower triangle, column-major), its entries dot products
+            // of Uᵀ's contiguous columns.
+            let rows: Vec<&[f64]> = ut.chunks_exact(ne).collect();
+            let mut c = Vec::with_capacity(dim * dim);
+            for (b, ub) in rows.iter().enumerate() {
+                c.resize(c.len() + b, 0.0);
+                c.extend(rows[b..].iter().map(|ua| dot(ua, ub)));
             }
-            let l = c.cholesky().ok_or_else(not_pd)?.unpack();
-            let mut whiten = DMatrix::<f64>::identity(dim, dim);
-            if !l.solve_lower_triangular_mut(&mut whiten) {
-                return Err(not_pd());
+            for (k, d) in dblocks.iter().enumerate() {
+                let j = 2 * k;
+                c[j * dim + j] += d[(0, 0)];
+                c[j * dim + j + 1] += d[(1, 0)];
+                c[(j + 1) * dim + j + 1] += d[(1, 1)];
             }
-            Ok(Weights::Dense(whiten))
+            Ok(Weights::Dense(
+                LowerCholesky::new(c, dim).ok_or_else(not_pd)?,
+            ))
         }
     }
 
@@ -183,7 +197,16 @@ impl Weights {
                 let t = k.solve(&(dinv_u.transpose() * x));
                 y - dinv_u * t
             }
-            Weights::Dense(li) => li.tr_mul(&(li * x)),
+            Weights::Dense(ch) => {
+                let mut y = x.clone();
+                let n = y.nrows();
+                if n > 0 {
+                    for col in y.as_mut_slice().chunks_exact_mut(n) {
+                        ch.solve(col);
+                    }
+                }
+                y
+            }
         }
     }
 
@@ -202,15 +225,26 @@ impl Weights {
                     })
                     .collect()
             }
-            Weights::Dense(li) => {
-                // W_kk = (L⁻¹ E_k)ᵀ (L⁻¹ E_k); L⁻¹ is lower triangular, so only the
-                // rows from 2k down contribute.
-                let dim = li.nrows();
+            Weights::Dense(ch) => {
+                // W_kk = (L⁻¹ E_k)ᵀ (L⁻¹ E_k); L is lower triangular, so L⁻¹ E_k is zero
+                // above row 2k.
+                let dim = ch.dim();
+                let mut x = vec![[0.0; 2]; dim];
                 (0..dim / 2)
                     .map(|n| {
-                        let c = li.view((2 * n, 2 * n), (dim - 2 * n, 2));
-                        let w = c.tr_mul(&c);
-                        Matrix2::from_fn(|i, j| w[(i, j)])
+                        let s = 2 * n;
+                        x[s..].fill([0.0; 2]);
+                        x[s] = [1.0, 0.0];
+                        x[s + 1] = [0.0, 1.0];
+                        ch.forward_solve_rows(s, &mut x);
+                        let mut w = Matrix2::zeros();
+                        for r in &x[s..] {
+                            w[(0, 0)] += r[0] * r[0];
+                            w[(0, 1)] += r[0] * r[1];
+                            w[(1, 1)] += r[1] * r[1];
+                        }
+                        w[(1, 0)] = w[(0, 1)];
+                        w
                     })
                     .collect()
             }
@@ -276,13 +310,30 @@ pub(crate) fn normal_equations(
                 cost += (rh.transpose() * w * rh)[(0, 0)];
             }
         }
-        Weights::Dense(li) => {
+        Weights::Dense(ch) => {
             // Whitened: y = L⁻¹ [J ρ], H = yᵀy over the first three columns.
-            let y = li * stacked_both(pairs, r);
-            let hd = y.tr_mul(&y);
-            h = Matrix3::from_fn(|i, j| hd[(i, j)]);
-            g = Vector3::new(hd[(0, 3)], hd[(1, 3)], hd[(2, 3)]);
-            cost = hd[(3, 3)];
+            let mut y: Vec<[f64; 4]> = Vec::with_capacity(2 * pairs.len());
+            for p in pairs {
+                let v = m * p.u_t;
+                let bt = p.basis.transpose();
+                let rk = bt * (v - p.u_i);
+                let jk = -(bt * skew(&v));
+                for i in 0..2 {
+                    y.push([jk[(i, 0)], jk[(i, 1)], jk[(i, 2)], rk[i]]);
+                }
+            }
+            ch.forward_solve_rows(0, &mut y);
+            let mut hd = [[0.0; 4]; 4];
+            for row in &y {
+                for a in 0..4 {
+                    for b in a..4 {
+                        hd[a][b] += row[a] * row[b];
+                    }
+                }
+            }
+            h = Matrix3::from_fn(|i, j| hd[i.min(j)][i.max(j)]);
+            g = Vector3::new(hd[0][3], hd[1][3], hd[2][3]);
+            cost = hd[3][3];
         }
         Weights::Woodbury { .. } => {
             let (rd, jd) = stacked(pairs, r);
