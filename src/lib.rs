@@ -96,6 +96,7 @@ pub mod compensation;
 pub mod frames;
 pub mod io;
 mod linalg;
+pub mod lsq;
 pub mod network;
 pub use network::positioning;
 pub mod quality;

@@ -44,6 +44,12 @@ pub enum Termination {
         /// The limit.
         limit: f64,
     },
+    /// The observer of the solve ([`crate::lsq::solve_observed`]) asked it to stop
+    /// after this iteration: not converged.
+    Stopped {
+        /// The iteration after which it stopped.
+        iteration: usize,
+    },
     /// A closed-form or single-shot solution: no iteration.
     Direct,
     /// An external solver reported its own status.
@@ -54,11 +60,13 @@ pub enum Termination {
 }
 
 impl Termination {
-    /// Whether the run converged (every variant but `MaxIterations`, `NoProgress` and
-    /// failing external statuses).
+    /// Whether the run converged (every variant but `MaxIterations`, `NoProgress`,
+    /// `Stopped` and failing external statuses).
     pub fn converged(&self) -> bool {
         match self {
-            Termination::MaxIterations { .. } | Termination::NoProgress { .. } => false,
+            Termination::MaxIterations { .. }
+            | Termination::NoProgress { .. }
+            | Termination::Stopped { .. } => false,
             Termination::Solver { status } => *status == "Solved" || *status == "AlmostSolved",
             _ => true,
         }
@@ -85,6 +93,9 @@ impl fmt::Display for Termination {
             Termination::MaxIterations { limit } => write!(f, "iteration limit {limit} reached"),
             Termination::NoProgress { damping, limit } => {
                 write!(f, "no progress: damping {damping:.3e} beyond {limit:.1e}")
+            }
+            Termination::Stopped { iteration } => {
+                write!(f, "stopped by the observer after iteration {iteration}")
             }
             Termination::Direct => write!(f, "closed form"),
             Termination::Solver { status } => write!(f, "solver status {status}"),

@@ -30,12 +30,13 @@
 //! reading's own error (≈ 2″): the report's σ shows it, and a warning says so.
 //!
 //! # Implementation
-//! The LM is this crate's own rather than the `levenberg-marquardt` crate (a MINPACK
-//! port): the data rows are reduced once by a QR of the shared matrix `U`, so every
-//! iteration is a fixed-size 24×9 QR with no allocation whatever the number of postures,
-//! and the final triangular factor gives the covariance. The crate would also pin the
-//! graph to the nalgebra its release was built against (0.15 needs 0.34), holding back
-//! the one nalgebra this crate keeps.
+//! A problem of the crate's engine ([`crate::lsq`], on R⁹): the data rows are reduced
+//! once by a QR of the shared matrix `U`, so every iteration forms and factors a
+//! fixed-size 9×9 system from 15 rows, with no allocation whatever the number of
+//! postures, and the final normal matrix gives the covariance. The normal equations
+//! square J's condition (≈ 2√M / (√N_postures · tilt) ≈ 1e4 by default, so ≈ 1e8): the
+//! steps lose digits, not the solution, whose accuracy is set by the residuals each
+//! iteration evaluates exactly.
 //!
 //! # Uncertainty
 //! First-order, by the implicit-function theorem on the Gauss–Newton normal equations:
@@ -60,8 +61,10 @@ use crate::calibration::error::CalibrationError;
 use crate::calibration::problem::{CalibrationProblem, CalibrationSensor};
 use crate::calibration::report::CalibrationReport;
 use crate::frames::{Rotation, I, T};
+use crate::lsq::{
+    self, Acceptance, DampingUpdate, LeastSquares, NormalEquations, Options, Scaling,
+};
 use crate::sensors::ARCSEC;
-use crate::termination::Termination;
 use nalgebra::{DMatrix, Matrix3, SMatrix, SVector, Vector3};
 
 type V9 = SVector<f64, 9>;
@@ -194,23 +197,42 @@ impl PenaltyLm {
         (j, r)
     }
 
-    /// The Levenberg–Marquardt step for damping λ with Marquardt's scaling `D`:
-    /// the least-squares solution of `[J; √λ D] dx = −[ρ; 0]`, by QR (Moré 1978), so the
-    /// conditioning of `J`, not of `JᵀJ`, governs its accuracy.
-    fn step(j: &J15, r: &V15, d: &V9, lambda: f64) -> Option<V9> {
-        let mut a = SMatrix::<f64, 24, 9>::zeros();
-        a.fixed_rows_mut::<15>(0).copy_from(j);
-        let sl = lambda.sqrt();
-        for i in 0..9 {
-            a[(15 + i, i)] = sl * d[i];
-        }
-        let mut rhs = SVector::<f64, 24>::zeros();
-        rhs.fixed_rows_mut::<15>(0).copy_from(&(-r));
-        let qr = a.qr();
-        qr.q_tr_mul(&mut rhs);
-        let rr = qr.r();
-        let sol = rr.solve_upper_triangular(&rhs.fixed_rows::<9>(0).into_owned())?;
-        sol.iter().all(|x| x.is_finite()).then_some(sol)
+    /// The engine's settings for these tolerances (see [`crate::lsq`]): Nielsen's
+    /// damping from 1e-9 with Moré's running-maximum scaling, gain ratio 1e-4, and the
+    /// round-off shortcut (a step below 1e-8 of `‖x‖` is taken without the gain test).
+    fn options(&self) -> Options {
+        let mut o = Options::default();
+        o.max_iterations = self.max_iterations;
+        o.initial_damping = 1e-9;
+        o.max_damping = 1e30;
+        o.damping_update = DampingUpdate::Nielsen;
+        o.acceptance = Acceptance::GainRatio(1e-4);
+        o.scaling = Scaling::DiagonalMax;
+        o.step_tolerance = self.step_tolerance;
+        o.gradient_tolerance = self.gradient_tolerance;
+        o.cost_tolerance = self.cost_tolerance;
+        o.untested_step_below = Some(1e-8);
+        o
+    }
+}
+
+/// Eq. 13 on the reduced rows, as a problem of the engine on R⁹.
+struct Penalty<'a> {
+    backend: &'a PenaltyLm,
+    red: &'a Reduced,
+}
+
+impl LeastSquares<9> for Penalty<'_> {
+    type Param = V9;
+    fn normal_equations(&mut self, x: &V9) -> Option<NormalEquations<9>> {
+        let (j, r) = self.backend.residuals(self.red, x);
+        let mut ne = NormalEquations::from_residuals(&r, &j);
+        ne.cost += self.red.rest;
+        Some(ne)
+    }
+    /// Relative to `‖x‖` (MINPACK's xtol).
+    fn step_size(&self, x: &V9, delta: &V9) -> f64 {
+        delta.norm() / x.norm().max(f64::MIN_POSITIVE)
     }
 }
 
@@ -249,7 +271,7 @@ impl<S: CalibrationSensor> CalibrationBackend<S> for PenaltyLm {
             },
         };
         let m0 = r0.matrix();
-        let mut x = V9::from_row_slice(&[
+        let x = V9::from_row_slice(&[
             m0[(0, 0)],
             m0[(0, 1)],
             m0[(0, 2)],
@@ -261,99 +283,16 @@ impl<S: CalibrationSensor> CalibrationBackend<S> for PenaltyLm {
             m0[(2, 2)],
         ]);
         let red = self.reduce(problem)?;
-        let (mut j, mut r) = self.residuals(&red, &x);
-        let mut cost = r.norm_squared() + red.rest;
-        // Marquardt/Moré scaling: D_i = max over iterations of the column norms of J.
-        let mut d = V9::from_iterator((0..9).map(|c| j.column(c).norm().max(1e-12)));
-        let mut lambda = 1e-9;
-        let mut nu = 2.0;
-        let mut iterations = 0;
-        let mut termination = Termination::MaxIterations {
-            limit: self.max_iterations,
+        let mut lsq = Penalty {
+            backend: self,
+            red: &red,
         };
-        const DAMPING_LIMIT: f64 = 1e30;
-        while iterations < self.max_iterations {
-            iterations += 1;
-            let g = j.transpose() * r;
-            let g_inf = g.amax();
-            if g_inf <= self.gradient_tolerance {
-                termination = Termination::GradientSmall {
-                    gradient: g_inf,
-                    threshold: self.gradient_tolerance,
-                };
-                break;
-            }
-            // Near the solution (undamped step below 1e-8 of ‖x‖) the cost's change is
-            // round-off: take the Gauss–Newton step without the test, and stop when it
-            // is below the step tolerance.
-            if let Some(gn) = Self::step(&j, &r, &d, 0.0) {
-                let size = gn.norm();
-                if size <= self.step_tolerance * x.norm() {
-                    termination = Termination::StepSmall {
-                        step: size,
-                        threshold: self.step_tolerance,
-                    };
-                    break;
-                }
-                if size < 1e-8 * x.norm() {
-                    x += gn;
-                    let (j2, r2) = self.residuals(&red, &x);
-                    j = j2;
-                    r = r2;
-                    cost = r.norm_squared() + red.rest;
-                    continue;
-                }
-            }
-            let Some(dx) = Self::step(&j, &r, &d, lambda) else {
-                lambda *= nu;
-                nu *= 2.0;
-                continue;
-            };
-            let xn = x + dx;
-            let (j2, r2) = self.residuals(&red, &xn);
-            let cost2 = r2.norm_squared() + red.rest;
-            let model = (r + j * dx).norm_squared() + red.rest;
-            let pred = cost - model;
-            let actual = cost - cost2;
-            let step = dx.norm();
-            let rho = if pred > 0.0 { actual / pred } else { -1.0 };
-            if rho > 1e-4 {
-                let rel = actual / cost.max(f64::MIN_POSITIVE);
-                x = xn;
-                j = j2;
-                r = r2;
-                cost = cost2;
-                for c in 0..9 {
-                    d[c] = d[c].max(j.column(c).norm());
-                }
-                lambda *= (1.0f64 / 3.0).max(1.0 - (2.0 * rho - 1.0).powi(3));
-                nu = 2.0;
-                if step <= self.step_tolerance * (x.norm() + self.step_tolerance) {
-                    termination = Termination::StepSmall {
-                        step,
-                        threshold: self.step_tolerance,
-                    };
-                    break;
-                }
-                if rel.abs() <= self.cost_tolerance {
-                    termination = Termination::CostStalled {
-                        relative_decrease: rel,
-                        threshold: self.cost_tolerance,
-                    };
-                    break;
-                }
-            } else {
-                lambda *= nu;
-                nu *= 2.0;
-                if lambda > DAMPING_LIMIT {
-                    termination = Termination::NoProgress {
-                        damping: lambda,
-                        limit: DAMPING_LIMIT,
-                    };
-                    break;
-                }
-            }
-        }
+        let sol =
+            lsq::solve(&mut lsq, x, &self.options()).map_err(|e| CalibrationError::Degenerate {
+                reason: format!("penalty-lm: {e}"),
+            })?;
+        let (x, iterations, termination, cost) =
+            (sol.x, sol.iterations, sol.termination, sol.normal.cost);
         if !termination.converged() {
             return Err(CalibrationError::NotConverged {
                 backend: "penalty-lm",
@@ -361,12 +300,12 @@ impl<S: CalibrationSensor> CalibrationBackend<S> for PenaltyLm {
             });
         }
         let rot: Rotation<T, I> = Rotation::nearest(&mat(&x), "penalty-lm solution")?;
-        // First-order influence: δx = (JᵀJ)⁻¹ Jᵀ_data e (through the QR factor of J),
-        // then δ = vex(asym(δX Rᵀ)).
-        let rr = j.qr().r();
+        // First-order influence: δx = (JᵀJ)⁻¹ Jᵀ_data e (through the Cholesky factor of
+        // the final normal matrix), then δ = vex(asym(δX Rᵀ)).
+        let ch = sol.normal.hessian.cholesky();
         let solve_h = |g: &V9| -> Option<V9> {
-            let y = rr.transpose().solve_lower_triangular(g)?;
-            rr.solve_upper_triangular(&y)
+            let y = ch.as_ref()?.solve(g);
+            y.iter().all(|v| v.is_finite()).then_some(y)
         };
         let rm = *rot.matrix();
         let to_delta = |dx: &V9| {
