@@ -6,6 +6,7 @@
 //! which any [`CalibrationBackend`] solves into a [`CalibrationReport`].
 
 pub mod backends;
+pub mod conformance;
 pub mod data;
 mod error;
 mod misfit;
@@ -14,7 +15,7 @@ mod report;
 pub use crate::network::resection;
 
 pub use backends::{
-    calibrate, covariance_at, Backend, CalibrationBackend, Certificate, Chain, Constrained, Linear,
+    calibrate, check_problem, covariance_at, influence_covariance, report_from_estimate, Backend, CalibrationBackend, Certificate, Chain, Constrained, Linear,
     MechanicalMode, Optimal, PenaltyLm, Relaxation, HUBER_95,
 };
 pub use data::{

@@ -13,8 +13,11 @@ pub use penalty_lm::PenaltyLm;
 
 use super::error::CalibrationError;
 use super::problem::{CalibrationProblem, CalibrationSensor};
+use super::problem::Observability;
 use super::report::{CalibrationReport, Rejection, TestedItem};
 use crate::frames::{Rotation, I, T};
+use crate::termination::Termination;
+use nalgebra::Matrix3;
 use crate::sensors::Inclinometer;
 use std::fmt;
 use std::str::FromStr;
@@ -43,6 +46,130 @@ pub trait CalibrationBackend<S: CalibrationSensor = Inclinometer>: Send + Sync {
     ) -> Result<CalibrationReport, CalibrationError> {
         self.solve_from(problem, None)
     }
+}
+
+// ---------------------------------------------------------------------------------
+// What a backend needs, public: a backend written outside the crate gets the same
+// checks, σ, model tests and warnings as the built-in ones.
+// ---------------------------------------------------------------------------------
+
+/// The checks every built-in backend makes first: at least `needed` postures
+/// ([`CalibrationError::TooFewPostures`], naming `backend`), and a spread of the spin
+/// axes of at least [`MIN_TILT_SPREAD`](super::problem::MIN_TILT_SPREAD)
+/// ([`CalibrationError::Degenerate`]: the rotation about the vertical is then not
+/// determined). Returns the problem's [`Observability`] for
+/// [`report_from_estimate`].
+///
+/// # Errors
+/// As above.
+pub fn check_problem<S: CalibrationSensor>(
+    problem: &CalibrationProblem<S>,
+    backend: &'static str,
+    needed: usize,
+) -> Result<Observability, CalibrationError> {
+    problem.check_common(backend, needed)
+}
+
+/// The first-order covariance of an estimate `R_TI` from its influence matrices: with `e_n = δu_I,n − R δu_T,n` the misfit of posture `n` (paper eq. 9)
+/// and `e_ca = δu_I,ca`, a backend whose estimate moves by `δ = Σ A_n e_n + A_ca e_ca`
+/// (δ the left perturbation of R_TI, in I) has
+///
+/// ```text
+///   Cov(δ) = Σ A_n C_n A_nᵀ + A_ca C_ca A_caᵀ + G Σ_e Gᵀ,   C_n = Σ_uI,n + R Σ_uT,n Rᵀ
+/// ```
+///
+/// with the errors common to all postures (`G = Σ_n A_n R [u_T,n]× S_n`) when the problem
+/// declares them ([`CalibrationProblem::common_errors`]). This is the sandwich
+/// covariance the built-in backends report.
+///
+/// # Errors
+/// [`CalibrationError::BadSetting`] when `postures` does not have one matrix per
+/// posture, when `mechanical` is given without a mechanical adjustment in the problem
+/// or missing with one, or when a matrix is not finite.
+pub fn influence_covariance<S: CalibrationSensor>(
+    problem: &CalibrationProblem<S>,
+    rotation: &Rotation<T, I>,
+    postures: &[Matrix3<f64>],
+    mechanical: Option<Matrix3<f64>>,
+) -> Result<Matrix3<f64>, CalibrationError> {
+    let bad = |reason: String| CalibrationError::BadSetting {
+        item: "influence matrices",
+        reason,
+    };
+    if postures.len() != problem.postures().len() {
+        return Err(bad(format!(
+            "{} given for {} postures",
+            postures.len(),
+            problem.postures().len()
+        )));
+    }
+    if mechanical.is_some() != problem.mechanical().is_some() {
+        return Err(bad(
+            "the mechanical adjustment's matrix is given exactly when the problem has that reading"
+                .into(),
+        ));
+    }
+    if let Some(k) = postures
+        .iter()
+        .position(|a| a.iter().any(|v| !v.is_finite()))
+    {
+        return Err(bad(format!("posture {}'s matrix is not finite", k + 1)));
+    }
+    if mechanical.is_some_and(|a| a.iter().any(|v| !v.is_finite())) {
+        return Err(bad("the mechanical adjustment's matrix is not finite".into()));
+    }
+    let inf = influence::Influence {
+        postures: postures.to_vec(),
+        mechanical,
+    };
+    Ok(influence::covariance(problem, rotation, &inf))
+}
+
+/// The report of an estimate, exactly as the built-in backends build theirs: Euler
+/// angles and σ from `covariance` (`None`: no σ, and the tests that need it are not
+/// made), per-posture residuals, the model test at the problem's maximum-likelihood
+/// rotation, the item tests for data snooping, the agreement with the
+/// maximum-likelihood estimate, and the warnings the geometry and the tests call for.
+///
+/// `observability` comes from [`check_problem`]; `cost` and `iterations` are the
+/// backend's own; an iterative backend passes its [`Termination`] (a closed form
+/// [`Termination::Direct`]). [`calibrate`] then adds the search for gross errors.
+///
+/// # Errors
+/// [`CalibrationError::BadSetting`] for a rotation or covariance that is not finite.
+#[allow(clippy::too_many_arguments)]
+pub fn report_from_estimate<S: CalibrationSensor>(
+    backend: &'static str,
+    problem: &CalibrationProblem<S>,
+    rotation: Rotation<T, I>,
+    covariance: Option<Matrix3<f64>>,
+    iterations: usize,
+    cost: f64,
+    termination: Termination,
+    observability: Observability,
+) -> Result<CalibrationReport, CalibrationError> {
+    if rotation.matrix().iter().any(|v| !v.is_finite()) {
+        return Err(CalibrationError::BadSetting {
+            item: "estimate",
+            reason: format!("the {backend} rotation is not finite"),
+        });
+    }
+    if covariance.is_some_and(|c| c.iter().any(|v| !v.is_finite())) {
+        return Err(CalibrationError::BadSetting {
+            item: "estimate",
+            reason: format!("the {backend} covariance is not finite"),
+        });
+    }
+    Ok(CalibrationReport::assemble(
+        backend,
+        problem,
+        rotation,
+        covariance,
+        iterations,
+        cost,
+        termination,
+        observability,
+    ))
 }
 
 /// One backend started from another's result: `then.solve_from(problem, first's R_TI)`
