@@ -54,7 +54,12 @@ fn data(n: usize, seed: u64, translate: bool) -> Data {
         .collect();
     let start = Pose::new(
         Rotation::<T, T>::exp(&Vector3::new(0.05, -0.03, 0.04)) * truth.rotation,
-        truth.translation + if translate { Vector3::new(0.1, 0.05, -0.1) } else { Vector3::zeros() },
+        truth.translation
+            + if translate {
+                Vector3::new(0.1, 0.05, -0.1)
+            } else {
+                Vector3::zeros()
+            },
     );
     Data {
         points,
@@ -81,7 +86,8 @@ impl LeastSquares<6> for EnginePose<'_> {
             // J = [−[v]×, I]: JᵀJ = [[−[v]×ᵀ... ]] written out
             let mut j = SMatrix::<f64, 3, 6>::zeros();
             j.fixed_view_mut::<3, 3>(0, 0).copy_from(&(-s));
-            j.fixed_view_mut::<3, 3>(0, 3).copy_from(&Matrix3::identity());
+            j.fixed_view_mut::<3, 3>(0, 3)
+                .copy_from(&Matrix3::identity());
             h += j.tr_mul(&j) * w;
             g += j.tr_mul(&r) * w;
             cost += r.norm_squared() * w;
@@ -232,7 +238,10 @@ fn check(d: &Data) {
     let (r, t) = c.pose();
     let dr = (r * e.x.rotation.matrix().transpose() - Matrix3::identity()).amax();
     let dt = (t - e.x.translation).amax();
-    assert!(dr < 1e-9 && dt < 1e-9, "engine and crate differ: {dr:e} {dt:e}");
+    assert!(
+        dr < 1e-9 && dt < 1e-9,
+        "engine and crate differ: {dr:e} {dt:e}"
+    );
     let off = (e.x.translation - d.truth.translation).amax();
     assert!(off < 1e-2, "far from the truth: {off}");
 }

@@ -81,9 +81,11 @@ impl CalibrationBackend<Inclinometer> for QMethod {
         // The gap between the two largest eigenvalues: zero where the pairs do not fix
         // the rotation (all spin axes alike).
         let gap = e.eigenvalues[order[0]] - e.eigenvalues[order[1]];
-        if !(gap > 1e-12 * e.eigenvalues[order[0]].abs().max(1.0)) {
+        if gap.is_nan() || gap <= 1e-12 * e.eigenvalues[order[0]].abs().max(1.0) {
             return Err(CalibrationError::Degenerate {
-                reason: format!("q-method: the largest eigenvalue of K is not distinct (gap {gap:.3e})"),
+                reason: format!(
+                    "q-method: the largest eigenvalue of K is not distinct (gap {gap:.3e})"
+                ),
             });
         }
         let q = e.eigenvectors.column(order[0]);
@@ -98,9 +100,11 @@ impl CalibrationBackend<Inclinometer> for QMethod {
             let v = rm * ut;
             mm += (Matrix3::identity() - v * v.transpose()) * *w;
         }
-        let mi = mm.try_inverse().ok_or_else(|| CalibrationError::Degenerate {
-            reason: "q-method: singular information matrix".into(),
-        })?;
+        let mi = mm
+            .try_inverse()
+            .ok_or_else(|| CalibrationError::Degenerate {
+                reason: "q-method: singular information matrix".into(),
+            })?;
         let a: Vec<Matrix3<f64>> = pairs
             .iter()
             .map(|(ut, _, w)| mi * skew(&(rm * ut)) * *w)

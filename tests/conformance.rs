@@ -3,8 +3,8 @@
 use nalgebra::Matrix3;
 use wmps::calibration::conformance::{self, ConformanceOptions};
 use wmps::calibration::{
-    check_problem, report_from_estimate, CalibrationBackend, CalibrationError,
-    CalibrationProblem, CalibrationReport, Constrained, Linear, Optimal, PenaltyLm,
+    check_problem, report_from_estimate, CalibrationBackend, CalibrationError, CalibrationProblem,
+    CalibrationReport, Constrained, Linear, Optimal, PenaltyLm,
 };
 use wmps::frames::{Rotation, I, T};
 use wmps::Termination;

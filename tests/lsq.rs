@@ -14,12 +14,19 @@ use wmps::lsq::{
 };
 use wmps::Termination;
 
+/// What a residual function returns: `(r, J)`, or `None` outside its domain.
+type Rj<const M: usize, const D: usize> = Option<(SVector<f64, M>, SMatrix<f64, M, D>)>;
+
 /// The small rotation of `R` (≈ log R), from its antisymmetric part: accurate near the
 /// identity, where nalgebra's `scaled_axis` (an arccosine of the trace) loses half the
 /// digits.
 fn vex(r: &Rotation3<f64>) -> Vector3<f64> {
     let m = r.matrix();
-    Vector3::new(m[(2, 1)] - m[(1, 2)], m[(0, 2)] - m[(2, 0)], m[(1, 0)] - m[(0, 1)]) * 0.5
+    Vector3::new(
+        m[(2, 1)] - m[(1, 2)],
+        m[(0, 2)] - m[(2, 0)],
+        m[(1, 0)] - m[(0, 1)],
+    ) * 0.5
 }
 
 /// Vectors with components in ±1.5 (norm below π, where the logarithm is unique).
@@ -80,9 +87,7 @@ proptest! {
 }
 
 /// Rosenbrock's function as least squares: `r = (10 (y − x²), 1 − x)`, minimum 0 at (1, 1).
-fn rosenbrock(
-) -> Residuals<Vector2<f64>, impl FnMut(&Vector2<f64>) -> Option<(Vector2<f64>, SMatrix<f64, 2, 2>)>, 2, 2>
-{
+fn rosenbrock() -> Residuals<Vector2<f64>, impl FnMut(&Vector2<f64>) -> Rj<2, 2>, 2, 2> {
     Residuals::new(|p: &Vector2<f64>| {
         let r = Vector2::new(10.0 * (p[1] - p[0] * p[0]), 1.0 - p[0]);
         let j = SMatrix::<f64, 2, 2>::new(-20.0 * p[0], 10.0, -1.0, 0.0);
@@ -109,15 +114,16 @@ fn rotation_fit(
     a: Vec<Vector3<f64>>,
     b: Vec<Vector3<f64>>,
     sigma: f64,
-) -> Residuals<Rotation3<f64>, impl FnMut(&Rotation3<f64>) -> Option<(SVector<f64, 15>, SMatrix<f64, 15, 3>)>, 15, 3>
-{
+) -> Residuals<Rotation3<f64>, impl FnMut(&Rotation3<f64>) -> Rj<15, 3>, 15, 3> {
     Residuals::new(move |r: &Rotation3<f64>| {
         let mut res = SVector::<f64, 15>::zeros();
         let mut j = SMatrix::<f64, 15, 3>::zeros();
         for k in 0..5 {
             let v = r * a[k];
-            res.fixed_rows_mut::<3>(3 * k).copy_from(&((v - b[k]) / sigma));
-            j.fixed_view_mut::<3, 3>(3 * k, 0).copy_from(&(-skew(&v) / sigma));
+            res.fixed_rows_mut::<3>(3 * k)
+                .copy_from(&((v - b[k]) / sigma));
+            j.fixed_view_mut::<3, 3>(3 * k, 0)
+                .copy_from(&(-skew(&v) / sigma));
         }
         Some((res, j))
     })
@@ -127,7 +133,13 @@ fn rotation_fit(
 fn a_rotation_fit_recovers_the_rotation() {
     let truth = Rotation3::new(Vector3::new(0.3, -1.1, 2.0));
     let a: Vec<Vector3<f64>> = (0..5)
-        .map(|k| Vector3::new((k as f64).cos(), (1.7 * k as f64).sin(), 0.3 * k as f64 - 0.5))
+        .map(|k| {
+            Vector3::new(
+                (k as f64).cos(),
+                (1.7 * k as f64).sin(),
+                0.3 * k as f64 - 0.5,
+            )
+        })
         .collect();
     let b: Vec<Vector3<f64>> = a.iter().map(|v| truth * v).collect();
     let mut p = rotation_fit(a, b, 1.0);
@@ -135,7 +147,12 @@ fn a_rotation_fit_recovers_the_rotation() {
     let sol = solve(&mut p, start, &Options::default()).unwrap();
     assert!(sol.termination.converged(), "{}", sol.termination);
     let err = vex(&(sol.x * truth.inverse())).norm();
-    assert!(err < 1e-12, "{err:e} {} {}", sol.termination, sol.iterations);
+    assert!(
+        err < 1e-12,
+        "{err:e} {} {}",
+        sol.termination,
+        sol.iterations
+    );
     assert!(sol.normal.cost < 1e-24);
 }
 
@@ -157,7 +174,8 @@ impl LeastSquares<6> for PoseFit {
             let v = x.rotation.matrix() * p;
             let r = (v + x.translation - y) / self.sigma;
             let mut j = SMatrix::<f64, 3, 6>::zeros();
-            j.fixed_view_mut::<3, 3>(0, 0).copy_from(&(-skew(&v) / self.sigma));
+            j.fixed_view_mut::<3, 3>(0, 0)
+                .copy_from(&(-skew(&v) / self.sigma));
             j.fixed_view_mut::<3, 3>(0, 3)
                 .copy_from(&(SMatrix::<f64, 3, 3>::identity() / self.sigma));
             h += j.transpose() * j;
@@ -207,8 +225,7 @@ fn a_noisy_pose_fit_lies_within_its_covariance() {
 }
 
 /// `r = (x − 1, 1)`: minimum cost 1 at x = 1.
-fn offset() -> Residuals<SVector<f64, 1>, impl FnMut(&SVector<f64, 1>) -> Option<(Vector2<f64>, SMatrix<f64, 2, 1>)>, 2, 1>
-{
+fn offset() -> Residuals<SVector<f64, 1>, impl FnMut(&SVector<f64, 1>) -> Rj<2, 1>, 2, 1> {
     Residuals::new(|x: &SVector<f64, 1>| {
         Some((
             Vector2::new(x[0] - 1.0, 1.0),
@@ -237,14 +254,22 @@ fn every_termination_is_reachable() {
     let mut o = Options::default();
     o.gradient_tolerance = 1e-12;
     let sol = solve(&mut rosenbrock(), Vector2::new(1.0, 1.0), &o).unwrap();
-    assert!(matches!(sol.termination, Termination::GradientSmall { .. }), "{}", sol.termination);
+    assert!(
+        matches!(sol.termination, Termination::GradientSmall { .. }),
+        "{}",
+        sol.termination
+    );
     assert_eq!(sol.iterations, 1);
     // CostStalled: a relative decrease of ~1e-6 against a tolerance of 1e-3.
     let mut o = Options::default();
     o.cost_tolerance = 1e-3;
     o.step_tolerance = 0.0;
     let sol = solve(&mut offset(), SVector::<f64, 1>::new(1.001), &o).unwrap();
-    assert!(matches!(sol.termination, Termination::CostStalled { .. }), "{}", sol.termination);
+    assert!(
+        matches!(sol.termination, Termination::CostStalled { .. }),
+        "{}",
+        sol.termination
+    );
     assert!(sol.termination.converged());
     // MaxIterations.
     let mut o = Options::default();
@@ -257,7 +282,11 @@ fn every_termination_is_reachable() {
     let mut o = Options::default();
     o.max_damping = 1e3;
     let sol = solve(&mut Uphill, SVector::<f64, 1>::new(3.0), &o).unwrap();
-    assert!(matches!(sol.termination, Termination::NoProgress { .. }), "{}", sol.termination);
+    assert!(
+        matches!(sol.termination, Termination::NoProgress { .. }),
+        "{}",
+        sol.termination
+    );
     assert!(!sol.termination.converged());
     assert_eq!(sol.x[0], 3.0, "no step was taken");
     // Stopped: the observer's.
@@ -352,12 +381,16 @@ fn bad_options_and_a_bad_start_are_errors() {
     o.step_tolerance = -1.0;
     assert!(matches!(
         solve(&mut rosenbrock(), Vector2::new(0.0, 0.0), &o),
-        Err(LsqError::BadOption { item: "step_tolerance", .. })
+        Err(LsqError::BadOption {
+            item: "step_tolerance",
+            ..
+        })
     ));
     let mut o = Options::default();
     o.initial_damping = f64::NAN;
     assert!(solve(&mut rosenbrock(), Vector2::new(0.0, 0.0), &o).is_err());
-    let mut nowhere = Residuals::new(|_: &Vector2<f64>| -> Option<(Vector2<f64>, SMatrix<f64, 2, 2>)> { None });
+    let mut nowhere =
+        Residuals::new(|_: &Vector2<f64>| -> Option<(Vector2<f64>, SMatrix<f64, 2, 2>)> { None });
     assert_eq!(
         solve(&mut nowhere, Vector2::new(0.0, 0.0), &Options::default()).unwrap_err(),
         LsqError::BadStart

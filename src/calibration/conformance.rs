@@ -173,7 +173,11 @@ fn guarded(name: &'static str, f: impl FnOnce() -> Result<String, String>) -> Ch
 
 /// The true rotation of the exact-posture checks.
 fn truth() -> Rotation<T, I> {
-    Rotation::from_euler_zyx(0.4f64.to_radians(), -0.25f64.to_radians(), 80f64.to_radians())
+    Rotation::from_euler_zyx(
+        0.4f64.to_radians(),
+        -0.25f64.to_radians(),
+        80f64.to_radians(),
+    )
 }
 
 /// Posture `n` of `count`: tilt 0.5–2° in a direction spread round the circle, a random
@@ -306,7 +310,9 @@ fn same_solution(
 ) -> Result<String, String> {
     let d = angle(&a.rotation, &b.rotation);
     if !(d < 1e-9) {
-        return Err(format!("{what}: the estimate moved by {d:.3e} rad (limit 1e-9)"));
+        return Err(format!(
+            "{what}: the estimate moved by {d:.3e} rad (limit 1e-9)"
+        ));
     }
     let (sa, sb) = (sigma_of(a)?, sigma_of(b)?);
     for k in 0..3 {
@@ -317,13 +323,17 @@ fn same_solution(
             ));
         }
     }
-    Ok(format!("estimate moved {d:.1e} rad (limit 1e-9), σ unchanged"))
+    Ok(format!(
+        "estimate moved {d:.1e} rad (limit 1e-9), σ unchanged"
+    ))
 }
 
 fn posture_order(backend: &dyn CalibrationBackend, seed: u64) -> Result<String, String> {
     let p = noisy_problem(seed ^ 0x0dd, 12, true)?;
     let order: Vec<usize> = (0..p.postures().len()).rev().collect();
-    let q = p.reordered(&order).map_err(|e| format!("reordering: {e}"))?;
+    let q = p
+        .reordered(&order)
+        .map_err(|e| format!("reordering: {e}"))?;
     let a = backend.solve(&p).map_err(|e| format!("refused: {e}"))?;
     let b = backend
         .solve(&q)
@@ -373,7 +383,8 @@ fn monte_carlo(backend: &dyn CalibrationBackend, o: &ConformanceOptions) -> Resu
         let mut sq = [0.0f64; 3];
         let mut pred = [0.0f64; 3];
         for t in 0..o.trials {
-            let seed = o.seed.wrapping_mul(1_000_003) + t as u64 + if mechanical { 1 << 32 } else { 0 };
+            let seed =
+                o.seed.wrapping_mul(1_000_003) + t as u64 + if mechanical { 1 << 32 } else { 0 };
             let p = noisy_problem(seed, 14, mechanical)?;
             let rep = backend
                 .solve(&p)
@@ -413,7 +424,10 @@ fn monte_carlo(backend: &dyn CalibrationBackend, o: &ConformanceOptions) -> Resu
     ))
 }
 
-fn refused(what: &str, r: Result<super::report::CalibrationReport, super::CalibrationError>) -> Result<String, String> {
+fn refused(
+    what: &str,
+    r: Result<super::report::CalibrationReport, super::CalibrationError>,
+) -> Result<String, String> {
     match r {
         Err(e) => Ok(format!("refused: {e}")),
         Ok(rep) => Err(format!(

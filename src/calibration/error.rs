@@ -24,12 +24,6 @@ pub enum CalibrationError {
         /// Why (with the measured spread and its threshold).
         reason: String,
     },
-    /// The backend needs the mechanical-adjustment reading and there is none.
-    #[error("calibration: the {backend} backend needs the mechanical-adjustment reading")]
-    MissingMechanicalAdjustment {
-        /// The backend.
-        backend: &'static str,
-    },
     /// A posture's input is unusable.
     #[error("posture {}: {reason}", .posture + 1)]
     BadPosture {

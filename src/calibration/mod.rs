@@ -15,8 +15,9 @@ mod report;
 pub use crate::network::resection;
 
 pub use backends::{
-    calibrate, check_problem, covariance_at, influence_covariance, report_from_estimate, Backend, CalibrationBackend, Certificate, Chain, Constrained, Linear,
-    MechanicalMode, Optimal, PenaltyLm, Relaxation, HUBER_95,
+    calibrate, check_problem, covariance_at, influence_covariance, report_from_estimate, Backend,
+    CalibrationBackend, Certificate, Chain, Constrained, Linear, MechanicalMode, Optimal,
+    PenaltyLm, Relaxation, HUBER_95,
 };
 pub use data::{
     AnyDataset, CalibrationDataset, FanAngles, NoiseModel, Observation, ObservationAngles, Posture,

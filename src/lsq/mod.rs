@@ -298,7 +298,7 @@ impl Options {
             }
         }
         if let Acceptance::GainRatio(v) = self.acceptance {
-            if !(v >= 0.0 && v < 1.0) {
+            if !(0.0..1.0).contains(&v) {
                 return Err(bad("acceptance", v));
             }
         }

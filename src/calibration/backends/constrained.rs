@@ -68,6 +68,16 @@
 //! A re-whitening (a far start) only polishes again. From the weighted Wahba start
 //! (or the given one) one SOCP is the rule.
 //!
+//! **Not on the least-squares engine** ([`crate::lsq`]): each step here is a conic
+//! program (the Huber cost's absolute-value part, the trust region and the tolerance
+//! cone are second-order cones, solved by Clarabel), not the solution of damped normal
+//! equations `(H + λD) δ = −g`; the trust radius is a constraint of that program, not
+//! a damping of `H`. A damped Gauss–Newton loop cannot express the non-smooth cost or
+//! the cone, so the engine would change the estimator. The polishes (Newton on the
+//! settled active set, Newton in φ on the circle) are one- to three-parameter smooth
+//! solves with backtracking on the Huber cost, kept next to the active-set logic they
+//! serve.
+//!
 //! # Certificate
 //! `conv(SO(3))` is the spectrahedron `{A(Z) : Z ⪰ 0 (4×4), tr Z = 1}`, `R(q) = A(q qᵀ)`
 //! for the unit quaternion q (Saunderson, Parrilo & Willsky 2015). Clarabel's PSD cone

@@ -12,13 +12,13 @@ pub use optimal::{covariance_at, Optimal};
 pub use penalty_lm::PenaltyLm;
 
 use super::error::CalibrationError;
-use super::problem::{CalibrationProblem, CalibrationSensor};
 use super::problem::Observability;
+use super::problem::{CalibrationProblem, CalibrationSensor};
 use super::report::{CalibrationReport, Rejection, TestedItem};
 use crate::frames::{Rotation, I, T};
+use crate::sensors::Inclinometer;
 use crate::termination::Termination;
 use nalgebra::Matrix3;
-use crate::sensors::Inclinometer;
 use std::fmt;
 use std::str::FromStr;
 
@@ -116,7 +116,9 @@ pub fn influence_covariance<S: CalibrationSensor>(
         return Err(bad(format!("posture {}'s matrix is not finite", k + 1)));
     }
     if mechanical.is_some_and(|a| a.iter().any(|v| !v.is_finite())) {
-        return Err(bad("the mechanical adjustment's matrix is not finite".into()));
+        return Err(bad(
+            "the mechanical adjustment's matrix is not finite".into()
+        ));
     }
     let inf = influence::Influence {
         postures: postures.to_vec(),

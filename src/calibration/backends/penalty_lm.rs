@@ -201,18 +201,19 @@ impl PenaltyLm {
     /// damping from 1e-9 with Moré's running-maximum scaling, gain ratio 1e-4, and the
     /// round-off shortcut (a step below 1e-8 of `‖x‖` is taken without the gain test).
     fn options(&self) -> Options {
-        let mut o = Options::default();
-        o.max_iterations = self.max_iterations;
-        o.initial_damping = 1e-9;
-        o.max_damping = 1e30;
-        o.damping_update = DampingUpdate::Nielsen;
-        o.acceptance = Acceptance::GainRatio(1e-4);
-        o.scaling = Scaling::DiagonalMax;
-        o.step_tolerance = self.step_tolerance;
-        o.gradient_tolerance = self.gradient_tolerance;
-        o.cost_tolerance = self.cost_tolerance;
-        o.untested_step_below = Some(1e-8);
-        o
+        Options {
+            max_iterations: self.max_iterations,
+            initial_damping: 1e-9,
+            max_damping: 1e30,
+            damping_update: DampingUpdate::Nielsen,
+            acceptance: Acceptance::GainRatio(1e-4),
+            scaling: Scaling::DiagonalMax,
+            step_tolerance: self.step_tolerance,
+            gradient_tolerance: self.gradient_tolerance,
+            cost_tolerance: self.cost_tolerance,
+            untested_step_below: Some(1e-8),
+            ..Options::default()
+        }
     }
 }
 
