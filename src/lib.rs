@@ -105,7 +105,7 @@ pub mod sim;
 pub mod stats;
 pub mod termination;
 
-pub use termination::Termination;
+pub use termination::{SolverStatus, Termination};
 
 /// The nalgebra this crate's API speaks (`Vector3`, `Matrix3`, …): use it to match the
 /// version without guessing.

@@ -54,9 +54,51 @@ pub enum Termination {
     Direct,
     /// An external solver reported its own status.
     Solver {
-        /// The status as the solver names it.
-        status: &'static str,
+        /// The status, typed.
+        status: SolverStatus,
     },
+}
+
+/// The status of an external solver (the conic solver of the `constrained` backend)
+/// or of the step that replaced it. Serialised by name (`"Solved"`, `"AlmostSolved"`,
+/// as the solver names them).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[non_exhaustive]
+pub enum SolverStatus {
+    /// Solved to the solver's tolerances.
+    Solved,
+    /// Solved to its reduced tolerances.
+    AlmostSolved,
+    /// No program was needed (certified at the polished least-squares member).
+    NotNeeded,
+    /// The solver could not solve the last program; a Gauss–Newton step clipped to the
+    /// trust region replaced it.
+    Fallback,
+}
+
+impl SolverStatus {
+    /// Whether the status is a solution (every status but `Fallback`).
+    pub fn solved(&self) -> bool {
+        !matches!(self, SolverStatus::Fallback)
+    }
+
+    /// The name, in words.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            SolverStatus::Solved => "Solved",
+            SolverStatus::AlmostSolved => "AlmostSolved",
+            SolverStatus::NotNeeded => {
+                "not needed (certified at the polished least-squares member)"
+            }
+            SolverStatus::Fallback => "fallback",
+        }
+    }
+}
+
+impl fmt::Display for SolverStatus {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
 }
 
 impl Termination {
@@ -67,7 +109,9 @@ impl Termination {
             Termination::MaxIterations { .. }
             | Termination::NoProgress { .. }
             | Termination::Stopped { .. } => false,
-            Termination::Solver { status } => *status == "Solved" || *status == "AlmostSolved",
+            Termination::Solver { status } => {
+                matches!(status, SolverStatus::Solved | SolverStatus::AlmostSolved)
+            }
             _ => true,
         }
     }

@@ -135,7 +135,7 @@ use crate::calibration::misfit::tangent_basis;
 use crate::calibration::problem::{CalibrationProblem, CalibrationSensor};
 use crate::calibration::report::CalibrationReport;
 use crate::frames::{skew, Rotation, I, T};
-use crate::termination::Termination;
+use crate::termination::{SolverStatus as Status, Termination};
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
@@ -158,7 +158,7 @@ const ELASTIC_PENALTY: f64 = 1e6;
 
 /// The solver status of an `Exact` solve that needed no program: the polish from the
 /// least-squares member already satisfied the disk certificate.
-const NOT_NEEDED: &str = "not needed (certified at the polished least-squares member)";
+const NOT_NEEDED: Status = Status::NotNeeded;
 
 /// The pairs are whitened again where the estimate ends farther than this (rad) from
 /// where their covariances were evaluated: `C_n` changes by a relative 1e-4 there,
@@ -260,10 +260,11 @@ pub struct Certificate {
     pub projected: bool,
     /// The cost F at the result.
     pub cost: f64,
-    /// Clarabel's status on the last program, or (`Exact`) `"not needed (certified at
-    /// the polished least-squares member)"` when the disk certificate already held
-    /// there and no program was solved.
-    pub solver_status: &'static str,
+    /// Clarabel's status on the last program (`Fallback` where it could not solve it and
+    /// a clipped Gauss–Newton step replaced it), or (`Exact`) `NotNeeded` when the disk
+    /// certificate already held at the polished least-squares member and no program
+    /// was solved.
+    pub solver_status: Status,
 }
 
 /// One pair of the robust problem: `ρ = M (R u − v)`.
@@ -440,7 +441,7 @@ impl Constrained {
         a: &CscMatrix<f64>,
         b: &[f64],
         cones: &[SupportedConeT<f64>],
-    ) -> Result<(Vec<f64>, f64, &'static str), CalibrationError> {
+    ) -> Result<(Vec<f64>, f64, Status), CalibrationError> {
         let mut solver = DefaultSolver::new(p, q, a, b, cones, self.settings()).map_err(|e| {
             CalibrationError::Solver {
                 backend: "constrained",
@@ -449,8 +450,8 @@ impl Constrained {
         })?;
         solver.solve();
         let name = match solver.solution.status {
-            SolverStatus::Solved => "Solved",
-            SolverStatus::AlmostSolved => "AlmostSolved",
+            SolverStatus::Solved => Status::Solved,
+            SolverStatus::AlmostSolved => Status::AlmostSolved,
             other => {
                 let status = match other {
                     SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
@@ -836,7 +837,7 @@ impl Constrained {
         r: &Rotation<T, I>,
         radius: f64,
         ball: Option<&Ball>,
-    ) -> Result<(Vector3<f64>, f64, &'static str), CalibrationError> {
+    ) -> Result<(Vector3<f64>, f64, Status), CalibrationError> {
         let k = self.huber_threshold;
         let huber = k.is_finite();
         let np = pairs.len();
@@ -1030,9 +1031,8 @@ impl Constrained {
         start: Rotation<T, I>,
         ball: Option<Ball>,
         settled: bool,
-        status: &'static str,
-    ) -> Result<(Rotation<T, I>, usize, Termination, &'static str, bool, f64), CalibrationError>
-    {
+        status: Status,
+    ) -> Result<(Rotation<T, I>, usize, Termination, Status, bool, f64), CalibrationError> {
         let mut r = start;
         let mut cost = self.cost(pairs, &r);
         let mut radius = self.initial_radius;
@@ -1065,7 +1065,7 @@ impl Constrained {
                 // of σ): the Gauss–Newton step of the Huber cost, clipped to the trust
                 // region, with its quadratic model.
                 Err(CalibrationError::Solver { .. }) => {
-                    status = "fallback";
+                    status = Status::Fallback;
                     let (g, h, _) = self.derivatives(pairs, &r);
                     let full = h.cholesky().map(|c| -c.solve(&g)).ok_or_else(|| {
                         CalibrationError::Degenerate {
@@ -1164,7 +1164,7 @@ impl Constrained {
         let mut whitened_at = provisional;
         let mut total = 0;
         let (mut termination, mut active, mut cost);
-        let mut status = "Solved";
+        let mut status = Status::Solved;
         let mut pass = 0;
         loop {
             let d = self.descend(&pairs, r, ball, pass > 0, status)?;
