@@ -36,7 +36,7 @@ use super::backends::CalibrationBackend;
 use super::data::NoiseModel;
 use super::problem::{CalibrationProblem, PostureEstimate};
 use crate::frames::{Rotation, H, I, T};
-use crate::sensors::{Inclinometer, TiltReading, TiltSensor, ARCSEC};
+use crate::sensors::{Inclinometer, TiltReading, TiltSensorModel, ARCSEC};
 use crate::sim::{simulate_seeded, RigConfig};
 use nalgebra::{Matrix3, Vector3};
 use rand::{RngExt, SeedableRng};
