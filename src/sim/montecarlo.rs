@@ -15,6 +15,33 @@
 //! true R_TI for the trial's geometry (with the real noise levels and common errors),
 //! averaged over trials.
 //!
+//! # Any backend
+//! The built-in backends are chosen by [`MonteCarloConfig::backends`] (the closed
+//! [`Backend`] enum); any other [`CalibrationBackend`] — one written outside the crate —
+//! joins them through [`MonteCarloConfig::custom_backends`] (or the builder
+//! [`MonteCarloConfig::with_backend`]), wrapped in a [`NamedBackend`]. Both kinds run on
+//! the same trials by the same path ([`MonteCarloConfig::trial_backends`],
+//! [`run_prepared_trial`]) and are told apart in the rows by a [`BackendId`]: the
+//! built-in enum or the backend's [`name`](CalibrationBackend::name), which must be
+//! unique in a run (it labels the CSV's rows).
+//!
+//! ```no_run
+//! use std::sync::Arc;
+//! use wmps::calibration::{Backend, Optimal};
+//! use wmps::sim::montecarlo::{run, MonteCarloConfig};
+//! // `Optimal` stands in for a user's backend here: any `CalibrationBackend` will do
+//! // (it is labelled by its name, so not alongside the built-in `optimal` itself).
+//! let cfg = MonteCarloConfig {
+//!     backends: vec![Backend::Linear],
+//!     trials: 200,
+//!     ..MonteCarloConfig::default()
+//! }
+//! .with_backend(Arc::new(Optimal::default()));
+//! let table = run(&cfg, &|_, _| {})?;
+//! print!("{}", table.to_csv());
+//! # Ok::<(), wmps::sim::SimError>(())
+//! ```
+//!
 //! # Determinism
 //! Trial `k` of cell `(N, mechanical)` draws from a [`ChaCha8Rng`] seeded by
 //! [`trial_seed`]`(seed, N, mechanical, k)`; all backends of a trial see the same data.
@@ -39,6 +66,131 @@ use std::sync::Arc;
 /// angles of R_TI — the crate's one roll/pitch/yaw type, [`EulerZyx`](crate::frames::EulerZyx).
 pub type Rpy = crate::frames::EulerZyx;
 
+/// Which backend a row or outcome belongs to: a built-in one, or one supplied by the
+/// user ([`NamedBackend::new`]), known by its [`name`](CalibrationBackend::name).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum BackendId {
+    /// A built-in backend.
+    BuiltIn(Backend),
+    /// A user's backend, by its name.
+    Custom(&'static str),
+}
+
+impl BackendId {
+    /// The name used in the tables and the CSV: the built-in backend's
+    /// ([`Backend::name`]) or the user's backend's.
+    pub fn name(&self) -> &'static str {
+        match self {
+            BackendId::BuiltIn(b) => b.name(),
+            BackendId::Custom(n) => n,
+        }
+    }
+}
+
+impl From<Backend> for BackendId {
+    fn from(b: Backend) -> Self {
+        BackendId::BuiltIn(b)
+    }
+}
+
+impl PartialEq<Backend> for BackendId {
+    fn eq(&self, other: &Backend) -> bool {
+        *self == BackendId::BuiltIn(*other)
+    }
+}
+
+impl std::fmt::Display for BackendId {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// A backend shared by the trials of a run, with the [`BackendId`] that labels its
+/// rows: a built-in one ([`NamedBackend::built_in`], or `From<Backend>`) or any
+/// [`CalibrationBackend`] ([`NamedBackend::new`]).
+///
+/// Two `NamedBackend`s are equal when their ids are and they share the same instance
+/// (`Arc::ptr_eq`), so a cloned configuration equals its original.
+#[derive(Clone)]
+pub struct NamedBackend {
+    id: BackendId,
+    backend: Arc<dyn CalibrationBackend>,
+}
+
+impl NamedBackend {
+    /// A user's backend, labelled by its [`name`](CalibrationBackend::name).
+    pub fn new(backend: Arc<dyn CalibrationBackend>) -> Self {
+        Self {
+            id: BackendId::Custom(backend.name()),
+            backend,
+        }
+    }
+
+    /// A built-in backend with its default settings ([`Backend::instance`]).
+    pub fn built_in(backend: Backend) -> Self {
+        Self {
+            id: BackendId::BuiltIn(backend),
+            backend: Arc::from(backend.instance()),
+        }
+    }
+
+    /// Its id.
+    pub fn id(&self) -> BackendId {
+        self.id
+    }
+
+    /// The backend itself.
+    pub fn backend(&self) -> &dyn CalibrationBackend {
+        self.backend.as_ref()
+    }
+}
+
+impl From<Backend> for NamedBackend {
+    fn from(b: Backend) -> Self {
+        Self::built_in(b)
+    }
+}
+
+impl std::fmt::Debug for NamedBackend {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_tuple("NamedBackend").field(&self.id).finish()
+    }
+}
+
+impl PartialEq for NamedBackend {
+    fn eq(&self, other: &Self) -> bool {
+        self.id == other.id && Arc::ptr_eq(&self.backend, &other.backend)
+    }
+}
+
+/// What a trial needs of a backend: its label and the backend. Implemented by
+/// [`NamedBackend`] and by the pairs `(Backend, Box<dyn CalibrationBackend>)` that
+/// [`run_trial`] took before user backends were accepted.
+pub trait TrialBackend: Sync {
+    /// The label of its outcomes.
+    fn id(&self) -> BackendId;
+    /// The backend.
+    fn backend(&self) -> &dyn CalibrationBackend;
+}
+
+impl TrialBackend for NamedBackend {
+    fn id(&self) -> BackendId {
+        self.id
+    }
+    fn backend(&self) -> &dyn CalibrationBackend {
+        self.backend.as_ref()
+    }
+}
+
+impl TrialBackend for (Backend, Box<dyn CalibrationBackend>) {
+    fn id(&self) -> BackendId {
+        BackendId::BuiltIn(self.0)
+    }
+    fn backend(&self) -> &dyn CalibrationBackend {
+        self.1.as_ref()
+    }
+}
+
 /// The settings of a Monte Carlo run.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MonteCarloConfig {
@@ -49,8 +201,12 @@ pub struct MonteCarloConfig {
     pub postures: Vec<usize>,
     /// With and/or without the mechanical adjustment. Default `[false, true]`.
     pub mechanical: Vec<bool>,
-    /// The backends, each run on the same trials. Default `[Optimal]`.
+    /// The built-in backends, each run on the same trials. Default `[Optimal]`.
     pub backends: Vec<Backend>,
+    /// Further backends, any [`CalibrationBackend`] (e.g. one written outside the
+    /// crate), run on the same trials after the built-in ones, in this order. Default
+    /// none. See [`with_backend`](Self::with_backend).
+    pub custom_backends: Vec<NamedBackend>,
     /// Trials per (N, mechanical). Default 1000: the spread is then known to about
     /// 2 % (1/√(2M)).
     pub trials: usize,
@@ -67,6 +223,7 @@ impl Default for MonteCarloConfig {
             postures: (4..=14).collect(),
             mechanical: vec![false, true],
             backends: vec![Backend::Optimal],
+            custom_backends: Vec::new(),
             trials: 1000,
             seed: 2017,
             crlb: true,
@@ -75,11 +232,30 @@ impl Default for MonteCarloConfig {
 }
 
 impl MonteCarloConfig {
+    /// Adds a user's backend (to [`custom_backends`](Self::custom_backends)), labelled by
+    /// its name.
+    pub fn with_backend(mut self, backend: Arc<dyn CalibrationBackend>) -> Self {
+        self.custom_backends.push(NamedBackend::new(backend));
+        self
+    }
+
+    /// Every backend of the run, in the order of the rows: the built-in ones
+    /// ([`backends`](Self::backends), with their default settings), then
+    /// [`custom_backends`](Self::custom_backends).
+    pub fn trial_backends(&self) -> Vec<NamedBackend> {
+        self.backends
+            .iter()
+            .map(|&b| NamedBackend::built_in(b))
+            .chain(self.custom_backends.iter().cloned())
+            .collect()
+    }
+
     /// Checks the settings.
     ///
     /// # Errors
     /// [`SimError::BadConfig`] naming the setting: no posture counts, or one below 3 or
-    /// above 1000; no backend; no mechanical choice; fewer than 2 or more than 10⁹
+    /// above 1000; no backend; two backends of the same name (built-in or custom: the
+    /// name labels the rows); no mechanical choice; fewer than 2 or more than 10⁹
     /// trials; an invalid rig.
     pub fn validate(&self) -> Result<(), SimError> {
         if self.postures.is_empty() {
@@ -91,8 +267,22 @@ impl MonteCarloConfig {
                 format!("{n} postures: must lie in 3..=1000"),
             ));
         }
-        if self.backends.is_empty() {
+        if self.backends.is_empty() && self.custom_backends.is_empty() {
             return Err(SimError::config("montecarlo.backends", "no backend"));
+        }
+        let names: Vec<&'static str> = self
+            .backends
+            .iter()
+            .map(|b| b.name())
+            .chain(self.custom_backends.iter().map(|b| b.id().name()))
+            .collect();
+        for (i, n) in names.iter().enumerate() {
+            if names[..i].contains(n) {
+                return Err(SimError::config(
+                    "montecarlo.backends",
+                    format!("two backends named \"{n}\": the name labels the rows"),
+                ));
+            }
         }
         if self.mechanical.is_empty() {
             return Err(SimError::config(
@@ -120,8 +310,8 @@ pub struct MonteCarloRow {
     pub postures: usize,
     /// With the mechanical adjustment.
     pub mechanical: bool,
-    /// The backend.
-    pub backend: Backend,
+    /// The backend (compares equal to a [`Backend`] for a built-in one).
+    pub backend: BackendId,
     /// Trials that produced an estimate.
     pub trials: usize,
     /// Trials that failed (simulation, resection or this backend).
@@ -161,13 +351,15 @@ pub const CSV_HEADER: &str =
     "postures,mechanical,backend,trials,std_roll,std_pitch,std_yaw,crlb_roll,crlb_pitch,crlb_yaw";
 
 impl MonteCarloTable {
-    /// The row of `(postures, mechanical, backend)`.
+    /// The row of `(postures, mechanical, backend)`; `backend` a [`Backend`] or a
+    /// [`BackendId`].
     pub fn row(
         &self,
         postures: usize,
         mechanical: bool,
-        backend: Backend,
+        backend: impl Into<BackendId>,
     ) -> Option<&MonteCarloRow> {
+        let backend = backend.into();
         self.rows
             .iter()
             .find(|r| r.postures == postures && r.mechanical == mechanical && r.backend == backend)
@@ -238,7 +430,7 @@ impl MonteCarloTable {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Findings {
     /// The backend.
-    pub backend: Backend,
+    pub backend: BackendId,
     /// Per angle (roll, pitch, yaw): the spread at the largest N is below the spread
     /// at the smallest N, with and without the adjustment alike ("all three shrink as
     /// N grows").
@@ -274,10 +466,11 @@ impl std::fmt::Display for Findings {
 }
 
 impl MonteCarloTable {
-    /// The paper's findings for `backend` (`None` without rows for it). Spreads are
-    /// compared as they are, without a statistical margin: read them beside the
-    /// table.
-    pub fn findings(&self, backend: Backend) -> Option<Findings> {
+    /// The paper's findings for `backend` (a [`Backend`] or a [`BackendId`]; `None`
+    /// without rows for it). Spreads are compared as they are, without a statistical
+    /// margin: read them beside the table.
+    pub fn findings(&self, backend: impl Into<BackendId>) -> Option<Findings> {
+        let backend = backend.into();
         let rows: Vec<&MonteCarloRow> = self
             .rows
             .iter()
@@ -364,7 +557,7 @@ pub fn euler_errors(estimate: &Rotation<T, I>, truth: &Rotation<T, I>) -> Rpy {
 #[derive(Debug, Clone, PartialEq)]
 pub struct BackendOutcome {
     /// The backend.
-    pub backend: Backend,
+    pub backend: BackendId,
     /// The errors (estimate − truth), or why the backend failed.
     pub result: Result<BackendEstimate, String>,
 }
@@ -391,7 +584,9 @@ pub struct TrialOutcome {
 }
 
 /// Runs one trial: simulates `rig` from `seed`, resects, adds the tilt of H, and
-/// calibrates with each backend.
+/// calibrates with each backend — any [`TrialBackend`]: [`NamedBackend`]s (built-in or
+/// the user's, e.g. [`MonteCarloConfig::trial_backends`]) or
+/// `(Backend, Box<dyn CalibrationBackend>)` pairs.
 ///
 /// Failures of a backend are recorded in the outcome, not returned: an `Err` is only
 /// for an invalid configuration.
@@ -400,7 +595,7 @@ pub struct TrialOutcome {
 /// [`SimError::BadConfig`] for an invalid rig.
 pub fn run_trial(
     rig: &RigConfig,
-    backends: &[(Backend, Box<dyn CalibrationBackend>)],
+    backends: &[impl TrialBackend],
     seed: u64,
     crlb: bool,
 ) -> Result<TrialOutcome, SimError> {
@@ -417,7 +612,7 @@ pub fn run_trial(
 /// [`run_trial`].
 pub fn run_prepared_trial(
     setup: &Arc<RigSetup>,
-    backends: &[(Backend, Box<dyn CalibrationBackend>)],
+    backends: &[impl TrialBackend],
     seed: u64,
     crlb: bool,
 ) -> TrialOutcome {
@@ -443,9 +638,9 @@ pub fn run_prepared_trial(
     let truth = sim.truth.r_ti;
     let outcomes = backends
         .iter()
-        .map(|(b, inst)| BackendOutcome {
-            backend: *b,
-            result: calibrate(&problem, inst.as_ref())
+        .map(|b| BackendOutcome {
+            backend: b.id(),
+            result: calibrate(&problem, b.backend())
                 .map(|rep| BackendEstimate {
                     error: euler_errors(&rep.rotation, &truth),
                     sigma: rep.sigma.map(|s| Rpy::new(s.roll, s.pitch, s.yaw)),
@@ -506,8 +701,7 @@ pub fn run(
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<MonteCarloTable, SimError> {
     config.validate()?;
-    let instances: Vec<(Backend, Box<dyn CalibrationBackend>)> =
-        config.backends.iter().map(|b| (*b, b.instance())).collect();
+    let instances = config.trial_backends();
     let cells: Vec<(usize, bool)> = config
         .postures
         .iter()
@@ -524,7 +718,7 @@ pub fn run(
         .len()
         .checked_mul(m)
         .ok_or_else(|| SimError::config("montecarlo.trials", "too many trials in all"))?;
-    let nb = config.backends.len();
+    let nb = instances.len();
     let mut acc: Vec<CellAccumulator> =
         (0..cells.len()).map(|_| CellAccumulator::new(nb)).collect();
     let done = AtomicUsize::new(0);
@@ -560,13 +754,13 @@ pub fn run(
     for (a, &(n, mech)) in acc.into_iter().zip(&cells) {
         let crlb = (a.crlb_count > 0)
             .then(|| Rpy::from_array(a.crlb_sum.map(|s| (s / a.crlb_count as f64).sqrt())));
-        for (b, ba) in config.backends.iter().zip(a.backends) {
+        for (b, ba) in instances.iter().zip(a.backends) {
             let mean_sigma = (ba.errors.n > 0 && ba.sigma_count == ba.errors.n)
                 .then(|| Rpy::from_array(ba.sigma_sum.map(|x| (x / ba.sigma_count as f64).sqrt())));
             rows.push(MonteCarloRow {
                 postures: n,
                 mechanical: mech,
-                backend: *b,
+                backend: b.id(),
                 trials: ba.errors.n,
                 failures: ba.failures,
                 first_failure: ba.first_failure,

@@ -537,7 +537,7 @@ mod tests {
                 rows.push(MonteCarloRow {
                     postures: n,
                     mechanical: mech,
-                    backend: Backend::Optimal,
+                    backend: Backend::Optimal.into(),
                     trials: 100,
                     failures: 0,
                     first_failure: None,

@@ -16,7 +16,7 @@ use wmps::compensation::{
 };
 use wmps::frames::{Rotation, H, T};
 use wmps::sensors::{Inclinometer, TiltReading, TiltSensorModel, ARCSEC};
-use wmps::sim::montecarlo::{self, MonteCarloConfig};
+use wmps::sim::montecarlo::{self, MonteCarloConfig, NamedBackend};
 use wmps::sim::plot::{plot_montecarlo, plot_verification};
 use wmps::sim::rig::{simulate, RigConfig};
 use wmps::sim::verification::{verification, VerificationConfig};
@@ -96,6 +96,9 @@ pub fn run(args: &DemoArgs) -> Result<(), String> {
         obs.condition,
         obs.yaw_sigma_floor / ARCSEC
     );
+    // The backends compared, as the Monte Carlo of section 6 takes them: any
+    // `CalibrationBackend` can join this list (`NamedBackend::new`).
+    let compared: Vec<NamedBackend> = Backend::ALL.map(NamedBackend::from).to_vec();
     let mut optimal: Option<CalibrationReport> = None;
     let mut warnings: Vec<String> = Vec::new();
     for (label, p) in [
@@ -104,9 +107,9 @@ pub fn run(args: &DemoArgs) -> Result<(), String> {
     ] {
         outln!("   {label}:");
         outln!("     backend        σ roll  σ pitch   σ yaw (″)   error roll  pitch    yaw (″)   time (µs)");
-        for b in Backend::ALL {
-            let backend = b.instance();
-            let rep = calibrate(&p, backend.as_ref()).map_err(err("calibration"))?;
+        for nb in &compared {
+            let (b, backend) = (nb.id(), nb.backend());
+            let rep = calibrate(&p, backend).map_err(err("calibration"))?;
             // Each run on a fresh clone (not timed): the problem caches its
             // maximum-likelihood solve, which every backend's report uses.
             let micros = {
@@ -114,7 +117,7 @@ pub fn run(args: &DemoArgs) -> Result<(), String> {
                     .map(|_| {
                         let fresh = p.clone();
                         let s = Instant::now();
-                        let _ = calibrate(&fresh, backend.as_ref());
+                        let _ = calibrate(&fresh, backend);
                         s.elapsed().as_secs_f64() * 1e6
                     })
                     .collect();
@@ -262,7 +265,11 @@ pub fn run(args: &DemoArgs) -> Result<(), String> {
     let mc = MonteCarloConfig {
         trials: 500,
         seed: args.seed,
-        backends: vec![Backend::Optimal, Backend::Linear],
+        backends: Vec::new(),
+        custom_backends: [Backend::Optimal, Backend::Linear]
+            .iter()
+            .filter_map(|&b| compared.iter().find(|c| c.id() == b).cloned())
+            .collect(),
         ..MonteCarloConfig::default()
     };
     outln!(

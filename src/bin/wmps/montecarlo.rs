@@ -116,9 +116,10 @@ pub fn run(args: &MontecarloArgs) -> Result<(), String> {
     for p in plots {
         outln!("{}", p.display());
     }
-    for b in &config.backends {
-        if let Some(f) = table.findings(*b) {
-            outln!("{b}: {f}");
+    // Every backend of the run, built-in or not, as the rows label them.
+    for b in config.trial_backends() {
+        if let Some(f) = table.findings(b.id()) {
+            outln!("{}: {f}", b.id());
         }
     }
     Ok(())
