@@ -225,3 +225,244 @@ fn text_table_has_a_row_per_cell() {
     assert_eq!(text.lines().count(), 1 + 4);
     assert!(text.lines().nth(1).unwrap().contains("linear"));
 }
+
+// ── a user's backends, through the same path as the built-in ones ──────────────────
+
+use nalgebra::{Matrix3, Matrix4, Quaternion, UnitQuaternion, Vector3};
+use std::sync::Arc;
+use wmps::calibration::{
+    check_problem, influence_covariance, report_from_estimate, CalibrationBackend,
+    CalibrationError, CalibrationProblem, CalibrationReport, Optimal,
+};
+use wmps::frames::{skew, Rotation, I, T};
+use wmps::sensors::Inclinometer;
+use wmps::sim::montecarlo::{BackendId, NamedBackend};
+use wmps::Termination;
+
+/// A user's wrapper around `Optimal`, under its own name.
+struct Wrapped(Optimal);
+
+impl CalibrationBackend<Inclinometer> for Wrapped {
+    fn name(&self) -> &'static str {
+        "wrapped-optimal"
+    }
+    fn solve_from(
+        &self,
+        problem: &CalibrationProblem<Inclinometer>,
+        start: Option<&Rotation<T, I>>,
+    ) -> Result<CalibrationReport, CalibrationError> {
+        self.0.solve_from(problem, start)
+    }
+}
+
+/// Davenport's q-method, as in examples/custom_backend.rs (a backend of a user's own).
+struct QMethod;
+
+impl CalibrationBackend<Inclinometer> for QMethod {
+    fn name(&self) -> &'static str {
+        "q-method"
+    }
+
+    fn solve_from(
+        &self,
+        problem: &CalibrationProblem<Inclinometer>,
+        _start: Option<&Rotation<T, I>>,
+    ) -> Result<CalibrationReport, CalibrationError> {
+        let obs = check_problem(problem, "q-method", 2)?;
+        // The pairs (u_T, u_I, w).
+        let mut pairs: Vec<(Vector3<f64>, Vector3<f64>, f64)> = problem
+            .postures()
+            .iter()
+            .map(|p| (p.u_t, p.u_i.direction, 1.0))
+            .collect();
+        if let Some(ca) = problem.mechanical() {
+            pairs.push((Vector3::z(), ca.direction, problem.mechanical_weight()));
+        }
+        let mut b = Matrix3::zeros();
+        let mut z = Vector3::zeros();
+        for (ut, ui, w) in &pairs {
+            b += ui * ut.transpose() * *w;
+            z += ut.cross(ui) * *w;
+        }
+        let s = b + b.transpose();
+        let tr = b.trace();
+        let mut k = Matrix4::zeros();
+        k.fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&(s - Matrix3::identity() * tr));
+        k.fixed_view_mut::<3, 1>(0, 3).copy_from(&z);
+        k.fixed_view_mut::<1, 3>(3, 0).copy_from(&z.transpose());
+        k[(3, 3)] = tr;
+        if k.iter().any(|v| !v.is_finite()) {
+            return Err(CalibrationError::Degenerate {
+                reason: "q-method: the tilt directions are not finite".into(),
+            });
+        }
+        let e = k.symmetric_eigen();
+        let mut order: Vec<usize> = (0..4).collect();
+        order.sort_by(|&i, &j| e.eigenvalues[j].total_cmp(&e.eigenvalues[i]));
+        // The gap between the two largest eigenvalues: zero where the pairs do not fix
+        // the rotation (all spin axes alike).
+        let gap = e.eigenvalues[order[0]] - e.eigenvalues[order[1]];
+        if gap.is_nan() || gap <= 1e-12 * e.eigenvalues[order[0]].abs().max(1.0) {
+            return Err(CalibrationError::Degenerate {
+                reason: format!(
+                    "q-method: the largest eigenvalue of K is not distinct (gap {gap:.3e})"
+                ),
+            });
+        }
+        let q = e.eigenvectors.column(order[0]);
+        // K's eigenvector is (q_vec, q_scalar) of the rotation mapping u_T to u_I.
+        let uq = UnitQuaternion::from_quaternion(Quaternion::new(q[3], q[0], q[1], q[2]));
+        let m = *uq.to_rotation_matrix().matrix();
+        let rot: Rotation<T, I> = Rotation::nearest(&m, "q-method solution")?;
+        let rm = *rot.matrix();
+        // First-order influence matrices.
+        let mut mm = Matrix3::zeros();
+        for (ut, _, w) in &pairs {
+            let v = rm * ut;
+            mm += (Matrix3::identity() - v * v.transpose()) * *w;
+        }
+        let mi = mm
+            .try_inverse()
+            .ok_or_else(|| CalibrationError::Degenerate {
+                reason: "q-method: singular information matrix".into(),
+            })?;
+        let a: Vec<Matrix3<f64>> = pairs
+            .iter()
+            .map(|(ut, _, w)| mi * skew(&(rm * ut)) * *w)
+            .collect();
+        let np = problem.postures().len();
+        let mechanical = problem.mechanical().map(|_| a[np]);
+        let cov = influence_covariance(problem, &rot, &a[..np], mechanical)?;
+        let cost = pairs
+            .iter()
+            .map(|(ut, ui, w)| w * (rm * ut - ui).norm_squared())
+            .sum();
+        report_from_estimate(
+            "q-method",
+            problem,
+            rot,
+            Some(cov),
+            0,
+            cost,
+            Termination::Direct,
+            obs,
+        )
+    }
+}
+
+/// A user's backend runs through Monte Carlo beside the built-in ones: a wrapper of
+/// `optimal` gives `optimal`'s rows to the bit (same trials, same path), and a backend of
+/// its own (the q-method) predicts its own spread and comes near `optimal`'s.
+#[test]
+fn user_backends_run_through_monte_carlo() {
+    let trials = 300;
+    let cfg = MonteCarloConfig {
+        postures: vec![6, 14],
+        backends: vec![Backend::Optimal],
+        trials,
+        seed: 2017,
+        crlb: false,
+        ..MonteCarloConfig::default()
+    }
+    .with_backend(Arc::new(Wrapped(Optimal::default())))
+    .with_backend(Arc::new(QMethod));
+    assert_eq!(cfg.trial_backends().len(), 3);
+    let t = run(&cfg, &|_, _| {}).unwrap();
+    assert_eq!(t.rows.len(), 2 * 2 * 3);
+    let names = ["roll", "pitch", "yaw"];
+    for r in t.rows.iter().filter(|r| r.backend == Backend::Optimal) {
+        let (n, m) = (r.postures, r.mechanical);
+        let w = t.row(n, m, BackendId::Custom("wrapped-optimal")).unwrap();
+        assert_eq!(w.trials, r.trials);
+        assert_eq!(w.failures, 0, "{:?}", w.first_failure);
+        for k in 0..3 {
+            assert_eq!(w.std.to_array()[k].to_bits(), r.std.to_array()[k].to_bits());
+            assert_eq!(
+                w.mean.to_array()[k].to_bits(),
+                r.mean.to_array()[k].to_bits()
+            );
+            assert_eq!(
+                w.mean_sigma.unwrap().to_array()[k].to_bits(),
+                r.mean_sigma.unwrap().to_array()[k].to_bits()
+            );
+        }
+        let q = t.row(n, m, BackendId::Custom("q-method")).unwrap();
+        assert_eq!(q.failures, 0, "{:?}", q.first_failure);
+        let (qs, qsig) = (
+            q.std.to_array(),
+            q.mean_sigma.expect("q-method gives σ").to_array(),
+        );
+        let (os, osig) = (r.std.to_array(), r.mean_sigma.unwrap().to_array());
+        for k in 0..3 {
+            let what = format!(
+                "N = {n}, mech = {m}, {}: q-method spread {:.3}″ σ {:.3}″, optimal spread {:.3}″ σ {:.3}″",
+                names[k],
+                qs[k] / ARCSEC,
+                qsig[k] / ARCSEC,
+                os[k] / ARCSEC,
+                osig[k] / ARCSEC
+            );
+            // Its σ is honest (as optimal's, within 15 %: 4 % per spread of 300 trials
+            // and the trial-to-trial variation of σ) ...
+            assert!((qs[k] / qsig[k] - 1.0).abs() < 0.15, "{what}");
+            // ... and, paired on the same trials, both spread and σ agree with
+            // optimal's within 10 % (equal weights lose a few % against ML).
+            assert!((qs[k] / os[k] - 1.0).abs() < 0.10, "{what}");
+            assert!((qsig[k] / osig[k] - 1.0).abs() < 0.10, "{what}");
+        }
+    }
+    // Both labels in the CSV, and a user's backend has findings as a built-in one.
+    let csv = t.to_csv();
+    assert!(csv.contains(",wrapped-optimal,") && csv.contains(",q-method,"));
+    assert!(t.findings(BackendId::Custom("q-method")).is_some());
+}
+
+/// A user's backend named like a built-in one (or like another) is refused: the name
+/// labels the rows.
+#[test]
+fn backend_names_are_unique() {
+    struct Impostor;
+    impl CalibrationBackend<Inclinometer> for Impostor {
+        fn name(&self) -> &'static str {
+            "optimal"
+        }
+        fn solve_from(
+            &self,
+            problem: &CalibrationProblem<Inclinometer>,
+            start: Option<&Rotation<T, I>>,
+        ) -> Result<CalibrationReport, CalibrationError> {
+            Optimal::default().solve_from(problem, start)
+        }
+    }
+    let cfg = MonteCarloConfig::default().with_backend(Arc::new(Impostor));
+    let e = run(&cfg, &|_, _| {}).unwrap_err().to_string();
+    assert!(e.contains("two backends named \"optimal\""), "{e}");
+    // Alone, it runs (no built-in beside it), and so does a built-in given as a
+    // NamedBackend.
+    let alone = MonteCarloConfig {
+        postures: vec![5],
+        mechanical: vec![true],
+        backends: vec![],
+        custom_backends: vec![
+            NamedBackend::new(Arc::new(Impostor)),
+            Backend::Linear.into(),
+        ],
+        trials: 3,
+        crlb: false,
+        ..MonteCarloConfig::default()
+    };
+    let t = run(&alone, &|_, _| {}).unwrap();
+    assert_eq!(t.rows.len(), 2);
+    assert_eq!(t.rows[0].backend, BackendId::Custom("optimal"));
+    assert!(t.rows[0].backend != Backend::Optimal);
+    assert_eq!(t.rows[1].backend, Backend::Linear);
+    let none = MonteCarloConfig {
+        backends: vec![],
+        ..MonteCarloConfig::default()
+    };
+    assert!(run(&none, &|_, _| {})
+        .unwrap_err()
+        .to_string()
+        .contains("no backend"));
+}
