@@ -96,3 +96,52 @@ fn any_dataset_of_lighthouse_and_accelerometer_calibrates_as_the_typed_one() {
     );
     assert_eq!(any.sensor().name(), "accelerometer");
 }
+
+/// A gross error on the third axis of an accelerometer — 10σ on `az` of one posture —
+/// is found and named by its axis: the per-item test covers every component of the
+/// reading, not only the first two (an inclinometer's α, β).
+#[test]
+fn a_gross_error_on_az_is_named() {
+    let sigma = Accelerometer::default().sigma;
+    let mut cfg = RigConfig::with_models(FanTransmitter::typical(), Accelerometer::default())
+        .with_postures(12);
+    // An IMU mounted at an angle to the spin axis: gravity spread over the three axes,
+    // so that az carries tilt information (near level, ∂u/∂az ≈ 0 and a bias in az only
+    // changes ‖a‖, which the tilt model does not use).
+    cfg.r_ti = wmps::sim::RotationTruth::Fixed(wmps::frames::EulerZyx::new(
+        35f64.to_radians(),
+        -30f64.to_radians(),
+        80f64.to_radians(),
+    ));
+    let seeds = 10u64;
+    let mut named = 0;
+    for seed in 0..seeds {
+        let mut s = simulate_seeded(&cfg, 3000 + seed).unwrap();
+        let n = (seed as usize * 5) % s.dataset.postures.len();
+        s.dataset.postures[n].inclinometer.az += 10.0 * sigma[2];
+        let problem = CalibrationProblem::from_dataset(&s.dataset).unwrap();
+        let rep = calibrate(&problem, Backend::Optimal.instance().as_ref()).unwrap();
+        let first = rep
+            .rejections
+            .first()
+            .unwrap_or_else(|| panic!("seed {seed}: nothing found; {:?}", rep.warnings));
+        let t = &first.test;
+        let what = format!(
+            "seed {seed}: {:?}, axis {:?}, w {:?}: {}",
+            t.item,
+            t.dominant_axis(),
+            &t.axes.w[..t.axes.count],
+            first.message
+        );
+        // The posture, always; its az as the axis, or no axis where the geometry
+        // cannot tell az from another — never a wrong one.
+        assert_eq!(t.item, wmps::calibration::TestedItem::Posture(n), "{what}");
+        assert_eq!(t.axes.count, 3, "{what}");
+        assert!(matches!(t.dominant_axis(), None | Some("az")), "{what}");
+        // w_az the largest of the three (a 10σ bias: E[w_az] ≈ 10 √r_az).
+        let w = t.axes.w.map(f64::abs);
+        assert!(w[2] >= w[0] && w[2] >= w[1], "{what}");
+        named += usize::from(t.dominant_axis() == Some("az"));
+    }
+    assert!(named >= 8, "az named in {named} of {seeds} seeds");
+}

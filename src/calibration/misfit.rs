@@ -26,6 +26,7 @@ use super::problem::{CalibrationProblem, CalibrationSensor};
 use crate::frames::{skew, Rotation, I, T};
 use crate::linalg::{dot, LowerCholesky};
 use crate::quality::ModelTest;
+use crate::sensors::{SensorReading, MAX_READING_AXES};
 use crate::termination::Termination;
 use nalgebra::{DMatrix, Matrix2, Matrix2x3, Matrix3, Matrix3x2, Vector2, Vector3};
 
@@ -529,6 +530,8 @@ pub(crate) struct ItemStats {
     pub w: [f64; 2],
     pub redundancy: [f64; 2],
     pub mdb: [f64; 2],
+    /// The same for every reading axis (the first two are `w`, `redundancy`, `mdb`).
+    pub axes: super::report::AxisTests,
 }
 
 /// Everything the report needs from the model test.
@@ -539,6 +542,23 @@ pub(crate) struct Diagnostics {
     pub critical: f64,
     pub ml_rotation: Rotation<T, I>,
     pub ml_covariance: Option<Matrix3<f64>>,
+}
+
+/// The names of a reading's `n` axes from its type's [`SensorReading::AXES`]: all of
+/// them when there are `n`; for a type whose `AXES` joins its variants' (the dispatch
+/// [`TiltSensorReading`](crate::sensors::TiltSensorReading): alpha, beta, ax, ay, az),
+/// the inclinometer's first two when `n` = 2 and the last `n` otherwise; none (the
+/// α/β labels of [`ItemTest`](super::report::ItemTest)) when there are fewer than `n`.
+fn axis_names(all: &'static [&'static str], n: usize) -> &'static [&'static str] {
+    if all.len() == n {
+        all
+    } else if n == 2 && all.starts_with(&["alpha", "beta"]) {
+        &all[..2]
+    } else if n < all.len() {
+        &all[all.len() - n..]
+    } else {
+        &[]
+    }
 }
 
 /// Eigenvalues and unit eigenvectors of a symmetric 2×2 matrix, in closed form.
@@ -625,23 +645,30 @@ pub(crate) fn diagnostics<S: CalibrationSensor>(
         }
     };
     let sensor = problem.sensor();
-    // The σ of each reading axis: the sensor's own for a posture, σ_ca for the
-    // mechanical adjustment.
+    // The σ of each reading axis, from the reading's full covariance (its diagonal: a
+    // bias in axis a is tested against every axis's noise through W): the sensor's own
+    // for a posture, σ_ca for the mechanical adjustment.
     let sigma_r = sensor.reading_covariance();
-    let axis_sigma = |a: usize| -> f64 {
-        sigma_r
+    let n_axes = sigma_r.nrows().min(MAX_READING_AXES);
+    let names = axis_names(<S::Reading as SensorReading>::AXES, n_axes);
+    let mut posture_sigmas = [f64::NAN; MAX_READING_AXES];
+    for (a, s) in posture_sigmas.iter_mut().enumerate().take(n_axes) {
+        *s = sigma_r
             .get((a, a))
             .copied()
             .unwrap_or(f64::NAN)
             .max(0.0)
-            .sqrt()
-    };
-    // The first two reading axes' columns of ∂u_I/∂r (α, β; ax, ay), if it has them.
-    let jac2 = |r: &S::Reading| -> Option<Matrix3x2<f64>> {
+            .sqrt();
+    }
+    // Every reading axis's column of ∂u_I/∂r (α, β; ax, ay, az), if the sensor gives it.
+    let jac = |r: &S::Reading| -> Option<nalgebra::Matrix3xX<f64>> {
         let j = sensor.up_jacobian(r).ok()?;
-        (j.ncols() >= 2).then(|| Matrix3x2::from_fn(|i, c| j[(i, c)]))
+        (j.ncols() >= n_axes).then_some(j)
     };
-    let stats = |k: usize, reading_jac: Option<Matrix3x2<f64>>, sigmas: [f64; 2]| -> ItemStats {
+    let stats = |k: usize,
+                 reading_jac: Option<nalgebra::Matrix3xX<f64>>,
+                 sigmas: &[f64; MAX_READING_AXES]|
+     -> ItemStats {
         let (wj, wv) = wjv[k];
         // (W Q_v W)_kk = W_kk − (WJ)_k H⁻¹ (WJ)_kᵀ
         let q = wblocks[k] - wj * hinv * wj.transpose();
@@ -657,45 +684,49 @@ pub(crate) fn diagnostics<S: CalibrationSensor>(
                 dof += 1;
             }
         }
-        let mut w = [f64::NAN; 2];
-        let mut redundancy = [0.0; 2];
-        let mut mdb = [f64::INFINITY; 2];
+        let mut axes = super::report::AxisTests::untested(names, n_axes);
         if let Some(jr) = reading_jac {
-            // A bias b in reading axis a changes ρ_k by c b, c = −B_kᵀ ∂u_I/∂a.
-            let cmat = -(ml.pairs[k].basis.transpose() * jr);
-            for a in 0..2 {
+            // A bias b in reading axis a changes ρ_k by c b, c = −B_kᵀ ∂u_I/∂a: every
+            // axis of the reading (an accelerometer's az too), not only the first two.
+            let bt = ml.pairs[k].basis.transpose();
+            for a in 0..n_axes {
                 let sigma = sigmas[a];
-                let c = cmat.column(a).into_owned();
+                let c: Vector2<f64> = -(bt * jr.fixed_view::<3, 1>(0, a));
                 let cqc = (c.transpose() * q * c)[(0, 0)];
                 if cqc > 0.0 {
-                    w[a] = c.dot(&wv) / cqc.sqrt();
-                    redundancy[a] = sigma * sigma * cqc;
+                    let r = sigma * sigma * cqc;
+                    axes.w[a] = c.dot(&wv) / cqc.sqrt();
+                    axes.redundancy[a] = r;
                     // quality::minimal_detectable_bias, with its δ₀ computed once
-                    mdb[a] = if redundancy[a] > 1e-12 {
-                        sigma * tc.delta0 / redundancy[a].sqrt()
+                    axes.mdb[a] = if r > 1e-12 {
+                        sigma * tc.delta0 / r.sqrt()
                     } else {
                         f64::INFINITY
                     };
                 }
             }
         }
+        let first = |v: &[f64; MAX_READING_AXES], none: f64| {
+            [0, 1].map(|a| if a < n_axes { v[a] } else { none })
+        };
         ItemStats {
             statistic,
             dof,
-            w,
-            redundancy,
-            mdb,
+            w: first(&axes.w, f64::NAN),
+            redundancy: first(&axes.redundancy, 0.0),
+            mdb: first(&axes.mdb, f64::INFINITY),
+            axes,
         }
     };
     let items = problem
         .postures()
         .iter()
         .enumerate()
-        .map(|(k, p)| stats(k, jac2(&p.estimate.reading), [axis_sigma(0), axis_sigma(1)]))
+        .map(|(k, p)| stats(k, jac(&p.estimate.reading), &posture_sigmas))
         .collect();
     let mechanical = problem.mechanical_reading().map(|r| {
         let s = problem.noise().mechanical_adjustment;
-        stats(np - 1, jac2(&r), [s, s])
+        stats(np - 1, jac(&r), &[s; MAX_READING_AXES])
     });
     Diagnostics {
         fit,

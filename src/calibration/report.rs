@@ -80,7 +80,9 @@ impl fmt::Display for TestedItem {
 /// ```
 ///
 /// `δ₀ = z_{1−α₀/2} + z_γ` with the per-item Šidák significance α₀ over all candidates
-/// ([`crate::quality::minimal_detectable_bias`]); axis 0 is α, axis 1 is β.
+/// ([`crate::quality::minimal_detectable_bias`]); axis 0 is α, axis 1 is β (for
+/// another sensor, its first two axes: ax, ay of an accelerometer). Every axis of the
+/// reading — an accelerometer's az too — is tested in [`axes`](Self::axes).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[non_exhaustive]
 pub struct ItemTest {
@@ -99,6 +101,73 @@ pub struct ItemTest {
     pub redundancy: [f64; 2],
     /// Minimal detectable bias of each reading axis, radians of reading.
     pub mdb: [f64; 2],
+    /// `w`, redundancy and MDB of every axis of the reading, by name (the first two
+    /// are [`w`](Self::w), [`redundancy`](Self::redundancy), [`mdb`](Self::mdb)).
+    #[serde(default)]
+    pub axes: AxisTests,
+}
+
+/// The per-axis tests of one item for every component of its reading (in the order
+/// of [`SensorReading::AXES`](crate::sensors::SensorReading::AXES), at most
+/// [`MAX_READING_AXES`](crate::sensors::MAX_READING_AXES)); entries from
+/// [`count`](Self::count) on are unused. The formulas are [`ItemTest`]'s, with `c`
+/// the column of the axis in `∂u_I/∂r`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[non_exhaustive]
+pub struct AxisTests {
+    /// How many axes the reading has.
+    pub count: usize,
+    /// Baarda's w of each axis (NaN where the fit cannot check it).
+    pub w: [f64; crate::sensors::MAX_READING_AXES],
+    /// Redundancy number of each axis, in [0, 1].
+    pub redundancy: [f64; crate::sensors::MAX_READING_AXES],
+    /// Minimal detectable bias of each axis, in the reading's unit (rad, g).
+    pub mdb: [f64; crate::sensors::MAX_READING_AXES],
+    /// The axes' names ([`SensorReading::AXES`](crate::sensors::SensorReading::AXES));
+    /// empty for a test read back from a file.
+    #[serde(skip)]
+    pub names: &'static [&'static str],
+}
+
+impl Default for AxisTests {
+    fn default() -> Self {
+        Self::untested(&[], 0)
+    }
+}
+
+impl AxisTests {
+    /// No axis tested yet: w NaN, redundancy 0, MDB infinite, for `count` axes named
+    /// `names` (or unnamed).
+    pub(crate) fn untested(names: &'static [&'static str], count: usize) -> Self {
+        const N: usize = crate::sensors::MAX_READING_AXES;
+        Self {
+            count: count.min(N),
+            w: [f64::NAN; N],
+            redundancy: [0.0; N],
+            mdb: [f64::INFINITY; N],
+            names,
+        }
+    }
+
+    /// The axis a gross error is most likely in, when one stands out: its index, the
+    /// axis of the largest `|w|` when it exceeds every other tested axis's by 25 %.
+    /// (With three axes behind a two-dimensional misfit their w are correlated — a
+    /// bias in one moves the others' w too — so the margin is smaller than the
+    /// factor 2 used between an inclinometer's two; where two axes' effects on the
+    /// misfit are nearly parallel no axis is named.)
+    pub fn dominant(&self) -> Option<usize> {
+        let w = &self.w[..self.count];
+        let (k, top) = w
+            .iter()
+            .enumerate()
+            .filter(|(_, x)| x.is_finite())
+            .max_by(|a, b| a.1.abs().total_cmp(&b.1.abs()))?;
+        w.iter()
+            .enumerate()
+            .filter(|&(j, x)| j != k && x.is_finite())
+            .all(|(_, x)| top.abs() > 1.25 * x.abs())
+            .then_some(k)
+    }
 }
 
 impl ItemTest {
@@ -116,12 +185,20 @@ impl ItemTest {
             w: s.w,
             redundancy: s.redundancy,
             mdb: s.mdb,
+            axes: s.axes,
         }
     }
 
-    /// The reading axis the misfit points at, when one dominates (`|w|` twice the
-    /// other's): `Some("α")` or `Some("β")`.
+    /// The reading axis the misfit points at, when one dominates (`|w|` twice every
+    /// other's): `Some("α")` or `Some("β")` for an inclinometer (or a test without
+    /// axis names); for another sensor, over every axis of its reading
+    /// ([`AxisTests::dominant`]), the axis's name
+    /// ([`SensorReading::AXES`](crate::sensors::SensorReading::AXES), e.g. "az").
     pub fn dominant_axis(&self) -> Option<&'static str> {
+        let names = self.axes.names;
+        if !names.is_empty() && names != ["alpha", "beta"] {
+            return self.axes.dominant().and_then(|k| names.get(k).copied());
+        }
         let (a, b) = (self.w[0].abs(), self.w[1].abs());
         if a > 2.0 * b {
             Some("α")

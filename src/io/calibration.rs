@@ -251,10 +251,11 @@ pub fn calibration_output(
                 RejectionOutput {
                     kind: kind.to_string(),
                     posture,
-                    axis: r
-                        .test
-                        .dominant_axis()
-                        .map(|a| if a == "α" { "alpha" } else { "beta" }.to_string()),
+                    axis: r.test.dominant_axis().map(|a| match a {
+                        "α" => "alpha".to_string(),
+                        "β" => "beta".to_string(),
+                        other => other.to_string(), // another sensor's axis ("az")
+                    }),
                     statistic: r.test.statistic,
                     critical: r.critical,
                     removed: r.removed,
