@@ -71,7 +71,9 @@ fn readers() -> Vec<(&'static str, Reader)> {
             err(io::read_sensor_reference(&text(b)))
         }),
         ("truth", |b| err(io::read_truth(&text(b)))),
-        ("readings_inclinometer", |b| stream(Inclinometer::default(), b)),
+        ("readings_inclinometer", |b| {
+            stream(Inclinometer::default(), b)
+        }),
         ("readings_accelerometer", |b| {
             stream(Accelerometer::default(), b)
         }),
@@ -81,7 +83,9 @@ fn readers() -> Vec<(&'static str, Reader)> {
         ("stored_reference", |b| {
             let t = text(b);
             let mut e = err(ReferenceState::<TiltReading>::from_json_of(&t));
-            e.extend(err(ReferenceState::<AccelerometerReading>::from_json_of(&t)));
+            e.extend(err(ReferenceState::<AccelerometerReading>::from_json_of(
+                &t,
+            )));
             e
         }),
     ]
@@ -171,8 +175,7 @@ fn numbers(b: &[u8]) -> Vec<(usize, usize)> {
     let mut spans = Vec::new();
     let mut k = 0;
     while k < b.len() {
-        if b[k].is_ascii_digit() || (b[k] == b'-' && b.get(k + 1).is_some_and(u8::is_ascii_digit))
-        {
+        if b[k].is_ascii_digit() || (b[k] == b'-' && b.get(k + 1).is_some_and(u8::is_ascii_digit)) {
             let start = k;
             k += 1;
             while k < b.len() && (b[k].is_ascii_digit() || b"+-.eE".contains(&b[k])) {
@@ -286,7 +289,9 @@ fn every_corpus_seed_is_read_by_its_reader() {
             if name.starts_with("readings") {
                 // Streams: a header accepted (their seeds hold fault rows on purpose).
                 assert!(
-                    errors.iter().all(|m| m.starts_with("readings line ") && !m.contains("header")),
+                    errors
+                        .iter()
+                        .all(|m| m.starts_with("readings line ") && !m.contains("header")),
                     "{name}/{file}: {errors:?}"
                 );
             } else if name == "reference" {
@@ -300,5 +305,59 @@ fn every_corpus_seed_is_read_by_its_reader() {
             n += 1;
         }
         assert!(n > 0, "{name}: no valid seed");
+    }
+}
+
+/// A name the file gives (a target id, a model, a key) is echoed in messages; one with
+/// a line break or a control character (`"P\n01"` in JSON) must not break the message
+/// over lines (found while writing the fuzz targets: a duplicate id echoed raw).
+#[test]
+fn a_name_with_a_line_break_keeps_the_message_on_one_line() {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let good =
+        std::fs::read_to_string(root.join("tests/data/rig-6-postures-noise-free.json")).unwrap();
+    let bad = "P\n01\r\u{1b}[2J\u{7f}\u{85}\u{2028}";
+    let mut cases: Vec<(String, String)> = Vec::new();
+    let v: serde_json::Value = serde_json::from_str(&good).unwrap();
+    // A duplicate target id, an unknown target, an unknown transmitter and sensor model.
+    let mut dup = v.clone();
+    dup["targets"][0]["id"] = bad.into();
+    dup["targets"][1]["id"] = bad.into();
+    cases.push(("duplicate id".into(), dup.to_string()));
+    let mut unknown = v.clone();
+    unknown["postures"][0]["observations"][0]["target"] = bad.into();
+    cases.push(("unknown target".into(), unknown.to_string()));
+    let mut model = v.clone();
+    model["transmitter"]["model"] = bad.into();
+    cases.push(("transmitter model".into(), model.to_string()));
+    let mut sensor = v.clone();
+    sensor["tilt_sensor"] = serde_json::json!({ "model": bad });
+    cases.push(("tilt-sensor model".into(), sensor.to_string()));
+    // A key repeated, a key unknown (as raw text: serde_json would merge them).
+    let key = serde_json::to_string(bad).unwrap();
+    cases.push((
+        "repeated key".into(),
+        good.replacen('{', &format!("{{{key}: 1, {key}: 2, "), 1),
+    ));
+    cases.push((
+        "unknown key".into(),
+        good.replacen('{', &format!("{{{key}: 1, "), 1),
+    ));
+    let stored =
+        format!("{{\"version\": 1, \"kind\": {key}, \"rotation\": [[1,0,0],[0,1,0],[0,0,1]]}}");
+    cases.push(("stored kind".into(), stored));
+    for (case, text) in &cases {
+        let mut messages = 0;
+        for (name, read) in readers() {
+            for m in read(text.as_bytes()) {
+                check_message(&format!("{name} ({case})"), &m);
+                assert!(
+                    !m.contains(['\u{1b}', '\u{7f}', '\u{85}', '\u{2028}']),
+                    "{name} ({case}): control character in {m:?}"
+                );
+                messages += 1;
+            }
+        }
+        assert!(messages > 0, "{case}: refused by no reader");
     }
 }

@@ -3,6 +3,7 @@
 //! ([`StoredCalibration`], [`ReferenceState::to_json`]): the one place where
 //! calibrations and references are written and read.
 
+use super::error::one_line;
 use super::write_file_atomic;
 use super::{matrix_rows, parse_value, rotation_from_rows, rows, IoError};
 use crate::calibration::resection::ResectionReport;
@@ -635,18 +636,18 @@ fn header(kind: &'static str, expected: &'static str, text: &str) -> Result<Valu
                 reason,
             }
         }
-        crate::io::json::ParseError::Repeated(r) => PersistError::Invalid {
+        crate::io::json::ParseError::Repeated(r) => invalid(
             kind,
-            item: if r.path.is_empty() {
-                "top level".into()
+            if r.path.is_empty() {
+                "top level"
             } else {
-                r.path
+                &r.path
             },
-            reason: format!(
+            format!(
                 "key \"{}\" appears twice (line {}, column {})",
                 r.key, r.line, r.column
             ),
-        },
+        ),
     })?;
     let version = match v.get("version") {
         None => {
@@ -671,7 +672,7 @@ fn header(kind: &'static str, expected: &'static str, text: &str) -> Result<Valu
         Some(k) if k == expected => Ok(v),
         Some(k) => Err(PersistError::Kind {
             kind,
-            found: k.to_string(),
+            found: one_line(k.to_string()),
             expected,
         }),
         None => Err(PersistError::Invalid {
@@ -685,8 +686,8 @@ fn header(kind: &'static str, expected: &'static str, text: &str) -> Result<Valu
 fn invalid(kind: &'static str, item: &str, reason: impl Into<String>) -> PersistError {
     PersistError::Invalid {
         kind,
-        item: item.into(),
-        reason: reason.into(),
+        item: one_line(item.into()),
+        reason: one_line(reason.into()),
     }
 }
 

@@ -65,8 +65,8 @@ pub enum IoError {
 impl IoError {
     pub(crate) fn invalid(item: impl Into<String>, reason: impl Into<String>) -> Self {
         IoError::Invalid {
-            item: item.into(),
-            reason: reason.into(),
+            item: one_line(item.into()),
+            reason: one_line(reason.into()),
         }
     }
 
@@ -122,7 +122,29 @@ fn other_model_message(
         (false, Some(t)) => format!(", nor is tilt_sensor model \"{t}\" (an inclinometer)"),
         (_, None) => String::new(),
     };
-    format!("{first}{tilt}; read it with read_any_dataset")
+    one_line(format!("{first}{tilt}; read it with read_any_dataset"))
+}
+
+/// A message that echoes text of the file (a target id, a model, a key) kept on one
+/// line: line breaks and other control characters (and U+2028, U+2029) written as
+/// escapes (`\n`, `\u{1b}`), so that a hostile name cannot break a message over lines
+/// or send a terminal its controls.
+pub(crate) fn one_line(s: String) -> String {
+    let bad = |c: char| c.is_control() || matches!(c, '\u{2028}' | '\u{2029}');
+    if !s.contains(bad) {
+        return s;
+    }
+    let mut out = String::with_capacity(s.len() + 8);
+    for c in s.chars() {
+        match c {
+            '\n' => out.push_str("\\n"),
+            '\r' => out.push_str("\\r"),
+            '\t' => out.push_str("\\t"),
+            c if bad(c) => out.extend(c.escape_unicode()),
+            c => out.push(c),
+        }
+    }
+    out
 }
 
 /// serde's messages in the words of a file format.
