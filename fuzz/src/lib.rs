@@ -16,7 +16,10 @@ pub fn text(data: &[u8]) -> std::borrow::Cow<'_, str> {
 pub fn check_message(e: &dyn std::fmt::Display) {
     let m = e.to_string();
     assert!(!m.trim().is_empty(), "empty error message");
-    assert!(!m.contains(['\n', '\r']), "error message of more than one line: {m:?}");
+    assert!(
+        !m.contains(['\n', '\r']),
+        "error message of more than one line: {m:?}"
+    );
 }
 
 /// Feeds `data` to [`wmps::io::compensate_stream`] with a monitor of `sensor` (a
@@ -40,7 +43,10 @@ pub fn readings<S: TiltSensorModel + Clone>(sensor: S, data: &[u8]) {
             let rows = out.iter().filter(|&&b| b == b'\n').count() as u64;
             assert_eq!(rows, s.readings + 1, "one output row per reading");
             if let Some(f) = &s.first_fault {
-                assert!(!f.contains(['\n', '\r']), "fault of more than one line: {f:?}");
+                assert!(
+                    !f.contains(['\n', '\r']),
+                    "fault of more than one line: {f:?}"
+                );
             }
         }
         Err(e) => check_message(&e),
