@@ -90,10 +90,18 @@ impl<const D: usize> NormalEquations<D> {
     }
 
     /// Whether every entry is finite.
+    #[inline]
+    #[allow(clippy::eq_op)] // `v − v` on purpose (see below)
     pub fn is_finite(&self) -> bool {
-        self.cost.is_finite()
-            && self.hessian.iter().all(|v| v.is_finite())
-            && self.gradient.iter().all(|v| v.is_finite())
+        // `v − v` is 0 for a finite v and NaN otherwise: one branch-free sum.
+        let mut acc = self.cost - self.cost;
+        for v in self.hessian.as_slice() {
+            acc += v - v;
+        }
+        for v in self.gradient.as_slice() {
+            acc += v - v;
+        }
+        acc == 0.0
     }
 
     /// The model cost `‖r + J δ‖²_W = c + 2 gᵀδ + δᵀ H δ` after a step `δ`.
@@ -122,6 +130,13 @@ pub trait LeastSquares<const D: usize> {
     /// evaluation: a problem that keeps its residuals updates them to first order
     /// (`r ← r + J δ`). Default: nothing.
     fn apply_first_order(&mut self, _delta: &SVector<f64, D>) {}
+
+    /// The point last evaluated ([`normal_equations`](Self::normal_equations)) is now
+    /// the current one: called after the start's evaluation and after every accepted
+    /// step. A problem that keeps per-term scratch of its evaluations (Jacobians,
+    /// residuals) in two buffers, the current point's and the trial's, swaps them here.
+    /// Default: nothing.
+    fn accept(&mut self) {}
 }
 
 /// A problem given as residuals and a Jacobian (for simple problems; `M` rows).
@@ -166,7 +181,8 @@ pub enum DampingUpdate {
     /// rejection `λ ← λ ν`, `ν ← 2ν`.
     Nielsen,
     /// Fixed factors: on acceptance `λ ← max(λ · decrease, min)`; on rejection
-    /// `λ ← max(λ, restart) · increase` (resection's 0.1, 10, 1e-15, 1e-6).
+    /// `λ ← max(λ, restart) · increase` (resection's 0.1, 10, 1e-15, 1e-6); where the
+    /// damped system cannot be factored, `λ ← λ · increase`.
     Factors {
         /// Factor on acceptance (< 1).
         decrease: f64,
@@ -187,6 +203,9 @@ pub enum Acceptance {
     GainRatio(f64),
     /// The cost does not increase (`c(x ⊞ δ) ≤ c`).
     CostNotIncreased,
+    /// Every step that can be evaluated is taken (Gauss–Newton with `λ = 0`, as
+    /// positioning uses it from its linear start).
+    Always,
 }
 
 /// The damping's scaling matrix `D` in `(H + λ D) δ = −g`.
@@ -217,7 +236,8 @@ pub struct Options {
     pub acceptance: Acceptance,
     /// The damping's scaling. Default [`Scaling::DiagonalMax`].
     pub scaling: Scaling,
-    /// Step tolerance on [`LeastSquares::step_size`]. Default 1e-12.
+    /// Step tolerance on [`LeastSquares::step_size`]. Default 1e-12. An accepted step
+    /// that short (computed with λ ≤ `converged_max_damping`) also ends the solve.
     pub step_tolerance: f64,
     /// Tolerance on `‖g‖∞`. Default 0 (off).
     pub gradient_tolerance: f64,
@@ -355,6 +375,7 @@ pub struct Solution<P, const D: usize> {
 }
 
 /// [`solve_observed`] without an observer.
+#[inline]
 pub fn solve<P: LeastSquares<D>, const D: usize>(
     problem: &mut P,
     start: P::Param,
@@ -370,6 +391,7 @@ pub fn solve<P: LeastSquares<D>, const D: usize>(
 /// # Errors
 /// [`LsqError::BadOption`] for settings out of their domain, [`LsqError::BadStart`]
 /// where the problem cannot be evaluated at `start`.
+#[inline]
 pub fn solve_observed<P: LeastSquares<D>, const D: usize>(
     problem: &mut P,
     start: P::Param,
@@ -383,6 +405,7 @@ pub fn solve_observed<P: LeastSquares<D>, const D: usize>(
         .normal_equations(&x)
         .filter(NormalEquations::is_finite)
         .ok_or(LsqError::BadStart)?;
+    problem.accept();
     let mut d = ne.hessian.diagonal();
     let mut lambda = o.initial_damping;
     let mut nu = 2.0;
@@ -402,7 +425,7 @@ pub fn solve_observed<P: LeastSquares<D>, const D: usize>(
     while iterations < o.max_iterations {
         iterations += 1;
         let g_inf = ne.gradient.amax();
-        if g_inf <= o.gradient_tolerance {
+        if o.gradient_tolerance > 0.0 && g_inf <= o.gradient_tolerance {
             termination = Termination::GradientSmall {
                 gradient: g_inf,
                 threshold: o.gradient_tolerance,
@@ -441,6 +464,7 @@ pub fn solve_observed<P: LeastSquares<D>, const D: usize>(
                     {
                         x = xn;
                         ne = tr;
+                        problem.accept();
                         for k in 0..D {
                             d[k] = d[k].max(ne.hessian[(k, k)]);
                         }
@@ -473,7 +497,12 @@ pub fn solve_observed<P: LeastSquares<D>, const D: usize>(
         }
         let tried = lambda;
         let Some(ch) = a.cholesky() else {
-            grow(&mut lambda, &mut nu);
+            match o.damping_update {
+                DampingUpdate::Factors { increase, .. } => {
+                    lambda = lambda.max(f64::MIN_POSITIVE) * increase;
+                }
+                DampingUpdate::Nielsen => grow(&mut lambda, &mut nu),
+            }
             let it = Iteration {
                 iteration: iterations,
                 cost: ne.cost,
@@ -524,24 +553,37 @@ pub fn solve_observed<P: LeastSquares<D>, const D: usize>(
         let mut stop: Option<Termination> = None;
         if step.is_finite() {
             let xn = x.retract(&delta);
-            let trial = problem
-                .normal_equations(&xn)
-                .filter(NormalEquations::is_finite);
-            if let Some(tr) = trial {
+            let trial = problem.normal_equations(&xn);
+            if let Some(tr) = trial.as_ref().filter(|tr| tr.is_finite()) {
                 let actual = ne.cost - tr.cost;
-                let pred = ne.cost - ne.model_cost(&delta);
-                let rho = if pred > 0.0 { actual / pred } else { -1.0 };
+                // The gain ratio only where the acceptance or the damping reads it.
+                let needs_rho = matches!(o.acceptance, Acceptance::GainRatio(_))
+                    || matches!(o.damping_update, DampingUpdate::Nielsen);
+                let rho = if needs_rho {
+                    let pred = ne.cost - ne.model_cost(&delta);
+                    if pred > 0.0 {
+                        actual / pred
+                    } else {
+                        -1.0
+                    }
+                } else {
+                    f64::NAN
+                };
                 let ok = match o.acceptance {
                     Acceptance::GainRatio(min) => rho > min,
                     Acceptance::CostNotIncreased => tr.cost <= ne.cost,
+                    Acceptance::Always => true,
                 };
                 if ok {
                     accepted = true;
                     let rel = actual / ne.cost.max(f64::MIN_POSITIVE);
                     x = xn;
-                    ne = tr;
-                    for k in 0..D {
-                        d[k] = d[k].max(ne.hessian[(k, k)]);
+                    ne = *tr;
+                    problem.accept();
+                    if matches!(o.scaling, Scaling::DiagonalMax) {
+                        for k in 0..D {
+                            d[k] = d[k].max(ne.hessian[(k, k)]);
+                        }
                     }
                     match o.damping_update {
                         DampingUpdate::Nielsen => {
@@ -552,12 +594,14 @@ pub fn solve_observed<P: LeastSquares<D>, const D: usize>(
                             lambda = (lambda * decrease).max(min);
                         }
                     }
-                    if step <= o.step_tolerance * (1.0 + o.step_tolerance) {
+                    if step <= o.step_tolerance * (1.0 + o.step_tolerance)
+                        && tried <= o.converged_max_damping
+                    {
                         stop = Some(Termination::StepSmall {
                             step,
                             threshold: o.step_tolerance,
                         });
-                    } else if rel.abs() <= o.cost_tolerance {
+                    } else if o.cost_tolerance > 0.0 && rel.abs() <= o.cost_tolerance {
                         stop = Some(Termination::CostStalled {
                             relative_decrease: rel,
                             threshold: o.cost_tolerance,

@@ -204,6 +204,7 @@ use super::kernel::{name_fan, FanAngles, FlatKernel, Kernel, ModelKernel, Seen, 
 use crate::calibration::Observation;
 use crate::calibration::Target;
 use crate::frames::{Pose, Rotation, H, T};
+use crate::lsq;
 use crate::quality::{item_significance, minimal_detectable_bias, ModelTest, TestOptions};
 use crate::sensors::{SensorError, SweepModel};
 use crate::stats::chi2_upper_quantile;
@@ -1046,14 +1047,15 @@ impl<K: Kernel> Problem<'_, K> {
             })
     }
 
-    /// Levenberg–Marquardt from `(r, t)`. Returns the final pose, its normal equations,
-    /// iterations and termination.
+    /// Levenberg–Marquardt from `(r, t)` on the crate's engine ([`crate::lsq`]; see
+    /// [`RefineProblem`]). Returns the final pose, its normal equations, iterations and
+    /// termination.
     #[allow(clippy::type_complexity)]
     fn refine<const F: usize>(
         &self,
         obs: &[Obs<F>],
-        mut r_ht: Matrix3<f64>,
-        mut t: Vector3<f64>,
+        r_ht: Matrix3<f64>,
+        t: Vector3<f64>,
         opts: &ResectionOptions,
         start_conditioning: Option<f64>,
         terms: &mut Vec<TargetTerms<F>>,
@@ -1066,86 +1068,150 @@ impl<K: Kernel> Problem<'_, K> {
             / nt)
             .sqrt()
             .max(1e-3);
-        let mut trial_terms = Vec::with_capacity(obs.len());
-        let mut cur = self.normal(obs, &r_ht, &t, terms).map_err(|e| match (e, start_conditioning) {
-            // A linear start that puts a target out of its fan's reach comes from weak
-            // geometry (nearly coplanar targets): say so rather than blame the target.
-            (ResectionError::Unreachable { .. }, Some(c)) if c < WEAK_CONDITIONING => {
-                ResectionError::DegenerateGeometry {
-                    quantity: "conditioning of the linear start (it leaves a target out of its fan's reach)",
-                    value: c,
-                    threshold: WEAK_CONDITIONING,
-                }
-            }
-            (e, _) => e,
-        })?;
-        let mut lambda = 1e-9;
-        const LAMBDA_MAX: f64 = 1e10;
-        let mut termination = Termination::MaxIterations {
-            limit: opts.max_iterations,
+        let trial = Vec::with_capacity(obs.len());
+        let mut lsq = RefineProblem {
+            problem: self,
+            obs,
+            current: terms,
+            trial,
+            scale,
+            error: None,
         };
-        let mut iterations = 0;
-        while iterations < opts.max_iterations {
-            iterations += 1;
-            let mut a = cur.n;
-            for k in 0..6 {
-                a[(k, k)] += lambda * cur.n[(k, k)].max(1e-300);
-            }
-            let Some(ch) = a.cholesky() else {
-                lambda *= 10.0;
-                if lambda > LAMBDA_MAX {
-                    termination = Termination::NoProgress {
-                        damping: lambda,
-                        limit: LAMBDA_MAX,
-                    };
-                    break;
-                }
-                continue;
-            };
-            let dx = ch.solve(&cur.b);
-            let delta = Vector3::new(dx[0], dx[1], dx[2]);
-            let eps = Vector3::new(dx[3], dx[4], dx[5]);
-            let step = delta.norm().max(eps.norm() / scale);
-            // A short step is convergence only when it is (nearly) the Gauss–Newton
-            // step; heavy damping also makes steps short.
-            if step < opts.step_tolerance && lambda < 1e-3 {
-                // Converged: the step is applied without a new evaluation; the
-                // residuals follow to first order (r ← r − J dx, exact to O(dx²)), and
-                // the Jacobians and weights, which change by O(dx), are kept.
-                r_ht = *Rotation::<T, T>::exp(&delta).matrix() * r_ht;
-                t += eps;
-                for tt in terms.iter_mut() {
-                    tt.r -= tt.j * dx;
-                }
-                termination = Termination::StepSmall {
-                    step,
-                    threshold: opts.step_tolerance,
+        match lsq::solve(&mut lsq, PoseParam { r: r_ht, t }, &refine_options(opts)) {
+            Ok(sol) => {
+                let ne = sol.normal;
+                // The engine's g = Jᵀ W (−r) for r = θ_obs − θ̂ (see `RefineProblem`).
+                let normal = Normal {
+                    n: ne.hessian,
+                    b: -ne.gradient,
+                    cost: ne.cost,
                 };
-                break;
+                Ok((sol.x.r, sol.x.t, normal, sol.iterations, sol.termination))
             }
-            let r_new = *Rotation::<T, T>::exp(&delta).matrix() * r_ht;
-            let t_new = t + eps;
-            match self.normal(obs, &r_new, &t_new, &mut trial_terms) {
-                Ok(tr) if tr.cost <= cur.cost => {
-                    r_ht = r_new;
-                    t = t_new;
-                    cur = tr;
-                    std::mem::swap(terms, &mut trial_terms);
-                    lambda = (lambda * 0.1).max(1e-15);
-                }
-                _ => {
-                    lambda = lambda.max(1e-6) * 10.0;
-                }
-            }
-            if lambda > LAMBDA_MAX {
-                termination = Termination::NoProgress {
-                    damping: lambda,
-                    limit: LAMBDA_MAX,
-                };
-                break;
+            Err(_) => {
+                let e = lsq
+                    .error
+                    .take()
+                    .unwrap_or_else(|| ResectionError::NonFinite {
+                        item: "normal equations of the refinement at its start".into(),
+                    });
+                Err(match (e, start_conditioning) {
+                    // A linear start that puts a target out of its fan's reach comes from
+                    // weak geometry (nearly coplanar targets): say so rather than blame
+                    // the target.
+                    (ResectionError::Unreachable { .. }, Some(c)) if c < WEAK_CONDITIONING => {
+                        ResectionError::DegenerateGeometry {
+                            quantity: "conditioning of the linear start (it leaves a target out of its fan's reach)",
+                            value: c,
+                            threshold: WEAK_CONDITIONING,
+                        }
+                    }
+                    (e, _) => e,
+                })
             }
         }
-        Ok((r_ht, t, cur, iterations, termination))
+    }
+}
+
+/// The settings of resection's Levenberg–Marquardt on the engine: λ from 1e-9 scaled by
+/// `diag(N)`, ÷10 (floor 1e-15) on a step that does not increase the cost, ×10 (from at
+/// least 1e-6) otherwise, up to 1e10 (`NoProgress`); a step below the tolerance is
+/// convergence only while λ < 1e-3 (heavy damping also makes steps short), and it is
+/// then applied without a new evaluation (residuals to first order).
+fn refine_options(opts: &ResectionOptions) -> lsq::Options {
+    lsq::Options {
+        max_iterations: opts.max_iterations,
+        initial_damping: 1e-9,
+        max_damping: 1e10,
+        damping_update: lsq::DampingUpdate::Factors {
+            decrease: 0.1,
+            increase: 10.0,
+            min: 1e-15,
+            restart: 1e-6,
+        },
+        acceptance: lsq::Acceptance::CostNotIncreased,
+        scaling: lsq::Scaling::Diagonal,
+        step_tolerance: opts.step_tolerance,
+        // λ < 1e-3: the largest double below it.
+        converged_max_damping: f64::from_bits(1e-3f64.to_bits() - 1),
+        apply_converged_step: true,
+        ..lsq::Options::default()
+    }
+}
+
+/// The pose `(R_HT, t)` as the engine's parameter: `(R, t) ⊞ (δ, ε) = (exp([δ]×) R, t + ε)`
+/// (the rotation kept as a matrix, as the normal equations read it).
+#[derive(Debug, Clone, Copy)]
+struct PoseParam {
+    r: Matrix3<f64>,
+    t: Vector3<f64>,
+}
+
+impl lsq::Manifold<6> for PoseParam {
+    #[inline]
+    fn retract(&self, dx: &Vector6<f64>) -> Self {
+        let delta = Vector3::new(dx[0], dx[1], dx[2]);
+        Self {
+            r: *Rotation::<T, T>::exp(&delta).matrix() * self.r,
+            t: self.t + Vector3::new(dx[3], dx[4], dx[5]),
+        }
+    }
+    fn scale(&self) -> f64 {
+        1.0 + self.t.norm()
+    }
+}
+
+/// Resection's refinement as a problem of the engine. Its residuals are `−r` with
+/// `r = wrap(θ_obs − θ̂)` and Jacobian `J = ∂θ̂/∂(δ, ε)`, so the engine's `g = −JᵀWr`
+/// and its step `−(N + λD)⁻¹ g` is the step `(N + λD)⁻¹ JᵀWr` of the normal equations
+/// (negation is exact: the same bits). The per-target terms are kept in two buffers,
+/// the current pose's (`current`, the caller's) and the trial's, swapped on acceptance.
+struct RefineProblem<'p, 'a, K, const F: usize> {
+    problem: &'p Problem<'a, K>,
+    obs: &'p [Obs<F>],
+    current: &'p mut Vec<TargetTerms<F>>,
+    trial: Vec<TargetTerms<F>>,
+    /// RMS distance of the targets from the transmitter (≥ 1 mm): the translation's
+    /// part of the step is measured in units of it.
+    scale: f64,
+    /// The error of the last evaluation that failed.
+    error: Option<ResectionError>,
+}
+
+impl<K: Kernel, const F: usize> lsq::LeastSquares<6> for RefineProblem<'_, '_, K, F> {
+    type Param = PoseParam;
+
+    #[inline]
+    fn normal_equations(&mut self, x: &PoseParam) -> Option<lsq::NormalEquations<6>> {
+        match self.problem.normal(self.obs, &x.r, &x.t, &mut self.trial) {
+            Ok(Normal { n, b, cost }) => Some(lsq::NormalEquations::new(n, -b, cost)),
+            Err(e) => {
+                self.error = Some(e);
+                None
+            }
+        }
+    }
+
+    #[inline]
+    fn step_size(&self, _x: &PoseParam, dx: &Vector6<f64>) -> f64 {
+        let delta = Vector3::new(dx[0], dx[1], dx[2]);
+        let eps = Vector3::new(dx[3], dx[4], dx[5]);
+        delta.norm().max(eps.norm() / self.scale)
+    }
+
+    /// The converged step applied without a new evaluation: the residuals follow to
+    /// first order (`r ← r − J dx`, exact to `O(dx²)`); the Jacobians and weights,
+    /// which change by `O(dx)`, are kept.
+    #[inline]
+    fn apply_first_order(&mut self, dx: &Vector6<f64>) {
+        for tt in self.current.iter_mut() {
+            tt.r -= tt.j * dx;
+        }
+    }
+
+    #[inline]
+    fn accept(&mut self) {
+        std::mem::swap(self.current, &mut self.trial);
     }
 }
 
