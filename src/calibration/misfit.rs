@@ -689,8 +689,7 @@ pub(crate) fn diagnostics<S: CalibrationSensor>(
             // A bias b in reading axis a changes ρ_k by c b, c = −B_kᵀ ∂u_I/∂a: every
             // axis of the reading (an accelerometer's az too), not only the first two.
             let bt = ml.pairs[k].basis.transpose();
-            for a in 0..n_axes {
-                let sigma = sigmas[a];
+            for (a, &sigma) in sigmas.iter().enumerate().take(n_axes) {
                 let c: Vector2<f64> = -(bt * jr.fixed_view::<3, 1>(0, a));
                 let cqc = (c.transpose() * q * c)[(0, 0)];
                 if cqc > 0.0 {

@@ -28,5 +28,7 @@ pub use problem::{
     CalibrationProblem, CalibrationSensor, CommonErrors, Observability, PostureData,
     PostureEstimate, MIN_TILT_SPREAD, WARN_TILT_SPREAD,
 };
-pub use report::{CalibrationReport, EulerSigma, ItemTest, Rejection, TestedItem, WARN_YAW_SIGMA};
+pub use report::{
+    AxisTests, CalibrationReport, EulerSigma, ItemTest, Rejection, TestedItem, WARN_YAW_SIGMA,
+};
 pub use resection::{resect, ResectionError, ResectionOptions, ResectionReport};
