@@ -34,7 +34,7 @@ use wmps::sensors::Inclinometer;
 use wmps::Termination;
 
 /// Davenport's q-method.
-struct QMethod;
+pub struct QMethod;
 
 impl CalibrationBackend<Inclinometer> for QMethod {
     fn name(&self) -> &'static str {

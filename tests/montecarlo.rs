@@ -228,16 +228,13 @@ fn text_table_has_a_row_per_cell() {
 
 // ── a user's backends, through the same path as the built-in ones ──────────────────
 
-use nalgebra::{Matrix3, Matrix4, Quaternion, UnitQuaternion, Vector3};
 use std::sync::Arc;
 use wmps::calibration::{
-    check_problem, influence_covariance, report_from_estimate, CalibrationBackend,
-    CalibrationError, CalibrationProblem, CalibrationReport, Optimal,
+    CalibrationBackend, CalibrationError, CalibrationProblem, CalibrationReport, Optimal,
 };
-use wmps::frames::{skew, Rotation, I, T};
+use wmps::frames::{Rotation, I, T};
 use wmps::sensors::Inclinometer;
 use wmps::sim::montecarlo::{BackendId, NamedBackend};
-use wmps::Termination;
 
 /// A user's wrapper around `Optimal`, under its own name.
 struct Wrapped(Optimal);
@@ -255,101 +252,11 @@ impl CalibrationBackend<Inclinometer> for Wrapped {
     }
 }
 
-/// Davenport's q-method, as in examples/custom_backend.rs (a backend of a user's own).
-struct QMethod;
-
-impl CalibrationBackend<Inclinometer> for QMethod {
-    fn name(&self) -> &'static str {
-        "q-method"
-    }
-
-    fn solve_from(
-        &self,
-        problem: &CalibrationProblem<Inclinometer>,
-        _start: Option<&Rotation<T, I>>,
-    ) -> Result<CalibrationReport, CalibrationError> {
-        let obs = check_problem(problem, "q-method", 2)?;
-        // The pairs (u_T, u_I, w).
-        let mut pairs: Vec<(Vector3<f64>, Vector3<f64>, f64)> = problem
-            .postures()
-            .iter()
-            .map(|p| (p.u_t, p.u_i.direction, 1.0))
-            .collect();
-        if let Some(ca) = problem.mechanical() {
-            pairs.push((Vector3::z(), ca.direction, problem.mechanical_weight()));
-        }
-        let mut b = Matrix3::zeros();
-        let mut z = Vector3::zeros();
-        for (ut, ui, w) in &pairs {
-            b += ui * ut.transpose() * *w;
-            z += ut.cross(ui) * *w;
-        }
-        let s = b + b.transpose();
-        let tr = b.trace();
-        let mut k = Matrix4::zeros();
-        k.fixed_view_mut::<3, 3>(0, 0)
-            .copy_from(&(s - Matrix3::identity() * tr));
-        k.fixed_view_mut::<3, 1>(0, 3).copy_from(&z);
-        k.fixed_view_mut::<1, 3>(3, 0).copy_from(&z.transpose());
-        k[(3, 3)] = tr;
-        if k.iter().any(|v| !v.is_finite()) {
-            return Err(CalibrationError::Degenerate {
-                reason: "q-method: the tilt directions are not finite".into(),
-            });
-        }
-        let e = k.symmetric_eigen();
-        let mut order: Vec<usize> = (0..4).collect();
-        order.sort_by(|&i, &j| e.eigenvalues[j].total_cmp(&e.eigenvalues[i]));
-        // The gap between the two largest eigenvalues: zero where the pairs do not fix
-        // the rotation (all spin axes alike).
-        let gap = e.eigenvalues[order[0]] - e.eigenvalues[order[1]];
-        if gap.is_nan() || gap <= 1e-12 * e.eigenvalues[order[0]].abs().max(1.0) {
-            return Err(CalibrationError::Degenerate {
-                reason: format!(
-                    "q-method: the largest eigenvalue of K is not distinct (gap {gap:.3e})"
-                ),
-            });
-        }
-        let q = e.eigenvectors.column(order[0]);
-        // K's eigenvector is (q_vec, q_scalar) of the rotation mapping u_T to u_I.
-        let uq = UnitQuaternion::from_quaternion(Quaternion::new(q[3], q[0], q[1], q[2]));
-        let m = *uq.to_rotation_matrix().matrix();
-        let rot: Rotation<T, I> = Rotation::nearest(&m, "q-method solution")?;
-        let rm = *rot.matrix();
-        // First-order influence matrices.
-        let mut mm = Matrix3::zeros();
-        for (ut, _, w) in &pairs {
-            let v = rm * ut;
-            mm += (Matrix3::identity() - v * v.transpose()) * *w;
-        }
-        let mi = mm
-            .try_inverse()
-            .ok_or_else(|| CalibrationError::Degenerate {
-                reason: "q-method: singular information matrix".into(),
-            })?;
-        let a: Vec<Matrix3<f64>> = pairs
-            .iter()
-            .map(|(ut, _, w)| mi * skew(&(rm * ut)) * *w)
-            .collect();
-        let np = problem.postures().len();
-        let mechanical = problem.mechanical().map(|_| a[np]);
-        let cov = influence_covariance(problem, &rot, &a[..np], mechanical)?;
-        let cost = pairs
-            .iter()
-            .map(|(ut, ui, w)| w * (rm * ut - ui).norm_squared())
-            .sum();
-        report_from_estimate(
-            "q-method",
-            problem,
-            rot,
-            Some(cov),
-            0,
-            cost,
-            Termination::Direct,
-            obs,
-        )
-    }
-}
+/// Davenport's q-method: the backend of examples/custom_backend.rs itself (a user's own).
+#[allow(dead_code)]
+#[path = "../examples/custom_backend.rs"]
+mod custom_backend;
+use custom_backend::QMethod;
 
 /// A user's backend runs through Monte Carlo beside the built-in ones: a wrapper of
 /// `optimal` gives `optimal`'s rows to the bit (same trials, same path), and a backend of
