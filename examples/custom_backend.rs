@@ -27,7 +27,7 @@ use std::process::ExitCode;
 use wmps::calibration::conformance::{self, ConformanceOptions};
 use wmps::calibration::{
     check_problem, influence_covariance, report_from_estimate, CalibrationBackend,
-    CalibrationError, CalibrationProblem, CalibrationReport,
+    CalibrationError, CalibrationProblem, CalibrationReport, DegeneracyReason,
 };
 use wmps::frames::{skew, Rotation, I, T};
 use wmps::sensors::Inclinometer;
@@ -71,9 +71,9 @@ impl CalibrationBackend<Inclinometer> for QMethod {
         k.fixed_view_mut::<1, 3>(3, 0).copy_from(&z.transpose());
         k[(3, 3)] = tr;
         if k.iter().any(|v| !v.is_finite()) {
-            return Err(CalibrationError::Degenerate {
-                reason: "q-method: the tilt directions are not finite".into(),
-            });
+            return Err(CalibrationError::Degenerate(DegeneracyReason::NotFinite {
+                backend: "q-method",
+            }));
         }
         let e = k.symmetric_eigen();
         let mut order: Vec<usize> = (0..4).collect();
@@ -82,11 +82,10 @@ impl CalibrationBackend<Inclinometer> for QMethod {
         // the rotation (all spin axes alike).
         let gap = e.eigenvalues[order[0]] - e.eigenvalues[order[1]];
         if gap.is_nan() || gap <= 1e-12 * e.eigenvalues[order[0]].abs().max(1.0) {
-            return Err(CalibrationError::Degenerate {
-                reason: format!(
-                    "q-method: the largest eigenvalue of K is not distinct (gap {gap:.3e})"
-                ),
-            });
+            return Err(CalibrationError::Degenerate(DegeneracyReason::NotUnique {
+                backend: "q-method",
+                gap,
+            }));
         }
         let q = e.eigenvectors.column(order[0]);
         // K's eigenvector is (q_vec, q_scalar) of the rotation mapping u_T to u_I.
@@ -100,11 +99,11 @@ impl CalibrationBackend<Inclinometer> for QMethod {
             let v = rm * ut;
             mm += (Matrix3::identity() - v * v.transpose()) * *w;
         }
-        let mi = mm
-            .try_inverse()
-            .ok_or_else(|| CalibrationError::Degenerate {
-                reason: "q-method: singular information matrix".into(),
-            })?;
+        let mi = mm.try_inverse().ok_or(CalibrationError::Degenerate(
+            DegeneracyReason::SingularInformation {
+                backend: "q-method",
+            },
+        ))?;
         let a: Vec<Matrix3<f64>> = pairs
             .iter()
             .map(|(ut, _, w)| mi * skew(&(rm * ut)) * *w)

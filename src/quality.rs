@@ -146,15 +146,25 @@ impl fmt::Display for ModelTest {
     }
 }
 
+/// A value given as a probability (a significance level, a power) that is not one:
+/// not in `(0, 1)`.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[error("{value} is not a probability in (0, 1)")]
+#[non_exhaustive]
+pub struct NotAProbability {
+    /// The value given.
+    pub value: f64,
+}
+
 /// Checks a significance level or a power given by a user: a number in `(0, 1)`.
 ///
 /// # Errors
-/// The reason, for the caller to wrap with the item's name.
-pub fn check_significance(value: f64) -> Result<(), String> {
+/// [`NotAProbability`], for the caller to wrap with the item's name.
+pub fn check_significance(value: f64) -> Result<(), NotAProbability> {
     if value > 0.0 && value < 1.0 {
         Ok(())
     } else {
-        Err(format!("{value} is not a probability in (0, 1)"))
+        Err(NotAProbability { value })
     }
 }
 
@@ -221,7 +231,7 @@ impl TestOptions {
     ///
     /// # Errors
     /// The name of the setting and the reason.
-    pub fn validate(&self) -> Result<(), (&'static str, String)> {
+    pub fn validate(&self) -> Result<(), (&'static str, NotAProbability)> {
         check_significance(self.significance).map_err(|e| ("significance", e))?;
         check_significance(self.power).map_err(|e| ("power", e))?;
         Ok(())

@@ -6,13 +6,15 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 use wmps::calibration::{
-    calibrate, Backend, CalibrationBackend, CalibrationError, CalibrationProblem, CommonErrors,
-    Constrained, Linear, MechanicalMode, NoiseModel, Optimal, PenaltyLm, PostureEstimate,
-    TestedItem, HUBER_95,
+    calibrate, check_problem, report_from_estimate, Backend, CalibrationBackend, CalibrationError,
+    CalibrationProblem, CommonErrors, ConicStatus, Constrained, DegeneracyReason, Linear,
+    MechanicalMode, NoiseModel, Optimal, PenaltyLm, PostureEstimate, TestedItem, Warning, HUBER_95,
+    MIN_TILT_SPREAD, WARN_TILT_SPREAD,
 };
 use wmps::frames::{Rotation, H, I, T};
 use wmps::quality::TestOptions;
 use wmps::sensors::{Inclinometer, TiltReading, TiltSensorModel, ARCSEC};
+use wmps::Termination;
 
 fn truth() -> Rotation<T, I> {
     Rotation::from_euler_zyx(
@@ -199,8 +201,14 @@ fn degenerate_input_is_refused_with_a_reason() {
     let p = CalibrationProblem::new(same, None, inc, NoiseModel::default()).unwrap();
     for b in backends() {
         match calibrate(&p, b.as_ref()) {
-            Err(CalibrationError::Degenerate { reason }) => {
-                assert!(reason.contains("one tilt"), "{reason}")
+            Err(CalibrationError::Degenerate(reason)) => {
+                assert!(
+                    matches!(reason, DegeneracyReason::OneTilt { spread, threshold }
+                        if spread < threshold && threshold == MIN_TILT_SPREAD),
+                    "{reason:?}"
+                );
+                // the sentence is unchanged
+                assert!(reason.to_string().contains("one tilt"), "{reason}")
             }
             other => panic!("{}: expected Degenerate, got {other:?}", b.name()),
         }
@@ -555,10 +563,10 @@ fn the_report_shows_what_a_hard_mechanical_constraint_costs() {
         so.roll < 0.5 * sc.roll && so.pitch < 0.5 * sc.pitch,
         "{so:?} vs {sc:?}"
     );
-    assert!(con
-        .warnings
-        .iter()
-        .any(|w| w.contains("held as a constraint")));
+    assert!(con.warnings.iter().any(|w| matches!(
+        w,
+        Warning::HardConstraintPinsRollPitch { sigma } if *sigma == case.problem.noise().mechanical_adjustment
+    )));
     assert!(opt.warnings.is_empty(), "{:?}", opt.warnings);
     // and without it the optimal σ is larger than with it
     let free = calibrate(
@@ -580,9 +588,11 @@ fn poor_yaw_geometry_is_reported() {
     let rep = calibrate(&case.problem, Backend::Optimal.instance().as_ref()).unwrap();
     assert!(rep.observability.yaw_sigma_floor > wmps::calibration::WARN_YAW_SIGMA);
     assert!(
-        rep.warnings
-            .iter()
-            .any(|w| w.contains("yaw is poorly determined")),
+        rep.warnings.iter().any(|w| matches!(
+            w,
+            Warning::PoorlyDeterminedYaw { sigma_yaw, threshold, sensor: "inclinometer" }
+                if sigma_yaw > threshold && *threshold == wmps::calibration::WARN_YAW_SIGMA
+        )),
         "{:?}",
         rep.warnings
     );
@@ -645,7 +655,11 @@ fn gross_error_rates(
         if rep.rejections.first().map(|r| r.test.item) == Some(target) {
             named += 1;
             assert!(rep.rejections[0].removed);
-            assert!(rep.rejections[0].message.contains(&target.to_string()));
+            assert!(rep.rejections[0].to_string().contains(&target.to_string()));
+            assert!(rep.warnings.iter().any(|w| matches!(
+                w,
+                Warning::GrossError(r) if r.test.item == target && r.removed
+            )));
             if within(&rep, 4.0) {
                 good += 1;
             }
@@ -744,14 +758,14 @@ fn swapped_axes_and_a_far_reading_are_found() {
         assert!(rep
             .warnings
             .iter()
-            .any(|w| w.contains(&format!("posture {}", n + 1))));
+            .any(|w| w.to_string().contains(&format!("posture {}", n + 1))));
         // 0.05 rad off in one axis
         let (mut postures, mech) = draw(950 + seed, 14, true, true, ARCSEC);
         postures[n].reading.beta += 0.05;
         let rep = calibrate(&build(postures, mech, ARCSEC), &Optimal::default()).unwrap();
         let first = &rep.rejections[0];
         assert_eq!(first.test.item, TestedItem::Posture(n));
-        assert_eq!(first.test.dominant_axis(), Some("β"), "{}", first.message);
+        assert_eq!(first.test.dominant_axis(), Some("β"), "{first}");
         assert!(
             rep.fit.passed && within(&rep, 3.0),
             "seed {seed}: {:?}",
@@ -774,13 +788,19 @@ fn rejection_off_names_but_keeps_and_the_posterior_sigma_shows_the_misfit() {
     assert_eq!(rep.rejections.len(), 1);
     assert!(!rep.rejections[0].removed);
     assert_eq!(rep.rejections[0].test.item, TestedItem::Posture(3));
-    assert!(rep.rejections[0].message.contains("posture 4"));
+    assert!(rep.rejections[0].to_string().contains("posture 4"));
+    assert!(rep.rejections[0]
+        .to_string()
+        .ends_with(" — not removed (rejection off)"));
     // σ̂₀ > 1: the a-posteriori σ is larger than the a-priori one by exactly σ̂₀.
     let (s, sp) = (rep.sigma.unwrap(), rep.posterior_sigma.unwrap());
     let f = rep.fit.sigma_factor();
     assert!(f > 3.0, "{f}");
     assert!((sp.yaw / s.yaw - f).abs() < 1e-9 * f);
-    assert!(rep.warnings.iter().any(|w| w.contains("model test failed")));
+    assert!(rep
+        .warnings
+        .iter()
+        .any(|w| matches!(w, Warning::ModelTestFailed(t) if *t == rep.fit)));
 }
 
 #[test]
@@ -835,8 +855,13 @@ fn tilts_about_one_axis_linear_refuses_the_others_are_right() {
             let (postures, m) = draw_with(600 + seed, 14, mech, true, 0.0, one_axis_pose);
             let p = build(postures, m, 0.0);
             match calibrate(&p, &Linear::default()) {
-                Err(CalibrationError::Degenerate { reason }) => {
-                    assert!(reason.contains("do not span"), "{reason}")
+                Err(CalibrationError::Degenerate(reason)) => {
+                    assert!(
+                        matches!(reason, DegeneracyReason::SpinAxesInPlane { backend: "linear", reciprocal_condition, threshold }
+                            if reciprocal_condition < threshold),
+                        "{reason:?}"
+                    );
+                    assert!(reason.to_string().contains("do not span"), "{reason}")
                 }
                 other => panic!("linear: expected Degenerate, got {other:?}"),
             }
@@ -873,7 +898,13 @@ fn penalty_lm_that_does_not_converge_is_an_error() {
         ..PenaltyLm::default()
     };
     match b.solve(&case.problem) {
-        Err(CalibrationError::NotConverged { backend, .. }) => assert_eq!(backend, "penalty-lm"),
+        Err(CalibrationError::NotConverged {
+            backend,
+            termination,
+        }) => {
+            assert_eq!(backend, "penalty-lm");
+            assert_eq!(termination, Termination::MaxIterations { limit: 1 });
+        }
         other => panic!("expected NotConverged, got {other:?}"),
     }
 }
@@ -1044,4 +1075,232 @@ fn every_backend_agrees_with_the_ml_estimate_on_clean_data() {
             );
         }
     }
+}
+
+// ---------------------------------------------------------------------------------
+// Typed warnings: each variant from a scenario; the sentences are today's.
+
+/// A pose tilted only 0.03–0.08°: above the refusal threshold, below the warning's.
+fn shallow_pose(rng: &mut ChaCha8Rng, n: usize, count: usize) -> Rotation<H, T> {
+    let dir = std::f64::consts::TAU * (n as f64 + rng.random::<f64>() * 0.5) / count as f64;
+    let tilt = (0.03 + 0.05 * rng.random::<f64>()).to_radians();
+    let heading = rng.random::<f64>() * std::f64::consts::TAU;
+    let axis = Vector3::new(dir.cos(), dir.sin(), 0.0);
+    Rotation::<H, T>::from_axis_angle(&axis, tilt) * Rotation::<H, H>::rz(heading)
+}
+
+#[test]
+fn a_small_tilt_spread_is_a_typed_warning() {
+    let (postures, m) = draw_with(5200, 14, false, true, 0.0, shallow_pose);
+    let rep = calibrate(&build(postures, m, 0.0), &Optimal::default()).unwrap();
+    let spread = rep.observability.tilt_spread;
+    assert!(
+        spread > MIN_TILT_SPREAD && spread < WARN_TILT_SPREAD,
+        "{spread}"
+    );
+    assert!(
+        rep.warnings.contains(&Warning::SmallTiltSpread {
+            spread,
+            threshold: WARN_TILT_SPREAD
+        }),
+        "{:?}",
+        rep.warnings
+    );
+}
+
+#[test]
+fn the_search_for_gross_errors_says_how_it_ended() {
+    // off: the failed model test is named, nothing searched
+    let (mut postures, mech) = draw(4712, 14, true, true, ARCSEC);
+    postures[3].reading.alpha += 200.0 * ARCSEC;
+    postures[8].reading.beta -= 200.0 * ARCSEC;
+    let mut opts = TestOptions::default();
+    opts.max_rejections = 0;
+    let p = build(postures.clone(), mech, ARCSEC)
+        .with_tests(opts)
+        .unwrap();
+    let rep = calibrate(&p, &Optimal::default()).unwrap();
+    assert!(rep.rejections.is_empty());
+    assert!(
+        rep.warnings.contains(&Warning::SearchOff),
+        "{:?}",
+        rep.warnings
+    );
+    // one rejection allowed, two gross errors: still failing after it
+    opts.max_rejections = 1;
+    let p = build(postures, mech, ARCSEC).with_tests(opts).unwrap();
+    let rep = calibrate(&p, &Optimal::default()).unwrap();
+    assert_eq!(rep.rejections.len(), 1);
+    assert!(!rep.fit.passed);
+    assert!(
+        rep.warnings
+            .contains(&Warning::StillFailing { rejections: 1 }),
+        "{:?}",
+        rep.warnings
+    );
+    // the rejection is a warning too, with its sentence
+    let gross: Vec<_> = rep
+        .warnings
+        .iter()
+        .filter_map(|w| match w {
+            Warning::GrossError(r) => Some(r),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(gross.len(), 1);
+    assert_eq!(gross[0].test.item, rep.rejections[0].test.item);
+    assert_eq!(gross[0].test.statistic, rep.rejections[0].test.statistic);
+    assert!(gross[0].removed && rep.rejections[0].removed);
+    assert!(gross[0].to_string().starts_with("gross error in posture "));
+}
+
+#[test]
+fn a_noise_model_too_small_everywhere_names_no_item() {
+    // Every reading's noise 1.3 times the declared: the global test (many degrees of
+    // freedom) fails; where no single item then stands out, the report says so.
+    let mut seen = 0;
+    for seed in 0..6u64 {
+        let (mut postures, mech) = draw(4713 + seed, 100, false, true, 0.0);
+        let mut rng = ChaCha8Rng::seed_from_u64(4800 + seed);
+        let extra = Normal::new(0.0, 0.8 * NoiseModel::default().inclinometer).unwrap();
+        for p in &mut postures {
+            p.reading.alpha += extra.sample(&mut rng);
+            p.reading.beta += extra.sample(&mut rng);
+        }
+        let rep = calibrate(&build(postures, mech, 0.0), &Optimal::default()).unwrap();
+        if rep.fit.passed || !rep.rejections.is_empty() {
+            continue;
+        }
+        seen += 1;
+        let named = rep.warnings.iter().find_map(|w| match w {
+            Warning::NoItemStandsOut {
+                item,
+                statistic,
+                critical,
+            } => Some((*item, *statistic, *critical)),
+            _ => None,
+        });
+        let (item, statistic, critical) =
+            named.unwrap_or_else(|| panic!("seed {seed}: {:?}", rep.warnings));
+        assert!(statistic <= critical && matches!(item, TestedItem::Posture(_)));
+        assert!(rep
+            .warnings
+            .iter()
+            .any(|w| matches!(w, Warning::ModelTestFailed(t) if *t == rep.fit)));
+    }
+    assert!(seen >= 2, "{seen} of 6 seeds failed the global test only");
+}
+
+#[test]
+fn a_custom_estimate_that_did_not_converge_or_disagrees_is_warned_about() {
+    let case = make(5300, 14, true, true);
+    let p = &case.problem;
+    let obs = check_problem(p, "mine", 2).unwrap();
+    let ml = calibrate(p, &Optimal::default()).unwrap();
+    let cov = ml.covariance.unwrap();
+    // 100″ from the maximum-likelihood estimate, with the ML σ
+    let off = Rotation::<I, I>::exp(&Vector3::new(0.0, 0.0, 100.0 * ARCSEC)) * ml.rotation;
+    let term = Termination::MaxIterations { limit: 5 };
+    let rep = report_from_estimate("mine", p, off, Some(cov), 5, 0.0, term, obs).unwrap();
+    assert!(
+        rep.warnings.contains(&Warning::NotConverged {
+            backend: "mine",
+            termination: term
+        }),
+        "{:?}",
+        rep.warnings
+    );
+    assert!(!rep.ml_agreement.passed);
+    let angle = rep
+        .warnings
+        .iter()
+        .find_map(|w| match w {
+            Warning::MlDisagreement {
+                backend: "mine",
+                angle,
+                test,
+            } if *test == rep.ml_agreement => Some(*angle),
+            _ => None,
+        })
+        .unwrap_or_else(|| panic!("{:?}", rep.warnings));
+    assert!((angle / ARCSEC - 100.0).abs() < 1e-3, "{angle}");
+}
+
+#[test]
+fn the_sentences_of_typed_results_are_unchanged() {
+    // The CLI prints and the calibration JSON stores these sentences (INTERFACE.md).
+    let w = Warning::SmallTiltSpread {
+        spread: 100.0 * ARCSEC,
+        threshold: WARN_TILT_SPREAD,
+    };
+    assert_eq!(
+        w.to_string(),
+        "yaw is poorly determined: the postures' tilt spread is 100.0″ (rms), below 900″; tilt the levelling base further"
+    );
+    let w = Warning::PoorlyDeterminedYaw {
+        sigma_yaw: 75.0 * ARCSEC,
+        threshold: wmps::calibration::WARN_YAW_SIGMA,
+        sensor: "inclinometer",
+    };
+    assert_eq!(
+        w.to_string(),
+        "yaw is poorly determined: with this tilt geometry the inclinometer noise alone leaves σ_yaw ≥ 75″ (above 60″); add postures or tilt further"
+    );
+    let w = Warning::HardConstraintPinsRollPitch {
+        sigma: 2.0 * ARCSEC,
+    };
+    assert_eq!(
+        w.to_string(),
+        "the mechanical adjustment is held as a constraint: roll and pitch are pinned to that one reading's error (σ 2.0″ per axis) whatever the postures give; the optimal backend weights it instead"
+    );
+    let w = Warning::NotConverged {
+        backend: "penalty-lm",
+        termination: Termination::MaxIterations { limit: 7 },
+    };
+    assert_eq!(
+        w.to_string(),
+        "the penalty-lm backend did not converge: iteration limit 7 reached"
+    );
+    assert_eq!(
+        Warning::StillFailing { rejections: 3 }.to_string(),
+        "the model test still fails after 3 rejections: the data are not a few gross errors (check the noise model)"
+    );
+    assert_eq!(
+        Warning::NoItemStandsOut {
+            item: TestedItem::Posture(4),
+            statistic: 12.34,
+            critical: 20.0
+        }
+        .to_string(),
+        "the model test failed but no single tilt reading stands out (largest item statistic 12.3 for posture 5, critical 20.0): the declared noise is too small or the model is wrong"
+    );
+    let e = CalibrationError::Degenerate(DegeneracyReason::OneTilt {
+        spread: 1.0 * ARCSEC,
+        threshold: MIN_TILT_SPREAD,
+    });
+    assert_eq!(
+        e.to_string(),
+        "calibration: the postures are all at one tilt (rms spread of the spin axis 1.00″ below 20.6″): the rotation about the vertical is not determined"
+    );
+    let e = CalibrationError::Solver {
+        backend: "constrained",
+        status: ConicStatus::PrimalInfeasible,
+    };
+    assert_eq!(
+        e.to_string(),
+        "calibration (constrained): conic solver ended with status primal infeasible"
+    );
+    assert_eq!(
+        "nope".parse::<Backend>().unwrap_err().to_string(),
+        "unknown backend \"nope\" (linear, penalty-lm, constrained, optimal)"
+    );
+    // a report's warnings, rendered, are the sentences of the variants
+    let case = make(5150, 2, false, true);
+    let rep = calibrate(&case.problem, &Optimal::default()).unwrap();
+    let floor = rep.observability.yaw_sigma_floor;
+    let text: Vec<String> = rep.warnings.iter().map(ToString::to_string).collect();
+    assert!(text.contains(&format!(
+        "yaw is poorly determined: with this tilt geometry the inclinometer noise alone leaves σ_yaw ≥ {:.0}″ (above 60″); add postures or tilt further",
+        floor / ARCSEC
+    )), "{text:?}");
 }

@@ -131,7 +131,7 @@ fn a_gross_error_on_az_is_named() {
             t.item,
             t.dominant_axis(),
             &t.axes.w[..t.axes.count],
-            first.message
+            first
         );
         // The posture, always; its az as the axis, or no axis where the geometry
         // cannot tell az from another — never a wrong one.

@@ -8,7 +8,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 use wmps::calibration::{
     CalibrationBackend, CalibrationError, CalibrationProblem, CalibrationReport, Constrained,
-    NoiseModel, Optimal, PostureEstimate,
+    NoiseModel, Optimal, PostureEstimate, Warning,
 };
 use wmps::frames::{Rotation, H, I, T};
 use wmps::sensors::{Inclinometer, TiltReading, TiltSensorModel, ARCSEC};
@@ -260,7 +260,11 @@ fn exact_mode_certifies_tight_cases_and_polishes_the_others() {
         } else {
             loose += 1;
             assert!(cert.projected && d > 0.0, "{cert:?}");
-            assert!(rep.warnings.iter().any(|w| w.contains("not certified")));
+            assert!(rep
+                .warnings
+                .iter()
+                .any(|w| matches!(w, Warning::NotCertified { .. })
+                    && w.to_string().contains("not certified")));
             // polished: a local minimum on the circle (rotating about u either way costs)
             let b = Constrained::exact();
             for s in [1e-7, -1e-7] {
@@ -320,7 +324,10 @@ fn a_local_optimum_is_reported_as_not_certified() {
         rep.rotation.angle_to(&other)
     );
     assert!(!cert.certified, "{cert:?}");
-    assert!(rep.warnings.iter().any(|w| w.contains("not certified")));
+    assert!(rep.warnings.iter().any(|w| matches!(
+        w,
+        Warning::NotCertified { gap, tolerance, .. } if gap > tolerance
+    )));
     // from the majority's side it finds the majority's rotation, with a lower cost
     let (rep2, cert2) = Constrained::default()
         .solve_certified(&p, Some(&truth()))
@@ -347,10 +354,7 @@ fn adversarial_inputs_are_refused_without_panic() {
         Constrained::tolerance(None),
         Constrained::weighted(),
     ] {
-        assert!(matches!(
-            b.solve(&p),
-            Err(CalibrationError::Degenerate { .. })
-        ));
+        assert!(matches!(b.solve(&p), Err(CalibrationError::Degenerate(_))));
     }
     // one posture
     let p1 = CalibrationProblem::new(same[..1].to_vec(), None, inc, NoiseModel::default()).unwrap();

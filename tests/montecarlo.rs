@@ -373,3 +373,56 @@ fn backend_names_are_unique() {
         .to_string()
         .contains("no backend"));
 }
+
+/// A backend that refuses every problem.
+struct Refuses;
+
+impl wmps::calibration::CalibrationBackend for Refuses {
+    fn name(&self) -> &'static str {
+        "refuses"
+    }
+    fn solve_from(
+        &self,
+        _problem: &wmps::calibration::CalibrationProblem,
+        _start: Option<&wmps::frames::Rotation<wmps::frames::T, wmps::frames::I>>,
+    ) -> Result<wmps::calibration::CalibrationReport, wmps::calibration::CalibrationError> {
+        Err(refusal())
+    }
+}
+
+fn refusal() -> wmps::calibration::CalibrationError {
+    wmps::calibration::CalibrationError::Degenerate(
+        wmps::calibration::DegeneracyReason::SingularNormalMatrix { backend: "refuses" },
+    )
+}
+
+#[test]
+fn a_failing_backend_is_counted_with_its_typed_error() {
+    use wmps::sim::montecarlo::TrialFailure;
+    let cfg = MonteCarloConfig {
+        postures: vec![6],
+        mechanical: vec![false],
+        backends: vec![Backend::Linear],
+        trials: 3,
+        seed: 5,
+        ..MonteCarloConfig::default()
+    }
+    .with_backend(std::sync::Arc::new(Refuses));
+    let table = run(&cfg, &|_, _| {}).unwrap();
+    let linear = table.row(6, false, Backend::Linear).unwrap();
+    assert_eq!((linear.trials, linear.failures), (3, 0));
+    assert!(linear.first_failure.is_none());
+    let r = table
+        .rows
+        .iter()
+        .find(|r| r.backend.name() == "refuses")
+        .unwrap();
+    assert_eq!((r.trials, r.failures), (0, 3));
+    let first = r.first_failure.as_ref().unwrap();
+    assert_eq!(first.trial, 0);
+    assert_eq!(first.failure, TrialFailure::Backend(refusal()));
+    assert_eq!(
+        first.to_string(),
+        "trial 0: calibration: refuses: singular normal matrix"
+    );
+}

@@ -76,7 +76,10 @@ pub struct Check {
     pub name: &'static str,
     /// Whether the backend passed it.
     pub passed: bool,
-    /// What was measured, against what.
+    /// What was measured, against what: a human report (a sentence for the reader of
+    /// [`ConformanceReport`]'s `Display`), not a result to match on — the typed
+    /// results are [`passed`](Self::passed) and the backend's own
+    /// [`CalibrationReport`](super::CalibrationReport) / [`CalibrationError`](super::CalibrationError).
     pub detail: String,
 }
 
@@ -148,8 +151,13 @@ pub fn run(backend: &dyn CalibrationBackend, options: &ConformanceOptions) -> Co
     }
 }
 
+/// The outcome of one check's helper: `Ok(detail)` passes, `Err(detail)` fails; the
+/// text on either side is the check's [`Check::detail`], a human report (the suite's
+/// only text result, on purpose: it says what was measured against what).
+type Outcome = Result<String, String>;
+
 /// A check run with panics caught: `Ok(detail)` passes, `Err(detail)` fails.
-fn guarded(name: &'static str, f: impl FnOnce() -> Result<String, String>) -> Check {
+fn guarded(name: &'static str, f: impl FnOnce() -> Outcome) -> Check {
     let (passed, detail) = match catch_unwind(AssertUnwindSafe(f)) {
         Ok(Ok(d)) => (true, d),
         Ok(Err(d)) => (false, d),
@@ -252,7 +260,7 @@ fn angle(a: &Rotation<T, I>, b: &Rotation<T, I>) -> f64 {
     a.local(b).norm()
 }
 
-fn noise_free_sim(backend: &dyn CalibrationBackend, seed: u64) -> Result<String, String> {
+fn noise_free_sim(backend: &dyn CalibrationBackend, seed: u64) -> Outcome {
     let mut worst: f64 = 0.0;
     for mechanical in [false, true] {
         let cfg = RigConfig::default()
@@ -277,7 +285,7 @@ fn noise_free_sim(backend: &dyn CalibrationBackend, seed: u64) -> Result<String,
     Ok(format!("within {worst:.1e} rad of the truth (limit 1e-8)"))
 }
 
-fn noise_free_exact(backend: &dyn CalibrationBackend) -> Result<String, String> {
+fn noise_free_exact(backend: &dyn CalibrationBackend) -> Outcome {
     let mut worst: f64 = 0.0;
     for mechanical in [false, true] {
         let mut rng = ChaCha8Rng::seed_from_u64(5);
@@ -307,7 +315,7 @@ fn same_solution(
     what: &str,
     a: &super::report::CalibrationReport,
     b: &super::report::CalibrationReport,
-) -> Result<String, String> {
+) -> Outcome {
     let d = angle(&a.rotation, &b.rotation);
     if !(d < 1e-9) {
         return Err(format!(
@@ -328,7 +336,7 @@ fn same_solution(
     ))
 }
 
-fn posture_order(backend: &dyn CalibrationBackend, seed: u64) -> Result<String, String> {
+fn posture_order(backend: &dyn CalibrationBackend, seed: u64) -> Outcome {
     let p = noisy_problem(seed ^ 0x0dd, 12, true)?;
     let order: Vec<usize> = (0..p.postures().len()).rev().collect();
     let q = p
@@ -341,7 +349,7 @@ fn posture_order(backend: &dyn CalibrationBackend, seed: u64) -> Result<String, 
     same_solution("postures reversed", &a, &b)
 }
 
-fn heading(backend: &dyn CalibrationBackend, seed: u64) -> Result<String, String> {
+fn heading(backend: &dyn CalibrationBackend, seed: u64) -> Outcome {
     let p = noisy_problem(seed ^ 0x4ead, 12, true)?;
     let turn: Rotation<H, H> = Rotation::rz(1.0);
     let postures: Vec<PostureEstimate> = p
@@ -370,7 +378,7 @@ fn wrap(a: f64) -> f64 {
     (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
 }
 
-fn monte_carlo(backend: &dyn CalibrationBackend, o: &ConformanceOptions) -> Result<String, String> {
+fn monte_carlo(backend: &dyn CalibrationBackend, o: &ConformanceOptions) -> Outcome {
     if o.trials < 50 {
         return Err(format!(
             "{} trials are too few to judge a σ (at least 50)",
@@ -427,7 +435,7 @@ fn monte_carlo(backend: &dyn CalibrationBackend, o: &ConformanceOptions) -> Resu
 fn refused(
     what: &str,
     r: Result<super::report::CalibrationReport, super::CalibrationError>,
-) -> Result<String, String> {
+) -> Outcome {
     match r {
         Err(e) => Ok(format!("refused: {e}")),
         Ok(rep) => Err(format!(
@@ -437,14 +445,14 @@ fn refused(
     }
 }
 
-fn too_few(backend: &dyn CalibrationBackend) -> Result<String, String> {
+fn too_few(backend: &dyn CalibrationBackend) -> Outcome {
     let mut rng = ChaCha8Rng::seed_from_u64(11);
     let poses = [posture_rotation(&mut rng, 0, 1)];
     let p = problem_from(&mut rng, &poses, false, false)?;
     refused("one posture", backend.solve(&p))
 }
 
-fn one_tilt(backend: &dyn CalibrationBackend) -> Result<String, String> {
+fn one_tilt(backend: &dyn CalibrationBackend) -> Outcome {
     let tilt: Rotation<H, T> = Rotation::from_axis_angle(&Vector3::x(), 1f64.to_radians());
     let poses: Vec<_> = (0..8)
         .map(|k| tilt * Rotation::<H, H>::rz(0.7 * k as f64))
@@ -454,7 +462,7 @@ fn one_tilt(backend: &dyn CalibrationBackend) -> Result<String, String> {
     refused("one spin axis", backend.solve(&p))
 }
 
-fn one_axis(backend: &dyn CalibrationBackend) -> Result<String, String> {
+fn one_axis(backend: &dyn CalibrationBackend) -> Outcome {
     let poses: Vec<_> = (0..8)
         .map(|k| {
             Rotation::<H, T>::from_axis_angle(&Vector3::x(), (k as f64 - 3.5) * 0.4f64.to_radians())
@@ -478,7 +486,7 @@ fn one_axis(backend: &dyn CalibrationBackend) -> Result<String, String> {
     }
 }
 
-fn adversarial(backend: &dyn CalibrationBackend) -> Result<String, String> {
+fn adversarial(backend: &dyn CalibrationBackend) -> Outcome {
     let inc = Inclinometer::default();
     let noise = NoiseModel::default();
     let mut rng = ChaCha8Rng::seed_from_u64(14);

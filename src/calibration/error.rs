@@ -1,4 +1,5 @@
 use super::resection::ResectionError;
+use super::warning::{ConicStatus, DegeneracyReason};
 use crate::frames::FrameError;
 use crate::sensors::SensorError;
 use thiserror::Error;
@@ -19,11 +20,11 @@ pub enum CalibrationError {
         got: usize,
     },
     /// The postures' tilts do not determine the rotation.
-    #[error("calibration: {reason}")]
-    Degenerate {
+    #[error("calibration: {0}")]
+    Degenerate(
         /// Why (with the measured spread and its threshold).
-        reason: String,
-    },
+        DegeneracyReason,
+    ),
     /// A posture's input is unusable.
     #[error("posture {}: {reason}", .posture + 1)]
     BadPosture {
@@ -68,8 +69,8 @@ pub enum CalibrationError {
     NotConverged {
         /// The backend.
         backend: &'static str,
-        /// How it ended (the termination, in words).
-        termination: String,
+        /// How it ended.
+        termination: crate::termination::Termination,
     },
     /// The external conic solver failed to produce a solution.
     #[error("calibration ({backend}): conic solver ended with status {status}")]
@@ -77,6 +78,6 @@ pub enum CalibrationError {
         /// The backend.
         backend: &'static str,
         /// The solver's status.
-        status: String,
+        status: ConicStatus,
     },
 }

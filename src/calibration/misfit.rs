@@ -23,6 +23,7 @@
 
 use super::error::CalibrationError;
 use super::problem::{CalibrationProblem, CalibrationSensor};
+use super::warning::DegeneracyReason;
 use crate::frames::{skew, Rotation, I, T};
 use crate::linalg::{dot, LowerCholesky};
 use crate::quality::ModelTest;
@@ -92,9 +93,7 @@ pub(crate) enum Weights {
 }
 
 fn not_pd() -> CalibrationError {
-    CalibrationError::Degenerate {
-        reason: "the covariance of the pairs is not positive definite".into(),
-    }
+    CalibrationError::Degenerate(DegeneracyReason::PairsCovarianceNotPositiveDefinite)
 }
 
 impl Weights {
@@ -118,9 +117,9 @@ impl Weights {
             dinv.push(
                 c2.try_inverse()
                     .filter(|w| w.iter().all(|x| x.is_finite()))
-                    .ok_or_else(|| CalibrationError::Degenerate {
-                        reason: "a pair's covariance is singular".into(),
-                    })?,
+                    .ok_or(CalibrationError::Degenerate(
+                        DegeneracyReason::PairCovarianceSingular,
+                    ))?,
             );
         }
         let Some(common) = problem.common_errors().filter(|c| !c.is_empty()) else {
@@ -367,10 +366,9 @@ pub(crate) fn wahba(pairs: &[Pair], floor: f64) -> Result<Rotation<T, I>, Calibr
 pub(crate) fn invert(h: &Matrix3<f64>) -> Result<Matrix3<f64>, CalibrationError> {
     h.try_inverse()
         .filter(|x| x.iter().all(|v| v.is_finite()))
-        .ok_or_else(|| CalibrationError::Degenerate {
-            reason: "the information matrix of R_TI is singular: the postures do not determine it"
-                .into(),
-        })
+        .ok_or(CalibrationError::Degenerate(
+            DegeneracyReason::InformationSingular,
+        ))
 }
 
 /// The settings of the maximum-likelihood solve.

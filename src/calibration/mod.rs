@@ -12,12 +12,13 @@ mod error;
 mod misfit;
 mod problem;
 mod report;
+mod warning;
 pub use crate::network::resection;
 
 pub use backends::{
     calibrate, check_problem, covariance_at, influence_covariance, report_from_estimate, Backend,
     CalibrationBackend, Certificate, Chain, Constrained, Linear, MechanicalMode, Optimal,
-    PenaltyLm, Relaxation, HUBER_95,
+    ParseBackendError, PenaltyLm, Relaxation, HUBER_95,
 };
 pub use data::{
     AnyDataset, CalibrationDataset, FanAngles, NoiseModel, Observation, ObservationAngles, Posture,
@@ -32,3 +33,4 @@ pub use report::{
     AxisTests, CalibrationReport, EulerSigma, ItemTest, Rejection, TestedItem, WARN_YAW_SIGMA,
 };
 pub use resection::{resect, ResectionError, ResectionOptions, ResectionReport};
+pub use warning::{ConicStatus, DegeneracyReason, Warning};

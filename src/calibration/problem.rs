@@ -880,7 +880,7 @@ impl<S: CalibrationSensor> CalibrationProblem<S> {
                     "significance" => "tests.significance",
                     _ => "tests.power",
                 },
-                reason,
+                reason: reason.to_string(),
             })?;
         self.tests = tests;
         self.refresh();
@@ -1033,13 +1033,12 @@ impl<S: CalibrationSensor> CalibrationProblem<S> {
         }
         let obs = self.observability();
         if !(obs.tilt_spread >= MIN_TILT_SPREAD) {
-            return Err(CalibrationError::Degenerate {
-                reason: format!(
-                    "the postures are all at one tilt (rms spread of the spin axis {:.2}″ below {:.1}″): the rotation about the vertical is not determined",
-                    obs.tilt_spread / crate::sensors::ARCSEC,
-                    MIN_TILT_SPREAD / crate::sensors::ARCSEC
-                ),
-            });
+            return Err(CalibrationError::Degenerate(
+                super::warning::DegeneracyReason::OneTilt {
+                    spread: obs.tilt_spread,
+                    threshold: MIN_TILT_SPREAD,
+                },
+            ));
         }
         Ok(obs)
     }

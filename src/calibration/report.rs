@@ -2,6 +2,7 @@
 
 use super::misfit::{model_test, Diagnostics, ItemStats, MlOutcome};
 use super::problem::{CalibrationProblem, CalibrationSensor, Observability, WARN_TILT_SPREAD};
+use super::warning::Warning;
 use crate::frames::{EulerZyx, Rotation, I, T};
 use crate::linalg::angle_between;
 use crate::quality::ModelTest;
@@ -223,8 +224,55 @@ pub struct Rejection {
     /// Whether it was removed and the backend re-run ([`TestOptions::reject`](crate::quality::TestOptions));
     /// otherwise only named.
     pub removed: bool,
-    /// A sentence for the user (1-based posture numbers).
-    pub message: String,
+    /// Whether rejection was on ([`TestOptions::reject`](crate::quality::TestOptions)):
+    /// with `removed` false, it was on but the calibration could not be made without
+    /// the item.
+    #[serde(default = "yes")]
+    pub rejection_on: bool,
+}
+
+fn yes() -> bool {
+    true
+}
+
+impl Rejection {
+    /// The sentence for the user (1-based posture numbers): the `Display` of the
+    /// rejection.
+    pub fn message(&self) -> String {
+        self.to_string()
+    }
+}
+
+impl fmt::Display for Rejection {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let test = &self.test;
+        f.write_str("gross error in ")?;
+        match test.item {
+            TestedItem::Posture(_) => write!(f, "{}'s tilt reading (or its u_T)", test.item)?,
+            TestedItem::MechanicalAdjustment => {
+                f.write_str("the reading of the mechanical adjustment")?
+            }
+        }
+        if let (TestedItem::Posture(_), Some(a)) = (test.item, test.dominant_axis()) {
+            write!(f, ", mostly in {a}")?;
+        }
+        write!(
+            f,
+            ": T = {:.1} above {:.1} (w_α = {:.1}, w_β = {:.1}, model test {}){}",
+            test.statistic,
+            self.critical,
+            test.w[0],
+            test.w[1],
+            self.fit,
+            if self.removed {
+                " — removed, calibration repeated"
+            } else if self.rejection_on {
+                " — not removed: without it the calibration cannot be made"
+            } else {
+                " — not removed (rejection off)"
+            }
+        )
+    }
 }
 
 /// A calibration of the transmitter-to-inclinometer rotation.
@@ -293,8 +341,9 @@ pub struct CalibrationReport {
     /// How well the postures' tilts determine the rotation.
     pub observability: Observability,
     /// Warnings a user should read (poorly determined yaw, a hard constraint that pins
-    /// roll and pitch, a failed model test, a gross error found, …).
-    pub warnings: Vec<String>,
+    /// roll and pitch, a failed model test, a gross error found, …), typed; each one's
+    /// `Display` is the sentence the CLI prints.
+    pub warnings: Vec<Warning>,
     /// The optimality certificate, for a backend that gives one (`constrained`): whether
     /// the result is the global optimum of its cost, with the relaxation's gap.
     pub certificate: Option<crate::calibration::backends::Certificate>,
@@ -423,26 +472,25 @@ impl CalibrationReport {
         let alpha = problem.tests().significance;
         let mut warnings = Vec::new();
         if observability.tilt_spread < WARN_TILT_SPREAD {
-            warnings.push(format!(
-                "yaw is poorly determined: the postures' tilt spread is {:.1}″ (rms), below {:.0}″; tilt the levelling base further",
-                observability.tilt_spread / ARCSEC,
-                WARN_TILT_SPREAD / ARCSEC
-            ));
+            warnings.push(Warning::SmallTiltSpread {
+                spread: observability.tilt_spread,
+                threshold: WARN_TILT_SPREAD,
+            });
         }
         if observability.tilt_spread >= WARN_TILT_SPREAD
             && observability.yaw_sigma_floor > WARN_YAW_SIGMA
         {
-            warnings.push(format!(
-                "yaw is poorly determined: with this tilt geometry the {} noise alone leaves σ_yaw ≥ {:.0}″ (above {:.0}″); add postures or tilt further",
-                problem.sensor().name(),
-                observability.yaw_sigma_floor / ARCSEC,
-                WARN_YAW_SIGMA / ARCSEC
-            ));
+            warnings.push(Warning::PoorlyDeterminedYaw {
+                sigma_yaw: observability.yaw_sigma_floor,
+                threshold: WARN_YAW_SIGMA,
+                sensor: problem.sensor().name(),
+            });
         }
         if !termination.converged() {
-            warnings.push(format!(
-                "the {backend} backend did not converge: {termination}"
-            ));
+            warnings.push(Warning::NotConverged {
+                backend,
+                termination,
+            });
         }
         let (fit, ml_agreement, posture_tests, mechanical_test, item_critical) = match d {
             Some(d) => (
@@ -467,10 +515,7 @@ impl CalibrationReport {
                 d.critical,
             ),
             None => {
-                warnings.push(
-                    "the model test could not be made: the maximum-likelihood solution of these data does not exist"
-                        .into(),
-                );
+                warnings.push(Warning::NoModelTest);
                 (
                     ModelTest::new(f64::NAN, 0, alpha),
                     // not made: reported as failed, never as a pass
@@ -482,16 +527,14 @@ impl CalibrationReport {
             }
         };
         if !fit.passed && d.is_some() {
-            warnings.push(format!(
-                "the model test failed ({fit}): the misfits are {:.1} times the declared noise; the a-posteriori σ (σ̂₀ × σ) is the one to use, and a gross error or a wrong noise model is likely",
-                fit.sigma_factor()
-            ));
+            warnings.push(Warning::ModelTestFailed(fit));
         }
         if !ml_agreement.passed {
-            warnings.push(format!(
-                "the {backend} estimate is {:.0}″ from the maximum-likelihood estimate of the same data, more than their σ explain ({ml_agreement}); use the optimal backend",
-                d.map_or(f64::NAN, |d| d.ml_rotation.angle_to(&rotation)) / ARCSEC
-            ));
+            warnings.push(Warning::MlDisagreement {
+                backend,
+                angle: d.map_or(f64::NAN, |d| d.ml_rotation.angle_to(&rotation)),
+                test: ml_agreement,
+            });
         }
         let factor = fit.variance_factor;
         let posterior_covariance = covariance

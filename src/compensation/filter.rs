@@ -34,7 +34,7 @@ pub const MAX_MEDIAN_WINDOW: usize = 31;
 /// assert_eq!("none".parse::<Filter>()?, Filter::None);
 /// assert_eq!("median:7".parse::<Filter>()?, Filter::Median { window: 7 });
 /// assert!("median:4".parse::<Filter>().is_err()); // the window must be odd
-/// # Ok::<(), String>(())
+/// # Ok::<(), wmps::compensation::ParseFilterError>(())
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[non_exhaustive]
@@ -85,12 +85,10 @@ impl Filter {
     /// # Errors
     /// A window that is even, zero or above [`MAX_MEDIAN_WINDOW`]; a time constant
     /// that is not positive and finite.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), FilterError> {
         let win = |w: usize| {
             if w == 0 || w % 2 == 0 || w > MAX_MEDIAN_WINDOW {
-                Err(format!(
-                    "median window {w} must be odd and between 1 and {MAX_MEDIAN_WINDOW}"
-                ))
+                Err(FilterError::MedianWindow { window: w })
             } else {
                 Ok(())
             }
@@ -99,9 +97,7 @@ impl Filter {
             if t > 0.0 && t.is_finite() {
                 Ok(())
             } else {
-                Err(format!(
-                    "low-pass time constant {t} s must be positive and finite"
-                ))
+                Err(FilterError::TimeConstant { time_constant: t })
             }
         };
         match *self {
@@ -130,31 +126,88 @@ impl fmt::Display for Filter {
     }
 }
 
+/// A filter's parameter out of its domain ([`Filter::validate`]).
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum FilterError {
+    /// A median window that is even, zero or above [`MAX_MEDIAN_WINDOW`].
+    #[error("median window {window} must be odd and between 1 and {MAX_MEDIAN_WINDOW}")]
+    MedianWindow {
+        /// The window given.
+        window: usize,
+    },
+    /// A low-pass time constant that is not positive and finite (s).
+    #[error("low-pass time constant {time_constant} s must be positive and finite")]
+    TimeConstant {
+        /// The time constant given, s.
+        time_constant: f64,
+    },
+}
+
+/// A filter specification that cannot be parsed ([`Filter::from_str`]); each names the
+/// specification given.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum ParseFilterError {
+    /// Not a filter's name, or the wrong number of arguments.
+    #[error(
+        "unknown filter \"{given}\" (none, median[:N], lowpass[:TAU], median-lowpass[:N:TAU])"
+    )]
+    Unknown {
+        /// The specification.
+        given: String,
+    },
+    /// The window is not a count.
+    #[error("filter \"{given}\": window \"{text}\" is not a count")]
+    Window {
+        /// The specification.
+        given: String,
+        /// The window's text.
+        text: String,
+    },
+    /// The time constant is not a number.
+    #[error("filter \"{given}\": time constant \"{text}\" is not a number")]
+    TimeConstant {
+        /// The specification.
+        given: String,
+        /// The time constant's text.
+        text: String,
+    },
+    /// A parameter out of its domain.
+    #[error("filter \"{given}\": {reason}")]
+    Invalid {
+        /// The specification.
+        given: String,
+        /// Which parameter, and why.
+        reason: FilterError,
+    },
+}
+
 impl FromStr for Filter {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
+    type Err = ParseFilterError;
+    fn from_str(s: &str) -> Result<Self, ParseFilterError> {
         let mut parts = s.trim().split(':');
         let name = parts.next().unwrap_or("");
         let args: Vec<&str> = parts.collect();
-        let usage = || {
-            format!(
-                "unknown filter \"{s}\" (none, median[:N], lowpass[:TAU], median-lowpass[:N:TAU])"
-            )
-        };
-        let window = |a: Option<&&str>| -> Result<usize, String> {
+        let given = || s.to_string();
+        let window = |a: Option<&&str>| -> Result<usize, ParseFilterError> {
             match a {
                 None => Ok(DEFAULT_MEDIAN_WINDOW),
-                Some(t) => t
-                    .parse::<usize>()
-                    .map_err(|_| format!("filter \"{s}\": window \"{t}\" is not a count")),
+                Some(t) => t.parse::<usize>().map_err(|_| ParseFilterError::Window {
+                    given: given(),
+                    text: t.to_string(),
+                }),
             }
         };
-        let tau = |a: Option<&&str>| -> Result<f64, String> {
+        let tau = |a: Option<&&str>| -> Result<f64, ParseFilterError> {
             match a {
                 None => Ok(DEFAULT_TIME_CONSTANT),
                 Some(t) => t
                     .parse::<f64>()
-                    .map_err(|_| format!("filter \"{s}\": time constant \"{t}\" is not a number")),
+                    .map_err(|_| ParseFilterError::TimeConstant {
+                        given: given(),
+                        text: t.to_string(),
+                    }),
             }
         };
         let f = match (name, args.len()) {
@@ -169,9 +222,12 @@ impl FromStr for Filter {
                 window: window(args.first())?,
                 time_constant: tau(args.get(1))?,
             },
-            _ => return Err(usage()),
+            _ => return Err(ParseFilterError::Unknown { given: given() }),
         };
-        f.validate().map_err(|e| format!("filter \"{s}\": {e}"))?;
+        f.validate().map_err(|reason| ParseFilterError::Invalid {
+            given: given(),
+            reason,
+        })?;
         Ok(f)
     }
 }

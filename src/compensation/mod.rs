@@ -66,7 +66,10 @@ pub use compensator::{
     TiltUncertainty,
 };
 pub use error::{CompensationError, PersistError};
-pub use filter::{Filter, DEFAULT_MEDIAN_WINDOW, DEFAULT_TIME_CONSTANT, MAX_MEDIAN_WINDOW};
+pub use filter::{
+    Filter, FilterError, ParseFilterError, DEFAULT_MEDIAN_WINDOW, DEFAULT_TIME_CONSTANT,
+    MAX_MEDIAN_WINDOW,
+};
 pub use monitor::{
     Fault, Monitor, MonitorSettings, Status, ThresholdBasis, Thresholds, Update,
     DEFAULT_FALSE_ALARM_RATE, DEFAULT_MAX_GAP, DEFAULT_MAX_LIMIT,

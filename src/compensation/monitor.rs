@@ -409,7 +409,7 @@ impl<S: TiltSensorModel> Monitor<S> {
         settings
             .filter
             .validate()
-            .map_err(|r| setting("filter", r))?;
+            .map_err(|r| setting("filter", r.to_string()))?;
         let p = settings.false_alarm_rate;
         if !(p > 0.0 && p < 1.0) {
             return Err(setting(

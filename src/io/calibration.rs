@@ -225,7 +225,7 @@ pub fn calibration_output(
         yaw: report.euler.yaw,
         sigma: report.sigma.as_ref().map(sigma),
         covariance: report.covariance.map(|c| matrix_rows(&c)),
-        warnings: report.warnings.clone(),
+        warnings: report.warnings.iter().map(ToString::to_string).collect(),
         postures: postures
             .iter()
             .zip(&used)
@@ -260,7 +260,7 @@ pub fn calibration_output(
                     statistic: r.test.statistic,
                     critical: r.critical,
                     removed: r.removed,
-                    message: r.message.clone(),
+                    message: r.to_string(),
                 }
             })
             .collect(),

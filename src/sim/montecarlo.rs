@@ -316,9 +316,9 @@ pub struct MonteCarloRow {
     pub trials: usize,
     /// Trials that failed (simulation, resection or this backend).
     pub failures: usize,
-    /// The first failure, if any: `"trial k: reason"` (k counted from 0, the index of
-    /// [`trial_seed`]).
-    pub first_failure: Option<String>,
+    /// The first failure, if any (its `Display`: `"trial k: reason"`, k counted from
+    /// 0, the index of [`trial_seed`]).
+    pub first_failure: Option<FirstFailure>,
     /// Mean error (estimate − truth) of roll, pitch, yaw, radians.
     pub mean: Rpy,
     /// Sample standard deviation of the errors, radians.
@@ -559,7 +559,36 @@ pub struct BackendOutcome {
     /// The backend.
     pub backend: BackendId,
     /// The errors (estimate − truth), or why the backend failed.
-    pub result: Result<BackendEstimate, String>,
+    pub result: Result<BackendEstimate, CalibrationError>,
+}
+
+/// Why a trial, or one backend in it, gave no estimate.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum TrialFailure {
+    /// The simulation of the trial failed.
+    #[error("simulation: {0}")]
+    Simulation(SimError),
+    /// Building the calibration problem failed (resection of a posture, the tilt of H).
+    #[error("resection: {0}")]
+    Resection(CalibrationError),
+    /// The backend failed on the trial's problem.
+    #[error("{0}")]
+    Backend(CalibrationError),
+    /// The trial has no outcome for the backend.
+    #[error("no outcome")]
+    NoOutcome,
+}
+
+/// The first failing trial of a row ([`MonteCarloRow::first_failure`]).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("trial {trial}: {failure}")]
+#[non_exhaustive]
+pub struct FirstFailure {
+    /// The trial, counted from 0 (the index of [`trial_seed`]).
+    pub trial: usize,
+    /// Why it failed.
+    pub failure: TrialFailure,
 }
 
 /// One backend's estimate in one trial.
@@ -580,7 +609,7 @@ pub struct TrialOutcome {
     /// computed.
     pub crlb_variance: Option<Rpy>,
     /// Why the trial failed before any backend ran (simulation or resection).
-    pub failure: Option<String>,
+    pub failure: Option<TrialFailure>,
 }
 
 /// Runs one trial: simulates `rig` from `seed`, resects, adds the tilt of H, and
@@ -617,14 +646,14 @@ pub fn run_prepared_trial(
     crlb: bool,
 ) -> TrialOutcome {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let fail = |msg: String| TrialOutcome {
+    let fail = |failure: TrialFailure| TrialOutcome {
         backends: Vec::new(),
         crlb_variance: None,
-        failure: Some(msg),
+        failure: Some(failure),
     };
     let mut sim = match setup.simulate(&mut rng) {
         Ok(s) => s,
-        Err(e) => return fail(format!("simulation: {e}")),
+        Err(e) => return fail(TrialFailure::Simulation(e)),
     };
     // The tilt of H enters once, with the rig's analytic covariance: not also as the
     // isotropic σ the dataset declares (`from_dataset` would add that one too).
@@ -633,19 +662,17 @@ pub fn run_prepared_trial(
         .and_then(|p| p.with_horizontal_tilt(&sim.horizontal_tilt_covariance))
     {
         Ok(p) => p,
-        Err(e) => return fail(format!("resection: {e}")),
+        Err(e) => return fail(TrialFailure::Resection(e)),
     };
     let truth = sim.truth.r_ti;
     let outcomes = backends
         .iter()
         .map(|b| BackendOutcome {
             backend: b.id(),
-            result: calibrate(&problem, b.backend())
-                .map(|rep| BackendEstimate {
-                    error: euler_errors(&rep.rotation, &truth),
-                    sigma: rep.sigma.map(|s| Rpy::new(s.roll, s.pitch, s.yaw)),
-                })
-                .map_err(|e| e.to_string()),
+            result: calibrate(&problem, b.backend()).map(|rep| BackendEstimate {
+                error: euler_errors(&rep.rotation, &truth),
+                sigma: rep.sigma.map(|s| Rpy::new(s.roll, s.pitch, s.yaw)),
+            }),
         })
         .collect();
     let crlb_variance = if crlb {
@@ -823,7 +850,7 @@ struct BackendAccumulator {
     sigma_sum: [f64; 3],
     sigma_count: usize,
     failures: usize,
-    first_failure: Option<String>,
+    first_failure: Option<FirstFailure>,
 }
 
 #[derive(Debug)]
@@ -852,15 +879,12 @@ impl CellAccumulator {
             self.crlb_count += 1;
         }
         for (bi, ba) in self.backends.iter_mut().enumerate() {
-            let res = match &t.failure {
-                Some(f) => Err(f.as_str()),
-                None => match t.backends.get(bi) {
-                    Some(o) => o.result.as_ref().map_err(|e| e.as_str()),
-                    None => Err("no outcome"),
-                },
+            let estimate = match (&t.failure, t.backends.get(bi)) {
+                (None, Some(BackendOutcome { result: Ok(e), .. })) => Some(e),
+                _ => None,
             };
-            match res {
-                Ok(e) => {
+            match estimate {
+                Some(e) => {
                     ba.errors.add(e.error.to_array());
                     if let Some(s) = e.sigma {
                         // σ² is summed: the pooled spread over varying geometry is
@@ -871,10 +895,17 @@ impl CellAccumulator {
                         ba.sigma_count += 1;
                     }
                 }
-                Err(msg) => {
+                None => {
                     ba.failures += 1;
                     if ba.first_failure.is_none() {
-                        ba.first_failure = Some(format!("trial {trial}: {msg}"));
+                        let failure = match (&t.failure, t.backends.get(bi)) {
+                            (Some(f), _) => f.clone(),
+                            (None, Some(BackendOutcome { result: Err(e), .. })) => {
+                                TrialFailure::Backend(e.clone())
+                            }
+                            _ => TrialFailure::NoOutcome,
+                        };
+                        ba.first_failure = Some(FirstFailure { trial, failure });
                     }
                 }
             }

@@ -109,7 +109,9 @@ pub fn run(args: &MontecarloArgs) -> Result<(), String> {
             r.backend,
             r.failures,
             r.failures + r.trials,
-            r.first_failure.as_deref().unwrap_or("?")
+            r.first_failure
+                .as_ref()
+                .map_or_else(|| "?".to_string(), ToString::to_string)
         );
     }
     outln!("{}", csv_path.display());

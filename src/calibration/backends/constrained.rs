@@ -134,6 +134,7 @@ use crate::calibration::error::CalibrationError;
 use crate::calibration::misfit::tangent_basis;
 use crate::calibration::problem::{CalibrationProblem, CalibrationSensor};
 use crate::calibration::report::CalibrationReport;
+use crate::calibration::warning::{ConicStatus, DegeneracyReason, Warning};
 use crate::frames::{skew, Rotation, I, T};
 use crate::termination::{SolverStatus as Status, Termination};
 use clarabel::algebra::CscMatrix;
@@ -443,9 +444,10 @@ impl Constrained {
         cones: &[SupportedConeT<f64>],
     ) -> Result<(Vec<f64>, f64, Status), CalibrationError> {
         let mut solver = DefaultSolver::new(p, q, a, b, cones, self.settings()).map_err(|e| {
+            let _ = e; // Clarabel's own error type is not part of this API
             CalibrationError::Solver {
                 backend: "constrained",
-                status: format!("setup failed: {e}"),
+                status: ConicStatus::SetupFailed,
             }
         })?;
         solver.solve();
@@ -455,27 +457,27 @@ impl Constrained {
             other => {
                 let status = match other {
                     SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
-                        "primal infeasible"
+                        ConicStatus::PrimalInfeasible
                     }
                     SolverStatus::DualInfeasible | SolverStatus::AlmostDualInfeasible => {
-                        "dual infeasible"
+                        ConicStatus::DualInfeasible
                     }
-                    SolverStatus::MaxIterations => "iteration limit reached",
-                    SolverStatus::MaxTime => "time limit reached",
-                    SolverStatus::NumericalError => "numerical error",
-                    SolverStatus::InsufficientProgress => "insufficient progress",
-                    _ => "unsolved",
+                    SolverStatus::MaxIterations => ConicStatus::MaxIterations,
+                    SolverStatus::MaxTime => ConicStatus::MaxTime,
+                    SolverStatus::NumericalError => ConicStatus::NumericalError,
+                    SolverStatus::InsufficientProgress => ConicStatus::InsufficientProgress,
+                    _ => ConicStatus::Unsolved,
                 };
                 return Err(CalibrationError::Solver {
                     backend: "constrained",
-                    status: status.to_string(),
+                    status,
                 });
             }
         };
         if solver.solution.x.iter().any(|v| !v.is_finite()) {
             return Err(CalibrationError::Solver {
                 backend: "constrained",
-                status: "non-finite solution".into(),
+                status: ConicStatus::NonFiniteSolution,
             });
         }
         Ok((solver.solution.x.clone(), solver.solution.obj_val, name))
@@ -541,21 +543,18 @@ impl Constrained {
                     posture,
                     reason: "the pair's covariance is singular".into(),
                 },
-                None => CalibrationError::Degenerate {
-                    reason: "the mechanical pair's covariance is singular".into(),
-                },
+                None => {
+                    CalibrationError::Degenerate(DegeneracyReason::MechanicalCovarianceSingular)
+                }
             })?;
-            let li = l
-                .l()
-                .try_inverse()
-                .ok_or_else(|| CalibrationError::Degenerate {
-                    reason: "a pair's covariance is singular".into(),
-                })?;
+            let li = l.l().try_inverse().ok_or(CalibrationError::Degenerate(
+                DegeneracyReason::PairCovarianceSingular,
+            ))?;
             let m = li * b.transpose();
             if m.iter().any(|x| !x.is_finite()) {
-                return Err(CalibrationError::Degenerate {
-                    reason: "a pair's weight is not finite".into(),
-                });
+                return Err(CalibrationError::Degenerate(
+                    DegeneracyReason::PairWeightNotFinite,
+                ));
             }
             out.push(Pair { u, v, m });
             Ok(())
@@ -620,9 +619,11 @@ impl Constrained {
             let (g, h, _) = self.derivatives(pairs, &r);
             let (gp, hp) = (axis.dot(&g), (axis.transpose() * h * axis)[(0, 0)]);
             if !(hp > 0.0) {
-                return Err(CalibrationError::Degenerate {
-                    reason: "constrained: the postures do not determine the rotation about the mechanical axis".into(),
-                });
+                return Err(CalibrationError::Degenerate(
+                    DegeneracyReason::MechanicalAxisUndetermined {
+                        backend: "constrained",
+                    },
+                ));
             }
             let mut step = -gp / hp;
             // Backtrack on the cost outside the quadratic regime.
@@ -785,9 +786,11 @@ impl Constrained {
         let (x, _, status) = self.run(&p, &q, &a, &bv, &cones)?;
         let xn = (x[0] * x[0] + x[1] * x[1]).sqrt();
         if !(xn > 0.0) {
-            return Err(CalibrationError::Degenerate {
-                reason: "constrained: the postures do not determine the rotation about the mechanical axis".into(),
-            });
+            return Err(CalibrationError::Degenerate(
+                DegeneracyReason::MechanicalAxisUndetermined {
+                    backend: "constrained",
+                },
+            ));
         }
         let distance = 1.0 - xn;
         // Project onto the circle and polish by Newton in φ (rotation about u_ca).
@@ -974,16 +977,16 @@ impl Constrained {
                         None => break,
                     }
                 }
-                _ => {
-                    match h.cholesky() {
-                        Some(c) => -c.solve(&g),
-                        None => return Err(CalibrationError::Degenerate {
-                            reason:
-                                "constrained: the postures do not determine R_TI (singular Hessian)"
-                                    .into(),
-                        }),
+                _ => match h.cholesky() {
+                    Some(c) => -c.solve(&g),
+                    None => {
+                        return Err(CalibrationError::Degenerate(
+                            DegeneracyReason::SingularHessian {
+                                backend: "constrained",
+                            },
+                        ))
                     }
-                }
+                },
             };
             let size = step.norm();
             if !size.is_finite() {
@@ -1056,36 +1059,35 @@ impl Constrained {
         while programs < self.max_iterations {
             programs += 1;
             iterations += 1;
-            let (step, model) = match self.socp_step(pairs, &r, radius, ball.as_ref()) {
-                Ok((step, model, st)) => {
-                    status = st;
-                    (step, model)
-                }
-                // A program Clarabel cannot solve (badly scaled, misfits of thousands
-                // of σ): the Gauss–Newton step of the Huber cost, clipped to the trust
-                // region, with its quadratic model.
-                Err(CalibrationError::Solver { .. }) => {
-                    status = Status::Fallback;
-                    let (g, h, _) = self.derivatives(pairs, &r);
-                    let full = h.cholesky().map(|c| -c.solve(&g)).ok_or_else(|| {
-                        CalibrationError::Degenerate {
-                            reason:
-                                "constrained: the postures do not determine R_TI (singular Hessian)"
-                                    .into(),
-                        }
-                    })?;
-                    let step = if full.norm() > radius {
-                        full * (radius / full.norm())
-                    } else {
-                        full
-                    };
-                    (
-                        step,
-                        cost + g.dot(&step) + 0.5 * (step.transpose() * h * step)[(0, 0)],
-                    )
-                }
-                Err(e) => return Err(e),
-            };
+            let (step, model) =
+                match self.socp_step(pairs, &r, radius, ball.as_ref()) {
+                    Ok((step, model, st)) => {
+                        status = st;
+                        (step, model)
+                    }
+                    // A program Clarabel cannot solve (badly scaled, misfits of thousands
+                    // of σ): the Gauss–Newton step of the Huber cost, clipped to the trust
+                    // region, with its quadratic model.
+                    Err(CalibrationError::Solver { .. }) => {
+                        status = Status::Fallback;
+                        let (g, h, _) = self.derivatives(pairs, &r);
+                        let full = h.cholesky().map(|c| -c.solve(&g)).ok_or(
+                            CalibrationError::Degenerate(DegeneracyReason::SingularHessian {
+                                backend: "constrained",
+                            }),
+                        )?;
+                        let step = if full.norm() > radius {
+                            full * (radius / full.norm())
+                        } else {
+                            full
+                        };
+                        (
+                            step,
+                            cost + g.dot(&step) + 0.5 * (step.transpose() * h * step)[(0, 0)],
+                        )
+                    }
+                    Err(e) => return Err(e),
+                };
             let size = step.norm();
             let cand = r.retract(&step);
             let c2 = self.cost(pairs, &cand);
@@ -1262,9 +1264,11 @@ impl Constrained {
                 s += jn.transpose() * dhn * j;
             }
             if !(d > 0.0) {
-                return Err(CalibrationError::Degenerate {
-                        reason: "constrained: the postures do not determine the rotation about the mechanical axis".into(),
-                    });
+                return Err(CalibrationError::Degenerate(
+                    DegeneracyReason::MechanicalAxisUndetermined {
+                        backend: "constrained",
+                    },
+                ));
             }
             let make = |ds: &[Matrix2<f64>]| -> Vec<Matrix3<f64>> {
                 js.iter()
@@ -1281,11 +1285,13 @@ impl Constrained {
                 h += j.transpose() * dhn * j;
             }
             let hi = h
-                    .try_inverse()
-                    .filter(|x| x.iter().all(|v| v.is_finite()))
-                    .ok_or_else(|| CalibrationError::Degenerate {
-                        reason: "constrained: singular information matrix: the postures do not determine R_TI".into(),
-                    })?;
+                .try_inverse()
+                .filter(|x| x.iter().all(|v| v.is_finite()))
+                .ok_or(CalibrationError::Degenerate(
+                    DegeneracyReason::SingularInformation {
+                        backend: "constrained",
+                    },
+                ))?;
             let make = |ds: &[Matrix2<f64>]| -> Vec<Matrix3<f64>> {
                 js.iter()
                     .zip(ds)
@@ -1376,17 +1382,12 @@ impl Constrained {
         }
         let c = &sol.certificate;
         if !c.certified {
-            let what = match c.relaxation {
-                Relaxation::Disk => format!(
-                    "the disk relaxation's optimum lies {:.2e} inside the circle of rotations",
-                    c.relaxation_distance.unwrap_or(0.0)
-                ),
-                Relaxation::ConvSo3 => "the conv(SO(3)) relaxation is not tight here".into(),
-            };
-            report.warnings.push(format!(
-                "constrained: global optimality not certified ({what}; duality gap {:.3e} above {:.1e}): the result is a local optimum of the robust cost",
-                c.gap, self.certificate_tolerance
-            ));
+            report.warnings.push(Warning::NotCertified {
+                relaxation: c.relaxation,
+                relaxation_distance: c.relaxation_distance.unwrap_or(0.0),
+                gap: c.gap,
+                tolerance: self.certificate_tolerance,
+            });
         }
         report.certificate = Some(sol.certificate.clone());
         Ok((report, sol.certificate))

@@ -36,6 +36,7 @@ use super::CalibrationBackend;
 use crate::calibration::error::CalibrationError;
 use crate::calibration::problem::{CalibrationProblem, CalibrationSensor};
 use crate::calibration::report::CalibrationReport;
+use crate::calibration::warning::DegeneracyReason;
 use crate::frames::{skew, Rotation, I, T};
 use crate::linalg::sym3_eigenvalues;
 use crate::termination::Termination;
@@ -92,19 +93,17 @@ pub(crate) fn solve_linear<S: CalibrationSensor>(
         / np;
     let threshold = min_rcond.max(100.0 * noise2);
     if !(rc >= threshold) {
-        return Err(CalibrationError::Degenerate {
-            reason: format!(
-                "linear: the spin axes u_T do not span R³: along their weakest direction they vary by {:.1}″ rms (λ_min/λ_max of Σ u_T u_Tᵀ {rc:.3e}), below {:.1}″ (ten times their noise, or the setting); tilt the postures in two directions, or use the optimal backend, which needs only two distinct spin axes",
-                rc.max(0.0).sqrt() / crate::sensors::ARCSEC,
-                threshold.sqrt() / crate::sensors::ARCSEC
-            ),
-        });
+        return Err(CalibrationError::Degenerate(
+            DegeneracyReason::SpinAxesInPlane {
+                backend: "linear",
+                reciprocal_condition: rc,
+                threshold,
+            },
+        ));
     }
-    let mi = m
-        .try_inverse()
-        .ok_or_else(|| CalibrationError::Degenerate {
-            reason: "linear: singular normal matrix".into(),
-        })?;
+    let mi = m.try_inverse().ok_or(CalibrationError::Degenerate(
+        DegeneracyReason::SingularNormalMatrix { backend: "linear" },
+    ))?;
     Ok((b * mi, mi))
 }
 

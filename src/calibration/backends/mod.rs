@@ -14,7 +14,8 @@ pub use penalty_lm::PenaltyLm;
 use super::error::CalibrationError;
 use super::problem::Observability;
 use super::problem::{CalibrationProblem, CalibrationSensor};
-use super::report::{CalibrationReport, Rejection, TestedItem};
+use super::report::{CalibrationReport, Rejection};
+use super::warning::Warning;
 use crate::frames::{Rotation, I, T};
 use crate::sensors::Inclinometer;
 use crate::termination::Termination;
@@ -236,7 +237,7 @@ pub fn calibrate<S: CalibrationSensor>(
         if !rep.termination.converged() {
             return Err(CalibrationError::NotConverged {
                 backend: rep.backend,
-                termination: rep.termination.to_string(),
+                termination: rep.termination,
             });
         }
         Ok(rep)
@@ -244,16 +245,15 @@ pub fn calibrate<S: CalibrationSensor>(
     let mut report = solve(problem)?;
     let mut current: Option<CalibrationProblem<S>> = None;
     let mut rejections: Vec<Rejection> = Vec::new();
-    let mut notes: Vec<String> = Vec::new();
+    let mut notes: Vec<Warning> = Vec::new();
     while !report.fit.passed && report.fit.weighted_sum.is_finite() {
         if rejections.len() >= opts.max_rejections {
             notes.push(if opts.max_rejections == 0 {
-                "the model test fails and the search for gross errors is off (tests.max_rejections = 0)".to_string()
+                Warning::SearchOff
             } else {
-                format!(
-                    "the model test still fails after {} rejections: the data are not a few gross errors (check the noise model)",
-                    rejections.len()
-                )
+                Warning::StillFailing {
+                    rejections: rejections.len(),
+                }
             });
             break;
         }
@@ -280,22 +280,13 @@ pub fn calibrate<S: CalibrationSensor>(
             )
         };
         if !(test.statistic > critical) {
-            notes.push(format!(
-                "the model test failed but no single tilt reading stands out (largest item statistic {:.1} for {}, critical {:.1}): the declared noise is too small or the model is wrong",
-                test.statistic, test.item, critical
-            ));
+            notes.push(Warning::NoItemStandsOut {
+                item: test.item,
+                statistic: test.statistic,
+                critical,
+            });
             break;
         }
-        let axis = match (test.item, test.dominant_axis()) {
-            (TestedItem::Posture(_), Some(a)) => format!(", mostly in {a}"),
-            _ => String::new(),
-        };
-        let what = match test.item {
-            TestedItem::Posture(_) => format!("{}'s tilt reading (or its u_T)", test.item),
-            TestedItem::MechanicalAdjustment => {
-                "the reading of the mechanical adjustment".to_string()
-            }
-        };
         let base = current.as_ref().unwrap_or(problem);
         let reduced = match index {
             Some(k) => base.without_posture(k),
@@ -308,27 +299,12 @@ pub fn calibrate<S: CalibrationSensor>(
             .then(|| reduced.and_then(|p| solve(&p).map(|r| (p, r))).ok())
             .flatten();
         let removed = rerun.is_some();
-        let message = format!(
-            "gross error in {what}{axis}: T = {:.1} above {:.1} (w_α = {:.1}, w_β = {:.1}, model test {}){}",
-            test.statistic,
-            critical,
-            test.w[0],
-            test.w[1],
-            report.fit,
-            if removed {
-                " — removed, calibration repeated".to_string()
-            } else if opts.reject {
-                " — not removed: without it the calibration cannot be made".to_string()
-            } else {
-                " — not removed (rejection off)".to_string()
-            }
-        );
         rejections.push(Rejection {
             test: *test,
             critical,
             fit: report.fit,
             removed,
-            message,
+            rejection_on: opts.reject,
         });
         match rerun {
             Some((p, r)) => {
@@ -338,9 +314,11 @@ pub fn calibrate<S: CalibrationSensor>(
             None => break,
         }
     }
-    report
-        .warnings
-        .extend(rejections.iter().map(|r| r.message.clone()));
+    report.warnings.extend(
+        rejections
+            .iter()
+            .map(|r| Warning::GrossError(Box::new(r.clone()))),
+    );
     report.warnings.extend(notes);
     report.rejections = rejections;
     Ok(report)
@@ -397,15 +375,24 @@ impl fmt::Display for Backend {
     }
 }
 
+/// A name that is not a built-in backend's ([`Backend::from_str`]).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown backend \"{given}\" (linear, penalty-lm, constrained, optimal)")]
+#[non_exhaustive]
+pub struct ParseBackendError {
+    /// The name given.
+    pub given: String,
+}
+
 impl FromStr for Backend {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
+    type Err = ParseBackendError;
+    fn from_str(s: &str) -> Result<Self, ParseBackendError> {
         Backend::ALL
             .iter()
             .copied()
             .find(|b| b.name() == s)
-            .ok_or_else(|| {
-                format!("unknown backend \"{s}\" (linear, penalty-lm, constrained, optimal)")
+            .ok_or_else(|| ParseBackendError {
+                given: s.to_string(),
             })
     }
 }

@@ -137,7 +137,7 @@ impl<S: CalibrationSensor> CalibrationBackend<S> for Optimal {
         if !ml.solution.termination.converged() {
             return Err(CalibrationError::NotConverged {
                 backend: "optimal",
-                termination: ml.solution.termination.to_string(),
+                termination: ml.solution.termination,
             });
         }
         let cov = match ml.diagnostics.ml_covariance {

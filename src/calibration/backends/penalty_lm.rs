@@ -60,11 +60,11 @@ use super::CalibrationBackend;
 use crate::calibration::error::CalibrationError;
 use crate::calibration::problem::{CalibrationProblem, CalibrationSensor};
 use crate::calibration::report::CalibrationReport;
+use crate::calibration::warning::DegeneracyReason;
 use crate::frames::{Rotation, I, T};
 use crate::lsq::{
     self, Acceptance, DampingUpdate, LeastSquares, NormalEquations, Options, Scaling,
 };
-use crate::sensors::ARCSEC;
 use nalgebra::{DMatrix, Matrix3, SMatrix, SVector, Vector3};
 
 type V9 = SVector<f64, 9>;
@@ -267,7 +267,7 @@ impl<S: CalibrationSensor> CalibrationBackend<S> for PenaltyLm {
             Some(s) => *s,
             None => match solve_linear(problem, Linear::default().min_reciprocal_condition) {
                 Ok((r_lin, _)) => Rotation::nearest(&r_lin, "linear start")?,
-                Err(CalibrationError::Degenerate { .. }) => super::optimal::closed_form(problem)?,
+                Err(CalibrationError::Degenerate(_)) => super::optimal::closed_form(problem)?,
                 Err(e) => return Err(e),
             },
         };
@@ -288,16 +288,18 @@ impl<S: CalibrationSensor> CalibrationBackend<S> for PenaltyLm {
             backend: self,
             red: &red,
         };
-        let sol =
-            lsq::solve(&mut lsq, x, &self.options()).map_err(|e| CalibrationError::Degenerate {
-                reason: format!("penalty-lm: {e}"),
-            })?;
+        let sol = lsq::solve(&mut lsq, x, &self.options()).map_err(|error| {
+            CalibrationError::Degenerate(DegeneracyReason::Engine {
+                backend: "penalty-lm",
+                error,
+            })
+        })?;
         let (x, iterations, termination, cost) =
             (sol.x, sol.iterations, sol.termination, sol.normal.cost);
         if !termination.converged() {
             return Err(CalibrationError::NotConverged {
                 backend: "penalty-lm",
-                termination: termination.to_string(),
+                termination,
             });
         }
         let rot: Rotation<T, I> = Rotation::nearest(&mat(&x), "penalty-lm solution")?;
@@ -314,8 +316,10 @@ impl<S: CalibrationSensor> CalibrationBackend<S> for PenaltyLm {
             let a = (e - e.transpose()) * 0.5;
             Vector3::new(a[(2, 1)], a[(0, 2)], a[(1, 0)])
         };
-        let singular = || CalibrationError::Degenerate {
-            reason: "penalty-lm: singular Jacobian at the solution".into(),
+        let singular = || {
+            CalibrationError::Degenerate(DegeneracyReason::SingularJacobian {
+                backend: "penalty-lm",
+            })
         };
         let column_map = |grad: &dyn Fn(usize) -> V9| -> Result<Matrix3<f64>, CalibrationError> {
             let mut a = Matrix3::zeros();
@@ -376,8 +380,9 @@ pub(crate) fn warn_hard_mechanical<S: CalibrationSensor>(
     report: &mut CalibrationReport,
     problem: &CalibrationProblem<S>,
 ) {
-    report.warnings.push(format!(
-        "the mechanical adjustment is held as a constraint: roll and pitch are pinned to that one reading's error (σ {:.1}″ per axis) whatever the postures give; the optimal backend weights it instead",
-        problem.noise().mechanical_adjustment / ARCSEC
-    ));
+    report
+        .warnings
+        .push(crate::calibration::Warning::HardConstraintPinsRollPitch {
+            sigma: problem.noise().mechanical_adjustment,
+        });
 }
