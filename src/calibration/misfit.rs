@@ -395,88 +395,137 @@ pub(crate) struct MlSolution {
 /// without the cost test.
 const QUADRATIC_REGIME: f64 = 1e-8;
 
-/// Gauss–Newton on SO(3) from `start`, minimising `ρᵀ W ρ`, with a backtracking line
-/// search (a far start can overshoot); the weights are evaluated at the start and
-/// again wherever the estimate has moved by more than 1e-6 rad.
+/// The weights are evaluated again wherever the estimate has moved by more than this
+/// (rad) from where they were: they depend on R only to second order.
+const REWEIGHT: f64 = 1e-6;
+
+/// `ρᵀ W ρ` with fixed weights as a problem of the engine ([`crate::lsq`]) on SO(3):
+/// its normal equations are [`normal_equations`]'s, the update `R ⊞ δ = exp([δ]×) R`.
+/// It tells the solve (through `moved`, read by the observer) when an accepted point
+/// is more than [`REWEIGHT`] from where the weights were evaluated.
+struct MlProblem<'a> {
+    pairs: &'a [Pair],
+    weights: &'a Weights,
+    weighted_at: Rotation<T, I>,
+    /// The point last evaluated (the current one once accepted).
+    last: Rotation<T, I>,
+    /// Whether the start is still to be evaluated.
+    at_start: bool,
+    moved: &'a std::cell::Cell<bool>,
+}
+
+impl crate::lsq::LeastSquares<3> for MlProblem<'_> {
+    type Param = Rotation<T, I>;
+
+    fn normal_equations(&mut self, x: &Rotation<T, I>) -> Option<crate::lsq::NormalEquations<3>> {
+        let (h, g, cost) = normal_equations(self.pairs, x, self.weights);
+        if std::mem::take(&mut self.at_start) && invert(&h).is_err() {
+            // The postures do not determine R_TI at the start: refused (`BadStart`).
+            return None;
+        }
+        self.last = *x;
+        Some(crate::lsq::NormalEquations::new(h, g, cost))
+    }
+
+    fn accept(&mut self) {
+        self.moved
+            .set(self.last.angle_to(&self.weighted_at) > REWEIGHT);
+    }
+}
+
+/// Gauss–Newton on SO(3) from `start`, minimising `ρᵀ W ρ`, on the crate's engine
+/// ([`crate::lsq::solve_observed`]): the undamped step first, taken without the cost
+/// test below [`QUADRATIC_REGIME`]; a longer one must pass the gain test (Armijo's
+/// 1e-4), a far start that overshoots is damped (Levenberg–Marquardt, the damping
+/// growing tenfold per rejection, beyond 2⁴⁰ `NoProgress`). It has converged when the
+/// full step is below `step_tolerance`. The weights are evaluated at the start and
+/// again wherever the estimate has moved by more than [`REWEIGHT`] from where they
+/// were: the solve stops there (by its observer), and goes on from that point with the
+/// new weights, within one iteration budget.
 pub(crate) fn ml_solve<S: CalibrationSensor>(
     problem: &CalibrationProblem<S>,
     start: Option<Rotation<T, I>>,
     s: &MlSettings,
 ) -> Result<MlSolution, CalibrationError> {
+    use crate::lsq::{self, Acceptance, DampingUpdate, Options, Scaling};
     let pairs = pairs(problem);
-    let start = match start {
+    let mut r = match start {
         Some(r) => r,
         None => wahba(&pairs, s.variance_floor)?,
     };
-    let mut r = start;
-    let mut termination = Termination::MaxIterations {
-        limit: s.max_iterations,
-    };
-    let mut iterations = 0;
-    const REWEIGHT: f64 = 1e-6;
-    let mut weighted_at = r;
     let mut weights = Weights::at(problem, &pairs, &r, s.variance_floor)?;
-    let (mut h, mut g, mut cost) = normal_equations(&pairs, &r, &weights);
-    while iterations < s.max_iterations {
-        if r.angle_to(&weighted_at) > REWEIGHT {
-            weighted_at = r;
-            weights = Weights::at(problem, &pairs, &r, s.variance_floor)?;
-            (h, g, cost) = normal_equations(&pairs, &r, &weights);
-        }
-        iterations += 1;
-        let full = -(invert(&h)? * g);
-        let size = full.norm();
-        let predicted = -g.dot(&full);
-        if size < s.step_tolerance && r.angle_to(&weighted_at) <= REWEIGHT {
-            termination = Termination::StepSmall {
-                step: size,
-                threshold: s.step_tolerance,
-            };
-            break;
-        }
-        let mut t = 1.0;
-        let mut accepted = None;
-        for _ in 0..40 {
-            let candidate = r.retract(&(full * t));
-            let (h2, g2, cost2) = normal_equations(&pairs, &candidate, &weights);
-            if cost2 <= cost - 1e-4 * t * predicted || t * size < QUADRATIC_REGIME {
-                accepted = Some((candidate, h2, g2, cost2));
-                break;
+    let mut iterations = 0;
+    let moved = std::cell::Cell::new(false);
+    let mut options = Options {
+        max_iterations: s.max_iterations,
+        initial_damping: 0.0,
+        max_damping: 2f64.powi(40),
+        damping_update: DampingUpdate::Factors {
+            decrease: 0.1,
+            increase: 10.0,
+            min: 0.0,
+            restart: 1e-6,
+        },
+        acceptance: Acceptance::GainRatio(1e-4),
+        scaling: Scaling::DiagonalMax,
+        step_tolerance: s.step_tolerance,
+        // a short step is convergence only undamped
+        converged_max_damping: 0.0,
+        untested_step_below: Some(QUADRATIC_REGIME),
+        ..Options::default()
+    };
+    loop {
+        options.max_iterations = s.max_iterations - iterations;
+        moved.set(false);
+        let mut lsq_problem = MlProblem {
+            pairs: &pairs,
+            weights: &weights,
+            weighted_at: r,
+            last: r,
+            at_start: true,
+            moved: &moved,
+        };
+        let sol = lsq::solve_observed(&mut lsq_problem, r, &options, |_| {
+            if moved.get() {
+                std::ops::ControlFlow::Break(())
+            } else {
+                std::ops::ControlFlow::Continue(())
             }
-            t *= 0.5;
-        }
-        match accepted {
-            Some((c, h2, g2, cost2)) => {
-                r = c;
-                h = h2;
-                g = g2;
-                cost = cost2;
-                if t * size < s.step_tolerance && r.angle_to(&weighted_at) <= REWEIGHT {
-                    termination = Termination::StepSmall {
-                        step: t * size,
-                        threshold: s.step_tolerance,
-                    };
-                    break;
+        })
+        .map_err(|e| match e {
+            lsq::LsqError::BadStart => {
+                CalibrationError::Degenerate(DegeneracyReason::InformationSingular)
+            }
+            error => CalibrationError::Degenerate(DegeneracyReason::Engine {
+                backend: "optimal",
+                error,
+            }),
+        })?;
+        iterations += sol.iterations;
+        r = sol.x;
+        let termination = match sol.termination {
+            Termination::Stopped { .. } if iterations < s.max_iterations => {
+                // moved beyond REWEIGHT: new weights, and on
+                weights = Weights::at(problem, &pairs, &r, s.variance_floor)?;
+                continue;
+            }
+            Termination::Stopped { .. } | Termination::MaxIterations { .. } => {
+                Termination::MaxIterations {
+                    limit: s.max_iterations,
                 }
             }
-            None => {
-                termination = Termination::NoProgress {
-                    damping: 1.0 / t,
-                    limit: 2f64.powi(40),
-                };
-                break;
-            }
-        }
+            t => t,
+        };
+        return Ok(MlSolution {
+            rotation: r,
+            weights,
+            pairs,
+            information: sol.normal.hessian,
+            cost: sol.normal.cost,
+            iterations,
+            termination,
+        });
     }
-    Ok(MlSolution {
-        rotation: r,
-        weights,
-        pairs,
-        information: h,
-        cost,
-        iterations,
-        termination,
-    })
 }
 
 /// The maximum-likelihood solution of a problem with its diagnostics: what every report
