@@ -545,6 +545,19 @@ fn one_backend_can_start_another() {
         .unwrap();
     assert!(from_far.termination.converged(), "{}", from_far.termination);
     assert!(from_far.rotation.angle_to(&direct.rotation) < 1e-10);
+    // farther still, where the full Gauss–Newton step overshoots and is damped
+    for d in [
+        Vector3::new(0.3, -0.4, 0.5),
+        Vector3::new(-0.5, 0.2, -0.6),
+        Vector3::new(0.0, 0.0, 1.0),
+    ] {
+        let far = direct.rotation.retract(&d);
+        let rep = Optimal::default()
+            .solve_from(&case.problem, Some(&far))
+            .unwrap();
+        assert!(rep.termination.converged(), "{}", rep.termination);
+        assert!(rep.rotation.angle_to(&direct.rotation) < 1e-10, "{d:?}");
+    }
 }
 
 #[test]
