@@ -98,6 +98,7 @@ pub mod io;
 mod linalg;
 pub mod lsq;
 pub mod network;
+pub mod orient;
 pub use network::positioning;
 pub mod quality;
 pub mod sensors;

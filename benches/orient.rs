@@ -1,0 +1,122 @@
+//! Benchmarks of network orientation (issue 13): 8 fan-plane transmitters around a
+//! 10 m × 6 m floor, a 1 m scale bar at 500 and 2,000 places (1,000 / 4,000 points,
+//! ~8,000 / ~32,000 scan angles), the first transmitter as datum, seeded noise.
+//! `orient` is the whole run (start, adjustment, covariance, model test);
+//! `adjust` is the adjustment from the start alone (`orient_from`).
+//!
+//! `cargo bench --bench orient -- --warm-up-time 1 --measurement-time 3`
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use nalgebra::Vector3;
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+use std::hint::black_box;
+use wmps::frames::{Pose, Rotation, H, T};
+use wmps::orient::{
+    initial_state, orient, orient_from, Datum, NetworkPoint, NetworkProblem, NetworkTransmitter,
+    OrientOptions, PointObservation, ScaleBar,
+};
+use wmps::sensors::{FanTransmitter, SweepModel};
+
+fn network(places: usize) -> NetworkProblem {
+    let mut rng = ChaCha8Rng::seed_from_u64(places as u64);
+    let deg = std::f64::consts::PI / 180.0;
+    let centres = [
+        (0.0, 0.0, 0.0),
+        (6.0, -0.5, 0.1),
+        (12.0, 0.0, -0.2),
+        (12.5, 4.0, 0.15),
+        (12.0, 8.0, 0.2),
+        (6.0, 8.5, -0.1),
+        (0.0, 8.0, -0.1),
+        (-0.5, 4.0, 0.05),
+    ];
+    let poses: Vec<Pose<H, T>> = centres
+        .iter()
+        .enumerate()
+        .map(|(j, &(x, y, z))| {
+            if j == 0 {
+                return Pose::identity();
+            }
+            let r_th: Rotation<T, H> =
+                Rotation::from_euler_zyx(0.3 * deg, -0.2 * deg, 0.8 * j as f64);
+            let r = r_th.inverse();
+            Pose::new(r, -(r.matrix() * Vector3::new(x, y, z)))
+        })
+        .collect();
+    let tx = FanTransmitter::typical();
+    let noise = Normal::new(0.0, tx.scan_angle_sigma()).unwrap();
+    let mut p = NetworkProblem::new(Datum::Transmitter { id: "T1".into() });
+    for j in 0..poses.len() {
+        p.transmitters.push(NetworkTransmitter::new(
+            format!("T{}", j + 1),
+            FanTransmitter::typical(),
+        ));
+    }
+    for i in 0..places {
+        let c = Vector3::new(
+            rng.random_range(1.5..10.5),
+            rng.random_range(1.5..6.5),
+            rng.random_range(-1.6..-0.2),
+        );
+        let d = Vector3::new(
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+        )
+        .normalize();
+        for (e, x) in [("a", c - d * 0.5), ("b", c + d * 0.5)] {
+            let observations = poses
+                .iter()
+                .enumerate()
+                .map(|(j, pose)| {
+                    let pt = pose.transform(&x);
+                    PointObservation {
+                        transmitter: format!("T{}", j + 1),
+                        angles: (0..2)
+                            .map(|m| {
+                                tx.scan_angle(m, &pt).ok().map(|a| {
+                                    (a + noise.sample(&mut rng)).rem_euclid(std::f64::consts::TAU)
+                                })
+                            })
+                            .collect(),
+                    }
+                })
+                .collect();
+            p.points.push(NetworkPoint {
+                id: format!("B{i:04}{e}"),
+                observations,
+            });
+        }
+        p.scale_bars.push(ScaleBar {
+            ends: [format!("B{i:04}a"), format!("B{i:04}b")],
+            length: 1.0,
+            sigma: 10e-6,
+        });
+    }
+    p
+}
+
+fn bench_orient(c: &mut Criterion) {
+    let o = OrientOptions::default();
+    for places in [500, 2000] {
+        let p = network(places);
+        let sol = orient(&p, &o).expect("the bench network orients");
+        assert!(sol.fit.passed, "{}", sol.fit);
+        let start = initial_state(&p).unwrap();
+        c.bench_function(&format!("orient/8 transmitters, {places} places"), |b| {
+            b.iter(|| black_box(orient(black_box(&p), &o).unwrap()))
+        });
+        c.bench_function(&format!("adjust/8 transmitters, {places} places"), |b| {
+            b.iter(|| black_box(orient_from(black_box(&p), &start, &o).unwrap()))
+        });
+    }
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().sample_size(10);
+    targets = bench_orient
+}
+criterion_main!(benches);

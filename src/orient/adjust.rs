@@ -1,0 +1,707 @@
+//! The bundle adjustment: damped Gauss–Newton on the poses and points with the points
+//! eliminated by the Schur complement (see the module docs of [`orient`](super)).
+
+use super::problem::{Ang, DatumIx, Group, Net};
+use super::OrientError;
+use crate::frames::skew;
+use crate::lsq::Options;
+use crate::network::kernel::wrap;
+use crate::termination::Termination;
+use nalgebra::{DMatrix, DVector, Matrix3, Matrix6, Vector3, Vector6};
+use rayon::prelude::*;
+
+/// The unknowns, internally: `p_T = R_j p_H + t_j`, points in H.
+#[derive(Debug, Clone)]
+pub(crate) struct St {
+    pub r: Vec<Matrix3<f64>>,
+    pub t: Vec<Vector3<f64>>,
+    pub p: Vec<Vector3<f64>>,
+}
+
+impl St {
+    /// Applies the similarity `p_H' = s Q p_H + c` to the whole network (poses follow so
+    /// that every `p_T` is unchanged up to the scale `s`, which scales `t` too).
+    pub fn transform(&mut self, q: &Matrix3<f64>, s: f64, c: &Vector3<f64>) {
+        for p in &mut self.p {
+            *p = q * *p * s + c;
+        }
+        for (r, t) in self.r.iter_mut().zip(&mut self.t) {
+            // p_T = s (R p_H + t) in the new scale: R' = R Qᵀ, t' = s t − R' c.
+            *r *= q.transpose();
+            *t = *t * s - *r * c;
+        }
+    }
+
+    /// Network scale ℓ: rms distance of the points from their centroid (≥ 1 mm).
+    pub fn scale(&self) -> f64 {
+        let n = self.p.len().max(1) as f64;
+        let c: Vector3<f64> = self.p.iter().sum::<Vector3<f64>>() / n;
+        let s = (self.p.iter().map(|p| (p - c).norm_squared()).sum::<f64>() / n).sqrt();
+        if s.is_finite() {
+            s.max(1e-3)
+        } else {
+            1.0
+        }
+    }
+}
+
+/// Whitened residual and Jacobians of one scan angle: `r = wrap(θ̂ − θ)/σ`,
+/// `∂r/∂(δ, ε)`, `∂r/∂p_H`.
+#[inline]
+pub(crate) fn angle_terms(
+    net: &Net<'_>,
+    st: &St,
+    a: &Ang,
+) -> Option<(f64, Vector6<f64>, Vector3<f64>)> {
+    let r = &st.r[a.tx];
+    let rp = r * st.p[a.pt];
+    let pt = rp + st.t[a.tx];
+    let (th, g) = net.models[a.tx].scan_angle_with_gradient(a.fan, &pt).ok()?;
+    let res = wrap(th - a.theta) / a.sigma;
+    let gs = g / a.sigma;
+    let jd = rp.cross(&gs);
+    let jc = Vector6::new(jd.x, jd.y, jd.z, gs.x, gs.y, gs.z);
+    let jp = r.transpose() * gs;
+    if !res.is_finite() {
+        return None;
+    }
+    Some((res, jc, jp))
+}
+
+/// Whitened tilt residual `L⁻¹Bᵀ(R_TS R e_z − u_S)` and its Jacobian w.r.t. δ.
+pub(crate) fn tilt_terms(
+    tw: &super::problem::TiltW,
+    r: &Matrix3<f64>,
+) -> (nalgebra::Vector2<f64>, nalgebra::Matrix2x3<f64>) {
+    let ut: Vector3<f64> = r.column(2).into();
+    let pred = tw.r_ts * ut;
+    let res = tw.white * (pred - tw.up);
+    let j = tw.white * (-(tw.r_ts * skew(&ut)));
+    (res, j)
+}
+
+/// Scale-bar residual and the unit direction / σ (Jacobian `+e` for end a, `−e` for b).
+pub(crate) fn bar_terms(st: &St, b: &super::problem::Bar) -> Option<(f64, Vector3<f64>)> {
+    let d = st.p[b.a] - st.p[b.b];
+    let n = d.norm();
+    if !(n > 0.0) || !n.is_finite() {
+        return None;
+    }
+    Some(((n - b.length) / b.sigma, d / (n * b.sigma)))
+}
+
+/// A transmitter that sees a group: its coupling block and its part of `A`, `b_c`.
+#[derive(Debug, Clone)]
+pub(crate) struct Touch {
+    pub tx: usize,
+    /// `W = J_cᵀ J_p`, 6 × 3n.
+    pub w: DMatrix<f64>,
+    pub a: Matrix6<f64>,
+    pub b: Vector6<f64>,
+}
+
+/// The linearisation of one group.
+#[derive(Debug, Clone)]
+pub(crate) struct GroupLin {
+    pub u: DMatrix<f64>,
+    pub bp: DVector<f64>,
+    pub touch: Vec<Touch>,
+    pub cost: f64,
+}
+
+/// The linearised network: `A` (block diagonal), `b_c`, the groups, the cost.
+pub(crate) struct Lin {
+    pub a: Vec<Matrix6<f64>>,
+    pub bc: Vec<Vector6<f64>>,
+    pub groups: Vec<GroupLin>,
+    pub cost: f64,
+}
+
+fn lin_group(net: &Net<'_>, st: &St, g: &Group, used: &[bool]) -> Option<GroupLin> {
+    let d = 3 * g.points.len();
+    let mut u = DMatrix::<f64>::zeros(d, d);
+    let mut bp = DVector::<f64>::zeros(d);
+    let mut touch: Vec<Touch> = Vec::with_capacity(8);
+    let mut cost = 0.0;
+    for &i in &g.angles {
+        if !used[i] {
+            continue;
+        }
+        let a = &net.angles[i];
+        let (r, jc, jp) = angle_terms(net, st, a)?;
+        let l = 3 * net.slot[a.pt].1;
+        let mut ub = u.fixed_view_mut::<3, 3>(l, l);
+        ub += jp * jp.transpose();
+        let mut bb = bp.fixed_rows_mut::<3>(l);
+        bb += jp * r;
+        let ti = match touch.iter().position(|t| t.tx == a.tx) {
+            Some(ti) => ti,
+            None => {
+                touch.push(Touch {
+                    tx: a.tx,
+                    w: DMatrix::zeros(6, d),
+                    a: Matrix6::zeros(),
+                    b: Vector6::zeros(),
+                });
+                touch.len() - 1
+            }
+        };
+        let t = &mut touch[ti];
+        t.a += jc * jc.transpose();
+        t.b += jc * r;
+        let mut wb = t.w.fixed_view_mut::<6, 3>(0, l);
+        wb += jc * jp.transpose();
+        cost += r * r;
+    }
+    for &i in &g.bars {
+        let b = &net.bars[i];
+        let (r, e) = bar_terms(st, b)?;
+        let la = 3 * net.slot[b.a].1;
+        let lb = 3 * net.slot[b.b].1;
+        let ee = e * e.transpose();
+        let mut v = u.fixed_view_mut::<3, 3>(la, la);
+        v += ee;
+        let mut v = u.fixed_view_mut::<3, 3>(lb, lb);
+        v += ee;
+        let mut v = u.fixed_view_mut::<3, 3>(la, lb);
+        v -= ee;
+        let mut v = u.fixed_view_mut::<3, 3>(lb, la);
+        v -= ee;
+        let mut v = bp.fixed_rows_mut::<3>(la);
+        v += e * r;
+        let mut v = bp.fixed_rows_mut::<3>(lb);
+        v -= e * r;
+        cost += r * r;
+    }
+    for &i in &g.ctrl {
+        let c = &net.ctrl[i];
+        let l = 3 * net.slot[c.pt].1 + c.axis;
+        let r = (st.p[c.pt][c.axis] - c.value) / c.sigma;
+        u[(l, l)] += 1.0 / (c.sigma * c.sigma);
+        bp[l] += r / c.sigma;
+        cost += r * r;
+    }
+    if !cost.is_finite() {
+        return None;
+    }
+    Some(GroupLin { u, bp, touch, cost })
+}
+
+/// Linearises the network at `st`; `None` where a residual cannot be evaluated.
+pub(crate) fn linearize(net: &Net<'_>, st: &St, used: &[bool]) -> Option<Lin> {
+    let m = net.models.len();
+    let groups: Option<Vec<GroupLin>> = net
+        .groups
+        .par_iter()
+        .with_min_len(64)
+        .map(|g| lin_group(net, st, g, used))
+        .collect();
+    let groups = groups?;
+    let mut a = vec![Matrix6::zeros(); m];
+    let mut bc = vec![Vector6::zeros(); m];
+    let mut cost = 0.0;
+    for g in &groups {
+        cost += g.cost;
+        for t in &g.touch {
+            a[t.tx] += t.a;
+            bc[t.tx] += t.b;
+        }
+    }
+    for j in 0..m {
+        if let Some(tw) = &net.tilt[j] {
+            let (r, jt) = tilt_terms(tw, &st.r[j]);
+            let ja = jt.transpose() * jt;
+            let mut v = a[j].fixed_view_mut::<3, 3>(0, 0);
+            v += ja;
+            let gb = jt.transpose() * r;
+            let mut v = bc[j].fixed_rows_mut::<3>(0);
+            v += gb;
+            cost += r.norm_squared();
+        }
+    }
+    if !cost.is_finite() {
+        return None;
+    }
+    Some(Lin {
+        a,
+        bc,
+        groups,
+        cost,
+    })
+}
+
+/// One group's part of the reduction at damping λ.
+pub(crate) struct GroupRed {
+    pub chol: nalgebra::Cholesky<f64, nalgebra::Dyn>,
+    /// `Y_j = W_j U⁻¹`, per touching transmitter.
+    pub y: Vec<DMatrix<f64>>,
+}
+
+/// The reduced camera system `S Δc = −g` at damping λ.
+pub(crate) struct Reduced {
+    pub s: DMatrix<f64>,
+    pub g: DVector<f64>,
+    pub groups: Vec<GroupRed>,
+}
+
+fn reduce_group(gl: &GroupLin, lambda: f64) -> Option<GroupRed> {
+    let mut u = gl.u.clone();
+    if lambda > 0.0 {
+        for i in 0..u.nrows() {
+            let d = u[(i, i)];
+            u[(i, i)] += lambda * d.max(1e-12);
+        }
+    }
+    let chol = u.cholesky()?;
+    let y = gl
+        .touch
+        .iter()
+        .map(|t| chol.solve(&t.w.transpose()).transpose())
+        .collect();
+    Some(GroupRed { chol, y })
+}
+
+/// Eliminates the points: `S = (A + λ diag A) − Σ W U_λ⁻¹ Wᵀ`, `g = b_c − Σ W U_λ⁻¹ b_p`.
+pub(crate) fn reduce(lin: &Lin, lambda: f64) -> Option<Reduced> {
+    let m = lin.a.len();
+    let groups: Option<Vec<GroupRed>> = lin
+        .groups
+        .par_iter()
+        .with_min_len(64)
+        .map(|g| reduce_group(g, lambda))
+        .collect();
+    let groups = groups?;
+    let mut s = DMatrix::<f64>::zeros(6 * m, 6 * m);
+    let mut g = DVector::<f64>::zeros(6 * m);
+    for j in 0..m {
+        let mut aj = lin.a[j];
+        for i in 0..6 {
+            aj[(i, i)] += lambda * lin.a[j][(i, i)].max(1e-12);
+        }
+        s.fixed_view_mut::<6, 6>(6 * j, 6 * j).copy_from(&aj);
+        g.fixed_rows_mut::<6>(6 * j).copy_from(&lin.bc[j]);
+    }
+    for (gl, gr) in lin.groups.iter().zip(&groups) {
+        for (tj, yj) in gl.touch.iter().zip(&gr.y) {
+            let gj = yj * &gl.bp;
+            let mut v = g.fixed_rows_mut::<6>(6 * tj.tx);
+            v -= gj;
+            for tk in &gl.touch {
+                let blk = yj * tk.w.transpose();
+                let mut v = s.view_mut((6 * tj.tx, 6 * tk.tx), (6, 6));
+                v -= blk;
+            }
+        }
+    }
+    Some(Reduced { s, g, groups })
+}
+
+/// Cholesky of a symmetric matrix after Jacobi scaling, refused when a scaled pivot
+/// falls below `1e-12` (singular or numerically so): `(scale, factor)`.
+pub(crate) fn spd_factor(
+    s: &DMatrix<f64>,
+) -> Option<(DVector<f64>, nalgebra::Cholesky<f64, nalgebra::Dyn>)> {
+    let n = s.nrows();
+    let mut d = DVector::<f64>::zeros(n);
+    for i in 0..n {
+        let v = s[(i, i)];
+        if !(v > 0.0) || !v.is_finite() {
+            return None;
+        }
+        d[i] = 1.0 / v.sqrt();
+    }
+    let mut sc = s.clone();
+    for i in 0..n {
+        for j in 0..n {
+            sc[(i, j)] *= d[i] * d[j];
+        }
+    }
+    let sc = (&sc + sc.transpose()) * 0.5;
+    let ch = sc.cholesky()?;
+    let l = ch.l_dirty();
+    for i in 0..n {
+        if !(l[(i, i)] * l[(i, i)] > 1e-12) {
+            return None;
+        }
+    }
+    Some((d, ch))
+}
+
+/// Solves `S x = −g` with the Jacobi-scaled factor; `None` where singular.
+fn spd_solve(s: &DMatrix<f64>, g: &DVector<f64>) -> Option<(DVector<f64>, DMatrix<f64>)> {
+    let (d, ch) = spd_factor(s)?;
+    let gs = g.component_mul(&d);
+    let x = -ch.solve(&gs).component_mul(&d);
+    let mut inv = ch.inverse();
+    let n = inv.nrows();
+    for i in 0..n {
+        for j in 0..n {
+            inv[(i, j)] *= d[i] * d[j];
+        }
+    }
+    Some((x, inv))
+}
+
+/// How the datum enters the reduced system at the current state.
+pub(crate) enum Gauge {
+    /// Every pose parameter is free and the datum comes from observations (control).
+    Full,
+    /// The free pose parameters are `Δc = P η` (a transmitter's held).
+    Basis(DMatrix<f64>),
+    /// Inner constraints: `D` the metric (ℓ for rotations, 1 for translations), `G`
+    /// the orthonormal gauge basis in the scaled coordinates.
+    Inner { d: DVector<f64>, g: DMatrix<f64> },
+}
+
+impl Gauge {
+    pub fn new(net: &Net<'_>, st: &St) -> Self {
+        let m = net.models.len();
+        match net.datum {
+            DatumIx::Control => Gauge::Full,
+            DatumIx::Transmitter(k) => {
+                let extra = if net.has_tilt { 2 } else { 0 };
+                let cols = 6 * (m - 1) + extra;
+                let mut p = DMatrix::<f64>::zeros(6 * m, cols);
+                let mut c = 0;
+                for j in 0..m {
+                    if j == k {
+                        if net.has_tilt {
+                            let u: Vector3<f64> = st.r[j].column(2).into();
+                            let (b1, b2) = orthonormal_pair(&u);
+                            for (q, b) in [b1, b2].iter().enumerate() {
+                                for i in 0..3 {
+                                    p[(6 * j + i, c + q)] = b[i];
+                                }
+                            }
+                            c += 2;
+                        }
+                    } else {
+                        for i in 0..6 {
+                            p[(6 * j + i, c + i)] = 1.0;
+                        }
+                        c += 6;
+                    }
+                }
+                Gauge::Basis(p)
+            }
+            DatumIx::Free => {
+                let ell = st.scale();
+                let mut d = DVector::<f64>::zeros(6 * m);
+                for j in 0..m {
+                    for i in 0..3 {
+                        d[6 * j + i] = ell;
+                        d[6 * j + 3 + i] = 1.0;
+                    }
+                }
+                let rots: &[usize] = if net.has_tilt { &[2] } else { &[0, 1, 2] };
+                let mut cols: Vec<DVector<f64>> = Vec::new();
+                for i in 0..3 {
+                    let e = Vector3::ith(i, 1.0);
+                    let mut v = DVector::<f64>::zeros(6 * m);
+                    for j in 0..m {
+                        let eps = -(st.r[j] * e);
+                        for q in 0..3 {
+                            v[6 * j + 3 + q] = eps[q];
+                        }
+                    }
+                    cols.push(v);
+                }
+                for &i in rots {
+                    let e = Vector3::ith(i, 1.0);
+                    let mut v = DVector::<f64>::zeros(6 * m);
+                    for j in 0..m {
+                        let del = -(st.r[j] * e);
+                        for q in 0..3 {
+                            v[6 * j + q] = del[q];
+                        }
+                    }
+                    cols.push(v);
+                }
+                // Scaled and orthonormalised (Gram–Schmidt, twice).
+                let mut g = DMatrix::<f64>::zeros(6 * m, cols.len());
+                for (c, v) in cols.iter().enumerate() {
+                    let mut v = v.component_mul(&d);
+                    for _ in 0..2 {
+                        for k in 0..c {
+                            let gk = g.column(k).clone_owned();
+                            let proj = gk.dot(&v);
+                            v -= gk * proj;
+                        }
+                    }
+                    let n = v.norm();
+                    if n > 0.0 {
+                        v /= n;
+                    }
+                    g.set_column(c, &v);
+                }
+                Gauge::Inner { d, g }
+            }
+        }
+    }
+
+    /// The number of datum defects removed from the unknowns (for the redundancy).
+    pub fn defects(&self, m: usize) -> usize {
+        match self {
+            Gauge::Full => 0,
+            Gauge::Basis(p) => 6 * m - p.ncols(),
+            Gauge::Inner { g, .. } => g.ncols(),
+        }
+    }
+
+    /// Solves the reduced system for the pose step and gives the pose covariance
+    /// (`S⁻¹` in the datum's sense).
+    pub fn solve(
+        &self,
+        s: &DMatrix<f64>,
+        g: &DVector<f64>,
+    ) -> Option<(DVector<f64>, DMatrix<f64>)> {
+        match self {
+            Gauge::Full => spd_solve(s, g),
+            Gauge::Basis(p) => {
+                if p.ncols() == 0 {
+                    let n = s.nrows();
+                    return Some((DVector::zeros(n), DMatrix::zeros(n, n)));
+                }
+                let sr = p.transpose() * s * p;
+                let gr = p.transpose() * g;
+                let (x, inv) = spd_solve(&sr, &gr)?;
+                Some((p * x, p * inv * p.transpose()))
+            }
+            Gauge::Inner { d, g: gg } => {
+                let n = s.nrows();
+                let mut st = s.clone();
+                for i in 0..n {
+                    for j in 0..n {
+                        st[(i, j)] /= d[i] * d[j];
+                    }
+                }
+                let ggt = gg * gg.transpose();
+                // Scale G Gᵀ to the size of S̃ so that the sum stays well conditioned.
+                let mean_diag = (0..n).map(|i| st[(i, i)]).sum::<f64>() / n as f64;
+                let k = if mean_diag > 0.0 { mean_diag } else { 1.0 };
+                let sp = &st + &ggt * k;
+                let gsc = g.component_div(d);
+                let (mut x, inv) = spd_solve(&sp, &gsc)?;
+                // Project out any gauge component (the damping may leave one).
+                x -= &ggt * &x;
+                // S̃⁺ = (S̃ + k G Gᵀ)⁻¹ − G Gᵀ / k for G an orthonormal null basis.
+                let mut cov = inv - &ggt / k;
+                let x = x.component_div(d);
+                for i in 0..n {
+                    for j in 0..n {
+                        cov[(i, j)] /= d[i] * d[j];
+                    }
+                }
+                Some((x, cov))
+            }
+        }
+    }
+}
+
+/// Two unit vectors completing `u` to an orthonormal basis.
+pub(crate) fn orthonormal_pair(u: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
+    let a = if u.x.abs() < 0.9 {
+        Vector3::x()
+    } else {
+        Vector3::y()
+    };
+    let b1 = (a - u * u.dot(&a)).normalize();
+    (b1, u.cross(&b1))
+}
+
+/// Holds the heading of the datum transmitter (with tilt sensors): rotates the whole
+/// network about z_H so that its x_T, seen in H, has no y component. A pure gauge move:
+/// no residual changes.
+pub(crate) fn fix_heading(net: &Net<'_>, st: &mut St) {
+    if let (DatumIx::Transmitter(k), true) = (net.datum, net.has_tilt) {
+        let x = st.r[k].transpose() * Vector3::x();
+        let phi = x.y.atan2(x.x);
+        if phi.is_finite() && phi != 0.0 {
+            let q = crate::frames::rz(-phi);
+            st.transform(&q, 1.0, &Vector3::zeros());
+            // Keep the datum transmitter's centre exactly at the origin.
+            st.t[k] = Vector3::zeros();
+        }
+    }
+}
+
+/// The step for all unknowns at damping λ: `(Δc, Δp)`, or `None` where singular.
+fn step(
+    lin: &Lin,
+    gauge: &Gauge,
+    lambda: f64,
+    npts: usize,
+    net: &Net<'_>,
+) -> Option<(DVector<f64>, Vec<Vector3<f64>>)> {
+    let red = reduce(lin, lambda)?;
+    let (dc, _) = gauge.solve(&red.s, &red.g)?;
+    let mut dp = vec![Vector3::zeros(); npts];
+    for ((g, gl), gr) in net.groups.iter().zip(&lin.groups).zip(&red.groups) {
+        let mut rhs = gl.bp.clone();
+        for t in &gl.touch {
+            rhs += t.w.transpose() * dc.fixed_rows::<6>(6 * t.tx);
+        }
+        let x = -gr.chol.solve(&rhs);
+        for (l, &k) in g.points.iter().enumerate() {
+            dp[k] = x.fixed_rows::<3>(3 * l).into();
+        }
+    }
+    Some((dc, dp))
+}
+
+fn retract(st: &St, dc: &DVector<f64>, dp: &[Vector3<f64>]) -> St {
+    let mut n = st.clone();
+    for j in 0..st.r.len() {
+        let d = Vector3::new(dc[6 * j], dc[6 * j + 1], dc[6 * j + 2]);
+        let e = Vector3::new(dc[6 * j + 3], dc[6 * j + 4], dc[6 * j + 5]);
+        let q = *crate::frames::Rotation::<crate::frames::T, crate::frames::T>::exp(&d).matrix();
+        n.r[j] = q * st.r[j];
+        n.t[j] = st.t[j] + e;
+    }
+    for (p, d) in n.p.iter_mut().zip(dp) {
+        *p += d;
+    }
+    n
+}
+
+/// `‖r + J Δ‖²` from the blocks of the linearisation.
+fn model_cost(lin: &Lin, net: &Net<'_>, dc: &DVector<f64>, dp: &[Vector3<f64>]) -> f64 {
+    let mut lin_t = 0.0;
+    let mut quad = 0.0;
+    for j in 0..lin.a.len() {
+        let x = dc.fixed_rows::<6>(6 * j);
+        lin_t += lin.bc[j].dot(&x);
+        quad += x.dot(&(lin.a[j] * x));
+    }
+    for (g, gl) in net.groups.iter().zip(&lin.groups) {
+        let d = 3 * g.points.len();
+        let mut x = DVector::<f64>::zeros(d);
+        for (l, &k) in g.points.iter().enumerate() {
+            x.fixed_rows_mut::<3>(3 * l).copy_from(&dp[k]);
+        }
+        lin_t += gl.bp.dot(&x);
+        quad += x.dot(&(&gl.u * &x));
+        for t in &gl.touch {
+            let c = dc.fixed_rows::<6>(6 * t.tx).clone_owned();
+            quad += 2.0 * c.dot(&(&t.w * &x));
+        }
+    }
+    lin.cost + 2.0 * lin_t + quad
+}
+
+/// The result of the iterations.
+pub(crate) struct Iterated {
+    pub st: St,
+    pub iterations: usize,
+    pub termination: Termination,
+}
+
+/// Levenberg–Marquardt on the whole network (the engine's [`Options`]: iteration limit,
+/// initial and maximum damping, step and cost tolerances, Nielsen's damping update,
+/// Marquardt's scaling `diag` of the current normal matrix).
+pub(crate) fn iterate(
+    net: &Net<'_>,
+    mut st: St,
+    used: &[bool],
+    o: &Options,
+) -> Result<Iterated, OrientError> {
+    fix_heading(net, &mut st);
+    let npts = st.p.len();
+    let mut lin = linearize(net, &st, used).ok_or_else(|| OrientError::Start {
+        reason: "a scan angle cannot be evaluated at the start (a fan does not reach a point)"
+            .into(),
+    })?;
+    let mut lambda = o.initial_damping;
+    let mut nu = 2.0;
+    let mut iterations = 0;
+    let mut termination = Termination::MaxIterations {
+        limit: o.max_iterations,
+    };
+    let ell = st.scale();
+    while iterations < o.max_iterations {
+        iterations += 1;
+        let gauge = Gauge::new(net, &st);
+        let Some((dc, dp)) = step(&lin, &gauge, lambda, npts, net) else {
+            lambda = lambda.max(1e-12) * nu;
+            nu *= 2.0;
+            if lambda > o.max_damping {
+                termination = Termination::NoProgress {
+                    damping: lambda,
+                    limit: o.max_damping,
+                };
+                break;
+            }
+            continue;
+        };
+        let mut size = 0.0f64;
+        for j in 0..st.r.len() {
+            for i in 0..3 {
+                size = size
+                    .max(dc[6 * j + i].abs())
+                    .max(dc[6 * j + 3 + i].abs() / ell);
+            }
+        }
+        for d in &dp {
+            size = size.max(d.amax() / ell);
+        }
+        if !size.is_finite() {
+            lambda *= nu;
+            nu *= 2.0;
+            continue;
+        }
+        let mut trial = retract(&st, &dc, &dp);
+        fix_heading(net, &mut trial);
+        let mut accepted = false;
+        if let Some(lt) = linearize(net, &trial, used) {
+            let pred = lin.cost - model_cost(&lin, net, &dc, &dp);
+            let actual = lin.cost - lt.cost;
+            let rho = if pred > 0.0 { actual / pred } else { -1.0 };
+            // Tiny steps in the round-off zone are taken when the cost does not rise.
+            if rho > 1e-4 || (size <= o.step_tolerance * 1e3 && actual >= -1e-12 * lin.cost) {
+                accepted = true;
+                let rel = actual / lin.cost.max(f64::MIN_POSITIVE);
+                st = trial;
+                lin = lt;
+                lambda *= (1.0f64 / 3.0).max(1.0 - (2.0 * rho - 1.0).powi(3));
+                nu = 2.0;
+                if size <= o.step_tolerance {
+                    termination = Termination::StepSmall {
+                        step: size,
+                        threshold: o.step_tolerance,
+                    };
+                    break;
+                }
+                if o.cost_tolerance > 0.0 && rel.abs() <= o.cost_tolerance {
+                    termination = Termination::CostStalled {
+                        relative_decrease: rel,
+                        threshold: o.cost_tolerance,
+                    };
+                    break;
+                }
+            }
+        }
+        if !accepted {
+            if size <= o.step_tolerance {
+                termination = Termination::StepSmall {
+                    step: size,
+                    threshold: o.step_tolerance,
+                };
+                break;
+            }
+            lambda *= nu;
+            nu *= 2.0;
+            if lambda > o.max_damping {
+                termination = Termination::NoProgress {
+                    damping: lambda,
+                    limit: o.max_damping,
+                };
+                break;
+            }
+        }
+    }
+    Ok(Iterated {
+        st,
+        iterations,
+        termination,
+    })
+}

@@ -1,0 +1,366 @@
+//! The solution of a network orientation: poses and points with covariance, the model
+//! test, residuals with their standardised values, rejected observations.
+
+use super::adjust::{angle_terms, bar_terms, reduce, tilt_terms, Gauge, Iterated, St};
+use super::problem::Net;
+use super::OrientError;
+use crate::frames::{Point, Pose, Rotation, H, T};
+use crate::quality::ModelTest;
+use crate::termination::Termination;
+use nalgebra::{DMatrix, Matrix3, Matrix6, Vector3};
+
+/// One transmitter of the solution.
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub struct TransmitterSolution {
+    /// Its id.
+    pub id: String,
+    /// `p_T = R_HT p_H + t_HT`.
+    pub pose: Pose<H, T>,
+    /// 6×6 covariance of `(δ, ε)`: `R ← exp([δ]×) R` (δ in T), `t ← t + ε` (a-priori,
+    /// under the declared noise; zero rows for what the datum holds).
+    pub covariance: Matrix6<f64>,
+}
+
+impl TransmitterSolution {
+    /// The transmitter's centre in H, `c = −R_HTᵀ t_HT`.
+    pub fn centre(&self) -> Vector3<f64> {
+        -(self.pose.rotation.matrix().transpose() * self.pose.translation)
+    }
+
+    /// The 3×3 covariance of [`centre`](Self::centre): `δc = −Rᵀ ε − Rᵀ [t]× δ`.
+    pub fn centre_covariance(&self) -> Matrix3<f64> {
+        let rt = self.pose.rotation.matrix().transpose();
+        let j_d = -(rt * crate::frames::skew(&self.pose.translation));
+        let mut j = nalgebra::Matrix3x6::<f64>::zeros();
+        j.fixed_view_mut::<3, 3>(0, 0).copy_from(&j_d);
+        j.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-rt));
+        j * self.covariance * j.transpose()
+    }
+
+    /// 1σ of the heading (the rotation about the vertical z_H), radians:
+    /// `√(u_Tᵀ Σ_δ u_T)`, `u_T = R_HT e_z` (a rotation φ about z_H is `δ = φ u_T`).
+    pub fn heading_sigma(&self) -> f64 {
+        let u: Vector3<f64> = self.pose.rotation.matrix().column(2).into();
+        let s = self.covariance.fixed_view::<3, 3>(0, 0);
+        (u.dot(&(s * u))).max(0.0).sqrt()
+    }
+}
+
+/// One point of the solution.
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub struct PointSolution {
+    /// Its id.
+    pub id: String,
+    /// Its position in H.
+    pub position: Point<H>,
+    /// Its 3×3 covariance, m² (a-priori).
+    pub covariance: Matrix3<f64>,
+}
+
+/// What an observation is.
+#[derive(Debug, Clone, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum ObservationKind {
+    /// A scan angle (fan 0-based).
+    ScanAngle {
+        /// The point's id.
+        point: String,
+        /// The transmitter's id.
+        transmitter: String,
+        /// The fan, 0-based.
+        fan: usize,
+    },
+    /// A scale-bar length (index in [`NetworkProblem::scale_bars`](super::NetworkProblem)).
+    ScaleBar {
+        /// Index of the bar.
+        index: usize,
+    },
+    /// One axis of a control point.
+    Control {
+        /// The point's id.
+        point: String,
+        /// The axis (0 = x, 1 = y, 2 = z).
+        axis: usize,
+    },
+    /// One whitened component of a tilt reading (0 or 1: the two directions orthogonal
+    /// to `u_S`, decorrelated).
+    Tilt {
+        /// The transmitter's id.
+        transmitter: String,
+        /// The component.
+        component: usize,
+    },
+}
+
+/// The residual of one observation at the solution.
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub struct Residual {
+    /// The observation.
+    pub kind: ObservationKind,
+    /// `model − observed`: radians (scan angle, wrapped to (−π, π]), metres (bar,
+    /// control); for a tilt component the whitened value (dimensionless).
+    pub value: f64,
+    /// `value / σ` (the whitened residual).
+    pub normalised: f64,
+    /// Baarda's standardised residual `w = normalised / √r_i` (standard normal when
+    /// the observation is sound); NaN where `r_i ≈ 0` (an uncontrolled observation).
+    pub w: f64,
+    /// The redundancy number `r_i = 1 − (J N⁻¹ Jᵀ)_ii` (whitened).
+    pub redundancy_number: f64,
+    /// Whether it took part in the final adjustment (false: rejected).
+    pub used: bool,
+}
+
+/// A scan angle removed by data snooping.
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub struct RejectedObservation {
+    /// The point's id.
+    pub point: String,
+    /// The transmitter's id.
+    pub transmitter: String,
+    /// The fan, 0-based.
+    pub fan: usize,
+    /// Its standardised residual when it was removed.
+    pub w: f64,
+    /// Its residual at the final solution (which it no longer takes part in), radians
+    /// (`model − observed`): minus the estimated gross error.
+    pub value: f64,
+}
+
+/// The result of [`orient`](super::orient).
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub struct NetworkSolution {
+    /// The transmitters, in the problem's order.
+    pub transmitters: Vec<TransmitterSolution>,
+    /// The points, in the problem's order.
+    pub points: Vec<PointSolution>,
+    /// The full `6M × 6M` covariance of the poses (transmitter-major, `(δ, ε)` each),
+    /// when [`OrientOptions::full_covariance`](super::OrientOptions) asked for it.
+    pub pose_covariance: Option<DMatrix<f64>>,
+    /// The global model test: `Ω` the weighted residual sum, redundancy
+    /// `n − u + d` (observations, unknowns, datum defects), `χ²`, pass/fail.
+    pub fit: ModelTest,
+    /// Every observation's residual (rejected ones included, `used: false`).
+    pub residuals: Vec<Residual>,
+    /// Scan angles removed as gross errors, in the order removed.
+    pub rejected: Vec<RejectedObservation>,
+    /// Iterations of the last adjustment (summed over the re-adjustments).
+    pub iterations: usize,
+    /// How the last adjustment ended.
+    pub termination: Termination,
+    /// How the datum was imposed (in words, for the report).
+    pub datum: String,
+}
+
+/// The covariance and residuals at a solved state.
+pub(crate) struct Evaluated {
+    pub transmitters: Vec<TransmitterSolution>,
+    pub points: Vec<PointSolution>,
+    pub pose_covariance: DMatrix<f64>,
+    pub fit: ModelTest,
+    pub residuals: Vec<Residual>,
+    /// For each scan angle: its index in `residuals`.
+    pub angle_residual: Vec<usize>,
+}
+
+/// Covariance, residuals, standardised residuals and the model test at `it.st`.
+pub(crate) fn evaluate(
+    net: &Net<'_>,
+    it: &Iterated,
+    used: &[bool],
+    significance: f64,
+) -> Result<Evaluated, OrientError> {
+    let st: &St = &it.st;
+    let m = net.models.len();
+    let lin = super::adjust::linearize(net, st, used).ok_or_else(|| OrientError::Singular {
+        reason: "a scan angle cannot be evaluated at the solution".into(),
+    })?;
+    let red = reduce(&lin, 0.0).ok_or_else(|| {
+        // Which group failed?
+        let bad = lin
+            .groups
+            .iter()
+            .position(|g| g.u.clone().cholesky().is_none())
+            .map(|g| net.pt_ids[net.groups[g].points[0]].to_string())
+            .unwrap_or_default();
+        OrientError::PointUndetermined {
+            point: bad,
+            reason: "its normal matrix is singular at the solution".into(),
+        }
+    })?;
+    let gauge = Gauge::new(net, st);
+    let (_, sc) = gauge
+        .solve(&red.s, &red.g)
+        .ok_or_else(|| OrientError::Datum {
+            reason: "the normal matrix of the poses is singular: the datum (control points, \
+                 scale bars, tilt sensors) does not fix the network"
+                .into(),
+        })?;
+    // Per group: Σ_pp and Z_j = Σ_k Σc[j,k] Y_k.
+    let mut points = Vec::with_capacity(st.p.len());
+    let mut pcov = vec![Matrix3::zeros(); st.p.len()];
+    let mut residuals = Vec::new();
+    let mut angle_residual = vec![usize::MAX; net.angles.len()];
+    let mut omega = 0.0;
+    let mut n_obs = 0usize;
+    for ((g, gl), gr) in net.groups.iter().zip(&lin.groups).zip(&red.groups) {
+        let d = 3 * g.points.len();
+        let mut z: Vec<DMatrix<f64>> = Vec::with_capacity(gl.touch.len());
+        for tj in &gl.touch {
+            let mut zj = DMatrix::<f64>::zeros(6, d);
+            for (tk, yk) in gl.touch.iter().zip(&gr.y) {
+                let blk = sc.view((6 * tj.tx, 6 * tk.tx), (6, 6));
+                zj += blk * yk;
+            }
+            z.push(zj);
+        }
+        let mut spp = gr.chol.inverse();
+        for (yj, zj) in gr.y.iter().zip(&z) {
+            spp += yj.transpose() * zj;
+        }
+        for (l, &k) in g.points.iter().enumerate() {
+            pcov[k] = spp.fixed_view::<3, 3>(3 * l, 3 * l).into();
+        }
+        for &i in &g.angles {
+            let a = &net.angles[i];
+            let l = 3 * net.slot[a.pt].1;
+            let (r, jc, jp) = match angle_terms(net, st, a) {
+                Some(v) => v,
+                None => (f64::NAN, nalgebra::Vector6::zeros(), Vector3::zeros()),
+            };
+            let ti = gl.touch.iter().position(|t| t.tx == a.tx);
+            let mut h = jp.dot(&(spp.fixed_view::<3, 3>(l, l) * jp));
+            let cjj = sc.fixed_view::<6, 6>(6 * a.tx, 6 * a.tx);
+            h += jc.dot(&(cjj * jc));
+            if let Some(ti) = ti {
+                let zc = z[ti].fixed_view::<6, 3>(0, l);
+                h -= 2.0 * jc.dot(&(zc * jp));
+            }
+            let rn = if used[i] { 1.0 - h } else { 1.0 + h };
+            if used[i] {
+                omega += r * r;
+                n_obs += 1;
+            }
+            angle_residual[i] = residuals.len();
+            residuals.push(Residual {
+                kind: super::ObservationKind::ScanAngle {
+                    point: net.pt_ids[a.pt].to_string(),
+                    transmitter: net.tx_ids[a.tx].to_string(),
+                    fan: a.fan,
+                },
+                value: r * a.sigma,
+                normalised: r,
+                w: standardised(r, rn),
+                redundancy_number: rn,
+                used: used[i],
+            });
+        }
+        for &i in &g.bars {
+            let b = &net.bars[i];
+            let (r, e) = bar_terms(st, b).unwrap_or((f64::NAN, Vector3::zeros()));
+            let la = 3 * net.slot[b.a].1;
+            let lb = 3 * net.slot[b.b].1;
+            let mut j = nalgebra::DVector::<f64>::zeros(d);
+            j.fixed_rows_mut::<3>(la).copy_from(&e);
+            let mut v = j.fixed_rows_mut::<3>(lb);
+            v -= e;
+            let h = j.dot(&(&spp * &j));
+            omega += r * r;
+            n_obs += 1;
+            residuals.push(Residual {
+                kind: super::ObservationKind::ScaleBar { index: i },
+                value: r * b.sigma,
+                normalised: r,
+                w: standardised(r, 1.0 - h),
+                redundancy_number: 1.0 - h,
+                used: true,
+            });
+        }
+        for &i in &g.ctrl {
+            let c = &net.ctrl[i];
+            let l = 3 * net.slot[c.pt].1 + c.axis;
+            let r = (st.p[c.pt][c.axis] - c.value) / c.sigma;
+            let h = spp[(l, l)] / (c.sigma * c.sigma);
+            omega += r * r;
+            n_obs += 1;
+            residuals.push(Residual {
+                kind: super::ObservationKind::Control {
+                    point: net.pt_ids[c.pt].to_string(),
+                    axis: c.axis,
+                },
+                value: r * c.sigma,
+                normalised: r,
+                w: standardised(r, 1.0 - h),
+                redundancy_number: 1.0 - h,
+                used: true,
+            });
+        }
+    }
+    for j in 0..m {
+        if let Some(tw) = &net.tilt[j] {
+            let (r, jt) = tilt_terms(tw, &st.r[j]);
+            let cjj = sc.fixed_view::<3, 3>(6 * j, 6 * j);
+            let hm = jt * cjj * jt.transpose();
+            for c in 0..2 {
+                omega += r[c] * r[c];
+                n_obs += 1;
+                let rn = 1.0 - hm[(c, c)];
+                residuals.push(Residual {
+                    kind: super::ObservationKind::Tilt {
+                        transmitter: net.tx_ids[j].to_string(),
+                        component: c,
+                    },
+                    value: r[c],
+                    normalised: r[c],
+                    w: standardised(r[c], rn),
+                    redundancy_number: rn,
+                    used: true,
+                });
+            }
+        }
+    }
+    let unknowns = 6 * m + 3 * st.p.len() - gauge.defects(m);
+    if n_obs < unknowns {
+        return Err(OrientError::Datum {
+            reason: format!("{n_obs} observations for {unknowns} unknowns"),
+        });
+    }
+    let fit = ModelTest::new(omega, n_obs - unknowns, significance);
+    let mut transmitters = Vec::with_capacity(m);
+    for j in 0..m {
+        let rot: Rotation<H, T> = Rotation::from_matrix_unchecked(st.r[j]);
+        transmitters.push(TransmitterSolution {
+            id: net.tx_ids[j].to_string(),
+            pose: Pose::new(rot, st.t[j]),
+            covariance: sc.fixed_view::<6, 6>(6 * j, 6 * j).into(),
+        });
+    }
+    for (k, p) in st.p.iter().enumerate() {
+        points.push(PointSolution {
+            id: net.pt_ids[k].to_string(),
+            position: Point::from_nalgebra(*p),
+            covariance: pcov[k],
+        });
+    }
+    Ok(Evaluated {
+        transmitters,
+        points,
+        pose_covariance: sc,
+        fit,
+        residuals,
+        angle_residual,
+    })
+}
+
+fn standardised(r: f64, rn: f64) -> f64 {
+    if rn > 1e-10 {
+        r / rn.sqrt()
+    } else {
+        f64::NAN
+    }
+}

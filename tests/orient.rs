@@ -1,0 +1,538 @@
+//! Network orientation (issue 13) through the public API: a synthetic network of four
+//! fan-plane transmitters around a 10 m × 6 m floor with a scale bar at 150 places,
+//! oriented from the bar alone, from four control points and with tilt sensors, each
+//! against its truth within its own σ; the Cramér–Rao bound against a seeded Monte
+//! Carlo; the gain of the tilt sensors; a gross error found; bad input refused.
+
+use nalgebra::{DMatrix, DVector, Matrix6, Vector3, Vector6};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+use wmps::frames::{Pose, Rotation, H, I, T};
+use wmps::orient::{
+    initial_state, orient, orient_from, ControlPoint, Datum, NetworkPoint, NetworkProblem,
+    NetworkSolution, NetworkState, NetworkTransmitter, OrientError, OrientOptions,
+    PointObservation, ScaleBar, TiltObservation,
+};
+use wmps::sensors::{FanTransmitter, Inclinometer, SweepModel, TiltReading, TiltSensorModel};
+
+const DEG: f64 = std::f64::consts::PI / 180.0;
+const BAR: f64 = 1.0;
+const BAR_SIGMA: f64 = 10e-6;
+const CONTROL_SIGMA: f64 = 20e-6;
+
+/// The truth of the room: T1 at the identity (so the datum frame of T1 is the truth's
+/// frame, levelled and with x_T1 along x_H), the others at the far corners.
+struct Truth {
+    poses: Vec<Pose<H, T>>,
+    points: Vec<Vector3<f64>>,
+    ids: Vec<String>,
+    bars: Vec<(usize, usize)>,
+    control: Vec<usize>,
+    r_ts: Vec<Rotation<T, I>>,
+}
+
+fn pose_at(centre: Vector3<f64>, roll: f64, pitch: f64, yaw: f64) -> Pose<H, T> {
+    // R_HT maps H to T: the transmitter's attitude R_TH = Rz(yaw) Ry(pitch) Rx(roll).
+    let r_th: Rotation<T, H> = Rotation::from_euler_zyx(roll, pitch, yaw);
+    let r = r_th.inverse();
+    Pose::new(r, -(r.matrix() * centre))
+}
+
+fn truth(places: usize, seed: u64, flat: bool) -> Truth {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let poses = vec![
+        Pose::identity(),
+        pose_at(Vector3::new(12.0, 0.0, -0.2), 0.4 * DEG, -0.3 * DEG, 2.1),
+        pose_at(Vector3::new(12.0, 8.0, 0.2), -0.2 * DEG, 0.5 * DEG, -2.4),
+        pose_at(Vector3::new(0.0, 8.0, -0.1), 0.3 * DEG, 0.2 * DEG, -0.9),
+    ];
+    let mut points = Vec::new();
+    let mut ids = Vec::new();
+    let mut bars = Vec::new();
+    for i in 0..places {
+        let c = Vector3::new(
+            rng.random_range(1.5..10.5),
+            rng.random_range(1.5..6.5),
+            if flat {
+                -1.0
+            } else {
+                rng.random_range(-1.6..-0.2)
+            },
+        );
+        let d = loop {
+            let v = Vector3::new(
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+                if flat {
+                    0.0
+                } else {
+                    rng.random_range(-1.0..1.0)
+                },
+            );
+            let n: f64 = v.norm();
+            if n > 0.2 && n < 1.0 {
+                break v / n;
+            }
+        };
+        bars.push((points.len(), points.len() + 1));
+        points.push(c - d * (BAR / 2.0));
+        points.push(c + d * (BAR / 2.0));
+        ids.push(format!("B{i:03}a"));
+        ids.push(format!("B{i:03}b"));
+    }
+    let mut control = Vec::new();
+    for (k, c) in [
+        Vector3::new(1.0, 1.0, -2.0),
+        Vector3::new(11.0, 1.2, -1.9),
+        Vector3::new(10.8, 7.0, -0.1),
+        Vector3::new(1.2, 6.8, -1.0),
+    ]
+    .iter()
+    .enumerate()
+    {
+        control.push(points.len());
+        points.push(*c);
+        ids.push(format!("C{}", k + 1));
+    }
+    let r_ts = (0..4)
+        .map(|j| Rotation::from_euler_zyx(0.3 * DEG, -0.2 * DEG * j as f64, 0.7 + j as f64))
+        .collect();
+    Truth {
+        poses,
+        points,
+        ids,
+        bars,
+        control,
+        r_ts,
+    }
+}
+
+#[derive(Clone, Copy)]
+struct Setup {
+    bars: bool,
+    control: bool,
+    tilt: bool,
+    datum_control: bool,
+}
+
+/// The problem with noisy observations (seeded); `corrupt` adds an error to one scan
+/// angle (point, transmitter, fan).
+fn problem(
+    tr: &Truth,
+    s: Setup,
+    seed: u64,
+    corrupt: Option<(usize, usize, usize, f64)>,
+) -> NetworkProblem {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let tx = FanTransmitter::typical();
+    let sigma = tx.scan_angle_sigma();
+    let noise = Normal::new(0.0, sigma).unwrap();
+    let inc = Inclinometer::default();
+    let inc_noise = Normal::new(0.0, inc.sigma).unwrap();
+    let datum = if s.datum_control {
+        Datum::Control
+    } else {
+        Datum::Transmitter { id: "T1".into() }
+    };
+    let mut p = NetworkProblem::new(datum);
+    for (j, pose) in tr.poses.iter().enumerate() {
+        let mut t = NetworkTransmitter::new(format!("T{}", j + 1), FanTransmitter::typical());
+        if s.tilt {
+            let clean = inc.predict(&(tr.r_ts[j] * pose.rotation)).unwrap();
+            let reading = TiltReading::new(
+                clean.alpha + inc_noise.sample(&mut rng),
+                clean.beta + inc_noise.sample(&mut rng),
+            );
+            t = t.with_tilt(TiltObservation::from_reading(&inc, &reading, tr.r_ts[j]).unwrap());
+        }
+        p.transmitters.push(t);
+    }
+    for (k, x) in tr.points.iter().enumerate() {
+        let mut observations = Vec::new();
+        for (j, pose) in tr.poses.iter().enumerate() {
+            let pt = pose.transform(x);
+            let mut angles = Vec::new();
+            for m in 0..2 {
+                angles.push(tx.scan_angle(m, &pt).ok().map(|th| {
+                    let mut a = th + noise.sample(&mut rng);
+                    if let Some((ck, cj, cm, e)) = corrupt {
+                        if (ck, cj, cm) == (k, j, m) {
+                            a += e;
+                        }
+                    }
+                    a.rem_euclid(std::f64::consts::TAU)
+                }));
+            }
+            observations.push(PointObservation {
+                transmitter: format!("T{}", j + 1),
+                angles,
+            });
+        }
+        p.points.push(NetworkPoint {
+            id: tr.ids[k].clone(),
+            observations,
+        });
+    }
+    if s.bars {
+        let ln = Normal::new(0.0, BAR_SIGMA).unwrap();
+        for &(a, b) in &tr.bars {
+            p.scale_bars.push(ScaleBar {
+                ends: [tr.ids[a].clone(), tr.ids[b].clone()],
+                length: BAR + ln.sample(&mut rng),
+                sigma: BAR_SIGMA,
+            });
+        }
+    }
+    if s.control {
+        let cn = Normal::new(0.0, CONTROL_SIGMA).unwrap();
+        for &k in &tr.control {
+            let x = tr.points[k];
+            p.control.push(ControlPoint {
+                point: tr.ids[k].clone(),
+                position: x + Vector3::from_fn(|_, _| cn.sample(&mut rng)),
+                sigma: [Some(CONTROL_SIGMA); 3],
+            });
+        }
+    }
+    p
+}
+
+/// `(δ, ε)` of an estimated pose from the truth: `R̂ = exp([δ]×) R`, `t̂ = t + ε`.
+fn pose_error(est: &Pose<H, T>, truth: &Pose<H, T>) -> Vector6<f64> {
+    let d = (est.rotation * truth.rotation.inverse()).log();
+    let e = est.translation - truth.translation;
+    Vector6::new(d.x, d.y, d.z, e.x, e.y, e.z)
+}
+
+fn mahalanobis6(e: &Vector6<f64>, c: &Matrix6<f64>) -> f64 {
+    let inv = c.try_inverse().expect("pose covariance invertible");
+    e.dot(&(inv * e))
+}
+
+/// Every non-datum pose within its own σ (χ²₆ below its 0.01 % point, 27.86) and every
+/// point within its own σ (χ²₃ below its 1e-6 point, 30.66, for ~300 points). (A mean
+/// over the points is no test: the pose errors move them together; the Monte Carlo
+/// checks the covariances' size.)
+fn check_against_truth(sol: &NetworkSolution, tr: &Truth, skip: &[usize], label: &str) {
+    assert!(sol.fit.passed, "{label}: {}", sol.fit);
+    for (j, t) in sol.transmitters.iter().enumerate() {
+        if skip.contains(&j) {
+            continue;
+        }
+        let e = pose_error(&t.pose, &tr.poses[j]);
+        let q = mahalanobis6(&e, &t.covariance);
+        assert!(
+            q < 27.86,
+            "{label}: transmitter {} χ² = {q:.2}, error {e:?}",
+            t.id
+        );
+    }
+    for (k, p) in sol.points.iter().enumerate() {
+        let e = p.position.coords() - tr.points[k];
+        let inv = p.covariance.try_inverse().unwrap();
+        let q = e.dot(&(inv * e));
+        assert!(q < 30.66, "{label}: point {} χ² = {q:.2}", p.id);
+    }
+}
+
+const A: Setup = Setup {
+    bars: true,
+    control: false,
+    tilt: false,
+    datum_control: false,
+};
+
+#[test]
+fn scale_bar_alone_with_the_first_transmitter_as_datum() {
+    let tr = truth(150, 1, false);
+    let p = problem(&tr, A, 11, None);
+    let sol = orient(&p, &OrientOptions::default()).unwrap();
+    // The datum transmitter is held exactly.
+    assert_eq!(sol.transmitters[0].pose, tr.poses[0]);
+    assert!(sol.transmitters[0].covariance.amax() == 0.0);
+    check_against_truth(&sol, &tr, &[0], "bar");
+    assert!(sol.rejected.is_empty(), "{:?}", sol.rejected);
+    // Redundancy: 304 points seen by 4 × 2 fans, 150 bars; 3 × 6 + 3 × 304 unknowns.
+    let n_ang = sol
+        .residuals
+        .iter()
+        .filter(|r| matches!(r.kind, wmps::orient::ObservationKind::ScanAngle { .. }))
+        .count();
+    assert_eq!(sol.fit.redundancy, n_ang + 150 - 18 - 3 * 304);
+}
+
+#[test]
+fn four_control_points() {
+    let tr = truth(150, 2, false);
+    let s = Setup {
+        bars: false,
+        control: true,
+        tilt: false,
+        datum_control: true,
+    };
+    let p = problem(&tr, s, 12, None);
+    let sol = orient(&p, &OrientOptions::default()).unwrap();
+    check_against_truth(&sol, &tr, &[], "control");
+}
+
+#[test]
+fn tilt_sensors_and_their_gain() {
+    let tr = truth(150, 3, false);
+    let s = Setup { tilt: true, ..A };
+    let p = problem(&tr, s, 13, None);
+    let sol = orient(&p, &OrientOptions::default()).unwrap();
+    assert_eq!(sol.transmitters[0].pose.translation, Vector3::zeros());
+    // T1's rotation is free to tilt: its error is within its σ on the two tilts.
+    check_against_truth(&sol, &tr, &[0], "tilt");
+    let e0 = pose_error(&sol.transmitters[0].pose, &tr.poses[0]);
+    let c0 = sol.transmitters[0].covariance;
+    for i in 0..2 {
+        // δ about x_T and y_T (T1 is plumb in the truth, so those are its tilts).
+        assert!(e0[i].abs() < 4.5 * c0[(i, i)].sqrt(), "T1 tilt {i}: {e0:?}");
+    }
+    // The gain, in a levelled frame without tilt sensors too: the control datum (the
+    // four control points in H, z up), scale bars, the same observations with and
+    // without the tilt readings.
+    let s1 = Setup {
+        bars: true,
+        control: true,
+        tilt: true,
+        datum_control: true,
+    };
+    let s0 = Setup { tilt: false, ..s1 };
+    let with = orient(&problem(&tr, s1, 14, None), &OrientOptions::default()).unwrap();
+    let without = orient(&problem(&tr, s0, 14, None), &OrientOptions::default()).unwrap();
+    check_against_truth(&with, &tr, &[], "control + tilt");
+    let mut report = String::new();
+    let (mut h_gain, mut psi_gain) = (f64::INFINITY, f64::INFINITY);
+    for j in 0..4 {
+        let (a, b) = (&without.transmitters[j], &with.transmitters[j]);
+        let (za, zb) = (
+            a.centre_covariance()[(2, 2)].sqrt(),
+            b.centre_covariance()[(2, 2)].sqrt(),
+        );
+        let (ha, hb) = (a.heading_sigma(), b.heading_sigma());
+        h_gain = h_gain.min(za / zb);
+        psi_gain = psi_gain.min(ha / hb);
+        report += &format!(
+            "{}: σ_z {:.1} → {:.1} µm, σ_heading {:.3} → {:.3}″; ",
+            a.id,
+            za * 1e6,
+            zb * 1e6,
+            ha / wmps::sensors::ARCSEC,
+            hb / wmps::sensors::ARCSEC
+        );
+    }
+    eprintln!("tilt sensors (control datum): {report}");
+    assert!(h_gain > H_GAIN, "height σ gain {h_gain:.2}: {report}");
+    assert!(
+        psi_gain > PSI_GAIN,
+        "heading σ gain {psi_gain:.2}: {report}"
+    );
+}
+
+/// The least gains over the four transmitters, a little below those measured (seeded;
+/// the test prints the figures: heights 1.13–1.17×; heading 1.000–1.005×). Gravity
+/// says nothing of the heading directly, and four control points at 20 µm already
+/// level the network well: the tilt sensors' 2″ add a little to the heights.
+const H_GAIN: f64 = 1.1;
+const PSI_GAIN: f64 = 0.999;
+
+#[test]
+fn crlb_against_monte_carlo() {
+    let tr = truth(150, 4, false);
+    let state = NetworkState {
+        poses: tr.poses.clone(),
+        points: tr.points.clone(),
+    };
+    let mut o = OrientOptions::default();
+    o.solver.max_iterations = 0;
+    o.tests.reject = false;
+    o.full_covariance = true;
+    let crlb = orient_from(&problem(&tr, A, 0, None), &state, &o).unwrap();
+    let c = crlb.pose_covariance.unwrap();
+    let cv = c.view((6, 6), (18, 18)).clone_owned();
+    let runs = 120;
+    let mut errs: Vec<DVector<f64>> = Vec::new();
+    let pinv: Vec<nalgebra::Matrix3<f64>> = crlb
+        .points
+        .iter()
+        .map(|p| p.covariance.try_inverse().unwrap())
+        .collect();
+    let mut point_q = 0.0;
+    for run in 0..runs {
+        let p = problem(&tr, A, 1000 + run, None);
+        let sol = orient(&p, &OrientOptions::default()).unwrap();
+        for (k, pt) in sol.points.iter().enumerate() {
+            let e = pt.position.coords() - tr.points[k];
+            point_q += e.dot(&(pinv[k] * e));
+        }
+        let mut e = DVector::<f64>::zeros(18);
+        for j in 1..4 {
+            let ej = pose_error(&sol.transmitters[j].pose, &tr.poses[j]);
+            e.rows_mut(6 * (j - 1), 6).copy_from(&ej);
+        }
+        errs.push(e);
+    }
+    // Mean Mahalanobis distance under the CRLB: 18 ± 0.55 (1σ over 120 runs).
+    let inv = cv.clone().try_inverse().unwrap();
+    let mean_q: f64 = errs.iter().map(|e| e.dot(&(&inv * e))).sum::<f64>() / runs as f64;
+    assert!(
+        (mean_q / 18.0 - 1.0).abs() < 0.10,
+        "mean χ² {mean_q:.2} against 18"
+    );
+    // The points: the mean χ²₃ under their bounds over all runs and points is 3; its
+    // σ is at most √6/√120 = 0.22 (7 %) even if the points moved as one.
+    let mean_p = point_q / (runs as f64 * tr.points.len() as f64);
+    assert!(
+        (mean_p / 3.0 - 1.0).abs() < 0.15,
+        "points: mean χ² {mean_p:.3} against 3"
+    );
+    // The spread of each transmitter's centre (rms over x, y, z) within 15 % of its bound.
+    let mut spread = DMatrix::<f64>::zeros(18, 18);
+    for e in &errs {
+        spread += e * e.transpose();
+    }
+    spread /= runs as f64;
+    let mut report = String::new();
+    for j in 1..4 {
+        let sol_t = &crlb.transmitters[j];
+        let jc = centre_jacobian(sol_t.pose.rotation.matrix(), &sol_t.pose.translation);
+        let bound = jc * cv.view((6 * (j - 1), 6 * (j - 1)), (6, 6)) * jc.transpose();
+        let mc = jc * spread.view((6 * (j - 1), 6 * (j - 1)), (6, 6)) * jc.transpose();
+        let ratio = (mc.trace() / bound.trace()).sqrt();
+        report += &format!(
+            "T{}: centre rms {:.1} µm (CRLB {:.1} µm); ",
+            j + 1,
+            mc.trace().sqrt() * 1e6,
+            bound.trace().sqrt() * 1e6
+        );
+        assert!(
+            (ratio - 1.0).abs() < 0.15,
+            "T{} spread/CRLB {ratio:.3}: {report}",
+            j + 1
+        );
+    }
+    eprintln!("Monte Carlo ({runs} runs): poses mean χ² {mean_q:.2} / 18, points {mean_p:.3} / 3; {report}");
+}
+
+fn centre_jacobian(r: &nalgebra::Matrix3<f64>, t: &Vector3<f64>) -> nalgebra::Matrix3x6<f64> {
+    let rt = r.transpose();
+    let mut j = nalgebra::Matrix3x6::zeros();
+    j.fixed_view_mut::<3, 3>(0, 0)
+        .copy_from(&(-(rt * wmps::frames::skew(t))));
+    j.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-rt));
+    j
+}
+
+#[test]
+fn a_corrupted_scan_angle_is_found_and_named() {
+    let tr = truth(150, 5, false);
+    let p = problem(&tr, A, 15, Some((37, 2, 1, 0.01)));
+    let sol = orient(&p, &OrientOptions::default()).unwrap();
+    assert_eq!(sol.rejected.len(), 1, "{:?}", sol.rejected);
+    let r = &sol.rejected[0];
+    assert_eq!(
+        (r.point.as_str(), r.transmitter.as_str(), r.fan),
+        (tr.ids[37].as_str(), "T3", 1)
+    );
+    assert!((r.value + 0.01).abs() < 1e-4, "{}", r.value);
+    check_against_truth(&sol, &tr, &[0], "after rejection");
+}
+
+#[test]
+fn free_network_keeps_the_distances() {
+    let tr = truth(150, 6, false);
+    let mut p = problem(&tr, A, 16, None);
+    p.datum = Datum::Free;
+    let sol = orient(&p, &OrientOptions::default()).unwrap();
+    assert!(sol.fit.passed, "{}", sol.fit);
+    // Gauge-free quantities: the distances between transmitter centres.
+    let c: Vec<Vector3<f64>> = sol.transmitters.iter().map(|t| t.centre()).collect();
+    let ct: Vec<Vector3<f64>> = tr
+        .poses
+        .iter()
+        .map(|p| -(p.rotation.matrix().transpose() * p.translation))
+        .collect();
+    for a in 0..4 {
+        for b in a + 1..4 {
+            let d = (c[a] - c[b]).norm() - (ct[a] - ct[b]).norm();
+            assert!(d.abs() < 2e-4, "T{}–T{}: {d:.2e} m", a + 1, b + 1);
+        }
+    }
+}
+
+#[test]
+fn bad_input_is_refused_and_never_panics() {
+    let tr = truth(20, 7, false);
+    let o = OrientOptions::default();
+    // NaN scan angle.
+    let mut p = problem(&tr, A, 17, None);
+    p.points[3].observations[1].angles[0] = Some(f64::NAN);
+    let e = orient(&p, &o).unwrap_err();
+    assert!(matches!(e, OrientError::NonFinite { .. }), "{e}");
+    assert!(e.to_string().contains(&tr.ids[3]), "{e}");
+    // Unknown transmitter id.
+    let mut p = problem(&tr, A, 17, None);
+    p.points[0].observations[0].transmitter = "T9".into();
+    let e = orient(&p, &o).unwrap_err();
+    assert!(
+        matches!(e, OrientError::UnknownId { .. }) && e.to_string().contains("T9"),
+        "{e}"
+    );
+    // Unknown datum transmitter.
+    let mut p = problem(&tr, A, 17, None);
+    p.datum = Datum::Transmitter { id: "X".into() };
+    assert!(matches!(orient(&p, &o), Err(OrientError::UnknownId { .. })));
+    // Empty network.
+    let p = NetworkProblem::new(Datum::Free);
+    assert!(matches!(orient(&p, &o), Err(OrientError::Empty { .. })));
+    // A single transmitter.
+    let mut p = problem(&tr, A, 17, None);
+    p.transmitters.truncate(1);
+    for pt in &mut p.points {
+        pt.observations.truncate(1);
+    }
+    assert!(matches!(
+        orient(&p, &o),
+        Err(OrientError::TooFewTransmitters { got: 1 })
+    ));
+    // No scale.
+    let mut p = problem(&tr, A, 17, None);
+    p.scale_bars.clear();
+    assert!(matches!(orient(&p, &o), Err(OrientError::Datum { .. })));
+    // A point seen by one transmitter only.
+    let mut p = problem(&tr, A, 17, None);
+    p.points[5].observations.truncate(1);
+    let e = orient(&p, &o).unwrap_err();
+    assert!(matches!(e, OrientError::PointUndetermined { .. }), "{e}");
+    // Infinite bar length, negative sigma.
+    let mut p = problem(&tr, A, 17, None);
+    p.scale_bars[0].length = f64::INFINITY;
+    assert!(orient(&p, &o).is_err());
+    let mut p = problem(&tr, A, 17, None);
+    p.scale_bars[0].sigma = -1.0;
+    assert!(orient(&p, &o).is_err());
+    // A state of the wrong shape.
+    let p = problem(&tr, A, 17, None);
+    let s = NetworkState {
+        poses: vec![Pose::identity()],
+        points: vec![],
+    };
+    assert!(matches!(
+        orient_from(&p, &s, &o),
+        Err(OrientError::StateShape { .. })
+    ));
+}
+
+#[test]
+fn points_in_a_plane_are_refused_for_the_start() {
+    let tr = truth(40, 8, true);
+    let mut p = problem(&tr, A, 18, None);
+    // Only the bar places (all at one height): drop the control points.
+    p.points.truncate(80);
+    let e = initial_state(&p).unwrap_err();
+    assert!(matches!(e, OrientError::Start { .. }), "{e}");
+    assert!(e.to_string().contains("plane"), "{e}");
+}
