@@ -98,13 +98,49 @@ fn network(places: usize) -> NetworkProblem {
     p
 }
 
+/// utime + stime of this process, seconds (Linux; NaN elsewhere).
+fn cpu_seconds() -> f64 {
+    let Ok(s) = std::fs::read_to_string("/proc/self/stat") else {
+        return f64::NAN;
+    };
+    let Some(rest) = s.rsplit(')').next() else {
+        return f64::NAN;
+    };
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let ticks = |i: usize| {
+        f.get(i)
+            .and_then(|v| v.parse::<f64>().ok())
+            .unwrap_or(f64::NAN)
+    };
+    // Fields 14 and 15 of stat (1-based), i.e. 11 and 12 after the ')'.
+    (ticks(11) + ticks(12)) / 100.0
+}
+
 fn bench_orient(c: &mut Criterion) {
     let o = OrientOptions::default();
     for places in [500, 2000] {
         let p = network(places);
         let sol = orient(&p, &o).expect("the bench network orients");
         assert!(sol.fit.passed, "{}", sol.fit);
+        eprintln!(
+            "{places} places: {} scan angles, {} iterations, {:?}",
+            sol.residuals.len(),
+            sol.iterations,
+            sol.termination
+        );
         let start = initial_state(&p).unwrap();
+        // On a loaded machine the wall time says little: the process CPU time of five
+        // adjustments, for the record.
+        let cpu0 = cpu_seconds();
+        let w0 = std::time::Instant::now();
+        for _ in 0..5 {
+            black_box(orient_from(&p, &start, &o).unwrap());
+        }
+        eprintln!(
+            "{places} places: adjust {:.3} s wall, {:.3} s CPU (all threads) per run",
+            w0.elapsed().as_secs_f64() / 5.0,
+            (cpu_seconds() - cpu0) / 5.0
+        );
         c.bench_function(&format!("orient/8 transmitters, {places} places"), |b| {
             b.iter(|| black_box(orient(black_box(&p), &o).unwrap()))
         });

@@ -90,23 +90,29 @@ pub(crate) fn bar_terms(st: &St, b: &super::problem::Bar) -> Option<(f64, Vector
     Some(((n - b.length) / b.sigma, d / (n * b.sigma)))
 }
 
-/// A transmitter that sees a group: its coupling block and its part of `A`, `b_c`.
-#[derive(Debug, Clone)]
-pub(crate) struct Touch {
-    pub tx: usize,
-    /// `W = J_cᵀ J_p`, 6 × 3n.
-    pub w: DMatrix<f64>,
-    pub a: Matrix6<f64>,
-    pub b: Vector6<f64>,
-}
-
-/// The linearisation of one group.
+/// The linearisation of one group: `U`, `b_p`, and for the transmitters that see it
+/// (`txs`) the stacked coupling `W` (6T × 3n) and their parts of `A` and `b_c`.
 #[derive(Debug, Clone)]
 pub(crate) struct GroupLin {
     pub u: DMatrix<f64>,
     pub bp: DVector<f64>,
-    pub touch: Vec<Touch>,
+    pub txs: Vec<usize>,
+    pub w: DMatrix<f64>,
+    pub a: Vec<Matrix6<f64>>,
+    pub b: Vec<Vector6<f64>>,
     pub cost: f64,
+}
+
+impl GroupLin {
+    /// The stacked pose step of the group's transmitters.
+    pub fn gather(&self, dc: &DVector<f64>) -> DVector<f64> {
+        let mut x = DVector::<f64>::zeros(6 * self.txs.len());
+        for (q, &j) in self.txs.iter().enumerate() {
+            x.fixed_rows_mut::<6>(6 * q)
+                .copy_from(&dc.fixed_rows::<6>(6 * j));
+        }
+        x
+    }
 }
 
 /// The linearised network: `A` (block diagonal), `b_c`, the groups, the cost.
@@ -119,9 +125,19 @@ pub(crate) struct Lin {
 
 fn lin_group(net: &Net<'_>, st: &St, g: &Group, used: &[bool]) -> Option<GroupLin> {
     let d = 3 * g.points.len();
+    let mut txs: Vec<usize> = Vec::with_capacity(8);
+    for &i in &g.angles {
+        let j = net.angles[i].tx;
+        if used[i] && !txs.contains(&j) {
+            txs.push(j);
+        }
+    }
+    let nt = txs.len();
     let mut u = DMatrix::<f64>::zeros(d, d);
     let mut bp = DVector::<f64>::zeros(d);
-    let mut touch: Vec<Touch> = Vec::with_capacity(8);
+    let mut w = DMatrix::<f64>::zeros(6 * nt, d);
+    let mut am = vec![Matrix6::zeros(); nt];
+    let mut bm = vec![Vector6::zeros(); nt];
     let mut cost = 0.0;
     for &i in &g.angles {
         if !used[i] {
@@ -134,22 +150,10 @@ fn lin_group(net: &Net<'_>, st: &St, g: &Group, used: &[bool]) -> Option<GroupLi
         ub += jp * jp.transpose();
         let mut bb = bp.fixed_rows_mut::<3>(l);
         bb += jp * r;
-        let ti = match touch.iter().position(|t| t.tx == a.tx) {
-            Some(ti) => ti,
-            None => {
-                touch.push(Touch {
-                    tx: a.tx,
-                    w: DMatrix::zeros(6, d),
-                    a: Matrix6::zeros(),
-                    b: Vector6::zeros(),
-                });
-                touch.len() - 1
-            }
-        };
-        let t = &mut touch[ti];
-        t.a += jc * jc.transpose();
-        t.b += jc * r;
-        let mut wb = t.w.fixed_view_mut::<6, 3>(0, l);
+        let q = txs.iter().position(|&t| t == a.tx)?;
+        am[q] += jc * jc.transpose();
+        bm[q] += jc * r;
+        let mut wb = w.fixed_view_mut::<6, 3>(6 * q, l);
         wb += jc * jp.transpose();
         cost += r * r;
     }
@@ -184,7 +188,15 @@ fn lin_group(net: &Net<'_>, st: &St, g: &Group, used: &[bool]) -> Option<GroupLi
     if !cost.is_finite() {
         return None;
     }
-    Some(GroupLin { u, bp, touch, cost })
+    Some(GroupLin {
+        u,
+        bp,
+        txs,
+        w,
+        a: am,
+        b: bm,
+        cost,
+    })
 }
 
 /// Linearises the network at `st`; `None` where a residual cannot be evaluated.
@@ -202,9 +214,9 @@ pub(crate) fn linearize(net: &Net<'_>, st: &St, used: &[bool]) -> Option<Lin> {
     let mut cost = 0.0;
     for g in &groups {
         cost += g.cost;
-        for t in &g.touch {
-            a[t.tx] += t.a;
-            bc[t.tx] += t.b;
+        for (q, &j) in g.txs.iter().enumerate() {
+            a[j] += g.a[q];
+            bc[j] += g.b[q];
         }
     }
     for j in 0..m {
@@ -233,8 +245,11 @@ pub(crate) fn linearize(net: &Net<'_>, st: &St, used: &[bool]) -> Option<Lin> {
 /// One group's part of the reduction at damping λ.
 pub(crate) struct GroupRed {
     pub chol: nalgebra::Cholesky<f64, nalgebra::Dyn>,
-    /// `Y_j = W_j U⁻¹`, per touching transmitter.
-    pub y: Vec<DMatrix<f64>>,
+    /// `Yᵀ = U_λ⁻¹ Wᵀ` (3n × 6T).
+    pub yt: DMatrix<f64>,
+    /// `W U_λ⁻¹ Wᵀ` (6T × 6T) and `W U_λ⁻¹ b_p` (6T).
+    pub s: DMatrix<f64>,
+    pub g: DVector<f64>,
 }
 
 /// The reduced camera system `S Δc = −g` at damping λ.
@@ -253,12 +268,10 @@ fn reduce_group(gl: &GroupLin, lambda: f64) -> Option<GroupRed> {
         }
     }
     let chol = u.cholesky()?;
-    let y = gl
-        .touch
-        .iter()
-        .map(|t| chol.solve(&t.w.transpose()).transpose())
-        .collect();
-    Some(GroupRed { chol, y })
+    let yt = chol.solve(&gl.w.transpose());
+    let s = &gl.w * &yt;
+    let g = yt.tr_mul(&gl.bp);
+    Some(GroupRed { chol, yt, s, g })
 }
 
 /// Eliminates the points: `S = (A + λ diag A) − Σ W U_λ⁻¹ Wᵀ`, `g = b_c − Σ W U_λ⁻¹ b_p`.
@@ -282,14 +295,12 @@ pub(crate) fn reduce(lin: &Lin, lambda: f64) -> Option<Reduced> {
         g.fixed_rows_mut::<6>(6 * j).copy_from(&lin.bc[j]);
     }
     for (gl, gr) in lin.groups.iter().zip(&groups) {
-        for (tj, yj) in gl.touch.iter().zip(&gr.y) {
-            let gj = yj * &gl.bp;
-            let mut v = g.fixed_rows_mut::<6>(6 * tj.tx);
-            v -= gj;
-            for tk in &gl.touch {
-                let blk = yj * tk.w.transpose();
-                let mut v = s.view_mut((6 * tj.tx, 6 * tk.tx), (6, 6));
-                v -= blk;
+        for (qa, &ja) in gl.txs.iter().enumerate() {
+            let mut v = g.fixed_rows_mut::<6>(6 * ja);
+            v -= gr.g.fixed_rows::<6>(6 * qa);
+            for (qb, &jb) in gl.txs.iter().enumerate() {
+                let mut v = s.fixed_view_mut::<6, 6>(6 * ja, 6 * jb);
+                v -= gr.s.fixed_view::<6, 6>(6 * qa, 6 * qb);
             }
         }
     }
@@ -537,10 +548,7 @@ fn step(
     let (dc, _) = gauge.solve(&red.s, &red.g)?;
     let mut dp = vec![Vector3::zeros(); npts];
     for ((g, gl), gr) in net.groups.iter().zip(&lin.groups).zip(&red.groups) {
-        let mut rhs = gl.bp.clone();
-        for t in &gl.touch {
-            rhs += t.w.transpose() * dc.fixed_rows::<6>(6 * t.tx);
-        }
+        let rhs = &gl.bp + gl.w.tr_mul(&gl.gather(&dc));
         let x = -gr.chol.solve(&rhs);
         for (l, &k) in g.points.iter().enumerate() {
             dp[k] = x.fixed_rows::<3>(3 * l).into();
@@ -581,10 +589,7 @@ fn model_cost(lin: &Lin, net: &Net<'_>, dc: &DVector<f64>, dp: &[Vector3<f64>]) 
         }
         lin_t += gl.bp.dot(&x);
         quad += x.dot(&(&gl.u * &x));
-        for t in &gl.touch {
-            let c = dc.fixed_rows::<6>(6 * t.tx).clone_owned();
-            quad += 2.0 * c.dot(&(&t.w * &x));
-        }
+        quad += 2.0 * gl.gather(dc).dot(&(&gl.w * &x));
     }
     lin.cost + 2.0 * lin_t + quad
 }

@@ -40,7 +40,7 @@
 //! The crate's engine [`lsq::solve`](crate::lsq::solve) takes a `LeastSquares<D>` with a
 //! compile-time dimension `D`; a network's dimension (`6M`, and `6M + 3K` before the
 //! reduction) is known only at run time, so the iterations are driven here with the
-//! engine's [`Options`](crate::lsq::Options) (iteration limit, initial and maximum
+//! engine's [`Options`] (iteration limit, initial and maximum
 //! damping, step and cost tolerances) and its [`Termination`](crate::Termination): Marquardt's damping
 //! `λ diag(N)` on both blocks before the reduction, Nielsen's update of λ, the gain
 //! ratio against the model cost `‖r + JΔ‖²` (acceptance above 1e-4). The step size
@@ -96,7 +96,7 @@
 //! angle's standardised residual `w = r̃ / √r_i` (`r_i = 1 − (J N⁻¹ Jᵀ)_ii` its
 //! redundancy number, from the pose covariance, the points' and their cross terms) is
 //! compared with the Šidák critical value `k = χ²_{1, 1−α₀}`, `α₀ = 1 − (1 − α)^{1/m}`
-//! over the `m` candidates ([`item_critical`](crate::quality::item_critical)); the
+//! over the `m` candidates ([`item_critical`]); the
 //! largest is removed when `w² > k · max(1, (Ω − w²) / (r − 1))` (the guard keeps a
 //! too-small declared σ from being "found" one angle at a time) and the network
 //! re-adjusted from the current state, at most `tests.max_rejections` times, never
@@ -243,13 +243,14 @@ pub struct OrientOptions {
 
 impl Default for OrientOptions {
     fn default() -> Self {
-        let mut solver = Options::default();
-        solver.max_iterations = 50;
-        solver.initial_damping = 1e-9;
-        solver.step_tolerance = 1e-10;
-        solver.cost_tolerance = 1e-13;
         Self {
-            solver,
+            solver: Options {
+                max_iterations: 50,
+                initial_damping: 1e-9,
+                step_tolerance: 1e-10,
+                cost_tolerance: 1e-13,
+                ..Options::default()
+            },
             tests: TestOptions::default(),
             full_covariance: false,
         }

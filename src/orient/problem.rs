@@ -579,14 +579,14 @@ impl<'a> Net<'a> {
         let mut group_of_root = vec![usize::MAX; n];
         let mut groups: Vec<Group> = Vec::new();
         let mut slot = vec![(0, 0); n];
-        for k in 0..n {
+        for (k, sk) in slot.iter_mut().enumerate() {
             let r = find(&mut parent, k);
             if group_of_root[r] == usize::MAX {
                 group_of_root[r] = groups.len();
                 groups.push(Group::default());
             }
             let g = group_of_root[r];
-            slot[k] = (g, groups[g].points.len());
+            *sk = (g, groups[g].points.len());
             groups[g].points.push(k);
         }
         for (i, a) in angles.iter().enumerate() {

@@ -210,19 +210,17 @@ pub(crate) fn evaluate(
     let mut n_obs = 0usize;
     for ((g, gl), gr) in net.groups.iter().zip(&lin.groups).zip(&red.groups) {
         let d = 3 * g.points.len();
-        let mut z: Vec<DMatrix<f64>> = Vec::with_capacity(gl.touch.len());
-        for tj in &gl.touch {
-            let mut zj = DMatrix::<f64>::zeros(6, d);
-            for (tk, yk) in gl.touch.iter().zip(&gr.y) {
-                let blk = sc.view((6 * tj.tx, 6 * tk.tx), (6, 6));
-                zj += blk * yk;
+        // Σc of the group's transmitters, Z = Σc Y (6T × 3n), Σ_pp = U⁻¹ + Yᵀ Z.
+        let nt = gl.txs.len();
+        let mut csub = DMatrix::<f64>::zeros(6 * nt, 6 * nt);
+        for (qa, &ja) in gl.txs.iter().enumerate() {
+            for (qb, &jb) in gl.txs.iter().enumerate() {
+                csub.fixed_view_mut::<6, 6>(6 * qa, 6 * qb)
+                    .copy_from(&sc.fixed_view::<6, 6>(6 * ja, 6 * jb));
             }
-            z.push(zj);
         }
-        let mut spp = gr.chol.inverse();
-        for (yj, zj) in gr.y.iter().zip(&z) {
-            spp += yj.transpose() * zj;
-        }
+        let z = csub * gr.yt.transpose();
+        let spp = gr.chol.inverse() + &gr.yt * &z;
         for (l, &k) in g.points.iter().enumerate() {
             pcov[k] = spp.fixed_view::<3, 3>(3 * l, 3 * l).into();
         }
@@ -233,12 +231,12 @@ pub(crate) fn evaluate(
                 Some(v) => v,
                 None => (f64::NAN, nalgebra::Vector6::zeros(), Vector3::zeros()),
             };
-            let ti = gl.touch.iter().position(|t| t.tx == a.tx);
+            let ti = gl.txs.iter().position(|&t| t == a.tx);
             let mut h = jp.dot(&(spp.fixed_view::<3, 3>(l, l) * jp));
             let cjj = sc.fixed_view::<6, 6>(6 * a.tx, 6 * a.tx);
             h += jc.dot(&(cjj * jc));
             if let Some(ti) = ti {
-                let zc = z[ti].fixed_view::<6, 3>(0, l);
+                let zc = z.fixed_view::<6, 3>(6 * ti, l);
                 h -= 2.0 * jc.dot(&(zc * jp));
             }
             let rn = if used[i] { 1.0 - h } else { 1.0 + h };

@@ -317,10 +317,7 @@ pub(crate) fn start(net: &Net<'_>, sigma: Option<f64>) -> Result<St, OrientError
     let control_similarity = |st: &St, located: &[bool]| {
         let mut a = Vec::new();
         let mut b = Vec::new();
-        for k in 0..np {
-            if !located[k] {
-                continue;
-            }
+        for (k, _) in located.iter().enumerate().filter(|x| *x.1) {
             let mut pos = [None; 3];
             for c in net.ctrl.iter().filter(|c| c.pt == k) {
                 pos[c.axis] = Some(c.value);
@@ -427,12 +424,8 @@ pub(crate) fn start(net: &Net<'_>, sigma: Option<f64>) -> Result<St, OrientError
                         .into(),
                 })?;
             st.transform(&q, s, &c);
-            for k in 0..np {
-                if !located[k] {
-                    for c in net.ctrl.iter().filter(|c| c.pt == k) {
-                        st.p[k][c.axis] = c.value;
-                    }
-                }
+            for c in net.ctrl.iter().filter(|c| !located[c.pt]) {
+                st.p[c.pt][c.axis] = c.value;
             }
         }
         DatumIx::Transmitter(d) => {
