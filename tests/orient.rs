@@ -536,3 +536,112 @@ fn points_in_a_plane_are_refused_for_the_start() {
     assert!(matches!(e, OrientError::Start { .. }), "{e}");
     assert!(e.to_string().contains("plane"), "{e}");
 }
+
+#[test]
+fn too_few_common_points_are_refused_for_the_start() {
+    // One bar place and the four control points: six points, fewer than eight.
+    let tr = truth(1, 9, false);
+    let p = problem(&tr, A, 19, None);
+    let e = initial_state(&p).unwrap_err();
+    assert!(matches!(e, OrientError::Start { .. }), "{e}");
+    assert!(e.to_string().contains("common points"), "{e}");
+}
+
+/// Four Lighthouse v2 stations with gibbous terms (their swept surfaces are not planes:
+/// only the trait's scan angle and gradient describe them) at the corners of a 5 m
+/// room, 1.4 m above a bar of 0.5 m at 100 places, σ = 1e-4 rad: the same adjustment,
+/// through the same trait.
+#[test]
+fn lighthouse_stations_with_gibbous_terms() {
+    use wmps::sensors::{LighthouseV2, SweepCalibration};
+    let station = || {
+        LighthouseV2::new([
+            SweepCalibration::new(0.01, 0.002, 0.3, 0.004),
+            SweepCalibration::new(-0.008, -0.001, 1.1, -0.003),
+        ])
+        .unwrap()
+    };
+    let sigma = 1e-4;
+    let mut rng = ChaCha8Rng::seed_from_u64(20);
+    let poses = [
+        Pose::identity(),
+        pose_at(
+            Vector3::new(5.0, 0.0, 0.05),
+            0.5 * DEG,
+            0.0,
+            std::f64::consts::PI,
+        ),
+        pose_at(
+            Vector3::new(2.5, 2.5, -0.05),
+            0.0,
+            0.4 * DEG,
+            -std::f64::consts::FRAC_PI_2,
+        ),
+        pose_at(
+            Vector3::new(2.5, -2.5, 0.0),
+            -0.3 * DEG,
+            0.0,
+            std::f64::consts::FRAC_PI_2,
+        ),
+    ];
+    let mut p = NetworkProblem::new(Datum::Transmitter { id: "L1".into() });
+    p.scan_angle_sigma = Some(sigma);
+    for j in 0..4 {
+        p.transmitters
+            .push(NetworkTransmitter::new(format!("L{}", j + 1), station()));
+    }
+    let noise = Normal::new(0.0, sigma).unwrap();
+    let model = station();
+    let mut truth_pts = Vec::new();
+    for i in 0..100 {
+        let c = Vector3::new(
+            rng.random_range(1.7..3.3),
+            rng.random_range(-0.8..0.8),
+            rng.random_range(-1.3..-0.6),
+        );
+        let d = Vector3::new(
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-0.5..0.5),
+        )
+        .normalize();
+        for (e, x) in [("a", c - d * 0.25), ("b", c + d * 0.25)] {
+            let observations = poses
+                .iter()
+                .enumerate()
+                .map(|(j, pose)| PointObservation {
+                    transmitter: format!("L{}", j + 1),
+                    angles: (0..2)
+                        .map(|m| {
+                            model.scan_angle(m, &pose.transform(&x)).ok().map(|a| {
+                                (a + noise.sample(&mut rng)).rem_euclid(std::f64::consts::TAU)
+                            })
+                        })
+                        .collect(),
+                })
+                .collect();
+            p.points.push(NetworkPoint {
+                id: format!("D{i:03}{e}"),
+                observations,
+            });
+            truth_pts.push(x);
+        }
+        p.scale_bars.push(ScaleBar {
+            ends: [format!("D{i:03}a"), format!("D{i:03}b")],
+            length: 0.5,
+            sigma: 1e-5,
+        });
+    }
+    let sol = orient(&p, &OrientOptions::default()).unwrap();
+    assert!(sol.fit.passed, "{}", sol.fit);
+    for j in 1..4 {
+        let e = pose_error(&sol.transmitters[j].pose, &poses[j]);
+        let q = mahalanobis6(&e, &sol.transmitters[j].covariance);
+        assert!(q < 27.86, "L{}: χ² = {q:.2}, error {e:?}", j + 1);
+    }
+    for (k, pt) in sol.points.iter().enumerate() {
+        let e = pt.position.coords() - truth_pts[k];
+        let q = e.dot(&(pt.covariance.try_inverse().unwrap() * e));
+        assert!(q < 30.66, "{}: χ² = {q:.2}", pt.id);
+    }
+}
