@@ -634,10 +634,10 @@ fn lighthouse_stations_with_gibbous_terms() {
     }
     let sol = orient(&p, &OrientOptions::default()).unwrap();
     assert!(sol.fit.passed, "{}", sol.fit);
-    for j in 1..4 {
-        let e = pose_error(&sol.transmitters[j].pose, &poses[j]);
-        let q = mahalanobis6(&e, &sol.transmitters[j].covariance);
-        assert!(q < 27.86, "L{}: χ² = {q:.2}, error {e:?}", j + 1);
+    for (t, truth) in sol.transmitters.iter().zip(&poses).skip(1) {
+        let e = pose_error(&t.pose, truth);
+        let q = mahalanobis6(&e, &t.covariance);
+        assert!(q < 27.86, "{}: χ² = {q:.2}, error {e:?}", t.id);
     }
     for (k, pt) in sol.points.iter().enumerate() {
         let e = pt.position.coords() - truth_pts[k];
