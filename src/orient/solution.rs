@@ -8,6 +8,7 @@ use crate::frames::{Point, Pose, Rotation, H, T};
 use crate::quality::ModelTest;
 use crate::termination::Termination;
 use nalgebra::{DMatrix, Matrix3, Matrix6, Vector3};
+use rayon::prelude::*;
 
 /// One transmitter of the solution.
 #[derive(Debug, Clone, PartialEq)]
@@ -208,7 +209,24 @@ pub(crate) fn evaluate(
     let mut angle_residual = vec![usize::MAX; net.angles.len()];
     let mut omega = 0.0;
     let mut n_obs = 0usize;
-    for ((g, gl), gr) in net.groups.iter().zip(&lin.groups).zip(&red.groups) {
+    // Per group, in parallel: the points' covariances, the residuals (angles tagged
+    // with their index), Ω and the count of its observations.
+    type GroupOut = (
+        Vec<(usize, Matrix3<f64>)>,
+        Vec<(Option<usize>, Residual)>,
+        f64,
+        usize,
+    );
+    let per_group = |((g, gl), gr): (
+        (&super::problem::Group, &super::adjust::GroupLin),
+        &super::adjust::GroupRed,
+    )|
+     -> GroupOut {
+        let mut pcov_g = Vec::with_capacity(g.points.len());
+        let mut res_g: Vec<(Option<usize>, Residual)> =
+            Vec::with_capacity(g.angles.len() + g.bars.len() + g.ctrl.len());
+        let mut omega = 0.0;
+        let mut n_obs = 0usize;
         let d = 3 * g.points.len();
         // Σc of the group's transmitters, Z = Σc Y (6T × 3n), Σ_pp = U⁻¹ + Yᵀ Z.
         let nt = gl.txs.len();
@@ -222,7 +240,7 @@ pub(crate) fn evaluate(
         let z = csub * gr.yt.transpose();
         let spp = gr.chol.inverse() + &gr.yt * &z;
         for (l, &k) in g.points.iter().enumerate() {
-            pcov[k] = spp.fixed_view::<3, 3>(3 * l, 3 * l).into();
+            pcov_g.push((k, spp.fixed_view::<3, 3>(3 * l, 3 * l).into()));
         }
         for &i in &g.angles {
             let a = &net.angles[i];
@@ -244,19 +262,21 @@ pub(crate) fn evaluate(
                 omega += r * r;
                 n_obs += 1;
             }
-            angle_residual[i] = residuals.len();
-            residuals.push(Residual {
-                kind: super::ObservationKind::ScanAngle {
-                    point: net.pt_ids[a.pt].to_string(),
-                    transmitter: net.tx_ids[a.tx].to_string(),
-                    fan: a.fan,
+            res_g.push((
+                Some(i),
+                Residual {
+                    kind: super::ObservationKind::ScanAngle {
+                        point: net.pt_ids[a.pt].to_string(),
+                        transmitter: net.tx_ids[a.tx].to_string(),
+                        fan: a.fan,
+                    },
+                    value: r * a.sigma,
+                    normalised: r,
+                    w: standardised(r, rn),
+                    redundancy_number: rn,
+                    used: used[i],
                 },
-                value: r * a.sigma,
-                normalised: r,
-                w: standardised(r, rn),
-                redundancy_number: rn,
-                used: used[i],
-            });
+            ));
         }
         for &i in &g.bars {
             let b = &net.bars[i];
@@ -270,14 +290,17 @@ pub(crate) fn evaluate(
             let h = j.dot(&(&spp * &j));
             omega += r * r;
             n_obs += 1;
-            residuals.push(Residual {
-                kind: super::ObservationKind::ScaleBar { index: i },
-                value: r * b.sigma,
-                normalised: r,
-                w: standardised(r, 1.0 - h),
-                redundancy_number: 1.0 - h,
-                used: true,
-            });
+            res_g.push((
+                None,
+                Residual {
+                    kind: super::ObservationKind::ScaleBar { index: i },
+                    value: r * b.sigma,
+                    normalised: r,
+                    w: standardised(r, 1.0 - h),
+                    redundancy_number: 1.0 - h,
+                    used: true,
+                },
+            ));
         }
         for &i in &g.ctrl {
             let c = &net.ctrl[i];
@@ -286,18 +309,43 @@ pub(crate) fn evaluate(
             let h = spp[(l, l)] / (c.sigma * c.sigma);
             omega += r * r;
             n_obs += 1;
-            residuals.push(Residual {
-                kind: super::ObservationKind::Control {
-                    point: net.pt_ids[c.pt].to_string(),
-                    axis: c.axis,
+            res_g.push((
+                None,
+                Residual {
+                    kind: super::ObservationKind::Control {
+                        point: net.pt_ids[c.pt].to_string(),
+                        axis: c.axis,
+                    },
+                    value: r * c.sigma,
+                    normalised: r,
+                    w: standardised(r, 1.0 - h),
+                    redundancy_number: 1.0 - h,
+                    used: true,
                 },
-                value: r * c.sigma,
-                normalised: r,
-                w: standardised(r, 1.0 - h),
-                redundancy_number: 1.0 - h,
-                used: true,
-            });
+            ));
         }
+        (pcov_g, res_g, omega, n_obs)
+    };
+    let outs: Vec<GroupOut> = net
+        .groups
+        .par_iter()
+        .zip(lin.groups.par_iter())
+        .zip(red.groups.par_iter())
+        .with_min_len(64)
+        .map(per_group)
+        .collect();
+    for (pc, res, om, n) in outs {
+        for (k, c) in pc {
+            pcov[k] = c;
+        }
+        for (i, r) in res {
+            if let Some(i) = i {
+                angle_residual[i] = residuals.len();
+            }
+            residuals.push(r);
+        }
+        omega += om;
+        n_obs += n;
     }
     for j in 0..m {
         if let Some(tw) = &net.tilt[j] {
