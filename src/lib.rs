@@ -104,6 +104,7 @@ pub mod sensors;
 pub mod sim;
 pub mod stats;
 pub mod termination;
+pub mod tracking;
 
 pub use termination::{SolverStatus, Termination};
 
