@@ -37,6 +37,7 @@ mod error;
 pub mod montecarlo;
 pub mod plot;
 pub mod rig;
+pub mod stand;
 pub mod verification;
 
 pub use error::SimError;

@@ -48,11 +48,15 @@
 //!   sensor *faulty* ([`TrackingStatus::TiltSensorFault`]). The false alarms per hour
 //!   at `f` epochs per second are about `3600 f m (1 − α₀) α₀^P`
 //!   ([`TrackerOptions::false_alarms_per_hour`]; epochs taken as independent).
-//! - A knock: when the global test fails but the epoch alone (no prior) fits — its own
-//!   test (`n − 6` dof) and every item test pass — the stand moved as a whole; the
-//!   tracker re-initialises there ([`TrackingStatus::Reinitialised`]). With K = 2 the
-//!   epoch alone has no redundancy: a failing epoch is then taken as a knock (a moved
-//!   reference cannot be told from one, said plainly by [`Determined::All`]).
+//! - A knock: when the global test fails, every reference disagrees with the
+//!   prediction (its prediction test, `Q_v = Σ + J P⁻ Jᵀ`, exceeds its critical value)
+//!   and the epoch alone (no prior) fits — its own test (`n − 6` dof) and every item
+//!   test pass — the stand moved as a whole; the tracker re-initialises there
+//!   ([`TrackingStatus::Reinitialised`]). With K = 2 the epoch alone has no
+//!   redundancy: both references disagreeing is then taken as a knock.
+//! - A global test that fails with no item to name is reported in the epoch's
+//!   `model_test`; in `P` consecutive epochs it makes the status
+//!   [`TrackingStatus::Fault`].
 //!
 //! # Observability ([`Observability`], [`Determined`])
 //! K references with all their angles, and the tilt sensor:
@@ -103,7 +107,6 @@ mod types;
 
 pub use tracker::{InitialPose, SteadyState, TiltCalibration, Tracker, MAX_FANS};
 pub use types::{
-    stand_covariance, Determined, Epoch, ItemTest, Observability, ReferenceReceiver,
-    StandMotion, StandSigma, Sweep, TiltUse, TrackedPose, TrackerError, TrackerOptions,
-    TrackingStatus,
+    stand_covariance, Determined, Epoch, ItemTest, Observability, ReferenceReceiver, StandMotion,
+    StandSigma, Sweep, TiltUse, TrackedPose, TrackerError, TrackerOptions, TrackingStatus,
 };

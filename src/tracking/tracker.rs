@@ -217,6 +217,8 @@ pub struct Tracker<M: SweepModel, S: TiltSensorModel = Inclinometer> {
     counts: Vec<usize>,
     tilt_count: usize,
     tilt_excluded: bool,
+    /// Consecutive epochs whose global test failed unexplained.
+    global_count: usize,
     /// `crit_item[m][q]`: χ² critical value of a `q`-dof item among `m`.
     crit_item: Vec<[f64; MAX_FANS + 1]>,
     /// `crit_global[n]`: `χ²_{n, 1−α}`.
@@ -328,6 +330,7 @@ impl<M: SweepModel, S: TiltSensorModel> Tracker<M, S> {
             time: initial.time,
             tilt_count: 0,
             tilt_excluded: false,
+            global_count: 0,
             crit_item,
             crit_global,
             obs: Vec::with_capacity(k * fans),
@@ -389,15 +392,14 @@ impl<M: SweepModel, S: TiltSensorModel> Tracker<M, S> {
     /// # Errors
     /// [`TrackerError::UnknownReference`]; [`TrackerError::BadReference`] for a refused
     /// position or covariance.
-    pub fn readmit_reference(
-        &mut self,
-        reference: ReferenceReceiver,
-    ) -> Result<(), TrackerError> {
+    pub fn readmit_reference(&mut self, reference: ReferenceReceiver) -> Result<(), TrackerError> {
         reference.validate()?;
-        let slot = self.slot(&reference.id).ok_or(TrackerError::UnknownReference {
-            id: reference.id.to_string(),
-            time: self.time,
-        })?;
+        let slot = self
+            .slot(&reference.id)
+            .ok_or(TrackerError::UnknownReference {
+                id: reference.id.to_string(),
+                time: self.time,
+            })?;
         self.refs[slot] = reference;
         self.moved[slot] = false;
         self.counts[slot] = 0;
@@ -540,7 +542,9 @@ impl<M: SweepModel, S: TiltSensorModel> Tracker<M, S> {
         rows.clear();
         let all = vec![true; on.len()];
         let problem = self.problem(&all, tilt, None);
-        let _ = problem.rows(&sol.pose, |item, r, j| rows.push(Row { item, r: -r, j: *j }));
+        let _ = problem.rows(&sol.pose, |item, r, j| {
+            rows.push(Row { item, r: -r, j: *j })
+        });
         out.clear();
         for (i, &used) in on.iter().enumerate() {
             let mut v = Vector4::zeros();
@@ -723,7 +727,12 @@ impl<M: SweepModel, S: TiltSensorModel> Tracker<M, S> {
         let mut iterations = 0;
         let start_obs = classify(&on, &self.obs, &items);
 
-        let solved = self.solve(&on, tilt_obs.as_ref(), &prior_pose, Some((&prior_pose, &info)));
+        let solved = self.solve(
+            &on,
+            tilt_obs.as_ref(),
+            &prior_pose,
+            Some((&prior_pose, &info)),
+        );
         let mut sol = match solved {
             Some(s) => s,
             None => Solved {
@@ -743,9 +752,28 @@ impl<M: SweepModel, S: TiltSensorModel> Tracker<M, S> {
             && start_obs.references >= 2
             && n_eq >= 6
         {
-            // The knock hypothesis: the epoch alone (no prior) fits, and far from the
-            // prediction.
-            if let Some(e) = self.solve(&on, tilt_obs.as_ref(), &prior_pose, None) {
+            // The knock hypothesis: every reference disagrees with the prediction (its
+            // prediction test, `Q = Σ + J P⁻ Jᵀ`, exceeds its critical value) and the
+            // epoch alone (no prior) fits.
+            let predicted = Solved {
+                pose: prior_pose,
+                covariance: prior_cov,
+                cost: f64::NAN,
+                iterations: 0,
+            };
+            let none = vec![false; n_items];
+            self.item_tests(&none, tilt_obs.as_ref(), &predicted, &mut tests);
+            let crit = &self.crit_item[n_items.min(self.crit_item.len() - 1)];
+            let all_disagree = items.iter().enumerate().all(|(i, k)| match k {
+                ItemKind::Reference(_) => tests[i].1 > 0 && tests[i].0 > crit[tests[i].1],
+                ItemKind::Tilt => true,
+            });
+            let epoch_alone = if all_disagree {
+                self.solve(&on, tilt_obs.as_ref(), &prior_pose, None)
+            } else {
+                None
+            };
+            if let Some(e) = epoch_alone {
                 iterations += e.iterations;
                 let dof = n_eq - 6;
                 let fits = if dof == 0 {
@@ -815,6 +843,11 @@ impl<M: SweepModel, S: TiltSensorModel> Tracker<M, S> {
         } else {
             ModelTest::with_critical(sol.cost, n_eq, alpha, self.crit_global[n_eq])
         };
+        self.global_count = if model_test.passed || knocked {
+            0
+        } else {
+            self.global_count + 1
+        };
         let mut item_tests = Vec::with_capacity(n_items);
         let mut declared: Option<TrackingStatus> = None;
         let attributable = start_obs.can_isolate();
@@ -873,7 +906,7 @@ impl<M: SweepModel, S: TiltSensorModel> Tracker<M, S> {
             d
         } else if knocked {
             TrackingStatus::Reinitialised
-        } else if !model_test.passed {
+        } else if !model_test.passed && self.global_count >= self.options.persistence {
             TrackingStatus::Fault
         } else if let TiltUse::Unusable(f) = tilt_use {
             TrackingStatus::TiltReadingFault(f)

@@ -239,11 +239,7 @@ pub struct Epoch<R> {
 impl<R> Epoch<R> {
     /// An epoch at `time` with these sweeps and tilt reading.
     pub fn new(time: f64, sweeps: Vec<Sweep>, tilt: Option<R>) -> Self {
-        Self {
-            time,
-            sweeps,
-            tilt,
-        }
+        Self { time, sweeps, tilt }
     }
 }
 
@@ -353,8 +349,10 @@ pub enum TrackingStatus {
     /// The tilt reading of this epoch was unusable (the sensor's own check); the epoch
     /// went on without it.
     TiltReadingFault(ReadingFault),
-    /// The epoch's model test failed and no item could be named: the estimate is
-    /// reported with that failed test and must not be trusted.
+    /// The epoch's model test failed in [`TrackerOptions::persistence`] consecutive
+    /// epochs and no item could be named: the estimate is reported with that failed
+    /// test and must not be trusted. (A single failure is seen in the report's
+    /// `model_test`; at α it is the test's own false alarm.)
     Fault,
 }
 
