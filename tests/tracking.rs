@@ -118,8 +118,10 @@ fn nees_over_1000_epochs_is_in_its_chi2_band() {
     let n = 1000;
     let mut sum = 0.0;
     let mut failed = 0;
+    let mut iterations = 0;
     for _ in 0..n {
         let (out, truth) = step(&mut run);
+        iterations += out.iterations;
         assert_eq!(out.status, TrackingStatus::Tracking, "t = {}", out.time);
         assert_eq!(out.observability.determined, Determined::AllRedundant);
         assert_eq!(out.model_test.redundancy, 8);
@@ -129,7 +131,10 @@ fn nees_over_1000_epochs_is_in_its_chi2_band() {
     let mean = sum / n as f64;
     let lo = chi2_upper_quantile(1.0 - 5e-4, 6.0 * n as f64) / n as f64;
     let hi = chi2_upper_quantile(5e-4, 6.0 * n as f64) / n as f64;
-    println!("mean NEES {mean:.3} in [{lo:.3}, {hi:.3}], model tests failed {failed}/{n}");
+    println!(
+        "mean NEES {mean:.3} in [{lo:.3}, {hi:.3}], model tests failed {failed}/{n}, {:.2} iterations per epoch",
+        iterations as f64 / n as f64
+    );
     assert!(
         mean > lo && mean < hi,
         "mean NEES {mean} outside [{lo}, {hi}]"

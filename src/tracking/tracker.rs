@@ -119,8 +119,13 @@ struct EpochProblem<'a, M> {
     sigma2: f64,
     obs: &'a [AngleObs],
     on: &'a [bool],
+    /// Every item, whatever `on` says (for the tests of items left out).
+    every: bool,
     tilt: Option<&'a TiltObs>,
     prior: Option<(&'a Pose<H, T>, &'a Matrix6<f64>)>,
+    /// The rows at the current point and at the trial (swapped on acceptance).
+    current: Vec<Row>,
+    trial: Vec<Row>,
 }
 
 impl<M: SweepModel> EpochProblem<'_, M> {
@@ -130,7 +135,7 @@ impl<M: SweepModel> EpochProblem<'_, M> {
     fn rows(&self, x: &Pose<H, T>, mut sink: impl FnMut(usize, f64, &Vector6<f64>)) -> Option<()> {
         let r = x.rotation.matrix();
         for o in self.obs {
-            if !self.on[o.item] {
+            if !self.every && !self.on[o.item] {
                 continue;
             }
             let rf = &self.refs[o.slot];
@@ -145,7 +150,7 @@ impl<M: SweepModel> EpochProblem<'_, M> {
             sink(o.item, wrap_angle(theta - o.theta) * w, &j);
         }
         if let Some(t) = self.tilt {
-            if self.on[t.item] {
+            if self.every || self.on[t.item] {
                 let u = r.column(2).into_owned();
                 let raw = Vector2::new(t.c[0].dot(&u), t.c[1].dot(&u));
                 let a = u.cross(&t.c[0]);
@@ -171,11 +176,16 @@ impl<M: SweepModel> LeastSquares<6> for EpochProblem<'_, M> {
         let mut h = Matrix6::zeros();
         let mut g = Vector6::zeros();
         let mut c = 0.0;
-        self.rows(x, |_, r, j| {
+        let mut trial = std::mem::take(&mut self.trial);
+        trial.clear();
+        let ok = self.rows(x, |item, r, j| {
             h.ger(1.0, j, j, 1.0);
             g.axpy(r, j, 1.0);
             c += r * r;
-        })?;
+            trial.push(Row { item, r, j: *j });
+        });
+        self.trial = trial;
+        ok?;
         if let Some((mean, info)) = self.prior {
             let e = pose_error(mean, x);
             let ie = info * e;
@@ -189,9 +199,21 @@ impl<M: SweepModel> LeastSquares<6> for EpochProblem<'_, M> {
     fn step_size(&self, _x: &Pose<H, T>, d: &Vector6<f64>) -> f64 {
         d.amax()
     }
+
+    fn apply_first_order(&mut self, d: &Vector6<f64>) {
+        for row in &mut self.current {
+            row.r += row.j.dot(d);
+        }
+    }
+
+    fn accept(&mut self) {
+        std::mem::swap(&mut self.current, &mut self.trial);
+    }
 }
 
 struct Solved {
+    /// The solve whose rows `Tracker::rows` holds (0: none).
+    generation: u64,
     pose: Pose<H, T>,
     covariance: Matrix6<f64>,
     cost: f64,
@@ -219,6 +241,10 @@ pub struct Tracker<M: SweepModel, S: TiltSensorModel = Inclinometer> {
     tilt_excluded: bool,
     /// Consecutive epochs whose global test failed unexplained.
     global_count: usize,
+    tilt_id: Arc<str>,
+    tests: Vec<(f64, usize)>,
+    trial_rows: Vec<Row>,
+    generation: u64,
     /// `crit_item[m][q]`: χ² critical value of a `q`-dof item among `m`.
     crit_item: Vec<[f64; MAX_FANS + 1]>,
     /// `crit_global[n]`: `χ²_{n, 1−α}`.
@@ -331,6 +357,10 @@ impl<M: SweepModel, S: TiltSensorModel> Tracker<M, S> {
             tilt_count: 0,
             tilt_excluded: false,
             global_count: 0,
+            tilt_id: Arc::from("tilt"),
+            trial_rows: Vec::with_capacity(k * fans + 2),
+            generation: 0,
+            tests: Vec::with_capacity(k + 1),
             crit_item,
             crit_global,
             obs: Vec::with_capacity(k * fans),
@@ -490,19 +520,28 @@ impl<M: SweepModel, S: TiltSensorModel> Tracker<M, S> {
             sigma2: s * s,
             obs: &self.obs,
             on,
+            every: false,
             tilt,
             prior,
+            current: Vec::new(),
+            trial: Vec::new(),
         }
     }
 
     fn solve(
-        &self,
+        &mut self,
         on: &[bool],
         tilt: Option<&TiltObs>,
         start: &Pose<H, T>,
         prior: Option<(&Pose<H, T>, &Matrix6<f64>)>,
     ) -> Option<Solved> {
+        let mut current = std::mem::take(&mut self.rows);
+        let mut trial = std::mem::take(&mut self.trial_rows);
+        current.clear();
+        trial.clear();
         let mut problem = self.problem(on, tilt, prior);
+        problem.current = current;
+        problem.trial = trial;
         let opts = lsq::Options {
             max_iterations: self.options.max_iterations,
             initial_damping: 1e-9,
@@ -514,15 +553,23 @@ impl<M: SweepModel, S: TiltSensorModel> Tracker<M, S> {
             },
             acceptance: lsq::Acceptance::CostNotIncreased,
             scaling: lsq::Scaling::Diagonal,
-            step_tolerance: 1e-11,
+            // 1e-9 rad or m: a thousandth of the σ the tracker reaches (µrad, µm), and
+            // above the round-off zone of the cost (steps of 1e-11 there are noise).
+            step_tolerance: 1e-9,
             converged_max_damping: 1e-3,
             apply_converged_step: true,
             ..lsq::Options::default()
         };
-        let sol = lsq::solve(&mut problem, *start, &opts).ok()?;
+        let sol = lsq::solve(&mut problem, *start, &opts);
+        let EpochProblem { current, trial, .. } = problem;
+        self.rows = current;
+        self.trial_rows = trial;
+        self.generation += 1;
+        let sol = sol.ok()?;
         let h = sol.normal.hessian;
         let covariance = h.cholesky()?.inverse();
         Some(Solved {
+            generation: self.generation,
             pose: sol.x,
             covariance: (covariance + covariance.transpose()) * 0.5,
             cost: sol.normal.cost,
@@ -539,18 +586,58 @@ impl<M: SweepModel, S: TiltSensorModel> Tracker<M, S> {
         out: &mut Vec<(f64, usize)>,
     ) {
         let mut rows = std::mem::take(&mut self.rows);
-        rows.clear();
-        let all = vec![true; on.len()];
-        let problem = self.problem(&all, tilt, None);
-        let _ = problem.rows(&sol.pose, |item, r, j| {
-            rows.push(Row { item, r: -r, j: *j })
-        });
+        if sol.generation != self.generation || on.iter().any(|o| !o) {
+            // Not the rows of the last solve (or items were left out of it): evaluate.
+            self.generation += 1;
+            rows.clear();
+            let mut problem = self.problem(on, tilt, None);
+            problem.every = true;
+            let _ = problem.rows(&sol.pose, |item, r, j| rows.push(Row { item, r, j: *j }));
+        }
         out.clear();
+        let p = &sol.covariance;
+        let mut start = 0;
         for (i, &used) in on.iter().enumerate() {
+            let sign = if used { -1.0 } else { 1.0 };
+            // Rows come grouped by item, in item order.
+            let mut end = start;
+            while end < rows.len() && rows[end].item == i {
+                end += 1;
+            }
+            let group = &rows[start..end];
+            start = end;
+            match group.len() {
+                0 => {
+                    out.push((f64::NAN, 0));
+                    continue;
+                }
+                1 => {
+                    let g = &group[0];
+                    let q = 1.0 + sign * g.j.dot(&(p * g.j));
+                    out.push((if q > 0.0 { g.r * g.r / q } else { f64::NAN }, 1));
+                    continue;
+                }
+                2 => {
+                    let (a, b) = (&group[0], &group[1]);
+                    let pa = p * a.j;
+                    let pb = p * b.j;
+                    let m = Matrix2::new(
+                        1.0 + sign * a.j.dot(&pa),
+                        sign * a.j.dot(&pb),
+                        sign * b.j.dot(&pa),
+                        1.0 + sign * b.j.dot(&pb),
+                    );
+                    let v = Vector2::new(a.r, b.r);
+                    let t = m.cholesky().map(|ch| v.dot(&ch.solve(&v)));
+                    out.push((t.unwrap_or(f64::NAN), 2));
+                    continue;
+                }
+                _ => {}
+            }
             let mut v = Vector4::zeros();
             let mut jm = SMatrix::<f64, 4, 6>::zeros();
             let mut q = 0;
-            for row in rows.iter().filter(|r| r.item == i) {
+            for row in group {
                 if q < 4 {
                     v[q] = row.r;
                     jm.set_row(q, &row.j.transpose());
@@ -561,9 +648,8 @@ impl<M: SweepModel, S: TiltSensorModel> Tracker<M, S> {
                 out.push((f64::NAN, 0));
                 continue;
             }
-            let jpj = jm * sol.covariance * jm.transpose();
+            let jpj = jm * p * jm.transpose();
             let mut qm = Matrix4::identity();
-            let sign = if used { -1.0 } else { 1.0 };
             for a in 0..q {
                 for b in 0..q {
                     qm[(a, b)] += sign * jpj[(a, b)];
@@ -645,13 +731,10 @@ impl<M: SweepModel, S: TiltSensorModel> Tracker<M, S> {
                 if self.moved[slot] {
                     continue;
                 }
-                let p = self.pose.transform(self.refs[slot].position.coords());
                 let item = items.len();
                 let mut any = false;
                 for (m, a) in sweep.angles.iter().enumerate() {
-                    // A fan that cannot reach the reference at the prediction is left
-                    // out (a sighting inconsistent with the geometry).
-                    if let (Some(a), true) = (a, self.model.scan_angle(m, &p).is_ok()) {
+                    if let Some(a) = a {
                         obs.push(AngleObs {
                             slot,
                             fan: m,
@@ -710,8 +793,12 @@ impl<M: SweepModel, S: TiltSensorModel> Tracker<M, S> {
         let classify = |on: &[bool], obs: &[AngleObs], items: &[ItemKind]| {
             let refs = items
                 .iter()
-                .zip(on)
-                .filter(|(k, o)| **o && matches!(k, ItemKind::Reference(_)))
+                .enumerate()
+                .filter(|(i, k)| {
+                    on[*i]
+                        && matches!(k, ItemKind::Reference(_))
+                        && obs.iter().any(|o| o.item == *i)
+                })
                 .count();
             let angles = obs.iter().filter(|o| on[o.item]).count();
             let tilt = items
@@ -721,18 +808,35 @@ impl<M: SweepModel, S: TiltSensorModel> Tracker<M, S> {
             Observability::classify(refs, angles, tilt)
         };
         let equations = |o: &Observability| o.angles + if o.tilt { 2 } else { 0 };
-        let mut tests: Vec<(f64, usize)> = Vec::with_capacity(n_items);
+        let mut tests = std::mem::take(&mut self.tests);
         let mut rejected_items: Vec<usize> = Vec::new();
         let mut knocked = false;
         let mut iterations = 0;
-        let start_obs = classify(&on, &self.obs, &items);
+        let mut start_obs = classify(&on, &self.obs, &items);
 
-        let solved = self.solve(
+        let mut solved = self.solve(
             &on,
             tilt_obs.as_ref(),
             &prior_pose,
             Some((&prior_pose, &info)),
         );
+        if solved.is_none() && !self.obs.is_empty() {
+            // A fan that cannot reach its reference at the prediction: that angle is
+            // left out (a sighting inconsistent with the geometry), and the epoch solved
+            // again.
+            let (model, refs) = (&self.model, &self.refs);
+            self.obs.retain(|o| {
+                let p = prior_pose.transform(refs[o.slot].position.coords());
+                model.scan_angle(o.fan, &p).is_ok()
+            });
+            start_obs = classify(&on, &self.obs, &items);
+            solved = self.solve(
+                &on,
+                tilt_obs.as_ref(),
+                &prior_pose,
+                Some((&prior_pose, &info)),
+            );
+        }
         let mut sol = match solved {
             Some(s) => s,
             None => Solved {
@@ -740,6 +844,7 @@ impl<M: SweepModel, S: TiltSensorModel> Tracker<M, S> {
                 covariance: prior_cov,
                 cost: f64::NAN,
                 iterations: 0,
+                generation: 0,
             },
         };
         iterations += sol.iterations;
@@ -760,6 +865,7 @@ impl<M: SweepModel, S: TiltSensorModel> Tracker<M, S> {
                 covariance: prior_cov,
                 cost: f64::NAN,
                 iterations: 0,
+                generation: 0,
             };
             let none = vec![false; n_items];
             self.item_tests(&none, tilt_obs.as_ref(), &predicted, &mut tests);
@@ -856,7 +962,7 @@ impl<M: SweepModel, S: TiltSensorModel> Tracker<M, S> {
             let critical = if q > 0 { crit[q] } else { f64::INFINITY };
             let id: Arc<str> = match kind {
                 ItemKind::Reference(s) => self.refs[*s].id.clone(),
-                ItemKind::Tilt => Arc::from("tilt"),
+                ItemKind::Tilt => self.tilt_id.clone(),
             };
             let exceeded = rejected_items.contains(&i) || (q > 0 && !(stat <= critical));
             if attributable && !knocked {
@@ -920,6 +1026,7 @@ impl<M: SweepModel, S: TiltSensorModel> Tracker<M, S> {
         self.time = time;
         self.items = items;
         self.on = on;
+        self.tests = tests;
         Ok(TrackedPose {
             time,
             pose: sol.pose,
@@ -993,8 +1100,11 @@ impl<M: SweepModel, S: TiltSensorModel> Tracker<M, S> {
                 sigma2: s2,
                 obs: &obs,
                 on: &on,
+                every: false,
                 tilt: Some(&t),
                 prior: None,
+                current: Vec::new(),
+                trial: Vec::new(),
             };
             let _ = problem.rows(&self.pose, |_, _, j| info += j * j.transpose());
         }
