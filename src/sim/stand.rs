@@ -23,6 +23,9 @@ use rand_distr::{Distribution, StandardNormal};
 use std::f64::consts::TAU;
 use std::sync::Arc;
 
+/// An epoch of the stand with the true pose at it.
+pub type StandEpoch<R> = (Epoch<R>, Pose<H, T>);
+
 /// A knock of the stand at a time: the transmitter turned by `rotation` (a rotation
 /// vector in H, rad) and shifted by `shift` (m, in H).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -215,7 +218,7 @@ impl<M: SweepModel, S: SimTiltSensor> DriftingStand<M, S> {
     /// # Errors
     /// [`SimError::Sensor`] where the tilt sensor cannot read the attitude. A reference
     /// out of a fan's reach gives `None` for that angle, not an error.
-    pub fn next_epoch(&mut self) -> Result<(Epoch<S::Reading>, Pose<H, T>), SimError> {
+    pub fn next_epoch(&mut self) -> Result<StandEpoch<S::Reading>, SimError> {
         let sc = &self.scenario;
         self.step += 1;
         let dt = 1.0 / sc.rate;
