@@ -589,3 +589,98 @@ fn bad_setups_are_refused() {
     let e = mk(refs, motion(), TrackerOptions::default()).unwrap_err();
     assert!(e.to_string().contains("R2"), "{e}");
 }
+
+/// Two transmitters tracked at once (a `TrackedNetwork`, seeds 71–75), and a receiver
+/// positioned from the tracked poses with their covariance through `locate`: its
+/// error's Mahalanobis distance under the reported covariance (pose part included)
+/// stays below χ²₃ at 0.1 %, and the pose part is a real share of it.
+#[test]
+fn a_tracked_network_positions_receivers_with_the_poses_covariance() {
+    use wmps::positioning::{locate, PositioningOptions, Sighting};
+    let tx = FanTransmitter::typical();
+    for seed in 71..76u64 {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let deg = std::f64::consts::PI / 180.0;
+        let origins = [Vector3::new(0.2, -0.1, 0.0), Vector3::new(1.5, 2.0, 0.1)];
+        let headings = [40.0 * deg, -75.0 * deg];
+        let mut net: TrackedNetwork<FanTransmitter> = TrackedNetwork::new();
+        let mut stands = Vec::new();
+        for (j, (o, h)) in origins.iter().zip(headings).enumerate() {
+            let r_th: Rotation<T, H> = Rotation::from_euler_zyx(0.2 * deg, 0.1 * deg, h);
+            let r_ht = r_th.inverse();
+            let truth = Pose::new(r_ht, -(r_ht.transform(o)));
+            let sc = StandScenario::new(
+                tx.clone(),
+                Inclinometer::default(),
+                r_ts(),
+                references(3),
+                truth,
+                motion(),
+                1.0,
+            );
+            stands.push(DriftingStand::new(sc, seed * 10 + j as u64).unwrap());
+            let tracker = Tracker::new(
+                tx.clone(),
+                Inclinometer::default(),
+                TiltCalibration::new(r_ts(), Matrix3::zeros()),
+                initial_estimate(&truth, &mut rng),
+                references(3),
+                motion(),
+                TrackerOptions::default(),
+            )
+            .unwrap();
+            net.insert(format!("T{}", j + 1), tracker).unwrap();
+        }
+        assert!(matches!(
+            net.insert("T1", net.get("T2").unwrap().clone()),
+            Err(TrackerError::DuplicateTransmitter { .. })
+        ));
+        assert!(matches!(
+            net.update("T9", &Epoch::new(1.0, vec![], None)),
+            Err(TrackerError::UnknownTransmitter { .. })
+        ));
+        let mut truths = Vec::new();
+        for _ in 0..30 {
+            truths.clear();
+            for (j, stand) in stands.iter_mut().enumerate() {
+                let (epoch, truth) = stand.next_epoch().unwrap();
+                let out = net.update(&format!("T{}", j + 1), &epoch).unwrap();
+                assert_eq!(out.status, TrackingStatus::Tracking);
+                truths.push(truth);
+            }
+        }
+        assert_eq!(net.len(), 2);
+        // A receiver at 4–5 m from both.
+        let p = Vector3::new(3.0, 3.5, 0.6);
+        let sigma = tx.scan_angle_sigma();
+        let mut noisy = |a: f64| {
+            let z: f64 = StandardNormal.sample(&mut rng);
+            (a + sigma * z).rem_euclid(std::f64::consts::TAU)
+        };
+        let sightings: Vec<Sighting> = truths
+            .iter()
+            .enumerate()
+            .map(|(j, truth)| {
+                let pt = truth.transform(&p);
+                let angles = [
+                    tx.scan_angle(0, &pt).ok().map(&mut noisy),
+                    tx.scan_angle(1, &pt).ok().map(&mut noisy),
+                ];
+                net.sighting(&format!("T{}", j + 1), angles).unwrap()
+            })
+            .collect();
+        let rep = locate(&sightings, &PositioningOptions::default()).unwrap();
+        let e = rep.position.coords() - p;
+        let d2 = e.dot(&(rep.covariance.try_inverse().unwrap() * e));
+        let pose_share = rep.covariance.trace() / rep.covariance_scan.trace();
+        println!(
+            "seed {seed}: error {:.2?} µm, Mahalanobis² {d2:.2}, covariance / scan part {pose_share:.2}",
+            (e * 1e6).as_slice()
+        );
+        assert!(d2 < chi2_upper_quantile(1e-3, 3.0), "seed {seed}: {d2}");
+        assert!(
+            pose_share > 1.2,
+            "seed {seed}: the poses' covariance is carried"
+        );
+    }
+}

@@ -102,9 +102,11 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+mod network;
 mod tracker;
 mod types;
 
+pub use network::TrackedNetwork;
 pub use tracker::{InitialPose, SteadyState, TiltCalibration, Tracker, MAX_FANS};
 pub use types::{
     stand_covariance, Determined, Epoch, ItemTest, Observability, ReferenceReceiver, StandMotion,

@@ -371,6 +371,11 @@ impl<M: SweepModel, S: TiltSensorModel> Tracker<M, S> {
         })
     }
 
+    /// The transmitter model.
+    pub fn model(&self) -> &M {
+        &self.model
+    }
+
     /// The current pose estimate.
     pub fn pose(&self) -> &Pose<H, T> {
         &self.pose

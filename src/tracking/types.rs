@@ -597,6 +597,18 @@ pub enum TrackerError {
         /// Why.
         reason: String,
     },
+    /// A network names a transmitter it does not have.
+    #[error("transmitter {id} is not in the tracked network")]
+    UnknownTransmitter {
+        /// The id.
+        id: String,
+    },
+    /// A network given one transmitter id twice.
+    #[error("transmitter {id} is already in the tracked network")]
+    DuplicateTransmitter {
+        /// The id.
+        id: String,
+    },
     /// No steady state (some component is not observed: its variance grows without
     /// bound).
     #[error("no steady-state covariance: {reason}")]
