@@ -231,10 +231,13 @@ fn verification_experiment_compensates_tilt_not_heading() {
         "the reference yaw moved only {}″",
         reference_turned / ARCSEC
     );
-    let dir = std::env::temp_dir().join(format!("wmps-verif-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let files = wmps::sim::plot::plot_verification(&t, &dir.join("verification")).unwrap();
-    assert_eq!(files.len(), 2);
+    #[cfg(feature = "plot")]
+    {
+        let dir = std::env::temp_dir().join(format!("wmps-verif-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let files = wmps::sim::plot::plot_verification(&t, &dir.join("verification")).unwrap();
+        assert_eq!(files.len(), 2);
+    }
 }
 
 #[test]

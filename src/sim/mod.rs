@@ -35,6 +35,7 @@
 
 mod error;
 pub mod montecarlo;
+#[cfg(feature = "plot")]
 pub mod plot;
 pub mod rig;
 pub mod verification;

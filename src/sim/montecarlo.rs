@@ -57,6 +57,7 @@ use crate::frames::{Rotation, I, T};
 use nalgebra::Matrix3;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+#[cfg(feature = "parallel")]
 use rayon::prelude::*;
 use std::fmt::Write as _;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -728,9 +729,11 @@ pub fn run(
     let mut start = 0usize;
     while start < total {
         let end = (start + CHUNK).min(total);
-        let outcomes: Vec<TrialOutcome> = (start..end)
-            .into_par_iter()
-            .with_min_len(16)
+        #[cfg(feature = "parallel")]
+        let trials = (start..end).into_par_iter().with_min_len(16);
+        #[cfg(not(feature = "parallel"))]
+        let trials = start..end;
+        let outcomes: Vec<TrialOutcome> = trials
             .map(|i| {
                 let (c, k) = (i / m, i % m);
                 let (n, mech) = cells[c];
