@@ -93,6 +93,7 @@
 
 pub mod calibration;
 pub mod compensation;
+mod error;
 pub mod frames;
 pub mod io;
 mod linalg;
@@ -105,6 +106,7 @@ pub mod sim;
 pub mod stats;
 pub mod termination;
 
+pub use error::Error;
 pub use termination::{SolverStatus, Termination};
 
 /// The nalgebra this crate's API speaks (`Vector3`, `Matrix3`, …): use it to match the
