@@ -11,7 +11,26 @@
 //!
 //! All quantities are SI: metres, seconds, radians (arc-seconds only in reports; see
 //! [`sensors::ARCSEC`]). Where the paper's printed equations mix conventions, the
-//! conventions below rule (they are those of the project's `MODEL.md`).
+//! conventions below rule; the whole model, with every equation, is [`doc::model`].
+//!
+//! # Documentation pages
+//! - [`doc::model`] — the measurement model: frames, the fan-plane and Lighthouse v2
+//!   sweep models, the inclinometer and the accelerometer, resection, calibration and
+//!   compensation, with the paper's equation numbers;
+//! - [`doc::formats`] — the files (datasets, calibration output, reference state,
+//!   readings stream) and the `wmps` command line;
+//! - [`doc::guide`] — from a dataset to a compensated network, with commands and code.
+//!
+//! # Features
+//! The default build is the whole tool. With `default-features = false` the library is
+//! the core — frames, sensors, network geometry, calibration, compensation, io and the
+//! simulator — on nalgebra, faer, clarabel, thiserror, serde and rand.
+//! - `cli` — the `wmps` binary (clap, indicatif; implies `plot`);
+//! - `plot` — PNG and SVG figures, `sim::plot` (plotters);
+//! - `parallel` — Monte Carlo trials on all cores (rayon); without it the same trials
+//!   run in order, with the same figures to the bit.
+//!
+//! Every layer's error converts into [`Error`], for code that wants one `?`.
 //!
 //! ## Frames and rotations ([`frames`])
 //! - `H`: horizontal reference frame, `z_H` up (against gravity);
@@ -93,6 +112,7 @@
 
 pub mod calibration;
 pub mod compensation;
+pub mod doc;
 mod error;
 pub mod frames;
 pub mod io;
