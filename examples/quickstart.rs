@@ -10,7 +10,7 @@ use wmps::sensors::{FanTransmitter, Inclinometer, SweepModel, TiltSensorModel, A
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let tx = FanTransmitter::typical();
     println!(
-        "Typical transmitter (MODEL.md): two fans, σ_θ = {:.2}″",
+        "Typical transmitter (docs/model.md): two fans, σ_θ = {:.2}″",
         tx.sigma / ARCSEC
     );
     for (m, f) in tx.fan_planes().iter().enumerate() {
