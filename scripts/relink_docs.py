@@ -72,7 +72,6 @@ MODEL_DEFAULT = [
     ("calibration/", "rotation-between-transmitter-and-inclinometer"),
     ("compensation/", "compensation"),
     ("sim/montecarlo.rs", "monte-carlo"),
-    ("sim/rig", "horizontal-reference-frame"),
 ]
 FORMAT_DEFAULT = [
     ("io/dataset.rs", "calibration-dataset"),
@@ -85,8 +84,8 @@ FORMAT_DEFAULT = [
 ]
 
 FILES = {
-    "MODEL": ("the model", "crate::doc::model", "docs/model.md", MODEL_SECTIONS, MODEL_DEFAULT),
-    "INTERFACE": ("the formats", "crate::doc::formats", "docs/formats.md", FORMAT_SECTIONS,
+    "MODEL": ("`doc::model`", "crate::doc::model", "docs/model.md", MODEL_SECTIONS, MODEL_DEFAULT),
+    "INTERFACE": ("`doc::formats`", "crate::doc::formats", "docs/formats.md", FORMAT_SECTIONS,
                   FORMAT_DEFAULT),
 }
 
@@ -96,6 +95,35 @@ WS = r"[ \t]*\n?[ \t]*"  # whitespace that may hold one line break of the joined
 def flex(title):
     """A regex for `title` whose spaces may be a line break."""
     return r"\s+".join(re.escape(w) for w in title.split(" "))
+
+
+START, BREAK = "\x01", "\x00"
+
+
+def place_breaks(text):
+    """A replacement that swallowed a line break (a title cut over two lines) is marked
+    START…BREAK: put the break back before it, at the last space of its line (or after it
+    when there is none), so that the comment keeps its number of lines."""
+    while START in text:
+        pos = text.index(START)
+        end = pos + 1
+        while end < len(text) and text[end] != BREAK and text[end] != START:
+            end += 1
+        breaks = 0
+        while end + breaks < len(text) and text[end + breaks] == BREAK:
+            breaks += 1
+        body = text[pos + 1:end]
+        if breaks == 0:
+            text = text[:pos] + body + text[end:]
+            continue
+        line_start = text.rfind("\n", 0, pos) + 1
+        space = text.rfind(" ", line_start + 1, pos)
+        if space > line_start:
+            head = text[:space] + "\n" + text[space:pos]
+            text = head + body + "\n " * (breaks - 1) + text[end + breaks:]
+        else:
+            text = text[:pos] + body + "\n " * breaks + text[end + breaks:]
+    return text
 
 
 def default_anchor(rel, table):
@@ -123,17 +151,26 @@ def relink_doc_text(text, rel):
                 breaks = m.group(0).count("\n")
                 title = f'"{heading}"' if quoted else m.group(2).replace("\n", " ")
                 title = re.sub(r"\s+", " ", title)
-                return f"[{name}, {title}]({path}#{anchor})" + "\n " * breaks
+                return START + f"[{name}, {title}]({path}#{anchor})" + BREAK * breaks
 
             text = re.sub(pat, rep, text)
+        # A second section cited after the first: MODEL.md "A", "B"
+        for cited, heading, anchor in sections:
+            if cited.startswith("`"):
+                continue
+            pat = (r"(\]\(" + re.escape(path) + r"#[a-z0-9-]+\)" + BREAK + r"*),(\s+)\""
+                   + flex(cited) + r"[^\"]*\"")
+            text = re.sub(
+                pat,
+                lambda m, h=heading, a=anchor: m.group(1) + BREAK * m.group(0).count("\n")
+                + ", " + f'[{name}, "{h}"]({path}#{a})',
+                text,
+            )
         # 2. A bare reference.
         anchor = default_anchor(rel, defaults)
         target = f"{path}#{anchor}" if anchor else path
-        short = name.split(" ", 1)[1]  # "model" / "formats"
-        text = re.sub(r"\bthe(\s+)`?" + fname + r"`?",
-                      lambda m: f"the{m.group(1)}[{short}]({target})", text)
         text = re.sub(r"`?" + fname + r"`?", f"[{name}]({target})", text)
-    return text
+    return place_breaks(text)
 
 
 def plain_text(text):
@@ -146,11 +183,12 @@ def plain_text(text):
             pat = r"(" + fname + r"(?:," + WS + r"|\s+))(\"" + flex(cited) + r"[^\"]*\")"
             text = re.sub(
                 pat,
-                lambda m, h=heading: m.group(1) + f'"{h}"' + "\n " * m.group(2).count("\n"),
+                lambda m, h=heading: START + m.group(1).replace("\n", " ") + f'"{h}"'
+                + BREAK * m.group(0).count("\n"),
                 text,
             )
         text = re.sub(fname, file, text)
-    return text
+    return place_breaks(text)
 
 
 COMMENT = re.compile(r"^(\s*)(//[/!]?)(.*)$")
