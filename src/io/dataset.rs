@@ -553,7 +553,7 @@ fn reading_error(item: &str, e: SensorError) -> IoError {
 
 /// The transmitter of the file (any model: [`other_models`] has refused, for the
 /// original reader, what it does not take).
-fn transmitter(t: &TransmitterFile) -> Result<TransmitterModel, IoError> {
+pub(super) fn transmitter(t: &TransmitterFile) -> Result<TransmitterModel, IoError> {
     let model = t.model.as_deref().unwrap_or("fan-plane");
     match model {
         "fan-plane" => {}
@@ -615,7 +615,7 @@ fn transmitter(t: &TransmitterFile) -> Result<TransmitterModel, IoError> {
 
 /// The tilt sensor of the file (its σ set later from `noise`; any model, as for
 /// [`transmitter`]).
-fn tilt_sensor(t: Option<&TiltSensorFile>) -> Result<TiltSensorKind, IoError> {
+pub(super) fn tilt_sensor(t: Option<&TiltSensorFile>) -> Result<TiltSensorKind, IoError> {
     match t.map(|t| t.model.as_str()).unwrap_or("inclinometer") {
         "inclinometer" => Ok(TiltSensorKind::Inclinometer(Inclinometer::default())),
         "accelerometer" => Ok(TiltSensorKind::Accelerometer(Accelerometer::default())),
@@ -627,7 +627,7 @@ fn tilt_sensor(t: Option<&TiltSensorFile>) -> Result<TiltSensorKind, IoError> {
 }
 
 /// A reading of the sensor from the posture's arrays, checked by the sensor.
-fn reading(
+pub(super) fn reading(
     sensor: &TiltSensorKind,
     item: &str,
     inclinometer: Option<[f64; 2]>,

@@ -40,12 +40,93 @@
 //! Numbers are written by serde_json in the shortest form that reads back to the same
 //! `f64` and read with its correctly rounded parser (`float_roundtrip`), so write → read
 //! is bit-exact.
+//!
+//! # Network files
+//! The input of `wmps orient` ([`read_network`]; INTERFACE.md, "wmps orient NETWORK"),
+//! every value in SI units and radians:
+//!
+//! ```text
+//! { "transmitters": [
+//!     { "id": "T1",
+//!       "transmitter": { "planes": [ … ] },        // as in a dataset (any model)
+//!       "tilt_sensor": { "model": "inclinometer" },// optional, as in a dataset
+//!       "tilt": [alpha, beta],                     // optional: the reading now
+//!                                                  //   (3 values, g, for an accelerometer)
+//!       "R_TS": [[…], […], […]],                   // required with "tilt": calibrated T → S
+//!       "R_TS_sigma": { "roll": s, "pitch": s, "yaw": s } },  // optional, rad
+//!     … ],
+//!   "points": [ { "id": "K0001",
+//!                 "observations": [ { "transmitter": "T1", "angles": [θ1, θ2] }, … ] }, … ],
+//!   "scale_bars": [ { "ends": ["K0001", "K0002"], "length": L, "sigma": s }, … ],  // optional
+//!   "control": [ { "point": "K0001", "position": [x, y, z],
+//!                  "sigma": [sx, sy, sz] }, … ],   // optional; null leaves an axis free
+//!   "datum": { "kind": "control" } | { "kind": "transmitter", "id": "T1" } | { "kind": "free" },
+//!   "noise": { "scan_angle": s, "inclinometer": s, "accelerometer": s } }   // optional
+//! ```
+//!
+//! `"transmitter"` and `"tilt_sensor"` are read by the dataset reader's code (so a
+//! `"lighthouse-v2"` station with its `"sweeps"` is read too). A scan angle is in
+//! `[0, 2π)`, `null` where that fan missed the point. `noise.scan_angle` replaces every
+//! transmitter model's own σ; `noise.inclinometer` / `noise.accelerometer` set the
+//! tilt sensors' σ (defaults: those of [`Inclinometer::default`](crate::sensors::Inclinometer)
+//! and [`Accelerometer::default`](crate::sensors::Accelerometer)). `R_TS_sigma` gives the
+//! covariance `diag(roll², pitch², yaw²)` of `R_TS` as a left perturbation in S. The
+//! `"datum"` is required unless `--datum` replaces it. `"probes"` (rigid clusters of
+//! receivers) are not supported yet and a non-empty list is refused. A calibration
+//! dataset given by mistake (`"postures"`, `"targets"`, no `"points"`) is refused by
+//! name.
+//!
+//! The output ([`write_network_solution`]):
+//!
+//! ```text
+//! { "datum": "transmitter T1: R_HT = I, t_HT = 0 held; …",   // how H was fixed
+//!   "transmitters": [ { "id": "T1", "rotation": R_HT (rows), "translation": t_HT,
+//!       "covariance": 6×6 (rows; (δ, ε): R ← exp([δ]×) R, δ in T, then t ← t + ε),
+//!       "sigma": { "rotation": [σδx, σδy, σδz], "translation": [σεx, σεy, σεz],
+//!                  "centre": [σx, σy, σz], "heading": σ } }, … ],   // rad, m
+//!   "points": [ { "id": "K0001", "position": [x, y, z], "sigma": [sx, sy, sz] }, … ],
+//!   "fit": { "weighted_sum": Ω, "redundancy": r, "variance_factor": Ω / r,
+//!            "p_value": P(χ²_r ≥ Ω), "significance": α, "critical": χ²_{r,1−α},
+//!            "passed": Ω ≤ critical },
+//!   "rejected": [ { "point": "K0007", "transmitter": "T2", "fan": 1,
+//!                   "w": standardised residual when removed,
+//!                   "value": residual at the final solution (rad) }, … ],
+//!   "iterations": n, "termination": "…" }
+//! ```
+//!
+//! `"fan"` in `"rejected"` is numbered **from 1** (the first entry of `"angles"` is fan
+//! 1), as everywhere in the crate's files and messages. A number that is not finite
+//! (a `critical` of ∞ when `r = 0`) is written `null`. Poses and σ with `"passed":
+//! false` are not to be trusted.
+//!
+//! ```
+//! let planes = r#"{ "planes": [
+//!     { "normal": [0, -0.8660254037844387, -0.5], "offset": 0.003, "fan": [1, 0, 0] },
+//!     { "normal": [0.8660254037844387, 0, 0.5], "offset": -0.002, "fan": [0, 1, 0] } ] }"#;
+//! let text = format!(r#"{{ "transmitters": [ {{ "id": "T1", "transmitter": {planes} }},
+//!                                          {{ "id": "T2", "transmitter": {planes} }} ],
+//!   "points": [ {{ "id": "K1", "observations": [
+//!       {{ "transmitter": "T1", "angles": [1.0, 2.0] }},
+//!       {{ "transmitter": "T2", "angles": [3.0, null] }} ] }} ],
+//!   "control": [ {{ "point": "K1", "position": [1, 2, 0], "sigma": [null, null, 1e-4] }} ],
+//!   "datum": {{ "kind": "control" }} }}"#);
+//! let p = wmps::io::read_network(&text, None)?;
+//! assert_eq!(p.points[0].observations[1].angles, [Some(3.0), None]);
+//! assert_eq!(p.control[0].sigma, [None, None, Some(1e-4)]);
+//! let bad = text.replace("\"T2\", \"angles\"", "\"T3\", \"angles\"");
+//! assert_eq!(
+//!     wmps::io::read_network(&bad, None).unwrap_err().to_string(),
+//!     "network: observation of point K1: there is no transmitter T3"
+//! );
+//! # Ok::<(), wmps::io::IoError>(())
+//! ```
 
 mod atomic;
 mod calibration;
 mod dataset;
 mod error;
 pub(crate) mod json;
+mod network;
 mod readings;
 mod truth;
 
@@ -67,6 +148,10 @@ pub use dataset::{
     DatasetTransmitter,
 };
 pub use error::IoError;
+pub use network::{
+    parse_datum, read_network, read_network_file, write_network_solution,
+    write_network_solution_file,
+};
 pub use readings::{
     compensate_stream, readings_header, StreamError, StreamSummary, COMPENSATED_HEADER,
     MAX_LINE_BYTES, READINGS_HEADER,

@@ -267,7 +267,10 @@ impl OrientOptions {
             })?;
         self.tests
             .validate()
-            .map_err(|(option, reason)| OrientError::InvalidOptions { option, reason })?;
+            .map_err(|(option, reason)| OrientError::InvalidOptions {
+                option,
+                reason: reason.to_string(),
+            })?;
         Ok(())
     }
 }

@@ -1,5 +1,5 @@
 //! The `wmps` command line (INTERFACE.md): `calibrate`, `compensate`, `simulate`,
-//! `montecarlo`, `demo`.
+//! `montecarlo`, `demo`, `orient`.
 //!
 //! Every error ends the command with a non-zero status and one line on stderr naming
 //! the item and the reason; nothing panics.
@@ -21,6 +21,7 @@ mod calibrate;
 mod compensate;
 mod demo;
 mod montecarlo;
+mod orient;
 mod simulate;
 
 #[derive(Parser, Debug)]
@@ -46,6 +47,21 @@ enum Command {
     Montecarlo(MontecarloArgs),
     /// The whole pipeline on the built-in rig, as a readable report with plots.
     Demo(DemoArgs),
+    /// Bundle adjustment of a network of transmitters (poses, σ, model test); JSON on stdout.
+    Orient(OrientArgs),
+}
+
+/// `wmps orient NETWORK [--datum control|free|transmitter:ID] [--out FILE]`
+#[derive(Args, Debug)]
+pub struct OrientArgs {
+    /// The network file (JSON; the format in the docs of `wmps::io`, "Network files").
+    pub network: PathBuf,
+    /// The datum, replacing the file's: control | free | transmitter:ID.
+    #[arg(long)]
+    pub datum: Option<String>,
+    /// Write the JSON to this file (completely or not at all) instead of stdout.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
 }
 
 /// `wmps calibrate DATASET [--backend B]`
@@ -192,6 +208,14 @@ fn main() -> ExitCode {
         Command::Simulate(a) => simulate::run(a),
         Command::Montecarlo(a) => montecarlo::run(a),
         Command::Demo(a) => demo::run(a),
+        Command::Orient(a) => match orient::run(a) {
+            Ok(None) => Ok(()),
+            Ok(Some(line)) => {
+                eprintln!("wmps: {}", line.replace('\n', " "));
+                return ExitCode::from(calibrate::MODEL_TEST_FAILED);
+            }
+            Err(e) => Err(e),
+        },
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

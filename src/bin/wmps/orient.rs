@@ -1,0 +1,54 @@
+//! `wmps orient NETWORK [--datum control|free|transmitter:ID] [--out FILE]`: the bundle
+//! adjustment of a network (INTERFACE.md; the format in `wmps::io`'s docs, "Network
+//! files"); the JSON of poses, σ, the model test and the rejected scan angles on stdout
+//! or, with `--out`, to FILE (written completely or not at all).
+//!
+//! Exit status: 0 when the model test passed (after any gross errors were found, named
+//! and removed); 3 when the JSON is written but the model test still fails, with one
+//! line on stderr; 1 when the input is refused (one line on stderr, nothing written).
+
+use crate::OrientArgs;
+use wmps::io::{
+    parse_datum, read_network_file, write_network_solution, write_network_solution_file,
+};
+use wmps::orient::{orient, OrientOptions};
+
+/// Runs the subcommand: `Ok(None)` when the model test passed, `Ok(Some(line))` when
+/// the JSON was written but the test failed.
+pub fn run(args: &OrientArgs) -> Result<Option<String>, String> {
+    let datum = args
+        .datum
+        .as_deref()
+        .map(parse_datum)
+        .transpose()
+        .map_err(|e| e.to_string())?;
+    let name = args.network.display().to_string();
+    if let Some(out) = &args.out {
+        wmps::io::check_distinct(&[("NETWORK", &args.network), ("--out", out)])
+            .map_err(|e| e.to_string())?;
+    }
+    let problem = read_network_file(&args.network, datum).map_err(|e| match e {
+        wmps::io::IoError::File { .. } => e.to_string(),
+        _ => format!("{name}: {e}"),
+    })?;
+    let solution =
+        orient(&problem, &OrientOptions::default()).map_err(|e| format!("{name}: {e}"))?;
+    match &args.out {
+        Some(out) => write_network_solution_file(out, &solution).map_err(|e| e.to_string())?,
+        None => outln!("{}", write_network_solution(&solution)),
+    }
+    if !solution.fit.passed {
+        return Ok(Some(format!(
+            "{name}: the network fails its model test ({}); {} scan angle(s) rejected",
+            solution.fit,
+            solution.rejected.len()
+        )));
+    }
+    if !solution.termination.converged() {
+        return Ok(Some(format!(
+            "{name}: the adjustment did not converge ({})",
+            solution.termination
+        )));
+    }
+    Ok(None)
+}
