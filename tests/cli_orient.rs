@@ -239,16 +239,25 @@ fn check_poses(out: &Value, tr: &Truth, held: &[usize], label: &str) -> f64 {
             continue;
         }
         let truth = &tr.poses[j];
-        let d = Rotation3::from_matrix_unchecked(r * truth.rotation.matrix().transpose())
-            .scaled_axis();
+        let d =
+            Rotation3::from_matrix_unchecked(r * truth.rotation.matrix().transpose()).scaled_axis();
         let e = tt - truth.translation;
         let err = Vector6::new(d.x, d.y, d.z, e.x, e.y, e.z);
         // A pose error of many σ would still be small in absolute terms: check both.
-        assert!(d.norm() < 1e-4 && e.norm() < 1e-3, "{label} T{}: {err}", j + 1);
+        assert!(
+            d.norm() < 1e-4 && e.norm() < 1e-3,
+            "{label} T{}: {err}",
+            j + 1
+        );
         let m = err.dot(&(c.try_inverse().expect("covariance invertible") * err));
-        assert!(m < CHI2_6, "{label} T{}: e = {m:.2} (χ²₆ bound {CHI2_6})", j + 1);
+        assert!(
+            m < CHI2_6,
+            "{label} T{}: e = {m:.2} (χ²₆ bound {CHI2_6})",
+            j + 1
+        );
         worst = worst.max(m);
     }
+    eprintln!("{label}: largest pose error eᵀ Σ⁻¹ e = {worst:.2} (bound {CHI2_6})");
     worst
 }
 
@@ -265,7 +274,14 @@ fn success(out: &Output, label: &str) -> Value {
 #[test]
 fn scale_bar_with_the_first_transmitter_as_datum() {
     let tr = truth(40, 1);
-    let file = network(&tr, 11, json!({ "kind": "transmitter", "id": "T1" }), false, false, None);
+    let file = network(
+        &tr,
+        11,
+        json!({ "kind": "transmitter", "id": "T1" }),
+        false,
+        false,
+        None,
+    );
     let v = success(&run(&file, "bar.json", &[]), "bar");
     assert!(v["fit"]["passed"].as_bool().unwrap());
     assert!(v["fit"]["redundancy"].as_u64().unwrap() > 300);
@@ -294,7 +310,11 @@ fn control_points_and_the_datum_option() {
     // The file says free; --datum control replaces it.
     let file = network(&tr, 12, json!({ "kind": "free" }), false, true, None);
     let out = tmp("control.out.json");
-    let o = run(&file, "control.json", &["--datum", "control", "--out", out.to_str().unwrap()]);
+    let o = run(
+        &file,
+        "control.json",
+        &["--datum", "control", "--out", out.to_str().unwrap()],
+    );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(o.stdout.is_empty(), "--out: nothing on stdout");
     let v: Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
@@ -306,7 +326,14 @@ fn control_points_and_the_datum_option() {
 #[test]
 fn tilt_sensors_with_the_first_transmitter_as_datum() {
     let tr = truth(40, 3);
-    let file = network(&tr, 13, json!({ "kind": "transmitter", "id": "T1" }), true, false, None);
+    let file = network(
+        &tr,
+        13,
+        json!({ "kind": "transmitter", "id": "T1" }),
+        true,
+        false,
+        None,
+    );
     let v = success(&run(&file, "tilt.json", &[]), "tilt");
     assert!(v["fit"]["passed"].as_bool().unwrap());
     assert!(v["datum"].as_str().unwrap().contains("tilt sensors"));
@@ -319,7 +346,11 @@ fn tilt_sensors_with_the_first_transmitter_as_datum() {
     let r1 = matrix3(&t1["rotation"]);
     let d = Rotation3::from_matrix_unchecked(r1).scaled_axis();
     for i in 0..2 {
-        assert!(d[i].abs() < 6.0 * f(&t1["sigma"]["rotation"][i]), "T1 δ{i} = {}", d[i]);
+        assert!(
+            d[i].abs() < 6.0 * f(&t1["sigma"]["rotation"][i]),
+            "T1 δ{i} = {}",
+            d[i]
+        );
     }
     check_poses(&v, &tr, &[0], "tilt");
 }
@@ -345,7 +376,11 @@ fn a_corrupted_scan_angle_is_rejected_and_named() {
     assert_eq!(rej[0]["fan"], 2, "fans are numbered from 1");
     assert!(f(&rej[0]["w"]).abs() > 10.0);
     // Its residual at the final solution: minus the error, within a few σ.
-    assert!((f(&rej[0]["value"]) + 40.0 * sigma).abs() < 5.0 * sigma, "{}", rej[0]);
+    assert!(
+        (f(&rej[0]["value"]) + 40.0 * sigma).abs() < 5.0 * sigma,
+        "{}",
+        rej[0]
+    );
     assert!(v["fit"]["passed"].as_bool().unwrap());
     check_poses(&v, &tr, &[0], "corrupt");
 }
@@ -357,14 +392,25 @@ fn refused(out: &Output, expect: &str, label: &str) {
     assert!(!out.status.success(), "{label}: accepted");
     assert_ne!(out.status.code(), Some(101), "{label}: panicked: {err}");
     assert_eq!(err.trim_end().lines().count(), 1, "{label}: {err}");
-    assert!(err.contains(expect), "{label}: {err:?} does not name {expect:?}");
+    assert!(
+        err.contains(expect),
+        "{label}: {err:?} does not name {expect:?}"
+    );
     assert!(out.stdout.is_empty(), "{label}: stdout not empty");
+    eprintln!("{label}: {}", err.trim_end());
 }
 
 #[test]
 fn hostile_inputs_are_refused_in_one_line_naming_the_item() {
     let tr = truth(6, 5);
-    let good = network(&tr, 15, json!({ "kind": "transmitter", "id": "T1" }), false, true, None);
+    let good = network(
+        &tr,
+        15,
+        json!({ "kind": "transmitter", "id": "T1" }),
+        false,
+        true,
+        None,
+    );
     let write = |name: &str, text: &str| {
         let p = tmp(name);
         std::fs::write(&p, text).unwrap();
@@ -391,7 +437,11 @@ fn hostile_inputs_are_refused_in_one_line_naming_the_item() {
     // A NaN written as null by a careless writer.
     let mut v = good.clone();
     v["control"][1]["position"][2] = Value::Null;
-    refused(&run(&v, "null.json", &[]), "control point \"C2\": a number is not finite", "null");
+    refused(
+        &run(&v, "null.json", &[]),
+        "control point \"C2\": a number is not finite",
+        "null",
+    );
 
     let mut v = good.clone();
     v["points"][3]["observations"][0]
@@ -405,19 +455,39 @@ fn hostile_inputs_are_refused_in_one_line_naming_the_item() {
     );
     let mut v = good.clone();
     v.as_object_mut().unwrap().remove("points");
-    refused(&run(&v, "nopoints.json", &[]), "missing key \"points\"", "no points");
+    refused(
+        &run(&v, "nopoints.json", &[]),
+        "missing key \"points\"",
+        "no points",
+    );
 
     let mut v = good.clone();
     v["scale_bars"][1]["sigma"] = json!(-1e-5);
-    refused(&run(&v, "neg.json", &[]), "scale bar 2 (B001a–B001b)", "negative bar σ");
+    refused(
+        &run(&v, "neg.json", &[]),
+        "scale bar 2 (B001a–B001b)",
+        "negative bar σ",
+    );
     let mut v = good.clone();
     v["control"][0]["sigma"][0] = json!(-1e-5);
-    refused(&run(&v, "negc.json", &[]), "control point C1, axis x", "negative control σ");
+    refused(
+        &run(&v, "negc.json", &[]),
+        "control point C1, axis x",
+        "negative control σ",
+    );
     let mut v = good.clone();
     v["noise"]["scan_angle"] = json!(-1e-5);
-    refused(&run(&v, "negn.json", &[]), "noise.scan_angle", "negative noise σ");
+    refused(
+        &run(&v, "negn.json", &[]),
+        "noise.scan_angle",
+        "negative noise σ",
+    );
 
-    refused(&orient(&write("empty.json", ""), &[]), "network: JSON syntax error", "empty");
+    refused(
+        &orient(&write("empty.json", ""), &[]),
+        "network: JSON syntax error",
+        "empty",
+    );
 
     let g = write("good2.json", &text);
     for bad in ["tilted", "transmitter:", "transmitter"] {
@@ -431,10 +501,18 @@ fn hostile_inputs_are_refused_in_one_line_naming_the_item() {
 
     let mut v = good.clone();
     v["transmitters"][1]["transmitter"]["planes"][0]["normal"] = json!([0, 0, 2]);
-    refused(&run(&v, "plane.json", &[]), "transmitter \"T2\", transmitter plane 1", "plane");
+    refused(
+        &run(&v, "plane.json", &[]),
+        "transmitter \"T2\", transmitter plane 1",
+        "plane",
+    );
     let mut v = good.clone();
     v["transmitters"][0]["tilt"] = json!([1e-4, 2e-4]);
-    refused(&run(&v, "rts.json", &[]), "transmitter \"T1\": missing key \"R_TS\"", "R_TS");
+    refused(
+        &run(&v, "rts.json", &[]),
+        "transmitter \"T1\": missing key \"R_TS\"",
+        "R_TS",
+    );
 
     // A calibration dataset given by mistake.
     let dataset = format!(
