@@ -165,13 +165,16 @@ fn positive(item: &str, v: f64) -> Result<f64, IoError> {
 /// comes from here, in one line naming the item.
 ///
 /// ```
-/// let text = r#"{ "transmitters": [ { "id": "T1", "transmitter": { "planes": [
-///     { "normal": [0, -0.8660254037844387, -0.5], "offset": 0.003, "fan": [1, 0, 0] },
-///     { "normal": [0.8660254037844387, 0, 0.5], "offset": -0.002, "fan": [0, 1, 0] } ] } } ],
-///   "points": [ { "id": "K1", "observations": [ { "transmitter": "T9", "angles": [1.0, 2.0] } ] } ],
-///   "datum": { "kind": "free" } }"#;
+/// // A calibration dataset given by mistake is refused by name.
+/// let text = r#"{ "transmitter": { "planes": [] }, "targets": [], "postures": [] }"#;
 /// let e = wmps::io::read_network(text, None).unwrap_err();
-/// assert_eq!(e.to_string(), "network: observation of point K1: there is no transmitter T9");
+/// assert!(e.to_string().starts_with("network: this is a calibration dataset"));
+/// // A datum is required (in the file, or as `--datum`).
+/// let e = wmps::io::read_network(r#"{ "transmitters": [], "points": [] }"#, None).unwrap_err();
+/// assert!(e.to_string().starts_with("network: missing key \"datum\""));
+/// let d = wmps::io::parse_datum("transmitter:T1")?;
+/// assert_eq!(d, wmps::orient::Datum::Transmitter { id: "T1".into() });
+/// # Ok::<(), wmps::io::IoError>(())
 /// ```
 ///
 /// # Errors
