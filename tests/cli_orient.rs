@@ -525,3 +525,19 @@ fn hostile_inputs_are_refused_in_one_line_naming_the_item() {
         "old-style dataset",
     );
 }
+
+/// The committed example (tests/data/network_bar_tilt_control.json: the simulation
+/// above with 8 places, tilt sensors, control points and the control datum, written
+/// once by `network(&truth(8, 7), 17, …)`): oriented, its poses within σ of the
+/// truth's (which do not depend on the seed).
+#[test]
+fn the_committed_example_orients_to_its_truth() {
+    let path = format!(
+        "{}/tests/data/network_bar_tilt_control.json",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let v = success(&wmps().args(["orient", &path]).output().unwrap(), "example");
+    assert!(v["fit"]["passed"].as_bool().unwrap());
+    assert!(v["datum"].as_str().unwrap().starts_with("control"));
+    check_poses(&v, &truth(8, 7), &[], "example");
+}
