@@ -541,3 +541,34 @@ fn the_committed_example_orients_to_its_truth() {
     assert!(v["datum"].as_str().unwrap().starts_with("control"));
     check_poses(&v, &truth(8, 7), &[], "example");
 }
+
+/// A declared scan-angle σ a third of the real one: the JSON is printed, the model
+/// test fails (and data snooping does not "find" errors one angle at a time), exit
+/// status 3 with one line on stderr.
+#[test]
+fn a_failed_model_test_exits_3_with_the_json() {
+    let tr = truth(40, 8);
+    let mut file = network(
+        &tr,
+        18,
+        json!({ "kind": "transmitter", "id": "T1" }),
+        false,
+        false,
+        None,
+    );
+    let sigma = FanTransmitter::typical().scan_angle_sigma();
+    file["noise"]["scan_angle"] = json!(sigma / 3.0);
+    let out = run(&file, "small-sigma.json", &[]);
+    assert_eq!(out.status.code(), Some(3));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    assert!(err.contains("fails its model test"), "{err}");
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(!v["fit"]["passed"].as_bool().unwrap());
+    assert!(f(&v["fit"]["variance_factor"]) > 5.0);
+    assert!(
+        v["rejected"].as_array().unwrap().is_empty(),
+        "{}",
+        v["rejected"]
+    );
+}
