@@ -129,7 +129,7 @@ fn array<'a>(
 fn element<'de, X: Deserialize<'de>>(v: &'de Value, item: &str) -> Result<X, IoError> {
     X::deserialize(v).map_err(|e| {
         let msg = e.to_string();
-        if msg.contains("invalid type: null") {
+        if msg.contains("invalid type: null, expected f64") {
             IoError::invalid(item, "a number is not finite (null)")
         } else {
             IoError::serde(item, &e)
