@@ -13,8 +13,10 @@ use crate::frames::FrameError;
 use crate::io::{IoError, StreamError};
 use crate::lsq::LsqError;
 use crate::network::{PositioningError, ResectionError};
+use crate::orient::OrientError;
 use crate::sensors::SensorError;
 use crate::sim::SimError;
+use crate::tracking::TrackerError;
 
 /// Any error of this crate: the layer's error, unchanged (its message and
 /// [`source`](std::error::Error::source) are the layer's).
@@ -80,6 +82,12 @@ pub enum Error {
     /// A simulation, Monte Carlo or plot could not be produced ([`crate::sim`]).
     #[error(transparent)]
     Sim(#[from] SimError),
+    /// Network orientation, the bundle adjustment ([`crate::orient`]).
+    #[error(transparent)]
+    Orient(#[from] OrientError),
+    /// Six-degree-of-freedom tracking of a transmitter's pose ([`crate::tracking`]).
+    #[error(transparent)]
+    Tracker(#[from] TrackerError),
 }
 
 #[cfg(test)]

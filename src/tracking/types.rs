@@ -172,7 +172,7 @@ impl TrackerOptions {
         crate::quality::check_significance(self.significance).map_err(|reason| {
             TrackerError::BadOption {
                 item: "significance",
-                reason,
+                reason: reason.to_string(),
             }
         })?;
         if self.persistence == 0 {
