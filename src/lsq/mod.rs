@@ -46,11 +46,13 @@
 //! One evaluation of the problem and one `D × D` Cholesky, no allocation: resection
 //! (`D = 6`) and positioning (`D = 3`) run on it at the cost of their evaluation.
 
+pub(crate) mod dense;
 pub mod manifold;
 
 pub use manifold::{Manifold, Product};
 
 use crate::termination::Termination;
+use dense::Cholesky;
 use nalgebra::{SMatrix, SVector};
 use std::ops::ControlFlow;
 
@@ -435,7 +437,7 @@ pub fn solve_observed<P: LeastSquares<D>, const D: usize>(
         if let Some(below) = o.untested_step_below {
             // The undamped Gauss–Newton step first: in the round-off zone it is taken
             // without the gain test (damping there would only slow the convergence).
-            if let Some(gn) = ne.hessian.cholesky().map(|ch| -ch.solve(&ne.gradient)) {
+            if let Some(gn) = Cholesky::new(&ne.hessian).map(|ch| -ch.solve(&ne.gradient)) {
                 let size = problem.step_size(&x, &gn);
                 if size <= o.step_tolerance {
                     if o.apply_converged_step {
@@ -496,7 +498,7 @@ pub fn solve_observed<P: LeastSquares<D>, const D: usize>(
             a[(k, k)] += lambda * dk;
         }
         let tried = lambda;
-        let Some(ch) = a.cholesky() else {
+        let Some(ch) = Cholesky::new(&a) else {
             match o.damping_update {
                 DampingUpdate::Factors { increase, .. } => {
                     lambda = lambda.max(f64::MIN_POSITIVE) * increase;

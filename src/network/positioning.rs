@@ -65,6 +65,7 @@
 
 use super::kernel::{model_plane, model_residual, name_fan, Fan, Seen};
 use crate::frames::{Point, Pose, H, T};
+use crate::lsq::dense::Cholesky;
 use crate::sensors::{SensorError, SweepModel};
 use crate::termination::Termination;
 use nalgebra::{Matrix3, Matrix6, Vector3};
@@ -460,7 +461,7 @@ pub fn locate<A: AsRef<[Option<f64>]>>(
             threshold: options.max_condition,
         });
     }
-    let Some(ch) = ata.cholesky() else {
+    let Some(ch) = Cholesky::new(&ata) else {
         return Err(PositioningError::NearParallelPlanes {
             condition: f64::INFINITY,
             threshold: options.max_condition,
@@ -503,7 +504,7 @@ pub fn locate<A: AsRef<[Option<f64>]>>(
         n = Matrix3::new(
             nu[0], nu[1], nu[2], nu[1], nu[3], nu[4], nu[2], nu[4], nu[5],
         );
-        let Some(chn) = n.cholesky() else {
+        let Some(chn) = Cholesky::new(&n) else {
             return Err(PositioningError::NearParallelPlanes {
                 condition: f64::INFINITY,
                 threshold: options.max_condition,
