@@ -408,7 +408,12 @@ pub fn solve_observed<P: LeastSquares<D>, const D: usize>(
         .filter(NormalEquations::is_finite)
         .ok_or(LsqError::BadStart)?;
     problem.accept();
-    let mut d = ne.hessian.diagonal();
+    // The running maximum of diag(H), kept only for the scaling that reads it.
+    let mut d = if matches!(o.scaling, Scaling::DiagonalMax) {
+        ne.hessian.diagonal()
+    } else {
+        SVector::zeros()
+    };
     let mut lambda = o.initial_damping;
     let mut nu = 2.0;
     let mut iterations = 0;
@@ -426,13 +431,16 @@ pub fn solve_observed<P: LeastSquares<D>, const D: usize>(
     };
     while iterations < o.max_iterations {
         iterations += 1;
-        let g_inf = ne.gradient.amax();
-        if o.gradient_tolerance > 0.0 && g_inf <= o.gradient_tolerance {
-            termination = Termination::GradientSmall {
-                gradient: g_inf,
-                threshold: o.gradient_tolerance,
-            };
-            break;
+        // ‖g‖∞ only where the test is on.
+        if o.gradient_tolerance > 0.0 {
+            let g_inf = ne.gradient.amax();
+            if g_inf <= o.gradient_tolerance {
+                termination = Termination::GradientSmall {
+                    gradient: g_inf,
+                    threshold: o.gradient_tolerance,
+                };
+                break;
+            }
         }
         if let Some(below) = o.untested_step_below {
             // The undamped Gauss–Newton step first: in the round-off zone it is taken
@@ -467,8 +475,10 @@ pub fn solve_observed<P: LeastSquares<D>, const D: usize>(
                         x = xn;
                         ne = tr;
                         problem.accept();
-                        for k in 0..D {
-                            d[k] = d[k].max(ne.hessian[(k, k)]);
+                        if matches!(o.scaling, Scaling::DiagonalMax) {
+                            for k in 0..D {
+                                d[k] = d[k].max(ne.hessian[(k, k)]);
+                            }
                         }
                         let it = Iteration {
                             iteration: iterations,

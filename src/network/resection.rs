@@ -748,7 +748,12 @@ fn target_terms_into<K: Kernel, const F: usize>(
             }
         }
     }
-    *out = TargetTerms { j, g: gt, r, w, c };
+    // Field by field: the terms are written in place, not assembled and moved.
+    out.j = j;
+    out.g = gt;
+    out.r = r;
+    out.w = w;
+    out.c = c;
     Ok(())
 }
 
