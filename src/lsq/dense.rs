@@ -2,10 +2,14 @@
 //!
 //! The same operations in the same order as nalgebra's `Cholesky` (left-looking column
 //! updates `a_ij ← a_ij − l_jk l_ik`, `l_jj = √a_jj`, `l_ij = a_ij / l_jj`; column
-//! forward substitution, dot-product back substitution), so the results are the same
-//! numbers, but on plain arrays with the loop bounds known at compile time: for the
-//! 3×3 to 9×9 systems of resection and positioning it is about three times faster
-//! than the generic code (callgrind).
+//! forward substitution, nalgebra's blocked dot product in the back substitution), so
+//! the results are the same numbers bit for bit, on plain arrays with the sizes known
+//! at compile time. Used where it measured faster (callgrind): the engine's damped
+//! `D × D` systems and positioning's 3×3 (positioning 9.17k → 9.02k instructions per
+//! call); for resection's 9×9 and 6×6 inverse the generic code was as fast.
+
+// Index loops on purpose: they spell out the order of operations.
+#![allow(clippy::needless_range_loop)]
 
 use nalgebra::{SMatrix, SVector};
 
@@ -45,12 +49,6 @@ impl<const D: usize> Cholesky<D> {
             }
         }
         Some(Self { l })
-    }
-
-    /// `L_jj`.
-    #[inline]
-    pub(crate) fn diag(&self, j: usize) -> f64 {
-        self.l[j][j]
     }
 
     /// `x` with `A x = b`, in place.
@@ -98,41 +96,6 @@ impl<const D: usize> Cholesky<D> {
         self.solve_mut(&mut x);
         SVector::from_fn(|i, _| x[i])
     }
-
-    /// `X` with `A X = B`, column by column.
-    #[inline]
-    pub(crate) fn solve_matrix<const C: usize>(
-        &self,
-        b: &SMatrix<f64, D, C>,
-    ) -> SMatrix<f64, D, C> {
-        let mut out = *b;
-        for c in 0..C {
-            let mut x = [0.0f64; D];
-            for i in 0..D {
-                x[i] = b[(i, c)];
-            }
-            self.solve_mut(&mut x);
-            for i in 0..D {
-                out[(i, c)] = x[i];
-            }
-        }
-        out
-    }
-
-    /// `A⁻¹`, column by column.
-    #[inline]
-    pub(crate) fn inverse(&self) -> SMatrix<f64, D, D> {
-        let mut out = SMatrix::<f64, D, D>::zeros();
-        for c in 0..D {
-            let mut x = [0.0f64; D];
-            x[c] = 1.0;
-            self.solve_mut(&mut x);
-            for i in 0..D {
-                out[(i, c)] = x[i];
-            }
-        }
-        out
-    }
 }
 
 #[cfg(test)]
@@ -150,12 +113,6 @@ mod tests {
         let theirs = a.cholesky().unwrap();
         let rhs = Vector6::from_fn(|i, _| (i as f64 * 1.3).cos());
         assert_eq!(ours.solve(&rhs), theirs.solve(&rhs));
-        assert_eq!(ours.inverse(), theirs.inverse());
-        let m = nalgebra::SMatrix::<f64, 6, 3>::from_fn(|i, j| (i as f64 - 2.0 * j as f64).sin());
-        assert_eq!(ours.solve_matrix(&m), theirs.solve(&m));
-        for j in 0..6 {
-            assert_eq!(ours.diag(j), theirs.l_dirty()[(j, j)]);
-        }
         assert!(Cholesky::new(&-a).is_none());
         // Nine and more: nalgebra's blocked dot product.
         let b9 = nalgebra::SMatrix::<f64, 10, 10>::from_fn(|i, j| {
