@@ -46,11 +46,13 @@
 //! One evaluation of the problem and one `D × D` Cholesky, no allocation: resection
 //! (`D = 6`) and positioning (`D = 3`) run on it at the cost of their evaluation.
 
+pub(crate) mod dense;
 pub mod manifold;
 
 pub use manifold::{Manifold, Product};
 
 use crate::termination::Termination;
+use dense::Cholesky;
 use nalgebra::{SMatrix, SVector};
 use std::ops::ControlFlow;
 
@@ -406,7 +408,12 @@ pub fn solve_observed<P: LeastSquares<D>, const D: usize>(
         .filter(NormalEquations::is_finite)
         .ok_or(LsqError::BadStart)?;
     problem.accept();
-    let mut d = ne.hessian.diagonal();
+    // The running maximum of diag(H), kept only for the scaling that reads it.
+    let mut d = if matches!(o.scaling, Scaling::DiagonalMax) {
+        ne.hessian.diagonal()
+    } else {
+        SVector::zeros()
+    };
     let mut lambda = o.initial_damping;
     let mut nu = 2.0;
     let mut iterations = 0;
@@ -424,18 +431,21 @@ pub fn solve_observed<P: LeastSquares<D>, const D: usize>(
     };
     while iterations < o.max_iterations {
         iterations += 1;
-        let g_inf = ne.gradient.amax();
-        if o.gradient_tolerance > 0.0 && g_inf <= o.gradient_tolerance {
-            termination = Termination::GradientSmall {
-                gradient: g_inf,
-                threshold: o.gradient_tolerance,
-            };
-            break;
+        // ‖g‖∞ only where the test is on.
+        if o.gradient_tolerance > 0.0 {
+            let g_inf = ne.gradient.amax();
+            if g_inf <= o.gradient_tolerance {
+                termination = Termination::GradientSmall {
+                    gradient: g_inf,
+                    threshold: o.gradient_tolerance,
+                };
+                break;
+            }
         }
         if let Some(below) = o.untested_step_below {
             // The undamped Gauss–Newton step first: in the round-off zone it is taken
             // without the gain test (damping there would only slow the convergence).
-            if let Some(gn) = ne.hessian.cholesky().map(|ch| -ch.solve(&ne.gradient)) {
+            if let Some(gn) = Cholesky::new(&ne.hessian).map(|ch| -ch.solve(&ne.gradient)) {
                 let size = problem.step_size(&x, &gn);
                 if size <= o.step_tolerance {
                     if o.apply_converged_step {
@@ -465,8 +475,10 @@ pub fn solve_observed<P: LeastSquares<D>, const D: usize>(
                         x = xn;
                         ne = tr;
                         problem.accept();
-                        for k in 0..D {
-                            d[k] = d[k].max(ne.hessian[(k, k)]);
+                        if matches!(o.scaling, Scaling::DiagonalMax) {
+                            for k in 0..D {
+                                d[k] = d[k].max(ne.hessian[(k, k)]);
+                            }
                         }
                         let it = Iteration {
                             iteration: iterations,
@@ -496,7 +508,7 @@ pub fn solve_observed<P: LeastSquares<D>, const D: usize>(
             a[(k, k)] += lambda * dk;
         }
         let tried = lambda;
-        let Some(ch) = a.cholesky() else {
+        let Some(ch) = Cholesky::new(&a) else {
             match o.damping_update {
                 DampingUpdate::Factors { increase, .. } => {
                     lambda = lambda.max(f64::MIN_POSITIVE) * increase;
