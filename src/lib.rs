@@ -99,6 +99,7 @@ mod linalg;
 pub mod lsq;
 pub mod network;
 pub use network::positioning;
+pub mod planning;
 pub mod quality;
 pub mod sensors;
 pub mod sim;
