@@ -9,6 +9,11 @@ use clarabel::solver::{
 };
 use nalgebra::{Matrix3, Matrix3x2};
 
+/// Candidates of the first column-generation round.
+pub(super) const FIRST: usize = 96;
+/// Candidates added per round at most.
+pub(super) const ADD: usize = 32;
+
 /// The pieces of one design problem, scaled so that the information matrices are O(1).
 pub(super) struct Design<'a> {
     /// Per candidate `A_c` with `A_c A_cᵀ = M_c / scale`.
@@ -74,13 +79,9 @@ impl Design<'_> {
     }
 
     /// The directional derivatives `g_c = −∂φ/∂w_c` and `λ = Σ w_c g_c`: the general
-    /// equivalence theorem says `max_c g_c ≤ λ` at the optimum (returns
-    /// `(max_c g_c, λ)`).
-    pub fn kkt(&self, w: &[f64]) -> (f64, f64) {
-        let m = self.moment(w);
-        let Some(inv) = m.try_inverse() else {
-            return (f64::INFINITY, 0.0);
-        };
+    /// equivalence theorem says `max_c g_c ≤ λ` at the optimum.
+    pub fn gradient(&self, w: &[f64]) -> Option<(Vec<f64>, f64)> {
+        let inv = self.moment(w).try_inverse()?;
         let g_mat = match self.criterion {
             Criterion::D => inv,
             _ => {
@@ -97,8 +98,15 @@ impl Design<'_> {
             .map(|mc| self.n * (g_mat.component_mul(mc)).sum())
             .collect();
         let lambda: f64 = g.iter().zip(w).map(|(g, w)| g * w).sum();
-        let max = g.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        (max, lambda)
+        Some((g, lambda))
+    }
+
+    /// `(max_c g_c, λ)` ([`gradient`](Self::gradient)).
+    pub fn kkt(&self, w: &[f64]) -> (f64, f64) {
+        match self.gradient(w) {
+            Some((g, lambda)) => (g.iter().copied().fold(f64::NEG_INFINITY, f64::max), lambda),
+            None => (f64::INFINITY, 0.0),
+        }
     }
 
     fn relaxed(&self, weights: Vec<f64>, iterations: usize) -> Option<Relaxed> {
@@ -118,7 +126,63 @@ impl Design<'_> {
 
     /// Solves the relaxation: the SOCP by Clarabel for c and A, the multiplicative
     /// algorithm for D.
+    ///
+    /// Over many candidates, by column generation: the relaxation on an evenly strided
+    /// subset of [`FIRST`] candidates, then repeatedly with the [`ADD`] candidates of
+    /// the largest `g_c` above every active one added, until no candidate outside the
+    /// active set has a larger `g_c` than the active ones (the equivalence theorem over
+    /// the whole set, to the solver's tolerance). The bound is certified over all
+    /// candidates.
     pub fn solve(&self) -> Result<Relaxed, PlanningError> {
+        let k = self.infos.len();
+        if k <= FIRST {
+            return self.solve_all();
+        }
+        let mut active: Vec<usize> = (0..FIRST).map(|i| i * k / FIRST).collect();
+        let mut is_active = vec![false; k];
+        active.iter().for_each(|&i| is_active[i] = true);
+        let mut iterations = 0;
+        loop {
+            let factors: Vec<Matrix3x2<f64>> = active.iter().map(|&i| self.factors[i]).collect();
+            let infos: Vec<Matrix3<f64>> = active.iter().map(|&i| self.infos[i]).collect();
+            let sub = Design {
+                factors: &factors,
+                infos: &infos,
+                fixed: self.fixed,
+                n: self.n,
+                columns: self.columns.clone(),
+                criterion: self.criterion,
+            };
+            let r = sub.solve_all()?;
+            iterations += r.iterations;
+            let mut w = vec![0.0; k];
+            for (j, &i) in active.iter().enumerate() {
+                w[i] = r.weights[j];
+            }
+            let (g, _) = self.gradient(&w).ok_or(PlanningError::Undetermined(
+                "singular information at the solution",
+            ))?;
+            let top = active
+                .iter()
+                .map(|&i| g[i])
+                .fold(f64::NEG_INFINITY, f64::max);
+            let mut out: Vec<usize> = (0..k).filter(|&i| !is_active[i] && g[i] > top).collect();
+            if out.is_empty() || active.len() >= k {
+                return self
+                    .relaxed(w, iterations)
+                    .ok_or(PlanningError::Undetermined(
+                        "singular information at the solution",
+                    ));
+            }
+            out.sort_by(|&a, &b| g[b].total_cmp(&g[a]));
+            for &i in out.iter().take(ADD) {
+                is_active[i] = true;
+                active.push(i);
+            }
+        }
+    }
+
+    fn solve_all(&self) -> Result<Relaxed, PlanningError> {
         match self.criterion {
             Criterion::D => self.multiplicative(),
             _ => self.socp(),
@@ -130,7 +194,7 @@ impl Design<'_> {
         let k = self.infos.len();
         let mut w = vec![1.0 / k as f64; k];
         let mut iterations = 0;
-        for it in 0..5000 {
+        for it in 0..1000 {
             iterations = it + 1;
             let Some(inv) = self.moment(&w).try_inverse() else {
                 break;
@@ -145,7 +209,7 @@ impl Design<'_> {
                 break;
             }
             let max = g.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-            if max / lambda - 1.0 < 1e-5 {
+            if max / lambda - 1.0 < 1e-4 {
                 break;
             }
             for (wc, gc) in w.iter_mut().zip(&g) {

@@ -48,7 +48,10 @@
 //! solved by Clarabel (one second-order cone of dimension 2 + 2m per candidate).
 //! **D** by the multiplicative algorithm of Titterington (1976) / Silvey, Titterington
 //! & Torsney (1978), `w_c ← w_c g_c / Σ w g`, `g_c = N tr(M(w)⁻¹ M_c)`, until
-//! `max g / Σ w g − 1 < 1e-5`.
+//! `max g / Σ w g − 1 < 1e-4` or 1000 iterations (the bound below is certified either
+//! way). Over many candidates the relaxation is solved by column generation: an
+//! evenly strided subset of 96, then the 32 candidates of largest `g_c` added per round
+//! until none outside beats the active ones.
 //!
 //! Optimality is checked by the general equivalence theorem (Kiefer–Wolfowitz): with
 //! `g_c = −∂φ/∂w_c` (`N tr(M⁻¹ K M⁻¹ M_c)`, `K = Σ c_k c_kᵀ`, for c and A),
