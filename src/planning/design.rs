@@ -307,6 +307,9 @@ impl Design<'_> {
             tol_gap_rel: 1e-7,
             tol_feas: 1e-8,
             max_iter: 100,
+            // refinement of the KKT solves changes no digit the certified bound keeps
+            // (as in the constrained backend) and costs a quarter of the solve
+            iterative_refinement_enable: false,
             ..DefaultSettings::default()
         };
         let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings)
