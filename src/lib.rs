@@ -121,6 +121,7 @@ pub mod lsq;
 pub mod network;
 pub mod orient;
 pub use network::positioning;
+pub mod planning;
 pub mod quality;
 pub mod sensors;
 pub mod sim;
