@@ -14,7 +14,7 @@
 //!   relative).
 //! - `heading of H`: H turned about the vertical by 1 rad (`R_HT,n → R_HT,n Rz(−1)`):
 //!   the spin axes and readings are unchanged, so is the estimate (1e-9 rad) — the
-//!   heading is unobservable (MODEL.md).
+//!   heading is unobservable ([`doc::model`](crate::doc::model#rotation-between-transmitter-and-inclinometer)).
 //! - `σ against Monte Carlo`: [`ConformanceOptions::trials`] seeded trials of 14
 //!   postures (tilts 0.5–2° round the circle; posture rotations with σ 0.5″, readings
 //!   with the inclinometer's 2″, drawn from exactly the covariances the problem

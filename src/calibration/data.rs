@@ -1,5 +1,5 @@
 //! The measured data of a calibration: targets, postures, readings and noise — the core
-//! form of the dataset of INTERFACE.md (the file format itself lives in [`crate::io`]).
+//! form of the dataset of [`doc::formats`](crate::doc::formats#calibration-dataset) (the file format itself lives in [`crate::io`]).
 //!
 //! The dataset is generic over the transmitter model `M`, the tilt sensor `S` and the
 //! form `A` of one observation's scan angles, with the defaults of the original format
@@ -87,12 +87,12 @@ pub struct NoiseModel {
     /// combined), in the sensor's reading unit (rad for the inclinometer, g for the
     /// accelerometer). Default 2″ (paper section 5).
     pub mechanical_adjustment: f64,
-    /// Each coordinate of a target's position in H. Default 25 µm: the MODEL.md
+    /// Each coordinate of a target's position in H. Default 25 µm: the [`doc::model`](crate::doc::model#rotation-between-transmitter-and-inclinometer)
     /// tracker's transverse σ, (15 µm + 6 µm/m · D)/2, at D ≈ 5 m.
     pub target: f64,
     /// The tilt of H itself about each horizontal axis (rad, 1σ): the levelled plane's
-    /// error, common to every posture (MODEL.md, "Horizontal reference frame";
-    /// INTERFACE.md `noise.horizontal_frame`). Default 0: not declared — a dataset
+    /// error, common to every posture ([`doc::model`, "Horizontal reference frame"](crate::doc::model#horizontal-reference-frame);
+    /// [`doc::formats`](crate::doc::formats#calibration-dataset) `noise.horizontal_frame`). Default 0: not declared — a dataset
     /// that leaves it out gets a σ of R_TI optimistic by that much in roll and pitch.
     pub horizontal_frame: f64,
 }
@@ -111,7 +111,7 @@ impl Default for NoiseModel {
 
 /// A whole calibration dataset: the transmitter model, the tilt sensor, the targets in
 /// H, the postures, the optional mechanical-adjustment reading and the noise model
-/// (INTERFACE.md).
+/// ([`doc::formats`](crate::doc::formats#calibration-dataset)).
 ///
 /// `M` is the transmitter model, `S` the tilt sensor and `A` the form of one
 /// observation's angles (see the [module documentation](self)).
@@ -135,7 +135,7 @@ pub struct CalibrationDataset<
     pub noise: NoiseModel,
 }
 
-/// A dataset of any model the files name (INTERFACE.md, "Other models"): what
+/// A dataset of any model the files name ([`doc::formats`, "Other models"](crate::doc::formats#other-models)): what
 /// [`crate::io::read_any_dataset`] returns.
 pub type AnyDataset = CalibrationDataset<TransmitterModel, TiltSensorKind, FanAngles>;
 

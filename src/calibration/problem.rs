@@ -660,7 +660,7 @@ impl<S: CalibrationSensor> CalibrationProblem<S> {
     }
 
     /// Adds a tilt error of H common to all postures (the levelled plane's error,
-    /// MODEL.md): if the H used is rotated from the true one by a small `ε`
+    /// [`doc::model`](crate::doc::model#rotation-between-transmitter-and-inclinometer)): if the H used is rotated from the true one by a small `ε`
     /// (`p_Ĥ = exp([ε]×) p_H`), every posture's rotation is off by `δ_n = −R_HT,n ε`.
     /// `covariance` is the 2×2 covariance of `(ε_x, ε_y)` (rotation about the vertical
     /// does not affect the calibration).

@@ -1,7 +1,7 @@
 //! The typed results of a calibration: the warnings of a report, why a problem is
 //! degenerate, and the conic solver's status. Each carries its data (the measured
 //! value and its threshold, the item, the backend); its `Display` is the sentence the
-//! CLI prints and the calibration JSON's `warnings` strings hold (INTERFACE.md).
+//! CLI prints and the calibration JSON's `warnings` strings hold ([`doc::formats`](crate::doc::formats)).
 
 use super::backends::Relaxation;
 use super::report::{Rejection, TestedItem};

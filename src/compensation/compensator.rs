@@ -8,19 +8,19 @@ use nalgebra::{DMatrix, Matrix3, SymmetricEigen, Vector3};
 use serde::{Deserialize, Serialize};
 
 /// How the rotation about the vertical — which no tilt sensor sees — is fixed in the
-/// compensated `R_HT,new` (MODEL.md, "Compensation").
+/// compensated `R_HT,new` ([`doc::model`, "Compensation"](crate::doc::model#compensation)).
 ///
 /// Both gauges give the same tilt: `u_T,new = R_HT,new e_z = R_TIᵀ u_I,new` whenever the
 /// reference is consistent with the calibration (`R_TI u_T,old = u_I,old`), and both
 /// leave `R_HT` unchanged when the reading does not change. They differ only in the
 /// heading, by a second-order amount: of the order of the product of the two tilt
 /// components, 0.2–2″ for a 0.5° tilt change depending on the geometry (measured in
-/// this crate's tests; MODEL.md quotes ≈ 0.2″). Which heading is nearer the truth
+/// this crate's tests; [`doc::model`](crate::doc::model#compensation) quotes ≈ 0.2″). Which heading is nearer the truth
 /// depends on how the stand moves: for a stand that tilts about a horizontal hinge
 /// without turning, [`NoTwist`](HeadingGauge::NoTwist) is exact (the whole `R_HT`, not
 /// only its tilt).
 ///
-/// Both are `R_HT,new = R_TIᵀ · ΔR_I · R_TI · R_HT,old` (paper eq. 15 in MODEL.md's
+/// Both are `R_HT,new = R_TIᵀ · ΔR_I · R_TI · R_HT,old` (paper eq. 15 in [`doc::model`](crate::doc::model#compensation)'s
 /// form) with a different `ΔR_I` carrying `u_I,old` to `u_I,new`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
 #[non_exhaustive]
@@ -66,7 +66,7 @@ pub struct ReferenceState<R = TiltReading> {
 }
 
 /// Settings of a [`Compensator`] over the tilt sensor `S`. The defaults: the paper's
-/// gauge, no position correction, the sensor's default (for the MODEL.md inclinometer
+/// gauge, no position correction, the sensor's default (for the [`doc::model`](crate::doc::model#compensation) inclinometer
 /// ±10°, σ = 2″).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct CompensatorOptions<S = Inclinometer> {
@@ -130,7 +130,7 @@ pub struct TiltUncertainty {
 }
 
 /// Online compensation of a transmitter's orientation from its tilt sensor `S` (paper
-/// section 4, eq. 14–15; MODEL.md, "Compensation"), the inclinometer by default; any
+/// section 4, eq. 14–15; [`doc::model`, "Compensation"](crate::doc::model#compensation)), the inclinometer by default; any
 /// [`TiltSensorModel`] plugs in (monomorphised).
 ///
 /// Given the calibrated `R_TI` and the reference state `(R_HT,old, r_old)`, each new

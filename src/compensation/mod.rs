@@ -1,5 +1,5 @@
 //! Online compensation of a transmitter's orientation from its inclinometer (paper
-//! section 2 and section 4, eq. 14–15; MODEL.md, "Compensation"), or from any tilt
+//! section 2 and section 4, eq. 14–15; [`doc::model`, "Compensation"](crate::doc::model#compensation)), or from any tilt
 //! sensor: the [`Compensator`], [`Monitor`] and [`Network`] are generic over
 //! [`TiltSensorModel`](crate::sensors::TiltSensorModel) with the
 //! [`Inclinometer`](crate::sensors::Inclinometer) as the default type parameter
@@ -10,7 +10,7 @@
 //! At network calibration a transmitter's orientation `R_HT,old` is measured (space
 //! resection) together with its inclinometer reading `(α, β)_old`. Later the stand
 //! settles or is bumped; the inclinometer sees the new tilt and the [`Compensator`]
-//! gives (eq. 15, MODEL.md's form)
+//! gives (eq. 15, [`doc::model`](crate::doc::model#compensation)'s form)
 //!
 //! ```text
 //! R_HT,new = R_TIᵀ · ΔR_I · R_TI · R_HT,old ,   ΔR_I = R_HI,new(ψ) · R_HI,old(ψ)ᵀ

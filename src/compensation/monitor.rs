@@ -19,7 +19,7 @@ use std::fmt;
 pub const DEFAULT_FALSE_ALARM_RATE: f64 = 1e-3;
 
 /// Default cap on the recalibration limit: 1°. The calibration's postures span the
-/// tilts a levelling base allows, 0.5–2° (MODEL.md, paper section 5); beyond about a
+/// tilts a levelling base allows, 0.5–2° ([`doc::model`](crate::doc::model#compensation), paper section 5); beyond about a
 /// degree the compensation extrapolates the calibrated range, and the unobserved
 /// heading's gauge error (second order in the tilt change, 0.2–2″ at 0.5°, four times
 /// that at 1°) exceeds the sensor's 2″ noise.

@@ -1,5 +1,5 @@
-//! The horizontal reference frame from levelled targets (paper section 3.3; MODEL.md,
-//! "Horizontal reference frame").
+//! The horizontal reference frame from levelled targets (paper section 3.3;
+//! [`doc::model`, "Horizontal reference frame"](crate::doc::model#horizontal-reference-frame)).
 
 use super::{FrameError, Point, Pose, Rotation, H, L};
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
@@ -8,14 +8,14 @@ use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 #[non_exhaustive]
 pub enum OriginChoice {
-    /// The centroid of the levelled points (the default of MODEL.md).
+    /// The centroid of the levelled points (the default of [`doc::model`](crate::doc::model#horizontal-reference-frame)).
     #[default]
     Centroid,
     /// This point of L, projected orthogonally onto the levelled plane.
     Point(Point<L>),
 }
 
-/// Choices in building H. The defaults are those of MODEL.md.
+/// Choices in building H. The defaults are those of [`doc::model`](crate::doc::model#horizontal-reference-frame).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct HorizontalFrameOptions {
     /// The side of the plane that is "up": the normal is oriented to have a positive

@@ -1,7 +1,7 @@
 //! Coordinate frames, rotations and poses with the frames in the type, and the
 //! horizontal reference frame built from levelled targets.
 //!
-//! # Convention (MODEL.md, "Frames and rotations")
+//! # Convention ([`doc::model`, "Frames and rotations"](crate::doc::model#frames-and-rotations))
 //!
 //! A [`Rotation<A, B>`] maps the coordinates of a vector from frame `A` to frame `B`:
 //! `v_B = R_AB · v_A`, so that composition reads right to left,
@@ -77,7 +77,7 @@ macro_rules! frame {
 
 frame!(
     /// Horizontal reference frame: `z_H` points up (against gravity), `x_H`, `y_H`
-    /// horizontal (MODEL.md; paper section 3, `C_H`).
+    /// horizontal ([`doc::model`](crate::doc::model#frames-and-rotations); paper section 3, `C_H`).
     H,
     "H"
 );

@@ -69,7 +69,7 @@ impl<F: Frame> From<Point<F>> for Vector3<f64> {
 }
 
 /// A rigid pose from `A` to `B`: `p_B = R_AB · p_A + t_AB`, `t_AB` being the origin of
-/// `A` seen in `B` (MODEL.md).
+/// `A` seen in `B` ([`doc::model`](crate::doc::model#frames-and-rotations)).
 pub struct Pose<A: Frame, B: Frame> {
     /// `R_AB`.
     pub rotation: Rotation<A, B>,
@@ -222,7 +222,7 @@ struct PoseRepr {
     translation: [f64; 3],
 }
 
-/// Serialised as `{ "rotation": rows, "translation": [x, y, z] }` (INTERFACE.md).
+/// Serialised as `{ "rotation": rows, "translation": [x, y, z] }` ([`doc::formats`](crate::doc::formats)).
 impl<A: Frame, B: Frame> Serialize for Pose<A, B> {
     fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
         PoseRepr {

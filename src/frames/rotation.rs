@@ -8,21 +8,21 @@ use std::fmt;
 use std::marker::PhantomData;
 use std::ops::{Add, Mul, Neg, Sub};
 
-/// Elementary active right-handed rotation about x (MODEL.md):
+/// Elementary active right-handed rotation about x ([`doc::model`](crate::doc::model#frames-and-rotations)):
 /// `Rx(t) = [1 0 0; 0 c −s; 0 s c]`.
 pub fn rx(t: f64) -> Matrix3<f64> {
     let (s, c) = t.sin_cos();
     Matrix3::new(1.0, 0.0, 0.0, 0.0, c, -s, 0.0, s, c)
 }
 
-/// Elementary active right-handed rotation about y (MODEL.md):
+/// Elementary active right-handed rotation about y ([`doc::model`](crate::doc::model#frames-and-rotations)):
 /// `Ry(t) = [c 0 s; 0 1 0; −s 0 c]`.
 pub fn ry(t: f64) -> Matrix3<f64> {
     let (s, c) = t.sin_cos();
     Matrix3::new(c, 0.0, s, 0.0, 1.0, 0.0, -s, 0.0, c)
 }
 
-/// Elementary active right-handed rotation about z (MODEL.md):
+/// Elementary active right-handed rotation about z ([`doc::model`](crate::doc::model#frames-and-rotations)):
 /// `Rz(t) = [c −s 0; s c 0; 0 0 1]`.
 pub fn rz(t: f64) -> Matrix3<f64> {
     let (s, c) = t.sin_cos();
@@ -34,7 +34,7 @@ pub fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
     Matrix3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0)
 }
 
-/// ZYX Euler angles: `R = Rz(yaw) · Ry(pitch) · Rx(roll)` (MODEL.md; paper section 5:
+/// ZYX Euler angles: `R = Rz(yaw) · Ry(pitch) · Rx(roll)` ([`doc::model`](crate::doc::model#frames-and-rotations); paper section 5:
 /// roll about x, pitch about y, yaw about z). Radians.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct EulerZyx {
@@ -460,7 +460,7 @@ impl<A: Frame, B: Frame> Rotation<A, B> {
     }
 
     /// The image of the z axis of `A` in `B`: the third column `R_AB e_z`. For `R_HT`
-    /// this is `u_T`, the up vector seen in T; for `R_HI` it is `u_I` (MODEL.md).
+    /// this is `u_T`, the up vector seen in T; for `R_HI` it is `u_I` ([`doc::model`](crate::doc::model#frames-and-rotations)).
     pub fn z_image(&self) -> Vector3<f64> {
         self.m.column(2).into_owned()
     }
@@ -533,7 +533,7 @@ impl<A: Frame, B: Frame> UlpsEq for Rotation<A, B> {
     }
 }
 
-/// Serialised as an array of three rows (INTERFACE.md).
+/// Serialised as an array of three rows ([`doc::formats`](crate::doc::formats)).
 impl<A: Frame, B: Frame> Serialize for Rotation<A, B> {
     fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
         matrix_rows(&self.m).serialize(s)

@@ -1,4 +1,4 @@
-//! Files written completely or not at all (INTERFACE.md, "Errors"): every file the crate
+//! Files written completely or not at all ([`doc::formats`, "Errors"](crate::doc::formats#errors)): every file the crate
 //! and the `wmps` command write goes through [`AtomicFile`].
 //!
 //! A file is written to a temporary file in the target's own folder (so that the final

@@ -1,4 +1,4 @@
-//! The output of `wmps calibrate` (INTERFACE.md), the reference state read by
+//! The output of `wmps calibrate` ([`doc::formats`](crate::doc::formats#calibration-output)), the reference state read by
 //! `wmps compensate`, and the versioned persistence files of the compensation layer
 //! ([`StoredCalibration`], [`ReferenceState::to_json`]): the one place where
 //! calibrations and references are written and read.
@@ -19,7 +19,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::Value;
 use std::collections::BTreeMap;
 
-/// The JSON that `wmps calibrate` prints (INTERFACE.md):
+/// The JSON that `wmps calibrate` prints ([`doc::formats`](crate::doc::formats#calibration-output)):
 ///
 /// ```text
 /// { "backend": "optimal", "rotation": R_TI, "roll": r, "pitch": p, "yaw": y,
@@ -29,8 +29,8 @@ use std::collections::BTreeMap;
 /// ```
 ///
 /// Angles in radians; `rotation` is `R_TI` (`p_I = R_TI p_T`) as three rows; roll, pitch
-/// and yaw are its ZYX Euler angles (MODEL.md). `sigma` is `null` when the backend
-/// gives no covariance. Two keys beyond INTERFACE.md (a writer may add keys):
+/// and yaw are its ZYX Euler angles ([`doc::model`](crate::doc::model)). `sigma` is `null` when the backend
+/// gives no covariance. Two keys beyond [`doc::formats`](crate::doc::formats#calibration-output) (a writer may add keys):
 /// `covariance`, the 3×3 covariance of the left perturbation of `R_TI` (rad², in I),
 /// which `wmps compensate` uses for the recalibration limit, and `warnings`.
 ///
@@ -405,7 +405,7 @@ impl<R: SensorReading> Serialize for ReferenceOut<'_, R> {
     }
 }
 
-/// Reads the reference state of `wmps compensate` (INTERFACE.md):
+/// Reads the reference state of `wmps compensate` ([`doc::formats`](crate::doc::formats#calibration-output)):
 /// `{ "rotation": R_HT_old, "inclinometer": [alpha, beta] }`, plus an optional
 /// `"translation": t_HT_old` (metres) for the position correction about a pivot.
 /// The rotation must be one within 1e-9; the reading must be valid for
@@ -418,7 +418,7 @@ pub fn read_reference(text: &str) -> Result<ReferenceState, IoError> {
     read_reference_for(text, &Inclinometer::default())
 }
 
-/// Reads a reference state whose reading is the sensor's (INTERFACE.md): under the key
+/// Reads a reference state whose reading is the sensor's ([`doc::formats`](crate::doc::formats#calibration-output)): under the key
 /// [`SensorReading::SENSOR`] of its reading type — `"inclinometer": [alpha, beta]`
 /// (rad), `"accelerometer": [ax, ay, az]` (g) — checked by the sensor's
 /// [`TiltSensorModel::validate`].

@@ -1,4 +1,4 @@
-//! The calibration dataset of INTERFACE.md, with serde types of its own converted at the
+//! The calibration dataset of [`doc::formats`](crate::doc::formats#calibration-dataset), with serde types of its own converted at the
 //! boundary to and from [`CalibrationDataset`]: the original format (two flat fans, an
 //! inclinometer; [`read_dataset`]) and every model a file may name ("Other models":
 //! any number of flat fans, the Lighthouse v2 station, the accelerometer;
@@ -106,8 +106,8 @@ struct NoiseFile {
     horizontal_frame: Option<f64>,
 }
 
-/// Reads a calibration dataset of the original format (INTERFACE.md, "Calibration
-/// dataset") from JSON text: two flat fans (`"model": "fan-plane"` or no model) and an
+/// Reads a calibration dataset of the original format
+/// ([`doc::formats`, "Calibration dataset"](crate::doc::formats#calibration-dataset)) from JSON text: two flat fans (`"model": "fan-plane"` or no model) and an
 /// inclinometer (no `"tilt_sensor"`, or `"inclinometer"`). A file naming another model
 /// is refused in one line naming it; [`read_any_dataset`] reads every model.
 ///
@@ -153,7 +153,7 @@ pub fn read_dataset(text: &str) -> Result<CalibrationDataset, IoError> {
     narrow(to_core(file, Reader::Original)?)
 }
 
-/// Reads a calibration dataset of any model (INTERFACE.md, "Other models") from JSON
+/// Reads a calibration dataset of any model ([`doc::formats`, "Other models"](crate::doc::formats#other-models)) from JSON
 /// text:
 ///
 /// * `"transmitter"`: `"model": "fan-plane"` (or no model) with any number (≥ 1) of
@@ -379,7 +379,7 @@ impl DatasetTiltSensor for Inclinometer {}
 impl DatasetTiltSensor for Accelerometer {}
 impl DatasetTiltSensor for TiltSensorKind {}
 
-/// Writes a dataset as JSON (INTERFACE.md), pretty-printed. Numbers are written in the
+/// Writes a dataset as JSON ([`doc::formats`](crate::doc::formats#calibration-dataset)), pretty-printed. Numbers are written in the
 /// shortest form that reads back to the same `f64`, so
 /// `read_dataset(&write_dataset(&d)) == d` for every dataset the reader produced
 /// (timing and σ of the transmitter aside, which the format does not hold).
@@ -395,7 +395,7 @@ pub fn write_dataset(dataset: &CalibrationDataset) -> String {
     write_any_dataset(dataset)
 }
 
-/// Writes a dataset of any model the format knows (INTERFACE.md, "Other models"): as
+/// Writes a dataset of any model the format knows ([`doc::formats`, "Other models"](crate::doc::formats#other-models)): as
 /// [`write_dataset`], with `"model"` keys only for a model other than the default
 /// (`"lighthouse-v2"`, `"tilt_sensor": {"model": "accelerometer"}`), so a dataset of
 /// the default models is written exactly as by [`write_dataset`]. An accelerometer's σ

@@ -38,8 +38,8 @@ pub enum IoError {
     },
     /// A dataset of a model the original reader ([`read_dataset`](super::read_dataset):
     /// two flat fans, an inclinometer) does not take, refused before the rest is read:
-    /// [`read_any_dataset`](super::read_any_dataset) reads it (INTERFACE.md, "Other
-    /// models"). Each field is `Some` where the file departs from the original format.
+    /// [`read_any_dataset`](super::read_any_dataset) reads it
+    /// ([`doc::formats`, "Other models"](crate::doc::formats#other-models)). Each field is `Some` where the file departs from the original format.
     #[error("{}", other_model_message(.transmitter.as_deref(), *.planes, .tilt_sensor.as_deref()))]
     OtherModel {
         /// The transmitter model the file names where it is not the original two flat

@@ -1,4 +1,4 @@
-//! The file formats of INTERFACE.md: the calibration dataset, the simulation truth, the
+//! The file formats of [`doc::formats`](crate::doc::formats): the calibration dataset, the simulation truth, the
 //! output of `wmps calibrate`, the reference state and the readings stream of
 //! `wmps compensate` — and the writing of files (completely or not at all).
 //!
@@ -42,7 +42,7 @@
 //! is bit-exact.
 //!
 //! # Network files
-//! The input of `wmps orient` ([`read_network`]; INTERFACE.md, "wmps orient NETWORK"),
+//! The input of `wmps orient` ([`read_network`]; [`doc::formats`](crate::doc::formats), "wmps orient NETWORK"),
 //! every value in SI units and radians:
 //!
 //! ```text

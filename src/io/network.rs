@@ -1,4 +1,4 @@
-//! The network file of `wmps orient` (INTERFACE.md, "wmps orient NETWORK"): a reader
+//! The network file of `wmps orient` ([`doc::formats`](crate::doc::formats), "wmps orient NETWORK"): a reader
 //! to a [`NetworkProblem`] and a writer of a [`NetworkSolution`]. The transmitter and
 //! tilt-sensor objects are read by the dataset reader's own code (`dataset.rs`).
 //!
@@ -156,7 +156,7 @@ fn positive(item: &str, v: f64) -> Result<f64, IoError> {
     }
 }
 
-/// Reads a network file (INTERFACE.md, "wmps orient NETWORK"; the format in the
+/// Reads a network file ([`doc::formats`](crate::doc::formats), "wmps orient NETWORK"; the format in the
 /// [module docs](super#network-files)) into a validated [`NetworkProblem`].
 ///
 /// `datum`, when given, replaces the file's `"datum"` (the `--datum` option); one of
@@ -444,7 +444,7 @@ fn sd(v: f64) -> f64 {
     v.max(0.0).sqrt()
 }
 
-/// The output JSON of `wmps orient` (INTERFACE.md; the keys in the
+/// The output JSON of `wmps orient` ([`doc::formats`](crate::doc::formats); the keys in the
 /// [module docs](super#network-files)).
 pub fn write_network_solution(solution: &NetworkSolution) -> String {
     let transmitters = solution

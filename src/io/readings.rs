@@ -1,4 +1,4 @@
-//! The readings CSV of `wmps compensate` and its output (INTERFACE.md), as a stream.
+//! The readings CSV of `wmps compensate` and its output ([`doc::formats`](crate::doc::formats#readings-stream)), as a stream.
 
 use super::IoError;
 use crate::compensation::{Fault, Monitor, Status};
@@ -194,7 +194,7 @@ fn parse_row<R: SensorReading>(line: &str) -> Result<(f64, R), RowFault<'_, R>> 
     Ok((v[0], reading))
 }
 
-/// Compensates a stream of readings (INTERFACE.md, `wmps compensate`): reads the CSV
+/// Compensates a stream of readings ([`doc::formats`, `wmps compensate`](crate::doc::formats#readings-stream)): reads the CSV
 /// `time,alpha,beta` (for the monitor's sensor: [`readings_header`], e.g.
 /// `time,ax,ay,az` for the accelerometer) line by line from `input`, and writes to `output` the header
 /// [`COMPENSATED_HEADER`] and then, for each reading as soon as it is read, one row:

@@ -1,4 +1,4 @@
-//! The truth of a simulated dataset (INTERFACE.md, `wmps simulate --truth`):
+//! The truth of a simulated dataset ([`doc::formats`, `wmps simulate --truth`](crate::doc::formats#simulation-truth)):
 //! `{ "rotation": R_TI, "postures": [ { "rotation": R_HT, "translation": t_HT }, … ] }`.
 
 use super::{parse_value, rotation_from_rows, rows, IoError};
@@ -9,7 +9,7 @@ use serde_json::Value;
 
 /// The true values behind a simulated dataset: the one truth type of the crate (the
 /// simulator's [`SimulatedCalibration::truth`](crate::sim::SimulatedCalibration::truth)
-/// and the file's). Its serde form is the file's (INTERFACE.md); [`read_truth`] is the
+/// and the file's). Its serde form is the file's ([`doc::formats`](crate::doc::formats#simulation-truth)); [`read_truth`] is the
 /// checked reader.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Truth {

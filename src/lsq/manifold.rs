@@ -1,7 +1,7 @@
 //! Parameter spaces with their retraction `x ⊞ δ`.
 //!
 //! A [`Manifold<D>`] is a parameter type with a `D`-dimensional tangent space and the
-//! update the solver applies to it. The conventions are the crate's (MODEL.md):
+//! update the solver applies to it. The conventions are the crate's ([`doc::model`](crate::doc::model#frames-and-rotations)):
 //!
 //! ```text
 //!   Rⁿ:     x ⊞ δ = x + δ

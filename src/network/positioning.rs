@@ -1,5 +1,5 @@
 //! Receiver positioning from several transmitters of known pose: the calculation engine
-//! of a wMPS network (MODEL.md, "Rotary-laser transmitter"; paper eq. 6).
+//! of a wMPS network ([`doc::model`, "Rotary-laser transmitter"](crate::doc::model#rotary-laser-transmitter); paper eq. 6).
 //!
 //! A receiver at `p_H` is swept by fan `m` of transmitter `j` (pose `p_T = R_j p_H +
 //! t_j`) at the scan angle `θ_jm`. The plane of that fan at that angle, seen in H, is
@@ -338,7 +338,7 @@ use crate::linalg::sym3_eigenvalues;
 /// all, from planes that are not nearly parallel.
 ///
 /// # Reference
-/// Paper eq. 6 (the swept plane); MODEL.md, "Rotary-laser transmitter".
+/// Paper eq. 6 (the swept plane); [`doc::model`, "Rotary-laser transmitter"](crate::doc::model#rotary-laser-transmitter).
 ///
 /// # Errors
 /// Invalid options; a non-finite pose or angle; an angle outside `[0, 2π)`; an angle

@@ -1,10 +1,10 @@
 //! Space resection of a transmitter from known targets (paper section 3.3, ref. 11;
-//! MODEL.md, "Space resection").
+//! [`doc::model`, "Space resection"](crate::doc::model#space-resection)).
 //!
 //! Given targets `p_H,k` (known in H) and the scan angles `θ_k,m` at which fan `m` of the
 //! transmitter swept each of them, [`resect`] finds the pose `(R_HT, t_HT)`,
 //! `p_T = R_HT p_H + t_HT`, such that every target lies on its swept surface: for flat
-//! fans its swept plane (paper eq. 6, MODEL.md)
+//! fans its swept plane (paper eq. 6, [`doc::model`](crate::doc::model#space-resection))
 //!
 //! ```text
 //! (Rz(θ_k,m) n_m) · (R_HT p_H,k + t_HT) + d_m = 0,
@@ -227,7 +227,7 @@ fn sym3(r: usize, q: usize) -> usize {
 }
 
 /// The fewest targets a resection uses: six targets in general position give the twelve
-/// equations the linear start needs (MODEL.md), and gross-error rejection never goes
+/// equations the linear start needs ([`doc::model`](crate::doc::model#space-resection)), and gross-error rejection never goes
 /// below it.
 pub const MIN_TARGETS: usize = 6;
 
@@ -353,11 +353,11 @@ pub enum ResectionError {
 /// Settings of [`resect`]. Every default is documented with its reason.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ResectionOptions {
-    /// 1σ of a scan angle, radians. Default 2.6″/3 ≈ 0.87″ (MODEL.md; the paper's 2.6″
+    /// 1σ of a scan angle, radians. Default 2.6″/3 ≈ 0.87″ ([`doc::model`](crate::doc::model#space-resection); the paper's 2.6″
     /// is a 3σ figure).
     pub scan_angle_sigma: f64,
     /// 1σ of each target coordinate, metres. Default 0 (targets taken as exact; the
-    /// calibration sets the dataset's value, 25 µm by MODEL.md).
+    /// calibration sets the dataset's value, 25 µm by [`doc::model`](crate::doc::model#space-resection)).
     pub target_sigma: f64,
     /// Iteration limit of the refinement (each solve). Default 50: from the linear start
     /// Gauss–Newton converges in 2–5 iterations; the limit only catches pathologies.
@@ -1355,7 +1355,7 @@ fn collect<K: Kernel, O: FanAngles, const F: usize>(
 /// once.
 ///
 /// # Reference
-/// Paper section 3.3 (ref. 11), eq. 6 (the swept plane); MODEL.md, "Space resection".
+/// Paper section 3.3 (ref. 11), eq. 6 (the swept plane); [`doc::model`, "Space resection"](crate::doc::model#space-resection).
 ///
 /// # Errors
 /// Invalid options; a transmitter of more than [`MAX_FANS`] fans; an observation of a

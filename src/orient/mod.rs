@@ -1,5 +1,5 @@
 //! Network orientation (bundle adjustment) of rotary-laser transmitters, with tilt
-//! sensors as vertical constraints (issue 13; MODEL.md "Network orientation").
+//! sensors as vertical constraints (issue 13; [`doc::model`, "Network orientation"](crate::doc::model#network-orientation)).
 //!
 //! # Model
 //! Unknowns: the poses `p_T = R_HT,j p_H + t_HT,j` of the `M` transmitters and the

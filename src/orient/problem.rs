@@ -49,7 +49,7 @@ impl std::fmt::Debug for NetworkTransmitter {
 }
 
 /// A tilt-sensor reading of a transmitter as a weighted observation of its attitude:
-/// `u_S = R_TS R_HT e_z` (MODEL.md "Network orientation"), with the covariance of `u_S`
+/// `u_S = R_TS R_HT e_z` ([`doc::model`, "Network orientation"](crate::doc::model#network-orientation)), with the covariance of `u_S`
 /// and, optionally, of the calibrated `R_TS`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TiltObservation {

@@ -72,7 +72,7 @@ pub fn exact_sigma(
     euler_sigma(&r_ti, &cov).ok_or(PlanningError::Undetermined("the exact covariance"))
 }
 
-/// The paper's postures (INTERFACE.md's baseline): `n` tilts drawn uniformly in
+/// The paper's postures ([`doc::formats`](crate::doc::formats)'s baseline): `n` tilts drawn uniformly in
 /// `[0.5°, max_tilt]` (`[max_tilt/2, max_tilt]` if `max_tilt` < 1°) from `seed`,
 /// azimuths evenly spread, `2π k / n`.
 pub fn baseline_postures(n: usize, max_tilt: f64, seed: u64) -> Vec<Posture> {

@@ -125,7 +125,7 @@ pub enum PlanningError {
 }
 
 /// A posture: the tilt `t` of the spin axis from the vertical and its azimuth `a`, so
-/// that H's up vector in T is `u_T = (sin t cos a, sin t sin a, cos t)` (INTERFACE.md,
+/// that H's up vector in T is `u_T = (sin t cos a, sin t sin a, cos t)` ([`doc::formats`](crate::doc::formats),
 /// `wmps plan postures`). Radians.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Posture {
@@ -162,7 +162,7 @@ impl Posture {
     }
 }
 
-/// The design criterion (INTERFACE.md `--criterion yaw|a|d`).
+/// The design criterion ([`doc::formats`](crate::doc::formats) `--criterion yaw|a|d`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Criterion {
     /// c-optimal: the yaw variance.

@@ -1,5 +1,5 @@
-//! The three-axis accelerometer as a tilt sensor (MODEL.md, "A second tilt sensor: the
-//! three-axis accelerometer"; issue 10).
+//! The three-axis accelerometer as a tilt sensor
+//! ([`doc::model`, "Three-axis accelerometer"](crate::doc::model#three-axis-accelerometer); issue 10).
 //! (the model is documented on [`Accelerometer`]).
 
 use super::tilt::{reading_length_error, ReadingFault, SensorReading, TiltSensorModel};
@@ -119,9 +119,9 @@ impl SensorReading for AccelerometerReading {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Accelerometer {
     /// 1σ of each axis `(σ_x, σ_y, σ_z)`, g, independent. Default 1e-4 g on each
-    /// (MODEL.md: a good MEMS part, about 20″ of tilt).
+    /// ([`doc::model`](crate::doc::model#three-axis-accelerometer): a good MEMS part, about 20″ of tilt).
     pub sigma: [f64; 3],
-    /// Largest accepted `|‖a_S‖ − 1|`, g (relative to 1 g). Default 0.05 (MODEL.md's
+    /// Largest accepted `|‖a_S‖ − 1|`, g (relative to 1 g). Default 0.05 ([`doc::model`](crate::doc::model#three-axis-accelerometer)'s
     /// 5 %): beyond it the sensor is not reading gravity alone.
     pub magnitude_tolerance: f64,
     /// Full scale of each axis, g: `|a_k| ≥ full_scale` is saturation. Default 2 g, the

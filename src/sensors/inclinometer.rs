@@ -1,5 +1,5 @@
-//! The two-axis inclinometer as a tilt sensor (paper eq. 2–3; MODEL.md, "Two-axis
-//! inclinometer").
+//! The two-axis inclinometer as a tilt sensor (paper eq. 2–3;
+//! [`doc::model`, "Two-axis inclinometer"](crate::doc::model#two-axis-inclinometer)).
 
 use super::tilt::{reading_length_error, ReadingFault, SensorReading, TiltSensorModel};
 use super::{SensorError, UpVector, ARCSEC};
@@ -30,10 +30,10 @@ impl From<[f64; 2]> for TiltReading {
     }
 }
 
-/// The two-axis inclinometer of MODEL.md:
+/// The two-axis inclinometer of [`doc::model`](crate::doc::model#two-axis-inclinometer):
 /// `sin α = e_x · u_I`, `sin β = e_y · u_I`, `u_I = (sin α, sin β, √(1 − sin²α − sin²β))`,
 /// and the attitude family `R_HI(ψ) = Ry(γ) · Rx(θ) · Rz(ψ)`, `θ = −β`,
-/// `γ = asin(sin α / cos β)` (paper eq. 2–3, with MODEL.md's axis labels).
+/// `γ = asin(sin α / cos β)` (paper eq. 2–3, with [`doc::model`](crate::doc::model#two-axis-inclinometer)'s axis labels).
 ///
 /// ```
 /// use wmps::sensors::{Inclinometer, TiltReading, TiltSensorModel, ARCSEC};
@@ -115,7 +115,7 @@ impl SensorReading for TiltReading {
     }
 }
 
-/// The two-axis inclinometer of MODEL.md (paper eq. 2–3):
+/// The two-axis inclinometer of [`doc::model`](crate::doc::model#two-axis-inclinometer) (paper eq. 2–3):
 /// `u_I = (sin α, sin β, √(1 − sin²α − sin²β))`,
 /// `R_HI(ψ) = Ry(γ) Rx(−β) Rz(ψ)`, `γ = asin(sin α / cos β)`,
 /// `∂u/∂(α, β) = [cos α, 0; 0, cos β; −sin α cos α / u_z, −sin β cos β / u_z]`,
@@ -271,7 +271,7 @@ fn inclinometer_up_and_attitude(
     if !need_attitude {
         return Some((u, Matrix3::zeros()));
     }
-    // R_HI(0) = Ry(γ) Rx(θ), θ = −β, sin γ = sin α / cos β (MODEL.md).
+    // R_HI(0) = Ry(γ) Rx(θ), θ = −β, sin γ = sin α / cos β (docs/model.md).
     let sg = (sa / cb).clamp(-1.0, 1.0);
     let cg = (1.0 - sg * sg).sqrt();
     let (st, ct) = (-sb, cb);

@@ -1,5 +1,5 @@
-//! The Lighthouse v2 base station as a sweep model (MODEL.md, "A second transmitter
-//! model: the Lighthouse v2 base station"; issue 10).
+//! The Lighthouse v2 base station as a sweep model
+//! ([`doc::model`, "Lighthouse v2 base station"](crate::doc::model#lighthouse-v2-base-station); issue 10).
 //! (the model is documented on [`LighthouseV2`]).
 
 use super::sweep::{check_fan, SweepModel, SweepPlane};
@@ -12,7 +12,7 @@ use std::f64::consts::{FRAC_PI_2, FRAC_PI_6, PI, TAU};
 pub const SWEEP_PLANE_TILTS: [f64; 2] = [-FRAC_PI_6, FRAC_PI_6];
 
 /// The per-sweep calibration a Lighthouse v2 base station broadcasts in its OOTX frame
-/// (radians; `gibmag` is a scan-angle amplitude in radians). Keys as in INTERFACE.md;
+/// (radians; `gibmag` is a scan-angle amplitude in radians). Keys as in [`doc::formats`](crate::doc::formats);
 /// each is optional in a file and defaults to 0.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -89,7 +89,7 @@ impl Default for FieldOfView {
 /// which is the firmware's `lighthouseCalibrationMeasurementModelLh2`
 /// (`base − (phase + compGib)`, `compGib = −gibmag · cos(a + gibphase)`). With every
 /// parameter zero each sweep is the flat fan `n_m ∝ (0, cos t_m, sin t_m)`, `d = 0`,
-/// `f = +x_T` (MODEL.md); with only `phase` and `tilt` it is still a flat fan
+/// `f = +x_T` ([`doc::model`](crate::doc::model#lighthouse-v2-base-station)); with only `phase` and `tilt` it is still a flat fan
 /// ([`LighthouseV2::as_fan_transmitter`]); the gibbous term bends it.
 ///
 /// Gradient (1/m):
@@ -142,7 +142,7 @@ pub struct LighthouseV2 {
     // cached tan(half_elevation) (for the field-of-view test without an atan2)
     tan_el: f64,
     /// 1σ of a scan angle, radians. Default 2.6″/3 ≈ 0.87″, as for the fan-plane model
-    /// (MODEL.md: "as for the fan-plane model unless stated").
+    /// ([`doc::model`](crate::doc::model#lighthouse-v2-base-station): "as for the fan-plane model unless stated").
     pub sigma: f64,
 }
 

@@ -1,4 +1,4 @@
-//! The models a dataset names (INTERFACE.md, "Other models"), as dispatch enums: a
+//! The models a dataset names ([`doc::formats`, "Other models"](crate::doc::formats#other-models)), as dispatch enums: a
 //! transmitter of any model ([`TransmitterModel`]) and a tilt sensor of any model
 //! ([`TiltSensorKind`], reading [`TiltSensorReading`]). Each implements its trait by a
 //! `match` over the variants (static dispatch, no `dyn`), so code generic over the
@@ -16,9 +16,9 @@ use nalgebra::{DMatrix, Matrix3xX, Vector3};
 /// or `"lighthouse-v2"`.
 #[derive(Debug, Clone, PartialEq)]
 pub enum TransmitterModel {
-    /// Flat fans (MODEL.md "Rotary-laser transmitter"), one or more.
+    /// Flat fans ([`doc::model`, "Rotary-laser transmitter"](crate::doc::model#rotary-laser-transmitter)), one or more.
     FanPlane(MultiFanTransmitter),
-    /// A Lighthouse v2 base station (MODEL.md "A second transmitter model").
+    /// A Lighthouse v2 base station ([`doc::model`, "Lighthouse v2 base station"](crate::doc::model#lighthouse-v2-base-station)).
     LighthouseV2(LighthouseV2),
 }
 
@@ -105,9 +105,9 @@ impl SweepModel for TransmitterModel {
 /// A tilt sensor of any model a dataset names: `"inclinometer"` or `"accelerometer"`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum TiltSensorKind {
-    /// The two-axis inclinometer (MODEL.md, paper eq. 2–3).
+    /// The two-axis inclinometer ([`doc::model`](crate::doc::model), paper eq. 2–3).
     Inclinometer(Inclinometer),
-    /// The three-axis accelerometer (MODEL.md "A second tilt sensor").
+    /// The three-axis accelerometer ([`doc::model`, "Three-axis accelerometer"](crate::doc::model#three-axis-accelerometer)).
     Accelerometer(Accelerometer),
 }
 

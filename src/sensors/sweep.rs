@@ -49,8 +49,8 @@ impl SweepPlane {
     }
 }
 
-/// A rotary-laser transmitter as a sweep model (issue 10; MODEL.md "Rotary-laser
-/// transmitter", "A second transmitter model: the Lighthouse v2 base station").
+/// A rotary-laser transmitter as a sweep model (issue 10;
+/// [`doc::model`, "Rotary-laser transmitter"](crate::doc::model#rotary-laser-transmitter), [`doc::model`, "Lighthouse v2 base station"](crate::doc::model#lighthouse-v2-base-station)).
 ///
 /// A transmitter sweeps its surroundings with a number of fans (sweeps) about its spin
 /// axis `z_T`. For fan `m` and a point `p_T` (in T) the model gives
@@ -68,7 +68,7 @@ impl SweepPlane {
 /// also object-safe: a network of mixed models can hold `Box<dyn SweepModel>`, and
 /// `&M`, `Box<M>` forward to `M`.
 ///
-/// Models: [`FanTransmitter`] (two flat fans, MODEL.md "Rotary-laser transmitter"),
+/// Models: [`FanTransmitter`] (two flat fans, [`doc::model`, "Rotary-laser transmitter"](crate::doc::model#rotary-laser-transmitter)),
 /// [`MultiFanTransmitter`] (any number of flat fans) and
 /// [`LighthouseV2`](super::LighthouseV2).
 ///

@@ -1,6 +1,6 @@
 //! The tilt-sensor model: what every sensor of gravity is to calibration, compensation
-//! and monitoring (issue 10; MODEL.md, "Two-axis inclinometer", "A second tilt sensor:
-//! the three-axis accelerometer").
+//! and monitoring (issue 10;
+//! [`doc::model`, "Two-axis inclinometer"](crate::doc::model#two-axis-inclinometer), [`doc::model`, "Three-axis accelerometer"](crate::doc::model#three-axis-accelerometer)).
 //! (documented on [`TiltSensorModel`]).
 
 use super::SensorError;
@@ -28,7 +28,7 @@ pub trait SensorReading: Copy + Debug + PartialEq + Send + Sync + 'static {
 
     /// The kind of sensor that reads it, in messages and as the reading's key in the
     /// reference file of `wmps compensate` (`"inclinometer"`, `"accelerometer"`;
-    /// INTERFACE.md). Default `"tilt sensor"`.
+    /// [`doc::formats`](crate::doc::formats)). Default `"tilt sensor"`.
     const SENSOR: &'static str = "tilt sensor";
 
     /// The unit of the components in messages (`"rad"`, `"g"`). Default empty.
@@ -186,8 +186,8 @@ pub(crate) fn reading_length_error<R: SensorReading>(
 ///
 /// The sensor frame is written `I` in the types for every model ([`Rotation<H, I>`]): it
 /// is "the tilt sensor's frame", the inclinometer's I or the accelerometer's S of
-/// MODEL.md, so that the calibrated rotation stays `R_TI` whatever the sensor
-/// (MODEL.md: "Everything written above for I holds for S").
+/// [`doc::model`](crate::doc::model), so that the calibrated rotation stays `R_TI` whatever the sensor
+/// ([`doc::model`](crate::doc::model): "Everything written above for I holds for S").
 ///
 /// # Contract (checked for every model in the crate's tests)
 /// * `attitude(r, ψ) · e_z = up_vector(r).direction` for every ψ (the heading is

@@ -1,5 +1,5 @@
-//! Rotary-laser transmitters: fan planes, scan angles and timing (paper eq. 6; MODEL.md,
-//! "Rotary-laser transmitter").
+//! Rotary-laser transmitters: fan planes, scan angles and timing (paper eq. 6;
+//! [`doc::model`, "Rotary-laser transmitter"](crate::doc::model#rotary-laser-transmitter)).
 
 use super::{SensorError, ARCSEC};
 use crate::frames::rz;
@@ -28,7 +28,7 @@ pub struct FanPlane {
     sign: f64,
 }
 
-/// Tolerance on unit length, horizontality and in-plane-ness (INTERFACE.md: 1e-9).
+/// Tolerance on unit length, horizontality and in-plane-ness ([`doc::formats`](crate::doc::formats): 1e-9).
 pub const PLANE_TOLERANCE: f64 = 1e-9;
 
 impl FanPlane {
@@ -121,7 +121,7 @@ impl FanPlane {
         Self::new(n, offset, f)
     }
 
-    /// The typical fan of MODEL.md: fan direction `f = (cos ζ, sin ζ, 0)`, the plane
+    /// The typical fan of [`doc::model`](crate::doc::model#rotary-laser-transmitter): fan direction `f = (cos ζ, sin ζ, 0)`, the plane
     /// containing the spin axis tilted by τ about `f`:
     /// `n = normalize(f × Rot(f, τ) e_z)`, offset `d` (metres).
     pub fn typical(zeta: f64, tau: f64, offset: f64) -> Result<Self, SensorError> {
@@ -271,7 +271,7 @@ impl FanPolar {
 }
 
 /// Head timing: a sync pulse at head angle 0, one revolution every `period` seconds;
-/// `θ = 2π (t − t_sync) / T_rev mod 2π` (MODEL.md).
+/// `θ = 2π (t − t_sync) / T_rev mod 2π` ([`doc::model`](crate::doc::model#rotary-laser-transmitter)).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ScanTiming {
     /// Seconds per revolution. Default 1/30 s (1800 rpm), a typical head speed; set the
@@ -327,7 +327,7 @@ impl ScanTiming {
     }
 }
 
-/// The fan-plane transmitter of MODEL.md: two fans, timing and scan-angle noise.
+/// The fan-plane transmitter of [`doc::model`](crate::doc::model#rotary-laser-transmitter): two fans, timing and scan-angle noise.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FanTransmitter {
     fans: [FanPlane; 2],
@@ -347,7 +347,7 @@ impl FanTransmitter {
         }
     }
 
-    /// The typical transmitter of MODEL.md: `ζ = (0°, 90°)`, `τ = (+30°, −30°)`,
+    /// The typical transmitter of [`doc::model`](crate::doc::model#rotary-laser-transmitter): `ζ = (0°, 90°)`, `τ = (+30°, −30°)`,
     /// `d = (+3, −2)` mm.
     ///
     /// ```

@@ -1,7 +1,7 @@
 //! Simulation of the calibration rig, the Monte Carlo study of the calibration and the
 //! verification experiment (paper sections 5–6), with their plots.
 //!
-//! - [`rig`]: the simulated rig of MODEL.md — targets, laser tracker, automatic level,
+//! - [`rig`]: the simulated rig of [`doc::model`](crate::doc::model) — targets, laser tracker, automatic level,
 //!   the horizontal frame, postures through a levelling base, the mechanical
 //!   adjustment — with every noise source of the paper (section 5).
 //! - [`montecarlo`]: the paper's figure 4 — spread of roll, pitch and yaw of R_TI
@@ -17,7 +17,7 @@
 //! use wmps::calibration::{calibrate, Backend, CalibrationProblem};
 //! use wmps::sim::{simulate_seeded, RigConfig};
 //!
-//! // The rig of MODEL.md, 10 postures, with the mechanical adjustment, seed 7.
+//! // The rig of docs/model.md, 10 postures, with the mechanical adjustment, seed 7.
 //! let sim = simulate_seeded(&RigConfig::default().with_postures(10), 7)?;
 //! // What a user would do with the dataset: resection of every posture, the tilt of H
 //! // as a common error, the optimal backend.

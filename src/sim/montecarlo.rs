@@ -1,5 +1,5 @@
-//! Monte Carlo study of the calibration of R_TI (paper section 5, figure 4; MODEL.md,
-//! "Monte Carlo").
+//! Monte Carlo study of the calibration of R_TI (paper section 5, figure 4;
+//! [`doc::model`, "Monte Carlo"](crate::doc::model#monte-carlo)).
 //!
 //! For every posture count N, with and without the mechanical adjustment, each trial
 //! draws every error source afresh ([`simulate`](super::simulate): the levelled plane —
@@ -196,7 +196,7 @@ impl TrialBackend for (Backend, Box<dyn CalibrationBackend>) {
 #[derive(Debug, Clone, PartialEq)]
 pub struct MonteCarloConfig {
     /// The rig (its `postures` and `mechanical` are overridden per cell). Default: the
-    /// rig of MODEL.md with the paper's noise.
+    /// rig of [`doc::model`](crate::doc::model#monte-carlo) with the paper's noise.
     pub rig: RigConfig,
     /// The posture counts N. Default 4..=14 (the paper's figure 4).
     pub postures: Vec<usize>,
@@ -347,7 +347,7 @@ pub struct MonteCarloTable {
     pub seed: u64,
 }
 
-/// The CSV header of INTERFACE.md.
+/// The CSV header of [`doc::formats`](crate::doc::formats#monte-carlo-table).
 pub const CSV_HEADER: &str =
     "postures,mechanical,backend,trials,std_roll,std_pitch,std_yaw,crlb_roll,crlb_pitch,crlb_yaw";
 
@@ -395,7 +395,7 @@ impl MonteCarloTable {
         s
     }
 
-    /// The table as the CSV of INTERFACE.md: header [`CSV_HEADER`], one row per
+    /// The table as the CSV of [`doc::formats`](crate::doc::formats#monte-carlo-table): header [`CSV_HEADER`], one row per
     /// (N, mechanical, backend), angles in arc-seconds; an empty field where the bound
     /// was not computed.
     pub fn to_csv(&self) -> String {

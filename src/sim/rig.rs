@@ -1,4 +1,4 @@
-//! The simulated calibration rig of MODEL.md (paper sections 3.3 and 5), for any
+//! The simulated calibration rig of [`doc::model`](crate::doc::model) (paper sections 3.3 and 5), for any
 //! transmitter model and tilt sensor.
 //!
 //! A transmitter stands on a levelling base among targets. A laser tracker (frame L)
@@ -9,7 +9,7 @@
 //! the tilt sensor is read. Optionally the spin axis is first made plumb (the mechanical
 //! adjustment, paper section 3.2) and the inclinometer read then.
 //!
-//! Every error source of MODEL.md is drawn, each with the paper's magnitude by default
+//! Every error source of [`doc::model`](crate::doc::model) is drawn, each with the paper's magnitude by default
 //! (section 5) and configurable in [`RigConfig`]:
 //!
 //! | source | default 1σ | where |
@@ -27,7 +27,7 @@
 //! # Frames of the simulation
 //! The rig is laid out in *site coordinates*: metres, `z` up (exactly against gravity),
 //! origin at the transmitter's nominal origin (on the spin axis, the transmitter
-//! plumb). The **true H** is the frame that the construction of MODEL.md gives from the
+//! plumb). The **true H** is the frame that the construction of [`doc::model`](crate::doc::model) gives from the
 //! noise-free levelled points (their centroid, `x_H` the horizontal projection of the
 //! tracker's `x_L`): it differs from the site frame by a rotation about the vertical and
 //! a shift. Every truth ([`Truth`]) is expressed in the true H; the dataset's targets are

@@ -16,7 +16,7 @@
 //! [`VerificationConfig::heading_change`]) the reference yaw moves and the compensated
 //! one stays near its initial value, off also by the gauge's second-order heading
 //! (tens of arc-seconds after a 1° tilt). What compensation gets right is what the
-//! tilt sensor sees, the up vector `u_T = R_HT e_z` (MODEL.md), reported as
+//! tilt sensor sees, the up vector `u_T = R_HT e_z` ([`doc::model`](crate::doc::model)), reported as
 //! [`VerificationRow::tilt_error`]; the spin axis's direction in H also carries the
 //! unobserved heading (its azimuth turns with it).
 
@@ -39,7 +39,7 @@ const DEG: f64 = PI / 180.0;
 #[derive(Debug, Clone, PartialEq)]
 pub struct VerificationConfig {
     /// The calibration rig (its postures calibrate R_TI). Default: the rig of
-    /// MODEL.md, 14 postures, with the mechanical adjustment.
+    /// [`doc::model`](crate::doc::model), 14 postures, with the mechanical adjustment.
     pub rig: RigConfig,
     /// The backend that calibrates R_TI. Default `Optimal`.
     pub backend: Backend,

@@ -1,6 +1,6 @@
 //! Six-degree-of-freedom tracking of a transmitter's pose from reference receivers
-//! fused with its tilt sensor (issue 12; MODEL.md "Reference receivers and the whole
-//! pose").
+//! fused with its tilt sensor (issue 12;
+//! [`doc::model`, "Reference receivers and the whole pose"](crate::doc::model#reference-receivers-and-the-whole-pose)).
 //!
 //! # Model
 //! A [`Tracker`] estimates `(R_HT, t_HT)` at every [`Epoch`]. The state is the pose with

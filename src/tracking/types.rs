@@ -243,8 +243,8 @@ impl<R> Epoch<R> {
     }
 }
 
-/// What the epoch's observations determine on their own (MODEL.md "Reference receivers
-/// and the whole pose"); the prior carries the rest, its σ growing with the random walk.
+/// What the epoch's observations determine on their own
+/// ([`doc::model`, "Reference receivers and the whole pose"](crate::doc::model#reference-receivers-and-the-whole-pose)); the prior carries the rest, its σ growing with the random walk.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[non_exhaustive]
 pub enum Determined {
@@ -357,7 +357,7 @@ pub enum TrackingStatus {
 }
 
 impl TrackingStatus {
-    /// The status word of `wmps track` (INTERFACE.md): `tracking`, `degraded`,
+    /// The status word of `wmps track` ([`doc::formats`](crate::doc::formats)): `tracking`, `degraded`,
     /// `reference-moved`, `recalibrate` (the tilt sensor declared faulty) or `fault` (a
     /// knock, an unusable tilt reading, a failed test).
     pub fn as_str(&self) -> &'static str {

@@ -1,5 +1,5 @@
 //! `wmps calibrate DATASET [--backend B]`: resection of every posture, then the rotation
-//! calibration; the JSON of INTERFACE.md on stdout, with the model tests.
+//! calibration; the JSON of docs/formats.md on stdout, with the model tests.
 //!
 //! Exit status: 0 when every model test passed (after any gross errors were found,
 //! named and removed); 3 when the JSON is printed but a model test still fails — the
@@ -33,7 +33,7 @@ pub fn run(args: &CalibrateArgs) -> Result<Option<String>, String> {
                 CalibrationProblem::from_dataset(&dataset).map_err(|e| format!("{name}: {e}"))?;
             finish(&problem, backend, &name, None)
         }
-        // A valid dataset of another model (INTERFACE.md, "Other models"): calibrated
+        // A valid dataset of another model (docs/formats.md, "Other models"): calibrated
         // with that model, the tilt sensor named in the output.
         Err(e) => {
             // The original reader refuses another model by its name before reading the

@@ -1,5 +1,5 @@
 //! `wmps compensate --calibration CAL --reference REF --readings CSV [options]`
-//! (INTERFACE.md).
+//! (docs/formats.md).
 //!
 //! Reads `R_TI` from CAL (`calibrate`'s output; only `rotation` is needed, `covariance`
 //! is used for the recalibration limit when present), the reference state from REF and

@@ -1,4 +1,4 @@
-//! The `wmps` command line (INTERFACE.md): `calibrate`, `compensate`, `simulate`,
+//! The `wmps` command line (docs/formats.md): `calibrate`, `compensate`, `simulate`,
 //! `montecarlo`, `demo`, `orient`.
 //!
 //! Every error ends the command with a non-zero status and one line on stderr naming
@@ -67,7 +67,7 @@ pub struct OrientArgs {
 /// `wmps calibrate DATASET [--backend B]`
 #[derive(Args, Debug)]
 pub struct CalibrateArgs {
-    /// The calibration dataset (INTERFACE.md JSON).
+    /// The calibration dataset (docs/formats.md JSON).
     pub dataset: PathBuf,
     /// linear | penalty-lm | constrained | optimal
     #[arg(long, default_value = "optimal")]
@@ -114,7 +114,7 @@ pub struct SimulateArgs {
     /// Leave out the mechanical adjustment.
     #[arg(long)]
     pub no_mechanical: bool,
-    /// The transmitter model: fan-plane (two flat fans, the rig of MODEL.md) or
+    /// The transmitter model: fan-plane (two flat fans, the rig of docs/model.md) or
     /// lighthouse-v2 (a Lighthouse v2 base station, targets in its field of view).
     #[arg(long, default_value = "fan-plane")]
     pub transmitter: String,
@@ -164,7 +164,7 @@ pub struct DemoArgs {
 }
 
 fn main() -> ExitCode {
-    // Argument errors end in one line on stderr and status 2 (INTERFACE.md); --help
+    // Argument errors end in one line on stderr and status 2 (docs/formats.md); --help
     // and --version print as usual.
     let cli = match Cli::try_parse() {
         Ok(c) => c,

@@ -1,5 +1,5 @@
 //! `wmps montecarlo --trials M [--postures 4..14] [--backend B|all] --out DIR`
-//! (INTERFACE.md): the Monte Carlo study of the calibration (paper section 5, figure 4).
+//! (docs/formats.md): the Monte Carlo study of the calibration (paper section 5, figure 4).
 //! Writes `DIR/montecarlo.csv` and the plots `DIR/montecarlo.png`, `DIR/montecarlo.svg`.
 use crate::MontecarloArgs;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};

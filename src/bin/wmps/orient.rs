@@ -1,5 +1,5 @@
 //! `wmps orient NETWORK [--datum control|free|transmitter:ID] [--out FILE]`: the bundle
-//! adjustment of a network (INTERFACE.md; the format in `wmps::io`'s docs, "Network
+//! adjustment of a network (docs/formats.md; the format in `wmps::io`'s docs, "Network
 //! files"); the JSON of poses, σ, the model test and the rejected scan angles on stdout
 //! or, with `--out`, to FILE (written completely or not at all).
 //!

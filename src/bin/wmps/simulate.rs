@@ -1,13 +1,13 @@
 //! `wmps simulate --postures N --seed S [--no-mechanical] [--transmitter M]
-//! [--tilt-sensor S] --out DATASET --truth TRUTH` (INTERFACE.md): a dataset of the
-//! simulated rig (MODEL.md noise) and its truth. The same seed gives the same files.
+//! [--tilt-sensor S] --out DATASET --truth TRUTH` (docs/formats.md): a dataset of the
+//! simulated rig (docs/model.md noise) and its truth. The same seed gives the same files.
 //!
-//! `--transmitter fan-plane` (default) is the rig of MODEL.md with two flat fans;
+//! `--transmitter fan-plane` (default) is the rig of docs/model.md with two flat fans;
 //! `lighthouse-v2` a Lighthouse v2 base station with calibration terms of a real
 //! station's size, its targets laid out in its field of view
 //! ([`RigConfig::lighthouse`]). `--tilt-sensor inclinometer` (default) or
 //! `accelerometer` (1e-4 g per axis). The dataset names a non-default model
-//! (INTERFACE.md, "Other models"); the defaults write the original format.
+//! (docs/formats.md, "Other models"); the defaults write the original format.
 //!
 //! Both files are written or neither (each to a temporary file beside it, synced, then
 //! both renamed; see [`wmps::io::write_files_atomic`]); `--out` and `--truth` naming

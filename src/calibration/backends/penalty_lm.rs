@@ -7,10 +7,10 @@
 //!   E(x) = Σ_n ‖F_n‖² + M Σ_{j=1..6} f_j² + N Σ_j h_j²
 //! ```
 //!
-//! - `F_n = R u_T,n − u_I,n` — eq. 10, the misfit of eq. 9 (MODEL.md's form: eq. 10's
+//! - `F_n = R u_T,n − u_I,n` — eq. 10, the misfit of eq. 9 ([`doc::model`](crate::doc::model#rotation-between-transmitter-and-inclinometer)'s form: eq. 10's
 //!   `−cos θ sin γ`, `sin θ`, `cos θ cos γ` are the components of `u_I,n`);
 //! - `f_1..3 = ‖row_i‖² − 1`, `f_4..6 = row_i · row_k` — eq. 11, orthonormality;
-//! - `h = R e_z − u_I,ca` — eq. 12, the mechanical adjustment, in MODEL.md's
+//! - `h = R e_z − u_I,ca` — eq. 12, the mechanical adjustment, in [`doc::model`](crate::doc::model#rotation-between-transmitter-and-inclinometer)'s
 //!   convention (eq. 12's `arcsin(r_i6) = θ_ca`, `arctan(−r_i3/r_i9) = γ_ca` fix the same
 //!   third column; the component form is smooth and needs no branch of arctan).
 //!

@@ -1,4 +1,4 @@
-//! The configuration of the simulated rig (MODEL.md, paper section 5): targets, laser
+//! The configuration of the simulated rig ([`doc::model`](crate::doc::model), paper section 5): targets, laser
 //! tracker, automatic level, stand, the transmitter and tilt-sensor models with their
 //! noise, and the true `R_TI` — and the simulation traits [`SimTransmitter`] and
 //! [`SimTiltSensor`] that let the rig simulate any model.
@@ -236,8 +236,8 @@ impl TargetSpec {
     }
 }
 
-/// The laser tracker: where it stands and how well it measures (MODEL.md, "Horizontal
-/// reference frame"; paper section 5). Each σ is half the MPE of the paper's tracker.
+/// The laser tracker: where it stands and how well it measures
+/// ([`doc::model`, "Horizontal reference frame"](crate::doc::model#horizontal-reference-frame); paper section 5). Each σ is half the MPE of the paper's tracker.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TrackerConfig {
     /// The tracker's origin in site coordinates. Default (−1.2, 1.6, −0.3) m: beside
@@ -291,7 +291,7 @@ impl TrackerConfig {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LevelConfig {
     /// Where the level stands, site coordinates (only x and y matter). Default
-    /// (0.6, −0.5) m: near the transmitter, as MODEL.md says.
+    /// (0.6, −0.5) m: near the transmitter, as [`doc::model`](crate::doc::model) says.
     pub position: Vector3<f64>,
     /// Settling σ of the line of sight, radians. Default 0.3″; a levelled target's
     /// height error is this times its horizontal distance from the level.
@@ -317,7 +317,7 @@ pub struct StandConfig {
     /// Heading of the transmitter about its spin axis when plumb, radians. Default 0.
     pub heading: f64,
     /// Half-width of the uniform spread of the heading between postures, radians.
-    /// Default π: any heading (headings do not matter to the calibration, MODEL.md).
+    /// Default π: any heading (headings do not matter to the calibration, [`doc::model`](crate::doc::model)).
     pub heading_spread: f64,
     /// Distance of the levelling base's pivot below the transmitter origin, metres:
     /// tilting by `t` moves the origin sideways by about `pivot_below · t`. Default
@@ -358,13 +358,13 @@ impl Default for RotationTruth {
     }
 }
 
-/// Everything that defines the simulated rig. `Default` is the rig of MODEL.md and
+/// Everything that defines the simulated rig. `Default` is the rig of [`doc::model`](crate::doc::model) and
 /// shared/data with the paper's noise (section 5); [`noise_free`](Self::noise_free)
 /// turns every error source off.
 ///
 /// Generic over the transmitter model `M` ([`SimTransmitter`]) and the tilt sensor `S`
 /// ([`SimTiltSensor`]), by default the flat-fan [`FanTransmitter`] and the
-/// [`Inclinometer`]: `RigConfig` alone is the rig of MODEL.md, and
+/// [`Inclinometer`]: `RigConfig` alone is the rig of [`doc::model`](crate::doc::model), and
 /// [`lighthouse`](RigConfig::lighthouse) lays one out for a Lighthouse station.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RigConfig<M = FanTransmitter, S = Inclinometer> {
@@ -403,7 +403,7 @@ impl Default for RigConfig {
 }
 
 impl<M: SimTransmitter, S: SimTiltSensor> RigConfig<M, S> {
-    /// The rig of MODEL.md ([`RigConfig::default`]'s targets, tracker, level and stand)
+    /// The rig of [`doc::model`](crate::doc::model) ([`RigConfig::default`]'s targets, tracker, level and stand)
     /// with this transmitter and tilt sensor; the mechanical-adjustment σ is the
     /// sensor's default σ per axis (2″ for the inclinometer, as the paper's).
     pub fn with_models(transmitter: M, sensor: S) -> Self {

@@ -1,4 +1,4 @@
-//! The reference chain of the rig (MODEL.md, "Horizontal reference frame"): the site,
+//! The reference chain of the rig ([`doc::model`, "Horizontal reference frame"](crate::doc::model#horizontal-reference-frame)): the site,
 //! the laser tracker's frame L, the true H built from the noise-free levelled points,
 //! and, per realisation, the level's settling errors, the tracker's measurements and
 //! the estimated H — with the analytic covariance of the estimated H's tilt.
