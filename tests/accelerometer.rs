@@ -267,7 +267,10 @@ proptest! {
         let att = acc.attitude(&r, psi).unwrap();
         prop_assert!(is_rotation(att.matrix()));
         prop_assert!((att.z_image() - u).norm() < 1e-12);
-        let base = Accelerometer::base_attitude(&u);
+        // The family is R_0(u_S) Rz(ψ) with u_S the sensor's own (normalised) up vector;
+        // R_0 near a horizontal u amplifies the last bit of u, so compare at u_S, not u.
+        let u_s = acc.up_vector(&r).unwrap().direction;
+        let base = Accelerometer::base_attitude(&u_s);
         prop_assert!((att.matrix() - (base * Rotation::<H, H>::rz(psi)).matrix()).abs().max() < 1e-14);
         let p = acc.predict(&att).unwrap();
         prop_assert!((p.vector() - u).norm() < 1e-12);
