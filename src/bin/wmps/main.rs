@@ -1,5 +1,5 @@
 //! The `wmps` command line (docs/formats.md): `calibrate`, `compensate`, `simulate`,
-//! `montecarlo`, `demo`, `orient`.
+//! `montecarlo`, `demo`, `orient`, `plan postures`.
 //!
 //! Every error ends the command with a non-zero status and one line on stderr naming
 //! the item and the reason; nothing panics.
@@ -22,6 +22,7 @@ mod compensate;
 mod demo;
 mod montecarlo;
 mod orient;
+mod plan;
 mod simulate;
 
 #[derive(Parser, Debug)]
@@ -49,6 +50,36 @@ enum Command {
     Demo(DemoArgs),
     /// Bundle adjustment of a network of transmitters (poses, σ, model test); JSON on stdout.
     Orient(OrientArgs),
+    /// Planning from the Cramér–Rao bound: `plan postures` proposes the postures of an R_TI calibration.
+    #[command(subcommand)]
+    Plan(PlanCommand),
+}
+
+/// `wmps plan …`
+#[derive(Subcommand, Debug)]
+pub enum PlanCommand {
+    /// The N postures of an R_TI calibration that minimise the predicted σ; JSON on stdout.
+    Postures(PlanPosturesArgs),
+}
+
+/// `wmps plan postures --max-tilt DEG --postures N [--criterion yaw|a|d] [--mechanical]`
+#[derive(Args, Debug)]
+pub struct PlanPosturesArgs {
+    /// The largest tilt the stand reaches, degrees (0 < DEG < 90).
+    #[arg(long = "max-tilt")]
+    pub max_tilt: f64,
+    /// N, the number of postures (3..=1000).
+    #[arg(long)]
+    pub postures: usize,
+    /// The criterion: yaw (the yaw σ), a (sum of the roll, pitch, yaw variances) or d (log det).
+    #[arg(long, default_value = "yaw")]
+    pub criterion: String,
+    /// Plan for a calibration with the mechanical adjustment.
+    #[arg(long)]
+    pub mechanical: bool,
+    /// Plan for a dataset's targets and models (not supported yet: refused).
+    #[arg(long)]
+    pub dataset: Option<PathBuf>,
 }
 
 /// `wmps orient NETWORK [--datum control|free|transmitter:ID] [--out FILE]`
@@ -208,6 +239,7 @@ fn main() -> ExitCode {
         Command::Simulate(a) => simulate::run(a),
         Command::Montecarlo(a) => montecarlo::run(a),
         Command::Demo(a) => demo::run(a),
+        Command::Plan(PlanCommand::Postures(a)) => plan::run_postures(a),
         Command::Orient(a) => match orient::run(a) {
             Ok(None) => Ok(()),
             Ok(Some(line)) => {
