@@ -254,3 +254,21 @@ mod cholesky_tests {
         assert!(LowerCholesky::new(vec![1.0; 3], 2).is_none());
     }
 }
+
+/// A Clarabel sparse matrix (CSC) of `rows × cols` from `(row, column, value)` triplets,
+/// zeros left out (the constrained backend's and the posture planner's cone programs).
+pub(crate) fn csc(
+    rows: usize,
+    cols: usize,
+    trip: &[(usize, usize, f64)],
+) -> clarabel::algebra::CscMatrix<f64> {
+    let (mut ii, mut jj, mut vv) = (Vec::new(), Vec::new(), Vec::new());
+    for &(i, j, v) in trip {
+        if v != 0.0 {
+            ii.push(i);
+            jj.push(j);
+            vv.push(v);
+        }
+    }
+    clarabel::algebra::CscMatrix::new_from_triplets(rows, cols, ii, jj, vv)
+}

@@ -10,6 +10,7 @@ pub mod conformance;
 pub mod data;
 mod error;
 mod misfit;
+pub(crate) use misfit::tangent_basis;
 mod problem;
 mod report;
 mod warning;

@@ -2,6 +2,7 @@
 //! [`planning`](super)).
 
 use super::{Criterion, PlanningError};
+use crate::linalg::csc;
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettings, DefaultSolver, IPSolver, SolverStatus,
@@ -428,16 +429,4 @@ impl Design<'_> {
         }
         moves
     }
-}
-
-fn csc(rows: usize, cols: usize, trip: &[(usize, usize, f64)]) -> CscMatrix<f64> {
-    let (mut ii, mut jj, mut vv) = (Vec::new(), Vec::new(), Vec::new());
-    for &(i, j, v) in trip {
-        if v != 0.0 {
-            ii.push(i);
-            jj.push(j);
-            vv.push(v);
-        }
-    }
-    CscMatrix::new_from_triplets(rows, cols, ii, jj, vv)
 }

@@ -319,7 +319,8 @@ impl PostureModel {
         let up = inc
             .up_vector(&reading)
             .map_err(|e| PlanningError::BadCandidates(format!("posture reading: {e}")))?;
-        let b = tangent_basis(&u_i);
+        // The calibration's own misfit basis (B_c of the module docs).
+        let b = crate::calibration::tangent_basis(&u_i);
         let s_ut = skew(u_t) * sigma_delta * skew(u_t).transpose();
         let cov3 = up.covariance + r * s_ut * r.transpose();
         let c: Matrix2<f64> = b.transpose() * cov3 * b;
@@ -334,17 +335,6 @@ impl PostureModel {
         let a: Matrix3x2<f64> = d.transpose() * linv.transpose();
         Ok((a * a.transpose(), a))
     }
-}
-
-fn tangent_basis(u: &Vector3<f64>) -> Matrix3x2<f64> {
-    let helper = if u.x.abs() < 0.9 {
-        Vector3::x()
-    } else {
-        Vector3::y()
-    };
-    let e1 = u.cross(&helper).normalize();
-    let e2 = u.cross(&e1);
-    Matrix3x2::from_columns(&[e1, e2])
 }
 
 /// What to plan.

@@ -136,6 +136,7 @@ use crate::calibration::problem::{CalibrationProblem, CalibrationSensor};
 use crate::calibration::report::CalibrationReport;
 use crate::calibration::warning::{ConicStatus, DegeneracyReason, Warning};
 use crate::frames::{skew, Rotation, I, T};
+use crate::linalg::csc;
 use crate::termination::{SolverStatus as Status, Termination};
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
@@ -315,18 +316,6 @@ fn huber_moments(k: f64) -> (f64, f64) {
     let a = (1.0 - tail) + 0.5 * k * inv;
     let b = 0.5 * (inside_sq + k * k * tail);
     (a, b)
-}
-
-fn csc(rows: usize, cols: usize, trip: &[(usize, usize, f64)]) -> CscMatrix<f64> {
-    let (mut ii, mut jj, mut vv) = (Vec::new(), Vec::new(), Vec::new());
-    for &(i, j, v) in trip {
-        if v != 0.0 {
-            ii.push(i);
-            jj.push(j);
-            vv.push(v);
-        }
-    }
-    CscMatrix::new_from_triplets(rows, cols, ii, jj, vv)
 }
 
 /// `Q(G)`: the symmetric 4×4 matrix with `qᵀ Q q = ⟨G, R(q)⟩`, q = (w, x, y, z).
