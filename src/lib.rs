@@ -120,6 +120,7 @@ mod linalg;
 pub mod lsq;
 pub mod network;
 pub mod orient;
+mod par;
 pub use network::positioning;
 pub mod planning;
 pub mod quality;

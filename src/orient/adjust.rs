@@ -6,9 +6,9 @@ use super::OrientError;
 use crate::frames::skew;
 use crate::lsq::Options;
 use crate::network::kernel::wrap;
+use crate::par::*;
 use crate::termination::Termination;
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix6, Vector3, Vector6};
-use rayon::prelude::*;
 
 /// The unknowns, internally: `p_T = R_j p_H + t_j`, points in H.
 #[derive(Debug, Clone)]

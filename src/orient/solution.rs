@@ -5,10 +5,10 @@ use super::adjust::{angle_terms, bar_terms, reduce, tilt_terms, Gauge, Iterated,
 use super::problem::Net;
 use super::OrientError;
 use crate::frames::{Point, Pose, Rotation, H, T};
+use crate::par::*;
 use crate::quality::ModelTest;
 use crate::termination::Termination;
 use nalgebra::{DMatrix, Matrix3, Matrix6, Vector3};
-use rayon::prelude::*;
 
 /// One transmitter of the solution.
 #[derive(Debug, Clone, PartialEq)]

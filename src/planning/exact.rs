@@ -5,12 +5,12 @@ use super::{euler_sigma, PlanningError, Posture};
 use crate::calibration::backends::optimal::covariance_at;
 use crate::calibration::{calibrate, CalibrationProblem, Optimal};
 use crate::frames::{EulerZyx, Pose, Rotation, H, I, T};
+use crate::par::*;
 use crate::sim::montecarlo::{euler_errors, trial_seed};
 use crate::sim::rig::{Rig, RigSetup, SimTiltSensor, SimTransmitter};
 use crate::sim::RigConfig;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use rayon::prelude::*;
 use std::f64::consts::{PI, TAU};
 use std::sync::Arc;
 
