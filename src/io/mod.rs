@@ -128,6 +128,7 @@ mod error;
 pub(crate) mod json;
 mod network;
 mod readings;
+mod tracking;
 mod truth;
 
 pub use atomic::{
@@ -155,6 +156,10 @@ pub use network::{
 pub use readings::{
     compensate_stream, readings_header, StreamError, StreamSummary, COMPENSATED_HEADER,
     MAX_LINE_BYTES, READINGS_HEADER,
+};
+pub use tracking::{
+    read_tracking_state, read_tracking_state_file, track_stream, TrackingState, TransmitterState,
+    COVARIANCE_FLOOR, EPOCHS_HEADER, MAX_STREAM_FANS, TRACKED_HEADER,
 };
 pub use truth::{read_truth, read_truth_file, write_truth, write_truth_file, Truth};
 

@@ -377,6 +377,13 @@ fn network_transmitter(
     Ok(t)
 }
 
+/// One transmitter entry of a network file — its model, tilt sensor, reading and
+/// `R_TS` checked as [`read_network`] checks them (also read by the tracking state).
+pub(super) fn transmitter_entry(item: &str, v: &Value) -> Result<NetworkTransmitter, IoError> {
+    let f: TxFile = element(v, item)?;
+    network_transmitter(item, f, None, None)
+}
+
 /// Reads a network file; see [`read_network`].
 ///
 /// # Errors

@@ -59,7 +59,7 @@ pub enum StreamError {
 /// One line, at most [`MAX_LINE_BYTES`] held: `None` at the end of the input,
 /// `Some(false)` when the line did not fit (its bytes are skipped up to the end of the
 /// line, `buf` left empty).
-fn read_line<R: BufRead>(r: &mut R, buf: &mut Vec<u8>) -> std::io::Result<Option<bool>> {
+pub(super) fn read_line<R: BufRead>(r: &mut R, buf: &mut Vec<u8>) -> std::io::Result<Option<bool>> {
     buf.clear();
     let mut fits = true;
     let mut any = false;
@@ -93,7 +93,7 @@ fn read_line<R: BufRead>(r: &mut R, buf: &mut Vec<u8>) -> std::io::Result<Option
 }
 
 /// A field for a message: at most 40 characters, control characters shown as `?`.
-fn shown(text: &str) -> String {
+pub(super) fn shown(text: &str) -> String {
     let mut s: String = text
         .chars()
         .take(40)
@@ -107,7 +107,7 @@ fn shown(text: &str) -> String {
 
 /// Writes a field echoed into the output CSV, quoted when it holds a quote, a comma
 /// or an end of line.
-fn write_csv_field<W: Write>(out: &mut W, text: &str) -> std::io::Result<()> {
+pub(super) fn write_csv_field<W: Write>(out: &mut W, text: &str) -> std::io::Result<()> {
     if text.contains(['"', ',', '\n', '\r']) {
         out.write_all(b"\"")?;
         for (k, part) in text.split('"').enumerate() {

@@ -1,5 +1,5 @@
 //! The `wmps` command line (docs/formats.md): `calibrate`, `compensate`, `simulate`,
-//! `montecarlo`, `demo`, `orient`, `plan postures`.
+//! `montecarlo`, `demo`, `orient`, `plan postures`, `track`.
 //!
 //! Every error ends the command with a non-zero status and one line on stderr naming
 //! the item and the reason; nothing panics.
@@ -24,6 +24,7 @@ mod montecarlo;
 mod orient;
 mod plan;
 mod simulate;
+mod track;
 
 #[derive(Parser, Debug)]
 #[command(
@@ -53,6 +54,9 @@ enum Command {
     /// Planning from the Cramér–Rao bound: `plan postures` proposes the postures of an R_TI calibration.
     #[command(subcommand)]
     Plan(PlanCommand),
+    /// Six-degree-of-freedom tracking: poses with σ and status from a stream of epochs
+    /// (docs/formats.md, "Tracking").
+    Track(TrackArgs),
 }
 
 /// `wmps plan …`
@@ -83,6 +87,17 @@ pub struct PlanPosturesArgs {
 }
 
 /// `wmps orient NETWORK [--datum control|free|transmitter:ID] [--out FILE]`
+#[derive(Args, Debug)]
+pub struct TrackArgs {
+    /// The network state: orient's output with each transmitter's model, tilt sensor,
+    /// R_TS and reference tilt reading, and "references", "motion".
+    #[arg(long)]
+    pub network: PathBuf,
+    /// The epochs CSV: time,transmitter,kind,id,v1,v2,v3.
+    #[arg(long)]
+    pub stream: PathBuf,
+}
+
 #[derive(Args, Debug)]
 pub struct OrientArgs {
     /// The network file (JSON; the format in the docs of `wmps::io`, "Network files").
@@ -240,6 +255,7 @@ fn main() -> ExitCode {
         Command::Montecarlo(a) => montecarlo::run(a),
         Command::Demo(a) => demo::run(a),
         Command::Plan(PlanCommand::Postures(a)) => plan::run_postures(a),
+        Command::Track(a) => track::run(a),
         Command::Orient(a) => match orient::run(a) {
             Ok(None) => Ok(()),
             Ok(Some(line)) => {
