@@ -61,8 +61,18 @@ fn pose_at(origin: Vector3<f64>, roll: f64, pitch: f64, heading: f64) -> Pose<H,
 
 fn truths() -> [Pose<H, T>; 2] {
     [
-        pose_at(Vector3::new(0.2, -0.1, 0.0), 0.3 * DEG, -0.2 * DEG, 40.0 * DEG),
-        pose_at(Vector3::new(10.0, 6.0, 0.1), -0.2 * DEG, 0.4 * DEG, -140.0 * DEG),
+        pose_at(
+            Vector3::new(0.2, -0.1, 0.0),
+            0.3 * DEG,
+            -0.2 * DEG,
+            40.0 * DEG,
+        ),
+        pose_at(
+            Vector3::new(10.0, 6.0, 0.1),
+            -0.2 * DEG,
+            0.4 * DEG,
+            -140.0 * DEG,
+        ),
     ]
 }
 
@@ -272,7 +282,11 @@ fn poses_within_sigma_and_a_moved_reference_named() {
     let sc = scenario(5);
     let out = run("good", &sc.state.to_string(), &sc.stream);
     assert!(out.status.success(), "{out:?}");
-    assert!(out.stderr.is_empty(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.stderr.is_empty(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let rows = parse(&out);
     assert_eq!(rows.len(), 2 * EPOCHS);
     let (mut sum, mut count) = (0.0, 0);
@@ -283,14 +297,22 @@ fn poses_within_sigma_and_a_moved_reference_named() {
         assert_eq!(row.time, format!("{}", epoch + 1));
         let time = (epoch + 1) as f64;
         let e = stand_error(row.pose.as_ref().unwrap(), &sc.truth[epoch][j]);
-        for k in 0..6 {
-            let z = e[k] / row.sigma[k];
-            assert!(z.abs() < 4.5, "{} at t = {time}: component {k}: {z}σ", row.transmitter);
+        for (k, (e, s)) in e.iter().zip(&row.sigma).enumerate() {
+            let z = e / s;
+            assert!(
+                z.abs() < 4.5,
+                "{} at t = {time}: component {k}: {z}σ",
+                row.transmitter
+            );
             sum += z * z;
             count += 1;
         }
         // Plausible σ: heading below 2″, position below 30 µm.
-        assert!(row.sigma[2] < 2.0 * ARCSEC && row.sigma[3] < 30e-6, "{:?}", row.sigma);
+        assert!(
+            row.sigma[2] < 2.0 * ARCSEC && row.sigma[3] < 30e-6,
+            "{:?}",
+            row.sigma
+        );
         if time < MOVE_AT {
             assert_eq!(row.status, "tracking", "t = {time}");
             assert!(row.excluded.is_empty());
@@ -342,7 +364,10 @@ fn a_bad_row_is_one_fault_row_and_the_stream_goes_on() {
     assert_eq!(rows.len(), 2 * EPOCHS + 1);
     let faults: Vec<&Row> = rows.iter().filter(|r| r.status == "fault").collect();
     assert_eq!(faults.len(), 1);
-    assert_eq!((faults[0].time.as_str(), faults[0].transmitter.as_str()), ("20", "T1"));
+    assert_eq!(
+        (faults[0].time.as_str(), faults[0].transmitter.as_str()),
+        ("20", "T1")
+    );
     assert!(faults[0].pose.is_none() && faults[0].excluded.is_empty());
     // T1's epoch at t = 20 without R2, and everything after, still tracked.
     let t1_20 = rows
@@ -361,7 +386,10 @@ fn a_bad_row_is_one_fault_row_and_the_stream_goes_on() {
 fn hostile_stream_rows_are_fault_rows() {
     let sc = scenario(7);
     let mut lines: Vec<String> = sc.stream.lines().map(String::from).collect();
-    let at = lines.iter().position(|l| l.starts_with("10,T2,tilt")).unwrap();
+    let at = lines
+        .iter()
+        .position(|l| l.starts_with("10,T2,tilt"))
+        .unwrap();
     let bad = [
         "10,T9,sweep,R1,1.0,2.0,",
         "10,T2,sweep,R4,NaN,2.0,",
@@ -445,7 +473,10 @@ fn hostile_inputs_are_refused_in_one_line() {
         (
             "no_cov",
             with(&|v| {
-                v["transmitters"][0].as_object_mut().unwrap().remove("covariance");
+                v["transmitters"][0]
+                    .as_object_mut()
+                    .unwrap()
+                    .remove("covariance");
             }),
             "transmitter \"T1\": missing key \"covariance\"",
         ),
@@ -496,7 +527,10 @@ fn hostile_inputs_are_refused_in_one_line() {
         one_line_error(&out, msg);
     }
     let state = sc.state.to_string();
-    one_line_error(&run("empty", &state, ""), "epochs: empty file, expected the header");
+    one_line_error(
+        &run("empty", &state, ""),
+        "epochs: empty file, expected the header",
+    );
     one_line_error(
         &run("header", &state, "time,alpha,beta\n0,0,0\n"),
         "epochs line 1: header is \"time,alpha,beta\"",

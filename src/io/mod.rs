@@ -34,7 +34,8 @@
 //! # Streams
 //! The readings of `wmps compensate` are read as a stream ([`compensate_stream`]): one
 //! line at a time, each output row written as its reading is read, bounded memory; a
-//! row that cannot be used is a `fault` row and the stream goes on.
+//! row that cannot be used is a `fault` row and the stream goes on. So are the epochs
+//! of `wmps track` ([`track_stream`], [below](#tracking)).
 //!
 //! # Exactness
 //! Numbers are written by serde_json in the shortest form that reads back to the same
@@ -119,6 +120,94 @@
 //!     "network: observation of point K1: there is no transmitter T3"
 //! );
 //! # Ok::<(), wmps::io::IoError>(())
+//! ```
+//!
+//! # Tracking
+//! The state of `wmps track` ([`read_tracking_state`]; [`doc::formats`](crate::doc::formats),
+//! "Tracking") is `wmps orient`'s output with, per transmitter, what the tracker needs —
+//! SI units and radians throughout:
+//!
+//! ```text
+//! { "transmitters": [
+//!     { "id": "T1",
+//!       "rotation": R_HT (rows), "translation": t_HT,
+//!       "covariance": 6×6 (rows; (δ, ε), as wmps orient writes it),
+//!       "time": t,                                 // optional: when the pose holds (s);
+//!                                                  //   absent: at T1's first epoch
+//!       "transmitter": { "planes": [ … ] },        // as in a network file (any model)
+//!       "tilt_sensor": { "model": "inclinometer" },// optional, as in a network file
+//!       "tilt": [alpha, beta],                     // the reference reading (3 values, g,
+//!                                                  //   for an accelerometer)
+//!       "R_TS": [[…], […], […]],                   // calibrated T → S
+//!       "R_TS_sigma": { "roll": s, "pitch": s, "yaw": s },  // optional, rad
+//!       … },                                       // other keys of orient's output ignored
+//!     … ],
+//!   "references": [ { "id": "R1", "position": [x, y, z], "sigma": [sx, sy, sz] }, … ],
+//!   "motion": { "tilt": q, "heading": q, "position": q } }   // rad²/s, rad²/s, m²/s
+//! ```
+//!
+//! The transmitter, its tilt sensor, `"tilt"`, `"R_TS"` and `"R_TS_sigma"` are read and
+//! checked by the network reader's own code ([`read_network`]); the reference reading
+//! is checked but not used by the tracker (the stream carries the readings). The
+//! reference receivers (fixed in H, σ ≥ 0 per axis, `diag(σ²)` their survey covariance)
+//! are shared by every transmitter; `"motion"` is the stands' random walk
+//! ([`StandMotion`](crate::tracking::StandMotion)). A covariance that is positive
+//! semidefinite but singular (orient's datum transmitter, held exact) gets
+//! [`COVARIANCE_FLOOR`] on its diagonal.
+//!
+//! The epochs ([`track_stream`]) are CSV with the header [`EPOCHS_HEADER`]
+//! `time,transmitter,kind,id,v1,v2,v3`: a `sweep` row gives reference `id`'s scan
+//! angles, one per fan (at most [`MAX_STREAM_FANS`]), empty where a fan missed it; a
+//! `tilt` row (empty `id`) the tilt reading: `v1`, `v2` = α, β of an inclinometer,
+//! `v1`, `v2`, `v3` an accelerometer's (g). Consecutive rows of one time and
+//! transmitter form one epoch. The output has the header [`TRACKED_HEADER`], one row
+//! per epoch: the time and transmitter as read, the status
+//! ([`TrackingStatus::as_str`](crate::tracking::TrackingStatus::as_str)), `R_HT` row by
+//! row, `t_HT`, the 1σ in the stand's terms (rad, m) and the reference receivers left
+//! out (declared moved, or rejected in this epoch), separated by `;`. A row that cannot
+//! be used is a `fault` row with nineteen empty fields, and the stream goes on.
+//!
+//! ```
+//! use wmps::sensors::{FanTransmitter, SweepModel};
+//! let tx = FanTransmitter::typical();
+//! let planes: Vec<String> = tx.fan_planes().iter().map(|p| {
+//!     let (n, f) = (p.normal(), p.fan());
+//!     format!(r#"{{ "normal": [{}, {}, {}], "offset": {}, "fan": [{}, {}, {}] }}"#,
+//!             n.x, n.y, n.z, p.offset(), f.x, f.y, f.z)
+//! }).collect();
+//! let refs = [("R1", [4.0, 0.5, 1.5]), ("R2", [-1.0, 5.0, 0.5]), ("R3", [-3.0, -4.0, 1.0])];
+//! let state = format!(r#"{{
+//!   "transmitters": [ {{ "id": "T1",
+//!       "rotation": [[1, 0, 0], [0, 1, 0], [0, 0, 1]], "translation": [0, 0, 0],
+//!       "covariance": [[1e-10, 0, 0, 0, 0, 0], [0, 1e-10, 0, 0, 0, 0], [0, 0, 1e-10, 0, 0, 0],
+//!                      [0, 0, 0, 1e-10, 0, 0], [0, 0, 0, 0, 1e-10, 0], [0, 0, 0, 0, 0, 1e-10]],
+//!       "transmitter": {{ "planes": [{}] }},
+//!       "tilt": [0, 0], "R_TS": [[1, 0, 0], [0, 1, 0], [0, 0, 1]] }} ],
+//!   "references": [ {} ],
+//!   "motion": {{ "tilt": 2.35e-11, "heading": 2.35e-11, "position": 1.1e-11 }} }}"#,
+//!   planes.join(", "),
+//!   refs.iter().map(|(id, p)| format!(
+//!       r#"{{ "id": "{id}", "position": [{}, {}, {}], "sigma": [0, 0, 0] }}"#, p[0], p[1], p[2]))
+//!       .collect::<Vec<_>>().join(", "));
+//! let state = wmps::io::read_tracking_state(&state)?;
+//! // One epoch at t = 1 s of the transmitter at rest: the three references and the tilt.
+//! let mut epochs = String::from("time,transmitter,kind,id,v1,v2,v3\n");
+//! for (id, p) in refs {
+//!     let p = wmps::nalgebra::Vector3::from(p);
+//!     let (a, b) = (tx.scan_angle(0, &p)?, tx.scan_angle(1, &p)?);
+//!     epochs += &format!("1,T1,sweep,{id},{a},{b},\n");
+//! }
+//! epochs += "1,T1,tilt,,0,0,\n2,T1,sweep,R1,abc,0.1,\n";   // and a bad row
+//! let mut out = Vec::new();
+//! let summary = wmps::io::track_stream(&state, epochs.as_bytes(), &mut out)?;
+//! let text = String::from_utf8(out)?;
+//! let lines: Vec<&str> = text.lines().collect();
+//! assert_eq!(lines[0], wmps::io::TRACKED_HEADER);
+//! assert!(lines[1].starts_with("1,T1,tracking,"));
+//! assert_eq!(lines[2], "2,T1,fault,,,,,,,,,,,,,,,,,,,");
+//! assert_eq!(summary.first_fault.as_deref(),
+//!            Some("epochs line 6: v1 is not a number (\"abc\")"));
+//! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
 mod atomic;

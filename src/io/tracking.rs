@@ -360,11 +360,7 @@ fn number(name: &str, text: &str) -> Result<f64, String> {
 }
 
 /// The kind, id and values of a row whose transmitter is `tx`.
-fn parse_rest(
-    state: &TrackingState,
-    tx: usize,
-    f: &[&str; 7],
-) -> Result<RowData, String> {
+fn parse_rest(state: &TrackingState, tx: usize, f: &[&str; 7]) -> Result<RowData, String> {
     let t = &state.transmitters[tx];
     let names = ["v1", "v2", "v3"];
     match f[2] {
@@ -402,7 +398,10 @@ fn parse_rest(
                     (true, true) => return Err(format!("{} is empty", names[m])),
                     (true, false) => v[m] = number(names[m], f[4 + m])?,
                     (false, false) => {
-                        return Err(format!("{} given, the tilt sensor reads {n} values", names[m]))
+                        return Err(format!(
+                            "{} given, the tilt sensor reads {n} values",
+                            names[m]
+                        ))
                     }
                     (false, true) => {}
                 }
@@ -414,10 +413,7 @@ fn parse_rest(
                 _ => TiltSensorReading::Inclinometer(TiltReading::new(v[0], v[1])),
             }))
         }
-        other => Err(format!(
-            "kind \"{}\" is not sweep or tilt",
-            shown(other)
-        )),
+        other => Err(format!("kind \"{}\" is not sweep or tilt", shown(other))),
     }
 }
 
@@ -498,11 +494,10 @@ impl Run<'_> {
             s.position[1],
             s.position[2]
         )?;
-        let left_out = pose.excluded.iter().chain(
-            pose.rejected
-                .iter()
-                .filter(|r| !pose.excluded.contains(r)),
-        );
+        let left_out = pose
+            .excluded
+            .iter()
+            .chain(pose.rejected.iter().filter(|r| !pose.excluded.contains(r)));
         for (k, id) in left_out.enumerate() {
             if k > 0 {
                 out.write_all(b";")?;
@@ -653,7 +648,8 @@ pub fn track_stream<R: BufRead, W: Write>(
                         return Err(format!("reference receiver {id} given twice in the epoch"));
                     }
                     let fans = state.transmitters[tx].model.fan_count();
-                    p.sweeps.push(Sweep::new(id.clone(), angles[..fans].to_vec()));
+                    p.sweeps
+                        .push(Sweep::new(id.clone(), angles[..fans].to_vec()));
                 }
                 RowData::Tilt(r) => {
                     if p.tilt.is_some() {

@@ -20,8 +20,8 @@ pub fn run(args: &TrackArgs) -> Result<(), String> {
         wmps::io::IoError::File { .. } => e.to_string(),
         _ => format!("{}: {e}", args.network.display()),
     })?;
-    let file = std::fs::File::open(&args.stream)
-        .map_err(|e| format!("{}: {e}", args.stream.display()))?;
+    let file =
+        std::fs::File::open(&args.stream).map_err(|e| format!("{}: {e}", args.stream.display()))?;
     let input = std::io::BufReader::with_capacity(1 << 16, file);
     let stdout = std::io::stdout();
     let out = std::io::BufWriter::with_capacity(1 << 16, stdout.lock());
