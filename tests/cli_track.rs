@@ -97,6 +97,12 @@ struct Scenario {
 }
 
 fn scenario(seed: u64) -> Scenario {
+    scenario_with(seed, false)
+}
+
+/// `exact`: the state holds the true poses with a zero covariance (as `wmps orient`
+/// writes its datum transmitter).
+fn scenario_with(seed: u64, exact: bool) -> Scenario {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let tx = FanTransmitter::typical();
     let planes: Vec<Value> = tx
@@ -114,7 +120,11 @@ fn scenario(seed: u64) -> Scenario {
         let d = Vector3::new(z(), z(), z()) * S_R;
         let e = Vector3::new(z(), z(), z()) * S_T;
         // truth = exp(d) est.
-        let est = Pose::new(truth.rotation.retract(&(-d)), truth.translation - e);
+        let est = if exact {
+            *truth
+        } else {
+            Pose::new(truth.rotation.retract(&(-d)), truth.translation - e)
+        };
         let reading = wmps::sensors::TiltSensorModel::reading_from_up(
             &Inclinometer::default(),
             &r_ts(j).transform(&truth.rotation.z_image()),
@@ -122,7 +132,11 @@ fn scenario(seed: u64) -> Scenario {
         .unwrap();
         let cov: Vec<Value> = (0..6)
             .map(|i| {
-                let v = if i < 3 { S_R * S_R } else { S_T * S_T };
+                let v = match (exact, i < 3) {
+                    (true, _) => 0.0,
+                    (false, true) => S_R * S_R,
+                    (false, false) => S_T * S_T,
+                };
                 let mut r = [0.0; 6];
                 r[i] = v;
                 json!(r)
@@ -330,6 +344,39 @@ fn poses_within_sigma_and_a_moved_reference_named() {
     for (j, t) in named.iter().enumerate() {
         let t = t.unwrap_or_else(|| panic!("T{}: R3 not named", j + 1));
         assert!(t < MOVE_AT + 10.0, "T{}: R3 named at t = {t}", j + 1);
+    }
+}
+
+/// A state whose poses are held exact (a zero covariance, as orient's datum
+/// transmitter) is taken with [`wmps::io::COVARIANCE_FLOOR`]: the random walk carries the
+/// prior from t = 0 to the first epoch, and every epoch is within its σ.
+#[test]
+fn a_zero_covariance_state_is_tracked() {
+    let sc = scenario_with(9, true);
+    let out = run("exact", &sc.state.to_string(), &sc.stream);
+    assert!(out.status.success(), "{out:?}");
+    let rows = parse(&out);
+    assert_eq!(rows.len(), 2 * EPOCHS);
+    for (i, row) in rows
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| (i / 2 + 1) < MOVE_AT as usize)
+    {
+        assert_eq!(
+            row.status, "tracking",
+            "{} at t = {}",
+            row.transmitter, row.time
+        );
+        let e = stand_error(row.pose.as_ref().unwrap(), &sc.truth[i / 2][i % 2]);
+        for (k, (e, s)) in e.iter().zip(&row.sigma).enumerate() {
+            assert!(
+                (e / s).abs() < 4.5,
+                "{} at t = {}: {k}: {}σ",
+                row.transmitter,
+                row.time,
+                e / s
+            );
+        }
     }
 }
 

@@ -529,6 +529,10 @@ impl Run<'_> {
 /// is a `fault` row too, the tracker left as it was; an unusable tilt reading is the
 /// tracker's `fault` status with the pose of the references. Blank lines are skipped.
 ///
+/// The summary counts the output rows (`readings`: epochs and `fault` rows of bad
+/// rows) and the `fault` rows of bad rows and refused epochs (`faults`), with the
+/// first one's reason (`epochs line N: …`).
+///
 /// # Errors
 /// [`StreamError::Input`] when the input cannot be read, is empty or its header is not
 /// [`EPOCHS_HEADER`] (nothing is written then); [`StreamError::Output`] when `output`
