@@ -77,6 +77,8 @@ fn readers() -> Vec<(&'static str, Reader)> {
         ("readings_accelerometer", |b| {
             stream(Accelerometer::default(), b)
         }),
+        ("network", |b| err(io::read_network(&text(b), None))),
+        ("tracking_state", |b| err(io::read_tracking_state(&text(b)))),
         ("stored_calibration", |b| {
             err(StoredCalibration::from_json(&text(b)))
         }),
