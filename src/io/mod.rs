@@ -24,7 +24,7 @@
 //!
 //! # Files written completely or not at all
 //! Every file the crate writes ([`write_dataset_file`], [`write_truth_file`], the plots
-//! of [`sim::plot`](crate::sim::plot), and the `wmps` command's outputs) goes through
+//! of `sim::plot` (feature `plot`), and the `wmps` command's outputs) goes through
 //! [`AtomicFile`]: a temporary file beside the target, flushed and synced, then renamed
 //! over it; on an error the temporary file is removed and the target is untouched.
 //! Files that belong together are written all or none ([`write_files_atomic`]), and

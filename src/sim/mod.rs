@@ -9,7 +9,7 @@
 //!   any backend, beside the Cramér–Rao bound; parallel and deterministic.
 //! - [`verification`](mod@verification): the paper's section 6 and figure 7, simulated — R_HT from
 //!   resection beside its compensation by eq. 15.
-//! - [`plot`]: PNG and SVG figures of both.
+//! - `plot` (feature `plot`, on by default): PNG and SVG figures of both.
 //!
 //! Nothing here prints; long runs report progress through a callback.
 //!
