@@ -55,6 +55,37 @@ fn stream<S: TiltSensorModel + Clone>(sensor: S, input: &[u8]) -> Vec<String> {
     }
 }
 
+/// The epochs stream of `wmps track` with the fuzz target's state: the refusal of the
+/// stream, and the first fault row's reason (which names its line). A bad row never
+/// ends the stream: a valid row appended is always the last output row.
+fn epochs(input: &[u8]) -> Vec<String> {
+    thread_local!(static STATE: io::TrackingState =
+        io::read_tracking_state(include_str!("../fuzz/fuzz_targets/epochs_state.json")).unwrap());
+    let mut input = input.to_vec();
+    input.extend_from_slice(b"\n1e300,T2,sweep,R4,0.5,1.5,\n");
+    let mut out = Vec::new();
+    match STATE.with(|s| io::track_stream(s, &input[..], &mut out)) {
+        Ok(s) => {
+            assert!(s.faults <= s.readings);
+            let out = String::from_utf8(out).unwrap();
+            let rows: Vec<&str> = out.lines().collect();
+            assert_eq!(
+                rows.len() as u64,
+                s.readings + 1,
+                "one output row per epoch"
+            );
+            let last: Vec<&str> = rows.last().unwrap().split(',').collect();
+            assert_eq!(
+                (last[0].parse::<f64>().ok(), last[1]),
+                (Some(1e300), "T2"),
+                "the stream ended early: {rows:?}"
+            );
+            s.first_fault.into_iter().collect()
+        }
+        Err(e) => vec![e.to_string()],
+    }
+}
+
 /// Every reader, by name (the fuzz target's).
 fn readers() -> Vec<(&'static str, Reader)> {
     vec![
@@ -79,6 +110,7 @@ fn readers() -> Vec<(&'static str, Reader)> {
         }),
         ("network", |b| err(io::read_network(&text(b), None))),
         ("tracking_state", |b| err(io::read_tracking_state(&text(b)))),
+        ("epochs", epochs),
         ("stored_calibration", |b| {
             err(StoredCalibration::from_json(&text(b)))
         }),
@@ -288,7 +320,14 @@ fn every_corpus_seed_is_read_by_its_reader() {
                 continue;
             }
             let errors = read(&std::fs::read(&p).unwrap());
-            if name.starts_with("readings") {
+            if name == "epochs" {
+                assert!(
+                    errors
+                        .iter()
+                        .all(|m| m.starts_with("epochs line ") && !m.contains("header")),
+                    "{name}/{file}: {errors:?}"
+                );
+            } else if name.starts_with("readings") {
                 // Streams: a header accepted (their seeds hold fault rows on purpose).
                 assert!(
                     errors
