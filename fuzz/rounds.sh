@@ -11,7 +11,7 @@ ROUND=${ROUND:-240}
 WORK=${WORK:-/tmp/wmps-fuzz}
 STOP=${STOP:-9999999999}
 BIN=target/x86_64-unknown-linux-gnu/release
-mkdir -p logs "$WORK"
+mkdir -p logs artifacts "$WORK"
 queue=${*:-$(cargo fuzz list)}
 for t in $queue; do
     [ -d "$WORK/$t" ] || cp -r "corpus/$t" "$WORK/$t"
@@ -30,7 +30,7 @@ while [ -n "$queue" ]; do
     while [ -e "logs/$t.$n.log" ]; do n=$((n + 1)); done
     log="logs/$t.$n.log"
     nice -n 15 "$BIN/$t" -max_total_time="$secs" -max_len=16384 -timeout=10 \
-        -rss_limit_mb=2048 -print_final_stats=1 "$WORK/$t" >"$log" 2>&1 || echo "$t: FAILED (see $log)" >>logs/rounds.txt
+        -rss_limit_mb=2048 -print_final_stats=1 -artifact_prefix="artifacts/$t-" "$WORK/$t" >"$log" 2>&1 || echo "$t: FAILED (see $log)" >>logs/rounds.txt
     # The round's start (INITED) and its last line raising cov or ft.
     summary=$(awk '
         /INITED/ { for (i = 1; i <= NF; i++) { if ($i == "cov:") c0 = $(i+1); if ($i == "ft:") f0 = $(i+1) }; c = c0; f = f0; last = 0 }
