@@ -92,6 +92,62 @@ pub(super) fn read_line<R: BufRead>(r: &mut R, buf: &mut Vec<u8>) -> std::io::Re
     }
 }
 
+/// The error of a stream's line `n` that cannot be read (`"STREAM line N: cannot be read: …"`).
+pub(super) fn line_unreadable(stream: &str, n: u64, e: std::io::Error) -> StreamError {
+    StreamError::Input(IoError::invalid(
+        format!("{stream} line {n}"),
+        format!("cannot be read: {e}"),
+    ))
+}
+
+/// Reads a CSV stream's header — its first line that is not blank, a UTF-8 byte-order
+/// mark allowed — and checks that its fields (trimmed) are `fields`; `expected` is the
+/// header as the messages show it. Returns the number of the header's line (the
+/// stream's lines are counted from 1, for the messages of the rows that follow).
+///
+/// # Errors
+/// [`StreamError::Input`], naming `stream` (and the line), when the input cannot be
+/// read, is empty, its header is longer than [`MAX_LINE_BYTES`] or is not `fields`.
+pub(super) fn read_csv_header<'a, R: BufRead>(
+    input: &mut R,
+    buf: &mut Vec<u8>,
+    stream: &str,
+    expected: &str,
+    fields: impl Iterator<Item = &'a str> + Clone,
+) -> Result<u64, StreamError> {
+    let mut n: u64 = 0;
+    loop {
+        n += 1;
+        match read_line(input, buf).map_err(|e| line_unreadable(stream, n, e))? {
+            None => {
+                return Err(StreamError::Input(IoError::invalid(
+                    stream,
+                    format!("empty file, expected the header \"{expected}\""),
+                )))
+            }
+            Some(false) => {
+                return Err(StreamError::Input(IoError::invalid(
+                    format!("{stream} line {n}"),
+                    format!("header longer than {MAX_LINE_BYTES} bytes, expected \"{expected}\""),
+                )))
+            }
+            Some(true) => {}
+        }
+        let text = String::from_utf8_lossy(buf);
+        let head = text.trim_start_matches('\u{feff}').trim();
+        if head.is_empty() {
+            continue;
+        }
+        if !head.split(',').map(str::trim).eq(fields.clone()) {
+            return Err(StreamError::Input(IoError::invalid(
+                format!("{stream} line {n}"),
+                format!("header is \"{}\", expected \"{expected}\"", shown(head)),
+            )));
+        }
+        return Ok(n);
+    }
+}
+
 /// A field for a message: at most 40 characters, control characters shown as `?`.
 pub(super) fn shown(text: &str) -> String {
     let mut s: String = text
@@ -246,49 +302,10 @@ pub fn compensate_stream<S: TiltSensorModel, R: BufRead, W: Write>(
     mut output: W,
 ) -> Result<StreamSummary, StreamError> {
     let header = readings_header::<S::Reading>();
-    let read_err = |n: u64, e: std::io::Error| {
-        StreamError::Input(IoError::invalid(
-            format!("readings line {n}"),
-            format!("cannot be read: {e}"),
-        ))
-    };
+    let read_err = |n: u64, e: std::io::Error| line_unreadable("readings", n, e);
     let mut buf = Vec::with_capacity(256);
-    let mut n: u64 = 0;
-    // The header: the first line that is not blank.
-    loop {
-        n += 1;
-        match read_line(&mut input, &mut buf).map_err(|e| read_err(n, e))? {
-            None => {
-                return Err(StreamError::Input(IoError::invalid(
-                    "readings",
-                    format!("empty file, expected the header \"{header}\""),
-                )))
-            }
-            Some(false) => {
-                return Err(StreamError::Input(IoError::invalid(
-                    format!("readings line {n}"),
-                    format!("header longer than {MAX_LINE_BYTES} bytes, expected \"{header}\""),
-                )))
-            }
-            Some(true) => {}
-        }
-        let text = String::from_utf8_lossy(&buf);
-        let head = text.trim_start_matches('\u{feff}').trim();
-        if head.is_empty() {
-            continue;
-        }
-        let same = head
-            .split(',')
-            .map(str::trim)
-            .eq(std::iter::once("time").chain(S::Reading::AXES.iter().copied()));
-        if !same {
-            return Err(StreamError::Input(IoError::invalid(
-                format!("readings line {n}"),
-                format!("header is \"{}\", expected \"{header}\"", shown(head)),
-            )));
-        }
-        break;
-    }
+    let fields = std::iter::once("time").chain(S::Reading::AXES.iter().copied());
+    let mut n = read_csv_header(&mut input, &mut buf, "readings", &header, fields)?;
     writeln!(output, "{COMPENSATED_HEADER}").map_err(StreamError::Output)?;
     let mut summary = StreamSummary::default();
     loop {

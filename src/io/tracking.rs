@@ -9,7 +9,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 use super::dataset::{self, TiltSensorFile, TransmitterFile};
-use super::readings::{read_line, shown, write_csv_field};
+use super::readings::{line_unreadable, read_csv_header, read_line, shown, write_csv_field};
 use super::{network, parse_value, read_text, rotation_from_rows, IoError};
 use super::{StreamError, StreamSummary, MAX_LINE_BYTES};
 use crate::frames::{Pose, H, T};
@@ -542,47 +542,15 @@ pub fn track_stream<R: BufRead, W: Write>(
     mut input: R,
     mut output: W,
 ) -> Result<StreamSummary, StreamError> {
-    let read_err = |n: u64, e: std::io::Error| {
-        StreamError::Input(IoError::invalid(
-            format!("epochs line {n}"),
-            format!("cannot be read: {e}"),
-        ))
-    };
+    let read_err = |n: u64, e: std::io::Error| line_unreadable("epochs", n, e);
     let mut buf = Vec::with_capacity(256);
-    let mut n: u64 = 0;
-    loop {
-        n += 1;
-        match read_line(&mut input, &mut buf).map_err(|e| read_err(n, e))? {
-            None => {
-                return Err(StreamError::Input(IoError::invalid(
-                    "epochs",
-                    format!("empty file, expected the header \"{EPOCHS_HEADER}\""),
-                )))
-            }
-            Some(false) => {
-                return Err(StreamError::Input(IoError::invalid(
-                    format!("epochs line {n}"),
-                    format!("header longer than {MAX_LINE_BYTES} bytes"),
-                )))
-            }
-            Some(true) => {}
-        }
-        let text = String::from_utf8_lossy(&buf);
-        let head = text.trim_start_matches('\u{feff}').trim();
-        if head.is_empty() {
-            continue;
-        }
-        if !head.split(',').map(str::trim).eq(EPOCHS_HEADER.split(',')) {
-            return Err(StreamError::Input(IoError::invalid(
-                format!("epochs line {n}"),
-                format!(
-                    "header is \"{}\", expected \"{EPOCHS_HEADER}\"",
-                    shown(head)
-                ),
-            )));
-        }
-        break;
-    }
+    let mut n = read_csv_header(
+        &mut input,
+        &mut buf,
+        "epochs",
+        EPOCHS_HEADER,
+        EPOCHS_HEADER.split(','),
+    )?;
     writeln!(output, "{TRACKED_HEADER}").map_err(StreamError::Output)?;
     let mut run = Run {
         state,
