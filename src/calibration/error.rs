@@ -1,6 +1,7 @@
 use super::resection::ResectionError;
 use super::warning::{ConicStatus, DegeneracyReason};
 use crate::frames::FrameError;
+use crate::invalid::Invalid;
 use crate::sensors::SensorError;
 use thiserror::Error;
 
@@ -30,8 +31,8 @@ pub enum CalibrationError {
     BadPosture {
         /// Index of the posture (0-based; messages count from 1).
         posture: usize,
-        /// Why.
-        reason: String,
+        /// Why (typed: [`Invalid`] renders the sentence).
+        reason: Invalid,
     },
     /// A posture's inclinometer reading is unusable.
     #[error("posture {}: {source}", .posture + 1)]
@@ -57,8 +58,8 @@ pub enum CalibrationError {
     BadSetting {
         /// The setting.
         item: &'static str,
-        /// Why.
-        reason: String,
+        /// Why (typed: [`Invalid`] renders the sentence).
+        reason: Invalid,
     },
     /// A linear-algebra step failed (singular system).
     #[error("calibration: {0}")]

@@ -5,6 +5,7 @@ use super::error::CalibrationError;
 use super::misfit::{ml_outcome, MlOutcome};
 use super::resection::{resect, ResectionOptions, ResectionReport};
 use crate::frames::{skew, Rotation, H, T};
+use crate::invalid::Invalid;
 use crate::linalg::sym3_eigenvalues;
 use crate::network::kernel::FanAngles as ObservedAngles;
 use crate::quality::TestOptions;
@@ -96,7 +97,11 @@ impl CommonErrors {
         if covariance.ncols() != m {
             return Err(CalibrationError::BadSetting {
                 item: "common errors",
-                reason: format!("covariance is {}×{}, not square", m, covariance.ncols()),
+                reason: Invalid::NotSquare {
+                    what: "covariance",
+                    rows: m,
+                    cols: covariance.ncols(),
+                },
             });
         }
         check_sensitivities(&sensitivities, m)?;
@@ -104,7 +109,7 @@ impl CommonErrors {
         if c.iter().any(|x| !x.is_finite()) {
             return Err(CalibrationError::BadSetting {
                 item: "common errors",
-                reason: "covariance is not finite".into(),
+                reason: Invalid::NotFinite { what: "covariance" },
             });
         }
         let asym = (c - c.transpose()).amax();
@@ -112,7 +117,10 @@ impl CommonErrors {
         if asym > 1e-9 * scale {
             return Err(CalibrationError::BadSetting {
                 item: "common errors",
-                reason: format!("covariance is not symmetric (asymmetry {asym:.3e})"),
+                reason: Invalid::NotSymmetric {
+                    what: "covariance",
+                    asymmetry: asym,
+                },
             });
         }
         let diagonal = (0..m).all(|i| (0..m).all(|j| i == j || c[(i, j)] == 0.0));
@@ -120,7 +128,10 @@ impl CommonErrors {
             if (0..m).any(|i| c[(i, i)] < 0.0) {
                 return Err(CalibrationError::BadSetting {
                     item: "common errors",
-                    reason: "covariance is not positive semidefinite".into(),
+                    reason: Invalid::NotPositiveSemidefinite {
+                        what: "covariance",
+                        eigenvalue: None,
+                    },
                 });
             }
             let sigmas: Vec<f64> = (0..m).map(|i| c[(i, i)].sqrt()).collect();
@@ -133,7 +144,10 @@ impl CommonErrors {
         {
             return Err(CalibrationError::BadSetting {
                 item: "common errors",
-                reason: "covariance is not positive semidefinite".into(),
+                reason: Invalid::NotPositiveSemidefinite {
+                    what: "covariance",
+                    eigenvalue: None,
+                },
             });
         }
         let l = sqrt_factor(c);
@@ -160,10 +174,11 @@ impl CommonErrors {
         {
             return Err(CalibrationError::BadSetting {
                 item: "common errors",
-                reason: format!(
-                    "σ of parameter {} is {s}, not a non-negative finite σ",
-                    j + 1
-                ),
+                reason: Invalid::NotSigmaOf {
+                    what: "parameter",
+                    index: j + 1,
+                    value: *s,
+                },
             });
         }
         check_sensitivities(&sensitivities, m)?;
@@ -270,11 +285,13 @@ fn check_sensitivities(s: &[DMatrix<f64>], m: usize) -> Result<(), CalibrationEr
         if s.nrows() != 3 || s.ncols() != m || s.iter().any(|x| !x.is_finite()) {
             return Err(CalibrationError::BadPosture {
                 posture: n,
-                reason: format!(
-                    "common-error sensitivity is {}×{}, not 3×{m} finite",
-                    s.nrows(),
-                    s.ncols()
-                ),
+                reason: Invalid::WrongShape {
+                    what: "common-error sensitivity",
+                    rows: Some(s.nrows()),
+                    cols: Some(s.ncols()),
+                    expected_rows: Some(3),
+                    expected_cols: Some(m),
+                },
             });
         }
     }
@@ -505,7 +522,7 @@ fn check_noise(noise: &NoiseModel) -> Result<(), CalibrationError> {
         if !(v >= 0.0) || !v.is_finite() {
             return Err(CalibrationError::BadSetting {
                 item: name,
-                reason: format!("{v} is not a non-negative finite σ"),
+                reason: Invalid::NotSigma { value: v },
             });
         }
     }
@@ -545,11 +562,15 @@ impl<S: CalibrationSensor> CalibrationProblem<S> {
         if k == 0 || sigma_r.ncols() != k || sigma_r.iter().any(|x| !x.is_finite()) {
             return Err(CalibrationError::BadSetting {
                 item: "tilt sensor",
-                reason: format!(
-                    "the {} reading covariance is {}×{}, not a finite square matrix",
+                reason: Invalid::of(
                     sensor.name(),
-                    sigma_r.nrows(),
-                    sigma_r.ncols(),
+                    Invalid::WrongShape {
+                        what: "reading covariance",
+                        rows: Some(sigma_r.nrows()),
+                        cols: Some(sigma_r.ncols()),
+                        expected_rows: None,
+                        expected_cols: None,
+                    },
                 ),
             });
         }
@@ -560,7 +581,7 @@ impl<S: CalibrationSensor> CalibrationProblem<S> {
             if p.r_ht.matrix().iter().any(|x| !x.is_finite()) {
                 return Err(CalibrationError::BadPosture {
                     posture: n,
-                    reason: "R_HT is not finite".into(),
+                    reason: Invalid::NotFinite { what: "R_HT" },
                 });
             }
             check_covariance3(&p.covariance)
@@ -576,7 +597,10 @@ impl<S: CalibrationSensor> CalibrationProblem<S> {
             {
                 return Err(CalibrationError::BadPosture {
                     posture: n,
-                    reason: format!("the {} gives a non-finite up vector", sensor.name()),
+                    reason: Invalid::NonFiniteOutput {
+                        owner: sensor.name(),
+                        what: "up vector",
+                    },
                 });
             }
             let u_t = p.r_ht.z_image();
@@ -602,9 +626,15 @@ impl<S: CalibrationSensor> CalibrationProblem<S> {
                     propagate(&j, &(DMatrix::identity(k, k) * s2)).ok_or_else(|| {
                         CalibrationError::BadSetting {
                             item: "mechanical adjustment",
-                            reason: format!(
-                                "the {} up-vector Jacobian is not a finite 3×{k} matrix",
-                                sensor.name()
+                            reason: Invalid::of(
+                                sensor.name(),
+                                Invalid::WrongShape {
+                                    what: "up-vector Jacobian",
+                                    rows: None,
+                                    cols: None,
+                                    expected_rows: Some(3),
+                                    expected_cols: Some(k),
+                                },
                             ),
                         }
                     })?;
@@ -647,11 +677,12 @@ impl<S: CalibrationSensor> CalibrationProblem<S> {
         if common.postures() != self.postures.len() {
             return Err(CalibrationError::BadSetting {
                 item: "common errors",
-                reason: format!(
-                    "{} sensitivities for {} postures",
-                    common.postures(),
-                    self.postures.len()
-                ),
+                reason: Invalid::WrongCount {
+                    what: "sensitivities",
+                    found: common.postures(),
+                    expected: self.postures.len(),
+                    per: "postures",
+                },
             });
         }
         self.common = Some(common);
@@ -674,7 +705,7 @@ impl<S: CalibrationSensor> CalibrationProblem<S> {
         if covariance.iter().any(|x| !x.is_finite()) {
             return Err(CalibrationError::BadSetting {
                 item: "horizontal tilt covariance",
-                reason: "not finite".into(),
+                reason: Invalid::NotFinite { what: "" },
             });
         }
         // The existing common errors were checked when added and the sum is block
@@ -688,7 +719,7 @@ impl<S: CalibrationSensor> CalibrationProblem<S> {
         {
             return Err(CalibrationError::BadSetting {
                 item: "horizontal tilt covariance",
-                reason: "not a symmetric positive semidefinite 2×2 matrix".into(),
+                reason: Invalid::NotSymmetricPsd { size: 2 },
             });
         }
         let block = DMatrix::from_column_slice(2, 2, covariance.as_slice());
@@ -880,7 +911,9 @@ impl<S: CalibrationSensor> CalibrationProblem<S> {
                     "significance" => "tests.significance",
                     _ => "tests.power",
                 },
-                reason: reason.to_string(),
+                reason: Invalid::NotProbability {
+                    value: reason.value,
+                },
             })?;
         self.tests = tests;
         self.refresh();
@@ -895,11 +928,11 @@ impl<S: CalibrationSensor> CalibrationProblem<S> {
         if k >= self.postures.len() {
             return Err(CalibrationError::BadSetting {
                 item: "posture",
-                reason: format!(
-                    "{} is not one of the {} postures",
-                    k + 1,
-                    self.postures.len()
-                ),
+                reason: Invalid::NoSuchItem {
+                    index: k + 1,
+                    count: self.postures.len(),
+                    what: "postures",
+                },
             });
         }
         let order: Vec<usize> = (0..self.postures.len()).filter(|&i| i != k).collect();
@@ -957,7 +990,7 @@ impl<S: CalibrationSensor> CalibrationProblem<S> {
         {
             return Err(CalibrationError::BadSetting {
                 item: "order",
-                reason: "not a permutation of the postures".into(),
+                reason: Invalid::NotPermutation { what: "postures" },
             });
         }
         Ok(self.subset(order))
@@ -1060,23 +1093,24 @@ fn inclinometer_sigma<S: CalibrationSensor>(sensor: S, noise: &NoiseModel) -> S 
 }
 
 /// Checks a 3×3 covariance: finite, symmetric, positive semidefinite (to round-off).
-fn check_covariance3(c: &Matrix3<f64>) -> Result<(), String> {
+fn check_covariance3(c: &Matrix3<f64>) -> Result<(), Invalid> {
     if c.iter().any(|x| !x.is_finite()) {
-        return Err("covariance is not finite".into());
+        return Err(Invalid::NotFinite { what: "covariance" });
     }
     let scale = c.amax();
     let asym = (c - c.transpose()).amax();
     if asym > 1e-9 * scale.max(f64::MIN_POSITIVE) {
-        return Err(format!(
-            "covariance is not symmetric (asymmetry {asym:.3e})"
-        ));
+        return Err(Invalid::NotSymmetric {
+            what: "covariance",
+            asymmetry: asym,
+        });
     }
     let e = sym3_eigenvalues(&((c + c.transpose()) * 0.5));
     if e[0] < -1e-12 * scale {
-        return Err(format!(
-            "covariance is not positive semidefinite (eigenvalue {:.3e})",
-            e[0]
-        ));
+        return Err(Invalid::NotPositiveSemidefinite {
+            what: "covariance",
+            eigenvalue: Some(e[0]),
+        });
     }
     Ok(())
 }

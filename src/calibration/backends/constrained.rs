@@ -136,6 +136,7 @@ use crate::calibration::problem::{CalibrationProblem, CalibrationSensor};
 use crate::calibration::report::CalibrationReport;
 use crate::calibration::warning::{ConicStatus, DegeneracyReason, Warning};
 use crate::frames::{skew, Rotation, I, T};
+use crate::invalid::Invalid;
 use crate::linalg::csc;
 use crate::termination::{SolverStatus as Status, Termination};
 use clarabel::algebra::CscMatrix;
@@ -473,10 +474,10 @@ impl Constrained {
     }
 
     fn check_settings(&self) -> Result<(), CalibrationError> {
-        let bad = |item: &'static str, reason: &str| {
+        let bad = |item: &'static str, rule: &'static str| {
             Err(CalibrationError::BadSetting {
                 item,
-                reason: reason.into(),
+                reason: Invalid::Required(rule),
             })
         };
         if !(self.huber_threshold > 0.0) {
@@ -527,10 +528,12 @@ impl Constrained {
             c2 = (c2 + c2.transpose()) * 0.5;
             c2[(0, 0)] += floor;
             c2[(1, 1)] += floor;
-            let l = c2.cholesky().ok_or_else(|| match item {
+            let l = c2.cholesky().ok_or(match item {
                 Some(posture) => CalibrationError::BadPosture {
                     posture,
-                    reason: "the pair's covariance is singular".into(),
+                    reason: Invalid::Singular {
+                        what: "the pair's covariance",
+                    },
                 },
                 None => {
                     CalibrationError::Degenerate(DegeneracyReason::MechanicalCovarianceSingular)

@@ -17,6 +17,7 @@ use super::problem::{CalibrationProblem, CalibrationSensor};
 use super::report::{CalibrationReport, Rejection};
 use super::warning::Warning;
 use crate::frames::{Rotation, I, T};
+use crate::invalid::Invalid;
 use crate::sensors::Inclinometer;
 use crate::termination::Termination;
 use nalgebra::Matrix3;
@@ -93,33 +94,37 @@ pub fn influence_covariance<S: CalibrationSensor>(
     postures: &[Matrix3<f64>],
     mechanical: Option<Matrix3<f64>>,
 ) -> Result<Matrix3<f64>, CalibrationError> {
-    let bad = |reason: String| CalibrationError::BadSetting {
+    let bad = |reason: Invalid| CalibrationError::BadSetting {
         item: "influence matrices",
         reason,
     };
     if postures.len() != problem.postures().len() {
-        return Err(bad(format!(
-            "{} given for {} postures",
-            postures.len(),
-            problem.postures().len()
-        )));
+        return Err(bad(Invalid::WrongCount {
+            what: "",
+            found: postures.len(),
+            expected: problem.postures().len(),
+            per: "postures",
+        }));
     }
     if mechanical.is_some() != problem.mechanical().is_some() {
-        return Err(bad(
-            "the mechanical adjustment's matrix is given exactly when the problem has that reading"
-                .into(),
-        ));
+        return Err(bad(Invalid::Conflict(
+            "the mechanical adjustment's matrix is given exactly when the problem has that reading",
+        )));
     }
     if let Some(k) = postures
         .iter()
         .position(|a| a.iter().any(|v| !v.is_finite()))
     {
-        return Err(bad(format!("posture {}'s matrix is not finite", k + 1)));
+        return Err(bad(Invalid::Entry {
+            what: "posture",
+            index: k + 1,
+            reason: Box::new(Invalid::NotFinite { what: "matrix" }),
+        }));
     }
     if mechanical.is_some_and(|a| a.iter().any(|v| !v.is_finite())) {
-        return Err(bad(
-            "the mechanical adjustment's matrix is not finite".into()
-        ));
+        return Err(bad(Invalid::NotFinite {
+            what: "the mechanical adjustment's matrix",
+        }));
     }
     let inf = influence::Influence {
         postures: postures.to_vec(),
@@ -154,13 +159,13 @@ pub fn report_from_estimate<S: CalibrationSensor>(
     if rotation.matrix().iter().any(|v| !v.is_finite()) {
         return Err(CalibrationError::BadSetting {
             item: "estimate",
-            reason: format!("the {backend} rotation is not finite"),
+            reason: Invalid::of(backend, Invalid::NotFinite { what: "rotation" }),
         });
     }
     if covariance.is_some_and(|c| c.iter().any(|v| !v.is_finite())) {
         return Err(CalibrationError::BadSetting {
             item: "estimate",
-            reason: format!("the {backend} covariance is not finite"),
+            reason: Invalid::of(backend, Invalid::NotFinite { what: "covariance" }),
         });
     }
     Ok(CalibrationReport::assemble(

@@ -48,6 +48,7 @@ use crate::calibration::misfit::{
 use crate::calibration::problem::{CalibrationProblem, CalibrationSensor};
 use crate::calibration::report::CalibrationReport;
 use crate::frames::{Rotation, I, T};
+use crate::invalid::Invalid;
 use nalgebra::Matrix3;
 use std::sync::Arc;
 
@@ -124,7 +125,7 @@ impl<S: CalibrationSensor> CalibrationBackend<S> for Optimal {
         if !(self.variance_floor > 0.0) || !(self.step_tolerance > 0.0) {
             return Err(CalibrationError::BadSetting {
                 item: "optimal",
-                reason: "variance_floor and step_tolerance must be positive".into(),
+                reason: Invalid::Required("variance_floor and step_tolerance must be positive"),
             });
         }
         // The problem's own maximum-likelihood solution (computed once, shared with

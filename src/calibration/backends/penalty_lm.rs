@@ -62,6 +62,7 @@ use crate::calibration::problem::{CalibrationProblem, CalibrationSensor};
 use crate::calibration::report::CalibrationReport;
 use crate::calibration::warning::DegeneracyReason;
 use crate::frames::{Rotation, I, T};
+use crate::invalid::Invalid;
 use crate::lsq::{
     self, Acceptance, DampingUpdate, LeastSquares, NormalEquations, Options, Scaling,
 };
@@ -255,7 +256,10 @@ impl<S: CalibrationSensor> CalibrationBackend<S> for PenaltyLm {
             if !(v > 0.0) || !v.is_finite() {
                 return Err(CalibrationError::BadSetting {
                     item,
-                    reason: format!("{v} is not a positive finite penalty factor"),
+                    reason: Invalid::NotPositiveFinite {
+                        value: v,
+                        what: "penalty factor",
+                    },
                 });
             }
         }
