@@ -38,6 +38,7 @@ pub mod montecarlo;
 #[cfg(feature = "plot")]
 pub mod plot;
 pub mod rig;
+pub mod scenario;
 pub mod stand;
 pub mod verification;
 

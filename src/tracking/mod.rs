@@ -109,6 +109,6 @@ mod types;
 pub use network::TrackedNetwork;
 pub use tracker::{InitialPose, SteadyState, TiltCalibration, Tracker, MAX_FANS};
 pub use types::{
-    stand_covariance, Determined, Epoch, ItemTest, Observability, ReferenceReceiver, StandMotion,
+    stand_covariance, stand_error, Determined, Epoch, ItemTest, Observability, ReferenceReceiver, StandMotion,
     StandSigma, Sweep, TiltUse, TrackedPose, TrackerError, TrackerOptions, TrackingStatus,
 };

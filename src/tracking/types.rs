@@ -496,6 +496,13 @@ impl TrackedPose {
     }
 }
 
+/// The error of a pose `estimate` against a true pose in the stand's terms `(ω, Δo)`
+/// (true ⊟ estimate, as [`TrackedPose::stand_error`]): ω the small rotation of T in H,
+/// Δo the shift of T's origin in H.
+pub fn stand_error(estimate: &Pose<H, T>, truth: &Pose<H, T>) -> nalgebra::Vector6<f64> {
+    stand_jacobian(estimate) * pose_error(estimate, truth)
+}
+
 /// `truth ⊟ estimate = (log(R_true R̂ᵀ), t_true − t̂)`.
 pub(crate) fn pose_error(est: &Pose<H, T>, truth: &Pose<H, T>) -> nalgebra::Vector6<f64> {
     let d = est.rotation.local(&truth.rotation);
