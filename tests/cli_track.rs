@@ -587,3 +587,47 @@ fn hostile_inputs_are_refused_in_one_line() {
     assert!(out.status.success(), "{out:?}");
     assert!(parse(&out).is_empty());
 }
+
+#[test]
+fn the_demo_shows_the_tracking_scenario_and_writes_its_plot() {
+    let dir = tmp("demo");
+    let out = wmps()
+        .args(["demo", "--out"])
+        .arg(&dir)
+        .output()
+        .expect("wmps runs");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    let section = &text[text.find("7. Tracking the whole pose").expect("section 7")..];
+    // The table of the four methods beside the true poses, each with a figure in µm;
+    // the fused one below every other method.
+    let figure = |name: &str| -> f64 {
+        let line = section
+            .lines()
+            .find(|l| l.trim_start().starts_with(name))
+            .unwrap_or_else(|| panic!("row {name}"));
+        line.split_whitespace().nth(1).unwrap().parse().unwrap()
+    };
+    let fused = figure("fused");
+    for m in ["none", "tilt-only", "references-only"] {
+        assert!(fused < figure(m), "fused {fused} vs {m}");
+    }
+    let truth = figure("true-poses");
+    assert!(
+        fused >= truth && fused < 1.2 * truth,
+        "fused {fused}, true poses {truth}"
+    );
+    assert!(section.contains("moved reference declared after"));
+    for f in ["tracking.csv", "tracking.png", "tracking.svg"] {
+        let len = std::fs::metadata(dir.join(f)).map(|m| m.len()).unwrap_or(0);
+        assert!(len > 1000, "{f}: {len} bytes");
+    }
+    let csv = std::fs::read_to_string(dir.join("tracking.csv")).unwrap();
+    assert!(csv.starts_with("time_s,method,receiver_rms_m"));
+    let svg = std::fs::read_to_string(dir.join("tracking.svg")).unwrap();
+    assert!(svg.contains("heading error") && svg.contains("fused"));
+}

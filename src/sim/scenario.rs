@@ -5,8 +5,8 @@
 //! Four transmitters stand outside the corners of a 10 m × 6 m floor (H: `x` along
 //! the 10 m, `y` along the 6 m, `z` up; the floor is `z = 0`), each tilted by a few
 //! tenths of a degree and turned towards the floor's centre. Each has three reference
-//! receivers of its own at 3.5, 5 and 7.5 m, spread over 110° of azimuth, at heights
-//! 0.3–2.2 m, surveyed exactly. The noise is the paper's (docs/model.md): 0.87″ per
+//! receivers of its own at 3.5, 7.5 and 5 m, at −100°, +20° and +130° of azimuth from
+//! the direction of the floor's centre, at heights 0.2, 2.5 and 1.8 m, surveyed exactly. The noise is the paper's (docs/model.md): 0.87″ per
 //! scan angle ([`FanTransmitter::typical`]), 2″ per inclinometer axis
 //! ([`Inclinometer::default`]). The stands drift by a random walk of 60″ (1σ) per
 //! hour in tilt and in heading and 200 µm per hour in position
@@ -15,7 +15,7 @@
 //! and 50 µm; reference `T3.R2` moves by 1 mm (horizontally, across its line of sight)
 //! at 70 % of the run. Every transmitter's head turns at 50 rev/s: each revolution is
 //! an epoch of the trackers, and every 50th (1 Hz) is an output epoch, at which a grid
-//! of 6 × 4 receivers over the floor (heights 0.5 and 1.5 m alternating) is positioned
+//! of 8 × 5 receivers over the floor (heights 0.5 and 1.5 m alternating) is positioned
 //! by [`locate`] from all four transmitters — one draw of scan-angle noise per
 //! receiver, the same for every method, so the methods differ only by their poses.
 //!
@@ -145,7 +145,7 @@ impl TrackingScenario {
             )),
             moved_reference: Some((2, 1, (0.7 * duration).round() + 0.5, 1e-3)),
             settle: 5.0,
-            grid: (6, 4),
+            grid: (8, 5),
             initial_sigma: (ARCSEC, 10e-6),
             options: TrackerOptions::default(),
             seed: 12,
@@ -317,17 +317,13 @@ fn geometry() -> Vec<(Vector3<f64>, [f64; 3], Vec<ReferenceReceiver>)> {
         .map(|(j, (o, tilt))| {
             let to = centre - o;
             let az = to.y.atan2(to.x);
-            let refs = [(-50.0, 3.5, 0.3), (10.0, 7.5, 2.2), (60.0, 5.0, 1.4)]
+            let refs = [(-100.0, 3.5, 0.2), (20.0, 7.5, 2.5), (130.0, 5.0, 1.8)]
                 .iter()
                 .enumerate()
                 .map(|(k, (a, d, z)): (usize, &(f64, f64, f64))| {
                     let a = az + a * deg;
                     let p = Point::new(o.x + d * a.cos(), o.y + d * a.sin(), *z);
-                    ReferenceReceiver::new(
-                        format!("T{}.R{}", j + 1, k + 1),
-                        p,
-                        Matrix3::zeros(),
-                    )
+                    ReferenceReceiver::new(format!("T{}.R{}", j + 1, k + 1), p, Matrix3::zeros())
                 })
                 .collect();
             // The head's x axis turned 20° off the centre direction.
@@ -458,7 +454,10 @@ pub fn run_tracking_scenario(
                 });
             }
         }
-        stands.push(DriftingStand::new(stand, sc.seed.wrapping_mul(31).wrapping_add(j as u64))?);
+        stands.push(DriftingStand::new(
+            stand,
+            sc.seed.wrapping_mul(31).wrapping_add(j as u64),
+        )?);
         let d = Vector3::new(normal(&mut rng), normal(&mut rng), normal(&mut rng)) * s_r;
         let ep = Vector3::new(normal(&mut rng), normal(&mut rng), normal(&mut rng)) * s_t;
         let est = Pose::new(truth.rotation.retract(&(-d)), truth.translation - ep);
@@ -560,7 +559,9 @@ pub fn run_tracking_scenario(
                 );
             }
             let pose = match compensators[j].as_ref().map(|c| c.compensate(&reading)) {
-                Some(Ok(c)) => Pose::new(c.rotation, c.translation.unwrap_or(initial[j].translation)),
+                Some(Ok(c)) => {
+                    Pose::new(c.rotation, c.translation.unwrap_or(initial[j].translation))
+                }
                 _ => initial[j],
             };
             tilt_only.push(pose);

@@ -103,12 +103,15 @@
 //! ```
 
 mod network;
+#[cfg(feature = "plot")]
+pub mod plot;
 mod tracker;
 mod types;
 
 pub use network::TrackedNetwork;
 pub use tracker::{InitialPose, SteadyState, TiltCalibration, Tracker, MAX_FANS};
 pub use types::{
-    stand_covariance, stand_error, Determined, Epoch, ItemTest, Observability, ReferenceReceiver, StandMotion,
-    StandSigma, Sweep, TiltUse, TrackedPose, TrackerError, TrackerOptions, TrackingStatus,
+    stand_covariance, stand_error, Determined, Epoch, ItemTest, Observability, ReferenceReceiver,
+    StandMotion, StandSigma, Sweep, TiltUse, TrackedPose, TrackerError, TrackerOptions,
+    TrackingStatus,
 };

@@ -301,6 +301,7 @@ pub fn run(args: &DemoArgs) -> Result<(), String> {
     for p in vplots.iter().chain(&mplots) {
         outln!("   {}", p.display());
     }
+    crate::demo_tracking::run(args)?;
     outln!("\ndone in {:.1} s", start.elapsed().as_secs_f64());
     Ok(())
 }

@@ -20,6 +20,7 @@ macro_rules! outln {
 mod calibrate;
 mod compensate;
 mod demo;
+mod demo_tracking;
 mod montecarlo;
 mod orient;
 mod plan;
