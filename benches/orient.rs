@@ -1,6 +1,8 @@
 //! Benchmarks of network orientation (issue 13): 8 fan-plane transmitters around a
-//! 10 m × 6 m floor, a 1 m scale bar at 500 and 2,000 places (1,000 / 4,000 points,
-//! ~8,000 / ~32,000 scan angles), the first transmitter as datum, seeded noise.
+//! 10 m × 6 m floor, a 1 m scale bar at 500, 2,000 and 8,000 places (1,000 / 4,000 /
+//! 16,000 points, ~8,000 / ~32,000 / ~128,000 scan angles), the first transmitter as
+//! datum, seeded noise (the time should be linear in the places). Ten samples each (the
+//! least criterion takes), so that the 8,000 places keep the bench near a minute.
 //! `orient` is the whole run (start, adjustment, covariance, model test);
 //! `adjust` is the adjustment from the start alone (`orient_from`).
 //!
@@ -118,7 +120,7 @@ fn cpu_seconds() -> f64 {
 
 fn bench_orient(c: &mut Criterion) {
     let o = OrientOptions::default();
-    for places in [500, 2000] {
+    for places in [500, 2000, 8000] {
         let p = network(places);
         let sol = orient(&p, &o).expect("the bench network orients");
         assert!(sol.fit.passed, "{}", sol.fit);
@@ -131,15 +133,16 @@ fn bench_orient(c: &mut Criterion) {
         let start = initial_state(&p).unwrap();
         // On a loaded machine the wall time says little: the process CPU time of five
         // adjustments, for the record.
+        let runs = if places > 2000 { 1 } else { 5 };
         let cpu0 = cpu_seconds();
         let w0 = std::time::Instant::now();
-        for _ in 0..5 {
+        for _ in 0..runs {
             black_box(orient_from(&p, &start, &o).unwrap());
         }
         eprintln!(
             "{places} places: adjust {:.3} s wall, {:.3} s CPU (all threads) per run",
-            w0.elapsed().as_secs_f64() / 5.0,
-            (cpu_seconds() - cpu0) / 5.0
+            w0.elapsed().as_secs_f64() / runs as f64,
+            (cpu_seconds() - cpu0) / runs as f64
         );
         c.bench_function(&format!("orient/8 transmitters, {places} places"), |b| {
             b.iter(|| black_box(orient(black_box(&p), &o).unwrap()))

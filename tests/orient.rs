@@ -645,3 +645,355 @@ fn lighthouse_stations_with_gibbous_terms() {
         assert!(q < 30.66, "{}: χ² = {q:.2}", pt.id);
     }
 }
+
+// ---- Gross errors of every kind (data snooping over all observations) ----
+
+/// The model test's χ² band: `Ω` within `r ± 4.5 √(2r)` (the normal approximation of
+/// χ²_r, r in the thousands): after the removals the σ agree with the residuals.
+fn assert_chi2_band(sol: &NetworkSolution, label: &str) {
+    let r = sol.fit.redundancy as f64;
+    let half = 4.5 * (2.0 * r).sqrt();
+    assert!(
+        (sol.fit.weighted_sum - r).abs() < half,
+        "{label}: Ω = {:.1} for r = {r}",
+        sol.fit.weighted_sum
+    );
+}
+
+/// The residual of a removed observation at the final solution against the gross
+/// error put in: its σ is `σ √r_i` with the removed observation's `r_i = 1 + h`.
+fn removed_residual(sol: &NetworkSolution, kind: &wmps::orient::ObservationKind) -> (f64, f64) {
+    let r = sol
+        .residuals
+        .iter()
+        .find(|r| &r.kind == kind)
+        .unwrap_or_else(|| panic!("no residual for {kind}"));
+    assert!(!r.used, "{kind} still used");
+    let sigma = r.value / r.normalised;
+    (r.value, sigma * r.redundancy_number.sqrt())
+}
+
+#[test]
+fn a_scale_bar_one_percent_long_is_named_and_nothing_else() {
+    use wmps::orient::ObservationKind;
+    let tr = truth(150, 21, false);
+    let mut p = problem(&tr, A, 31, None);
+    p.scale_bars[37].length *= 1.01;
+    let sol = orient(&p, &OrientOptions::default()).unwrap();
+    assert_eq!(sol.rejected.len(), 1, "{:?}", sol.rejected);
+    let kind = ObservationKind::ScaleBar { index: 37 };
+    assert_eq!(sol.rejected[0].kind, kind);
+    let (v, s) = removed_residual(&sol, &kind);
+    assert!((v + 0.01).abs() < 4.5 * s, "{v} ± {s}");
+    check_against_truth(&sol, &tr, &[0], "bar removed");
+    assert_chi2_band(&sol, "bar removed");
+}
+
+#[test]
+fn a_control_coordinate_five_millimetres_off_is_named() {
+    use wmps::orient::ObservationKind;
+    let tr = truth(150, 22, false);
+    let s = Setup {
+        bars: true,
+        control: true,
+        tilt: false,
+        datum_control: true,
+    };
+    let mut p = problem(&tr, s, 32, None);
+    p.control[2].position.y += 0.005;
+    let sol = orient(&p, &OrientOptions::default()).unwrap();
+    assert_eq!(sol.rejected.len(), 1, "{:?}", sol.rejected);
+    let kind = ObservationKind::Control {
+        point: "C3".into(),
+        axis: 1,
+    };
+    assert_eq!(sol.rejected[0].kind, kind);
+    assert_eq!(sol.rejected[0].point, "C3");
+    let (v, s) = removed_residual(&sol, &kind);
+    assert!((v + 0.005).abs() < 4.5 * s, "{v} ± {s}");
+    check_against_truth(&sol, &tr, &[], "control removed");
+    assert_chi2_band(&sol, "control removed");
+}
+
+#[test]
+fn a_tilt_reading_sixty_arcseconds_off_is_named() {
+    use wmps::orient::ObservationKind;
+    let tr = truth(150, 23, false);
+    let s = Setup { tilt: true, ..A };
+    let mut p = problem(&tr, s, 33, None);
+    let t = p.transmitters[2].tilt.as_mut().unwrap();
+    // Turn u_S by 60″ about a direction orthogonal to it.
+    let axis = t.up.cross(&Vector3::x()).normalize();
+    let q = Rotation::<I, I>::exp(&(axis * 60.0 * wmps::sensors::ARCSEC));
+    t.up = q.matrix() * t.up;
+    let sol = orient(&p, &OrientOptions::default()).unwrap();
+    assert_eq!(sol.rejected.len(), 1, "{:?}", sol.rejected);
+    assert_eq!(
+        sol.rejected[0].kind,
+        ObservationKind::TiltReading {
+            transmitter: "T3".into()
+        }
+    );
+    assert_eq!(sol.rejected[0].transmitter, "T3");
+    // Its misfit at the final solution: the 60″ put in, within the reading's σ (2″
+    // per axis, a few times) and the network's.
+    let v = sol.rejected[0].value / wmps::sensors::ARCSEC;
+    assert!((v - 60.0).abs() < 15.0, "{v}″");
+    check_against_truth(&sol, &tr, &[0], "tilt removed");
+    assert_chi2_band(&sol, "tilt removed");
+}
+
+#[test]
+fn three_scan_angles_with_twenty_sigma_errors_are_exactly_those_named() {
+    let tr = truth(150, 24, false);
+    let mut p = problem(&tr, A, 34, None);
+    let sigma = FanTransmitter::typical().scan_angle_sigma();
+    let bad = [
+        (11usize, 1usize, 0usize, 20.0),
+        (120, 3, 1, -20.0),
+        (233, 0, 1, 20.0),
+    ];
+    for &(k, j, m, e) in &bad {
+        let a = p.points[k].observations[j].angles[m].as_mut().unwrap();
+        *a = (*a + e * sigma).rem_euclid(std::f64::consts::TAU);
+    }
+    let sol = orient(&p, &OrientOptions::default()).unwrap();
+    let mut got: Vec<(String, String, usize)> = sol
+        .rejected
+        .iter()
+        .map(|r| (r.point.clone(), r.transmitter.clone(), r.fan))
+        .collect();
+    got.sort();
+    let mut want: Vec<(String, String, usize)> = bad
+        .iter()
+        .map(|&(k, j, m, _)| (tr.ids[k].clone(), format!("T{}", j + 1), m))
+        .collect();
+    want.sort();
+    assert_eq!(got, want);
+    check_against_truth(&sol, &tr, &[0], "angles removed");
+    assert_chi2_band(&sol, "angles removed");
+}
+
+/// Clean data at a family-wise significance of 5 %: the share of runs with a false
+/// alarm is at most α (Šidák's per-test level is exact for independent tests and
+/// conservative for correlated ones) and not far below it. Binomial band over 200
+/// runs at p = 0.05: P(X ≥ 21) ≈ 0.0010 and, for the lower side, P(X ≤ 2) ≈ 0.0023.
+#[test]
+fn clean_data_false_alarm_rate_within_its_binomial_band() {
+    let mut o = OrientOptions::default();
+    o.tests.significance = 0.05;
+    let runs = 200;
+    let mut alarms = 0;
+    let mut fails = 0;
+    for run in 0..runs {
+        let tr = truth(25, 1000 + run, false);
+        let p = problem(&tr, A, 2000 + run, None);
+        let sol = orient(&p, &o).unwrap();
+        if !sol.rejected.is_empty() {
+            alarms += 1;
+        }
+        if !sol.fit.passed {
+            fails += 1;
+        }
+    }
+    eprintln!("false alarms {alarms} / {runs}, model test failed {fails}");
+    assert!(
+        (3..=20).contains(&alarms),
+        "{alarms} false alarms in {runs}"
+    );
+}
+
+// ---- Probes: one rigid pose per place, receivers at known offsets ----
+
+struct ProbeTruth {
+    problem: NetworkProblem,
+    poses: Vec<Pose<H, T>>,
+    points: Vec<Vector3<f64>>,
+    probes: Vec<(nalgebra::Matrix3<f64>, Vector3<f64>)>,
+}
+
+/// A deck of receivers at `offsets` at `places` random places in `region` (random
+/// heading, tilts up to 10°), seen by the transmitters at `poses` with noise `sigma`.
+#[allow(clippy::too_many_arguments)]
+fn probe_network(
+    model: &dyn Fn() -> Box<dyn SweepModel>,
+    poses: &[Pose<H, T>],
+    offsets: &[Vector3<f64>],
+    places: usize,
+    region: [(f64, f64); 3],
+    sigma: f64,
+    seed: u64,
+) -> ProbeTruth {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut p = NetworkProblem::new(Datum::Transmitter { id: "S1".into() });
+    p.scan_angle_sigma = Some(sigma);
+    for j in 0..poses.len() {
+        p.transmitters.push(NetworkTransmitter {
+            id: format!("S{}", j + 1),
+            model: model(),
+            tilt: None,
+        });
+    }
+    let noise = Normal::new(0.0, sigma).unwrap();
+    let m = model();
+    let mut points = Vec::new();
+    let mut probes = Vec::new();
+    for i in 0..places {
+        let t = Vector3::new(
+            rng.random_range(region[0].0..region[0].1),
+            rng.random_range(region[1].0..region[1].1),
+            rng.random_range(region[2].0..region[2].1),
+        );
+        let r: Rotation<H, H> = Rotation::from_euler_zyx(
+            rng.random_range(-0.17..0.17),
+            rng.random_range(-0.17..0.17),
+            rng.random_range(-3.1..3.1),
+        );
+        let r = *r.matrix();
+        let mut ids = Vec::new();
+        for (n, o) in offsets.iter().enumerate() {
+            let x = r * o + t;
+            let id = format!("P{i:03}r{n}");
+            let observations = poses
+                .iter()
+                .enumerate()
+                .map(|(j, pose)| PointObservation {
+                    transmitter: format!("S{}", j + 1),
+                    angles: (0..m.fan_count())
+                        .map(|f| {
+                            m.scan_angle(f, &pose.transform(&x)).ok().map(|a| {
+                                (a + noise.sample(&mut rng)).rem_euclid(std::f64::consts::TAU)
+                            })
+                        })
+                        .collect(),
+                })
+                .collect();
+            p.points.push(NetworkPoint {
+                id: id.clone(),
+                observations,
+            });
+            ids.push(id);
+            points.push(x);
+        }
+        p.probes.push(wmps::orient::Probe {
+            points: ids,
+            offsets: offsets.to_vec(),
+        });
+        probes.push((r, t));
+    }
+    // The truth in the datum's frame, S1's: p_S1 = R1 p + t1.
+    let (r1, t1) = (*poses[0].rotation.matrix(), poses[0].translation);
+    let poses = poses
+        .iter()
+        .map(|q| {
+            let r = q.rotation.matrix() * r1.transpose();
+            Pose::new(Rotation::from_matrix(&r).unwrap(), q.translation - r * t1)
+        })
+        .collect();
+    ProbeTruth {
+        problem: p,
+        poses,
+        points: points.iter().map(|x| r1 * x + t1).collect(),
+        probes: probes.iter().map(|(r, t)| (r1 * r, r1 * t + t1)).collect(),
+    }
+}
+
+fn check_probe_solution(sol: &NetworkSolution, tr: &ProbeTruth, label: &str) {
+    assert!(sol.fit.passed, "{label}: {}", sol.fit);
+    assert!(sol.rejected.is_empty(), "{label}: {:?}", sol.rejected);
+    for (t, truth) in sol.transmitters.iter().zip(&tr.poses).skip(1) {
+        let e = pose_error(&t.pose, truth);
+        let q = mahalanobis6(&e, &t.covariance);
+        assert!(q < 27.86, "{label}: {}: χ² = {q:.2}, error {e:?}", t.id);
+    }
+    for (k, pt) in sol.points.iter().enumerate() {
+        let e = pt.position.coords() - tr.points[k];
+        let q = e.dot(&(pt.covariance.try_inverse().unwrap() * e));
+        assert!(q < 30.66, "{label}: {}: χ² = {q:.2}", pt.id);
+    }
+    assert_eq!(sol.probes.len(), tr.probes.len());
+    for (i, (ps, (r, t))) in sol.probes.iter().zip(&tr.probes).enumerate() {
+        let d = Rotation::<H, H>::from_matrix(&(ps.rotation * r.transpose()))
+            .unwrap()
+            .log();
+        let e = ps.translation - t;
+        let err = Vector6::new(d.x, d.y, d.z, e.x, e.y, e.z);
+        let q = mahalanobis6(&err, &ps.covariance);
+        assert!(
+            q < 27.86,
+            "{label}: probe {}: χ² = {q:.2}, error {err:?}",
+            i + 1
+        );
+    }
+}
+
+/// The Crazyflie Lighthouse deck's four receivers (cflib's sensor positions), metres.
+fn deck() -> Vec<Vector3<f64>> {
+    vec![
+        Vector3::new(-0.015, 0.0075, 0.0),
+        Vector3::new(-0.015, -0.0075, 0.0),
+        Vector3::new(0.015, 0.0075, 0.0),
+        Vector3::new(0.015, -0.0075, 0.0),
+    ]
+}
+
+/// Four Lighthouse v2 stations at the corners of a 4 m room, 2.5 m up, a
+/// four-receiver deck at 50 places: the stations, receivers and deck poses against the
+/// truth within their σ; the scale from the deck alone.
+#[test]
+fn lighthouse_deck_at_fifty_places() {
+    use wmps::sensors::LighthouseV2;
+    let pi = std::f64::consts::PI;
+    // Stations look down (pitch 0.5 rad) at the room's centre (x_T at yaw).
+    let poses = vec![
+        pose_at(Vector3::zeros(), 0.0, 0.5, 0.25 * pi),
+        pose_at(Vector3::new(4.0, 0.0, 0.02), 0.3 * DEG, 0.5, 0.75 * pi),
+        pose_at(Vector3::new(4.0, 4.0, -0.03), 0.0, 0.48, -0.75 * pi),
+        pose_at(Vector3::new(0.0, 4.0, 0.01), -0.2 * DEG, 0.52, -0.25 * pi),
+    ];
+    let model = || -> Box<dyn SweepModel> { Box::new(LighthouseV2::default()) };
+    let tr = probe_network(
+        &model,
+        &poses,
+        &deck(),
+        50,
+        [(0.8, 3.2), (0.8, 3.2), (-2.4, -1.0)],
+        1e-4,
+        41,
+    );
+    let sol = orient(&tr.problem, &OrientOptions::default()).unwrap();
+    check_probe_solution(&sol, &tr, "lighthouse deck");
+    // The redundancy counts a probe's six unknowns, not its points' twelve.
+    let n_ang = sol
+        .residuals
+        .iter()
+        .filter(|r| matches!(r.kind, wmps::orient::ObservationKind::ScanAngle { .. }))
+        .count();
+    assert_eq!(sol.fit.redundancy, n_ang - 18 - 6 * 50);
+}
+
+/// wMPS fan-plane transmitters in the 10 m × 6 m room with a probe of four receivers
+/// on a 0.3 m cross at 50 places.
+#[test]
+fn wmps_probe_at_fifty_places() {
+    let tr0 = truth(1, 1, false);
+    let offsets = vec![
+        Vector3::new(0.15, 0.0, 0.0),
+        Vector3::new(-0.15, 0.0, 0.0),
+        Vector3::new(0.0, 0.15, 0.02),
+        Vector3::new(0.0, -0.15, 0.05),
+    ];
+    let model = || -> Box<dyn SweepModel> { Box::new(FanTransmitter::typical()) };
+    let sigma = FanTransmitter::typical().scan_angle_sigma();
+    let tr = probe_network(
+        &model,
+        &tr0.poses,
+        &offsets,
+        50,
+        [(1.5, 10.5), (1.5, 6.5), (-1.6, -0.2)],
+        sigma,
+        42,
+    );
+    let sol = orient(&tr.problem, &OrientOptions::default()).unwrap();
+    check_probe_solution(&sol, &tr, "wMPS probe");
+}

@@ -59,6 +59,7 @@
 //!   "points": [ { "id": "K0001",
 //!                 "observations": [ { "transmitter": "T1", "angles": [θ1, θ2] }, … ] }, … ],
 //!   "scale_bars": [ { "ends": ["K0001", "K0002"], "length": L, "sigma": s }, … ],  // optional
+//!   "probes": [ { "points": ["K0101", …], "offsets": [[x, y, z], …] }, … ],    // optional
 //!   "control": [ { "point": "K0001", "position": [x, y, z],
 //!                  "sigma": [sx, sy, sz] }, … ],   // optional; null leaves an axis free
 //!   "datum": { "kind": "control" } | { "kind": "transmitter", "id": "T1" } | { "kind": "free" },
@@ -72,8 +73,9 @@
 //! tilt sensors' σ (defaults: those of [`Inclinometer::default`](crate::sensors::Inclinometer)
 //! and [`Accelerometer::default`](crate::sensors::Accelerometer)). `R_TS_sigma` gives the
 //! covariance `diag(roll², pitch², yaw²)` of `R_TS` as a left perturbation in S. The
-//! `"datum"` is required unless `--datum` replaces it. `"probes"` (rigid clusters of
-//! receivers) are not supported yet and a non-empty list is refused. A calibration
+//! `"datum"` is required unless `--datum` replaces it. `"probes"` (optional: `[ {
+//! "points": [ids…], "offsets": [[x, y, z], …] } ]`, one rigid pose per entry, its
+//! receivers at the offsets, metres) are adjusted by their poses. A calibration
 //! dataset given by mistake (`"postures"`, `"targets"`, no `"points"`) is refused by
 //! name.
 //!
@@ -89,9 +91,14 @@
 //!   "fit": { "weighted_sum": Ω, "redundancy": r, "variance_factor": Ω / r,
 //!            "p_value": P(χ²_r ≥ Ω), "significance": α, "critical": χ²_{r,1−α},
 //!            "passed": Ω ≤ critical },
-//!   "rejected": [ { "point": "K0007", "transmitter": "T2", "fan": 1,
+//!   "probes": [ { "points": [ids…], "rotation": R_HP (rows), "translation": t_HP,
+//!       "covariance": 6×6 ((δ, ε), δ in H), "sigma": { "rotation", "translation" } }, … ],
+//!   "rejected": [ { "kind": "scan_angle", "point": "K0007", "transmitter": "T2", "fan": 1,
 //!                   "w": standardised residual when removed,
 //!                   "value": residual at the final solution (rad) }, … ],
+//!                   // or "kind": "scale_bar" + "bar" (from 1), "control" + "point",
+//!                   // "axis", "tilt" + "transmitter" (w = √T of its 2-dof test)
+//!   "kept_suspects": [ { "kind", …, "w", "reason" } ],   // only when not empty
 //!   "iterations": n, "termination": "…" }
 //! ```
 //!

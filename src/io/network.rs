@@ -12,7 +12,7 @@ use super::{parse_value, read_text, rotation_from_rows, rows, write_text, IoErro
 use crate::frames::{I, T};
 use crate::orient::{
     ControlPoint, Datum, NetworkPoint, NetworkProblem, NetworkSolution, NetworkTransmitter,
-    PointObservation, ScaleBar, TiltObservation,
+    ObservationKind, PointObservation, Probe, ScaleBar, TiltObservation,
 };
 use crate::sensors::{TiltSensorKind, TransmitterModel};
 use nalgebra::{Matrix3, Vector3};
@@ -52,6 +52,13 @@ struct BarFile {
     ends: [String; 2],
     length: f64,
     sigma: f64,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ProbeFile {
+    points: Vec<String>,
+    offsets: Vec<[f64; 3]>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -180,8 +187,7 @@ fn positive(item: &str, v: f64) -> Result<f64, IoError> {
 /// # Errors
 /// [`IoError::Syntax`] for text that is not JSON (a `NaN` is not JSON: its line and
 /// column); [`IoError::Invalid`] naming the item for the rest, including a calibration
-/// dataset given by mistake, a missing datum, non-empty `"probes"` (not supported yet)
-/// and whatever [`NetworkProblem::validate`] refuses.
+/// dataset given by mistake, a missing datum and whatever [`NetworkProblem::validate`] refuses.
 pub fn read_network(text: &str, datum: Option<Datum>) -> Result<NetworkProblem, IoError> {
     let v = parse_value("network", text)?;
     let Some(obj) = v.as_object() else {
@@ -230,14 +236,6 @@ pub fn read_network(text: &str, datum: Option<Datum>) -> Result<NetworkProblem, 
         .map(|s| positive("noise.accelerometer", s))
         .transpose()?;
 
-    if array(obj, "probes", true)?.iter().next().is_some() {
-        return Err(IoError::invalid(
-            "probes",
-            "rigid probes are not supported yet: give their receivers as points joined by \
-             scale bars",
-        ));
-    }
-
     for (j, t) in array(obj, "transmitters", false)?.iter().enumerate() {
         let item = item_of(t, "transmitter", j, "id");
         let f: TxFile = element(t, &item)?;
@@ -280,6 +278,13 @@ pub fn read_network(text: &str, datum: Option<Datum>) -> Result<NetworkProblem, 
             ends: b.ends,
             length: b.length,
             sigma: b.sigma,
+        });
+    }
+    for (i, p) in array(obj, "probes", true)?.iter().enumerate() {
+        let p: ProbeFile = element(p, &format!("probe {}", i + 1))?;
+        problem.probes.push(Probe {
+            points: p.points,
+            offsets: p.offsets.into_iter().map(Vector3::from).collect(),
         });
     }
     for (i, c) in array(obj, "control", true)?.iter().enumerate() {
@@ -429,11 +434,79 @@ struct FitOut {
 
 #[derive(Serialize)]
 struct RejectedOut {
-    point: String,
-    transmitter: String,
-    fan: usize,
+    kind: &'static str,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    point: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    transmitter: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    fan: Option<usize>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    bar: Option<usize>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    axis: Option<&'static str>,
     w: f64,
-    value: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    value: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    reason: Option<String>,
+}
+
+impl RejectedOut {
+    fn new(kind: &ObservationKind, w: f64, value: Option<f64>, reason: Option<String>) -> Self {
+        let mut o = Self {
+            kind: "scan_angle",
+            point: None,
+            transmitter: None,
+            fan: None,
+            bar: None,
+            axis: None,
+            w,
+            value,
+            reason,
+        };
+        match kind {
+            ObservationKind::ScanAngle {
+                point,
+                transmitter,
+                fan,
+            } => {
+                o.point = Some(point.clone());
+                o.transmitter = Some(transmitter.clone());
+                o.fan = Some(fan + 1);
+            }
+            ObservationKind::ScaleBar { index } => {
+                o.kind = "scale_bar";
+                o.bar = Some(index + 1);
+            }
+            ObservationKind::Control { point, axis } => {
+                o.kind = "control";
+                o.point = Some(point.clone());
+                o.axis = Some(["x", "y", "z"][*axis % 3]);
+            }
+            ObservationKind::Tilt { transmitter, .. }
+            | ObservationKind::TiltReading { transmitter } => {
+                o.kind = "tilt";
+                o.transmitter = Some(transmitter.clone());
+            }
+        }
+        o
+    }
+}
+
+#[derive(Serialize)]
+struct ProbeSigmaOut {
+    rotation: [f64; 3],
+    translation: [f64; 3],
+}
+
+#[derive(Serialize)]
+struct ProbeOut {
+    points: Vec<String>,
+    rotation: [[f64; 3]; 3],
+    translation: [f64; 3],
+    covariance: Vec<[f64; 6]>,
+    sigma: ProbeSigmaOut,
 }
 
 #[derive(Serialize)]
@@ -441,8 +514,12 @@ struct NetworkOut {
     datum: String,
     transmitters: Vec<TxOut>,
     points: Vec<PointOut>,
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    probes: Vec<ProbeOut>,
     fit: FitOut,
     rejected: Vec<RejectedOut>,
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    kept_suspects: Vec<RejectedOut>,
     iterations: usize,
     termination: String,
 }
@@ -520,16 +597,37 @@ pub fn write_network_solution(solution: &NetworkSolution) -> String {
             critical: f.critical,
             passed: f.passed,
         },
+        probes: solution
+            .probes
+            .iter()
+            .map(|p| {
+                let c = &p.covariance;
+                let r = &p.rotation;
+                ProbeOut {
+                    points: p.points.clone(),
+                    rotation: [
+                        [r[(0, 0)], r[(0, 1)], r[(0, 2)]],
+                        [r[(1, 0)], r[(1, 1)], r[(1, 2)]],
+                        [r[(2, 0)], r[(2, 1)], r[(2, 2)]],
+                    ],
+                    translation: p.translation.into(),
+                    covariance: (0..6).map(|i| std::array::from_fn(|j| c[(i, j)])).collect(),
+                    sigma: ProbeSigmaOut {
+                        rotation: std::array::from_fn(|i| sd(c[(i, i)])),
+                        translation: std::array::from_fn(|i| sd(c[(i + 3, i + 3)])),
+                    },
+                }
+            })
+            .collect(),
         rejected: solution
             .rejected
             .iter()
-            .map(|r| RejectedOut {
-                point: r.point.clone(),
-                transmitter: r.transmitter.clone(),
-                fan: r.fan + 1,
-                w: r.w,
-                value: r.value,
-            })
+            .map(|r| RejectedOut::new(&r.kind, r.w, Some(r.value), None))
+            .collect(),
+        kept_suspects: solution
+            .kept_suspects
+            .iter()
+            .map(|k| RejectedOut::new(&k.kind, k.w, None, Some(k.reason.clone())))
             .collect(),
         iterations: solution.iterations,
         termination: solution.termination.to_string(),

@@ -16,6 +16,8 @@ pub(crate) struct St {
     pub r: Vec<Matrix3<f64>>,
     pub t: Vec<Vector3<f64>>,
     pub p: Vec<Vector3<f64>>,
+    /// The probes' poses `p_H = R_HP o + t_HP` (their points in `p` follow them).
+    pub probe: Vec<(Matrix3<f64>, Vector3<f64>)>,
 }
 
 impl St {
@@ -30,6 +32,20 @@ impl St {
             *r *= q.transpose();
             *t = *t * s - *r * c;
         }
+        // A probe's offsets do not scale: its pose is rigid (s = 1 once probes are set).
+        for (r, t) in &mut self.probe {
+            *r = q * *r;
+            *t = q * *t * s + c;
+        }
+    }
+
+    /// Puts every probe's points at `R_HP o + t_HP`.
+    pub fn place_probes(&mut self, net: &Net<'_>) {
+        for (pr, (r, t)) in net.probes.iter().zip(&self.probe) {
+            for (&k, o) in pr.points.iter().zip(&pr.offsets) {
+                self.p[k] = r * o + t;
+            }
+        }
     }
 
     /// Network scale ℓ: rms distance of the points from their centroid (≥ 1 mm).
@@ -41,6 +57,31 @@ impl St {
             s.max(1e-3)
         } else {
             1.0
+        }
+    }
+}
+
+/// Which observations take part (data snooping removes them one at a time).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub(crate) struct Used {
+    /// Per scan angle.
+    pub ang: Vec<bool>,
+    /// Per scale bar.
+    pub bar: Vec<bool>,
+    /// Per controlled axis.
+    pub ctrl: Vec<bool>,
+    /// Per transmitter: its tilt reading (false where it has none).
+    pub tilt: Vec<bool>,
+}
+
+impl Used {
+    /// Every observation.
+    pub fn all(net: &Net<'_>) -> Self {
+        Self {
+            ang: vec![true; net.angles.len()],
+            bar: vec![true; net.bars.len()],
+            ctrl: vec![true; net.ctrl.len()],
+            tilt: net.tilt.iter().map(Option::is_some).collect(),
         }
     }
 }
@@ -90,6 +131,76 @@ pub(crate) fn bar_terms(st: &St, b: &super::problem::Bar) -> Option<(f64, Vector
     Some(((n - b.length) / b.sigma, d / (n * b.sigma)))
 }
 
+/// One observation's Jacobian with respect to its group's parameters: at most two
+/// blocks (offset, length 3 or 6, values).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Row {
+    pub n: usize,
+    pub ent: [(usize, usize, [f64; 6]); 2],
+}
+
+impl Row {
+    pub fn new() -> Self {
+        Self {
+            n: 0,
+            ent: [(0, 0, [0.0; 6]); 2],
+        }
+    }
+
+    /// Adds `∂r/∂p_k = jp` for point `k`: itself for a free point, through
+    /// `p_k = R_HP o + t_HP` for a probe's (`(a × jp, jp)`, `a = R_HP o`).
+    pub fn add(&mut self, net: &Net<'_>, st: &St, k: usize, jp: &Vector3<f64>) {
+        let off = net.slot[k].1;
+        let (len, v) = match net.probe_of[k] {
+            None => (3, [jp.x, jp.y, jp.z, 0.0, 0.0, 0.0]),
+            Some(pr) => {
+                let a = st.p[k] - st.probe[pr].1;
+                let d = a.cross(jp);
+                (6, [d.x, d.y, d.z, jp.x, jp.y, jp.z])
+            }
+        };
+        if let Some(e) = self.ent[..self.n].iter_mut().find(|e| e.0 == off) {
+            for i in 0..len {
+                e.2[i] += v[i];
+            }
+            return;
+        }
+        self.ent[self.n] = (off, len, v);
+        self.n += 1;
+    }
+
+    /// `U += J Jᵀ`, `b += J r`.
+    pub fn accumulate(&self, u: &mut DMatrix<f64>, b: &mut DVector<f64>, r: f64) {
+        for &(oa, la, va) in &self.ent[..self.n] {
+            for i in 0..la {
+                b[oa + i] += va[i] * r;
+            }
+            for &(ob, lb, vb) in &self.ent[..self.n] {
+                for i in 0..la {
+                    for j in 0..lb {
+                        u[(oa + i, ob + j)] += va[i] * vb[j];
+                    }
+                }
+            }
+        }
+    }
+
+    /// `J M Jᵀ` for a symmetric `M` of the group's dimension.
+    pub fn quad(&self, m: &DMatrix<f64>) -> f64 {
+        let mut s = 0.0;
+        for &(oa, la, va) in &self.ent[..self.n] {
+            for &(ob, lb, vb) in &self.ent[..self.n] {
+                for i in 0..la {
+                    for j in 0..lb {
+                        s += va[i] * m[(oa + i, ob + j)] * vb[j];
+                    }
+                }
+            }
+        }
+        s
+    }
+}
+
 /// The linearisation of one group: `U`, `b_p`, and for the transmitters that see it
 /// (`txs`) the stacked coupling `W` (6T × 3n) and their parts of `A` and `b_c`.
 #[derive(Debug, Clone)]
@@ -123,12 +234,12 @@ pub(crate) struct Lin {
     pub cost: f64,
 }
 
-fn lin_group(net: &Net<'_>, st: &St, g: &Group, used: &[bool]) -> Option<GroupLin> {
-    let d = 3 * g.points.len();
+fn lin_group(net: &Net<'_>, st: &St, g: &Group, used: &Used) -> Option<GroupLin> {
+    let d = g.dim;
     let mut txs: Vec<usize> = Vec::with_capacity(8);
     for &i in &g.angles {
         let j = net.angles[i].tx;
-        if used[i] && !txs.contains(&j) {
+        if used.ang[i] && !txs.contains(&j) {
             txs.push(j);
         }
     }
@@ -140,49 +251,54 @@ fn lin_group(net: &Net<'_>, st: &St, g: &Group, used: &[bool]) -> Option<GroupLi
     let mut bm = vec![Vector6::zeros(); nt];
     let mut cost = 0.0;
     for &i in &g.angles {
-        if !used[i] {
+        if !used.ang[i] {
             continue;
         }
         let a = &net.angles[i];
         let (r, jc, jp) = angle_terms(net, st, a)?;
-        let l = 3 * net.slot[a.pt].1;
-        let mut ub = u.fixed_view_mut::<3, 3>(l, l);
-        ub += jp * jp.transpose();
-        let mut bb = bp.fixed_rows_mut::<3>(l);
-        bb += jp * r;
         let q = txs.iter().position(|&t| t == a.tx)?;
         am[q] += jc * jc.transpose();
         bm[q] += jc * r;
-        let mut wb = w.fixed_view_mut::<6, 3>(6 * q, l);
-        wb += jc * jp.transpose();
+        let l = net.slot[a.pt].1;
+        if net.probe_of[a.pt].is_none() {
+            let mut ub = u.fixed_view_mut::<3, 3>(l, l);
+            ub += jp * jp.transpose();
+            let mut bb = bp.fixed_rows_mut::<3>(l);
+            bb += jp * r;
+            let mut wb = w.fixed_view_mut::<6, 3>(6 * q, l);
+            wb += jc * jp.transpose();
+        } else {
+            let mut row = Row::new();
+            row.add(net, st, a.pt, &jp);
+            row.accumulate(&mut u, &mut bp, r);
+            let (o, _, v) = row.ent[0];
+            let jg = Vector6::from_column_slice(&v);
+            let mut wb = w.fixed_view_mut::<6, 6>(6 * q, o);
+            wb += jc * jg.transpose();
+        }
         cost += r * r;
     }
     for &i in &g.bars {
+        if !used.bar[i] {
+            continue;
+        }
         let b = &net.bars[i];
         let (r, e) = bar_terms(st, b)?;
-        let la = 3 * net.slot[b.a].1;
-        let lb = 3 * net.slot[b.b].1;
-        let ee = e * e.transpose();
-        let mut v = u.fixed_view_mut::<3, 3>(la, la);
-        v += ee;
-        let mut v = u.fixed_view_mut::<3, 3>(lb, lb);
-        v += ee;
-        let mut v = u.fixed_view_mut::<3, 3>(la, lb);
-        v -= ee;
-        let mut v = u.fixed_view_mut::<3, 3>(lb, la);
-        v -= ee;
-        let mut v = bp.fixed_rows_mut::<3>(la);
-        v += e * r;
-        let mut v = bp.fixed_rows_mut::<3>(lb);
-        v -= e * r;
+        let mut row = Row::new();
+        row.add(net, st, b.a, &e);
+        row.add(net, st, b.b, &(-e));
+        row.accumulate(&mut u, &mut bp, r);
         cost += r * r;
     }
     for &i in &g.ctrl {
+        if !used.ctrl[i] {
+            continue;
+        }
         let c = &net.ctrl[i];
-        let l = 3 * net.slot[c.pt].1 + c.axis;
         let r = (st.p[c.pt][c.axis] - c.value) / c.sigma;
-        u[(l, l)] += 1.0 / (c.sigma * c.sigma);
-        bp[l] += r / c.sigma;
+        let mut row = Row::new();
+        row.add(net, st, c.pt, &(Vector3::ith(c.axis, 1.0 / c.sigma)));
+        row.accumulate(&mut u, &mut bp, r);
         cost += r * r;
     }
     if !cost.is_finite() {
@@ -200,7 +316,7 @@ fn lin_group(net: &Net<'_>, st: &St, g: &Group, used: &[bool]) -> Option<GroupLi
 }
 
 /// Linearises the network at `st`; `None` where a residual cannot be evaluated.
-pub(crate) fn linearize(net: &Net<'_>, st: &St, used: &[bool]) -> Option<Lin> {
+pub(crate) fn linearize(net: &Net<'_>, st: &St, used: &Used) -> Option<Lin> {
     let m = net.models.len();
     let groups: Option<Vec<GroupLin>> = net
         .groups
@@ -220,7 +336,7 @@ pub(crate) fn linearize(net: &Net<'_>, st: &St, used: &[bool]) -> Option<Lin> {
         }
     }
     for j in 0..m {
-        if let Some(tw) = &net.tilt[j] {
+        if let (Some(tw), true) = (&net.tilt[j], used.tilt[j]) {
             let (r, jt) = tilt_terms(tw, &st.r[j]);
             let ja = jt.transpose() * jt;
             let mut v = a[j].fixed_view_mut::<3, 3>(0, 0);
@@ -247,8 +363,9 @@ pub(crate) struct GroupRed {
     pub chol: nalgebra::Cholesky<f64, nalgebra::Dyn>,
     /// `Yᵀ = U_λ⁻¹ Wᵀ` (3n × 6T).
     pub yt: DMatrix<f64>,
-    /// `W U_λ⁻¹ Wᵀ` (6T × 6T) and `W U_λ⁻¹ b_p` (6T).
-    pub s: DMatrix<f64>,
+    /// The blocks `(qa, qb ≥ qa)` of `W U_λ⁻¹ Wᵀ` (6T × 6T, symmetric: the upper
+    /// triangle only, row-major) and `W U_λ⁻¹ b_p` (6T).
+    pub s: Vec<Matrix6<f64>>,
     pub g: DVector<f64>,
 }
 
@@ -269,7 +386,14 @@ fn reduce_group(gl: &GroupLin, lambda: f64) -> Option<GroupRed> {
     }
     let chol = u.cholesky()?;
     let yt = chol.solve(&gl.w.transpose());
-    let s = &gl.w * &yt;
+    let nt = gl.txs.len();
+    let mut s = Vec::with_capacity(nt * (nt + 1) / 2);
+    for qa in 0..nt {
+        let wa = gl.w.fixed_rows::<6>(6 * qa);
+        for qb in qa..nt {
+            s.push(wa * yt.fixed_columns::<6>(6 * qb));
+        }
+    }
     let g = yt.tr_mul(&gl.bp);
     Some(GroupRed { chol, yt, s, g })
 }
@@ -295,12 +419,18 @@ pub(crate) fn reduce(lin: &Lin, lambda: f64) -> Option<Reduced> {
         g.fixed_rows_mut::<6>(6 * j).copy_from(&lin.bc[j]);
     }
     for (gl, gr) in lin.groups.iter().zip(&groups) {
+        let mut blocks = gr.s.iter();
         for (qa, &ja) in gl.txs.iter().enumerate() {
             let mut v = g.fixed_rows_mut::<6>(6 * ja);
             v -= gr.g.fixed_rows::<6>(6 * qa);
-            for (qb, &jb) in gl.txs.iter().enumerate() {
+            for &jb in &gl.txs[qa..] {
+                let Some(b) = blocks.next() else { break };
                 let mut v = s.fixed_view_mut::<6, 6>(6 * ja, 6 * jb);
-                v -= gr.s.fixed_view::<6, 6>(6 * qa, 6 * qb);
+                v -= b;
+                if jb != ja {
+                    let mut v = s.fixed_view_mut::<6, 6>(6 * jb, 6 * ja);
+                    v -= b.transpose();
+                }
             }
         }
     }
@@ -536,28 +666,24 @@ pub(crate) fn fix_heading(net: &Net<'_>, st: &mut St) {
     }
 }
 
-/// The step for all unknowns at damping λ: `(Δc, Δp)`, or `None` where singular.
-fn step(
-    lin: &Lin,
-    gauge: &Gauge,
-    lambda: f64,
-    npts: usize,
-    net: &Net<'_>,
-) -> Option<(DVector<f64>, Vec<Vector3<f64>>)> {
+/// The step for all unknowns at damping λ: `(Δc, Δx)` (Δx per group, in its
+/// parameters), or `None` where singular.
+fn step(lin: &Lin, gauge: &Gauge, lambda: f64) -> Option<(DVector<f64>, Vec<DVector<f64>>)> {
     let red = reduce(lin, lambda)?;
     let (dc, _) = gauge.solve(&red.s, &red.g)?;
-    let mut dp = vec![Vector3::zeros(); npts];
-    for ((g, gl), gr) in net.groups.iter().zip(&lin.groups).zip(&red.groups) {
-        let rhs = &gl.bp + gl.w.tr_mul(&gl.gather(&dc));
-        let x = -gr.chol.solve(&rhs);
-        for (l, &k) in g.points.iter().enumerate() {
-            dp[k] = x.fixed_rows::<3>(3 * l).into();
-        }
-    }
-    Some((dc, dp))
+    let dx = lin
+        .groups
+        .iter()
+        .zip(&red.groups)
+        .map(|(gl, gr)| {
+            let rhs = &gl.bp + gl.w.tr_mul(&gl.gather(&dc));
+            -gr.chol.solve(&rhs)
+        })
+        .collect();
+    Some((dc, dx))
 }
 
-fn retract(st: &St, dc: &DVector<f64>, dp: &[Vector3<f64>]) -> St {
+fn retract(net: &Net<'_>, st: &St, dc: &DVector<f64>, dx: &[DVector<f64>]) -> St {
     let mut n = st.clone();
     for j in 0..st.r.len() {
         let d = Vector3::new(dc[6 * j], dc[6 * j + 1], dc[6 * j + 2]);
@@ -566,14 +692,29 @@ fn retract(st: &St, dc: &DVector<f64>, dp: &[Vector3<f64>]) -> St {
         n.r[j] = q * st.r[j];
         n.t[j] = st.t[j] + e;
     }
-    for (p, d) in n.p.iter_mut().zip(dp) {
-        *p += d;
+    for (g, x) in net.groups.iter().zip(dx) {
+        for &k in &g.points {
+            if net.probe_of[k].is_none() {
+                let l = net.slot[k].1;
+                n.p[k] += x.fixed_rows::<3>(l);
+            }
+        }
+        for &pr in &g.probes {
+            let l = net.slot[net.probes[pr].points[0]].1;
+            let d = Vector3::new(x[l], x[l + 1], x[l + 2]);
+            let e = Vector3::new(x[l + 3], x[l + 4], x[l + 5]);
+            let q =
+                *crate::frames::Rotation::<crate::frames::H, crate::frames::H>::exp(&d).matrix();
+            let (r, t) = st.probe[pr];
+            n.probe[pr] = (q * r, t + e);
+        }
     }
+    n.place_probes(net);
     n
 }
 
 /// `‖r + J Δ‖²` from the blocks of the linearisation.
-fn model_cost(lin: &Lin, net: &Net<'_>, dc: &DVector<f64>, dp: &[Vector3<f64>]) -> f64 {
+fn model_cost(lin: &Lin, dc: &DVector<f64>, dx: &[DVector<f64>]) -> f64 {
     let mut lin_t = 0.0;
     let mut quad = 0.0;
     for j in 0..lin.a.len() {
@@ -581,15 +722,10 @@ fn model_cost(lin: &Lin, net: &Net<'_>, dc: &DVector<f64>, dp: &[Vector3<f64>]) 
         lin_t += lin.bc[j].dot(&x);
         quad += x.dot(&(lin.a[j] * x));
     }
-    for (g, gl) in net.groups.iter().zip(&lin.groups) {
-        let d = 3 * g.points.len();
-        let mut x = DVector::<f64>::zeros(d);
-        for (l, &k) in g.points.iter().enumerate() {
-            x.fixed_rows_mut::<3>(3 * l).copy_from(&dp[k]);
-        }
-        lin_t += gl.bp.dot(&x);
-        quad += x.dot(&(&gl.u * &x));
-        quad += 2.0 * gl.gather(dc).dot(&(&gl.w * &x));
+    for (gl, x) in lin.groups.iter().zip(dx) {
+        lin_t += gl.bp.dot(x);
+        quad += x.dot(&(&gl.u * x));
+        quad += 2.0 * gl.gather(dc).dot(&(&gl.w * x));
     }
     lin.cost + 2.0 * lin_t + quad
 }
@@ -607,11 +743,10 @@ pub(crate) struct Iterated {
 pub(crate) fn iterate(
     net: &Net<'_>,
     mut st: St,
-    used: &[bool],
+    used: &Used,
     o: &Options,
 ) -> Result<Iterated, OrientError> {
     fix_heading(net, &mut st);
-    let npts = st.p.len();
     let mut lin = linearize(net, &st, used).ok_or_else(|| OrientError::Start {
         reason: "a scan angle cannot be evaluated at the start (a fan does not reach a point)"
             .into(),
@@ -626,7 +761,7 @@ pub(crate) fn iterate(
     while iterations < o.max_iterations {
         iterations += 1;
         let gauge = Gauge::new(net, &st);
-        let Some((dc, dp)) = step(&lin, &gauge, lambda, npts, net) else {
+        let Some((dc, dx)) = step(&lin, &gauge, lambda) else {
             lambda = lambda.max(1e-12) * nu;
             nu *= 2.0;
             if lambda > o.max_damping {
@@ -646,19 +781,19 @@ pub(crate) fn iterate(
                     .max(dc[6 * j + 3 + i].abs() / ell);
             }
         }
-        for d in &dp {
-            size = size.max(d.amax() / ell);
+        let mut trial = retract(net, &st, &dc, &dx);
+        for (a, b) in trial.p.iter().zip(&st.p) {
+            size = size.max((a - b).amax() / ell);
         }
         if !size.is_finite() {
             lambda *= nu;
             nu *= 2.0;
             continue;
         }
-        let mut trial = retract(&st, &dc, &dp);
         fix_heading(net, &mut trial);
         let mut accepted = false;
         if let Some(lt) = linearize(net, &trial, used) {
-            let pred = lin.cost - model_cost(&lin, net, &dc, &dp);
+            let pred = lin.cost - model_cost(&lin, &dc, &dx);
             let actual = lin.cost - lt.cost;
             let rho = if pred > 0.0 { actual / pred } else { -1.0 };
             // Tiny steps in the round-off zone are taken when the cost does not rise.

@@ -91,17 +91,38 @@
 //!    network the first transmitter of the pair (levelled likewise).
 //!
 //! # Gross errors
-//! After each adjustment the global model test ([`ModelTest`](crate::quality::ModelTest))
-//! at the significance of [`OrientOptions::tests`]. When it fails, every used scan
-//! angle's standardised residual `w = r̃ / √r_i` (`r_i = 1 − (J N⁻¹ Jᵀ)_ii` its
-//! redundancy number, from the pose covariance, the points' and their cross terms) is
-//! compared with the Šidák critical value `k = χ²_{1, 1−α₀}`, `α₀ = 1 − (1 − α)^{1/m}`
-//! over the `m` candidates ([`item_critical`]); the
-//! largest is removed when `w² > k · max(1, (Ω − w²) / (r − 1))` (the guard keeps a
-//! too-small declared σ from being "found" one angle at a time) and the network
-//! re-adjusted from the current state, at most `tests.max_rejections` times, never
-//! leaving a point with fewer than two transmitters or three angles. Removed angles are
-//! named (point, transmitter, fan) in [`NetworkSolution::rejected`].
+//! After each adjustment every used observation is tested (data snooping of every
+//! kind): scan angles, scale bars, control coordinates, each by its standardised
+//! residual `w = v / σ_v` (`σ_v² = σ² r_i`, `r_i = 1 − (J N⁻¹ Jᵀ)_ii` its redundancy
+//! number, from the pose covariance, the group's covariance and their cross terms —
+//! per observation through the Schur structure, never the dense `Q_v`), and each tilt
+//! reading as a block, `T = vᵀ Q_v⁻¹ v` with `Q_v = I − J Σ_δ Jᵀ` (whitened, 2×2),
+//! against χ² with 2 degrees of freedom. One significance for the whole search
+//! ([`OrientOptions::tests`]): Šidák's per-test level `α₀ = 1 − (1 − α)^{1/m}` over
+//! the `m` tests ([`item_critical`], `k₁ = χ²_{1, 1−α₀}`, `k₂ = χ²_{2, 1−α₀}`). The
+//! candidate with the largest `T / k` (`T = w²` for a scalar) is removed when
+//! `T > k · max(1, (Ω − T) / (r − dof))` (the guard keeps a too-small declared σ from
+//! being "found" one observation at a time) and the network re-adjusted from the
+//! current state (warm start), at most `tests.max_rejections` times. A removal that
+//! would leave the datum deficient (the last scale bar of a network scaled by bars,
+//! control below what the control datum needs, the last tilt reading), a point with
+//! fewer than two transmitters or three angles, a probe with fewer than six angles,
+//! or a singular normal matrix is refused: the observation is named with the reason in
+//! [`NetworkSolution::kept_suspects`] (and the model test then fails). Removed
+//! observations are named by kind and id in [`NetworkSolution::rejected`].
+//!
+//! # Probes
+//! A [`Probe`] is one rigid pose `p_H,k = R_HP o_k + t_HP` of receivers at known
+//! offsets `o_k` (a Crazyflie Lighthouse deck: four receivers). Its six unknowns
+//! (`R_HP ← exp([δ]×) R_HP`, δ in H; `t_HP ← t_HP + ε`) replace its points' `3n` in
+//! the group it forms (with any scale bars to its points), eliminated by the Schur
+//! complement like a bar's ends: a point's Jacobian `J_p` becomes
+//! `(a × J_p, J_p)`, `a = R_HP o_k`. The points' positions and covariance
+//! (`[−[a]×, I] Σ_P [−[a]×, I]ᵀ`) are reported from the pose, the pose itself in
+//! [`NetworkSolution::probes`]. The offsets fix the scale like a bar. Start: the
+//! receivers intersected as points (their distances give the scale with the bars'),
+//! then each probe's pose fitted rigidly to them (Kabsch, at least three receivers
+//! located, not on a line).
 //!
 //! # Example
 //! See `tests/orient.rs`: four fan-plane transmitters around a 10 m × 6 m floor and a
@@ -113,19 +134,19 @@ mod solution;
 mod start;
 
 pub use problem::{
-    ControlPoint, Datum, NetworkPoint, NetworkProblem, NetworkTransmitter, PointObservation,
+    ControlPoint, Datum, NetworkPoint, NetworkProblem, NetworkTransmitter, PointObservation, Probe,
     ScaleBar, TiltObservation,
 };
 pub use solution::{
-    NetworkSolution, ObservationKind, PointSolution, RejectedObservation, Residual,
-    TransmitterSolution,
+    KeptSuspect, NetworkSolution, ObservationKind, PointSolution, ProbeSolution,
+    RejectedObservation, Residual, TransmitterSolution,
 };
 pub use start::{MIN_COMMON_POINTS, MIN_RELATIVE_CONDITIONING};
 
 use crate::frames::{Pose, H, T};
 use crate::lsq::Options;
 use crate::quality::{item_critical, TestOptions};
-use adjust::{iterate, Iterated, St};
+use adjust::{iterate, Iterated, St, Used};
 use nalgebra::Vector3;
 use problem::{DatumIx, Net};
 use thiserror::Error;
@@ -317,11 +338,15 @@ impl NetworkState {
                 });
             }
         }
-        Ok(St {
+        let mut st = St {
             r: self.poses.iter().map(|p| *p.rotation.matrix()).collect(),
             t: self.poses.iter().map(|p| p.translation).collect(),
             p: self.points.clone(),
-        })
+            probe: Vec::new(),
+        };
+        // A probe's pose: its points fitted rigidly to its offsets.
+        start::fit_probes(net, &mut st, &vec![true; self.points.len()])?;
+        Ok(st)
     }
 }
 
@@ -414,12 +439,12 @@ fn datum_text(net: &Net<'_>) -> String {
 }
 
 /// Number of used angles of a point and of distinct transmitters among them.
-fn point_support(net: &Net<'_>, used: &[bool], pt: usize) -> (usize, usize) {
+fn point_support(net: &Net<'_>, used: &Used, pt: usize) -> (usize, usize) {
     let mut txs: Vec<usize> = Vec::new();
     let mut n = 0;
     for &i in &net.groups[net.slot[pt].0].angles {
         let a = &net.angles[i];
-        if a.pt == pt && used[i] {
+        if a.pt == pt && used.ang[i] {
             n += 1;
             if !txs.contains(&a.tx) {
                 txs.push(a.tx);
@@ -429,79 +454,290 @@ fn point_support(net: &Net<'_>, used: &[bool], pt: usize) -> (usize, usize) {
     (n, txs.len())
 }
 
+/// One candidate of data snooping.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Obs {
+    Angle(usize),
+    Bar(usize),
+    Ctrl(usize),
+    Tilt(usize),
+}
+
+fn obs_kind(net: &Net<'_>, o: Obs) -> ObservationKind {
+    match o {
+        Obs::Angle(i) => {
+            let a = &net.angles[i];
+            ObservationKind::ScanAngle {
+                point: net.pt_ids[a.pt].to_string(),
+                transmitter: net.tx_ids[a.tx].to_string(),
+                fan: a.fan,
+            }
+        }
+        Obs::Bar(i) => ObservationKind::ScaleBar { index: i },
+        Obs::Ctrl(i) => ObservationKind::Control {
+            point: net.pt_ids[net.ctrl[i].pt].to_string(),
+            axis: net.ctrl[i].axis,
+        },
+        Obs::Tilt(j) => ObservationKind::TiltReading {
+            transmitter: net.tx_ids[j].to_string(),
+        },
+    }
+}
+
+fn set_used(used: &mut Used, o: Obs, v: bool) {
+    match o {
+        Obs::Angle(i) => used.ang[i] = v,
+        Obs::Bar(i) => used.bar[i] = v,
+        Obs::Ctrl(i) => used.ctrl[i] = v,
+        Obs::Tilt(j) => used.tilt[j] = v,
+    }
+}
+
+/// The test statistic (`w²`, or `T` for a tilt reading), its degrees of freedom and
+/// the residual value reported for `o` at the evaluated state.
+fn statistic(ev: &solution::Evaluated, o: Obs) -> (f64, usize, f64) {
+    let scalar = |ix: usize| {
+        let r = &ev.residuals[ix];
+        (r.w * r.w, 1, r.value)
+    };
+    match o {
+        Obs::Angle(i) => scalar(ev.angle_residual[i]),
+        Obs::Bar(i) => scalar(ev.bar_residual[i]),
+        Obs::Ctrl(i) => scalar(ev.ctrl_residual[i]),
+        Obs::Tilt(j) => (ev.tilt_test[j].0, 2, ev.tilt_test[j].1),
+    }
+}
+
+/// Whether removing `o` (already marked unused in `used`) leaves the network
+/// determined by counting: `Err(reason)` where it does not.
+fn removable(net: &Net<'_>, used: &Used, o: Obs) -> Result<(), String> {
+    let controlled = |pt: usize| {
+        net.ctrl
+            .iter()
+            .zip(&used.ctrl)
+            .filter(|(c, u)| **u && c.pt == pt)
+            .count()
+            >= 3
+    };
+    let bars = used.bar.iter().filter(|u| **u).count();
+    let ctrl = used.ctrl.iter().filter(|u| **u).count();
+    let scale = bars > 0 || !net.probes.is_empty();
+    match o {
+        Obs::Angle(i) => {
+            let a = &net.angles[i];
+            if let Some(pr) = net.probe_of[a.pt] {
+                let n = net.probes[pr]
+                    .points
+                    .iter()
+                    .map(|&k| point_support(net, used, k).0)
+                    .sum::<usize>();
+                if n < 6 {
+                    return Err(format!(
+                        "its probe would keep {n} scan angles (at least 6 fix its pose)"
+                    ));
+                }
+                return Ok(());
+            }
+            let (n, ntx) = point_support(net, used, a.pt);
+            if (n < 3 || ntx < 2) && !controlled(a.pt) {
+                return Err(format!(
+                    "point {} would keep {n} scan angles from {ntx} transmitters (at least 3 \
+                     from 2)",
+                    net.pt_ids[a.pt]
+                ));
+            }
+        }
+        Obs::Bar(_) => {
+            if !scale && net.datum != DatumIx::Control && ctrl < 4 {
+                return Err("it is the last scale bar: nothing else gives the scale".into());
+            }
+        }
+        Obs::Ctrl(i) => {
+            let c = &net.ctrl[i];
+            let (n, ntx) = point_support(net, used, c.pt);
+            if (n < 3 || ntx < 2) && net.probe_of[c.pt].is_none() && !controlled(c.pt) {
+                return Err(format!(
+                    "point {} is fixed by its control alone",
+                    net.pt_ids[c.pt]
+                ));
+            }
+            if net.datum == DatumIx::Control {
+                let need = 3 + if net.has_tilt { 1 } else { 3 } + usize::from(!scale);
+                let axes_ok = (0..3).all(|a| {
+                    net.ctrl
+                        .iter()
+                        .zip(&used.ctrl)
+                        .any(|(c, u)| *u && c.axis == a)
+                });
+                if ctrl < need || !axes_ok {
+                    return Err(format!(
+                        "the control datum would keep {ctrl} controlled coordinates (at \
+                         least {need}, every axis among them)"
+                    ));
+                }
+            } else if !scale && ctrl < 4 {
+                return Err("the control left would not give the scale".into());
+            }
+        }
+        Obs::Tilt(_) => {
+            if !used.tilt.iter().any(|u| *u) {
+                return Err("it is the last tilt reading: the datum's vertical rests on it".into());
+            }
+        }
+    }
+    Ok(())
+}
+
 fn run(net: &Net<'_>, st: St, options: &OrientOptions) -> Result<NetworkSolution, OrientError> {
     if net.datum == DatumIx::Free && !net.ctrl.is_empty() {
         return Err(OrientError::Datum {
             reason: "a free network takes no control points (use the control datum)".into(),
         });
     }
-    let mut used = vec![true; net.angles.len()];
-    let mut rejected: Vec<RejectedObservation> = Vec::new();
-    let mut rejected_index: Vec<usize> = Vec::new();
+    let mut used = Used::all(net);
+    let mut rejected: Vec<(Obs, RejectedObservation)> = Vec::new();
+    let mut kept: Vec<KeptSuspect> = Vec::new();
     let mut it: Iterated = iterate(net, st, &used, &options.solver)?;
     let mut iterations = it.iterations;
     let alpha = options.tests.significance;
+    let mut ev = solution::evaluate(net, &it, &used, alpha)?;
     loop {
-        let ev = solution::evaluate(net, &it, &used, alpha)?;
         let may_reject = options.tests.reject && rejected.len() < options.tests.max_rejections;
-        let mut chosen: Option<(usize, f64)> = None;
-        if !ev.fit.passed && may_reject && ev.fit.redundancy > 1 {
-            let cands: Vec<usize> = (0..net.angles.len())
-                .filter(|&i| used[i] && ev.residuals[ev.angle_residual[i]].w.is_finite())
+        let mut accepted = false;
+        kept.clear();
+        if ev.fit.redundancy > 2 {
+            // Every used observation is a candidate: one test each (a tilt reading one
+            // 2-dof test), Šidák's per-test level over their number.
+            let mut cands: Vec<(Obs, f64, usize)> = Vec::new();
+            let mut push = |o: Obs| {
+                let (t, dof, _) = statistic(&ev, o);
+                if t.is_finite() {
+                    cands.push((o, t, dof));
+                }
+            };
+            (0..net.angles.len())
+                .filter(|&i| used.ang[i])
+                .for_each(|i| push(Obs::Angle(i)));
+            (0..net.bars.len())
+                .filter(|&i| used.bar[i])
+                .for_each(|i| push(Obs::Bar(i)));
+            (0..net.ctrl.len())
+                .filter(|&i| used.ctrl[i])
+                .for_each(|i| push(Obs::Ctrl(i)));
+            (0..net.tilt.len())
+                .filter(|&j| used.tilt[j])
+                .for_each(|j| push(Obs::Tilt(j)));
+            let n = cands.len().max(1);
+            let crit = [item_critical(alpha, n, 1), item_critical(alpha, n, 2)];
+            let mut order: Vec<(Obs, f64, usize, f64)> = cands
+                .into_iter()
+                .map(|(o, t, dof)| (o, t, dof, t / crit[dof - 1]))
                 .collect();
-            let crit = item_critical(alpha, cands.len().max(1), 1);
-            let mut order: Vec<(usize, f64)> = cands
-                .iter()
-                .map(|&i| (i, ev.residuals[ev.angle_residual[i]].w))
-                .collect();
-            order.sort_by(|a, b| b.1.abs().total_cmp(&a.1.abs()));
+            order.sort_by(|a, b| b.3.total_cmp(&a.3));
             let r = ev.fit.redundancy as f64;
-            for (i, w) in order {
-                let w2 = w * w;
-                let guard = ((ev.fit.weighted_sum - w2) / (r - 1.0)).max(1.0);
-                if !(w2 > crit * guard) {
+            for (o, t, dof, _) in order {
+                // The guard keeps a too-small declared σ from being "found" one
+                // observation at a time: the rest must fit too.
+                let guard = ((ev.fit.weighted_sum - t) / (r - dof as f64)).max(1.0);
+                if !(t > crit[dof - 1] * guard) {
                     break;
                 }
-                let a = &net.angles[i];
-                used[i] = false;
-                let (n, ntx) = point_support(net, &used, a.pt);
-                let controlled = net.ctrl.iter().filter(|c| c.pt == a.pt).count() >= 3;
-                if (n < 3 || ntx < 2) && !controlled {
-                    used[i] = true;
+                let w = t.sqrt() * statistic(&ev, o).2.signum();
+                let w = if dof == 2 { t.sqrt() } else { w };
+                if !may_reject {
+                    kept.push(KeptSuspect {
+                        kind: obs_kind(net, o),
+                        w,
+                        reason: if options.tests.reject {
+                            format!(
+                                "at most {} observations are removed",
+                                options.tests.max_rejections
+                            )
+                        } else {
+                            "removal is switched off".into()
+                        },
+                    });
+                    break;
+                }
+                set_used(&mut used, o, false);
+                if let Err(reason) = removable(net, &used, o) {
+                    set_used(&mut used, o, true);
+                    kept.push(KeptSuspect {
+                        kind: obs_kind(net, o),
+                        w,
+                        reason,
+                    });
                     continue;
                 }
-                chosen = Some((i, w));
+                // Re-adjusted from the current solution (warm start).
+                let tried = iterate(net, it.st.clone(), &used, &options.solver)
+                    .and_then(|it2| solution::evaluate(net, &it2, &used, alpha).map(|e| (it2, e)));
+                match tried {
+                    Ok((it2, ev2)) => {
+                        iterations += it2.iterations;
+                        rejected.push((
+                            o,
+                            RejectedObservation {
+                                kind: obs_kind(net, o),
+                                point: String::new(),
+                                transmitter: String::new(),
+                                fan: 0,
+                                w,
+                                value: f64::NAN,
+                            },
+                        ));
+                        it = it2;
+                        ev = ev2;
+                        accepted = true;
+                    }
+                    Err(e) => {
+                        set_used(&mut used, o, true);
+                        kept.push(KeptSuspect {
+                            kind: obs_kind(net, o),
+                            w,
+                            reason: format!("without it the network is not determined: {e}"),
+                        });
+                        continue;
+                    }
+                }
                 break;
             }
         }
-        let Some((i, w)) = chosen else {
-            // A rejected angle's residual at the final solution (without it): its
-            // estimated error.
-            for (r, &i) in rejected.iter_mut().zip(&rejected_index) {
-                r.value = ev.residuals[ev.angle_residual[i]].value;
-            }
-            return Ok(NetworkSolution {
-                transmitters: ev.transmitters,
-                points: ev.points,
-                pose_covariance: options.full_covariance.then_some(ev.pose_covariance),
-                fit: ev.fit,
-                residuals: ev.residuals,
-                rejected,
-                iterations,
-                termination: it.termination,
-                datum: datum_text(net),
-            });
-        };
-        let a = &net.angles[i];
-        rejected.push(RejectedObservation {
-            point: net.pt_ids[a.pt].to_string(),
-            transmitter: net.tx_ids[a.tx].to_string(),
-            fan: a.fan,
-            w,
-            value: ev.residuals[ev.angle_residual[i]].value,
+        if accepted {
+            continue;
+        }
+        // A rejected observation's residual at the final solution (without it): its
+        // estimated error.
+        let rejected = rejected
+            .into_iter()
+            .map(|(o, mut r)| {
+                r.value = statistic(&ev, o).2;
+                match o {
+                    Obs::Angle(i) => {
+                        let a = &net.angles[i];
+                        r.point = net.pt_ids[a.pt].to_string();
+                        r.transmitter = net.tx_ids[a.tx].to_string();
+                        r.fan = a.fan;
+                    }
+                    Obs::Ctrl(i) => r.point = net.pt_ids[net.ctrl[i].pt].to_string(),
+                    Obs::Tilt(j) => r.transmitter = net.tx_ids[j].to_string(),
+                    Obs::Bar(_) => {}
+                }
+                r
+            })
+            .collect();
+        return Ok(NetworkSolution {
+            transmitters: ev.transmitters,
+            points: ev.points,
+            probes: ev.probes,
+            pose_covariance: options.full_covariance.then_some(ev.pose_covariance),
+            fit: ev.fit,
+            residuals: ev.residuals,
+            rejected,
+            kept_suspects: kept,
+            iterations,
+            termination: it.termination,
+            datum: datum_text(net),
         });
-        rejected_index.push(i);
-        it = iterate(net, it.st, &used, &options.solver)?;
-        iterations += it.iterations;
     }
 }

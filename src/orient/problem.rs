@@ -117,6 +117,19 @@ pub struct ScaleBar {
     pub sigma: f64,
 }
 
+/// A rigid probe at one place (one pose): receivers at known offsets in the probe's
+/// frame P, `p_H,k = R_HP o_k + t_HP` (a Crazyflie Lighthouse deck: four receivers).
+/// Its pose (six unknowns) replaces its points' `3n` coordinates in the adjustment;
+/// its offsets give the scale like a scale bar.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Probe {
+    /// The ids of its receivers' points (at least three, not on a line; a point in at
+    /// most one probe).
+    pub points: Vec<String>,
+    /// The receivers' offsets in P, metres, one per point in the same order.
+    pub offsets: Vec<Vector3<f64>>,
+}
+
 /// A point of known coordinates in H, per axis: an axis with `None` is free (e.g. a
 /// height-only point: `[None, None, Some(σ)]`).
 #[derive(Debug, Clone, PartialEq)]
@@ -163,6 +176,8 @@ pub struct NetworkProblem {
     pub scale_bars: Vec<ScaleBar>,
     /// Control points.
     pub control: Vec<ControlPoint>,
+    /// Rigid probes (each one pose with its receivers at known offsets).
+    pub probes: Vec<Probe>,
     /// The datum.
     pub datum: Datum,
     /// 1σ of a scan angle, radians, for every transmitter; `None` takes each model's
@@ -178,6 +193,7 @@ impl NetworkProblem {
             points: Vec::new(),
             scale_bars: Vec::new(),
             control: Vec::new(),
+            probes: Vec::new(),
             datum,
             scan_angle_sigma: None,
         }
@@ -232,10 +248,22 @@ pub(crate) struct Ctrl {
     pub sigma: f64,
 }
 
-/// Points coupled by scale bars are eliminated together.
+/// A validated probe.
+#[derive(Debug, Clone)]
+pub(crate) struct ProbeIx {
+    pub points: Vec<usize>,
+    pub offsets: Vec<Vector3<f64>>,
+}
+
+/// Points coupled by scale bars or probes are eliminated together. The group's
+/// parameters: its free points (3 each) and its probes' poses (6 each), at the offsets
+/// in [`Net::slot`] (a probe point's slot is its probe's offset).
 #[derive(Debug, Clone, Default)]
 pub(crate) struct Group {
     pub points: Vec<usize>,
+    pub probes: Vec<usize>,
+    /// The number of parameters.
+    pub dim: usize,
     pub angles: Vec<usize>,
     pub bars: Vec<usize>,
     pub ctrl: Vec<usize>,
@@ -259,8 +287,12 @@ pub(crate) struct Net<'a> {
     pub bars: Vec<Bar>,
     pub ctrl: Vec<Ctrl>,
     pub groups: Vec<Group>,
-    /// (group, index in the group) of every point.
+    /// (group, parameter offset in the group) of every point.
     pub slot: Vec<(usize, usize)>,
+    /// The probes.
+    pub probes: Vec<ProbeIx>,
+    /// The probe of every point (`None`: a free point).
+    pub probe_of: Vec<Option<usize>>,
     pub datum: DatumIx,
     pub has_tilt: bool,
 }
@@ -506,8 +538,83 @@ impl<'a> Net<'a> {
                 });
             }
         }
+        let mut probes: Vec<ProbeIx> = Vec::new();
+        let mut probe_of: Vec<Option<usize>> = vec![None; p.points.len()];
+        for (i, pr) in p.probes.iter().enumerate() {
+            let item = || format!("probe {}", i + 1);
+            if pr.points.len() != pr.offsets.len() {
+                return Err(OrientError::Invalid {
+                    item: item(),
+                    reason: format!(
+                        "{} points but {} offsets",
+                        pr.points.len(),
+                        pr.offsets.len()
+                    ),
+                });
+            }
+            if pr.points.len() < 3 {
+                return Err(OrientError::Invalid {
+                    item: item(),
+                    reason: format!(
+                        "{} receivers (at least three, not on a line, fix a pose)",
+                        pr.points.len()
+                    ),
+                });
+            }
+            let mut pts = Vec::new();
+            for (id, o) in pr.points.iter().zip(&pr.offsets) {
+                let k = point(item(), id)?;
+                if !finite3(o) {
+                    return Err(OrientError::NonFinite {
+                        item: format!("{}, offset of point {id}", item()),
+                    });
+                }
+                if let Some(other) = probe_of[k] {
+                    return Err(OrientError::Invalid {
+                        item: item(),
+                        reason: format!("point {id} is already a receiver of probe {}", other + 1),
+                    });
+                }
+                probe_of[k] = Some(i);
+                pts.push(k);
+            }
+            // Not on a line: the offsets' scatter has rank ≥ 2, relative to its size.
+            let n = pr.offsets.len() as f64;
+            let c: Vector3<f64> = pr.offsets.iter().sum::<Vector3<f64>>() / n;
+            let mut m = Matrix3::<f64>::zeros();
+            for o in &pr.offsets {
+                m += (o - c) * (o - c).transpose();
+            }
+            let ev = m.symmetric_eigenvalues();
+            let mut ev: Vec<f64> = ev.iter().copied().collect();
+            ev.sort_by(f64::total_cmp);
+            if !(ev[2] > 0.0) || !(ev[1] > 1e-8 * ev[2]) {
+                return Err(OrientError::Invalid {
+                    item: item(),
+                    reason: "its offsets are on a line (or coincide): they do not fix a pose"
+                        .into(),
+                });
+            }
+            probes.push(ProbeIx {
+                points: pts,
+                offsets: pr.offsets.clone(),
+            });
+        }
+        for (i, b) in bars.iter().enumerate() {
+            if let (Some(x), Some(y)) = (probe_of[b.a], probe_of[b.b]) {
+                if x == y {
+                    return Err(OrientError::Invalid {
+                        item: format!("scale bar {}", i + 1),
+                        reason: format!(
+                            "both ends are receivers of probe {}: already rigid",
+                            x + 1
+                        ),
+                    });
+                }
+            }
+        }
         // Every point must be fixed by the network: two transmitters and three angles,
-        // or control.
+        // or control; a probe by six angles from two transmitters.
         let mut n_tx = vec![0usize; p.points.len()];
         let mut n_ang = vec![0usize; p.points.len()];
         {
@@ -520,8 +627,31 @@ impl<'a> Net<'a> {
                 }
             }
         }
+        let mut probe_txs: Vec<Vec<usize>> = vec![Vec::new(); probes.len()];
+        for a in &angles {
+            if let Some(i) = probe_of[a.pt] {
+                if !probe_txs[i].contains(&a.tx) {
+                    probe_txs[i].push(a.tx);
+                }
+            }
+        }
+        for (i, pr) in probes.iter().enumerate() {
+            let na: usize = pr.points.iter().map(|&k| n_ang[k]).sum();
+            let txs = &probe_txs[i];
+            if na < 6 || txs.len() < 2 {
+                return Err(OrientError::PointUndetermined {
+                    point: pt_ids[pr.points[0]].to_string(),
+                    reason: format!(
+                        "its probe ({}) is seen by {} transmitters with {na} scan angles (at \
+                         least 2 and 6 needed)",
+                        i + 1,
+                        txs.len()
+                    ),
+                });
+            }
+        }
         for k in 0..p.points.len() {
-            if (n_tx[k] < 2 || n_ang[k] < 3) && controlled[k] < 3 {
+            if probe_of[k].is_none() && (n_tx[k] < 2 || n_ang[k] < 3) && controlled[k] < 3 {
                 return Err(OrientError::PointUndetermined {
                     point: pt_ids[k].to_string(),
                     reason: format!(
@@ -553,9 +683,11 @@ impl<'a> Net<'a> {
                 }
             }
             _ => {
-                if bars.is_empty() && ctrl.is_empty() {
+                if bars.is_empty() && ctrl.is_empty() && probes.is_empty() {
                     return Err(OrientError::Datum {
-                        reason: "nothing gives the scale: add a scale bar or control points".into(),
+                        reason: "nothing gives the scale: add a scale bar, a probe or control \
+                                 points"
+                            .into(),
                     });
                 }
             }
@@ -570,10 +702,18 @@ impl<'a> Net<'a> {
             }
             x
         }
-        for b in &bars {
-            let (ra, rb) = (find(&mut parent, b.a), find(&mut parent, b.b));
+        let mut join = |a: usize, b: usize| {
+            let (ra, rb) = (find(&mut parent, a), find(&mut parent, b));
             if ra != rb {
                 parent[ra] = rb;
+            }
+        };
+        for b in &bars {
+            join(b.a, b.b);
+        }
+        for pr in &probes {
+            for w in pr.points.windows(2) {
+                join(w[0], w[1]);
             }
         }
         let mut group_of_root = vec![usize::MAX; n];
@@ -586,8 +726,23 @@ impl<'a> Net<'a> {
                 groups.push(Group::default());
             }
             let g = group_of_root[r];
-            *sk = (g, groups[g].points.len());
             groups[g].points.push(k);
+            if probe_of[k].is_none() {
+                *sk = (g, groups[g].dim);
+                groups[g].dim += 3;
+            }
+        }
+        for (i, pr) in probes.iter().enumerate() {
+            let g = slot_group(&mut parent, &group_of_root, pr.points[0]);
+            let off = groups[g].dim;
+            groups[g].dim += 6;
+            groups[g].probes.push(i);
+            for &k in &pr.points {
+                slot[k] = (g, off);
+            }
+        }
+        fn slot_group(parent: &mut [usize], group_of_root: &[usize], k: usize) -> usize {
+            group_of_root[find(parent, k)]
         }
         for (i, a) in angles.iter().enumerate() {
             groups[slot[a.pt].0].angles.push(i);
@@ -598,12 +753,14 @@ impl<'a> Net<'a> {
         for (i, c) in ctrl.iter().enumerate() {
             groups[slot[c.pt].0].ctrl.push(i);
         }
-        if let Some(g) = groups.iter().find(|g| g.points.len() > 64) {
+        if let Some(g) = groups.iter().find(|g| g.dim > 192) {
             return Err(OrientError::Invalid {
                 item: format!("point {}", pt_ids[g.points[0]]),
                 reason: format!(
-                    "{} points are joined by scale bars into one rigid group (at most 64)",
-                    g.points.len()
+                    "{} points are joined by scale bars and probes into one group of {} \
+                     unknowns (at most 192)",
+                    g.points.len(),
+                    g.dim
                 ),
             });
         }
@@ -618,6 +775,8 @@ impl<'a> Net<'a> {
             ctrl,
             groups,
             slot,
+            probes,
+            probe_of,
             datum,
             has_tilt,
         })

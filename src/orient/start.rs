@@ -261,6 +261,7 @@ pub(crate) fn start(net: &Net<'_>, sigma: Option<f64>) -> Result<St, OrientError
         r: vec![Matrix3::identity(); m],
         t: vec![Vector3::zeros(); m],
         p: vec![Vector3::zeros(); np],
+        probe: Vec::new(),
     };
     st.r[j] = r;
     st.t[j] = t;
@@ -306,6 +307,19 @@ pub(crate) fn start(net: &Net<'_>, sigma: Option<f64>) -> Result<St, OrientError
             .map(|b| b.length / (st.p[b.a] - st.p[b.b]).norm())
             .filter(|r| r.is_finite() && *r > 0.0)
             .collect();
+        // A probe's receivers are bars of known length too.
+        for pr in &net.probes {
+            for (x, (&ka, oa)) in pr.points.iter().zip(&pr.offsets).enumerate() {
+                for (&kb, ob) in pr.points.iter().zip(&pr.offsets).skip(x + 1) {
+                    if located[ka] && located[kb] {
+                        let r = (oa - ob).norm() / (st.p[ka] - st.p[kb]).norm();
+                        if r.is_finite() && r > 0.0 {
+                            ratios.push(r);
+                        }
+                    }
+                }
+            }
+        }
         if ratios.is_empty() {
             return false;
         }
@@ -392,7 +406,7 @@ pub(crate) fn start(net: &Net<'_>, sigma: Option<f64>) -> Result<St, OrientError
             }
         }
     }
-    if let Some(k) = (0..np).find(|&k| !located[k]) {
+    if let Some(k) = (0..np).find(|&k| !located[k] && net.probe_of[k].is_none()) {
         // A point fixed by control alone starts at its control position.
         let mut pos = [None; 3];
         for c in net.ctrl.iter().filter(|c| c.pt == k) {
@@ -439,7 +453,48 @@ pub(crate) fn start(net: &Net<'_>, sigma: Option<f64>) -> Result<St, OrientError
             level(net, &mut st);
         }
     }
+    fit_probes(net, &mut st, &located)?;
     Ok(st)
+}
+
+/// Kabsch: the rotation and translation `b ≈ Q a + c` (no scale; `None` for fewer
+/// than three points or collinear ones).
+pub(crate) fn rigid(
+    a: &[Vector3<f64>],
+    b: &[Vector3<f64>],
+) -> Option<(Matrix3<f64>, Vector3<f64>)> {
+    let (q, _, _) = similarity(a, b)?;
+    let n = a.len() as f64;
+    let ca: Vector3<f64> = a.iter().sum::<Vector3<f64>>() / n;
+    let cb: Vector3<f64> = b.iter().sum::<Vector3<f64>>() / n;
+    Some((q, cb - q * ca))
+}
+
+/// Each probe's pose from its located receivers fitted rigidly to its offsets; its
+/// points then put on the rigid body.
+pub(crate) fn fit_probes(net: &Net<'_>, st: &mut St, located: &[bool]) -> Result<(), OrientError> {
+    st.probe.clear();
+    for (i, pr) in net.probes.iter().enumerate() {
+        let (mut a, mut b) = (Vec::new(), Vec::new());
+        for (&k, o) in pr.points.iter().zip(&pr.offsets) {
+            if located[k] {
+                a.push(*o);
+                b.push(st.p[k]);
+            }
+        }
+        let pose = rigid(&a, &b).ok_or_else(|| OrientError::PointUndetermined {
+            point: net.pt_ids[pr.points[0]].to_string(),
+            reason: format!(
+                "{} receivers of its probe ({}) could be intersected, not on a line (at \
+                 least three needed for the start)",
+                a.len(),
+                i + 1
+            ),
+        })?;
+        st.probe.push(pose);
+    }
+    st.place_probes(net);
+    Ok(())
 }
 
 /// With tilt sensors: rotates the working frame (a transmitter's) so that z is up (the
