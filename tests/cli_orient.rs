@@ -572,3 +572,79 @@ fn a_failed_model_test_exits_3_with_the_json() {
         v["rejected"]
     );
 }
+
+/// A probe of four receivers on a 0.3 m cross at 40 places (no scale bar: the probe
+/// gives the scale), the first transmitter as datum: every pose within its σ, and the
+/// probes' poses written (`"probes"`: rotation, translation, covariance) within their
+/// σ of the truth, their receivers in `"points"`.
+#[test]
+fn probes_give_the_scale_and_their_poses() {
+    let mut tr = truth(0, 5);
+    tr.points.clear();
+    tr.control.clear();
+    let offsets = [
+        Vector3::new(0.15, 0.0, 0.0),
+        Vector3::new(-0.15, 0.0, 0.0),
+        Vector3::new(0.0, 0.15, 0.02),
+        Vector3::new(0.0, -0.15, 0.05),
+    ];
+    let mut rng = ChaCha8Rng::seed_from_u64(25);
+    let mut probes = Vec::new();
+    let mut truth_probes = Vec::new();
+    for i in 0..40 {
+        let t = Vector3::new(
+            rng.random_range(1.5..10.5),
+            rng.random_range(1.5..6.5),
+            rng.random_range(-1.6..-0.2),
+        );
+        let r = *Rotation::<H, H>::from_euler_zyx(
+            rng.random_range(-0.2..0.2),
+            rng.random_range(-0.2..0.2),
+            rng.random_range(-3.0..3.0),
+        )
+        .matrix();
+        let mut ids = Vec::new();
+        for (n, o) in offsets.iter().enumerate() {
+            let id = format!("P{i:02}r{n}");
+            tr.points.push((id.clone(), r * o + t));
+            ids.push(id);
+        }
+        probes.push(json!({ "points": ids,
+            "offsets": offsets.iter().map(|o| [o.x, o.y, o.z]).collect::<Vec<_>>() }));
+        truth_probes.push((r, t));
+    }
+    let mut file = network(
+        &tr,
+        15,
+        json!({ "kind": "transmitter", "id": "T1" }),
+        false,
+        false,
+        None,
+    );
+    file["probes"] = json!(probes);
+    let v = success(&run(&file, "probes.json", &[]), "probes");
+    assert!(v["fit"]["passed"].as_bool().unwrap(), "{}", v["fit"]);
+    check_poses(&v, &tr, &[0], "probes");
+    let out = v["probes"].as_array().unwrap();
+    assert_eq!(out.len(), 40);
+    for (i, (p, (r, t))) in out.iter().zip(&truth_probes).enumerate() {
+        assert_eq!(p["points"][0], format!("P{i:02}r0"));
+        let rh = matrix3(&p["rotation"]);
+        let th = Vector3::from_fn(|k, _| f(&p["translation"][k]));
+        let c = Matrix6::from_fn(|a, b| f(&p["covariance"][a][b]));
+        let d = Rotation3::from_matrix_unchecked(rh * r.transpose()).scaled_axis();
+        let e = th - t;
+        let err = Vector6::new(d.x, d.y, d.z, e.x, e.y, e.z);
+        let m = err.dot(&(c.try_inverse().expect("covariance invertible") * err));
+        assert!(m < CHI2_6, "probe {}: e = {m:.2}", i + 1);
+    }
+    // A probe's receiver, written as a point, sits on its pose.
+    let pt = &v["points"][5];
+    assert_eq!(pt["id"], "P01r1");
+    let (rh, th) = (
+        matrix3(&out[1]["rotation"]),
+        Vector3::from_fn(|k, _| f(&out[1]["translation"][k])),
+    );
+    let x = Vector3::from_fn(|k, _| f(&pt["position"][k]));
+    assert!((x - (rh * offsets[1] + th)).norm() < 1e-9);
+}

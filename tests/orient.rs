@@ -40,6 +40,12 @@ fn pose_at(centre: Vector3<f64>, roll: f64, pitch: f64, yaw: f64) -> Pose<H, T> 
 }
 
 fn truth(places: usize, seed: u64, flat: bool) -> Truth {
+    truth_with_relief(places, seed, flat, 0.0)
+}
+
+/// `flat`: the bar places at one height (−1 m), within `relief` (uniform ±) when
+/// positive, the bar horizontal.
+fn truth_with_relief(places: usize, seed: u64, flat: bool, relief: f64) -> Truth {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let poses = vec![
         Pose::identity(),
@@ -54,7 +60,9 @@ fn truth(places: usize, seed: u64, flat: bool) -> Truth {
         let c = Vector3::new(
             rng.random_range(1.5..10.5),
             rng.random_range(1.5..6.5),
-            if flat {
+            if flat && relief > 0.0 {
+                -1.0 + relief * rng.random_range(-1.0..1.0)
+            } else if flat {
                 -1.0
             } else {
                 rng.random_range(-1.6..-0.2)
@@ -996,4 +1004,81 @@ fn wmps_probe_at_fifty_places() {
     );
     let sol = orient(&tr.problem, &OrientOptions::default()).unwrap();
     check_probe_solution(&sol, &tr, "wMPS probe");
+}
+
+// ---- The start with tilt sensors (relative orientation with gravity) ----
+
+/// Bar places within ±2 cm of one height over the 10 m × 6 m floor (no control
+/// points): the eight-point start is refused (or poor); with tilt sensors on the
+/// transmitters the levelled relative orientation (heading and baseline direction)
+/// starts the network, which is then oriented within its σ.
+#[test]
+fn near_planar_points_start_with_tilt_sensors() {
+    let tr = truth_with_relief(150, 51, true, 0.02);
+    let n = 2 * 150;
+    let mut p0 = problem(&tr, A, 61, None);
+    p0.points.truncate(n);
+    let s = Setup { tilt: true, ..A };
+    let mut p1 = problem(&tr, s, 61, None);
+    p1.points.truncate(n);
+    // The truth without the control points (the solution lists only the bar ends).
+    let mut trb = truth_with_relief(150, 51, true, 0.02);
+    trb.points.truncate(n);
+    let centre_err = |st: &NetworkState| -> f64 {
+        let c: Vec<Vector3<f64>> = st
+            .poses
+            .iter()
+            .map(|q| -(q.rotation.matrix().transpose() * q.translation))
+            .collect();
+        let ct: Vec<Vector3<f64>> = tr
+            .poses
+            .iter()
+            .map(|q| -(q.rotation.matrix().transpose() * q.translation))
+            .collect();
+        let mut worst: f64 = 0.0;
+        for a in 0..4 {
+            for b in a + 1..4 {
+                worst = worst.max(((c[a] - c[b]).norm() - (ct[a] - ct[b]).norm()).abs());
+            }
+        }
+        worst
+    };
+    let with = initial_state(&p1).expect("the levelled start");
+    let e1 = centre_err(&with);
+    match initial_state(&p0) {
+        Err(e) => eprintln!("eight-point start: refused: {e}; levelled: {e1:.2e} m"),
+        Ok(st) => {
+            let e0 = centre_err(&st);
+            eprintln!("eight-point start: {e0:.2e} m; levelled: {e1:.2e} m");
+            assert!(e1 < e0, "levelled {e1:.2e} m, eight-point {e0:.2e} m");
+        }
+    }
+    // Good enough a start that the adjustment lands on the truth.
+    assert!(e1 < 0.05, "{e1} m");
+    let sol = orient(&p1, &OrientOptions::default()).unwrap();
+    check_against_truth(&sol, &trb, &[0], "near-planar, tilt");
+}
+
+/// Two transmitters 1 mm apart (points 2–11 m away: parallax ~1e-4 rad), both with tilt
+/// sensors: the levelled start is refused, naming the pair and the reason (the
+/// transmitters coincide), and so is the eight-point fallback; never a wrong start.
+#[test]
+fn coincident_transmitters_with_tilt_sensors_are_refused_for_the_start() {
+    let mut tr = truth(60, 52, false);
+    tr.poses[1] = pose_at(Vector3::new(0.001, 0.0, 0.0), 0.4 * DEG, -0.3 * DEG, 2.1);
+    let s = Setup { tilt: true, ..A };
+    let p = problem(&tr, s, 62, None);
+    let e = initial_state(&p).unwrap_err();
+    eprintln!("coincident transmitters: {e}");
+    assert!(matches!(e, OrientError::Start { .. }), "{e}");
+    let msg = e.to_string();
+    assert!(msg.contains("T1 and T2"), "{msg}");
+    assert!(
+        msg.contains("parallax") && msg.contains("coincide"),
+        "{msg}"
+    );
+    // Moved 3 m away, the same transmitter starts the network.
+    tr.poses[1] = pose_at(Vector3::new(3.0, 0.0, 0.0), 0.4 * DEG, -0.3 * DEG, 2.1);
+    let p = problem(&tr, s, 62, None);
+    assert!(initial_state(&p).is_ok());
 }

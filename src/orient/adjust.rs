@@ -160,8 +160,8 @@ impl Row {
             }
         };
         if let Some(e) = self.ent[..self.n].iter_mut().find(|e| e.0 == off) {
-            for i in 0..len {
-                e.2[i] += v[i];
+            for (x, y) in e.2.iter_mut().zip(&v).take(len) {
+                *x += y;
             }
             return;
         }

@@ -34,8 +34,9 @@
 //! camera system `S` is solved dense (Cholesky after Jacobi scaling, refused below a
 //! scaled pivot of 1e-12): its size is `6M`, 48 for eight transmitters, so the cost of
 //! an iteration is linear in the number of points (the groups are linearised and
-//! eliminated in parallel). A sparse solve of `S` for networks of hundreds of
-//! transmitters is not implemented.
+//! eliminated in parallel; only the upper blocks of each group's `W U⁻¹ Wᵀ` are
+//! formed). A sparse solve of `S` for networks of hundreds of transmitters is not
+//! implemented.
 //!
 //! The crate's engine [`lsq::solve`](crate::lsq::solve) takes a `LeastSquares<D>` with a
 //! compile-time dimension `D`; a network's dimension (`6M`, and `6M + 3K` before the
@@ -80,7 +81,16 @@
 //!    9×9 moment matrix, its smallest eigenvector; the nearest essential matrix; of its
 //!    four decompositions the one that puts the points in front of both). At least
 //!    [`MIN_COMMON_POINTS`]; refused below [`MIN_RELATIVE_CONDITIONING`] (points in a
-//!    plane, coincident transmitters).
+//!    plane, coincident transmitters). When both have tilt sensors, gravity is used
+//!    first: in frames levelled by their readings `p_Lj = R_z(ψ) p_Li + t_L` has three
+//!    unknowns; for each heading ψ the constraint `t_L · (R_z(ψ) b_i × b_j) = 0` is
+//!    linear in `t_L` (the smallest eigenvector of its 3×3 moment matrix), and ψ
+//!    minimises that eigenvalue (a scan of 720 headings, local minima refined; the
+//!    candidate that puts the points in front of both). It stays well conditioned for
+//!    (nearly) planar points, where the eight-point algorithm is refused; it is refused
+//!    below a median parallax of [`MIN_PARALLAX`] (coincident transmitters), and the
+//!    eight-point algorithm is the fallback (the levelled start's reason is reported
+//!    when both fail).
 //! 3. Points seen by both are intersected ([`locate`](crate::network::locate)), the
 //!    scale is taken from the median ratio of the scale bars located (or a similarity
 //!    to three control points), and the other transmitters are resected
@@ -141,7 +151,7 @@ pub use solution::{
     KeptSuspect, NetworkSolution, ObservationKind, PointSolution, ProbeSolution,
     RejectedObservation, Residual, TransmitterSolution,
 };
-pub use start::{MIN_COMMON_POINTS, MIN_RELATIVE_CONDITIONING};
+pub use start::{MIN_COMMON_POINTS, MIN_PARALLAX, MIN_RELATIVE_CONDITIONING};
 
 use crate::frames::{Pose, H, T};
 use crate::lsq::Options;

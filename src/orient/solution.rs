@@ -480,7 +480,7 @@ pub(crate) fn evaluate(
         omega += om;
         n_obs += n;
     }
-    for j in 0..m {
+    for (j, test) in tilt_test.iter_mut().enumerate().take(m) {
         if let Some(tw) = &net.tilt[j] {
             let (r, jt) = tilt_terms(tw, &st.r[j]);
             let cjj = sc.fixed_view::<3, 3>(6 * j, 6 * j);
@@ -498,7 +498,7 @@ pub(crate) fn evaluate(
                 _ => f64::NAN,
             };
             let ut: Vector3<f64> = st.r[j].column(2).into();
-            tilt_test[j] = (stat, (tw.r_ts * ut - tw.up).norm());
+            *test = (stat, (tw.r_ts * ut - tw.up).norm());
             for c in 0..2 {
                 if on {
                     omega += r[c] * r[c];

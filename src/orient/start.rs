@@ -20,6 +20,15 @@ pub const MIN_COMMON_POINTS: usize = 8;
 /// level, ~1e-5 at σ_θ = 1″), while a room of points at different heights gives 1e-2.
 pub const MIN_RELATIVE_CONDITIONING: f64 = 1e-3;
 
+/// The levelled relative orientation (two transmitters with tilt sensors) is refused
+/// when the median parallax of the common points, `|R_z(ψ) a_k × b_k|` (radians, the
+/// angle between the two levelled bearings of a point for the heading ψ that best maps
+/// one set onto the other, `ψ = atan2(Σ (a × b)_z, Σ a_xy · b_xy)`), is below this: coincident
+/// transmitters leave only the noise (~σ_θ) there, and the baseline's direction, hence
+/// the whole start, undetermined; a room of points metres away from transmitters
+/// metres apart gives 0.1–1.
+pub const MIN_PARALLAX: f64 = 1e-3;
+
 /// The scan angles of each point, per transmitter: `(tx, angles per fan)`.
 fn observations(net: &Net<'_>) -> Vec<Vec<(usize, Vec<Option<f64>>)>> {
     let mut out: Vec<Vec<(usize, Vec<Option<f64>>)>> = vec![Vec::new(); net.pt_ids.len()];
@@ -151,6 +160,162 @@ fn relative(
     Ok((r, t))
 }
 
+/// A rotation `L` taking the up vector `v` (in T) to `e_z` (rows: a horizontal x, y,
+/// `v`).
+fn levelling(v: &Vector3<f64>) -> Matrix3<f64> {
+    let z = v.normalize();
+    let (x, y) = super::adjust::orthonormal_pair(&z);
+    Matrix3::from_rows(&[x.transpose(), y.transpose(), z.transpose()])
+}
+
+/// Relative orientation with gravity: both transmitters' up vectors `v_i`, `v_j` (in
+/// their frames, from their tilt readings) are known, so in the levelled frames
+/// `p_Lj = R_z(ψ) p_Li + t_L` leaves three unknowns (the heading ψ and the direction of
+/// the baseline). For a given ψ the epipolar constraint `t_L · (R_z(ψ) b_i × b_j) = 0`
+/// is linear in `t_L`: `t_L` is the smallest eigenvector of `M(ψ) = Σ n nᵀ`,
+/// `n = R_z(ψ) b_i × b_j`, and ψ minimises its eigenvalue (a scan of 720 headings,
+/// each local minimum refined by golden section; of the candidates and `±t_L` the one
+/// that puts the points in front of both). Well conditioned for (nearly) planar points,
+/// where the eight-point algorithm is not.
+fn relative_levelled(
+    bi: &[Vector3<f64>],
+    bj: &[Vector3<f64>],
+    vi: &Vector3<f64>,
+    vj: &Vector3<f64>,
+    names: (&str, &str),
+) -> Result<(Matrix3<f64>, Vector3<f64>), OrientError> {
+    let (li, lj) = (levelling(vi), levelling(vj));
+    let ai: Vec<Vector3<f64>> = bi.iter().map(|b| li * b).collect();
+    let aj: Vec<Vector3<f64>> = bj.iter().map(|b| lj * b).collect();
+    let rz = |psi: f64| {
+        let (s, c) = psi.sin_cos();
+        Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
+    };
+    let moment = |psi: f64| {
+        let r = rz(psi);
+        let mut m = Matrix3::<f64>::zeros();
+        for (a, b) in ai.iter().zip(&aj) {
+            let n = (r * a).cross(b);
+            m += n * n.transpose();
+        }
+        m
+    };
+    let cost = |psi: f64| {
+        let m = moment(psi);
+        let tr = m.trace();
+        let ev = m.symmetric_eigenvalues();
+        let l = ev.iter().copied().fold(f64::INFINITY, f64::min);
+        if tr > 0.0 {
+            l / tr
+        } else {
+            f64::INFINITY
+        }
+    };
+    // Coincident transmitters: one heading (closed form, maximising Σ b·R_z(ψ) a) maps
+    // every bearing onto its partner to within the noise; the baseline is undetermined.
+    let (cs, sn) = ai.iter().zip(&aj).fold((0.0, 0.0), |(cs, sn), (a, b)| {
+        (cs + a.x * b.x + a.y * b.y, sn + a.x * b.y - a.y * b.x)
+    });
+    let rot = rz(sn.atan2(cs));
+    let mut parallax: Vec<f64> = ai
+        .iter()
+        .zip(&aj)
+        .map(|(a, b)| (rot * a).normalize().cross(&b.normalize()).norm())
+        .collect();
+    parallax.sort_by(f64::total_cmp);
+    let median = parallax.get(parallax.len() / 2).copied().unwrap_or(0.0);
+    if !(median >= MIN_PARALLAX) {
+        return Err(OrientError::Start {
+            reason: format!(
+                "the levelled relative orientation of {} and {} is too weak (median \
+                 parallax {median:.2e} rad below {MIN_PARALLAX:.0e}): the transmitters \
+                 (nearly) coincide",
+                names.0, names.1
+            ),
+        });
+    }
+    const N: usize = 720;
+    let h = std::f64::consts::TAU / N as f64;
+    let f: Vec<f64> = (0..N).map(|k| cost(k as f64 * h)).collect();
+    let mut minima: Vec<(f64, usize)> = (0..N)
+        .filter(|&k| f[k] <= f[(k + N - 1) % N] && f[k] <= f[(k + 1) % N])
+        .map(|k| (f[k], k))
+        .collect();
+    minima.sort_by(|a, b| a.0.total_cmp(&b.0));
+    minima.truncate(4);
+    // (points in front of both, conditioning, R_z(ψ), t_L)
+    type Candidate = (usize, f64, Matrix3<f64>, Vector3<f64>);
+    let mut best: Option<Candidate> = None;
+    for &(_, k) in &minima {
+        // Golden section on [ψ_k − h, ψ_k + h].
+        let (mut a, mut b) = (k as f64 * h - h, k as f64 * h + h);
+        let g = 0.5 * (5f64.sqrt() - 1.0);
+        let (mut c, mut d) = (b - g * (b - a), a + g * (b - a));
+        let (mut fc, mut fd) = (cost(c), cost(d));
+        for _ in 0..60 {
+            if fc < fd {
+                b = d;
+                d = c;
+                fd = fc;
+                c = b - g * (b - a);
+                fc = cost(c);
+            } else {
+                a = c;
+                c = d;
+                fc = fd;
+                d = a + g * (b - a);
+                fd = cost(d);
+            }
+        }
+        let psi = 0.5 * (a + b);
+        let m = moment(psi);
+        let eig = m.symmetric_eigen();
+        let mut idx = [0usize, 1, 2];
+        idx.sort_by(|&x, &y| eig.eigenvalues[x].total_cmp(&eig.eigenvalues[y]));
+        let l2 = eig.eigenvalues[idx[1]].max(0.0);
+        let lmax = eig.eigenvalues[idx[2]];
+        let kappa = if lmax > 0.0 { (l2 / lmax).sqrt() } else { 0.0 };
+        let t0: Vector3<f64> = eig.eigenvectors.column(idx[0]).into();
+        let r = rz(psi);
+        for t in [t0, -t0] {
+            let good = ai
+                .iter()
+                .zip(&aj)
+                .filter(|(a, b)| depths(&r, &t, a, b).is_some_and(|(x, y)| x > 0.0 && y > 0.0))
+                .count();
+            if best.as_ref().is_none_or(|x| good > x.0) {
+                best = Some((good, kappa, r, t));
+            }
+        }
+    }
+    let Some((good, kappa, r, t)) = best else {
+        unreachable_start()?
+    };
+    if !(kappa >= MIN_RELATIVE_CONDITIONING) {
+        return Err(OrientError::Start {
+            reason: format!(
+                "the levelled relative orientation of {} and {} is too weak (conditioning \
+                 {kappa:.2e} below {MIN_RELATIVE_CONDITIONING:.0e}): the transmitters \
+                 (nearly) coincide or the points lie on their baseline",
+                names.0, names.1
+            ),
+        });
+    }
+    if good * 10 < bi.len() * 9 {
+        return Err(OrientError::Start {
+            reason: format!(
+                "no levelled relative orientation of {} and {} puts the common points in \
+                 front of both ({good} of {})",
+                names.0,
+                names.1,
+                bi.len()
+            ),
+        });
+    }
+    // p_Tj = L_jᵀ R_z L_i p_Ti + L_jᵀ t_L.
+    Ok((lj.transpose() * r * li, lj.transpose() * t))
+}
+
 fn unreachable_start<X>() -> Result<X, OrientError> {
     Err(OrientError::Start {
         reason: "no candidate relative orientation".into(),
@@ -256,7 +421,15 @@ pub(crate) fn start(net: &Net<'_>, sigma: Option<f64>) -> Result<St, OrientError
         .collect();
     let bi: Vec<Vector3<f64>> = common.iter().filter_map(|&k| bear[i][k]).collect();
     let bj: Vec<Vector3<f64>> = common.iter().filter_map(|&k| bear[j][k]).collect();
-    let (r, t) = relative(&bi, &bj, (net.tx_ids[i], net.tx_ids[j]))?;
+    let names = (net.tx_ids[i], net.tx_ids[j]);
+    // With tilt sensors on both: the relative orientation with gravity (3 unknowns),
+    // the eight-point algorithm where that fails; without: the eight-point algorithm.
+    let up = |k: usize| net.tilt[k].as_ref().map(|tw| tw.r_ts.transpose() * tw.up);
+    let (r, t) = match (up(i), up(j)) {
+        (Some(vi), Some(vj)) => relative_levelled(&bi, &bj, &vi, &vj, names)
+            .or_else(|e| relative(&bi, &bj, names).map_err(|_| e))?,
+        _ => relative(&bi, &bj, names)?,
+    };
     let mut st = St {
         r: vec![Matrix3::identity(); m],
         t: vec![Vector3::zeros(); m],

@@ -38,10 +38,17 @@ pub fn run(args: &OrientArgs) -> Result<Option<String>, String> {
         None => outln!("{}", write_network_solution(&solution)),
     }
     if !solution.fit.passed {
+        let kept: Vec<String> = solution
+            .kept_suspects
+            .iter()
+            .map(|k| format!("{} kept ({})", k.kind, k.reason))
+            .collect();
         return Ok(Some(format!(
-            "{name}: the network fails its model test ({}); {} scan angle(s) rejected",
+            "{name}: the network fails its model test ({}); {} observation(s) rejected{}{}",
             solution.fit,
-            solution.rejected.len()
+            solution.rejected.len(),
+            if kept.is_empty() { "" } else { "; " },
+            kept.join("; ")
         )));
     }
     if !solution.termination.converged() {
