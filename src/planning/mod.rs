@@ -303,6 +303,32 @@ impl PostureModel {
             .0)
     }
 
+    /// The proxy σ (radians) of roll, pitch, yaw of R_TI calibrated from `postures`
+    /// (with the mechanical adjustment if `mechanical`): `J (Σ_c M_c + M_ca)⁻¹ Jᵀ`, the
+    /// per-posture model the design optimises (common errors left out).
+    ///
+    /// # Errors
+    /// A bad posture; postures that do not determine R_TI.
+    pub fn proxy_sigma(
+        &self,
+        postures: &[Posture],
+        mechanical: bool,
+    ) -> Result<EulerZyx, PlanningError> {
+        let mut m = if mechanical {
+            self.mechanical_information()?
+        } else {
+            Matrix3::zeros()
+        };
+        for p in postures {
+            m += self.information(p)?;
+        }
+        let cov = m
+            .try_inverse()
+            .filter(|c| c.iter().all(|x| x.is_finite()))
+            .ok_or(PlanningError::Undetermined("the postures' information"))?;
+        euler_sigma(&self.r_ti, &cov).ok_or(PlanningError::Undetermined("the postures' covariance"))
+    }
+
     fn factor(
         &self,
         u_t: &Vector3<f64>,

@@ -81,7 +81,7 @@ pub struct PlanPosturesArgs {
     /// Plan for a calibration with the mechanical adjustment.
     #[arg(long)]
     pub mechanical: bool,
-    /// Plan for a dataset's targets and models (not supported yet: refused).
+    /// Plan for a dataset's targets, transmitter, tilt sensor and noise (its postures ignored).
     #[arg(long)]
     pub dataset: Option<PathBuf>,
 }

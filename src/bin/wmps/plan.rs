@@ -14,13 +14,18 @@
 //! the errors common to all postures); `proxy_sigma` the per-posture model the convex
 //! design optimises; `gap` the optimality gap of the rounded design against the convex
 //! bound (`value − bound`, relative). `baseline_sigma` is the rms over 32 seeded draws
-//! of the paper's random tilts. `--dataset` (planning for a dataset's own targets and
-//! models) is not supported yet and is refused.
+//! of the paper's random tilts. With `--dataset DATASET` the model is the dataset's
+//! (targets, transmitter, tilt sensor and noise; its postures are ignored, R_TI taken
+//! from its calibration): `sigma` and `baseline_sigma` are then the proxy model's (the
+//! exact prediction needs the simulated rig) and `"model": "proxy"` says so.
 
 use crate::PlanPosturesArgs;
 use serde_json::json;
+use std::path::Path;
 use wmps::frames::EulerZyx;
-use wmps::planning::{baseline_sigma, exact_sigma, plan, Criterion, PlanRequest, PostureModel};
+use wmps::planning::{
+    baseline_postures, baseline_sigma, exact_sigma, plan, Criterion, PlanRequest, PostureModel,
+};
 use wmps::sim::RigConfig;
 
 /// Seeded draws of the baseline's random tilts.
@@ -32,11 +37,6 @@ fn sigma_json(s: &EulerZyx) -> serde_json::Value {
 
 /// Runs `wmps plan postures`.
 pub fn run_postures(args: &PlanPosturesArgs) -> Result<(), String> {
-    if args.dataset.is_some() {
-        return Err(
-            "plan postures --dataset: not supported yet (plans use the built-in rig)".into(),
-        );
-    }
     if !(args.max_tilt.is_finite() && args.max_tilt > 0.0 && args.max_tilt < 90.0) {
         return Err(format!(
             "plan postures --max-tilt: {} degrees: need a finite tilt in (0, 90)",
@@ -48,6 +48,9 @@ pub fn run_postures(args: &PlanPosturesArgs) -> Result<(), String> {
         .parse()
         .map_err(|e| format!("plan postures --criterion: {e}"))?;
     let max_tilt = args.max_tilt.to_radians();
+    if let Some(path) = &args.dataset {
+        return run_postures_dataset(args, path, criterion, max_tilt);
+    }
     let rig = RigConfig::default();
     let model = PostureModel::from_rig(&rig).map_err(|e| format!("plan postures: {e}"))?;
     let mut req = PlanRequest::new(max_tilt, args.postures);
@@ -74,6 +77,79 @@ pub fn run_postures(args: &PlanPosturesArgs) -> Result<(), String> {
         "criterion": criterion.name(),
         "postures": postures,
         "sigma": sigma_json(&exact),
+        "baseline_sigma": sigma_json(&baseline),
+        "proxy_sigma": sigma_json(&p.proxy_sigma),
+        "bound": p.bound,
+        "value": p.value,
+        "gap": p.gap,
+    });
+    let text = serde_json::to_string_pretty(&out).map_err(|e| format!("plan postures: {e}"))?;
+    outln!("{text}");
+    Ok(())
+}
+
+/// `wmps plan postures --dataset`: the posture model of a dataset (module docs).
+fn run_postures_dataset(
+    args: &PlanPosturesArgs,
+    path: &Path,
+    criterion: Criterion,
+    max_tilt: f64,
+) -> Result<(), String> {
+    use wmps::calibration::{calibrate, CalibrationProblem, Optimal};
+    use wmps::sensors::{Inclinometer, TiltSensorKind};
+    let name = path.display().to_string();
+    let ds = wmps::io::read_any_dataset_file(path).map_err(|e| format!("plan postures: {e}"))?;
+    let problem =
+        CalibrationProblem::from_dataset(&ds).map_err(|e| format!("plan postures: {name}: {e}"))?;
+    let Some(first) = problem.postures().first() else {
+        return Err(format!("plan postures: {name}: no postures"));
+    };
+    let rotation_covariance = first.estimate.covariance;
+    let r_ti = calibrate(&problem, &Optimal::default())
+        .map_err(|e| format!("plan postures: {name}: its R_TI: {e}"))?
+        .rotation;
+    let base = match ds.tilt_sensor {
+        TiltSensorKind::Inclinometer(i) => i,
+        _ => Inclinometer::default(),
+    };
+    let inclinometer = Inclinometer {
+        sigma: problem.reading_sigma(),
+        ..base
+    };
+    let model = PostureModel::new(
+        r_ti,
+        rotation_covariance,
+        inclinometer,
+        problem.noise().mechanical_adjustment,
+    )
+    .map_err(|e| format!("plan postures: {name}: {e}"))?;
+    let mut req = PlanRequest::new(max_tilt, args.postures);
+    req.criterion = criterion;
+    req.mechanical = args.mechanical;
+    let p = plan(&model, &req).map_err(|e| format!("plan postures: {e}"))?;
+    let mut acc = [0.0; 3];
+    for k in 0..BASELINE_DRAWS {
+        let s = model
+            .proxy_sigma(
+                &baseline_postures(args.postures, max_tilt, 1 + k as u64),
+                args.mechanical,
+            )
+            .map_err(|e| format!("plan postures: the baseline: {e}"))?;
+        for (a, v) in acc.iter_mut().zip(s.to_array()) {
+            *a += v * v;
+        }
+    }
+    let baseline = EulerZyx::from_array(acc.map(|a| (a / BASELINE_DRAWS as f64).sqrt()));
+    let postures: Vec<_> = p
+        .postures
+        .iter()
+        .map(|q| json!({ "tilt": q.tilt, "azimuth": q.azimuth }))
+        .collect();
+    let out = json!({
+        "criterion": criterion.name(),
+        "model": "proxy",
+        "postures": postures,
+        "sigma": sigma_json(&p.proxy_sigma),
         "baseline_sigma": sigma_json(&baseline),
         "proxy_sigma": sigma_json(&p.proxy_sigma),
         "bound": p.bound,
