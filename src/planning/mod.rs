@@ -72,9 +72,18 @@
 //! [`next_posture`]: given the postures measured so far (and the mechanical
 //! adjustment, if made), the candidate that minimises the criterion of the design with it
 //! added (a one-point exact search).
+//!
+//! # Network design
+//! [`network`]: the predicted 1σ positioning uncertainty and GDOP of a network of
+//! transmitters over a grid of the workspace, `Σ = (Σ g gᵀ/σ²)⁻¹ + Σ_j A_j Σ_j A_jᵀ`
+//! (scan angles and the transmitters' pose covariances), with its CSV and, with the
+//! feature `plot`, its heat map ([`plot`]).
 
 mod design;
 mod exact;
+pub mod network;
+#[cfg(feature = "plot")]
+pub mod plot;
 
 pub use exact::{baseline_postures, baseline_sigma, exact_sigma, monte_carlo_spread};
 
@@ -122,6 +131,14 @@ pub enum PlanningError {
     /// The simulated rig failed.
     #[error("rig: {0}")]
     Simulation(#[from] SimError),
+    /// A network to be mapped, or its grid, cannot be used: the item and the reason.
+    #[error("{item}: {reason}")]
+    Network {
+        /// The item (a transmitter, the grid…).
+        item: String,
+        /// Why.
+        reason: String,
+    },
 }
 
 /// A posture: the tilt `t` of the spin axis from the vertical and its azimuth `a`, so
