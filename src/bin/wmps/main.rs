@@ -51,7 +51,8 @@ enum Command {
     Demo(DemoArgs),
     /// Bundle adjustment of a network of transmitters (poses, σ, model test); JSON on stdout.
     Orient(OrientArgs),
-    /// Planning from the Cramér–Rao bound: `plan postures` proposes the postures of an R_TI calibration.
+    /// Planning from the Cramér–Rao bound: `plan postures` proposes the postures of an R_TI
+    /// calibration, `plan network` maps a network's predicted positioning σ.
     #[command(subcommand)]
     Plan(PlanCommand),
     /// Six-degree-of-freedom tracking: poses with σ and status from a stream of epochs
@@ -64,6 +65,28 @@ enum Command {
 pub enum PlanCommand {
     /// The N postures of an R_TI calibration that minimise the predicted σ; JSON on stdout.
     Postures(PlanPosturesArgs),
+    /// The predicted 1σ positioning uncertainty of a network over a grid: DIR/sigma.csv, .png, .svg.
+    Network(PlanNetworkArgs),
+}
+
+/// `wmps plan network NETWORK.json --grid STEP --height Z --out DIR [--max-range M]`
+#[derive(Args, Debug)]
+pub struct PlanNetworkArgs {
+    /// The network: a `wmps track` state (docs/formats.md, "Tracking"); its poses,
+    /// pose covariances and transmitter models are used.
+    pub network: PathBuf,
+    /// The grid's step, metres (the grid covers the transmitters with a margin).
+    #[arg(long)]
+    pub grid: f64,
+    /// The grid's height z in H, metres.
+    #[arg(long)]
+    pub height: f64,
+    /// The folder the map is written to (created if missing).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// The largest distance at which a sweep is received, metres (default: no limit).
+    #[arg(long = "max-range")]
+    pub max_range: Option<f64>,
 }
 
 /// `wmps plan postures --max-tilt DEG --postures N [--criterion yaw|a|d] [--mechanical]`
@@ -255,6 +278,7 @@ fn main() -> ExitCode {
         Command::Montecarlo(a) => montecarlo::run(a),
         Command::Demo(a) => demo::run(a),
         Command::Plan(PlanCommand::Postures(a)) => plan::run_postures(a),
+        Command::Plan(PlanCommand::Network(a)) => plan::run_network(a),
         Command::Track(a) => track::run(a),
         Command::Orient(a) => match orient::run(a) {
             Ok(None) => Ok(()),
