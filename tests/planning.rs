@@ -180,3 +180,65 @@ fn invalid_input_is_refused_by_name() {
     assert!("q".parse::<Criterion>().is_err());
     assert_eq!("yaw".parse::<Criterion>().unwrap(), Criterion::Yaw);
 }
+
+/// The baseline's yaw σ curve (exact, rms over 16 seeded draws of the paper's tilts).
+fn baseline_yaw(rig: &RigConfig, k: usize) -> f64 {
+    baseline_sigma(rig, k, MAX_TILT, false, 1, 16).unwrap().yaw
+}
+
+/// The number of postures the baseline needs for the yaw σ `target`, interpolated
+/// between the two integer N around it on the log-log curve (σ ∝ N^(−1/2) locally).
+fn baseline_equivalent(rig: &RigConfig, from: usize, target: f64) -> f64 {
+    let mut prev = (from as f64, baseline_yaw(rig, from));
+    assert!(
+        prev.1 > target,
+        "the baseline at N = {from} already reaches it"
+    );
+    for k in (from + 1)..=(8 * from) {
+        let s = baseline_yaw(rig, k);
+        if s <= target {
+            let (l0, l1) = (prev.1.ln(), s.ln());
+            let f = (l0 - target.ln()) / (l0 - l1);
+            return (prev.0.ln() + f * ((k as f64).ln() - prev.0.ln())).exp();
+        }
+        prev = (k as f64, s);
+    }
+    panic!(
+        "the baseline does not reach {target} within {} postures",
+        8 * from
+    );
+}
+
+/// The README's figures for N = 4..14 (max tilt 2°, no mechanical adjustment, seeded):
+/// the planned design's exact yaw σ and its Monte Carlo spread over 1000 trials (the
+/// spread's relative standard error 1/√2000 ≈ 2.2 %, so the 10 % band is 4.5 standard
+/// errors), the baseline's exact yaw σ, and the postures the baseline needs for the
+/// planned yaw σ (interpolated). `cargo test --release --test planning figures -- --nocapture`.
+#[test]
+fn figures_for_4_to_14_postures() {
+    let rig = RigConfig::default();
+    let m = model();
+    println!("| N | planned yaw σ (exact) | planned yaw σ (MC, 1000) | baseline yaw σ (exact) | baseline N for the planned σ | postures saved |");
+    for n in 4..=14 {
+        let p = plan(&m, &PlanRequest::new(MAX_TILT, n)).unwrap();
+        let predicted = exact_sigma(&rig, &p.postures, false).unwrap();
+        let spread = monte_carlo_spread(&rig, &p.postures, false, 1000, 4000 + n as u64).unwrap();
+        let base = baseline_yaw(&rig, n);
+        let equiv = baseline_equivalent(&rig, n, predicted.yaw);
+        println!(
+            "| {n} | {:.2}″ | {:.2}″ | {:.2}″ | {:.1} | {:.1} |",
+            predicted.yaw / ARCSEC,
+            spread.yaw / ARCSEC,
+            base / ARCSEC,
+            equiv,
+            equiv - n as f64
+        );
+        let ratio = spread.yaw / predicted.yaw;
+        assert!(
+            (ratio - 1.0).abs() < 0.10,
+            "N = {n}: MC / predicted {ratio}"
+        );
+        assert!(predicted.yaw < base, "N = {n}");
+        assert!(equiv - n as f64 >= 1.0, "N = {n}: {equiv}");
+    }
+}
