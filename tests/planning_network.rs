@@ -2,6 +2,8 @@
 //! network checked against a seeded Monte Carlo of `wmps::positioning::locate` at a few
 //! points (scan-angle noise alone, then with the transmitters' pose errors), the map's
 //! grid, CSV and marking of points seen by fewer than two transmitters, and refusals.
+//! The README's figures: `cargo test --release --test planning_network -- --nocapture
+//! --test-threads 1`.
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -111,6 +113,12 @@ fn check(predicted: &Matrix3<f64>, mc: &Matrix3<f64>, what: &str) {
         );
     }
     let (p, m) = (predicted.trace().sqrt(), mc.trace().sqrt());
+    println!(
+        "{what}: σ_3d predicted {:.2} µm, Monte Carlo {:.2} µm, ratio {:.3}",
+        p * 1e6,
+        m * 1e6,
+        p / m
+    );
     assert!(
         (p / m - 1.0).abs() < 0.10,
         "{what}, σ_3d: predicted {p:e} m, Monte Carlo {m:e} m"
@@ -190,6 +198,23 @@ fn the_map_matches_the_point_prediction_and_writes_its_csv() {
     assert_eq!(row[8], "4");
     let (lo, hi) = map.sigma_range().unwrap();
     assert!(lo > 0.0 && hi > lo);
+    let mut s: Vec<f64> = map.points.iter().filter_map(|p| p.sigma_3d()).collect();
+    s.sort_by(f64::total_cmp);
+    let mut g: Vec<f64> = map.points.iter().filter_map(|p| p.gdop).collect();
+    g.sort_by(f64::total_cmp);
+    println!(
+        "map {} × {} at z = 1 m: σ_3d min / median / max {:.2} / {:.2} / {:.2} µm; \
+         GDOP min / median {:.2} / {:.2}; at (4, 3, 1): σ_3d {:.2} µm, GDOP {:.2}",
+        grid.nx,
+        grid.ny,
+        lo * 1e6,
+        s[s.len() / 2] * 1e6,
+        hi * 1e6,
+        g[0],
+        g[g.len() / 2],
+        p.sigma_3d().unwrap() * 1e6,
+        p.gdop.unwrap()
+    );
 }
 
 #[test]
