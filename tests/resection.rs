@@ -1367,3 +1367,410 @@ fn too_many_fans_and_a_missing_fan_are_errors() {
         ResectionError::Sensor(SensorError::NoSuchFan { fan: 3, count: 3 })
     );
 }
+
+// ---------------------------------------------------------------------------------------
+// The resection kernel against an independent slow reference.
+//
+// Tolerance rule (issue 10, "Speed", 2026-12-17): the fast kernel may change the order of
+// floating-point operations, so it is held not to its own earlier bits but to an
+// independent reference written here with plain nalgebra dynamic matrices (the stacked
+// Jacobian, the dense n×n weight and cofactor matrices, Gauss–Newton to convergence), on
+// ≥ 25 seeded scenarios (flat fans, Lighthouse v2 with gibbous terms, three fans, a
+// custom transmitter model; with and without gross errors):
+// - pose and covariance within 1e-9 relative (or 1e-12 absolute in their units);
+// - residuals within 1e-6·σ_θ absolute; w-tests, redundancy numbers and MDBs within
+//   1e-9 relative (1e-9 absolute where near zero); the model test's Ω and p within
+//   1e-9 relative;
+// - the injected gross error named and removed (and nothing removed on clean data).
+// ---------------------------------------------------------------------------------------
+
+/// A flat-fan transmitter behind the trait only: no `flat_fans`, no `local_plane`, so
+/// the solve takes the model kernel with fitted planes (a custom model's path).
+struct OpaqueFans(FanTransmitter);
+
+impl SweepModel for OpaqueFans {
+    fn fan_count(&self) -> usize {
+        2
+    }
+    fn scan_angle_sigma(&self) -> f64 {
+        self.0.scan_angle_sigma()
+    }
+    fn scan_angle(&self, m: usize, p: &Vector3<f64>) -> Result<f64, SensorError> {
+        SweepModel::scan_angle(&self.0, m, p)
+    }
+    fn scan_angle_with_gradient(
+        &self,
+        m: usize,
+        p: &Vector3<f64>,
+    ) -> Result<(f64, Vector3<f64>), SensorError> {
+        self.0.scan_angle_with_gradient(m, p)
+    }
+}
+
+/// One used scan angle of the reference: target index, fan, observed angle.
+#[derive(Clone, Copy)]
+struct RefAngle {
+    target: usize,
+    fan: usize,
+    theta: f64,
+}
+
+/// The reference's results at its converged pose.
+struct Reference {
+    rotation: nalgebra::Matrix3<f64>,
+    translation: Vector3<f64>,
+    covariance: nalgebra::DMatrix<f64>,
+    /// Per used angle: residual, w, redundancy number, √(W Q_v W)_ii.
+    residual: Vec<f64>,
+    w: Vec<f64>,
+    redundancy: Vec<f64>,
+    wqw: Vec<f64>,
+    omega: f64,
+    /// Testable angles plus targets with two or more testable angles.
+    candidates: usize,
+}
+
+fn wrap_pi(x: f64) -> f64 {
+    let y = x.rem_euclid(TAU);
+    if y > PI {
+        y - TAU
+    } else {
+        y
+    }
+}
+
+/// The stacked residuals, Jacobian (n×6, `R ← exp([δ]×) R`, `t ← t + ε`) and dense
+/// weight matrix at a pose.
+fn stacked(
+    model: &dyn SweepModel,
+    targets: &[Target],
+    used: &[RefAngle],
+    r: &nalgebra::Matrix3<f64>,
+    t: &Vector3<f64>,
+    var_theta: f64,
+    var_p: f64,
+) -> (
+    nalgebra::DVector<f64>,
+    nalgebra::DMatrix<f64>,
+    nalgebra::DMatrix<f64>,
+) {
+    use nalgebra::{DMatrix, DVector};
+    let n = used.len();
+    let mut v = DVector::zeros(n);
+    let mut j = DMatrix::zeros(n, 6);
+    let mut g = DMatrix::zeros(n, 3);
+    for (i, a) in used.iter().enumerate() {
+        let q = r * targets[a.target].position.coords();
+        let (th, grad) = model.scan_angle_with_gradient(a.fan, &(q + t)).unwrap();
+        v[i] = wrap_pi(a.theta - th);
+        let qg = q.cross(&grad);
+        for c in 0..3 {
+            j[(i, c)] = qg[c];
+            j[(i, 3 + c)] = grad[c];
+            g[(i, c)] = grad[c];
+        }
+    }
+    // C = σ_θ² I + σ_p² G Gᵀ within a target (∂θ/∂p_H = g R, and R Rᵀ = I).
+    let mut c = DMatrix::identity(n, n) * var_theta;
+    for i in 0..n {
+        for k in 0..n {
+            if used[i].target == used[k].target {
+                c[(i, k)] += var_p * g.row(i).dot(&g.row(k));
+            }
+        }
+    }
+    (v, j, c.try_inverse().unwrap())
+}
+
+/// Gauss–Newton from `start` to convergence, then the statistics, all dense.
+fn reference_solution(
+    model: &dyn SweepModel,
+    targets: &[Target],
+    used: &[RefAngle],
+    start: &Pose<H, T>,
+    opts: &ResectionOptions,
+) -> Reference {
+    use nalgebra::DMatrix;
+    let (vt, vp) = (opts.scan_angle_sigma.powi(2), opts.target_sigma.powi(2));
+    let mut r = *start.rotation.matrix();
+    let mut t = start.translation;
+    for _ in 0..30 {
+        let (v, j, w) = stacked(model, targets, used, &r, &t, vt, vp);
+        let n = j.transpose() * &w * &j;
+        let dx = n.try_inverse().unwrap() * (j.transpose() * &w * &v);
+        r = *Rotation::<T, T>::exp(&Vector3::new(dx[0], dx[1], dx[2])).matrix() * r;
+        t += Vector3::new(dx[3], dx[4], dx[5]);
+        if dx.norm() < 1e-15 {
+            break;
+        }
+    }
+    let (v, j, w) = stacked(model, targets, used, &r, &t, vt, vp);
+    let n_inv = (j.transpose() * &w * &j).try_inverse().unwrap();
+    let q_v = w.clone().try_inverse().unwrap() - &j * &n_inv * j.transpose();
+    let wv = &w * &v;
+    let wqw: DMatrix<f64> = &w * &q_v * &w;
+    let qw = &q_v * &w;
+    let n = used.len();
+    let mut out = Reference {
+        rotation: r,
+        translation: t,
+        covariance: n_inv,
+        residual: v.iter().copied().collect(),
+        w: (0..n).map(|i| wv[i] / wqw[(i, i)].sqrt()).collect(),
+        redundancy: (0..n).map(|i| qw[(i, i)]).collect(),
+        wqw: (0..n).map(|i| wqw[(i, i)].sqrt()).collect(),
+        omega: v.dot(&wv),
+        candidates: 0,
+    };
+    let mut per_target = std::collections::BTreeMap::<usize, usize>::new();
+    for (i, a) in used.iter().enumerate() {
+        if wqw[(i, i)] > 1e-10 * w[(i, i)] {
+            out.candidates += 1;
+            *per_target.entry(a.target).or_default() += 1;
+        }
+    }
+    out.candidates += per_target.values().filter(|&&k| k >= 2).count();
+    out
+}
+
+fn close(a: f64, b: f64, rel: f64, abs: f64) -> bool {
+    (a - b).abs() <= rel * a.abs().max(b.abs()) + abs
+}
+
+/// A seeded scenario: the model, its targets, the observations (as `angles[k][m]`), the
+/// truth and the injected gross error `(target, fan)`.
+struct Scenario {
+    name: String,
+    model: Box<dyn SweepModel>,
+    targets: Vec<Target>,
+    angles: Vec<Vec<Option<f64>>>,
+    truth: Pose<H, T>,
+    gross: Option<(usize, usize)>,
+}
+
+fn lighthouse_model() -> wmps::sensors::LighthouseV2 {
+    use wmps::sensors::{LighthouseV2, SweepCalibration};
+    LighthouseV2::new([
+        SweepCalibration::new(-0.004, 0.002, 1.1, 0.003),
+        SweepCalibration::new(0.005, -0.001, -0.4, -0.002),
+    ])
+    .unwrap()
+}
+
+fn scenario(kind: usize, seed: u64, gross: bool) -> Scenario {
+    let mut rng = ChaCha8Rng::seed_from_u64(1000 + seed);
+    let model: Box<dyn SweepModel> = match kind {
+        0 => Box::new(FanTransmitter::typical()),
+        1 => Box::new(lighthouse_model()),
+        2 => Box::new(three_fans()),
+        _ => Box::new(OpaqueFans(FanTransmitter::typical())),
+    };
+    let k = 8 + (seed as usize % 5);
+    let (truth, targets) = if kind == 1 {
+        // In the station's field of view: azimuth ±60°, elevation ±35°, 1.5–6 m.
+        let truth = Pose::new(
+            Rotation::from_euler_zyx(
+                0.1 * rng.random::<f64>(),
+                -0.1 * rng.random::<f64>(),
+                rng.random::<f64>() * TAU,
+            ),
+            Vector3::new(rng.random::<f64>() - 0.5, rng.random::<f64>() - 0.5, 0.2),
+        );
+        let targets = (0..k)
+            .map(|i| {
+                let az = (-60.0 + 120.0 * (i as f64 + rng.random::<f64>()) / k as f64).to_radians();
+                let el = ((rng.random::<f64>() - 0.5) * 70.0).to_radians();
+                let rho = 1.5 + 4.5 * rng.random::<f64>();
+                let p_t = Vector3::new(az.cos() * el.cos(), az.sin() * el.cos(), el.sin()) * rho;
+                let p_h = truth.rotation.matrix().transpose() * (p_t - truth.translation);
+                Target {
+                    id: format!("L{i:02}"),
+                    position: Point::from_nalgebra(p_h),
+                }
+            })
+            .collect();
+        (truth, targets)
+    } else {
+        let truth = random_pose(&mut rng);
+        let targets = random_targets(&mut rng, &truth, k);
+        (truth, targets)
+    };
+    let nd = Normal::new(0.0, SIGMA_THETA).unwrap();
+    let nf = model.fan_count();
+    let mut angles: Vec<Vec<Option<f64>>> = targets
+        .iter()
+        .map(|tg| {
+            let p = truth.transform(tg.position.coords());
+            (0..nf)
+                .map(|m| {
+                    let a = model.scan_angle(m, &p).ok()?;
+                    Some((a + nd.sample(&mut rng)).rem_euclid(TAU))
+                })
+                .collect()
+        })
+        .collect();
+    let gross = gross.then(|| {
+        let kk = rng.random_range(0..k);
+        let m = (0..nf).find(|&m| angles[kk][m].is_some()).unwrap();
+        let a = angles[kk][m].as_mut().unwrap();
+        *a = (*a + 40.0 * SIGMA_THETA).rem_euclid(TAU);
+        (kk, m)
+    });
+    Scenario {
+        name: format!("kind {kind} seed {seed} gross {gross:?}"),
+        model,
+        targets,
+        angles,
+        truth,
+        gross,
+    }
+}
+
+#[test]
+fn resection_matches_a_dense_reference() {
+    let opts = noisy_options();
+    let tight = ResectionOptions {
+        step_tolerance: 1e-10,
+        ..opts
+    };
+    let mut checked = 0;
+    for kind in 0..4 {
+        for seed in 0..8u64 {
+            let sc = scenario(kind, seed, seed % 2 == 1);
+            let obs: Vec<wmps::network::MultiFanObservation> = sc
+                .angles
+                .iter()
+                .enumerate()
+                .map(|(k, a)| wmps::network::MultiFanObservation {
+                    target: k,
+                    angles: a.clone(),
+                })
+                .collect();
+            // At the default options: the decisions (and, printed, the iteration
+            // counts, to compare between versions of the kernel).
+            let rep = resect(&*sc.model, &sc.targets, &obs, &opts).unwrap();
+            let name = &sc.name;
+            // Decisions: on clean data nothing removed; the injected error named first
+            // and removed.
+            let removed: Vec<_> = rep.gross_errors.iter().filter(|g| g.removed).collect();
+            match sc.gross {
+                Some((k, m)) => {
+                    let g = removed
+                        .first()
+                        .unwrap_or_else(|| panic!("{name}: not found"));
+                    assert_eq!(g.target, k, "{name}");
+                    assert!(g.fan == Some(m) || g.fan.is_none(), "{name}: {g}");
+                }
+                None => assert!(removed.is_empty(), "{name}: {removed:?}"),
+            }
+            println!(
+                "{name}: iterations {}, passed {}, removed {:?}, termination {:?}",
+                rep.iterations,
+                rep.fit.passed,
+                removed
+                    .iter()
+                    .map(|g| (g.target, g.fan))
+                    .collect::<Vec<_>>(),
+                rep.termination
+            );
+            // The numbers at a step tolerance of 1e-10 rad (the default 1e-8 stops
+            // within one short step of the optimum, where the covariance of the last
+            // evaluation differs from the optimum's by ~1e-9 relative: the comparison is
+            // of the kernel's arithmetic, not of where the stopping rule stops). Not
+            // tighter: a model's scan angle (the model kernel, kind 3) is noisy in its
+            // last bits, and below ~1e-11 rad the damped steps wander in that noise
+            // until the iteration limit.
+            let decisions: Vec<_> = removed.iter().map(|g| (g.target, g.fan)).collect();
+            let rep = resect(&*sc.model, &sc.targets, &obs, &tight).unwrap();
+            let again: Vec<_> = rep
+                .gross_errors
+                .iter()
+                .filter(|g| g.removed)
+                .map(|g| (g.target, g.fan))
+                .collect();
+            assert_eq!(decisions, again, "{name}");
+            assert!(
+                matches!(rep.termination, Termination::StepSmall { .. }),
+                "{name}: {:?}",
+                rep.termination
+            );
+            // The reference on the angles the report used.
+            let used: Vec<RefAngle> = rep
+                .residuals
+                .iter()
+                .filter(|r| r.used)
+                .map(|r| RefAngle {
+                    target: r.target,
+                    fan: r.fan,
+                    theta: sc.angles[r.target][r.fan].unwrap(),
+                })
+                .collect();
+            let re = reference_solution(&*sc.model, &sc.targets, &used, &sc.truth, &opts);
+            let rm = rep.pose.rotation.matrix();
+            for i in 0..3 {
+                for j in 0..3 {
+                    let (a, b) = (rm[(i, j)], re.rotation[(i, j)]);
+                    assert!(
+                        close(a, b, 1e-9, 1e-12),
+                        "{name}: R {a} {b} ({:?}, {} iterations)",
+                        rep.termination,
+                        rep.iterations
+                    );
+                }
+                let (a, b) = (rep.pose.translation[i], re.translation[i]);
+                assert!(
+                    close(a, b, 1e-9, 1e-12),
+                    "{name}: t {a} {b} ({:?})",
+                    rep.termination
+                );
+            }
+            for i in 0..6 {
+                for j in 0..6 {
+                    let scale = (re.covariance[(i, i)] * re.covariance[(j, j)]).sqrt();
+                    let d = (rep.covariance[(i, j)] - re.covariance[(i, j)]).abs();
+                    assert!(d <= 1e-9 * scale, "{name}: covariance ({i}, {j}) {d:e}");
+                }
+            }
+            let alpha = opts.tests.significance;
+            let delta0 = wmps::quality::minimal_detectable_bias(
+                1.0,
+                1.0,
+                wmps::quality::item_significance(alpha, re.candidates),
+                opts.tests.power,
+            );
+            let fit = wmps::quality::ModelTest::new(re.omega, used.len() - 6, alpha);
+            assert!(
+                close(rep.fit.weighted_sum, fit.weighted_sum, 1e-9, 0.0),
+                "{name}: Ω"
+            );
+            assert!(
+                close(rep.fit.p_value, fit.p_value, 1e-9, 1e-300),
+                "{name}: p"
+            );
+            assert_eq!(rep.fit.passed, fit.passed, "{name}");
+            for (i, r) in rep.residuals.iter().filter(|r| r.used).enumerate() {
+                let ctx = format!("{name}: target {} fan {}", r.target, r.fan);
+                assert!(
+                    (r.angle - re.residual[i]).abs() <= 1e-6 * SIGMA_THETA,
+                    "{ctx}: v"
+                );
+                assert!(
+                    close(r.w, re.w[i], 1e-9, 1e-9),
+                    "{ctx}: w {} {}",
+                    r.w,
+                    re.w[i]
+                );
+                assert!(
+                    close(r.redundancy_number, re.redundancy[i], 1e-9, 1e-9),
+                    "{ctx}: redundancy {} {}",
+                    r.redundancy_number,
+                    re.redundancy[i]
+                );
+                let mdb = delta0 / re.wqw[i];
+                assert!(close(r.mdb, mdb, 1e-9, 0.0), "{ctx}: MDB {} {mdb}", r.mdb);
+            }
+            checked += 1;
+        }
+    }
+    assert!(checked >= 25);
+}

@@ -85,7 +85,7 @@ pub(crate) struct Seen {
 
 impl Seen {
     pub(crate) fn new(theta: f64) -> Self {
-        let (s, c) = theta.sin_cos();
+        let (s, c) = sin_cos(theta);
         Self { theta, cs: (c, s) }
     }
 
@@ -137,16 +137,24 @@ pub(crate) trait Kernel {
     fn plane(&self, m: usize, seen: &Seen) -> Option<(Vector3<f64>, f64)>;
 }
 
-/// The flat-fan kernel (module docs).
+/// The flat-fan kernel (module docs): the fans in a fixed array (no allocation per
+/// solve); slots past the last fan repeat the first and are never read.
 pub(crate) struct FlatKernel<'a> {
-    pub fans: Vec<Fan<'a>>,
+    pub fans: [Fan<'a>; MAX_FANS],
 }
 
 impl<'a> FlatKernel<'a> {
-    pub(crate) fn new(fans: &'a [FanPlane]) -> Self {
-        Self {
-            fans: fans.iter().map(Fan::new).collect(),
+    /// `None` for no fans or more than [`MAX_FANS`].
+    pub(crate) fn new(fans: &'a [FanPlane]) -> Option<Self> {
+        let first = Fan::new(fans.first()?);
+        if fans.len() > MAX_FANS {
+            return None;
         }
+        let mut out = [first; MAX_FANS];
+        for (slot, plane) in out.iter_mut().zip(fans) {
+            *slot = Fan::new(plane);
+        }
+        Some(Self { fans: out })
     }
 }
 
@@ -234,6 +242,54 @@ pub(crate) fn name_fan(m: usize, p: &Vector3<f64>, e: SensorError) -> SensorErro
             z: p.z,
             reason: other.to_string(),
         },
+    }
+}
+
+/// `(sin x, cos x)` without the library call for `|x| < 16` (every observed scan
+/// angle, in `[0, 2π)`): Cody–Waite reduction by `π/2` in two parts (fdlibm's
+/// `pio2_1`, 33 bits, so `k · pio2_1` is exact, and `pio2_1t`) and fdlibm's minimax
+/// kernels `__kernel_sin` / `__kernel_cos` on `|r| ≤ π/4` (error below one ulp; the
+/// reduction's tail is dropped, another half ulp). Within 3e-16 of `f64::sin_cos`
+/// (tested); elsewhere it is `f64::sin_cos`.
+#[inline]
+// fdlibm's constants as it publishes them (the digits name the same doubles).
+#[allow(clippy::excessive_precision)]
+pub(crate) fn sin_cos(x: f64) -> (f64, f64) {
+    const INV_PIO2: f64 = std::f64::consts::FRAC_2_PI;
+    const PIO2_1: f64 = 1.57079632673412561417e+00;
+    const PIO2_1T: f64 = 6.07710050650619224932e-11;
+    const S1: f64 = -1.66666666666666324348e-01;
+    const S2: f64 = 8.33333333332248946124e-03;
+    const S3: f64 = -1.98412698298579493134e-04;
+    const S4: f64 = 2.75573137070700676789e-06;
+    const S5: f64 = -2.50507602534068634195e-08;
+    const S6: f64 = 1.58969099521155010221e-10;
+    const C1: f64 = 4.16666666666666019037e-02;
+    const C2: f64 = -1.38888888888741095749e-03;
+    const C3: f64 = 2.48015872894767294178e-05;
+    const C4: f64 = -2.75573143513906633035e-07;
+    const C5: f64 = 2.08757232129817482790e-09;
+    const C6: f64 = -1.13596475577881948265e-11;
+    if !(x.abs() < 16.0) {
+        return x.sin_cos();
+    }
+    let kf = x * INV_PIO2;
+    // Round half away from zero by truncation (one instruction, no libm call).
+    let k = (kf + if kf >= 0.0 { 0.5 } else { -0.5 }) as i64;
+    let kd = k as f64;
+    let r = (x - kd * PIO2_1) - kd * PIO2_1T;
+    let z = r * r;
+    let sr = S2 + z * (S3 + z * (S4 + z * (S5 + z * S6)));
+    let s = r + z * r * (S1 + z * sr);
+    let cr = z * (C1 + z * (C2 + z * (C3 + z * (C4 + z * (C5 + z * C6)))));
+    let hz = 0.5 * z;
+    let w = 1.0 - hz;
+    let c = w + (((1.0 - w) - hz) + z * cr);
+    match k & 3 {
+        0 => (s, c),
+        1 => (c, -s),
+        2 => (-s, -c),
+        _ => (-c, s),
     }
 }
 
@@ -450,6 +506,33 @@ mod tests {
     use approx::assert_relative_eq;
 
     #[test]
+    fn fast_sin_cos_is_the_library_one() {
+        let mut worst = 0.0f64;
+        for i in 0..200_001 {
+            // [−16, 16] with the quadrant boundaries and [0, 2π) densely.
+            for x in [
+                i as f64 * 32.0 / 200_000.0 - 16.0,
+                i as f64 * TAU / 200_000.0,
+            ] {
+                let (s, c) = sin_cos(x);
+                let (s0, c0) = x.sin_cos();
+                worst = worst.max((s - s0).abs()).max((c - c0).abs());
+            }
+        }
+        for k in -10..=10 {
+            let x = k as f64 * std::f64::consts::FRAC_PI_2;
+            for d in [-1e-9, -1e-15, 0.0, 1e-15, 1e-9] {
+                let (s, c) = sin_cos(x + d);
+                let (s0, c0) = (x + d).sin_cos();
+                worst = worst.max((s - s0).abs()).max((c - c0).abs());
+            }
+        }
+        assert!(worst <= 3e-16, "{worst:e}");
+        assert_eq!(sin_cos(100.0), 100.0f64.sin_cos());
+        assert!(sin_cos(f64::NAN).0.is_nan());
+    }
+
+    #[test]
     fn angle_difference_is_wrapped() {
         let cs = |a: f64| (a.cos(), a.sin());
         for (a, b) in [
@@ -478,7 +561,7 @@ mod tests {
     #[test]
     fn cached_fan_matches_the_sensor_model() {
         let tx = FanTransmitter::typical();
-        let k = FlatKernel::new(tx.fan_planes());
+        let k = FlatKernel::new(tx.fan_planes()).unwrap();
         for p in [
             Vector3::new(2.0, -3.0, 0.7),
             Vector3::new(-5.0, 1.0, -1.3),

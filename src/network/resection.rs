@@ -687,73 +687,81 @@ fn target_terms_into<K: Kernel, const F: usize>(
 ) -> Result<(), SensorError> {
     let q = r_ht * o.p;
     let p_t = q + t;
-    let mut j = SMatrix::<f64, F, 6>::zeros();
-    let mut gt = SMatrix::<f64, F, 3>::zeros();
-    let mut r = SVector::<f64, F>::zeros();
+    // Written in place (no assembled copy): rows of unseen fans stay zero.
+    out.j = SMatrix::zeros();
+    out.g = SMatrix::zeros();
+    out.r = SVector::zeros();
+    out.w = SMatrix::zeros();
+    out.c = SVector::zeros();
+    let mut nseen = 0usize;
     for m in 0..F {
         if !o.seen[m] {
             continue;
         }
+        nseen += 1;
         let (res, gm) = kernel
             .residual(m, &o.ang[m], &p_t)
             .map_err(|e| name_fan(m, &p_t, e))?;
-        r[m] = res;
+        out.r[m] = res;
         // ∂θ/∂δ = gᵀ(−[q]×) = (q × g)ᵀ ; ∂θ/∂ε = gᵀ ; ∂θ/∂p_H = gᵀ R.
         let qg = q.cross(&gm);
-        j[(m, 0)] = qg.x;
-        j[(m, 1)] = qg.y;
-        j[(m, 2)] = qg.z;
-        j[(m, 3)] = gm.x;
-        j[(m, 4)] = gm.y;
-        j[(m, 5)] = gm.z;
-        gt[(m, 0)] = gm.x;
-        gt[(m, 1)] = gm.y;
-        gt[(m, 2)] = gm.z;
+        out.j[(m, 0)] = qg.x;
+        out.j[(m, 1)] = qg.y;
+        out.j[(m, 2)] = qg.z;
+        out.j[(m, 3)] = gm.x;
+        out.j[(m, 4)] = gm.y;
+        out.j[(m, 5)] = gm.z;
+        out.g[(m, 0)] = gm.x;
+        out.g[(m, 1)] = gm.y;
+        out.g[(m, 2)] = gm.z;
     }
     // C_k = σ_θ² I + σ_p² G Gᵀ (R drops out: G = [gᵀR], G Gᵀ = [g_i · g_j]).
-    let mut c = SVector::<f64, F>::zeros();
-    let mut w = SMatrix::<f64, F, F>::zeros();
-    if var_p == 0.0 || o.count() == 1 {
+    let gt = &out.g;
+    if var_p == 0.0 || nseen == 1 {
         for m in 0..F {
             if o.seen[m] {
-                c[m] = var_theta + var_p * gt.row(m).norm_squared();
-                w[(m, m)] = 1.0 / c[m];
+                let g2 =
+                    gt[(m, 0)] * gt[(m, 0)] + gt[(m, 1)] * gt[(m, 1)] + gt[(m, 2)] * gt[(m, 2)];
+                out.c[m] = var_theta + var_p * g2;
+                out.w[(m, m)] = 1.0 / out.c[m];
             }
         }
+    } else if F == 2 {
+        // Both fans seen: the 2×2 inverse in closed form.
+        let dot = |a: usize, b: usize| {
+            gt[(a, 0)] * gt[(b, 0)] + gt[(a, 1)] * gt[(b, 1)] + gt[(a, 2)] * gt[(b, 2)]
+        };
+        let c00 = var_theta + var_p * dot(0, 0);
+        let c11 = var_theta + var_p * dot(1, 1);
+        let c01 = var_p * dot(0, 1);
+        let inv_det = 1.0 / (c00 * c11 - c01 * c01);
+        out.c[0] = c00;
+        out.c[1] = c11;
+        out.w[(0, 0)] = c11 * inv_det;
+        out.w[(1, 1)] = c00 * inv_det;
+        out.w[(0, 1)] = -c01 * inv_det;
+        out.w[(1, 0)] = -c01 * inv_det;
     } else {
         // Unseen rows of G are zero, so their part of C is the unit diagonal here.
         let mut cm = gt * gt.transpose() * var_p;
         for m in 0..F {
             if o.seen[m] {
                 cm[(m, m)] += var_theta;
-                c[m] = cm[(m, m)];
+                out.c[m] = cm[(m, m)];
             } else {
                 cm[(m, m)] = 1.0;
             }
         }
-        if F == 2 {
-            let det = cm[(0, 0)] * cm[(1, 1)] - cm[(0, 1)] * cm[(1, 0)];
-            w[(0, 0)] = cm[(1, 1)] / det;
-            w[(1, 1)] = cm[(0, 0)] / det;
-            w[(0, 1)] = -cm[(0, 1)] / det;
-            w[(1, 0)] = -cm[(1, 0)] / det;
-        } else {
-            w = cm.try_inverse().ok_or_else(|| SensorError::NonFinite {
-                item: "weight matrix of a target's scan angles".into(),
-            })?;
-        }
+        let mut w = cm.try_inverse().ok_or_else(|| SensorError::NonFinite {
+            item: "weight matrix of a target's scan angles".into(),
+        })?;
         for m in 0..F {
             if !o.seen[m] {
                 w[(m, m)] = 0.0;
             }
         }
+        out.w = w;
     }
-    // Field by field: the terms are written in place, not assembled and moved.
-    out.j = j;
-    out.g = gt;
-    out.r = r;
-    out.w = w;
-    out.c = c;
     Ok(())
 }
 
@@ -789,14 +797,24 @@ impl<K: Kernel> Problem<'_, K> {
             target_terms_into(self.kernel, r_ht, t, o, self.var_theta, self.var_p, tt)
                 .map_err(|e| self.unreachable(o, e))?;
             let tt = &*tt;
-            // The upper triangle of JᵀWJ only (fixed-size loops), mirrored below.
-            let wj = tt.w * tt.j;
-            let wr = tt.w * tt.r;
+            // W J and W r by fixed-size loops; the upper triangle of JᵀWJ only,
+            // mirrored below.
+            let mut wj = [[0.0f64; 6]; F];
+            let mut wr = [0.0f64; F];
+            for m in 0..F {
+                for l in 0..F {
+                    let w = tt.w[(m, l)];
+                    for a in 0..6 {
+                        wj[m][a] += w * tt.j[(l, a)];
+                    }
+                    wr[m] += w * tt.r[l];
+                }
+            }
             for a in 0..6 {
                 for c in a..6 {
                     let mut sum = 0.0;
                     for m in 0..F {
-                        sum += tt.j[(m, a)] * wj[(m, c)];
+                        sum += tt.j[(m, a)] * wj[m][c];
                     }
                     n[(a, c)] += sum;
                 }
@@ -806,7 +824,9 @@ impl<K: Kernel> Problem<'_, K> {
                 }
                 b[a] += sum;
             }
-            cost += tt.r.dot(&wr);
+            for m in 0..F {
+                cost += tt.r[m] * wr[m];
+            }
         }
         for a in 0..6 {
             for c in 0..a {
@@ -1256,9 +1276,14 @@ fn collect<K: Kernel, O: FanAngles, const F: usize>(
     targets: &[Target],
     observations: &[O],
 ) -> Result<Vec<Obs<F>>, ResectionError> {
-    // `first_seen[k]` = 1 + the observation that first saw target k, 0 for none (a
-    // zeroed allocation).
-    let mut first_seen: Vec<usize> = vec![0; targets.len()];
+    // Which targets were seen: a bit mask for up to 128 targets (no allocation), else
+    // a zeroed vector; the first observation of a duplicate is looked up again (cold).
+    let mut mask = 0u128;
+    let mut seen_big: Vec<bool> = if targets.len() > 128 {
+        vec![false; targets.len()]
+    } else {
+        Vec::new()
+    };
     let mut out = Vec::with_capacity(observations.len());
     for (i, ob) in observations.iter().enumerate() {
         let k = ob.target();
@@ -1295,14 +1320,25 @@ fn collect<K: Kernel, O: FanAngles, const F: usize>(
         if !seen.iter().any(|&s| s) {
             continue;
         }
-        if first_seen[k] > 0 {
+        let twice = if targets.len() > 128 {
+            std::mem::replace(&mut seen_big[k], true)
+        } else {
+            let bit = 1u128 << k;
+            let was = mask & bit != 0;
+            mask |= bit;
+            was
+        };
+        if twice {
+            let first = observations[..i]
+                .iter()
+                .position(|o| o.target() == k && o.angles().iter().any(Option::is_some))
+                .unwrap_or(0);
             return Err(ResectionError::DuplicateTarget {
                 id: tg.id.clone(),
-                first: first_seen[k] - 1,
+                first,
                 second: i,
             });
         }
-        first_seen[k] = i + 1;
         if !tg.position.is_finite() {
             return Err(ResectionError::NonFinite {
                 item: format!("position of target {}", tg.id),
@@ -1373,12 +1409,13 @@ pub fn resect<M: SweepModel + ?Sized, O: FanAngles>(
 ) -> Result<ResectionReport, ResectionError> {
     options.validate()?;
     let nf = transmitter.fan_count();
-    match transmitter.flat_fans() {
-        Some(fans) if fans.len() == nf => {
-            let kernel = FlatKernel::new(fans);
-            resect_with(&kernel, nf, targets, observations, options)
-        }
-        _ => resect_with(
+    match transmitter
+        .flat_fans()
+        .filter(|f| f.len() == nf)
+        .and_then(FlatKernel::new)
+    {
+        Some(kernel) => resect_with(&kernel, nf, targets, observations, options),
+        None => resect_with(
             &ModelKernel(transmitter),
             nf,
             targets,
@@ -1466,7 +1503,10 @@ fn solve<K: Kernel, O: FanAngles, const F: usize>(
         r_ht = r1;
         t = t1;
         let (n_inv, cond) = invert_normal(&normal.n, options.degeneracy_threshold)?;
-        let (omega, used) = weighted_sum(&obs, &terms);
+        // Ω = Σ r_kᵀ W_k r_k is the engine's cost at the solution (the model cost of an
+        // applied converged step: the same quadratic form of the first-order residuals).
+        let omega = normal.cost;
+        let used: usize = obs.iter().map(Obs::count).sum();
         let fit = model_test(omega, used.saturating_sub(6), alpha);
         if fit.passed {
             break (term, fit, n_inv, cond);
@@ -1718,14 +1758,66 @@ fn invert_normal(n: &Matrix6<f64>, threshold: f64) -> Result<(Matrix6<f64>, f64)
         s[i] = 1.0 / d.sqrt();
     }
     let scaled = Matrix6::from_fn(|i, j| n[(i, j)] * s[i] * s[j]);
-    let inv = scaled.cholesky().ok_or_else(|| degenerate(0.0))?.inverse();
+    let inv = spd_inverse6(&scaled).ok_or_else(|| degenerate(0.0))?;
     let max_vif = (0..6).map(|i| inv[(i, i)]).fold(0.0, f64::max);
     let c = 1.0 / max_vif.sqrt();
     if !(c >= thr) {
         return Err(degenerate(if c.is_finite() { c } else { 0.0 }));
     }
-    let inv = Matrix6::from_fn(|i, j| 0.5 * (inv[(i, j)] + inv[(j, i)]) * s[i] * s[j]);
+    let inv = Matrix6::from_fn(|i, j| inv[(i, j)] * s[i] * s[j]);
     Ok((inv, c))
+}
+
+/// The inverse of a symmetric positive definite 6×6 matrix (its lower triangle read)
+/// by its Cholesky factor: `L Lᵀ = A`, `M = L⁻¹` (lower), `A⁻¹ = Mᵀ M` — symmetric by
+/// construction. `None` where a pivot is not positive (or NaN).
+fn spd_inverse6(a: &Matrix6<f64>) -> Option<Matrix6<f64>> {
+    let mut l = [[0.0f64; 6]; 6];
+    for j in 0..6 {
+        let mut d = a[(j, j)];
+        for k in 0..j {
+            d -= l[j][k] * l[j][k];
+        }
+        if !(d > 0.0) {
+            return None;
+        }
+        let ljj = d.sqrt();
+        l[j][j] = ljj;
+        let inv_ljj = 1.0 / ljj;
+        for i in j + 1..6 {
+            let mut sum = a[(i, j)];
+            for k in 0..j {
+                sum -= l[i][k] * l[j][k];
+            }
+            l[i][j] = sum * inv_ljj;
+        }
+    }
+    // M = L⁻¹, row by row: m_ii = 1 / l_ii, m_ij = −(Σ_{j ≤ k < i} l_ik m_kj) / l_ii.
+    let mut m = [[0.0f64; 6]; 6];
+    for i in 0..6 {
+        let inv_lii = 1.0 / l[i][i];
+        m[i][i] = inv_lii;
+        for j in 0..i {
+            let mut sum = 0.0;
+            for k in j..i {
+                sum += l[i][k] * m[k][j];
+            }
+            m[i][j] = -sum * inv_lii;
+        }
+    }
+    let mut out = Matrix6::zeros();
+    for j in 0..6 {
+        for i in 0..=j {
+            let mut sum = 0.0;
+            for k in j..6 {
+                sum += m[k][i] * m[k][j];
+            }
+            out[(i, j)] = sum;
+            out[(j, i)] = sum;
+        }
+    }
+    // Finite: a NaN or infinite entry reaches a later pivot as NaN or −∞.
+    Some(out)
 }
 
 fn push_residuals<const F: usize>(
@@ -1833,7 +1925,7 @@ mod tests {
     fn linear_start_is_exact_without_noise() {
         let truth = truth();
         let (tx, targets, obs) = scene(&truth);
-        let kernel = FlatKernel::new(tx.fan_planes());
+        let kernel = FlatKernel::new(tx.fan_planes()).unwrap();
         let o = collect::<_, _, 2>(&kernel, 2, &targets, &obs).unwrap();
         let p = Problem {
             targets: &targets,
@@ -1851,7 +1943,7 @@ mod tests {
     fn jacobians_match_finite_differences() {
         let truth = truth();
         let (tx, targets, obs) = scene(&truth);
-        let fans = FlatKernel::new(tx.fan_planes());
+        let fans = FlatKernel::new(tx.fan_planes()).unwrap();
         let o = collect::<_, _, 2>(&fans, 2, &targets, &obs).unwrap();
         let r = *truth.rotation.matrix();
         let t = truth.translation;
@@ -1890,6 +1982,21 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn spd_inverse_is_the_inverse() {
+        let b = Matrix6::from_fn(|i, j| {
+            ((i * 7 + j * 3) % 5) as f64 - 1.7 + if i == j { 4.0 } else { 0.0 }
+        });
+        let a = b * b.transpose() + Matrix6::identity() * 0.1;
+        let inv = spd_inverse6(&a).unwrap();
+        assert_relative_eq!(inv * a, Matrix6::identity(), epsilon = 1e-12);
+        assert_eq!(inv, inv.transpose());
+        assert!(spd_inverse6(&-a).is_none());
+        let mut nan = a;
+        nan[(2, 2)] = f64::NAN;
+        assert!(spd_inverse6(&nan).is_none());
     }
 
     #[test]
