@@ -216,6 +216,7 @@ mod dataset;
 mod error;
 pub(crate) mod json;
 mod network;
+mod network_write;
 mod readings;
 mod tracking;
 mod truth;
@@ -241,6 +242,10 @@ pub use error::IoError;
 pub use network::{
     parse_datum, read_network, read_network_file, write_network_solution,
     write_network_solution_file,
+};
+pub use network_write::{
+    write_network, write_network_file, write_network_truth, write_network_with, NetworkFileExtras,
+    ProbeEntry,
 };
 pub use readings::{
     compensate_stream, readings_header, StreamError, StreamSummary, COMPENSATED_HEADER,

@@ -35,6 +35,7 @@
 
 mod error;
 pub mod montecarlo;
+pub mod network;
 #[cfg(feature = "plot")]
 pub mod plot;
 pub mod rig;

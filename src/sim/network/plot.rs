@@ -1,0 +1,1 @@
+//! The top view of an oriented network with its error ellipses (PNG and SVG).
