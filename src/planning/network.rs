@@ -38,8 +38,9 @@
 
 use super::PlanningError;
 use crate::frames::{Pose, H, T};
+use crate::par::*;
 use crate::sensors::SweepModel;
-use nalgebra::{Matrix3, Matrix3x6, Matrix6, Vector3, Vector6};
+use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
 
 /// The fewest transmitters that fix a point.
 pub const MIN_SEEN: usize = 2;
@@ -257,31 +258,38 @@ fn at_point(
         return out;
     };
     let scan = (scan + scan.transpose()) * 0.5;
-    let mut cov = scan;
+    // Σ_j A_j Σ_j A_jᵀ = Σ_scan K Σ_scan with K = Σ_j Σ_mm' (b_mᵀ Σ_j b_m') g_m g_m'ᵀ
+    // (A_j = Σ_scan Σ_m g_m b_mᵀ, weights folded into g and b).
+    let mut k = Matrix3::zeros();
+    let mut any_pose = false;
+    let mut start = 0;
     for (j, s) in stations.iter().enumerate() {
+        let end = start + rows[start..].iter().take_while(|r| r.0 == j).count();
+        let own = &rows[start..end];
+        start = end;
         let Some(sigma) = &s.pose_covariance else {
             continue;
         };
+        any_pose = true;
         let q = s.pose.rotation.matrix() * p_h;
-        let mut sum = Matrix3x6::zeros();
-        for (_, gw, gtw) in rows.iter().filter(|r| r.0 == j) {
-            let b = Vector6::new(
-                q.cross(gtw).x,
-                q.cross(gtw).y,
-                q.cross(gtw).z,
-                gtw.x,
-                gtw.y,
-                gtw.z,
-            );
-            sum += gw * b.transpose();
+        let b = |gtw: &Vector3<f64>| {
+            let c = q.cross(gtw);
+            Vector6::new(c.x, c.y, c.z, gtw.x, gtw.y, gtw.z)
+        };
+        for (_, gm, gtm) in own {
+            let sb = sigma * b(gtm);
+            for (_, gn, gtn) in own {
+                k += gm * gn.transpose() * b(gtn).dot(&sb);
+            }
         }
-        let a = scan * sum;
-        cov += a * sigma * a.transpose();
     }
-    out.covariance = Some((cov + cov.transpose()) * 0.5);
-    if stations.iter().all(|s| s.pose_covariance.is_none()) {
-        out.covariance = Some(scan);
-    }
+    let cov = if any_pose {
+        let c = scan + scan * k * scan;
+        (c + c.transpose()) * 0.5
+    } else {
+        scan
+    };
+    out.covariance = Some(cov);
     out.covariance_scan = Some(scan);
     out.gdop = Some(geo_inv.trace().max(0.0).sqrt());
     out
@@ -481,13 +489,18 @@ pub fn uncertainty_map(
     options: &MapOptions,
 ) -> Result<UncertaintyMap, PlanningError> {
     check_all(stations, options)?;
-    let mut rows = Rows::with_capacity(8 * stations.len());
-    let mut points = Vec::with_capacity(grid.nx * grid.ny);
-    for j in 0..grid.ny {
-        for i in 0..grid.nx {
-            points.push(at_point(stations, &grid.point(i, j), options, &mut rows));
-        }
-    }
+    // One row of the grid per task (all cores with the feature `parallel`; the same
+    // points in the same order either way).
+    let lines: Vec<Vec<PointUncertainty>> = (0..grid.ny)
+        .into_par_iter()
+        .map(|j| {
+            let mut rows = Rows::with_capacity(8 * stations.len());
+            (0..grid.nx)
+                .map(|i| at_point(stations, &grid.point(i, j), options, &mut rows))
+                .collect()
+        })
+        .collect();
+    let points: Vec<PointUncertainty> = lines.into_iter().flatten().collect();
     Ok(UncertaintyMap {
         grid: *grid,
         points,
