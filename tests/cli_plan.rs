@@ -221,6 +221,13 @@ fn a_network_map_is_written_with_its_csv_and_plots() {
     assert!(svg.contains("<svg") && svg.contains("T3") && svg.contains("µm"));
     let names: Vec<_> = std::fs::read_dir(&dir).unwrap().collect();
     assert_eq!(names.len(), 3, "no temporary file is left");
+    println!(
+        "the map (network {}): {} (σ_3d {} to {} m)",
+        path.display(),
+        dir.display(),
+        v["sigma_3d"]["min"],
+        v["sigma_3d"]["max"]
+    );
 }
 
 #[test]
