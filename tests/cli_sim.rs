@@ -466,3 +466,238 @@ fn simulate_writes_every_model_and_calibrate_takes_each() {
         assert!(!d.join("bad.json").exists());
     }
 }
+
+// ── wmps simulate --network ───────────────────────────────────────────────────
+
+/// `wmps simulate --network …` into `d`, then `wmps orient` of the written network:
+/// (network JSON, truth JSON, orient's JSON).
+fn network_then_orient(
+    d: &std::path::Path,
+    tag: &str,
+    args: &[&str],
+) -> (serde_json::Value, serde_json::Value, serde_json::Value) {
+    let (net, truth) = (
+        d.join(format!("{tag}.json")),
+        d.join(format!("{tag}.truth.json")),
+    );
+    let st = wmps()
+        .arg("simulate")
+        .args(args)
+        .arg("--out")
+        .arg(&net)
+        .arg("--truth")
+        .arg(&truth)
+        .output()
+        .unwrap();
+    assert!(
+        st.status.success(),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
+    let o = wmps().arg("orient").arg(&net).output().unwrap();
+    assert!(
+        o.status.success(),
+        "{tag}: orient: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let read = |p: &std::path::Path| -> serde_json::Value {
+        serde_json::from_slice(&std::fs::read(p).unwrap()).unwrap()
+    };
+    (
+        read(&net),
+        read(&truth),
+        serde_json::from_slice(&o.stdout).unwrap(),
+    )
+}
+
+fn vec3(v: &serde_json::Value) -> nalgebra::Vector3<f64> {
+    let a: [f64; 3] = serde_json::from_value(v.clone()).unwrap();
+    nalgebra::Vector3::from(a)
+}
+
+fn mat3(v: &serde_json::Value) -> nalgebra::Matrix3<f64> {
+    let r: [[f64; 3]; 3] = serde_json::from_value(v.clone()).unwrap();
+    nalgebra::Matrix3::from_fn(|i, k| r[i][k])
+}
+
+/// χ² of orient's poses (transmitters 2.., each against its own 6×6 covariance)
+/// against the truth, and its degrees of freedom. The error is `(δ, ε)`:
+/// `R = exp([δ]×) R_true`, `t = t_true + ε`, the covariance's parametrisation.
+fn chi2_against_truth(truth: &serde_json::Value, out: &serde_json::Value) -> (f64, usize) {
+    let (mut chi2, mut dof) = (0.0, 0);
+    let est = out["transmitters"].as_array().unwrap();
+    let tru = truth["transmitters"].as_array().unwrap();
+    assert_eq!(est.len(), tru.len());
+    for (e, t) in est.iter().zip(tru).skip(1) {
+        assert_eq!(e["id"], t["id"]);
+        let r = mat3(&e["rotation"]) * mat3(&t["rotation"]).transpose();
+        let d = nalgebra::Rotation3::from_matrix_unchecked(r).scaled_axis();
+        let eps = vec3(&e["translation"]) - vec3(&t["translation"]);
+        let c: Vec<[f64; 6]> = serde_json::from_value(e["covariance"].clone()).unwrap();
+        let c = nalgebra::Matrix6::from_fn(|i, k| c[i][k]);
+        let x = nalgebra::Vector6::new(d.x, d.y, d.z, eps.x, eps.y, eps.z);
+        chi2 += x.dot(&c.cholesky().expect("positive definite").solve(&x));
+        dof += 6;
+    }
+    (chi2, dof)
+}
+
+#[test]
+fn simulated_networks_orient_within_their_sigma_of_the_truth() {
+    let d = tmp("network");
+    for (tag, args) in [
+        (
+            "bar",
+            vec!["--network", "wmps-bar", "--places", "80", "--seed", "3"],
+        ),
+        (
+            "bar-tilt",
+            vec![
+                "--network",
+                "wmps-bar",
+                "--places",
+                "80",
+                "--tilt",
+                "--seed",
+                "4",
+            ],
+        ),
+        ("deck", vec!["--network", "lighthouse-deck", "--seed", "5"]),
+        (
+            "deck-noisy",
+            vec![
+                "--network",
+                "lighthouse-deck",
+                "--scan-angle-sigma",
+                "1e-4",
+                "--places",
+                "20",
+                "--seed",
+                "6",
+            ],
+        ),
+    ] {
+        let (net, truth, out) = network_then_orient(&d, tag, &args);
+        assert_eq!(out["fit"]["passed"], true, "{tag}");
+        let (chi2, dof) = chi2_against_truth(&truth, &out);
+        // Each transmitter's χ²_6 summed (correlated between transmitters): its mean is
+        // dof; 3× the mean is beyond the 0.1 % point of χ²_dof for dof ≥ 18 even with
+        // full correlation between two transmitters.
+        assert!(chi2 < 3.0 * dof as f64, "{tag}: χ² {chi2:.1} over {dof}");
+        assert!(
+            chi2 > 0.1 * dof as f64,
+            "{tag}: χ² {chi2:.2} over {dof}: σ too large"
+        );
+        if tag.starts_with("deck") {
+            assert_eq!(
+                net["transmitters"][0]["transmitter"]["model"],
+                "lighthouse-v2"
+            );
+            assert!(net.get("probes").is_none());
+            assert_eq!(
+                net["scale_bars"].as_array().unwrap().len(),
+                6 * net["points"].as_array().unwrap().len() / 4
+            );
+        }
+        if tag == "bar-tilt" {
+            assert!(net["transmitters"][1]["tilt"].is_array());
+            assert!(net["noise"]["inclinometer"].is_number());
+        }
+        if tag == "deck-noisy" {
+            assert_eq!(net["noise"]["scan_angle"], 1e-4);
+        }
+    }
+}
+
+#[test]
+fn simulate_network_refusals_are_one_line() {
+    let d = tmp("network-refused");
+    for (args, status, msg) in [
+        (
+            vec!["--network", "wmps-bar", "--postures", "4"],
+            2,
+            "cannot be used with",
+        ),
+        (
+            vec!["--postures", "4", "--places", "9"],
+            1,
+            "--places: only with --network",
+        ),
+        (vec!["--network", "floor"], 1, "--network floor: unknown"),
+        (
+            vec!["--network", "wmps-bar", "--transmitters", "1"],
+            1,
+            "--transmitters 1:",
+        ),
+        (
+            vec!["--network", "wmps-bar", "--places", "0"],
+            1,
+            "--places 0:",
+        ),
+        (
+            vec!["--network", "wmps-bar", "--deck", "probes"],
+            1,
+            "--deck: only with --network lighthouse-deck",
+        ),
+        (
+            vec!["--network", "lighthouse-deck", "--scan-angle-sigma", "-1"],
+            1,
+            "--scan-angle-sigma -1",
+        ),
+    ] {
+        let st = wmps()
+            .arg("simulate")
+            .args(&args)
+            .args(["--seed", "1", "--out"])
+            .arg(d.join("n.json"))
+            .arg("--truth")
+            .arg(d.join("t.json"))
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&st.stderr);
+        assert_eq!(st.status.code(), Some(status), "{args:?}: {err}");
+        assert_eq!(err.lines().count(), 1, "{args:?}: {err}");
+        assert!(err.contains(msg), "{args:?}: {err}");
+        assert!(!d.join("n.json").exists() && !d.join("t.json").exists());
+    }
+}
+
+#[test]
+fn the_deck_as_probes_is_the_contract_form() {
+    let d = tmp("network-probes");
+    let (net, truth) = (d.join("p.json"), d.join("t.json"));
+    let st = wmps()
+        .args([
+            "simulate",
+            "--network",
+            "lighthouse-deck",
+            "--deck",
+            "probes",
+            "--places",
+            "10",
+            "--seed",
+            "2",
+            "--out",
+        ])
+        .arg(&net)
+        .arg("--truth")
+        .arg(&truth)
+        .output()
+        .unwrap();
+    assert!(
+        st.status.success(),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&net).unwrap()).unwrap();
+    assert_eq!(v["probes"].as_array().unwrap().len(), 10);
+    assert!(v.get("scale_bars").is_none());
+    // Until rigid probes land in the reader, `wmps orient` refuses them by name (and
+    // once they do, it orients the network).
+    let o = wmps().arg("orient").arg(&net).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        o.status.success() || err.contains("probes: rigid probes are not supported yet"),
+        "{err}"
+    );
+}

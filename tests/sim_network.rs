@@ -331,3 +331,112 @@ fn more_transmitters_are_laid_out_and_orient() {
     assert_eq!(sim.problem.transmitters.len(), 8);
     check(&sim, 1, "8 transmitters");
 }
+
+#[cfg(feature = "plot")]
+#[test]
+fn the_network_plot_is_written_as_png_and_svg_with_every_transmitter() {
+    use wmps::sim::network::plot::{ellipse_k, plot_network, NetworkPlot};
+    let sim = simulate_network(
+        &NetworkConfig::wmps_bar().with_places(40).with_tilt(true),
+        11,
+    )
+    .expect("simulated");
+    let sol = orient(&sim.problem, &options()).expect("oriented");
+    let dir = std::env::temp_dir().join(format!("wmps-sim-network-plot-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let (files, mag) = plot_network(
+        &sol,
+        Some(&sim.truth),
+        &NetworkPlot::default(),
+        &dir.join("net"),
+    )
+    .expect("plotted");
+    assert_eq!(files, vec![dir.join("net.png"), dir.join("net.svg")]);
+    let png = std::fs::read(&files[0]).unwrap();
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    let svg = std::fs::read_to_string(&files[1]).unwrap();
+    assert!(svg.starts_with("<svg") || svg.contains("<svg"));
+    for t in &sim.problem.transmitters {
+        assert!(
+            svg.matches(&format!(">\n{}\n</text>", t.id)).count() == 2,
+            "{} is not labelled",
+            t.id
+        );
+    }
+    // The magnification makes the largest ellipse visible: the 1-2-5 number at or above
+    // 4 % of the span of the positions over the largest 95 % semi-axis (plan x–y and
+    // elevation x–z), so that semi-axis is drawn at 4–10 % of the span.
+    let m10 = mag.log10();
+    let frac = m10 - m10.floor();
+    assert!(
+        [0.0, 2f64.log10(), 5f64.log10(), 1.0]
+            .iter()
+            .any(|f| (frac - f).abs() < 1e-9),
+        "{mag}"
+    );
+    let covs: Vec<nalgebra::Matrix3<f64>> = sol
+        .transmitters
+        .iter()
+        .map(|t| t.centre_covariance())
+        .chain(sol.points.iter().map(|p| p.covariance))
+        .collect();
+    let centres: Vec<Vector3<f64>> = sol
+        .transmitters
+        .iter()
+        .map(|t| t.centre())
+        .chain(sol.points.iter().map(|p| *p.position.coords()))
+        .collect();
+    let largest = covs
+        .iter()
+        .flat_map(|c| {
+            [(0, 1), (0, 2)].map(|(a, b)| {
+                let m = nalgebra::Matrix2::new(c[(a, a)], c[(a, b)], c[(b, a)], c[(b, b)]);
+                m.symmetric_eigenvalues().max()
+            })
+        })
+        .fold(0.0, f64::max)
+        .sqrt()
+        * ellipse_k(0.95);
+    let span = (0..3)
+        .map(|i| {
+            let v = centres.iter().map(|c| c[i]);
+            v.clone().fold(f64::NEG_INFINITY, f64::max) - v.fold(f64::INFINITY, f64::min)
+        })
+        .fold(0.0, f64::max);
+    let drawn = largest * mag / span;
+    assert!(
+        (0.04 - 1e-9..0.1 + 1e-9).contains(&drawn),
+        "{largest} × {mag} over {span}"
+    );
+    // A fixed magnification is used as given; a bad level or a missing folder is refused
+    // by name, and nothing is written.
+    let (_, m) = plot_network(
+        &sol,
+        None,
+        &NetworkPlot::default().with_magnification(500.0),
+        &dir.join("fixed"),
+    )
+    .expect("plotted");
+    assert_eq!(m, 500.0);
+    let e = plot_network(
+        &sol,
+        None,
+        &NetworkPlot::default().with_level(1.0),
+        &dir.join("bad"),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("level") && e.contains("bad"), "{e}");
+    let e = plot_network(
+        &sol,
+        None,
+        &NetworkPlot::default(),
+        &dir.join("missing/net"),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("the folder does not exist"), "{e}");
+    assert!(!dir.join("bad.png").exists() && !dir.join("missing").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -129,7 +129,6 @@ pub fn write_network_with(
     let wide = Inclinometer {
         range: 80f64.to_radians(),
         sigma: 1.0,
-        ..Inclinometer::default()
     };
     for (j, t) in problem.transmitters.iter().enumerate() {
         let item = format!("transmitter {}", t.id);
@@ -184,7 +183,7 @@ pub fn write_network_with(
             let s2 = obs.covariance.trace() / c1.trace();
             let dev =
                 (obs.covariance - c1 * s2).norm() / obs.covariance.norm().max(f64::MIN_POSITIVE);
-            if !(s2 > 0.0 && s2.is_finite()) || !(dev < 1e-6) {
+            if !(s2 > 0.0 && s2.is_finite() && dev < 1e-6) {
                 return Err(IoError::invalid(
                     &titem,
                     "its covariance is not an inclinometer's (σ² J Jᵀ): only inclinometer readings can be written",

@@ -2,8 +2,9 @@
 //!
 //! The horizontal frame, resection of every posture, calibration by every backend side
 //! by side (result, σ, error, time), compensation of a tilting stand with the monitor,
-//! the verification experiment (paper section 6) and a short Monte Carlo (paper
-//! section 5), with the plots written to the folder given by `--out`.
+//! the verification experiment (paper section 6), a short Monte Carlo (paper
+//! section 5) and a simulated network oriented with its error ellipses (issue 13;
+//! `demo_network`), with the plots written to the folder given by `--out`.
 
 use crate::DemoArgs;
 use nalgebra::Vector3;
@@ -295,10 +296,12 @@ pub fn run(args: &DemoArgs) -> Result<(), String> {
     let csv = args.out.join("montecarlo.csv");
     wmps::io::write_file_atomic(&csv, table.to_csv().as_bytes()).map_err(|e| e.to_string())?;
     let mplots = plot_montecarlo(&table, &args.out.join("montecarlo")).map_err(err("plot"))?;
+    outln!();
+    let nplots = crate::demo_network::run(args)?;
 
     outln!("\nWritten:");
     outln!("   {}", csv.display());
-    for p in vplots.iter().chain(&mplots) {
+    for p in vplots.iter().chain(&mplots).chain(&nplots) {
         outln!("   {}", p.display());
     }
     outln!("\ndone in {:.1} s", start.elapsed().as_secs_f64());

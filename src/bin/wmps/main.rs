@@ -20,6 +20,7 @@ macro_rules! outln {
 mod calibrate;
 mod compensate;
 mod demo;
+mod demo_network;
 mod montecarlo;
 mod orient;
 mod plan;
@@ -43,7 +44,7 @@ enum Command {
     Calibrate(CalibrateArgs),
     /// Compensated R_HT for each inclinometer reading of a CSV; CSV on stdout.
     Compensate(CompensateArgs),
-    /// Writes a simulated dataset and its truth.
+    /// Writes a simulated dataset (or, with --network, a network for `orient`) and its truth.
     Simulate(SimulateArgs),
     /// Monte Carlo of the calibration (paper section 5): CSV table and plots.
     Montecarlo(MontecarloArgs),
@@ -148,12 +149,14 @@ pub struct CompensateArgs {
 }
 
 /// `wmps simulate --postures N --seed S [--no-mechanical] [--transmitter M]
-/// [--tilt-sensor S] --out DATASET --truth TRUTH`
+/// [--tilt-sensor S] --out DATASET --truth TRUTH`, or
+/// `wmps simulate --network wmps-bar|lighthouse-deck [--places N] [--transmitters M]
+/// [--tilt] [--scan-angle-sigma RAD] [--deck bars|probes] --seed S --out NETWORK --truth TRUTH`
 #[derive(Args, Debug)]
 pub struct SimulateArgs {
-    /// Number of postures.
-    #[arg(long)]
-    pub postures: usize,
+    /// Number of postures (a calibration dataset; not with --network).
+    #[arg(long, required_unless_present = "network", conflicts_with = "network")]
+    pub postures: Option<usize>,
     /// Random seed.
     #[arg(long)]
     pub seed: u64,
@@ -167,7 +170,30 @@ pub struct SimulateArgs {
     /// The tilt sensor: inclinometer or accelerometer.
     #[arg(long = "tilt-sensor", default_value = "inclinometer")]
     pub tilt_sensor: String,
-    /// Where to write the dataset.
+    /// A network for `wmps orient` instead of a calibration dataset: wmps-bar (4
+    /// fan-plane transmitters, a 1 m scale bar at 150 places) or lighthouse-deck (4
+    /// Lighthouse v2 stations in a 4 m room, a 4-receiver deck at 50 places); datum T1
+    /// (docs/formats.md, "Simulated network").
+    #[arg(long)]
+    pub network: Option<String>,
+    /// With --network: the places of the probe (default: the preset's, 150 / 50).
+    #[arg(long)]
+    pub places: Option<usize>,
+    /// With --network: the number of transmitters, 2..=8 (default 4).
+    #[arg(long)]
+    pub transmitters: Option<usize>,
+    /// With --network: an inclinometer on every transmitter.
+    #[arg(long)]
+    pub tilt: bool,
+    /// With --network: 1σ of every scan angle, rad (default: the model's).
+    #[arg(long = "scan-angle-sigma", allow_negative_numbers = true)]
+    pub scan_angle_sigma: Option<f64>,
+    /// With --network lighthouse-deck: write the deck as `bars` (its four receivers
+    /// joined by its six distances, read by `wmps orient` today) or `probes` (the
+    /// format's rigid probes).
+    #[arg(long, default_value = "bars")]
+    pub deck: String,
+    /// Where to write the dataset (or the network).
     #[arg(long)]
     pub out: PathBuf,
     /// Where to write the truth.
