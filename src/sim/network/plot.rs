@@ -1,4 +1,4 @@
-//! The top view of an oriented network with its error ellipses (PNG and SVG).
+//! The plan and elevation of an oriented network with its error ellipses (PNG and SVG).
 //!
 //! [`plot_network`] draws two panels of an oriented network
 //! ([`NetworkSolution`]): the plan (`x_H`, `y_H`) and the elevation (`x_H`, `z_H`),
