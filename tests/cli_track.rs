@@ -602,7 +602,7 @@ fn the_demo_shows_the_tracking_scenario_and_writes_its_plot() {
         String::from_utf8_lossy(&out.stderr)
     );
     let text = String::from_utf8_lossy(&out.stdout);
-    let section = &text[text.find("7. Tracking the whole pose").expect("section 7")..];
+    let section = &text[text.find("8. Tracking the whole pose").expect("section 8")..];
     // The table of the four methods beside the true poses, each with a figure in µm;
     // the fused one below every other method.
     let figure = |name: &str| -> f64 {

@@ -1,4 +1,4 @@
-//! `wmps demo`, section 7: the tracking scenario of issue 12 (four transmitters whose
+//! `wmps demo`, section 8: the tracking scenario of issue 12 (four transmitters whose
 //! stands drift, one knocked, one reference receiver moved), shortened to five
 //! simulated minutes at the full 50 rev/s so that the demo stays quick; the test
 //! suite runs ten minutes and the hour (`tests/tracking_scenario.rs`).
@@ -13,7 +13,7 @@ use wmps::tracking::plot::plot_scenario;
 pub fn run(args: &DemoArgs) -> Result<(), String> {
     let sc = TrackingScenario::issue12_for(300.0);
     outln!(
-        "\n7. Tracking the whole pose (issue 12): 4 transmitters, 3 reference receivers each, {} s at {} rev/s, output at 1 Hz",
+        "\n8. Tracking the whole pose (issue 12): 4 transmitters, 3 reference receivers each, {} s at {} rev/s, output at 1 Hz",
         sc.duration,
         sc.rate
     );
