@@ -77,6 +77,34 @@ pub(crate) fn pairs<S: CalibrationSensor>(problem: &CalibrationProblem<S>) -> Ve
     v
 }
 
+/// `(a₀·b, a₁·b)` over the common length of all three, each summed exactly as
+/// [`dot`] sums it (four partial sums, then the tail), so bit for bit the same values;
+/// sharing the loads of `b` and running eight partial sums at once makes it faster.
+fn dot2(a0: &[f64], a1: &[f64], b: &[f64]) -> (f64, f64) {
+    let n = a0.len().min(a1.len()).min(b.len());
+    let (a0, a1, b) = (&a0[..n], &a1[..n], &b[..n]);
+    let split = n - n % 4;
+    let mut s = [0.0; 4];
+    let mut t = [0.0; 4];
+    for ((x0, x1), y) in a0[..split]
+        .chunks_exact(4)
+        .zip(a1[..split].chunks_exact(4))
+        .zip(b[..split].chunks_exact(4))
+    {
+        for i in 0..4 {
+            s[i] += x0[i] * y[i];
+            t[i] += x1[i] * y[i];
+        }
+    }
+    let mut s = (s[0] + s[1]) + (s[2] + s[3]);
+    let mut t = (t[0] + t[1]) + (t[2] + t[3]);
+    for ((x0, x1), y) in a0[split..].iter().zip(&a1[split..]).zip(&b[split..]) {
+        s += x0 * y;
+        t += x1 * y;
+    }
+    (s, t)
+}
+
 /// `W = C⁻¹` of the stacked misfits (module docs).
 pub(crate) enum Weights {
     /// No common errors: `W = D⁻¹`, block diagonal.
@@ -130,19 +158,25 @@ impl Weights {
         let ne = common.len();
         // Uᵀ, m × 2P (column r is row r of U; the mechanical rows stay zero), built
         // with fixed-size 2 × 3 factors: U_k = A_k (S_k L), A_k = B_kᵀ R [u_T,k]×.
-        let mut ut = Vec::with_capacity(ne * dim);
-        for (k, (p, sl)) in problem.postures().iter().zip(common.weighted()).enumerate() {
+        // Filled in place (no growth, no per-element capacity check): one trial of the
+        // Monte Carlo builds it three times.
+        let mut ut = vec![0.0; ne * dim];
+        for (k, ((p, sl), rows)) in problem
+            .postures()
+            .iter()
+            .zip(common.weighted())
+            .zip(ut.chunks_exact_mut(2 * ne))
+            .enumerate()
+        {
             let a = pairs[k].basis.transpose() * m * skew(&p.u_t);
             // the columns of the 3 × m S_k L, contiguous
-            for i in 0..2 {
-                ut.extend(
-                    sl.as_slice()
-                        .chunks_exact(3)
-                        .map(|w| a[(i, 0)] * w[0] + a[(i, 1)] * w[1] + a[(i, 2)] * w[2]),
-                );
+            for (i, row) in rows.chunks_exact_mut(ne).enumerate() {
+                let (a0, a1, a2) = (a[(i, 0)], a[(i, 1)], a[(i, 2)]);
+                for (o, w) in row.iter_mut().zip(sl.as_slice().chunks_exact(3)) {
+                    *o = a0 * w[0] + a1 * w[1] + a2 * w[2];
+                }
             }
         }
-        ut.resize(ne * dim, 0.0);
         let (p_f, m_f) = (np as f64, ne as f64);
         let woodbury = p_f * m_f * m_f + m_f.powi(3) / 3.0;
         let dense = p_f * p_f * m_f + 8.0 * p_f.powi(3) / 3.0;
@@ -162,11 +196,21 @@ impl Weights {
         } else {
             // C = D + U Uᵀ (lower triangle, column-major), its entries dot products
             // of Uᵀ's contiguous columns.
-            let rows: Vec<&[f64]> = ut.chunks_exact(ne).collect();
-            let mut c = Vec::with_capacity(dim * dim);
-            for (b, ub) in rows.iter().enumerate() {
-                c.resize(c.len() + b, 0.0);
-                c.extend(rows[b..].iter().map(|ua| dot(ua, ub)));
+            // of Uᵀ's contiguous columns, two rows of C at a time (`dot2`).
+            let mut c = vec![0.0; dim * dim];
+            for (b, col) in c.chunks_exact_mut(dim).enumerate() {
+                let ub = &ut[b * ne..(b + 1) * ne];
+                let mut rows = ut[b * ne..].chunks_exact(ne);
+                let mut out = col[b..].chunks_exact_mut(2);
+                for o in &mut out {
+                    let (Some(u0), Some(u1)) = (rows.next(), rows.next()) else {
+                        break;
+                    };
+                    (o[0], o[1]) = dot2(u0, u1, ub);
+                }
+                if let (Some(o), Some(u0)) = (out.into_remainder().first_mut(), rows.next()) {
+                    *o = dot(u0, ub);
+                }
             }
             for (k, d) in dblocks.iter().enumerate() {
                 let j = 2 * k;
@@ -781,5 +825,27 @@ pub(crate) fn diagnostics<S: CalibrationSensor>(
         critical,
         ml_rotation: ml.rotation,
         ml_covariance,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        /// `dot2` is two `dot`s, bit for bit (the weights must not change with it),
+        /// for every length (tails of 0–3) and unequal lengths.
+        #[test]
+        fn dot2_is_two_dots_exactly(
+            a0 in prop::collection::vec(-1e3f64..1e3, 0..40),
+            a1 in prop::collection::vec(-1e3f64..1e3, 0..40),
+            b in prop::collection::vec(-1e3f64..1e3, 0..40),
+        ) {
+            let n = a0.len().min(a1.len()).min(b.len());
+            let (s, t) = dot2(&a0, &a1, &b);
+            prop_assert_eq!(s.to_bits(), dot(&a0[..n], &b[..n]).to_bits());
+            prop_assert_eq!(t.to_bits(), dot(&a1[..n], &b[..n]).to_bits());
+        }
     }
 }
