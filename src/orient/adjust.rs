@@ -385,16 +385,72 @@ fn reduce_group(gl: &GroupLin, lambda: f64) -> Option<GroupRed> {
         }
     }
     let chol = u.cholesky()?;
-    let yt = chol.solve(&gl.w.transpose());
+    // The products below are tiny (d = 3n ≤ a few tens, 6T ≤ 48): written out on the
+    // column-major slices, they avoid the generic dynamic-size paths (triangular
+    // solves column by column, matrixmultiply's packing), which took most of the
+    // reduction's time.
+    let d = gl.u.nrows();
+    let nc = gl.w.nrows();
+    if d == 0 {
+        return None;
+    }
+    let l = chol.l();
+    let ls = l.as_slice();
+    let ws = gl.w.as_slice();
+    // Z = L⁻¹ Wᵀ (column c by L z = w_c), Yᵀ = L⁻ᵀ Z; the blocks of W U⁻¹ Wᵀ = Zᵀ Z are
+    // dot products of Z's contiguous columns.
+    let mut z = DMatrix::<f64>::zeros(d, nc);
+    for (c, y) in z.as_mut_slice().chunks_exact_mut(d).enumerate() {
+        for i in 0..d {
+            let (done, rest) = y.split_at_mut(i);
+            let li = &ls[i..];
+            let acc = ws[c + i * nc]
+                - done
+                    .iter()
+                    .enumerate()
+                    .map(|(k, yk)| li[k * d] * yk)
+                    .sum::<f64>();
+            rest[0] = acc / ls[i + i * d];
+        }
+    }
+    let mut yt = z.clone();
+    for y in yt.as_mut_slice().chunks_exact_mut(d) {
+        for i in (0..d).rev() {
+            let col = &ls[i * d..(i + 1) * d];
+            let (head, tail) = y.split_at_mut(i + 1);
+            let acc = head[i]
+                - col[i + 1..]
+                    .iter()
+                    .zip(tail.iter())
+                    .map(|(a, b)| a * b)
+                    .sum::<f64>();
+            head[i] = acc / col[i];
+        }
+    }
+    let zs = z.as_slice();
+    let col = |c: usize| &zs[c * d..(c + 1) * d];
+    let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
     let nt = gl.txs.len();
     let mut s = Vec::with_capacity(nt * (nt + 1) / 2);
     for qa in 0..nt {
-        let wa = gl.w.fixed_rows::<6>(6 * qa);
         for qb in qa..nt {
-            s.push(wa * yt.fixed_columns::<6>(6 * qb));
+            let mut blk = Matrix6::zeros();
+            for r in 0..6 {
+                let za = col(6 * qa + r);
+                let c0 = if qa == qb { r } else { 0 };
+                for cc in c0..6 {
+                    let v = dot(za, col(6 * qb + cc));
+                    blk[(r, cc)] = v;
+                    if qa == qb {
+                        blk[(cc, r)] = v;
+                    }
+                }
+            }
+            s.push(blk);
         }
     }
-    let g = yt.tr_mul(&gl.bp);
+    let bps = gl.bp.as_slice();
+    let g = DVector::from_iterator(nc, yt.as_slice().chunks_exact(d).map(|yc| dot(yc, bps)));
     Some(GroupRed { chol, yt, s, g })
 }
 
