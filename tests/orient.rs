@@ -1082,3 +1082,129 @@ fn coincident_transmitters_with_tilt_sensors_are_refused_for_the_start() {
     let p = problem(&tr, s, 62, None);
     assert!(initial_state(&p).is_ok());
 }
+
+// ---- Monte Carlo spread against the CRLB, with and without tilt sensors ----
+
+/// The control datum (four control points, z up), scale bars, 150 places: over 400
+/// seeded runs each, with and without tilt sensors, the spread of the transmitters'
+/// heights (centre z) and headings (`φ = δ · u_T`), pooled over the four transmitters,
+/// is within 10 % of the CRLB (the covariance at the truth); the relative σ of a pooled
+/// rms over 400 runs is at most 1/√800 = 3.5 % even if the four moved as one, so 10 %
+/// is ≥ 2.8σ. The same for the positioned points (bar ends and control points: rms of
+/// the 3-D error and of its height). The gain of the tilt sensors, in the bound and in
+/// the spread, is printed.
+#[test]
+fn monte_carlo_spread_of_heights_and_headings_against_the_crlb_with_and_without_tilt() {
+    let tr = truth(150, 5, false);
+    let s1 = Setup {
+        bars: true,
+        control: true,
+        tilt: true,
+        datum_control: true,
+    };
+    let s0 = Setup { tilt: false, ..s1 };
+    let state = NetworkState {
+        poses: tr.poses.clone(),
+        points: tr.points.clone(),
+    };
+    let mut ob = OrientOptions::default();
+    ob.solver.max_iterations = 0;
+    ob.tests.reject = false;
+    let centre = |q: &Pose<H, T>| -(q.rotation.matrix().transpose() * q.translation);
+    let runs = 400;
+    let mut figures = Vec::new();
+    let mut figures_p = Vec::new();
+    for (label, s) in [("without tilt", s0), ("with tilt", s1)] {
+        let bound = orient_from(&problem(&tr, s, 0, None), &state, &ob).unwrap();
+        let (mut bz, mut bh) = (0.0, 0.0);
+        let (mut bp, mut bpz) = (0.0, 0.0);
+        for p in &bound.points {
+            bp += p.covariance.trace();
+            bpz += p.covariance[(2, 2)];
+        }
+        for t in &bound.transmitters {
+            bz += t.centre_covariance()[(2, 2)];
+            bh += t.heading_sigma().powi(2);
+        }
+        let (mut mz, mut mh) = (0.0, 0.0);
+        let (mut mp, mut mpz) = (0.0, 0.0);
+        for run in 0..runs {
+            let sol = orient(
+                &problem(&tr, s, 5000 + run, None),
+                &OrientOptions::default(),
+            )
+            .unwrap();
+            for (k, p) in sol.points.iter().enumerate() {
+                let e = p.position.coords() - tr.points[k];
+                mp += e.norm_squared();
+                mpz += e.z * e.z;
+            }
+            for (j, t) in sol.transmitters.iter().enumerate() {
+                let ez = centre(&t.pose).z - centre(&tr.poses[j]).z;
+                let u: Vector3<f64> = tr.poses[j].rotation.matrix().column(2).into();
+                let eh = pose_error(&t.pose, &tr.poses[j]).fixed_rows::<3>(0).dot(&u);
+                mz += ez * ez;
+                mh += eh * eh;
+            }
+        }
+        let n = 4.0;
+        let (bz, bh) = ((bz / n).sqrt(), (bh / n).sqrt());
+        let (mz, mh) = (
+            (mz / (n * runs as f64)).sqrt(),
+            (mh / (n * runs as f64)).sqrt(),
+        );
+        eprintln!(
+            "{label}: height rms {:.2} µm (CRLB {:.2}), heading rms {:.4}″ (CRLB {:.4})",
+            mz * 1e6,
+            bz * 1e6,
+            mh / wmps::sensors::ARCSEC,
+            bh / wmps::sensors::ARCSEC
+        );
+        let np = tr.points.len() as f64;
+        let (bp, bpz) = ((bp / np).sqrt(), (bpz / np).sqrt());
+        let (mp, mpz) = (
+            (mp / (np * runs as f64)).sqrt(),
+            (mpz / (np * runs as f64)).sqrt(),
+        );
+        eprintln!(
+            "{label}: points rms {:.2} µm (CRLB {:.2}), their heights {:.2} µm (CRLB {:.2})",
+            mp * 1e6,
+            bp * 1e6,
+            mpz * 1e6,
+            bpz * 1e6
+        );
+        assert!(
+            (mp / bp - 1.0).abs() < 0.10,
+            "{label}: points {mp:.3e} vs {bp:.3e}"
+        );
+        assert!(
+            (mpz / bpz - 1.0).abs() < 0.10,
+            "{label}: point heights {mpz:.3e} vs {bpz:.3e}"
+        );
+        figures_p.push((mp, mpz, bpz));
+        assert!(
+            (mz / bz - 1.0).abs() < 0.10,
+            "{label}: heights {mz:.3e} vs {bz:.3e}"
+        );
+        assert!(
+            (mh / bh - 1.0).abs() < 0.10,
+            "{label}: headings {mh:.3e} vs {bh:.3e}"
+        );
+        figures.push((mz, bz, mh, bh));
+    }
+    let (w0, w1) = (figures[0], figures[1]);
+    eprintln!(
+        "gain of the tilt sensors: heights {:.3}× (CRLB {:.3}×), headings {:.3}× (CRLB {:.3}×)",
+        w0.0 / w1.0,
+        w0.1 / w1.1,
+        w0.2 / w1.2,
+        w0.3 / w1.3
+    );
+    eprintln!(
+        "gain of the tilt sensors: point heights {:.3}× (CRLB {:.3}×)",
+        figures_p[0].1 / figures_p[1].1,
+        figures_p[0].2 / figures_p[1].2
+    );
+    // The bound with tilt readings added can only be tighter.
+    assert!(w1.1 <= w0.1 && w1.3 <= w0.3 * (1.0 + 1e-9));
+}
