@@ -419,11 +419,13 @@ impl<'a> Fan<'a> {
         if !(rho > 0.0) {
             return None;
         }
-        let kappa = -(self.n.z * p.z + self.d) / (self.s * rho);
+        // One division: 1/ρ, then products.
+        let inv_rho = 1.0 / rho;
+        let kappa = -(self.n.z * p.z + self.d) * inv_rho / self.s;
         if !(kappa.abs() < 1.0) {
             return None;
         }
-        let (cphi, sphi) = (p.x / rho, p.y / rho);
+        let (cphi, sphi) = (p.x * inv_rho, p.y * inv_rho);
         let ca = cphi * self.cmu + sphi * self.smu;
         let sa = sphi * self.cmu - cphi * self.smu;
         let sb = self.sign * (1.0 - kappa * kappa).sqrt();
@@ -473,7 +475,7 @@ impl<'a> Fan<'a> {
     #[inline]
     pub(crate) fn gradient(&self, cs: (f64, f64), p: &Vector3<f64>) -> Vector3<f64> {
         let a = self.normal_at(cs);
-        -a / (a.x * p.y - a.y * p.x)
+        a * (-1.0 / (a.x * p.y - a.y * p.x))
     }
 }
 

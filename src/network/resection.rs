@@ -960,31 +960,41 @@ impl<K: Kernel> Problem<'_, K> {
         // matter only through their part not explained by a shift of the origin along
         // z_T (d_m ∝ n_z,m is such a shift); where that part vanishes (e.g. every
         // d_m = 0) the w column carries nothing and is dropped.
-        let g_aa = g.fixed_view::<3, 3>(9, 9).into_owned();
-        let ch_a = g_aa.cholesky().ok_or_else(|| degenerate(0.0))?;
-        let mut keep = SMatrix::<f64, 10, 3>::zeros();
-        keep.fixed_view_mut::<9, 3>(0, 0)
-            .copy_from(&g.fixed_view::<9, 3>(0, 9));
-        keep.fixed_view_mut::<1, 3>(9, 0)
-            .copy_from(&g.fixed_view::<1, 3>(12, 9));
-        let mut g10 = SMatrix::<f64, 10, 10>::zeros();
-        g10.fixed_view_mut::<9, 9>(0, 0)
-            .copy_from(&g.fixed_view::<9, 9>(0, 0));
-        g10.fixed_view_mut::<9, 1>(0, 9)
-            .copy_from(&g.fixed_view::<9, 1>(0, 12));
-        g10.fixed_view_mut::<1, 9>(9, 0)
-            .copy_from(&g.fixed_view::<1, 9>(12, 0));
-        g10[(9, 9)] = g[(12, 12)];
-        let g10 = g10 - keep * ch_a.solve(&keep.transpose());
-        let g_rr: Matrix9 = g10.fixed_view::<9, 9>(0, 0).into_owned();
-        let g_ww = g10[(9, 9)];
-        let m_red: Matrix9 = if g_ww > 1e-10 * rows as f64 {
-            let g_rw = g10.fixed_view::<9, 1>(0, 9).into_owned();
-            g_rr - g_rw * g_rw.transpose() / g_ww
-        } else {
-            g_rr
-        };
-        let m_red = (m_red + m_red.transpose()) * 0.5;
+        // By fixed-size loops over plain arrays (nalgebra's copies of strided views
+        // iterate element by element, ~15 instructions each). Kept columns: vec R
+        // (0–8) and w (12), `idx`; X = G_tt⁻¹ G_t,kept; G₁₀ = G_kept − G_kept,t X.
+        let idx = |i: usize| if i < 9 { i } else { 12 };
+        let g_aa = Matrix3::from_fn(|i, j| g[(9 + i, 9 + j)]);
+        let ch_a = cholesky_lower(&g_aa).ok_or_else(|| degenerate(0.0))?;
+        let mut x_a = [[0.0f64; 3]; 10];
+        for (c, x) in x_a.iter_mut().enumerate() {
+            let col = Vector3::new(g[(9, idx(c))], g[(10, idx(c))], g[(11, idx(c))]);
+            let sol = cholesky_solve(&ch_a, &col);
+            *x = [sol.x, sol.y, sol.z];
+        }
+        let mut g10 = [[0.0f64; 10]; 10];
+        for (i, row) in g10.iter_mut().enumerate() {
+            let gi = [g[(idx(i), 9)], g[(idx(i), 10)], g[(idx(i), 11)]];
+            for (j, v) in row.iter_mut().enumerate() {
+                let p = gi[0] * x_a[j][0] + gi[1] * x_a[j][1] + gi[2] * x_a[j][2];
+                *v = g[(idx(i), idx(j))] - p;
+            }
+        }
+        // M = G_rr − g_rw g_rwᵀ / g_ww (w eliminated where it carries anything),
+        // symmetrised.
+        let g_ww = g10[9][9];
+        let use_w = g_ww > 1e-10 * rows as f64;
+        let mut mr = [[0.0f64; 9]; 9];
+        for i in 0..9 {
+            for j in 0..9 {
+                mr[i][j] = if use_w {
+                    g10[i][j] - g10[i][9] * g10[j][9] / g_ww
+                } else {
+                    g10[i][j]
+                };
+            }
+        }
+        let m_red = Matrix9::from_fn(|i, j| (mr[i][j] + mr[j][i]) * 0.5);
         let trace = m_red.trace();
         if !(trace > 0.0) || !trace.is_finite() {
             return Err(degenerate(0.0));
@@ -993,17 +1003,17 @@ impl<K: Kernel> Problem<'_, K> {
         // eigenvalue by inverse iteration deflated against it (a Rayleigh quotient, an
         // upper bound that converges fast).
         let shifted = m_red + Matrix9::identity() * (1e-13 * trace);
-        let ch = shifted.cholesky().ok_or_else(|| degenerate(0.0))?;
+        let ch = cholesky_lower(&shifted).ok_or_else(|| degenerate(0.0))?;
         let mut x = SVector::<f64, 9>::from_fn(|i, _| 1.0 + 0.1 * i as f64);
         for _ in 0..2 {
-            x = ch.solve(&x);
+            x = cholesky_solve(&ch, &x);
             x /= x.norm();
         }
         let mut y = SVector::<f64, 9>::from_fn(|i, _| if i % 2 == 0 { 1.0 } else { -0.7 });
         for _ in 0..3 {
             y -= x * x.dot(&y);
             y /= y.norm();
-            y = ch.solve(&y);
+            y = cholesky_solve(&ch, &y);
             y -= x * x.dot(&y);
             y /= y.norm();
         }
@@ -1063,8 +1073,8 @@ impl<K: Kernel> Problem<'_, K> {
                 ata[(i, j)] = ata[(j, i)];
             }
         }
-        ata.cholesky()
-            .map(|ch| ch.solve(&atb))
+        cholesky_lower(&ata)
+            .map(|ch| cholesky_solve(&ch, &atb))
             .ok_or(ResectionError::DegenerateGeometry {
                 quantity: "conditioning of the linear start (the translation is undetermined)",
                 value: ratio,
@@ -1642,13 +1652,13 @@ fn solve<K: Kernel, O: FanAngles, const F: usize>(
     if !removed_obs.is_empty() {
         residuals.sort_by_key(|r| (r.observation, r.fan));
     }
-    let covariance_scan = n_inv * scan * n_inv;
+    let covariance_scan = sandwich6(&n_inv, &scan);
     // A product of exact rotations (the nearest rotation, then exp-map updates).
     let rotation = Rotation::<H, T>::from_matrix_unchecked(r_ht);
     Ok(ResectionReport {
         pose: Pose::new(rotation, t),
         covariance: n_inv,
-        covariance_scan: (covariance_scan + covariance_scan.transpose()) * 0.5,
+        covariance_scan,
         target_sensitivity: sens,
         rms_residual: (sumsq / count.max(1) as f64).sqrt(),
         iterations: total_iterations,
@@ -1772,26 +1782,7 @@ fn invert_normal(n: &Matrix6<f64>, threshold: f64) -> Result<(Matrix6<f64>, f64)
 /// by its Cholesky factor: `L Lᵀ = A`, `M = L⁻¹` (lower), `A⁻¹ = Mᵀ M` — symmetric by
 /// construction. `None` where a pivot is not positive (or NaN).
 fn spd_inverse6(a: &Matrix6<f64>) -> Option<Matrix6<f64>> {
-    let mut l = [[0.0f64; 6]; 6];
-    for j in 0..6 {
-        let mut d = a[(j, j)];
-        for k in 0..j {
-            d -= l[j][k] * l[j][k];
-        }
-        if !(d > 0.0) {
-            return None;
-        }
-        let ljj = d.sqrt();
-        l[j][j] = ljj;
-        let inv_ljj = 1.0 / ljj;
-        for i in j + 1..6 {
-            let mut sum = a[(i, j)];
-            for k in 0..j {
-                sum -= l[i][k] * l[j][k];
-            }
-            l[i][j] = sum * inv_ljj;
-        }
-    }
+    let l = cholesky_lower(a)?;
     // M = L⁻¹, row by row: m_ii = 1 / l_ii, m_ij = −(Σ_{j ≤ k < i} l_ik m_kj) / l_ii.
     let mut m = [[0.0f64; 6]; 6];
     for i in 0..6 {
@@ -1818,6 +1809,83 @@ fn spd_inverse6(a: &Matrix6<f64>) -> Option<Matrix6<f64>> {
     }
     // Finite: a NaN or infinite entry reaches a later pivot as NaN or −∞.
     Some(out)
+}
+
+/// The lower Cholesky factor `L` (`L Lᵀ = A`, row-major) of a symmetric positive
+/// definite N×N matrix `A`, its lower triangle read: `l_jj = √(a_jj − Σ_{k<j} l_jk²)`,
+/// `l_ij = (a_ij − Σ_{k<j} l_ik l_jk) / l_jj` (fixed-size loops, no allocation). `None`
+/// where a pivot is not positive (or NaN: a NaN entry reaches a later pivot).
+fn cholesky_lower<const N: usize>(a: &SMatrix<f64, N, N>) -> Option<[[f64; N]; N]> {
+    let mut l = [[0.0f64; N]; N];
+    for j in 0..N {
+        let mut d = a[(j, j)];
+        for k in 0..j {
+            d -= l[j][k] * l[j][k];
+        }
+        if !(d > 0.0) {
+            return None;
+        }
+        let ljj = d.sqrt();
+        l[j][j] = ljj;
+        let inv_ljj = 1.0 / ljj;
+        for i in j + 1..N {
+            let mut sum = a[(i, j)];
+            for k in 0..j {
+                sum -= l[i][k] * l[j][k];
+            }
+            l[i][j] = sum * inv_ljj;
+        }
+    }
+    Some(l)
+}
+
+/// `x` with `L Lᵀ x = b` for the factor of [`cholesky_lower`]: `L y = b` forward, then
+/// `Lᵀ x = y` back.
+fn cholesky_solve<const N: usize>(l: &[[f64; N]; N], b: &SVector<f64, N>) -> SVector<f64, N> {
+    let mut y = [0.0f64; N];
+    for i in 0..N {
+        let mut sum = b[i];
+        for k in 0..i {
+            sum -= l[i][k] * y[k];
+        }
+        y[i] = sum / l[i][i];
+    }
+    let mut x = SVector::<f64, N>::zeros();
+    for i in (0..N).rev() {
+        let mut sum = y[i];
+        for k in i + 1..N {
+            sum -= l[k][i] * x[k];
+        }
+        x[i] = sum / l[i][i];
+    }
+    x
+}
+
+/// `A S A` for symmetric `A` and `S`: `T = A S`, then the upper triangle of `T A`,
+/// mirrored (symmetric by construction; fixed-size loops).
+fn sandwich6(a: &Matrix6<f64>, s: &Matrix6<f64>) -> Matrix6<f64> {
+    let mut t = [[0.0f64; 6]; 6];
+    for i in 0..6 {
+        for j in 0..6 {
+            let mut sum = 0.0;
+            for k in 0..6 {
+                sum += a[(i, k)] * s[(k, j)];
+            }
+            t[i][j] = sum;
+        }
+    }
+    let mut out = Matrix6::zeros();
+    for i in 0..6 {
+        for j in i..6 {
+            let mut sum = 0.0;
+            for k in 0..6 {
+                sum += t[i][k] * a[(k, j)];
+            }
+            out[(i, j)] = sum;
+            out[(j, i)] = sum;
+        }
+    }
+    out
 }
 
 fn push_residuals<const F: usize>(
@@ -1982,6 +2050,29 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn fixed_cholesky_solves_and_sandwich_is_the_product() {
+        let b = SMatrix::<f64, 9, 9>::from_fn(|i, j| ((i * 5 + j * 11) % 7) as f64 - 2.9);
+        let a = b * b.transpose() + Matrix9::identity() * 0.3;
+        let l = cholesky_lower(&a).unwrap();
+        let lm = SMatrix::<f64, 9, 9>::from_fn(|i, j| l[i][j]);
+        assert_relative_eq!(lm * lm.transpose(), a, epsilon = 1e-11);
+        let rhs = SVector::<f64, 9>::from_fn(|i, _| i as f64 - 3.5);
+        assert_relative_eq!(a * cholesky_solve(&l, &rhs), rhs, epsilon = 1e-10);
+        assert!(cholesky_lower(&-a).is_none());
+        let s6 = Matrix6::from_fn(|i, j| 1.0 / (1.0 + i as f64 + j as f64));
+        let a6 = Matrix6::from_fn(|i, j| {
+            if i == j {
+                2.0 + i as f64
+            } else {
+                0.1 * (i + j) as f64
+            }
+        });
+        let out = sandwich6(&a6, &s6);
+        assert_relative_eq!(out, a6 * s6 * a6, epsilon = 1e-13);
+        assert_eq!(out, out.transpose());
     }
 
     #[test]
