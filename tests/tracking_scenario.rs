@@ -152,8 +152,9 @@ fn ten_minutes_at_full_rate_meet_the_targets() {
 fn the_hour_at_full_rate_meets_the_targets() {
     let run = run_tracking_scenario(&TrackingScenario::issue12(), |_| {}).unwrap();
     assert_eq!(run.epochs.len(), 3600);
-    // Seed 12: 562 of 3600 epochs above 1.2× (all but 68 after the move), worst 2.41.
+    // Seed 12: 559 of 3600 epochs above 1.2× (most after the move), worst 2.41.
     check(&run, 0.20, 2.6);
+    check_references_only(&run);
 }
 
 #[test]
@@ -170,4 +171,50 @@ fn bad_settings_are_refused_by_name() {
     sc.knock = Some((7, 1.0, Default::default(), Default::default()));
     let e = run_tracking_scenario(&sc, |_| {}).unwrap_err().to_string();
     assert!(e.contains("scenario.knock"), "{e}");
+}
+
+/// Issue 12, trust: wherever the references-only tracker (three references, no tilt
+/// sensor) reports `tracking`, its pose is within 4σ of the truth by the σ it reports
+/// (the heading, and the origin's position against `√(σ_x² + σ_y² + σ_z²)`). Before
+/// the fix it absorbed the moved reference `T3.R2`, took the epoch that disagreed with
+/// its prediction for a knock (a solve with no redundancy) and went on `tracking`
+/// 12″ and ≈ 570 µm off with σ 0.21″ / 4.3 µm.
+#[test]
+fn references_only_never_tracks_confidently_wrong() {
+    let run = run_tracking_scenario(&TrackingScenario::issue12_for(600.0), |_| {}).unwrap();
+    check_references_only(&run);
+}
+
+fn check_references_only(run: &ScenarioRun) {
+    let n = run.epochs.len();
+    let mut bad = Vec::new();
+    let mut tracking = 0;
+    for e in &run.epochs {
+        for (j, p) in e.method(Method::ReferencesOnly).poses.iter().enumerate() {
+            if p.status != Some("tracking") {
+                continue;
+            }
+            tracking += 1;
+            let sh = p.sigma_heading.unwrap();
+            let sp = p.sigma_position.unwrap();
+            if p.heading.abs() > 4.0 * sh || p.position.norm() > 4.0 * sp {
+                bad.push((
+                    e.time,
+                    run.transmitters[j].clone(),
+                    p.heading / ARCSEC,
+                    sh / ARCSEC,
+                    p.position.norm() * 1e6,
+                    sp * 1e6,
+                ));
+            }
+        }
+    }
+    assert!(
+        bad.is_empty(),
+        "{} epochs `tracking` beyond 4σ (t, transmitter, heading ″, σ ″, |Δo| µm, σ µm), first {:?}",
+        bad.len(),
+        bad.first()
+    );
+    // Most epochs of the three transmitters that keep three references do track.
+    assert!(tracking > n * 2, "only {tracking} epochs tracking");
 }

@@ -48,12 +48,22 @@
 //!   sensor *faulty* ([`TrackingStatus::TiltSensorFault`]). The false alarms per hour
 //!   at `f` epochs per second are about `3600 f m (1 − α₀) α₀^P`
 //!   ([`TrackerOptions::false_alarms_per_hour`]; epochs taken as independent).
+//! - Without redundancy of its own (K = 3 without the tilt sensor, K = 2 with it) the
+//!   epoch is still tested by the prior: when its global test fails, each item is left
+//!   out in turn; a reference whose exclusion alone makes the rest consistent with the
+//!   prediction (MAP cost within `χ²_{n', 1−α}`) and whose own prediction test
+//!   exceeds its critical value is rejected (and counts towards its persistence, as
+//!   above). No exclusion making the rest consistent points to a knock (below); several
+//!   leave the fault unnamed.
 //! - A knock: when the global test fails, every reference disagrees with the
 //!   prediction (its prediction test, `Q_v = Σ + J P⁻ Jᵀ`, exceeds its critical value)
 //!   and the epoch alone (no prior) fits — its own test (`n − 6` dof) and every item
 //!   test pass — the stand moved as a whole; the tracker re-initialises there
 //!   ([`TrackingStatus::Reinitialised`]). With K = 2 the epoch alone has no
-//!   redundancy: both references disagreeing is then taken as a knock.
+//!   redundancy: both references disagreeing is then taken as a knock. A
+//!   re-initialisation from an epoch with no redundancy of its own is tested by nothing:
+//!   the following epochs report [`TrackingStatus::Degraded`] until one with redundancy
+//!   of its own passes its test.
 //! - A global test that fails with no item to name is reported in the epoch's
 //!   `model_test`; in `P` consecutive epochs it makes the status
 //!   [`TrackingStatus::Fault`].

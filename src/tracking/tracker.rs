@@ -241,6 +241,9 @@ pub struct Tracker<M: SweepModel, S: TiltSensorModel = Inclinometer> {
     tilt_excluded: bool,
     /// Consecutive epochs whose global test failed unexplained.
     global_count: usize,
+    /// The estimate rests on a re-initialisation from an epoch with no redundancy of its
+    /// own, not yet verified by an epoch that has some (reported `Degraded` till then).
+    unverified: bool,
     tilt_id: Arc<str>,
     tests: Vec<(f64, usize)>,
     trial_rows: Vec<Row>,
@@ -357,6 +360,7 @@ impl<M: SweepModel, S: TiltSensorModel> Tracker<M, S> {
             tilt_count: 0,
             tilt_excluded: false,
             global_count: 0,
+            unverified: false,
             tilt_id: Arc::from("tilt"),
             trial_rows: Vec::with_capacity(k * fans + 2),
             generation: 0,
@@ -857,7 +861,63 @@ impl<M: SweepModel, S: TiltSensorModel> Tracker<M, S> {
         let mut n_eq = equations(&obsv);
         let global_passes =
             |cost: f64, n: usize, crit: &[f64]| n == 0 || (cost.is_finite() && cost <= crit[n]);
+        // Without redundancy of its own the epoch is still tested by the prior: where its
+        // global test fails, each item is left out in turn, and a reference whose
+        // exclusion alone makes the rest consistent with the prediction (their MAP cost
+        // within `χ²_{n', 1−α}`), while its own prediction test (`Σ + J P Jᵀ` at that
+        // solution) exceeds its critical value, is the faulty one (a moved reference).
+        // Where no exclusion makes the rest consistent, the stand moved as a whole (the
+        // knock hypothesis below); where several do, the fault cannot be named.
+        let prior_tested = !start_obs.can_isolate() && start_obs.references >= 2;
+        let mut explained = 0usize;
+        let mut prior_identified = false;
+        if prior_tested && !global_passes(sol.cost, n_eq, &self.crit_global) {
+            let mut found: Option<(usize, Solved)> = None;
+            for i in 0..n_items {
+                if !on[i] {
+                    continue;
+                }
+                let mut trial_on = on.clone();
+                trial_on[i] = false;
+                let rest = classify(&trial_on, &self.obs, &items);
+                let n_rest = equations(&rest);
+                if n_rest == 0 {
+                    continue;
+                }
+                let Some(s) = self.solve(
+                    &trial_on,
+                    tilt_obs.as_ref(),
+                    &prior_pose,
+                    Some((&prior_pose, &info)),
+                ) else {
+                    continue;
+                };
+                iterations += s.iterations;
+                if global_passes(s.cost, n_rest, &self.crit_global) {
+                    explained += 1;
+                    let mut t = Vec::new();
+                    self.item_tests(&trial_on, tilt_obs.as_ref(), &s, &mut t);
+                    let crit = &self.crit_item[n_items.min(self.crit_item.len() - 1)];
+                    let (stat, q) = t.get(i).copied().unwrap_or((f64::NAN, 0));
+                    let significant = q > 0 && stat > crit[q];
+                    if significant && matches!(items[i], ItemKind::Reference(_)) {
+                        found = Some((i, s));
+                    }
+                }
+            }
+            if explained == 1 && self.options.max_rejections >= 1 {
+                if let Some((i, s)) = found {
+                    on[i] = false;
+                    rejected_items.push(i);
+                    sol = s;
+                    obsv = classify(&on, &self.obs, &items);
+                    n_eq = equations(&obsv);
+                    prior_identified = true;
+                }
+            }
+        }
         if !global_passes(sol.cost, n_eq, &self.crit_global)
+            && explained == 0
             && self.options.reinitialise_on_knock
             && start_obs.references >= 2
             && n_eq >= 6
@@ -899,6 +959,8 @@ impl<M: SweepModel, S: TiltSensorModel> Tracker<M, S> {
                 };
                 if fits {
                     knocked = true;
+                    // Nothing tests a pose from an epoch without redundancy.
+                    self.unverified = dof == 0;
                     sol = e;
                 }
             }
@@ -959,6 +1021,10 @@ impl<M: SweepModel, S: TiltSensorModel> Tracker<M, S> {
         } else {
             self.global_count + 1
         };
+        if !knocked && model_test.passed && obsv.can_isolate() {
+            // An epoch with redundancy of its own agrees with the estimate: verified.
+            self.unverified = false;
+        }
         let mut item_tests = Vec::with_capacity(n_items);
         let mut declared: Option<TrackingStatus> = None;
         let attributable = start_obs.can_isolate();
@@ -970,7 +1036,15 @@ impl<M: SweepModel, S: TiltSensorModel> Tracker<M, S> {
                 ItemKind::Tilt => self.tilt_id.clone(),
             };
             let exceeded = rejected_items.contains(&i) || (q > 0 && !(stat <= critical));
-            if attributable && !knocked {
+            // An epoch tested by the prior only counts the item its exclusion named.
+            let counted = if attributable {
+                Some(exceeded)
+            } else if prior_tested {
+                Some(prior_identified && rejected_items.contains(&i))
+            } else {
+                None
+            };
+            if let (Some(exceeded), false) = (counted, knocked) {
                 let count = match kind {
                     ItemKind::Reference(s) => &mut self.counts[*s],
                     ItemKind::Tilt => &mut self.tilt_count,
@@ -1021,7 +1095,9 @@ impl<M: SweepModel, S: TiltSensorModel> Tracker<M, S> {
             TrackingStatus::Fault
         } else if let TiltUse::Unusable(f) = tilt_use {
             TrackingStatus::TiltReadingFault(f)
-        } else if matches!(obsv.determined, Determined::All | Determined::AllRedundant) {
+        } else if matches!(obsv.determined, Determined::All | Determined::AllRedundant)
+            && !self.unverified
+        {
             TrackingStatus::Tracking
         } else {
             TrackingStatus::Degraded

@@ -328,10 +328,17 @@ pub enum TiltUse {
 #[derive(Debug, Clone, PartialEq)]
 #[non_exhaustive]
 pub enum TrackingStatus {
-    /// All six degrees of freedom observed; the tests passed.
+    /// All six degrees of freedom observed this epoch, the tests passed, and the
+    /// estimate is tested: it does not rest on an unverified re-initialisation (see
+    /// [`TrackingStatus::Degraded`]). The pose is then within its reported σ of the
+    /// truth as the model says (`δᵀ P⁻¹ δ ~ χ²₆`).
     Tracking,
-    /// Fewer than six degrees of freedom observed this epoch ([`Determined`] says which;
-    /// the σ show it).
+    /// The σ are the model's but the estimate is weaker than `Tracking`: fewer than six
+    /// degrees of freedom observed this epoch ([`Determined`] says which; the σ show
+    /// it), or the estimate rests on a re-initialisation ([`TrackingStatus::Reinitialised`])
+    /// from an epoch with no redundancy of its own (six equations for six unknowns:
+    /// nothing tested it, a moved reference among them would go unseen) and no epoch
+    /// with redundancy of its own (`Determined::AllRedundant`) has passed its test since.
     Degraded,
     /// A reference receiver was declared moved at this epoch (its test failed in
     /// [`TrackerOptions::persistence`] consecutive epochs): it is excluded from now on.
