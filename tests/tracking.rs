@@ -684,3 +684,85 @@ fn a_tracked_network_positions_receivers_with_the_poses_covariance() {
         );
     }
 }
+
+fn step_without_tilt(run: &mut Run) -> (TrackedPose, Pose<H, T>) {
+    let (mut epoch, truth) = run.stand.next_epoch().unwrap();
+    epoch.tilt = None;
+    (run.tracker.update(&epoch).unwrap(), truth)
+}
+
+fn within(out: &TrackedPose, truth: &Pose<H, T>, k: f64) -> bool {
+    let e = out.stand_error(truth);
+    let c = out.stand_covariance();
+    (0..6).all(|j| e[j].abs() < k * c[(j, j)].sqrt())
+}
+
+/// Three references without the tilt sensor: no redundancy of their own, but the prior
+/// names the reference that moves by 1 mm at t = 600 s (its exclusion makes the others
+/// agree with the prediction), declared within the persistence and never re-initialised
+/// onto; wherever the status is `tracking` the pose is within 5σ (seed 22).
+#[test]
+fn references_only_name_a_moved_reference_by_the_prior() {
+    let dir = Vector3::new(-1.0, 5.0, 0.0).normalize();
+    let mut run = run_setup(3, 22, |sc| {
+        sc.moved_reference = Some(ReferenceMove {
+            id: "R1".into(),
+            time: 600.0,
+            shift: dir * 1e-3,
+        });
+    });
+    let mut declared = None;
+    for _ in 1..=700 {
+        let (out, truth) = step_without_tilt(&mut run);
+        assert_ne!(
+            out.status,
+            TrackingStatus::Reinitialised,
+            "t = {}",
+            out.time
+        );
+        assert!(
+            out.status != TrackingStatus::Tracking || within(&out, &truth, 5.0),
+            "t = {}: tracking beyond 5σ",
+            out.time
+        );
+        if out.time < 600.0 {
+            assert_eq!(out.status, TrackingStatus::Tracking, "t = {}", out.time);
+            assert_eq!(out.observability.determined, Determined::All);
+        }
+        if let TrackingStatus::ReferenceMoved { id } = &out.status {
+            assert!(declared.is_none(), "declared twice");
+            assert_eq!(&**id, "R1");
+            declared = Some(out.time);
+        }
+        assert!(within(&out, &truth, 5.0), "t = {}: beyond 5σ", out.time);
+    }
+    let t = declared.expect("R1 declared moved");
+    assert!((600.0..610.0).contains(&t), "declared at {t}");
+}
+
+/// Three references without the tilt sensor, the stand knocked by 0.1° at t = 100 s:
+/// no exclusion explains the epoch, so it re-initialises there; that epoch had no
+/// redundancy (nothing tested the new pose), so every later epoch says `Degraded`, not
+/// `Tracking` (seed 42). The pose stays within 5σ.
+#[test]
+fn an_untested_reinitialisation_is_degraded() {
+    let deg = std::f64::consts::PI / 180.0;
+    let mut run = run_setup(3, 42, |sc| {
+        sc.knock = Some(Knock {
+            time: 100.0,
+            rotation: Vector3::new(0.06, -0.05, 0.06).normalize() * 0.1 * deg,
+            shift: Vector3::new(50e-6, 0.0, -20e-6),
+        });
+    });
+    for i in 1..=200 {
+        let (out, truth) = step_without_tilt(&mut run);
+        let expected = match i {
+            ..=99 => TrackingStatus::Tracking,
+            100 => TrackingStatus::Reinitialised,
+            _ => TrackingStatus::Degraded,
+        };
+        assert_eq!(out.status, expected, "t = {}", out.time);
+        assert_eq!(out.observability.determined, Determined::All);
+        assert!(within(&out, &truth, 5.0), "t = {}: beyond 5σ", out.time);
+    }
+}
