@@ -20,8 +20,8 @@ macro_rules! outln {
 mod calibrate;
 mod compensate;
 mod demo;
-mod demo_tracking;
 mod demo_network;
+mod demo_tracking;
 mod montecarlo;
 mod orient;
 mod plan;
