@@ -77,7 +77,7 @@
 //! [`network`]: the predicted 1σ positioning uncertainty and GDOP of a network of
 //! transmitters over a grid of the workspace, `Σ = (Σ g gᵀ/σ²)⁻¹ + Σ_j A_j Σ_j A_jᵀ`
 //! (scan angles and the transmitters' pose covariances), with its CSV and, with the
-//! feature `plot`, its heat map ([`plot`]).
+//! feature `plot`, its heat map (`planning::plot`).
 
 mod design;
 mod exact;
