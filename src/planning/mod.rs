@@ -78,14 +78,23 @@
 //! transmitters over a grid of the workspace, `Σ = (Σ g gᵀ/σ²)⁻¹ + Σ_j A_j Σ_j A_jᵀ`
 //! (scan angles and the transmitters' pose covariances), with its CSV and, with the
 //! feature `plot`, its heat map (`planning::plot`).
+//!
+//! # Reference receiver placement
+//! [`ReferenceDesign`]: which K of the candidate reference locations minimise the
+//! tracked pose's predicted σ (heading, position), as Sagnol's SOCP over weights
+//! `w_k ∈ [0, 1]`, `Σ w_k = K`, rounded and polished, with a certified bound.
 
 mod design;
 mod exact;
 pub mod network;
 #[cfg(feature = "plot")]
 pub mod plot;
+mod references;
 
 pub use exact::{baseline_postures, baseline_sigma, exact_sigma, monte_carlo_spread};
+pub use references::{
+    ReferenceCriterion, ReferenceDesign, ReferencePlan, ReferenceSigma, TiltInformation,
+};
 
 use crate::calibration::CalibrationError;
 use crate::frames::{skew, EulerZyx, Rotation, I, T};
