@@ -326,3 +326,65 @@ fn bad_input_is_refused_by_name() {
         })
     ));
 }
+
+/// The prediction with the tilt sensor and the survey σ is the tracker's own: one
+/// noise-free epoch of the chosen set from a loose prior (information 10² against
+/// ~10¹⁰) gives the same covariance.
+#[test]
+fn predicted_covariance_is_the_trackers_single_epoch_covariance() {
+    use wmps::sensors::TiltSensorModel;
+    use wmps::tracking::{
+        Epoch, InitialPose, StandMotion, Sweep, TiltCalibration, Tracker, TrackerOptions,
+    };
+    let d = design(ReferenceCriterion::Heading, true);
+    let plan = d.plan(3).expect("plan");
+    let predicted = d.covariance(&plan.chosen).expect("determined");
+    let tx = FanTransmitter::typical();
+    let refs: Vec<ReferenceReceiver> = plan
+        .chosen
+        .iter()
+        .map(|&k| candidates()[k].clone())
+        .collect();
+    let truth = truth();
+    let mut tracker = Tracker::new(
+        tx.clone(),
+        Inclinometer::default(),
+        TiltCalibration::new(Rotation::identity(), Matrix3::identity() * 1e-12),
+        InitialPose::new(truth, Matrix6::identity() * 1e-2, 0.0),
+        refs.clone(),
+        StandMotion::from_drift(1e-9, 1e-9, 1e-9, 3600.0),
+        TrackerOptions::default(),
+    )
+    .expect("tracker");
+    let sweeps = refs
+        .iter()
+        .map(|r| {
+            let p = truth.transform(r.position.coords());
+            Sweep::new(
+                r.id.clone(),
+                vec![tx.scan_angle(0, &p).ok(), tx.scan_angle(1, &p).ok()],
+            )
+        })
+        .collect();
+    let up = truth.rotation.matrix().column(2).into_owned();
+    let tilt = Inclinometer::default()
+        .reading_from_up(&up)
+        .expect("reading");
+    let out = tracker
+        .update(&Epoch::new(1.0, sweeps, Some(tilt)))
+        .expect("epoch");
+    let s = out.sigma();
+    println!(
+        "tracker heading {:.4}″ position {:.2} µm; predicted {:.4}″ {:.2} µm",
+        s.heading / wmps::sensors::ARCSEC,
+        s.position.norm() * 1e6,
+        plan.sigma.heading / wmps::sensors::ARCSEC,
+        plan.sigma.position * 1e6
+    );
+    assert!((s.heading / plan.sigma.heading - 1.0).abs() < 1e-4);
+    assert!((s.position.norm() / plan.sigma.position - 1.0).abs() < 1e-4);
+    for i in 0..6 {
+        let (a, b) = (out.covariance[(i, i)], predicted[(i, i)]);
+        assert!((a / b - 1.0).abs() < 1e-4, "{i}: {a} vs {b}");
+    }
+}
