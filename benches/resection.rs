@@ -5,16 +5,14 @@
 //! `cargo bench --bench resection`
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use nalgebra::Vector3;
 use std::hint::black_box;
 use wmps::calibration::{resect, ResectionOptions};
-use wmps::frames::{Pose, Rotation, H, T};
-use wmps::positioning::{locate, PositioningOptions, Sighting};
-use wmps::sensors::{FanTransmitter, SweepModel, ARCSEC};
+use wmps::positioning::{locate, PositioningOptions};
+use wmps::sensors::FanTransmitter;
 
 #[path = "common/resection_problems.rs"]
 mod problems;
-use problems::{lighthouse_problem, resection_problem, resection_problem_of};
+use problems::{lighthouse_problem, positioning_problem, resection_problem, resection_problem_of};
 
 fn bench_resection(c: &mut Criterion) {
     let (tx, targets, obs) = resection_problem();
@@ -62,36 +60,7 @@ fn bench_resection(c: &mut Criterion) {
 /// Four transmitters at the corners of a 10 m square, one receiver inside.
 fn bench_positioning(c: &mut Criterion) {
     let tx = FanTransmitter::typical();
-    let receiver = Vector3::new(3.5, 6.0, 0.7);
-    let poses: Vec<Pose<H, T>> = [
-        (0.0, 0.0, 0.3),
-        (10.0, 0.0, 2.0),
-        (10.0, 10.0, -1.5),
-        (0.0, 10.0, 4.0),
-    ]
-    .iter()
-    .map(|&(x, y, yaw)| {
-        let r: Rotation<H, T> = Rotation::from_euler_zyx(0.01, -0.005, yaw);
-        Pose::new(r, -(r.matrix() * Vector3::new(x, y, 0.1)))
-    })
-    .collect();
-    let sightings: Vec<Sighting> = poses
-        .iter()
-        .enumerate()
-        .map(|(j, pose)| {
-            let p_t = pose.transform(&receiver);
-            let e = |m: usize| ((j * 2 + m) as f64 * 2.3).sin() * ARCSEC;
-            Sighting {
-                transmitter: &tx,
-                pose: *pose,
-                angles: [
-                    tx.scan_angle(0, &p_t).ok().map(|a| a + e(0)),
-                    tx.scan_angle(1, &p_t).ok().map(|a| a + e(1)),
-                ],
-                pose_covariance: None,
-            }
-        })
-        .collect();
+    let sightings = positioning_problem(&tx);
     let opts = PositioningOptions::default();
     c.bench_function("positioning 1 receiver, 4 transmitters", |b| {
         b.iter(|| locate(black_box(&sightings), &opts).unwrap())

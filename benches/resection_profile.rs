@@ -12,50 +12,19 @@
 //! give the instructions of 100 solves as the difference. Modes `flat`, `lh`, `k1000`,
 //! `pos`; without arguments (as `cargo bench` runs it) each mode once. Arguments that
 //! start with `-` (cargo's `--bench`) are ignored.
-use nalgebra::Vector3;
 use std::hint::black_box;
 use wmps::calibration::{resect, ResectionOptions};
-use wmps::frames::{Pose, Rotation, H, T};
-use wmps::positioning::{locate, PositioningOptions, Sighting};
-use wmps::sensors::{FanTransmitter, SweepModel, ARCSEC};
+use wmps::positioning::{locate, PositioningOptions};
+use wmps::sensors::FanTransmitter;
 
 #[path = "common/resection_problems.rs"]
 mod problems;
-use problems::{lighthouse_problem, resection_problem, resection_problem_of};
+use problems::{lighthouse_problem, positioning_problem, resection_problem, resection_problem_of};
 
 /// Four transmitters at the corners of a 10 m square, one receiver inside.
 fn positioning_case(n: usize) -> Result<(), String> {
     let tx = FanTransmitter::typical();
-    let receiver = Vector3::new(3.5, 6.0, 0.7);
-    let poses: Vec<Pose<H, T>> = [
-        (0.0, 0.0, 0.3),
-        (10.0, 0.0, 2.0),
-        (10.0, 10.0, -1.5),
-        (0.0, 10.0, 4.0),
-    ]
-    .iter()
-    .map(|&(x, y, yaw)| {
-        let r: Rotation<H, T> = Rotation::from_euler_zyx(0.01, -0.005, yaw);
-        Pose::new(r, -(r.matrix() * Vector3::new(x, y, 0.1)))
-    })
-    .collect();
-    let sightings: Vec<Sighting> = poses
-        .iter()
-        .enumerate()
-        .map(|(j, pose)| {
-            let p_t = pose.transform(&receiver);
-            let e = |m: usize| ((j * 2 + m) as f64 * 2.3).sin() * ARCSEC;
-            Sighting {
-                transmitter: &tx,
-                pose: *pose,
-                angles: [
-                    tx.scan_angle(0, &p_t).ok().map(|a| a + e(0)),
-                    tx.scan_angle(1, &p_t).ok().map(|a| a + e(1)),
-                ],
-                pose_covariance: None,
-            }
-        })
-        .collect();
+    let sightings = positioning_problem(&tx);
     let opts = PositioningOptions::default();
     for _ in 0..n {
         black_box(locate(black_box(&sightings), &opts)).map_err(|e| e.to_string())?;

@@ -5,6 +5,7 @@
 use nalgebra::Vector3;
 use wmps::calibration::{Observation, Target};
 use wmps::frames::{Point, Pose, Rotation, H, T};
+use wmps::positioning::Sighting;
 use wmps::sensors::{FanTransmitter, LighthouseV2, SweepCalibration, SweepModel, ARCSEC};
 
 /// Ten targets at 3–8 m around a slightly tilted transmitter, with small deterministic
@@ -96,4 +97,39 @@ pub fn lighthouse_problem() -> (LighthouseV2, Vec<Target>, Vec<Observation>) {
         })
         .collect();
     (lh, targets, obs)
+}
+
+/// Four transmitters at the corners of a 10 m square, one receiver inside: its
+/// sightings, with deterministic angle errors of about 1″.
+pub fn positioning_problem(tx: &FanTransmitter) -> Vec<Sighting<'_>> {
+    let receiver = Vector3::new(3.5, 6.0, 0.7);
+    let poses: Vec<Pose<H, T>> = [
+        (0.0, 0.0, 0.3),
+        (10.0, 0.0, 2.0),
+        (10.0, 10.0, -1.5),
+        (0.0, 10.0, 4.0),
+    ]
+    .iter()
+    .map(|&(x, y, yaw)| {
+        let r: Rotation<H, T> = Rotation::from_euler_zyx(0.01, -0.005, yaw);
+        Pose::new(r, -(r.matrix() * Vector3::new(x, y, 0.1)))
+    })
+    .collect();
+    poses
+        .iter()
+        .enumerate()
+        .map(|(j, pose)| {
+            let p_t = pose.transform(&receiver);
+            let e = |m: usize| ((j * 2 + m) as f64 * 2.3).sin() * ARCSEC;
+            Sighting {
+                transmitter: tx,
+                pose: *pose,
+                angles: [
+                    tx.scan_angle(0, &p_t).ok().map(|a| a + e(0)),
+                    tx.scan_angle(1, &p_t).ok().map(|a| a + e(1)),
+                ],
+                pose_covariance: None,
+            }
+        })
+        .collect()
 }

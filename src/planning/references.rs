@@ -266,7 +266,7 @@ impl ReferenceDesign {
             }
         }
         // the stand Jacobian A: A Σ Aᵀ = stand_covariance(pose, Σ)
-        let a = stand_jacobian_of(pose);
+        let a = crate::tracking::stand_jacobian(pose);
         let mut columns = Vec::new();
         if wh > 0.0 {
             columns.push(a.row(2).transpose() * wh.sqrt());
@@ -598,15 +598,4 @@ impl ReferenceDesign {
             naive_sigma,
         })
     }
-}
-
-/// `A` from `(δ, ε)` to the stand's `(ω, Δo)` (as the tracker's).
-fn stand_jacobian_of(pose: &Pose<H, T>) -> Matrix6<f64> {
-    let rt = pose.rotation.matrix().transpose();
-    let tx = skew(&pose.translation);
-    let mut a = Matrix6::zeros();
-    a.fixed_view_mut::<3, 3>(0, 0).copy_from(&(-rt));
-    a.fixed_view_mut::<3, 3>(3, 0).copy_from(&(-rt * tx));
-    a.fixed_view_mut::<3, 3>(3, 3).copy_from(&(-rt));
-    a
 }
