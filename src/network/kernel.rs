@@ -135,6 +135,14 @@ pub(crate) trait Kernel {
     /// The plane `(n, d)`, `n · p + d = 0` (`n` unit), that fan `m` occupies at the
     /// observed angle, for linear starts; `None` where none can be had.
     fn plane(&self, m: usize, seen: &Seen) -> Option<(Vector3<f64>, f64)>;
+
+    /// [`residual`](Self::residual) where it succeeds (the same numbers), `None` where
+    /// it fails — for the refinement's inner loop, which asks `residual` for the error
+    /// only then (cold): no error value is built or returned on the hot path.
+    #[inline]
+    fn try_residual(&self, m: usize, seen: &Seen, p: &Vector3<f64>) -> Option<(f64, Vector3<f64>)> {
+        self.residual(m, seen, p).ok()
+    }
 }
 
 /// The flat-fan kernel (module docs): the fans in a fixed array (no allocation per
@@ -173,6 +181,12 @@ impl Kernel for FlatKernel<'_> {
     fn plane(&self, m: usize, seen: &Seen) -> Option<(Vector3<f64>, f64)> {
         let f = &self.fans[m];
         Some((f.normal_at(seen.cs), f.d))
+    }
+    #[inline(always)]
+    fn try_residual(&self, m: usize, seen: &Seen, p: &Vector3<f64>) -> Option<(f64, Vector3<f64>)> {
+        let f = &self.fans[m];
+        let cs = f.sweep(p)?;
+        Some((angle_difference(seen.cs, cs), f.gradient(cs, p)))
     }
 }
 
@@ -413,7 +427,7 @@ impl<'a> Fan<'a> {
 
     /// `(cos θ, sin θ)` of the scan angle at which the fan sweeps `p` (in T), or `None`
     /// where it never does.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn sweep(&self, p: &Vector3<f64>) -> Option<(f64, f64)> {
         let rho = (p.x * p.x + p.y * p.y).sqrt();
         if !(rho > 0.0) {
@@ -472,7 +486,7 @@ impl<'a> Fan<'a> {
     }
 
     /// `∂θ/∂p` at the scan angle `(cos θ, sin θ)` that sweeps `p`.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn gradient(&self, cs: (f64, f64), p: &Vector3<f64>) -> Vector3<f64> {
         let a = self.normal_at(cs);
         a * (-1.0 / (a.x * p.y - a.y * p.x))
@@ -483,7 +497,7 @@ impl<'a> Fan<'a> {
 /// small difference (`|tan| < 10⁻³`, every residual of a converging fit) its series
 /// `atan x = x − x³/3 + x⁵/5` (the next term is below 10⁻²¹ of `x`: exact to
 /// rounding).
-#[inline]
+#[inline(always)]
 pub(crate) fn angle_difference((ca, sa): (f64, f64), (cb, sb): (f64, f64)) -> f64 {
     let s = sa * cb - ca * sb;
     let c = ca * cb + sa * sb;

@@ -765,6 +765,22 @@ fn target_terms_into<K: Kernel, const F: usize>(
     Ok(())
 }
 
+/// The error of fan `m` at `p_t` where [`Kernel::try_residual`] failed (cold): the
+/// kernel's own, named by [`name_fan`].
+#[cold]
+#[inline(never)]
+fn residual_error<K: Kernel>(kernel: &K, m: usize, seen: &Seen, p_t: &Vector3<f64>) -> SensorError {
+    match kernel.residual(m, seen, p_t) {
+        Err(e) => name_fan(m, p_t, e),
+        Ok(_) => SensorError::NonFinite {
+            item: format!(
+                "scan angle of fan {} (the kernel's residual is unstable)",
+                m + 1
+            ),
+        },
+    }
+}
+
 struct Problem<'a, K> {
     targets: &'a [Target],
     kernel: &'a K,
@@ -794,6 +810,13 @@ impl<K: Kernel> Problem<'_, K> {
         // Filled in place: after the first call the length is already right.
         terms.resize(obs.len(), TargetTerms::zeros());
         for (o, tt) in obs.iter().zip(terms.iter_mut()) {
+            if F == 2 && o.seen[0] && o.seen[1] {
+                // The common case, two fans both seen: the same operations in the same
+                // order as below (the same bits), with the terms kept in registers.
+                self.both_fans(o, r_ht, t, tt, &mut n, &mut b, &mut cost)
+                    .map_err(|e| self.unreachable(o, e))?;
+                continue;
+            }
             target_terms_into(self.kernel, r_ht, t, o, self.var_theta, self.var_p, tt)
                 .map_err(|e| self.unreachable(o, e))?;
             let tt = &*tt;
@@ -834,6 +857,91 @@ impl<K: Kernel> Problem<'_, K> {
             }
         }
         Ok(Normal { n, b, cost })
+    }
+
+    /// One target of a two-fan transmitter seen by both fans: its terms
+    /// ([`target_terms_into`]) written to `out` and its part of `JᵀWJ`, `JᵀWr` and the
+    /// cost added, by exactly the operations of [`target_terms_into`] and the generic
+    /// loop of [`normal`](Self::normal) in their order (so the same numbers, to the
+    /// last bit but for the sign of a zero), without reading the terms back from
+    /// memory. `F ≥ 2`, fans 0 and 1 seen.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn both_fans<const F: usize>(
+        &self,
+        o: &Obs<F>,
+        r_ht: &Matrix3<f64>,
+        t: &Vector3<f64>,
+        out: &mut TargetTerms<F>,
+        n: &mut Matrix6<f64>,
+        b: &mut Vector6<f64>,
+        cost: &mut f64,
+    ) -> Result<(), SensorError> {
+        let q = r_ht * o.p;
+        let p_t = q + t;
+        let Some((r0, g0)) = self.kernel.try_residual(0, &o.ang[0], &p_t) else {
+            return Err(residual_error(self.kernel, 0, &o.ang[0], &p_t));
+        };
+        let Some((r1, g1)) = self.kernel.try_residual(1, &o.ang[1], &p_t) else {
+            return Err(residual_error(self.kernel, 1, &o.ang[1], &p_t));
+        };
+        let qg0 = q.cross(&g0);
+        let qg1 = q.cross(&g1);
+        let j0 = [qg0.x, qg0.y, qg0.z, g0.x, g0.y, g0.z];
+        let j1 = [qg1.x, qg1.y, qg1.z, g1.x, g1.y, g1.z];
+        let (var_theta, var_p) = (self.var_theta, self.var_p);
+        let d00 = g0.x * g0.x + g0.y * g0.y + g0.z * g0.z;
+        let d11 = g1.x * g1.x + g1.y * g1.y + g1.z * g1.z;
+        // The weights, as target_terms_into: diagonal without target noise, else the
+        // 2×2 inverse in closed form.
+        let (c00, c11, w00, w11, w01) = if var_p == 0.0 {
+            let c00 = var_theta + var_p * d00;
+            let c11 = var_theta + var_p * d11;
+            (c00, c11, 1.0 / c00, 1.0 / c11, 0.0)
+        } else {
+            let d01 = g0.x * g1.x + g0.y * g1.y + g0.z * g1.z;
+            let c00 = var_theta + var_p * d00;
+            let c11 = var_theta + var_p * d11;
+            let c01 = var_p * d01;
+            let inv_det = 1.0 / (c00 * c11 - c01 * c01);
+            (c00, c11, c11 * inv_det, c00 * inv_det, -c01 * inv_det)
+        };
+        // W J and W r: the generic loop's sums in its order (it starts them from
+        // zero, `0 + x = x` but for the sign of a zero result).
+        let mut wj0 = [0.0f64; 6];
+        let mut wj1 = [0.0f64; 6];
+        for a in 0..6 {
+            wj0[a] = w00 * j0[a] + w01 * j1[a];
+            wj1[a] = w01 * j0[a] + w11 * j1[a];
+        }
+        let wr0 = w00 * r0 + w01 * r1;
+        let wr1 = w01 * r0 + w11 * r1;
+        for a in 0..6 {
+            for c in a..6 {
+                n[(a, c)] += j0[a] * wj0[c] + j1[a] * wj1[c];
+            }
+            b[a] += j0[a] * wr0 + j1[a] * wr1;
+        }
+        *cost += r0 * wr0;
+        *cost += r1 * wr1;
+        // The terms, for what follows the solve (unseen rows: none).
+        for a in 0..6 {
+            out.j[(0, a)] = j0[a];
+            out.j[(1, a)] = j1[a];
+        }
+        for c in 0..3 {
+            out.g[(0, c)] = j0[3 + c];
+            out.g[(1, c)] = j1[3 + c];
+        }
+        out.r[0] = r0;
+        out.r[1] = r1;
+        out.c[0] = c00;
+        out.c[1] = c11;
+        out.w[(0, 0)] = w00;
+        out.w[(1, 1)] = w11;
+        out.w[(0, 1)] = w01;
+        out.w[(1, 0)] = w01;
+        Ok(())
     }
 
     /// The homogeneous linear start (see the module docs). Returns the pose and the
@@ -921,33 +1029,28 @@ impl<K: Kernel> Problem<'_, K> {
             }
             acc_ww += e;
         }
-        // G from the sums (rows 0–8: vec R as (r, cc) ↦ 3r + cc; 9–11: t'; 12: w),
-        // by fixed-size loops (unrolled: the indices are constants).
-        let mut g = SMatrix::<f64, 13, 13>::zeros();
+        // The blocks of G from the sums, as the Schur complements below read them
+        // (no 13×13 matrix): the kept block G_kept (rows and columns 0–8: vec R as
+        // (r, cc) ↦ 3r + cc; 9: w), its coupling to t', G_kept,t (10×3), and
+        // G_tt = acc_tt (the same numbers, copied once).
+        let mut gk = [[0.0f64; 10]; 10];
+        let mut gt = [[0.0f64; 3]; 10];
         for r in 0..3 {
             for cc in 0..3 {
                 let i = 3 * r + cc;
                 for q in 0..3 {
                     let srq = 6 * sym3(r, q);
                     for ee in 0..3 {
-                        g[(i, 3 * q + ee)] = acc_rr[srq + sym3(cc, ee)];
+                        gk[i][3 * q + ee] = acc_rr[srq + sym3(cc, ee)];
                     }
-                    let v = acc_rt[3 * sym3(r, q) + cc];
-                    g[(i, 9 + q)] = v;
-                    g[(9 + q, i)] = v;
+                    gt[i][q] = acc_rt[3 * sym3(r, q) + cc];
                 }
-                g[(i, 12)] = acc_rw[i];
-                g[(12, i)] = acc_rw[i];
+                gk[i][9] = acc_rw[i];
+                gk[9][i] = acc_rw[i];
             }
         }
-        for r in 0..3 {
-            for q in 0..3 {
-                g[(9 + r, 9 + q)] = acc_tt[sym3(r, q)];
-            }
-            g[(9 + r, 12)] = acc_tw[r];
-            g[(12, 9 + r)] = acc_tw[r];
-        }
-        g[(12, 12)] = acc_ww;
+        gt[9] = acc_tw;
+        gk[9][9] = acc_ww;
         let degenerate = |value: f64| {
             ResectionError::DegenerateGeometry {
             quantity: "conditioning of the linear start (relative second-smallest singular value after eliminating t)",
@@ -962,22 +1065,19 @@ impl<K: Kernel> Problem<'_, K> {
         // d_m = 0) the w column carries nothing and is dropped.
         // By fixed-size loops over plain arrays (nalgebra's copies of strided views
         // iterate element by element, ~15 instructions each). Kept columns: vec R
-        // (0–8) and w (12), `idx`; X = G_tt⁻¹ G_t,kept; G₁₀ = G_kept − G_kept,t X.
-        let idx = |i: usize| if i < 9 { i } else { 12 };
-        let g_aa = Matrix3::from_fn(|i, j| g[(9 + i, 9 + j)]);
+        // (0–8) and w (9); X = G_tt⁻¹ G_t,kept; G₁₀ = G_kept − G_kept,t X.
+        let g_aa = Matrix3::from_fn(|i, j| acc_tt[sym3(i, j)]);
         let ch_a = cholesky_lower(&g_aa).ok_or_else(|| degenerate(0.0))?;
         let mut x_a = [[0.0f64; 3]; 10];
-        for (c, x) in x_a.iter_mut().enumerate() {
-            let col = Vector3::new(g[(9, idx(c))], g[(10, idx(c))], g[(11, idx(c))]);
-            let sol = cholesky_solve(&ch_a, &col);
+        for (x, gc) in x_a.iter_mut().zip(&gt) {
+            let sol = cholesky_solve(&ch_a, &Vector3::new(gc[0], gc[1], gc[2]));
             *x = [sol.x, sol.y, sol.z];
         }
         let mut g10 = [[0.0f64; 10]; 10];
-        for (i, row) in g10.iter_mut().enumerate() {
-            let gi = [g[(idx(i), 9)], g[(idx(i), 10)], g[(idx(i), 11)]];
-            for (j, v) in row.iter_mut().enumerate() {
-                let p = gi[0] * x_a[j][0] + gi[1] * x_a[j][1] + gi[2] * x_a[j][2];
-                *v = g[(idx(i), idx(j))] - p;
+        for ((row, gi), gki) in g10.iter_mut().zip(&gt).zip(&gk) {
+            for ((v, xj), gij) in row.iter_mut().zip(&x_a).zip(gki) {
+                let p = gi[0] * xj[0] + gi[1] * xj[1] + gi[2] * xj[2];
+                *v = gij - p;
             }
         }
         // M = G_rr − g_rw g_rwᵀ / g_ww (w eliminated where it carries anything),
@@ -1263,7 +1363,7 @@ fn polar_rotation(m: &Matrix3<f64>) -> Option<Matrix3<f64>> {
     for _ in 0..12 {
         let xi = x.try_inverse()?;
         let next = (x + xi.transpose()) * 0.5;
-        let change = (next - x).abs().max();
+        let change = max_abs_difference(&next, &x);
         x = next;
         if change < 1e-15 {
             let orth = (x.transpose() * x - Matrix3::identity()).abs().max();
@@ -1271,6 +1371,20 @@ fn polar_rotation(m: &Matrix3<f64>) -> Option<Matrix3<f64>> {
         }
     }
     None
+}
+
+/// `max_ij |a_ij − b_ij|` by a plain loop (nalgebra's `(a − b).abs().max()`, the same
+/// number, goes through simba's SIMD-generic comparisons at several times the cost).
+#[inline]
+fn max_abs_difference(a: &Matrix3<f64>, b: &Matrix3<f64>) -> f64 {
+    let mut m = 0.0f64;
+    for (x, y) in a.iter().zip(b.iter()) {
+        let d = (x - y).abs();
+        if d > m {
+            m = d;
+        }
+    }
+    m
 }
 
 /// The eigenvalues (nondecreasing) of a symmetric 9×9 matrix, by faer.
