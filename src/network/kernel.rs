@@ -84,6 +84,7 @@ pub(crate) struct Seen {
 }
 
 impl Seen {
+    #[inline]
     pub(crate) fn new(theta: f64) -> Self {
         let (s, c) = sin_cos(theta);
         Self { theta, cs: (c, s) }
@@ -206,6 +207,14 @@ impl<M: SweepModel + ?Sized> Kernel for ModelKernel<'_, M> {
     }
     fn plane(&self, m: usize, seen: &Seen) -> Option<(Vector3<f64>, f64)> {
         model_plane(self.0, m, seen.theta)
+    }
+    /// [`model_residual`] without its error values: the model's `Ok` numbers, `None`
+    /// for its error or a non-finite angle or gradient.
+    #[inline]
+    fn try_residual(&self, m: usize, seen: &Seen, p: &Vector3<f64>) -> Option<(f64, Vector3<f64>)> {
+        let (theta, g) = self.0.scan_angle_with_gradient(m, p).ok()?;
+        (theta.is_finite() && g.iter().all(|x| x.is_finite()))
+            .then(|| (wrap(seen.theta - theta), g))
     }
 }
 

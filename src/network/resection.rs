@@ -150,12 +150,13 @@
 //! # Speed
 //!
 //! Ten targets, linear start, refinement, model test and reliability (`cargo bench
-//! --bench resection`): about 53 thousand instructions per call with flat fans and
-//! 87 thousand with the Lighthouse station (callgrind; 60 and 98 thousand before the
-//! fixed-size post-processing and the compact Gram sums), some 10 µs idle on the
-//! 2-core machine; snooping runs only when the global test fails. The per-target blocks are
-//! fixed-size (2 or 4 fans), the inner loop does not allocate. 1,000 and 10,000
-//! targets: linear in the number.
+//! --bench resection`): about 46 thousand instructions per call with flat fans and
+//! 85 thousand with the Lighthouse station (callgrind, `benches/resection_profile.rs`;
+//! 60 and 98 thousand before the fixed-size post-processing and the compact Gram sums,
+//! 49.6 and 85.2 thousand before the two-fan targets' sums were kept in registers),
+//! some 7 µs idle on the 2-core machine; snooping runs only when the global test fails.
+//! The per-target blocks are fixed-size (2 or 4 fans), the inner loop does not
+//! allocate. 1,000 and 10,000 targets: linear in the number.
 //!
 //! # Uncertainty
 //!
@@ -820,8 +821,8 @@ impl<K: Kernel> Problem<'_, K> {
             target_terms_into(self.kernel, r_ht, t, o, self.var_theta, self.var_p, tt)
                 .map_err(|e| self.unreachable(o, e))?;
             let tt = &*tt;
-            // W J and W r by fixed-size loops; the upper triangle of JᵀWJ only,
-            // mirrored below.
+            // W J and W r by fixed-size loops; the lower triangle of JᵀWJ only
+            // (entry (a, c), c ≥ a, at (c, a): column a, contiguous), mirrored below.
             let mut wj = [[0.0f64; 6]; F];
             let mut wr = [0.0f64; F];
             for m in 0..F {
@@ -839,7 +840,7 @@ impl<K: Kernel> Problem<'_, K> {
                     for m in 0..F {
                         sum += tt.j[(m, a)] * wj[m][c];
                     }
-                    n[(a, c)] += sum;
+                    n[(c, a)] += sum;
                 }
                 let mut sum = 0.0;
                 for m in 0..F {
@@ -853,7 +854,7 @@ impl<K: Kernel> Problem<'_, K> {
         }
         for a in 0..6 {
             for c in 0..a {
-                n[(a, c)] = n[(c, a)];
+                n[(c, a)] = n[(a, c)];
             }
         }
         Ok(Normal { n, b, cost })
@@ -916,9 +917,11 @@ impl<K: Kernel> Problem<'_, K> {
         }
         let wr0 = w00 * r0 + w01 * r1;
         let wr1 = w01 * r0 + w11 * r1;
+        // Entry (a, c), c ≥ a, is summed into the lower triangle, at (c, a): column a
+        // of the column-major matrix, contiguous (the caller mirrors it).
         for a in 0..6 {
             for c in a..6 {
-                n[(a, c)] += j0[a] * wj0[c] + j1[a] * wj1[c];
+                n[(c, a)] += j0[a] * wj0[c] + j1[a] * wj1[c];
             }
             b[a] += j0[a] * wr0 + j1[a] * wr1;
         }
