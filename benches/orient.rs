@@ -5,6 +5,8 @@
 //! least criterion takes), so that the 8,000 places keep the bench near a minute.
 //! `orient` is the whole run (start, adjustment, covariance, model test);
 //! `adjust` is the adjustment from the start alone (`orient_from`).
+//! `adjust/corridor …` compares the reduced system's dense and sparse solves on a corridor of
+//! 32 transmitters where each sees only its neighbours.
 //!
 //! `cargo bench --bench orient -- --warm-up-time 1 --measurement-time 3`
 
@@ -17,7 +19,7 @@ use std::hint::black_box;
 use wmps::frames::{Pose, Rotation, H, T};
 use wmps::orient::{
     initial_state, orient, orient_from, Datum, NetworkPoint, NetworkProblem, NetworkTransmitter,
-    OrientOptions, PointObservation, ScaleBar,
+    OrientOptions, PointObservation, ReducedSolver, ScaleBar,
 };
 use wmps::sensors::{FanTransmitter, SweepModel};
 
@@ -100,6 +102,90 @@ fn network(places: usize) -> NetworkProblem {
     p
 }
 
+/// The corridor of tests/orient_sparse.rs (T1 the datum, no tilt sensors): `m` transmitters every 4 m along a corridor (alternately at y = 0 and 3 m), a 1 m
+/// scale bar at `places` places between them; a point is seen by the transmitters
+/// within 7 m of it along x (two or three).
+fn corridor(m: usize, places: usize, seed: u64) -> NetworkProblem {
+    let datum = Datum::Transmitter { id: "T1".into() };
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let deg = std::f64::consts::PI / 180.0;
+    let centres: Vec<Vector3<f64>> = (0..m)
+        .map(|j| {
+            Vector3::new(
+                4.0 * j as f64,
+                if j % 2 == 0 { 0.0 } else { 3.0 },
+                0.1 * ((j % 3) as f64 - 1.0),
+            )
+        })
+        .collect();
+    let poses: Vec<Pose<H, T>> = centres
+        .iter()
+        .enumerate()
+        .map(|(j, c)| {
+            if j == 0 {
+                return Pose::identity();
+            }
+            let r_th: Rotation<T, H> =
+                Rotation::from_euler_zyx(0.3 * deg, -0.2 * deg, 0.7 * j as f64);
+            let r = r_th.inverse();
+            Pose::new(r, -(r.matrix() * c))
+        })
+        .collect();
+    let tx = FanTransmitter::typical();
+    let noise = Normal::new(0.0, tx.scan_angle_sigma()).unwrap();
+    let mut p = NetworkProblem::new(datum);
+    for j in 0..m {
+        p.transmitters.push(NetworkTransmitter::new(
+            format!("T{}", j + 1),
+            FanTransmitter::typical(),
+        ));
+    }
+    let len = 4.0 * (m - 1) as f64;
+    for i in 0..places {
+        let c = Vector3::new(
+            rng.random_range(1.0..len - 1.0),
+            rng.random_range(0.5..2.5),
+            rng.random_range(-1.6..-0.2),
+        );
+        let d = Vector3::new(
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+        )
+        .normalize();
+        for (e, x) in [("a", c - d * 0.5), ("b", c + d * 0.5)] {
+            let observations = poses
+                .iter()
+                .enumerate()
+                .filter(|(j, _)| (centres[*j].x - c.x).abs() < 7.0)
+                .map(|(j, pose)| {
+                    let pt = pose.transform(&x);
+                    PointObservation {
+                        transmitter: format!("T{}", j + 1),
+                        angles: (0..2)
+                            .map(|f| {
+                                tx.scan_angle(f, &pt).ok().map(|a| {
+                                    (a + noise.sample(&mut rng)).rem_euclid(std::f64::consts::TAU)
+                                })
+                            })
+                            .collect(),
+                    }
+                })
+                .collect();
+            p.points.push(NetworkPoint {
+                id: format!("B{i:04}{e}"),
+                observations,
+            });
+        }
+        p.scale_bars.push(ScaleBar {
+            ends: [format!("B{i:04}a"), format!("B{i:04}b")],
+            length: 1.0,
+            sigma: 10e-6,
+        });
+    }
+    p
+}
+
 /// utime + stime of this process, seconds (Linux; NaN elsewhere).
 fn cpu_seconds() -> f64 {
     let Ok(s) = std::fs::read_to_string("/proc/self/stat") else {
@@ -153,9 +239,42 @@ fn bench_orient(c: &mut Criterion) {
     }
 }
 
+/// The reduced system's two paths on a corridor of 32 transmitters (each seeing its
+/// neighbours within 7 m: ~7 of the 31 others coupled), 2,000 places: the adjustment from
+/// the start, dense and sparse.
+fn bench_corridor(c: &mut Criterion) {
+    let p = corridor(32, 2000, 7);
+    let start = initial_state(&p).expect("the corridor starts");
+    for (name, how) in [
+        ("dense", ReducedSolver::Dense),
+        ("sparse", ReducedSolver::Sparse),
+    ] {
+        let mut o = OrientOptions::default();
+        o.reduced_solver = how;
+        let sol = orient_from(&p, &start, &o).expect("the corridor orients");
+        let runs = 3;
+        let cpu0 = cpu_seconds();
+        let w0 = std::time::Instant::now();
+        for _ in 0..runs {
+            black_box(orient_from(&p, &start, &o).unwrap());
+        }
+        eprintln!(
+            "corridor, 32 transmitters, 2000 places, {name}: {} iterations, adjust {:.3} s \
+             wall, {:.3} s CPU (all threads) per run",
+            sol.iterations,
+            w0.elapsed().as_secs_f64() / runs as f64,
+            (cpu_seconds() - cpu0) / runs as f64
+        );
+        c.bench_function(
+            &format!("adjust/corridor 32 transmitters, 2000 places, {name}"),
+            |b| b.iter(|| black_box(orient_from(black_box(&p), &start, &o).unwrap())),
+        );
+    }
+}
+
 criterion_group! {
     name = benches;
     config = Criterion::default().sample_size(10);
-    targets = bench_orient
+    targets = bench_corridor, bench_orient
 }
 criterion_main!(benches);

@@ -454,16 +454,19 @@ fn reduce_group(gl: &GroupLin, lambda: f64) -> Option<GroupRed> {
     Some(GroupRed { chol, yt, s, g })
 }
 
-/// Eliminates the points: `S = (A + λ diag A) − Σ W U_λ⁻¹ Wᵀ`, `g = b_c − Σ W U_λ⁻¹ b_p`.
-pub(crate) fn reduce(lin: &Lin, lambda: f64) -> Option<Reduced> {
-    let m = lin.a.len();
-    let groups: Option<Vec<GroupRed>> = lin
-        .groups
+/// Every group's reduction at damping λ (in parallel).
+pub(crate) fn reduce_groups(lin: &Lin, lambda: f64) -> Option<Vec<GroupRed>> {
+    lin.groups
         .par_iter()
         .with_min_len(64)
         .map(|g| reduce_group(g, lambda))
-        .collect();
-    let groups = groups?;
+        .collect()
+}
+
+/// Eliminates the points: `S = (A + λ diag A) − Σ W U_λ⁻¹ Wᵀ`, `g = b_c − Σ W U_λ⁻¹ b_p`.
+pub(crate) fn reduce(lin: &Lin, lambda: f64) -> Option<Reduced> {
+    let m = lin.a.len();
+    let groups = reduce_groups(lin, lambda)?;
     let mut s = DMatrix::<f64>::zeros(6 * m, 6 * m);
     let mut g = DVector::<f64>::zeros(6 * m);
     for j in 0..m {
@@ -724,13 +727,18 @@ pub(crate) fn fix_heading(net: &Net<'_>, st: &mut St) {
 
 /// The step for all unknowns at damping λ: `(Δc, Δx)` (Δx per group, in its
 /// parameters), or `None` where singular.
-fn step(lin: &Lin, gauge: &Gauge, lambda: f64) -> Option<(DVector<f64>, Vec<DVector<f64>>)> {
-    let red = reduce(lin, lambda)?;
-    let (dc, _) = gauge.solve(&red.s, &red.g)?;
+fn step(
+    lin: &Lin,
+    st: &St,
+    sv: &Solver,
+    gauge: &Gauge,
+    lambda: f64,
+) -> Option<(DVector<f64>, Vec<DVector<f64>>)> {
+    let (dc, _, groups) = sv.solve(lin, st, gauge, lambda, false)?;
     let dx = lin
         .groups
         .iter()
-        .zip(&red.groups)
+        .zip(&groups)
         .map(|(gl, gr)| {
             let rhs = &gl.bp + gl.w.tr_mul(&gl.gather(&dc));
             -gr.chol.solve(&rhs)
@@ -801,6 +809,7 @@ pub(crate) fn iterate(
     mut st: St,
     used: &Used,
     o: &Options,
+    sv: &Solver,
 ) -> Result<Iterated, OrientError> {
     fix_heading(net, &mut st);
     let mut lin = linearize(net, &st, used).ok_or_else(|| OrientError::Start {
@@ -817,7 +826,7 @@ pub(crate) fn iterate(
     while iterations < o.max_iterations {
         iterations += 1;
         let gauge = Gauge::new(net, &st);
-        let Some((dc, dx)) = step(&lin, &gauge, lambda) else {
+        let Some((dc, dx)) = step(&lin, &st, sv, &gauge, lambda) else {
             lambda = lambda.max(1e-12) * nu;
             nu *= 2.0;
             if lambda > o.max_damping {
@@ -900,4 +909,390 @@ pub(crate) fn iterate(
         iterations,
         termination,
     })
+}
+
+/// A reduced solve: the pose step `Δc`, the pose covariance (when asked), the groups'
+/// reductions.
+pub(crate) type Solved = (DVector<f64>, Option<DMatrix<f64>>, Vec<GroupRed>);
+
+/// How the reduced (poses') system `S Δc = −g` is solved (see
+/// [`ReducedSolver`](super::ReducedSolver)).
+pub(crate) enum Solver {
+    /// Dense Cholesky of the whole `6M × 6M` matrix (nalgebra).
+    Dense,
+    /// Sparse Cholesky (faer), its symbolic factorisation made once.
+    Sparse(Box<SparsePlan>),
+}
+
+/// The sparse path's fixed structure: which transmitter pairs share a point, the
+/// columns each transmitter keeps under the datum, the upper triangle's pattern and its
+/// symbolic factorisation.
+pub(crate) struct SparsePlan {
+    m: usize,
+    /// Per transmitter pair `(j, k)`, `j ≤ k`: its block's index in the upper triangle
+    /// (`usize::MAX` where the two share no point).
+    ix: Vec<usize>,
+    /// Per block column `k`: the coupled `j ≤ k`, ascending.
+    upper: Vec<Vec<usize>>,
+    blocks: usize,
+    /// The transmitter whose gauge columns are dropped (held datum; for inner
+    /// constraints the first, the step then projected on the constraints).
+    held: Option<usize>,
+    tilt: bool,
+    /// Columns kept per transmitter (6, or 2 / 0 for the held one) and their offsets.
+    cols: Vec<usize>,
+    off: Vec<usize>,
+    n: usize,
+    col_ptr: Vec<usize>,
+    row_idx: Vec<usize>,
+    symbolic: faer::sparse::linalg::solvers::SymbolicLlt<usize>,
+}
+
+/// The rule of [`ReducedSolver::Auto`](super::ReducedSolver::Auto): sparse from this
+/// many transmitters on…
+pub(crate) const SPARSE_MIN_TRANSMITTERS: usize = 16;
+/// …where at most this fraction of the transmitter pairs share a point.
+pub(crate) const SPARSE_MAX_COUPLING: f64 = 0.25;
+
+impl Solver {
+    /// The solver for `net` (the pattern from every scan angle, so that it holds
+    /// whatever data snooping removes).
+    pub fn new(net: &Net<'_>, choice: super::ReducedSolver) -> Option<Self> {
+        let m = net.models.len();
+        let mut coupled = vec![false; m * m];
+        let mut txs: Vec<usize> = Vec::with_capacity(8);
+        for g in &net.groups {
+            txs.clear();
+            for &i in &g.angles {
+                let j = net.angles[i].tx;
+                if !txs.contains(&j) {
+                    txs.push(j);
+                }
+            }
+            for &a in &txs {
+                for &b in &txs {
+                    coupled[a.min(b) * m + a.max(b)] = true;
+                }
+            }
+        }
+        for j in 0..m {
+            coupled[j * m + j] = true;
+        }
+        let pairs = (0..m)
+            .flat_map(|j| (j + 1..m).map(move |k| (j, k)))
+            .filter(|&(j, k)| coupled[j * m + k])
+            .count();
+        let total = (m * m.saturating_sub(1) / 2).max(1);
+        let sparse = match choice {
+            super::ReducedSolver::Dense => false,
+            super::ReducedSolver::Sparse => true,
+            super::ReducedSolver::Auto => {
+                m >= SPARSE_MIN_TRANSMITTERS && pairs as f64 <= SPARSE_MAX_COUPLING * total as f64
+            }
+        };
+        if !sparse {
+            return Some(Solver::Dense);
+        }
+        let held = match net.datum {
+            DatumIx::Control => None,
+            DatumIx::Transmitter(k) => Some(k),
+            DatumIx::Free => Some(0),
+        };
+        let cols: Vec<usize> = (0..m)
+            .map(|j| match held {
+                Some(k) if k == j => {
+                    if net.has_tilt {
+                        2
+                    } else {
+                        0
+                    }
+                }
+                _ => 6,
+            })
+            .collect();
+        let mut off = vec![0; m];
+        let mut n = 0;
+        for j in 0..m {
+            off[j] = n;
+            n += cols[j];
+        }
+        let mut ix = vec![usize::MAX; m * m];
+        let mut upper = vec![Vec::new(); m];
+        let mut blocks = 0;
+        for k in 0..m {
+            for j in 0..=k {
+                if coupled[j * m + k] {
+                    ix[j * m + k] = blocks;
+                    blocks += 1;
+                    upper[k].push(j);
+                }
+            }
+        }
+        let mut col_ptr = Vec::with_capacity(n + 1);
+        let mut row_idx = Vec::new();
+        col_ptr.push(0);
+        for k in 0..m {
+            for c in 0..cols[k] {
+                for &j in &upper[k] {
+                    let rows = if j < k { cols[j] } else { c + 1 };
+                    row_idx.extend((0..rows).map(|r| off[j] + r));
+                }
+                col_ptr.push(row_idx.len());
+            }
+        }
+        let sym =
+            faer::sparse::SymbolicSparseColMatRef::new_checked(n, n, &col_ptr, None, &row_idx);
+        let symbolic =
+            faer::sparse::linalg::solvers::SymbolicLlt::try_new(sym, faer::Side::Upper).ok()?;
+        Some(Solver::Sparse(Box::new(SparsePlan {
+            m,
+            ix,
+            upper,
+            blocks,
+            held,
+            tilt: net.has_tilt,
+            cols,
+            off,
+            n,
+            col_ptr,
+            row_idx,
+            symbolic,
+        })))
+    }
+
+    /// The pose step `Δc` (and with `cov` the pose covariance) of the reduced system at
+    /// damping λ, and the groups' reductions; `None` where singular.
+    pub fn solve(
+        &self,
+        lin: &Lin,
+        st: &St,
+        gauge: &Gauge,
+        lambda: f64,
+        cov: bool,
+    ) -> Option<Solved> {
+        match self {
+            Solver::Dense => {
+                let red = reduce(lin, lambda)?;
+                let (dc, c) = gauge.solve(&red.s, &red.g)?;
+                Some((dc, cov.then_some(c), red.groups))
+            }
+            Solver::Sparse(p) => p.solve(lin, st, gauge, lambda, cov),
+        }
+    }
+}
+
+impl SparsePlan {
+    /// The datum's basis of transmitter `j`'s kept columns (`None`: all six).
+    fn basis(&self, j: usize, st: &St) -> Option<DMatrix<f64>> {
+        if self.held != Some(j) {
+            return None;
+        }
+        let mut p = DMatrix::<f64>::zeros(6, self.cols[j]);
+        if self.tilt {
+            let u: Vector3<f64> = st.r[j].column(2).into();
+            let (b1, b2) = orthonormal_pair(&u);
+            for (q, b) in [b1, b2].iter().enumerate() {
+                for i in 0..3 {
+                    p[(i, q)] = b[i];
+                }
+            }
+        }
+        Some(p)
+    }
+
+    fn solve(
+        &self,
+        lin: &Lin,
+        st: &St,
+        gauge: &Gauge,
+        lambda: f64,
+        cov: bool,
+    ) -> Option<Solved> {
+        use faer::prelude::Solve;
+        let m = self.m;
+        let groups = reduce_groups(lin, lambda)?;
+        // The upper blocks S_jk (j ≤ k) and g.
+        let mut blk = vec![Matrix6::<f64>::zeros(); self.blocks];
+        let mut g = DVector::<f64>::zeros(6 * m);
+        for j in 0..m {
+            let mut aj = lin.a[j];
+            for i in 0..6 {
+                aj[(i, i)] += lambda * lin.a[j][(i, i)].max(1e-12);
+            }
+            blk[self.ix[j * m + j]] += aj;
+            g.fixed_rows_mut::<6>(6 * j).copy_from(&lin.bc[j]);
+        }
+        for (gl, gr) in lin.groups.iter().zip(&groups) {
+            let mut blocks = gr.s.iter();
+            for (qa, &ja) in gl.txs.iter().enumerate() {
+                let mut v = g.fixed_rows_mut::<6>(6 * ja);
+                v -= gr.g.fixed_rows::<6>(6 * qa);
+                for &jb in &gl.txs[qa..] {
+                    let b = blocks.next()?;
+                    if ja <= jb {
+                        blk[*self.ix.get(ja * m + jb)?] -= b;
+                    } else {
+                        blk[*self.ix.get(jb * m + ja)?] -= b.transpose();
+                    }
+                }
+            }
+        }
+        // The datum's blocks P_jᵀ S_jk P_k, Jacobi-scaled, into the pattern's values.
+        let bases: Vec<Option<DMatrix<f64>>> = (0..m).map(|j| self.basis(j, st)).collect();
+        let reduced = |j: usize, k: usize| -> DMatrix<f64> {
+            let s = DMatrix::from_column_slice(6, 6, blk[self.ix[j * m + k]].as_slice());
+            let s = match &bases[j] {
+                Some(p) => p.transpose() * s,
+                None => s,
+            };
+            match &bases[k] {
+                Some(p) => s * p,
+                None => s,
+            }
+        };
+        let mut diag = DVector::<f64>::zeros(self.n);
+        let mut rb: Vec<Option<DMatrix<f64>>> = vec![None; self.blocks];
+        for k in 0..m {
+            for &j in &self.upper[k] {
+                let b = reduced(j, k);
+                if j == k {
+                    for c in 0..self.cols[k] {
+                        let v = b[(c, c)];
+                        if !(v > 0.0) || !v.is_finite() {
+                            return None;
+                        }
+                        diag[self.off[k] + c] = 1.0 / v.sqrt();
+                    }
+                }
+                rb[self.ix[j * m + k]] = Some(b);
+            }
+        }
+        let mut val = Vec::with_capacity(self.row_idx.len());
+        for k in 0..m {
+            for c in 0..self.cols[k] {
+                for &j in &self.upper[k] {
+                    let b = rb[self.ix[j * m + k]].as_ref()?;
+                    let rows = if j < k { self.cols[j] } else { c + 1 };
+                    for r in 0..rows {
+                        val.push(b[(r, c)] * diag[self.off[j] + r] * diag[self.off[k] + c]);
+                    }
+                }
+            }
+        }
+        if val.iter().any(|v| !v.is_finite()) {
+            return None;
+        }
+        let sym = faer::sparse::SymbolicSparseColMatRef::new_checked(
+            self.n,
+            self.n,
+            &self.col_ptr,
+            None,
+            &self.row_idx,
+        );
+        let mat = faer::sparse::SparseColMatRef::new(sym, &val);
+        let llt = faer::sparse::linalg::solvers::Llt::try_new_with_symbolic(
+            self.symbolic.clone(),
+            mat,
+            faer::Side::Upper,
+        )
+        .ok()?;
+        // The reduced right-hand side Pᵀ g, scaled.
+        let mut rhs = faer::Mat::<f64>::zeros(self.n, 1);
+        for j in 0..m {
+            let gj = g.fixed_rows::<6>(6 * j).clone_owned();
+            let gr: DVector<f64> = match &bases[j] {
+                Some(p) => p.transpose() * gj,
+                None => DVector::from_column_slice(gj.as_slice()),
+            };
+            for c in 0..self.cols[j] {
+                rhs[(self.off[j] + c, 0)] = gr[c] * diag[self.off[j] + c];
+            }
+        }
+        let xs = llt.solve(&rhs);
+        // Back to all pose parameters: Δc = −P D x.
+        let lift = |v: &dyn Fn(usize) -> f64, j: usize| -> Vector6<f64> {
+            let x = DVector::from_fn(self.cols[j], |c, _| {
+                v(self.off[j] + c) * diag[self.off[j] + c]
+            });
+            match &bases[j] {
+                Some(p) => Vector6::from_column_slice((p * x).as_slice()),
+                None => Vector6::from_column_slice(x.as_slice()),
+            }
+        };
+        let mut dc = DVector::<f64>::zeros(6 * m);
+        for j in 0..m {
+            let x = lift(&|i| -xs[(i, 0)], j);
+            dc.fixed_rows_mut::<6>(6 * j).copy_from(&x);
+        }
+        if dc.iter().any(|v| !v.is_finite()) {
+            return None;
+        }
+        let mut c = None;
+        if cov {
+            // S_P⁻¹ column by column: the scaled inverse, its diagonal checked as the
+            // dense path checks its pivots (a scaled pivot below 1e-12 ⇒ an entry of
+            // the scaled inverse above 1e12).
+            let inv = llt.solve(faer::Mat::<f64>::identity(self.n, self.n));
+            for i in 0..self.n {
+                if !(inv[(i, i)] < 1e12) {
+                    return None;
+                }
+            }
+            // P D inv D Pᵀ, block by block (6M × 6M).
+            let mut full = DMatrix::<f64>::zeros(6 * m, 6 * m);
+            let pmat = |j: usize| -> DMatrix<f64> {
+                let d = DMatrix::from_fn(self.cols[j], self.cols[j], |r, q| {
+                    if r == q {
+                        diag[self.off[j] + r]
+                    } else {
+                        0.0
+                    }
+                });
+                match &bases[j] {
+                    Some(p) => p * d,
+                    None => d,
+                }
+            };
+            let ps: Vec<DMatrix<f64>> = (0..m).map(pmat).collect();
+            for j in 0..m {
+                for k in 0..m {
+                    let sub = DMatrix::from_fn(self.cols[j], self.cols[k], |r, q| {
+                        inv[(self.off[j] + r, self.off[k] + q)]
+                    });
+                    let b = &ps[j] * sub * ps[k].transpose();
+                    if b.nrows() == 6 && b.ncols() == 6 {
+                        full.fixed_view_mut::<6, 6>(6 * j, 6 * k).copy_from(&b);
+                    }
+                }
+            }
+            c = Some(full);
+        }
+        // Inner constraints: the minimum-norm solution and S⁺ are the held datum's
+        // projected on the constraints, `Π = I − G Gᵀ` in the scaled coordinates
+        // `x̃ = D x` (S̃ G = 0: any generalised inverse X gives S̃⁺ = Π X Π).
+        if let Gauge::Inner { d, g: gg } = gauge {
+            let xt = dc.component_mul(d);
+            let xt = &xt - gg * (gg.transpose() * &xt);
+            dc = xt.component_div(d);
+            if let Some(cv) = c.as_mut() {
+                let n6 = 6 * m;
+                let mut t = cv.clone();
+                for i in 0..n6 {
+                    for j in 0..n6 {
+                        t[(i, j)] *= d[i] * d[j];
+                    }
+                }
+                let t = &t - gg * (gg.transpose() * &t);
+                let t = &t - (&t * gg) * gg.transpose();
+                let mut t = (&t + t.transpose()) * 0.5;
+                for i in 0..n6 {
+                    for j in 0..n6 {
+                        t[(i, j)] /= d[i] * d[j];
+                    }
+                }
+                *cv = t;
+            }
+        }
+        Some((dc, c, groups))
+    }
 }

@@ -156,7 +156,7 @@ pub use start::{MIN_COMMON_POINTS, MIN_PARALLAX, MIN_RELATIVE_CONDITIONING};
 use crate::frames::{Pose, H, T};
 use crate::lsq::Options;
 use crate::quality::{item_critical, TestOptions};
-use adjust::{iterate, Iterated, St, Used};
+use adjust::{iterate, Iterated, Solver, St, Used};
 use nalgebra::Vector3;
 use problem::{DatumIx, Net};
 use thiserror::Error;
@@ -270,6 +270,32 @@ pub struct OrientOptions {
     pub tests: TestOptions,
     /// Whether [`NetworkSolution::pose_covariance`] is filled (default false).
     pub full_covariance: bool,
+    /// How the reduced (poses') system is solved: default [`ReducedSolver::Auto`].
+    pub reduced_solver: ReducedSolver,
+}
+
+/// How the reduced system of the poses, `S Δc = −g` (`6M × 6M` after the points'
+/// elimination, `S_jk ≠ 0` only where transmitters `j` and `k` see a common point or
+/// probe place), is solved. Both give the same step and covariance (to round-off).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[non_exhaustive]
+pub enum ReducedSolver {
+    /// Sparse from 16 transmitters on where at most a quarter of the transmitter pairs
+    /// share a point (`M ≥ 16` and `pairs ≤ 0.25 · M(M − 1)/2`), dense below: for fewer
+    /// transmitters the whole matrix is at most 96 × 96 and a dense Cholesky costs less
+    /// than the sparse one's bookkeeping.
+    #[default]
+    Auto,
+    /// Dense Cholesky of the Jacobi-scaled `S` (a scaled pivot below 1e-12 is singular).
+    Dense,
+    /// Sparse Cholesky (faer, supernodal/simplicial with a fill-reducing ordering) of
+    /// the Jacobi-scaled `Pᵀ S P` (`P` the datum's basis; for inner constraints the
+    /// first transmitter's gauge held and the step and covariance projected on the
+    /// constraints, `Π = I − G Gᵀ`, which gives the same minimum-norm solution and
+    /// `S⁺`). Its sparsity comes from which transmitters share points; the symbolic
+    /// factorisation is made once per adjustment, the numeric one per iteration. A
+    /// pose covariance whose scaled diagonal exceeds 1e12 is singular.
+    Sparse,
 }
 
 impl Default for OrientOptions {
@@ -284,6 +310,7 @@ impl Default for OrientOptions {
             },
             tests: TestOptions::default(),
             full_covariance: false,
+            reduced_solver: ReducedSolver::Auto,
         }
     }
 }
@@ -607,10 +634,13 @@ fn run(net: &Net<'_>, st: St, options: &OrientOptions) -> Result<NetworkSolution
     let mut used = Used::all(net);
     let mut rejected: Vec<(Obs, RejectedObservation)> = Vec::new();
     let mut kept: Vec<KeptSuspect> = Vec::new();
-    let mut it: Iterated = iterate(net, st, &used, &options.solver)?;
+    let sv = Solver::new(net, options.reduced_solver).ok_or_else(|| OrientError::Singular {
+        reason: "the sparse factorisation of the poses' system cannot be set up".into(),
+    })?;
+    let mut it: Iterated = iterate(net, st, &used, &options.solver, &sv)?;
     let mut iterations = it.iterations;
     let alpha = options.tests.significance;
-    let mut ev = solution::evaluate(net, &it, &used, alpha)?;
+    let mut ev = solution::evaluate(net, &it, &used, alpha, &sv)?;
     loop {
         let may_reject = options.tests.reject && rejected.len() < options.tests.max_rejections;
         let mut accepted = false;
@@ -680,8 +710,10 @@ fn run(net: &Net<'_>, st: St, options: &OrientOptions) -> Result<NetworkSolution
                     continue;
                 }
                 // Re-adjusted from the current solution (warm start).
-                let tried = iterate(net, it.st.clone(), &used, &options.solver)
-                    .and_then(|it2| solution::evaluate(net, &it2, &used, alpha).map(|e| (it2, e)));
+                let tried =
+                    iterate(net, it.st.clone(), &used, &options.solver, &sv).and_then(|it2| {
+                        solution::evaluate(net, &it2, &used, alpha, &sv).map(|e| (it2, e))
+                    });
                 match tried {
                     Ok((it2, ev2)) => {
                         iterations += it2.iterations;

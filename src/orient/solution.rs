@@ -1,7 +1,7 @@
 //! The solution of a network orientation: poses and points with covariance, the model
 //! test, residuals with their standardised values, rejected observations.
 
-use super::adjust::{angle_terms, bar_terms, reduce, tilt_terms, Gauge, Iterated, Row, St, Used};
+use super::adjust::{angle_terms, bar_terms, tilt_terms, Gauge, Iterated, Row, Solver, St, Used};
 use super::problem::Net;
 use super::OrientError;
 use crate::frames::{Point, Pose, Rotation, H, T};
@@ -264,33 +264,34 @@ pub(crate) fn evaluate(
     it: &Iterated,
     used: &Used,
     significance: f64,
+    sv: &Solver,
 ) -> Result<Evaluated, OrientError> {
     let st: &St = &it.st;
     let m = net.models.len();
     let lin = super::adjust::linearize(net, st, used).ok_or_else(|| OrientError::Singular {
         reason: "a scan angle cannot be evaluated at the solution".into(),
     })?;
-    let red = reduce(&lin, 0.0).ok_or_else(|| {
-        // Which group failed?
+    let gauge = Gauge::new(net, st);
+    let Some((_, Some(sc), red_groups)) = sv.solve(&lin, st, &gauge, 0.0, true) else {
+        // Which part failed: a group (point) or the poses' system?
         let bad = lin
             .groups
             .iter()
             .position(|g| g.u.clone().cholesky().is_none())
-            .map(|g| net.pt_ids[net.groups[g].points[0]].to_string())
-            .unwrap_or_default();
-        OrientError::PointUndetermined {
-            point: bad,
-            reason: "its normal matrix is singular at the solution".into(),
-        }
-    })?;
-    let gauge = Gauge::new(net, st);
-    let (_, sc) = gauge
-        .solve(&red.s, &red.g)
-        .ok_or_else(|| OrientError::Datum {
-            reason: "the normal matrix of the poses is singular: the datum (control points, \
-                 scale bars, tilt sensors) does not fix the network"
-                .into(),
-        })?;
+            .map(|g| net.pt_ids[net.groups[g].points[0]].to_string());
+        let points_fail = super::adjust::reduce_groups(&lin, 0.0).is_none();
+        return Err(match (points_fail, bad) {
+            (true, bad) | (false, bad @ Some(_)) => OrientError::PointUndetermined {
+                point: bad.unwrap_or_default(),
+                reason: "its normal matrix is singular at the solution".into(),
+            },
+            (false, None) => OrientError::Datum {
+                reason: "the normal matrix of the poses is singular: the datum (control \
+                     points, scale bars, tilt sensors) does not fix the network"
+                    .into(),
+            },
+        });
+    };
     // Per group: Σ_pp and Z_j = Σ_k Σc[j,k] Y_k.
     let mut points = Vec::with_capacity(st.p.len());
     let mut pcov = vec![Matrix3::zeros(); st.p.len()];
@@ -457,7 +458,7 @@ pub(crate) fn evaluate(
         .groups
         .par_iter()
         .zip(lin.groups.par_iter())
-        .zip(red.groups.par_iter())
+        .zip(red_groups.par_iter())
         .with_min_len(64)
         .map(per_group)
         .collect();
