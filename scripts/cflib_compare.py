@@ -7,8 +7,11 @@ a Crazyflie Lighthouse deck (four receivers, cflib's `LhDeck4SensorPositions`) a
 places. For every seed and sweep-noise level the script
 
 1. writes the network and its truth with `wmps simulate --network lighthouse-deck`;
-2. times `wmps orient NETWORK --out SOLUTION` (the whole process: start, reading the JSON,
-   the adjustment, writing the JSON);
+2. runs `wmps orient NETWORK --out SOLUTION --timing` and takes two times: the whole
+   process (start, reading the JSON, the orientation, writing the JSON) and, like for like
+   with cflib's, the orientation's own (`--timing`: from the angles in memory to the
+   solution, the start, adjustment and covariance; its CPU time per run over repeated
+   runs, since the process clock ticks at 10 ms);
 3. gives cflib the same scan angles as a new user would: per place and station the four
    receivers' two sweep angles (wrapped to (-pi, pi]) as `LighthouseBsVector.from_lh2`, a
    `LhCfPoseSample` augmented with IPPE, the `LighthouseInitialEstimator`, then
@@ -101,15 +104,28 @@ def child_cpu() -> float:
 
 
 def run_wmps(wmps: str, net: str, out: str):
+    """The estimate, the whole process's (wall, CPU) and the orientation's own (wall, CPU)
+    per run (`--timing`; the process time includes the repeated runs, so it is measured
+    by a second process without `--timing`), and whether the model test passed."""
+    p = subprocess.run([wmps, "orient", net, "--out", out, "--timing"], capture_output=True, text=True)
+    if p.returncode not in (0, 3):
+        raise RuntimeError(f"wmps orient: {p.stderr.strip()}")
+    own = None
+    for line in p.stderr.splitlines():
+        if line.startswith("wmps orient: timing:"):
+            f = dict(kv.split("=", 1) for kv in line.split(":", 2)[2].split())
+            own = (float(f["wall_s"]), float(f["cpu_s"]))
+    if own is None:
+        raise RuntimeError("wmps orient --timing: no timing line on stderr")
     t0, c0 = time.perf_counter(), child_cpu()
     p = subprocess.run([wmps, "orient", net, "--out", out], capture_output=True, text=True)
-    secs = (time.perf_counter() - t0, child_cpu() - c0)
+    whole = (time.perf_counter() - t0, child_cpu() - c0)
     if p.returncode not in (0, 3):
         raise RuntimeError(f"wmps orient: {p.stderr.strip()}")
     with open(out) as f:
         sol = json.load(f)
     est = {t["id"]: (np.array(t["rotation"]), np.array(t["translation"])) for t in sol["transmitters"]}
-    return est, secs, sol["fit"].get("passed", False)
+    return est, whole, own, sol["fit"].get("passed", False)
 
 
 def run_cflib(network: dict):
@@ -168,13 +184,15 @@ def main() -> int:
 
     print("wmps orient against cflib's LighthouseGeometrySolver (cflib 0.1.34), issue 13's Lighthouse scenario:")
     print("4 stations at 2.5 m in a 4 m room, a 4-receiver deck; errors of the worst station against the truth")
-    print("in T1's frame; times of one run each, CPU (user + system) and wall (wmps: the whole `wmps orient`")
-    print("process; cflib: IPPE, initial estimate and solver); the speed-up is of the CPU times (the wall times")
-    print("of a loaded machine measure its other jobs)\n")
+    print("in T1's frame; times CPU (user + system) / wall: wmps 'own' from the angles in memory to the")
+    print("solution (`--timing`, per run), 'proc' the whole `wmps orient` process (JSON read and write, start-up);")
+    print("cflib from its samples to its solution (IPPE, initial estimate and solver, in-process, imports excluded);")
+    print("the speed-up is of the like-for-like CPU times, cflib / wmps own (the wall times of a loaded machine")
+    print("measure its other jobs); 'proc x' the same against the whole process\n")
     rot = 'rot (")'
     header = (f"{'sigma (rad)':>11} {'places':>6} {'seed':>4} | {'wmps: centre (mm)':>17} {rot:>8} "
-              f"{'cpu/wall (ms)':>15} {'test':>4} | {'cflib: centre (mm)':>18} {rot:>8} {'cpu/wall (ms)':>15} "
-              f"{'conv':>4} | {'speed-up':>8}")
+              f"{'own cpu/wall (ms)':>17} {'proc cpu/wall (ms)':>18} {'test':>4} | {'cflib: centre (mm)':>18} "
+              f"{rot:>8} {'cpu/wall (ms)':>15} {'conv':>4} | {'speed-up':>8} {'proc x':>6}")
     print(header)
     rows = []
     with tempfile.TemporaryDirectory() as d:
@@ -195,17 +213,18 @@ def main() -> int:
                         truth_j = json.load(f)
                     truth = {t["id"]: (np.array(t["rotation"]), np.array(t["translation"]))
                              for t in truth_j["transmitters"]}
-                    w_est, w_secs, w_pass = run_wmps(args.wmps, net, sol)
+                    w_est, w_proc, w_secs, w_pass = run_wmps(args.wmps, net, sol)
                     c_est, c_secs, c_conv, dropped = run_cflib(network)
                     w_c, w_r = errors(w_est, truth)
                     c_c, c_r = errors(c_est, truth) if c_est is not None else (math.inf, math.inf)
                     s_txt = "default" if sigma is None else f"{sigma:g}"
                     print(f"{s_txt:>11} {places:>6} {seed:>4} | {w_c * 1e3:>17.3f} {w_r / ARCSEC:>8.1f} "
-                          f"{ms(w_secs):>15} {'pass' if w_pass else 'FAIL':>4} | {c_c * 1e3:>18.3f} "
+                          f"{ms(w_secs):>17} {ms(w_proc):>18} {'pass' if w_pass else 'FAIL':>4} | {c_c * 1e3:>18.3f} "
                           f"{c_r / ARCSEC:>8.1f} {ms(c_secs):>15} {'yes' if c_conv else 'no':>4} | "
-                          f"{c_secs[1] / w_secs[1]:>7.0f}x" + (f"  ({dropped} places dropped for cflib)" if dropped else ""),
+                          f"{c_secs[1] / w_secs[1]:>7.0f}x {c_secs[1] / max(w_proc[1], 1e-9):>5.0f}x"
+                          + (f"  ({dropped} places dropped for cflib)" if dropped else ""),
                           flush=True)
-                    rows.append((s_txt, places, w_c, w_r, w_secs, c_c, c_r, c_secs))
+                    rows.append((s_txt, places, w_c, w_r, w_secs, c_c, c_r, c_secs, w_proc))
     print("\nsummary per noise level and places: rms over the seeds of the worst station's errors; median times")
     ok = True
     keys = []
@@ -221,13 +240,18 @@ def main() -> int:
         wc, wr = rms([r[2] for r in g]), rms([r[3] for r in g])
         cc, cr = rms([r[5] for r in g]), rms([r[6] for r in g])
         wt, ct = statistics.median(r[4][1] for r in g), statistics.median(r[7][1] for r in g)
+        wp = statistics.median(r[8][1] for r in g)
         better = sum(1 for r in g if r[2] <= r[5])
+        better_r = sum(1 for r in g if r[3] <= r[6])
+        least = min(r[7][1] / r[4][1] for r in g)
         print(f"  sigma {key[0]}, {key[1]} places, {len(g)} seeds: wmps centre {wc * 1e3:.3f} mm, "
-              f"rotation {wr / ARCSEC:.1f}\", {wt * 1e3:.1f} ms CPU; cflib centre {cc * 1e3:.3f} mm, "
-              f"rotation {cr / ARCSEC:.1f}\", {ct * 1e3:.1f} ms CPU; wmps closer in {better}/{len(g)} runs; "
-              f"speed-up {ct / wt:.0f}x")
-        ok &= wc <= cc and wr <= cr and ct / wt >= 50
-    print("\nissue 13's targets (rms errors of wmps at most cflib's, >= 50x faster):", "met" if ok else "NOT met")
+              f"rotation {wr / ARCSEC:.1f}\", {wt * 1e3:.2f} ms CPU own ({wp * 1e3:.1f} ms the process); "
+              f"cflib centre {cc * 1e3:.3f} mm, rotation {cr / ARCSEC:.1f}\", {ct * 1e3:.1f} ms CPU; "
+              f"wmps closer in {better}/{len(g)} runs (centre), {better_r}/{len(g)} (rotation); "
+              f"speed-up median {ct / wt:.0f}x, smallest {least:.0f}x (against the process {ct / wp:.0f}x)")
+        ok &= wc <= cc and wr <= cr and least >= 50
+    print("\nissue 13's targets (rms errors of wmps at most cflib's, >= 50x faster like for like in every run):",
+          "met" if ok else "NOT met")
     return 0
 
 

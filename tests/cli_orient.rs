@@ -648,3 +648,42 @@ fn probes_give_the_scale_and_their_poses() {
     let x = Vector3::from_fn(|k, _| f(&pt["position"][k]));
     assert!((x - (rh * offsets[1] + th)).norm() < 1e-9);
 }
+
+#[test]
+fn timing_reports_the_orientation_s_own_time() {
+    let tr = truth(40, 1);
+    let file = network(
+        &tr,
+        11,
+        json!({ "kind": "transmitter", "id": "T1" }),
+        false,
+        false,
+        None,
+    );
+    let plain = success(&run(&file, "timing-plain.json", &[]), "plain");
+    let out = run(&file, "timing.json", &["--timing"]);
+    let timed = success(&out, "timing");
+    // The same JSON: --timing only adds the stderr line.
+    assert_eq!(plain, timed);
+    let err = String::from_utf8_lossy(&out.stderr);
+    let line = err
+        .lines()
+        .find(|l| l.starts_with("wmps orient: timing: "))
+        .unwrap_or_else(|| panic!("no timing line in {err:?}"));
+    let field = |k: &str| -> f64 {
+        line.split_whitespace()
+            .find_map(|kv| kv.strip_prefix(&format!("{k}=")))
+            .and_then(|v| v.parse().ok())
+            .unwrap_or_else(|| panic!("{k} in {line:?}"))
+    };
+    let (cpu, wall, runs) = (field("cpu_s"), field("wall_s"), field("runs"));
+    // Repeated until 0.5 s of CPU (10 ms ticks) or 1000 runs: the runs' total at least
+    // 0.5 s, each a positive time below the 10 s a test machine could take.
+    assert!((1.0..=1000.0).contains(&runs), "{line}");
+    assert!(wall > 0.0 && wall < 10.0, "{line}");
+    if cpu.is_finite() {
+        assert!((0.0..10.0).contains(&cpu), "{line}");
+        // (cpu_s is printed to 1 µs: the product to runs · 1 µs.)
+        assert!(runs == 1000.0 || cpu * runs >= 0.5 - runs * 1e-6, "{line}");
+    }
+}

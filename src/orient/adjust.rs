@@ -1100,14 +1100,7 @@ impl SparsePlan {
         Some(p)
     }
 
-    fn solve(
-        &self,
-        lin: &Lin,
-        st: &St,
-        gauge: &Gauge,
-        lambda: f64,
-        cov: bool,
-    ) -> Option<Solved> {
+    fn solve(&self, lin: &Lin, st: &St, gauge: &Gauge, lambda: f64, cov: bool) -> Option<Solved> {
         use faer::prelude::Solve;
         let m = self.m;
         let groups = reduce_groups(lin, lambda)?;

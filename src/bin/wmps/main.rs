@@ -111,7 +111,7 @@ pub struct PlanPosturesArgs {
     pub dataset: Option<PathBuf>,
 }
 
-/// `wmps orient NETWORK [--datum control|free|transmitter:ID] [--out FILE]`
+/// `wmps orient NETWORK [--datum control|free|transmitter:ID] [--out FILE] [--timing]`
 #[derive(Args, Debug)]
 pub struct TrackArgs {
     /// The network state: orient's output with each transmitter's model, tilt sensor,
@@ -133,6 +133,13 @@ pub struct OrientArgs {
     /// Write the JSON to this file (completely or not at all) instead of stdout.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Print on stderr the orientation's own time per run, from the angles in memory to
+    /// the solution (start, adjustment, covariance, tests; not the JSON read or write),
+    /// the orientation repeated until 0.5 s of CPU: `wmps orient: timing: cpu_s=C
+    /// wall_s=W runs=N` (C the CPU time of all the process's threads, Linux; NaN
+    /// elsewhere).
+    #[arg(long)]
+    pub timing: bool,
 }
 
 /// `wmps calibrate DATASET [--backend B]`
