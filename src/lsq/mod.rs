@@ -92,7 +92,7 @@ impl<const D: usize> NormalEquations<D> {
     }
 
     /// Whether every entry is finite.
-    #[inline]
+    #[inline(always)]
     #[allow(clippy::eq_op)] // `v − v` on purpose (see below)
     pub fn is_finite(&self) -> bool {
         // `v − v` is 0 for a finite v and NaN otherwise: one branch-free sum.
@@ -107,6 +107,7 @@ impl<const D: usize> NormalEquations<D> {
     }
 
     /// The model cost `‖r + J δ‖²_W = c + 2 gᵀδ + δᵀ H δ` after a step `δ`.
+    #[inline]
     pub fn model_cost(&self, delta: &SVector<f64, D>) -> f64 {
         self.cost + 2.0 * self.gradient.dot(delta) + delta.dot(&(self.hessian * delta))
     }
@@ -275,7 +276,9 @@ impl Default for Options {
 }
 
 impl Options {
-    /// Checks the settings; `Err` names the first out of its domain.
+    /// Checks the settings; `Err` names the first out of its domain. (Inlined: a solve
+    /// calls it once, and where the settings are constants the checks fold away.)
+    #[inline(always)]
     pub fn validate(&self) -> Result<(), LsqError> {
         let bad = |item: &'static str, value: f64| LsqError::BadOption { item, value };
         if !(self.initial_damping >= 0.0) || !self.initial_damping.is_finite() {
@@ -398,15 +401,30 @@ pub fn solve_observed<P: LeastSquares<D>, const D: usize>(
     problem: &mut P,
     start: P::Param,
     options: &Options,
+    observer: impl FnMut(&Iteration) -> ControlFlow<()>,
+) -> Result<Solution<P::Param, D>, LsqError> {
+    solve_inlined(problem, start, options, observer)
+}
+
+/// [`solve_observed`], inlined into its caller without condition: where the caller's
+/// options are constants (positioning's), their tests fold away at compile time — the
+/// per-solve overhead of the general loop (callgrind, one receiver from 4 transmitters:
+/// the engine out of line cost 9.26k instructions per locate against 8.46k for the
+/// hand-rolled loop).
+#[inline(always)]
+pub(crate) fn solve_inlined<P: LeastSquares<D>, const D: usize>(
+    problem: &mut P,
+    start: P::Param,
+    options: &Options,
     mut observer: impl FnMut(&Iteration) -> ControlFlow<()>,
 ) -> Result<Solution<P::Param, D>, LsqError> {
     options.validate()?;
     let o = options;
     let mut x = start;
-    let mut ne = problem
-        .normal_equations(&x)
-        .filter(NormalEquations::is_finite)
-        .ok_or(LsqError::BadStart)?;
+    let mut ne = match problem.normal_equations(&x) {
+        Some(ne) if ne.is_finite() => ne,
+        _ => return Err(LsqError::BadStart),
+    };
     problem.accept();
     // The running maximum of diag(H), kept only for the scaling that reads it.
     let mut d = if matches!(o.scaling, Scaling::DiagonalMax) {
@@ -468,10 +486,7 @@ pub fn solve_observed<P: LeastSquares<D>, const D: usize>(
                 }
                 if size < below {
                     let xn = x.retract(&gn);
-                    if let Some(tr) = problem
-                        .normal_equations(&xn)
-                        .filter(NormalEquations::is_finite)
-                    {
+                    if let Some(tr) = problem.normal_equations(&xn).filter(|tr| tr.is_finite()) {
                         x = xn;
                         ne = tr;
                         problem.accept();
@@ -565,8 +580,8 @@ pub fn solve_observed<P: LeastSquares<D>, const D: usize>(
         let mut stop: Option<Termination> = None;
         if step.is_finite() {
             let xn = x.retract(&delta);
-            let trial = problem.normal_equations(&xn);
-            if let Some(tr) = trial.as_ref().filter(|tr| tr.is_finite()) {
+            // (a match, not `Option::filter`: callgrind found the latter out of line)
+            if let Some(tr) = problem.normal_equations(&xn) {
                 let actual = ne.cost - tr.cost;
                 // The gain ratio only where the acceptance or the damping reads it.
                 let needs_rho = matches!(o.acceptance, Acceptance::GainRatio(_))
@@ -586,11 +601,11 @@ pub fn solve_observed<P: LeastSquares<D>, const D: usize>(
                     Acceptance::CostNotIncreased => tr.cost <= ne.cost,
                     Acceptance::Always => true,
                 };
-                if ok {
+                if ok && tr.is_finite() {
                     accepted = true;
                     let rel = actual / ne.cost.max(f64::MIN_POSITIVE);
                     x = xn;
-                    ne = *tr;
+                    ne = tr;
                     problem.accept();
                     if matches!(o.scaling, Scaling::DiagonalMax) {
                         for k in 0..D {

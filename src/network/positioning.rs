@@ -25,10 +25,12 @@
 //! The report carries the 3×3 covariance `(JᵀWJ)⁻¹` (scan-angle noise; the
 //! transmitters' poses are taken as exact).
 //!
-//! One receiver from four transmitters takes about 9.3 thousand instructions
-//! (callgrind; `cargo bench --bench resection` for the time): with flat fans the inner
-//! loop computes no transcendental function (the small residuals are wrapped by the
-//! `atan` series).
+//! The refinement runs on the crate's least-squares engine ([`crate::lsq`]), with the
+//! same results to the bit as the hand-rolled loop it replaced. One receiver from four
+//! transmitters takes about 9.0 thousand instructions (callgrind on
+//! `benches/resection_profile.rs`, mode `pos`; `cargo bench --bench resection` for the
+//! time): with flat fans the inner loop computes no transcendental function (the small
+//! residuals are wrapped by the `atan` series).
 //!
 //! ```
 //! use wmps::frames::{Pose, Rotation, H, T};
@@ -65,11 +67,13 @@
 
 use super::kernel::{model_plane, model_residual, name_fan, Fan, Seen};
 use crate::frames::{Point, Pose, H, T};
+use crate::lsq;
 use crate::lsq::dense::Cholesky;
 use crate::sensors::{SensorError, SweepModel};
 use crate::termination::Termination;
 use nalgebra::{Matrix3, Matrix6, Vector3};
 use std::f64::consts::TAU;
+use std::ops::ControlFlow;
 use thiserror::Error;
 
 /// The fewest transmitters: the planes of one transmitter all pass (nearly) through
@@ -329,6 +333,102 @@ impl Plane<'_> {
 
 use crate::linalg::sym3_eigenvalues;
 
+/// The settings of positioning's Gauss–Newton on the engine: λ = 0 throughout (an
+/// accepted step keeps it at 0), every step that can be evaluated taken
+/// ([`lsq::Acceptance::Always`]), a step shorter than `step_tolerance` (strictly: the
+/// engine's test is `≤`, so its tolerance is the largest double below) is convergence
+/// and is applied without a new evaluation.
+#[inline]
+fn gn_options(options: &PositioningOptions) -> lsq::Options {
+    lsq::Options {
+        max_iterations: options.max_iterations,
+        initial_damping: 0.0,
+        damping_update: lsq::DampingUpdate::Factors {
+            decrease: 0.5,
+            increase: 10.0,
+            min: 0.0,
+            restart: 1.0,
+        },
+        acceptance: lsq::Acceptance::Always,
+        scaling: lsq::Scaling::Identity,
+        step_tolerance: f64::from_bits(options.step_tolerance.to_bits() - 1),
+        apply_converged_step: true,
+        ..lsq::Options::default()
+    }
+}
+
+/// Positioning's Gauss–Newton as a problem of the engine. Its residuals are `−r` with
+/// `r = wrap(θ_obs − θ̂)` and Jacobian `J = ∂θ̂/∂p_H`, so the engine's `g = −JᵀWr` and
+/// its step `−N⁻¹ g` is the step `N⁻¹ JᵀWr` of the normal equations (negation is exact:
+/// the same bits). Every evaluation is accepted, so the planes' residuals and gradients
+/// are always the current point's. A sensor error is stored (`error`) and the solve is
+/// stopped by the observer; the evaluation at the point reached by the last iteration
+/// (`limit`, the start's being the first) is not made (`at_limit`): `locate` applies
+/// that step itself, keeping the previous normal matrix.
+struct GaussNewton<'p, 'a> {
+    planes: &'p mut [Plane<'a>],
+    evaluations: usize,
+    limit: usize,
+    at_limit: bool,
+    error: Option<PositioningError>,
+}
+
+impl lsq::LeastSquares<3> for GaussNewton<'_, '_> {
+    type Param = Vector3<f64>;
+
+    // Out of line (callgrind: inlined into `locate`, its plane kernel was not).
+    #[inline(never)]
+    fn normal_equations(&mut self, p: &Vector3<f64>) -> Option<lsq::NormalEquations<3>> {
+        self.evaluations += 1;
+        if self.evaluations == self.limit {
+            self.at_limit = true;
+            return None;
+        }
+        // The upper triangle of n (xx, xy, xz, yy, yz, zz), mirrored below.
+        let mut nu = [0.0f64; 6];
+        let mut b = Vector3::zeros();
+        let mut cost = 0.0;
+        for pl in self.planes.iter_mut() {
+            let p_t = pl.r * p + pl.t;
+            let (res, g_t) = match pl.residual(&p_t) {
+                Ok(x) => x,
+                Err(source) => {
+                    self.error = Some(PositioningError::Sensor {
+                        transmitter: pl.transmitter,
+                        source,
+                    });
+                    return None;
+                }
+            };
+            pl.res = res;
+            let g = pl.r.tr_mul(&g_t);
+            pl.grad = g;
+            let wg = g * pl.weight;
+            nu[0] += wg.x * g.x;
+            nu[1] += wg.x * g.y;
+            nu[2] += wg.x * g.z;
+            nu[3] += wg.y * g.y;
+            nu[4] += wg.y * g.z;
+            nu[5] += wg.z * g.z;
+            b += wg * res;
+            cost += pl.weight * res * res;
+        }
+        let n = Matrix3::new(
+            nu[0], nu[1], nu[2], nu[1], nu[3], nu[4], nu[2], nu[4], nu[5],
+        );
+        Some(lsq::NormalEquations::new(n, -b, cost))
+    }
+
+    /// The converged step applied without a new evaluation: the residuals follow to
+    /// first order (`r ← r − g·dx`, exact to `O(dx²)`); the gradients are kept.
+    #[inline]
+    fn apply_first_order(&mut self, dx: &Vector3<f64>) {
+        for pl in self.planes.iter_mut() {
+            pl.res -= pl.grad.dot(dx);
+        }
+    }
+}
+
 /// The position of a receiver in H from its scan angles on two or more transmitters of
 /// known pose: linear intersection of the swept planes, then maximum likelihood
 /// (module docs).
@@ -468,58 +568,61 @@ pub fn locate<A: AsRef<[Option<f64>]>>(
         });
     };
     let linear = ch.solve(&atb);
-    // Gauss–Newton on the three coordinates.
-    let mut p = linear;
-    let mut termination = Termination::MaxIterations {
-        limit: options.max_iterations,
+    // Gauss–Newton on the three coordinates, on the crate's engine (see `GaussNewton`).
+    let mut gn = GaussNewton {
+        planes: &mut planes,
+        evaluations: 0,
+        limit: options.max_iterations.saturating_add(1),
+        at_limit: false,
+        error: None,
     };
-    let mut iterations = 0;
-    let mut n = Matrix3::zeros();
-    let mut last_step = Vector3::zeros();
-    while iterations < options.max_iterations {
-        iterations += 1;
-        // The upper triangle of n (xx, xy, xz, yy, yz, zz), mirrored below.
-        let mut nu = [0.0f64; 6];
-        let mut b = Vector3::zeros();
-        for pl in planes.iter_mut() {
-            let p_t = pl.r * p + pl.t;
-            let (res, g_t) = pl
-                .residual(&p_t)
-                .map_err(|source| PositioningError::Sensor {
-                    transmitter: pl.transmitter,
-                    source,
-                })?;
-            pl.res = res;
-            let g = pl.r.tr_mul(&g_t);
-            pl.grad = g;
-            let wg = g * pl.weight;
-            nu[0] += wg.x * g.x;
-            nu[1] += wg.x * g.y;
-            nu[2] += wg.x * g.z;
-            nu[3] += wg.y * g.y;
-            nu[4] += wg.y * g.z;
-            nu[5] += wg.z * g.z;
-            b += wg * res;
+    let mut failed = false;
+    let solved = lsq::solve_inlined(&mut gn, linear, &gn_options(options), |it| {
+        // A rejected step is a failed evaluation or factorisation: stop there.
+        if it.accepted {
+            ControlFlow::Continue(())
+        } else {
+            failed = true;
+            ControlFlow::Break(())
         }
-        n = Matrix3::new(
-            nu[0], nu[1], nu[2], nu[1], nu[3], nu[4], nu[2], nu[4], nu[5],
-        );
-        let Some(chn) = Cholesky::new(&n) else {
-            return Err(PositioningError::NearParallelPlanes {
-                condition: f64::INFINITY,
-                threshold: options.max_condition,
-            });
+    });
+    let (at_limit, error) = (gn.at_limit, gn.error.take());
+    let near_parallel = || PositioningError::NearParallelPlanes {
+        condition: f64::INFINITY,
+        threshold: options.max_condition,
+    };
+    let sol = match solved {
+        Ok(sol) => sol,
+        Err(_) => return Err(error.unwrap_or_else(near_parallel)),
+    };
+    let n = sol.normal.hessian;
+    let mut p = sol.x;
+    let mut last_step = Vector3::zeros();
+    let mut iterations = sol.iterations;
+    let mut termination = sol.termination;
+    if let Termination::StepSmall { step, .. } = termination {
+        // The threshold as given (the engine's is the largest double below it).
+        termination = Termination::StepSmall {
+            step,
+            threshold: options.step_tolerance,
         };
-        let dx = chn.solve(&b);
-        p += dx;
-        last_step = dx;
-        let step = dx.norm();
-        if step < options.step_tolerance {
-            termination = Termination::StepSmall {
-                step,
-                threshold: options.step_tolerance,
+    }
+    if failed {
+        if at_limit {
+            // The last iteration's step, applied without the evaluation the engine would
+            // make at it: the normal matrix stays the previous point's and the residuals
+            // follow to first order (as below), as Gauss–Newton did before the engine.
+            let Some(chn) = Cholesky::new(&n) else {
+                return Err(near_parallel());
             };
-            break;
+            last_step = chn.solve(&(-sol.normal.gradient));
+            p += last_step;
+            iterations = options.max_iterations;
+            termination = Termination::MaxIterations {
+                limit: options.max_iterations,
+            };
+        } else {
+            return Err(error.unwrap_or_else(near_parallel));
         }
     }
     let covariance_scan = n
@@ -553,8 +656,9 @@ pub fn locate<A: AsRef<[Option<f64>]>>(
         covariance += a * cp * a.transpose();
     }
     let covariance = (covariance + covariance.transpose()) * 0.5;
-    // Residuals at the final position: the last step is below tolerance, so the first
-    // order update r − g·dx is exact to its square.
+    // Residuals at the final position: the last step (below tolerance, or the last
+    // iteration's) is applied to them to first order, `r − g·dx`, exact to its square
+    // (`GaussNewton::apply_first_order` for a converged step).
     let mut sumsq = 0.0;
     let residuals: Vec<PlaneResidual> = planes
         .iter()
