@@ -106,7 +106,9 @@ impl<const D: usize> NormalEquations<D> {
         acc == 0.0
     }
 
-    /// The model cost `‖r + J δ‖²_W = c + 2 gᵀδ + δᵀ H δ` after a step `δ`.
+    /// The model cost `‖r + J δ‖²_W = c + 2 gᵀδ + δᵀ H δ` after a step `δ`. (Inlined
+    /// only where the compiler chooses: always inlined, positioning gained 37
+    /// instructions and resection lost 66–168.)
     #[inline]
     pub fn model_cost(&self, delta: &SVector<f64, D>) -> f64 {
         self.cost + 2.0 * self.gradient.dot(delta) + delta.dot(&(self.hessian * delta))
@@ -409,8 +411,8 @@ pub fn solve_observed<P: LeastSquares<D>, const D: usize>(
 /// [`solve_observed`], inlined into its caller without condition: where the caller's
 /// options are constants (positioning's), their tests fold away at compile time — the
 /// per-solve overhead of the general loop (callgrind, one receiver from 4 transmitters:
-/// the engine out of line cost 9.26k instructions per locate against 8.46k for the
-/// hand-rolled loop).
+/// 9.21k instructions per locate with the engine out of line, 9.03k inlined; 8.46k
+/// with the hand-rolled loop, which computed no cost).
 #[inline(always)]
 pub(crate) fn solve_inlined<P: LeastSquares<D>, const D: usize>(
     problem: &mut P,
@@ -486,7 +488,10 @@ pub(crate) fn solve_inlined<P: LeastSquares<D>, const D: usize>(
                 }
                 if size < below {
                     let xn = x.retract(&gn);
-                    if let Some(tr) = problem.normal_equations(&xn).filter(|tr| tr.is_finite()) {
+                    if let Some(tr) = match problem.normal_equations(&xn) {
+                        Some(tr) if tr.is_finite() => Some(tr),
+                        _ => None,
+                    } {
                         x = xn;
                         ne = tr;
                         problem.accept();
@@ -580,7 +585,8 @@ pub(crate) fn solve_inlined<P: LeastSquares<D>, const D: usize>(
         let mut stop: Option<Termination> = None;
         if step.is_finite() {
             let xn = x.retract(&delta);
-            // (a match, not `Option::filter`: callgrind found the latter out of line)
+            // (the finiteness test below, not `Option::filter`: callgrind found the latter
+            // out of line)
             if let Some(tr) = problem.normal_equations(&xn) {
                 let actual = ne.cost - tr.cost;
                 // The gain ratio only where the acceptance or the damping reads it.
