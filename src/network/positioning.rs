@@ -597,7 +597,8 @@ pub fn locate<A: AsRef<[Option<f64>]>>(
     };
     let n = sol.normal.hessian;
     let mut p = sol.x;
-    let mut last_step = Vector3::zeros();
+    // The step `locate` applies itself (at the iteration limit), if any.
+    let mut last_step = None;
     let mut iterations = sol.iterations;
     let mut termination = sol.termination;
     if let Termination::StepSmall { step, .. } = termination {
@@ -615,8 +616,9 @@ pub fn locate<A: AsRef<[Option<f64>]>>(
             let Some(chn) = Cholesky::new(&n) else {
                 return Err(near_parallel());
             };
-            last_step = chn.solve(&(-sol.normal.gradient));
-            p += last_step;
+            let dx = chn.solve(&(-sol.normal.gradient));
+            p += dx;
+            last_step = Some(dx);
             iterations = options.max_iterations;
             termination = Termination::MaxIterations {
                 limit: options.max_iterations,
@@ -658,12 +660,16 @@ pub fn locate<A: AsRef<[Option<f64>]>>(
     let covariance = (covariance + covariance.transpose()) * 0.5;
     // Residuals at the final position: the last step (below tolerance, or the last
     // iteration's) is applied to them to first order, `r − g·dx`, exact to its square
-    // (`GaussNewton::apply_first_order` for a converged step).
+    // (by `GaussNewton::apply_first_order` for a converged step, here for the last
+    // iteration's).
     let mut sumsq = 0.0;
     let residuals: Vec<PlaneResidual> = planes
         .iter()
         .map(|pl| {
-            let angle = pl.res - pl.grad.dot(&last_step);
+            let angle = match &last_step {
+                Some(dx) => pl.res - pl.grad.dot(dx),
+                None => pl.res,
+            };
             sumsq += angle * angle;
             let p_t = pl.r * p + pl.t;
             PlaneResidual {
