@@ -7,10 +7,16 @@
 //! item's name (`calibration setting noise.target: -1 is not a non-negative finite σ`).
 //!
 //! # For the other layers
-//! Frames, sensors, the simulator, compensation, orientation and planning still carry a
-//! `reason: String` in some errors. Convert them by replacing the field's type with
-//! [`Invalid`] (keep the field's name) and each `format!` with the variant that says
-//! the same thing:
+//! Converted: `FrameError::DegenerateDirection`; `SensorError::{BadAttitude,
+//! InvalidPlane, InvalidParameter, InvalidTiming}` (a `Box<Invalid>`, so that the
+//! error stays small; `FanModel` keeps the model's own `SensorError` as its source);
+//! `CompensationError::Setting` (boxed; the monitor's filter is
+//! `CompensationError::Filter` with its `FilterError`); `TrackerError::{BadOption,
+//! BadReference, BadSetup}`, and `TrackerError::NoSteadyState` with the typed
+//! `tracking::NoSteadyState`. The simulator, planning, io (and orientation, owned
+//! elsewhere) still carry a `reason: String` in some errors. Convert them by replacing
+//! the field's type with [`Invalid`] (keep the field's name; box it where the error
+//! must stay small) and each `format!` with the variant that says the same thing:
 //!
 //! - a value out of its domain: [`Invalid::NotFinite`], [`Invalid::NotPositive`],
 //!   [`Invalid::Negative`], [`Invalid::NotSigma`], [`Invalid::NotPositiveFinite`],
@@ -20,7 +26,14 @@
 //!   [`Invalid::Singular`];
 //! - a list: [`Invalid::WrongCount`], [`Invalid::NoSuchItem`],
 //!   [`Invalid::NotPermutation`], [`Invalid::Duplicate`], [`Invalid::Empty`];
-//! - a direction: [`Invalid::NotUnit`];
+//! - a direction: [`Invalid::NotUnit`], [`Invalid::NotUnitWithin`],
+//!   [`Invalid::Deviation`];
+//! - a value with its unit, or a rule it breaks: [`Invalid::NotPositiveAndFinite`],
+//!   [`Invalid::Breaks`], [`Invalid::Lacks`]; a count: [`Invalid::UnsupportedCount`],
+//!   [`Invalid::CountGiven`], [`Invalid::TooManyComponents`];
+//! - sensors and monitors: [`Invalid::UpsideDown`], [`Invalid::VerticalSweepPlane`],
+//!   [`Invalid::FieldOfView`], [`Invalid::WrongReading`], [`Invalid::NoAttitude`],
+//!   [`Invalid::ThresholdOrder`];
 //! - settings that contradict each other: [`Invalid::Conflict`] with a fixed sentence;
 //!   a domain no variant states: [`Invalid::Required`] with a fixed sentence;
 //! - a reason about a part of something named at run time (a sensor's, a backend's):
@@ -216,6 +229,123 @@ pub enum Invalid {
         /// What it computed.
         what: &'static str,
     },
+    /// `{what} {value} {unit} is not positive and finite` (`what` and `unit` left out
+    /// when empty): a scale, a period or a σ that must satisfy `0 < x < ∞`.
+    NotPositiveAndFinite {
+        /// The quantity ("revolution period"), or empty.
+        what: &'static str,
+        /// The value given.
+        value: f64,
+        /// Its unit ("g", "s"), or empty.
+        unit: &'static str,
+    },
+    /// `{what} {value} {unit} is {rule}` (`what` and `unit` left out when empty): a
+    /// value and the fixed rule it breaks ("not in (0, 1)", "not a positive number"),
+    /// for a domain no other variant states with the value.
+    Breaks {
+        /// The quantity ("scan-angle σ"), or empty.
+        what: &'static str,
+        /// The value given.
+        value: f64,
+        /// Its unit, or empty.
+        unit: &'static str,
+        /// The rule broken, starting with "not".
+        rule: &'static str,
+    },
+    /// `{found} {what} ({min} to {max} supported)`: a count outside `min..=max`.
+    UnsupportedCount {
+        /// How many were given.
+        found: usize,
+        /// Of what ("fans").
+        what: &'static str,
+        /// The fewest supported.
+        min: usize,
+        /// The most supported.
+        max: usize,
+    },
+    /// `its reading has {found} components, at most {max} are supported`.
+    TooManyComponents {
+        /// The reading's components.
+        found: usize,
+        /// The most supported.
+        max: usize,
+    },
+    /// `{rule}, {found} given` ("a base station has 2 sweeps, 3 given").
+    CountGiven {
+        /// The count needed, as a fixed sentence.
+        rule: &'static str,
+        /// How many were given.
+        found: usize,
+    },
+    /// `{what} has length {norm:.12}, not 1 within {tolerance:e}`: `|‖v‖ − 1| > tol`.
+    NotUnitWithin {
+        /// The direction ("normal").
+        what: &'static str,
+        /// Its norm.
+        norm: f64,
+        /// The tolerance on `|‖v‖ − 1|`.
+        tolerance: f64,
+    },
+    /// `{what} is not {rule} ({symbol} = {value:.3e})`: a component that should vanish
+    /// ("fan direction is not horizontal (f_z = 1.000e-3)").
+    Deviation {
+        /// The vector.
+        what: &'static str,
+        /// The property it lacks ("horizontal").
+        rule: &'static str,
+        /// The component's symbol ("f_z").
+        symbol: &'static str,
+        /// The component's value.
+        value: f64,
+    },
+    /// `the sensor is upside down or on its side (u_z = {u_z:.6})`: an attitude whose
+    /// up vector has `u_z ≤ 0`.
+    UpsideDown {
+        /// The up vector's vertical component in the sensor frame.
+        u_z: f64,
+    },
+    /// `{tilt:.6} rad turns the sweep plane to vertical (t − tilt = {t:.6} rad)`: a
+    /// Lighthouse sweep's tilt with `|t − tilt| ≥ π/2`.
+    VerticalSweepPlane {
+        /// The calibration tilt, radians.
+        tilt: f64,
+        /// The resulting plane tilt `t − tilt`, radians.
+        t: f64,
+    },
+    /// `half-widths ({half_azimuth}, {half_elevation}) rad must lie in (0, π] and (0, π/2]`.
+    FieldOfView {
+        /// Half-width in azimuth given, radians.
+        half_azimuth: f64,
+        /// Half-height in elevation given, radians.
+        half_elevation: f64,
+    },
+    /// `an {given} reading was given`: a reading of another sensor model.
+    WrongReading {
+        /// The model whose reading was given ("accelerometer").
+        given: &'static str,
+    },
+    /// `the {sensor} gives no attitude for it`: a reading the sensor cannot invert.
+    NoAttitude {
+        /// The sensor ("inclinometer").
+        sensor: &'static str,
+    },
+    /// `{what} is not {property}` (`not {property}` when `what` is empty): a matrix or
+    /// value without a property no other variant states with data ("symmetric",
+    /// "positive definite").
+    Lacks {
+        /// The subject ("the propagated covariance"), or empty.
+        what: &'static str,
+        /// The property it lacks.
+        property: &'static str,
+    },
+    /// `the stable threshold {stable:.3e} rad is not below the recalibration limit
+    /// {limit:.3e} rad`: a monitor's thresholds out of order.
+    ThresholdOrder {
+        /// The stable threshold, radians.
+        stable: f64,
+        /// The recalibration limit, radians.
+        limit: f64,
+    },
 }
 
 impl Invalid {
@@ -235,6 +365,18 @@ fn subject(f: &mut fmt::Formatter<'_>, what: &str) -> fmt::Result {
     } else {
         write!(f, "{what} is ")
     }
+}
+
+/// `{what} {value} {unit}`, leaving out an empty `what` or `unit`.
+fn quantity(f: &mut fmt::Formatter<'_>, what: &str, value: f64, unit: &str) -> fmt::Result {
+    if !what.is_empty() {
+        write!(f, "{what} ")?;
+    }
+    write!(f, "{value}")?;
+    if !unit.is_empty() {
+        write!(f, " {unit}")?;
+    }
+    Ok(())
 }
 
 impl fmt::Display for Invalid {
@@ -341,6 +483,70 @@ impl fmt::Display for Invalid {
             Invalid::NonFiniteOutput { owner, what } => {
                 write!(f, "the {owner} gives a non-finite {what}")
             }
+            Invalid::NotPositiveAndFinite { what, value, unit } => {
+                quantity(f, what, *value, unit)?;
+                f.write_str(" is not positive and finite")
+            }
+            Invalid::Breaks {
+                what,
+                value,
+                unit,
+                rule,
+            } => {
+                quantity(f, what, *value, unit)?;
+                write!(f, " is {rule}")
+            }
+            Invalid::UnsupportedCount {
+                found,
+                what,
+                min,
+                max,
+            } => write!(f, "{found} {what} ({min} to {max} supported)"),
+            Invalid::TooManyComponents { found, max } => write!(
+                f,
+                "its reading has {found} components, at most {max} are supported"
+            ),
+            Invalid::CountGiven { rule, found } => write!(f, "{rule}, {found} given"),
+            Invalid::NotUnitWithin {
+                what,
+                norm,
+                tolerance,
+            } => write!(
+                f,
+                "{what} has length {norm:.12}, not 1 within {tolerance:e}"
+            ),
+            Invalid::Deviation {
+                what,
+                rule,
+                symbol,
+                value,
+            } => write!(f, "{what} is not {rule} ({symbol} = {value:.3e})"),
+            Invalid::UpsideDown { u_z } => write!(
+                f,
+                "the sensor is upside down or on its side (u_z = {u_z:.6})"
+            ),
+            Invalid::VerticalSweepPlane { tilt, t } => write!(
+                f,
+                "{tilt:.6} rad turns the sweep plane to vertical (t − tilt = {t:.6} rad)"
+            ),
+            Invalid::FieldOfView {
+                half_azimuth,
+                half_elevation,
+            } => write!(
+                f,
+                "half-widths ({half_azimuth}, {half_elevation}) rad must lie in (0, π] and (0, π/2]"
+            ),
+            Invalid::WrongReading { given } => write!(f, "an {given} reading was given"),
+            Invalid::NoAttitude { sensor } => write!(f, "the {sensor} gives no attitude for it"),
+            Invalid::Lacks { what, property } => {
+                subject(f, what)?;
+                write!(f, "not {property}")
+            }
+            Invalid::ThresholdOrder { stable, limit } => write!(
+                f,
+                "the stable threshold {stable:.3e} rad is not below the recalibration limit \
+                 {limit:.3e} rad"
+            ),
         }
     }
 }
@@ -536,6 +742,125 @@ mod tests {
                 },
                 "the inclinometer gives a non-finite up vector",
             ),
+            (
+                Invalid::NotPositiveAndFinite {
+                    what: "revolution period",
+                    value: -1.0,
+                    unit: "s",
+                },
+                "revolution period -1 s is not positive and finite",
+            ),
+            (
+                Invalid::NotPositiveAndFinite {
+                    what: "",
+                    value: 0.0,
+                    unit: "",
+                },
+                "0 is not positive and finite",
+            ),
+            (
+                Invalid::Breaks {
+                    what: "",
+                    value: 1.5,
+                    unit: "",
+                    rule: "not in (0, 1)",
+                },
+                "1.5 is not in (0, 1)",
+            ),
+            (
+                Invalid::Breaks {
+                    what: "dt =",
+                    value: 0.0,
+                    unit: "s",
+                    rule: "not positive",
+                },
+                "dt = 0 s is not positive",
+            ),
+            (
+                Invalid::UnsupportedCount {
+                    found: 9,
+                    what: "fans",
+                    min: 1,
+                    max: 8,
+                },
+                "9 fans (1 to 8 supported)",
+            ),
+            (
+                Invalid::TooManyComponents { found: 9, max: 8 },
+                "its reading has 9 components, at most 8 are supported",
+            ),
+            (
+                Invalid::CountGiven {
+                    rule: "a base station has 2 sweeps",
+                    found: 3,
+                },
+                "a base station has 2 sweeps, 3 given",
+            ),
+            (
+                Invalid::NotUnitWithin {
+                    what: "normal",
+                    norm: 1.5,
+                    tolerance: 1e-9,
+                },
+                "normal has length 1.500000000000, not 1 within 1e-9",
+            ),
+            (
+                Invalid::Deviation {
+                    what: "fan direction",
+                    rule: "horizontal",
+                    symbol: "f_z",
+                    value: 0.001,
+                },
+                "fan direction is not horizontal (f_z = 1.000e-3)",
+            ),
+            (
+                Invalid::UpsideDown { u_z: -0.5 },
+                "the sensor is upside down or on its side (u_z = -0.500000)",
+            ),
+            (
+                Invalid::VerticalSweepPlane { tilt: 2.0, t: -1.5 },
+                "2.000000 rad turns the sweep plane to vertical (t − tilt = -1.500000 rad)",
+            ),
+            (
+                Invalid::FieldOfView {
+                    half_azimuth: 4.0,
+                    half_elevation: 0.5,
+                },
+                "half-widths (4, 0.5) rad must lie in (0, π] and (0, π/2]",
+            ),
+            (
+                Invalid::WrongReading {
+                    given: "accelerometer",
+                },
+                "an accelerometer reading was given",
+            ),
+            (
+                Invalid::NoAttitude {
+                    sensor: "inclinometer",
+                },
+                "the inclinometer gives no attitude for it",
+            ),
+            (
+                Invalid::Lacks {
+                    what: "the propagated covariance",
+                    property: "positive definite",
+                },
+                "the propagated covariance is not positive definite",
+            ),
+            (
+                Invalid::Lacks {
+                    what: "",
+                    property: "symmetric",
+                },
+                "not symmetric",
+            ),
+            (
+                Invalid::ThresholdOrder {
+                    stable: 2e-5,
+                    limit: 1e-5,
+                },
+                "the stable threshold 2.000e-5 rad is not below the recalibration limit 1.000e-5 rad",
+            ),
         ];
         let mut seen = [false; VARIANTS];
         for (r, s) in cases {
@@ -545,7 +870,7 @@ mod tests {
         assert!(seen.iter().all(|&b| b), "a variant has no case: {seen:?}");
     }
 
-    const VARIANTS: usize = 25;
+    const VARIANTS: usize = 39;
 
     /// The variant's number: an exhaustive match, so that a new variant must be added
     /// here (and then to the cases above, or the test fails).
@@ -576,6 +901,20 @@ mod tests {
             Invalid::Of { .. } => 22,
             Invalid::Entry { .. } => 23,
             Invalid::NonFiniteOutput { .. } => 24,
+            Invalid::NotPositiveAndFinite { .. } => 25,
+            Invalid::Breaks { .. } => 26,
+            Invalid::UnsupportedCount { .. } => 27,
+            Invalid::TooManyComponents { .. } => 28,
+            Invalid::CountGiven { .. } => 29,
+            Invalid::NotUnitWithin { .. } => 30,
+            Invalid::Deviation { .. } => 31,
+            Invalid::UpsideDown { .. } => 32,
+            Invalid::VerticalSweepPlane { .. } => 33,
+            Invalid::FieldOfView { .. } => 34,
+            Invalid::WrongReading { .. } => 35,
+            Invalid::NoAttitude { .. } => 36,
+            Invalid::Lacks { .. } => 37,
+            Invalid::ThresholdOrder { .. } => 38,
         }
     }
 }

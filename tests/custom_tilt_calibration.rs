@@ -12,6 +12,7 @@ use wmps::frames::{Rotation, H, I};
 use wmps::sensors::{SensorError, SensorReading, TiltSensorModel, UpVector, ARCSEC};
 use wmps::sim::{simulate_seeded, RigConfig};
 use wmps::stats::chi2_upper_quantile;
+use wmps::Invalid;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct DirCos {
@@ -28,7 +29,7 @@ impl SensorReading for DirCos {
         match v {
             [x, y] => Ok(Self { x: *x, y: *y }),
             _ => Err(SensorError::BadAttitude {
-                reason: "two components".into(),
+                reason: Box::new(Invalid::Required("two components")),
             }),
         }
     }
@@ -100,11 +101,11 @@ impl TiltSensorModel for DirCosSensor {
     }
     fn reading_from_up(&self, up: &Vector3<f64>) -> Result<DirCos, SensorError> {
         let u = up.try_normalize(0.0).ok_or(SensorError::BadAttitude {
-            reason: "zero up vector".into(),
+            reason: Box::new(Invalid::Required("zero up vector")),
         })?;
         if u.z.is_nan() || u.z <= 0.0 {
             return Err(SensorError::BadAttitude {
-                reason: "up vector points down".into(),
+                reason: Box::new(Invalid::Required("up vector points down")),
             });
         }
         Ok(DirCos { x: u.x, y: u.y })

@@ -24,6 +24,7 @@ use wmps::compensation::{
 };
 use wmps::frames::{Rotation, H, I, T};
 use wmps::sensors::{ReadingFault, SensorError, SensorReading, TiltSensorModel, UpVector};
+use wmps::Invalid;
 
 /// `(p, q)`: the slopes of the up vector, dimensionless.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -121,7 +122,7 @@ impl TiltSensorModel for SlopeSensor {
     fn reading_from_up(&self, up: &Vector3<f64>) -> Result<Slopes, SensorError> {
         if up.z.is_nan() || up.z <= 0.0 {
             return Err(SensorError::BadAttitude {
-                reason: "the slope sensor reads only upright".into(),
+                reason: Box::new(Invalid::Required("the slope sensor reads only upright")),
             });
         }
         let r = Slopes {

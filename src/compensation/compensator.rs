@@ -4,6 +4,7 @@
 use super::CompensationError;
 use crate::frames::{skew, Point, Rotation, H, I, T};
 use crate::sensors::{Inclinometer, SensorError, SensorReading, TiltReading, TiltSensorModel};
+use crate::Invalid;
 use nalgebra::{DMatrix, Matrix3, SymmetricEigen, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -198,19 +199,25 @@ pub struct Compensator<S: TiltSensorModel = Inclinometer> {
 }
 
 fn check_covariance(c: &Matrix3<f64>) -> Result<(), CompensationError> {
-    let bad = |reason: &str| CompensationError::Setting {
+    let bad = |reason: Invalid| CompensationError::Setting {
         item: "calibration covariance",
-        reason: reason.into(),
+        reason: Box::new(reason),
     };
     if c.iter().any(|x| !x.is_finite()) {
-        return Err(bad("not finite"));
+        return Err(bad(Invalid::NotFinite { what: "" }));
     }
     if (c - c.transpose()).abs().max() > 1e-9 * c.abs().max() {
-        return Err(bad("not symmetric"));
+        return Err(bad(Invalid::Lacks {
+            what: "",
+            property: "symmetric",
+        }));
     }
     let e = SymmetricEigen::new(*c).eigenvalues;
     if e.min() < -1e-12 * c.abs().max() {
-        return Err(bad("not positive semi-definite"));
+        return Err(bad(Invalid::Lacks {
+            what: "",
+            property: "positive semi-definite",
+        }));
     }
     Ok(())
 }
@@ -234,7 +241,12 @@ impl Compensator {
         if !(inc.sigma >= 0.0 && inc.sigma.is_finite()) {
             return Err(CompensationError::Setting {
                 item: "inclinometer sigma",
-                reason: format!("{} is not a non-negative finite angle", inc.sigma),
+                reason: Box::new(Invalid::Breaks {
+                    what: "",
+                    value: inc.sigma,
+                    unit: "",
+                    rule: "not a non-negative finite angle",
+                }),
             });
         }
         Self::with_sensor(r_ti, covariance, reference, options)
@@ -280,7 +292,12 @@ impl<S: TiltSensorModel> Compensator<S> {
             if !(s >= 0.0 && s.is_finite()) {
                 return Err(CompensationError::Setting {
                     item: "reference sigma",
-                    reason: format!("{s} is not non-negative and finite"),
+                    reason: Box::new(Invalid::Breaks {
+                        what: "",
+                        value: s,
+                        unit: "",
+                        rule: "not non-negative and finite",
+                    }),
                 });
             }
         }
@@ -293,11 +310,10 @@ impl<S: TiltSensorModel> Compensator<S> {
         if S::Reading::AXES.len() > crate::sensors::MAX_READING_AXES {
             return Err(CompensationError::Setting {
                 item: "tilt sensor",
-                reason: format!(
-                    "its reading has {} components, at most {} are supported",
-                    S::Reading::AXES.len(),
-                    crate::sensors::MAX_READING_AXES
-                ),
+                reason: Box::new(Invalid::TooManyComponents {
+                    found: S::Reading::AXES.len(),
+                    max: crate::sensors::MAX_READING_AXES,
+                }),
             });
         }
         let up_cov = sensor
@@ -309,7 +325,9 @@ impl<S: TiltSensorModel> Compensator<S> {
         if up_cov.iter().chain(ref_cov.iter()).any(|x| !x.is_finite()) {
             return Err(CompensationError::Setting {
                 item: "tilt sensor",
-                reason: "the covariance of its up vector is not finite".into(),
+                reason: Box::new(Invalid::NotFinite {
+                    what: "the covariance of its up vector",
+                }),
             });
         }
         if let Some(c) = &covariance {
@@ -319,7 +337,7 @@ impl<S: TiltSensorModel> Compensator<S> {
             if t.iter().any(|x| !x.is_finite()) {
                 return Err(CompensationError::Setting {
                     item: "reference translation",
-                    reason: "not finite".into(),
+                    reason: Box::new(Invalid::NotFinite { what: "" }),
                 });
             }
         }
@@ -328,14 +346,15 @@ impl<S: TiltSensorModel> Compensator<S> {
             (Some(p), _) if !p.is_finite() => {
                 return Err(CompensationError::Setting {
                     item: "pivot",
-                    reason: "not finite".into(),
+                    reason: Box::new(Invalid::NotFinite { what: "" }),
                 })
             }
             (Some(_), None) => {
                 return Err(CompensationError::Setting {
                     item: "pivot",
-                    reason: "the position correction needs the reference translation t_HT,old"
-                        .into(),
+                    reason: Box::new(Invalid::Conflict(
+                        "the position correction needs the reference translation t_HT,old",
+                    )),
                 })
             }
             (Some(p), Some(t)) => {
@@ -348,7 +367,7 @@ impl<S: TiltSensorModel> Compensator<S> {
             .up_and_attitude(&reference.reading)
             .ok_or_else(|| CompensationError::Setting {
                 item: "reference reading",
-                reason: "the sensor gives no attitude for it".into(),
+                reason: Box::new(Invalid::NoAttitude { sensor: "sensor" }),
             })?;
         let w = r_ti.matrix() * reference.rotation.matrix();
         Ok(Self {
@@ -424,7 +443,9 @@ impl<S: TiltSensorModel> Compensator<S> {
                 item: "reading",
                 source: self.options.sensor.validate(reading).err().unwrap_or(
                     SensorError::BadAttitude {
-                        reason: format!("the {} gives no attitude for it", S::Reading::SENSOR),
+                        reason: Box::new(Invalid::NoAttitude {
+                            sensor: S::Reading::SENSOR,
+                        }),
                     },
                 ),
             }),

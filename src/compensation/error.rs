@@ -1,4 +1,6 @@
+use super::FilterError;
 use crate::sensors::SensorError;
+use crate::Invalid;
 use thiserror::Error;
 
 /// Errors of the compensation layer: a compensator, monitor or network could not be
@@ -22,8 +24,14 @@ pub enum CompensationError {
     Setting {
         /// Which setting.
         item: &'static str,
-        /// Why.
-        reason: String,
+        /// Why (boxed: the error stays small).
+        reason: Box<Invalid>,
+    },
+    /// The monitor's filter is invalid.
+    #[error("filter: {source}")]
+    Filter {
+        /// The filter's reason.
+        source: FilterError,
     },
     /// No transmitter with this id in the [`Network`](super::Network).
     #[error("network: no transmitter \"{id}\"")]

@@ -6,6 +6,7 @@ use super::filter::FilterState;
 use super::{CompensationError, Compensator, Filter, HeadingStatus};
 use crate::frames::{Rotation, H, T};
 use crate::sensors::{Inclinometer, ReadingFault, SensorReading, TiltReading, TiltSensorModel};
+use crate::Invalid;
 use nalgebra::Vector3;
 use std::fmt;
 
@@ -404,24 +405,33 @@ impl<S: TiltSensorModel> Monitor<S> {
         compensator: Compensator<S>,
         settings: MonitorSettings,
     ) -> Result<Self, CompensationError> {
-        let setting =
-            |item: &'static str, reason: String| CompensationError::Setting { item, reason };
+        let setting = |item: &'static str, reason: Invalid| CompensationError::Setting {
+            item,
+            reason: Box::new(reason),
+        };
         settings
             .filter
             .validate()
-            .map_err(|r| setting("filter", r.to_string()))?;
+            .map_err(|source| CompensationError::Filter { source })?;
         let p = settings.false_alarm_rate;
         if !(p > 0.0 && p < 1.0) {
             return Err(setting(
                 "false-alarm rate",
-                format!("{p} is not a probability in (0, 1)"),
+                Invalid::NotProbability { value: p },
             ));
         }
         let positive = |item: &'static str, v: f64| {
             if v > 0.0 && v.is_finite() {
                 Ok(v)
             } else {
-                Err(setting(item, format!("{v} is not positive and finite")))
+                Err(setting(
+                    item,
+                    Invalid::NotPositiveAndFinite {
+                        what: "",
+                        value: v,
+                        unit: "",
+                    },
+                ))
             }
         };
         positive("max gap", settings.max_gap)?;
@@ -468,9 +478,7 @@ impl<S: TiltSensorModel> Monitor<S> {
         if stable >= limit {
             return Err(setting(
                 "thresholds",
-                format!(
-                    "the stable threshold {stable:.3e} rad is not below the recalibration limit {limit:.3e} rad"
-                ),
+                Invalid::ThresholdOrder { stable, limit },
             ));
         }
         let init = compensator.reference().reading;

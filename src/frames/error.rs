@@ -1,3 +1,4 @@
+use crate::Invalid;
 use thiserror::Error;
 
 /// Errors of the `frames` layer: each names the item and the reason.
@@ -53,7 +54,7 @@ pub enum FrameError {
     DegenerateDirection {
         /// Which direction.
         item: String,
-        /// Why it cannot be used.
-        reason: String,
+        /// Why it cannot be used (boxed: the error stays small).
+        reason: Box<Invalid>,
     },
 }

@@ -2,6 +2,7 @@
 //! [`doc::model`, "Horizontal reference frame"](crate::doc::model#horizontal-reference-frame)).
 
 use super::{FrameError, Point, Pose, Rotation, H, L};
+use crate::Invalid;
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 
 /// Where the origin of H is put.
@@ -120,7 +121,9 @@ impl HorizontalFrame {
         if !(upn > 0.0) || (z.dot(&up) / upn).abs() < 1e-9 {
             return Err(FrameError::DegenerateDirection {
                 item: "up_hint".into(),
-                reason: "zero or lying in the levelled plane: cannot tell up from down".into(),
+                reason: Box::new(Invalid::Required(
+                    "zero or lying in the levelled plane: cannot tell up from down",
+                )),
             });
         }
         if z.dot(&up) < 0.0 {
@@ -132,7 +135,9 @@ impl HorizontalFrame {
         if !(xn > 1e-9 * d.norm().max(f64::MIN_POSITIVE)) || !(d.norm() > 0.0) {
             return Err(FrameError::DegenerateDirection {
                 item: "x_direction".into(),
-                reason: "zero or along the plane normal: its horizontal projection vanishes".into(),
+                reason: Box::new(Invalid::Required(
+                    "zero or along the plane normal: its horizontal projection vanishes",
+                )),
             });
         }
         let x = xh / xn;

@@ -603,7 +603,7 @@ pub(super) fn transmitter(t: &TransmitterFile) -> Result<TransmitterModel, IoErr
             unit_fixed_point(Vector3::from(p.fan)),
         )
         .map_err(|e| match e {
-            SensorError::InvalidPlane { reason, .. } => IoError::invalid(&item, reason),
+            SensorError::InvalidPlane { reason, .. } => IoError::invalid(&item, reason.to_string()),
             other => IoError::invalid(&item, other.to_string()),
         })?;
         fans.push(plane);

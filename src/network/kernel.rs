@@ -240,7 +240,7 @@ pub(crate) fn name_fan(m: usize, p: &Vector3<f64>, e: SensorError) -> SensorErro
             x: p.x,
             y: p.y,
             z: p.z,
-            reason: other.to_string(),
+            reason: Box::new(other),
         },
     }
 }

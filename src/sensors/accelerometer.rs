@@ -5,6 +5,7 @@
 use super::tilt::{reading_length_error, ReadingFault, SensorReading, TiltSensorModel};
 use super::{SensorError, UpVector};
 use crate::frames::{Rotation, H, I};
+use crate::Invalid;
 use nalgebra::{DMatrix, Matrix3, Matrix3xX, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -164,20 +165,33 @@ impl Accelerometer {
             if !(*s > 0.0 && s.is_finite()) {
                 return Err(SensorError::InvalidParameter {
                     item: format!("accelerometer noise σ of {}", AXES[k]),
-                    reason: format!("{s} g is not positive and finite"),
+                    reason: Box::new(Invalid::NotPositiveAndFinite {
+                        what: "",
+                        value: *s,
+                        unit: "g",
+                    }),
                 });
             }
         }
         if !(self.magnitude_tolerance > 0.0 && self.magnitude_tolerance < 1.0) {
             return Err(SensorError::InvalidParameter {
                 item: "accelerometer magnitude tolerance".into(),
-                reason: format!("{} is not in (0, 1)", self.magnitude_tolerance),
+                reason: Box::new(Invalid::Breaks {
+                    what: "",
+                    value: self.magnitude_tolerance,
+                    unit: "",
+                    rule: "not in (0, 1)",
+                }),
             });
         }
         if !(self.full_scale > 0.0 && self.full_scale.is_finite()) {
             return Err(SensorError::InvalidParameter {
                 item: "accelerometer full scale".into(),
-                reason: format!("{} g is not positive and finite", self.full_scale),
+                reason: Box::new(Invalid::NotPositiveAndFinite {
+                    what: "",
+                    value: self.full_scale,
+                    unit: "g",
+                }),
             });
         }
         Ok(())
@@ -294,7 +308,7 @@ impl TiltSensorModel for Accelerometer {
         let n = up.norm();
         if !(n > 0.0) {
             return Err(SensorError::BadAttitude {
-                reason: "zero up vector".into(),
+                reason: Box::new(Invalid::Required("zero up vector")),
             });
         }
         let r = AccelerometerReading::from(up / n);

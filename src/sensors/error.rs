@@ -1,3 +1,4 @@
+use crate::Invalid;
 use thiserror::Error;
 
 /// Errors of the `sensors` layer: each names the item and the reason.
@@ -33,16 +34,16 @@ pub enum SensorError {
     /// An attitude whose up vector points down or outside the range.
     #[error("attitude: {reason}")]
     BadAttitude {
-        /// Why the attitude has no valid reading.
-        reason: String,
+        /// Why the attitude has no valid reading (boxed: the error stays small).
+        reason: Box<Invalid>,
     },
     /// A fan plane's parameters are invalid.
     #[error("fan plane {}: {reason}", .fan + 1)]
     InvalidPlane {
         /// Index of the fan (0-based; 1-based in the message).
         fan: usize,
-        /// Why.
-        reason: String,
+        /// Why (boxed: the error stays small).
+        reason: Box<Invalid>,
     },
     /// A fan never sweeps the point.
     #[error("fan {}: never reaches point ({x:.4}, {y:.4}, {z:.4}) m in T ({reason})", .fan + 1)]
@@ -70,8 +71,9 @@ pub enum SensorError {
         y: f64,
         /// The point, in T.
         z: f64,
-        /// The model's message.
-        reason: String,
+        /// The model's own error.
+        #[source]
+        reason: Box<SensorError>,
     },
     /// A fan index beyond the transmitter's fans.
     #[error("fan {}: the transmitter has only {count} fans", .fan + 1)]
@@ -86,14 +88,14 @@ pub enum SensorError {
     InvalidParameter {
         /// Which parameter.
         item: String,
-        /// Why.
-        reason: String,
+        /// Why (boxed: the error stays small).
+        reason: Box<Invalid>,
     },
     /// Timing parameters or times that cannot be converted.
     #[error("timing: {reason}")]
     InvalidTiming {
-        /// Why.
-        reason: String,
+        /// Why (boxed: the error stays small).
+        reason: Box<Invalid>,
     },
     /// A sweep of a transmitter model does not reach the point (the sweep number is
     /// 0-based here and 1-based in the message).

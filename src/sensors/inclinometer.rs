@@ -4,6 +4,7 @@
 use super::tilt::{reading_length_error, ReadingFault, SensorReading, TiltSensorModel};
 use super::{SensorError, UpVector, ARCSEC};
 use crate::frames::{Rotation, H, I};
+use crate::Invalid;
 use nalgebra::{DMatrix, Matrix2, Matrix3, Matrix3x2, Matrix3xX, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -134,7 +135,10 @@ impl TiltSensorModel for Inclinometer {
         if !(self.range > 0.0) || !self.range.is_finite() {
             return Err(SensorError::InvalidParameter {
                 item: "inclinometer range".into(),
-                reason: format!("{} is not a positive finite angle", self.range),
+                reason: Box::new(Invalid::NotPositiveFinite {
+                    value: self.range,
+                    what: "angle",
+                }),
             });
         }
         for (axis, v) in [("alpha", r.alpha), ("beta", r.beta)] {
@@ -191,16 +195,13 @@ impl TiltSensorModel for Inclinometer {
         let n = up.norm();
         if !(n > 0.0) {
             return Err(SensorError::BadAttitude {
-                reason: "zero up vector".into(),
+                reason: Box::new(Invalid::Required("zero up vector")),
             });
         }
         let u = up / n;
         if !(u.z > 0.0) {
             return Err(SensorError::BadAttitude {
-                reason: format!(
-                    "the sensor is upside down or on its side (u_z = {:.6})",
-                    u.z
-                ),
+                reason: Box::new(Invalid::UpsideDown { u_z: u.z }),
             });
         }
         let r = TiltReading::new(u.x.clamp(-1.0, 1.0).asin(), u.y.clamp(-1.0, 1.0).asin());

@@ -4,6 +4,7 @@
 
 use super::sweep::{check_fan, SweepModel, SweepPlane};
 use super::{FanPlane, FanTransmitter, SensorError, ARCSEC};
+use crate::Invalid;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::{FRAC_PI_2, FRAC_PI_6, PI, TAU};
@@ -206,10 +207,7 @@ impl LighthouseV2 {
             if !(t.abs() < FRAC_PI_2 - 1e-6) {
                 return Err(SensorError::InvalidParameter {
                     item: format!("Lighthouse sweep {} parameter tilt", m + 1),
-                    reason: format!(
-                        "{:.6} rad turns the sweep plane to vertical (t − tilt = {t:.6} rad)",
-                        s.tilt
-                    ),
+                    reason: Box::new(Invalid::VerticalSweepPlane { tilt: s.tilt, t }),
                 });
             }
             k[m] = t.tan();
@@ -230,7 +228,10 @@ impl LighthouseV2 {
             [a, b] => Self::new([*a, *b]),
             _ => Err(SensorError::InvalidParameter {
                 item: "Lighthouse v2 sweeps".into(),
-                reason: format!("a base station has 2 sweeps, {} given", sweeps.len()),
+                reason: Box::new(Invalid::CountGiven {
+                    rule: "a base station has 2 sweeps",
+                    found: sweeps.len(),
+                }),
             }),
         }
     }
@@ -246,10 +247,10 @@ impl LighthouseV2 {
         if !(azimuth_ok && elevation_ok) {
             return Err(SensorError::InvalidParameter {
                 item: "Lighthouse field of view".into(),
-                reason: format!(
-                    "half-widths ({}, {}) rad must lie in (0, π] and (0, π/2]",
-                    fov.half_azimuth, fov.half_elevation
-                ),
+                reason: Box::new(Invalid::FieldOfView {
+                    half_azimuth: fov.half_azimuth,
+                    half_elevation: fov.half_elevation,
+                }),
             });
         }
         self.fov = fov;

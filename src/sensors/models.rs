@@ -10,6 +10,7 @@ use super::{
     MultiFanTransmitter, SensorError, SweepModel, SweepPlane, TiltReading, UpVector,
 };
 use crate::frames::{Rotation, H, I};
+use crate::Invalid;
 use nalgebra::{DMatrix, Matrix3xX, Vector3};
 
 /// A transmitter of any model a dataset names: `"fan-plane"` (any number of flat fans)
@@ -193,7 +194,9 @@ impl TiltSensorKind {
     fn mismatch(&self, r: &TiltSensorReading) -> SensorError {
         SensorError::InvalidParameter {
             item: format!("{} reading", self.name()),
-            reason: format!("an {} reading was given", r.sensor_name()),
+            reason: Box::new(Invalid::WrongReading {
+                given: r.sensor_name(),
+            }),
         }
     }
 }

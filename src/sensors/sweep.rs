@@ -3,6 +3,7 @@
 
 use super::{FanPlane, FanTransmitter, ScanTiming, SensorError, ARCSEC};
 use crate::frames::rz;
+use crate::Invalid;
 use nalgebra::Vector3;
 
 /// The plane a fan occupies at one head angle θ, in T: `{p : n · p + d = 0}`, with the
@@ -270,7 +271,7 @@ impl MultiFanTransmitter {
         if fans.is_empty() {
             return Err(SensorError::InvalidParameter {
                 item: "transmitter fans".into(),
-                reason: "a transmitter needs at least one fan".into(),
+                reason: Box::new(Invalid::Required("a transmitter needs at least one fan")),
             });
         }
         Ok(Self {

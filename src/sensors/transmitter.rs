@@ -3,6 +3,7 @@
 
 use super::{SensorError, ARCSEC};
 use crate::frames::rz;
+use crate::Invalid;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::TAU;
@@ -49,15 +50,22 @@ impl FanPlane {
         offset: f64,
         fan: Vector3<f64>,
     ) -> Result<Self, SensorError> {
-        let bad = |reason: String| SensorError::InvalidPlane { fan: index, reason };
+        let bad = |reason: Invalid| SensorError::InvalidPlane {
+            fan: index,
+            reason: Box::new(reason),
+        };
         if normal.iter().chain(fan.iter()).any(|x| !x.is_finite()) || !offset.is_finite() {
-            return Err(bad("normal, offset and fan must be finite".into()));
+            return Err(bad(Invalid::Required(
+                "normal, offset and fan must be finite",
+            )));
         }
         let nn = normal.norm();
         if !((nn - 1.0).abs() <= PLANE_TOLERANCE) {
-            return Err(bad(format!(
-                "normal has length {nn:.12}, not 1 within 1e-9"
-            )));
+            return Err(bad(Invalid::NotUnitWithin {
+                what: "normal",
+                norm: nn,
+                tolerance: PLANE_TOLERANCE,
+            }));
         }
         // Keep a normal that is unit to round-off bit for bit (exact file round trips).
         let n = if (nn - 1.0).abs() <= 4.0 * f64::EPSILON {
@@ -67,27 +75,33 @@ impl FanPlane {
         };
         let s = (n.x * n.x + n.y * n.y).sqrt();
         if !(s > 1e-6) {
-            return Err(bad(
-                "normal is parallel to the spin axis z_T: the plane never sweeps".into(),
-            ));
+            return Err(bad(Invalid::Required(
+                "normal is parallel to the spin axis z_T: the plane never sweeps",
+            )));
         }
         let fnorm = fan.norm();
         if !((fnorm - 1.0).abs() <= PLANE_TOLERANCE) {
-            return Err(bad(format!(
-                "fan direction has length {fnorm:.12}, not 1 within 1e-9"
-            )));
+            return Err(bad(Invalid::NotUnitWithin {
+                what: "fan direction",
+                norm: fnorm,
+                tolerance: PLANE_TOLERANCE,
+            }));
         }
         if !(fan.z.abs() <= PLANE_TOLERANCE) {
-            return Err(bad(format!(
-                "fan direction is not horizontal (f_z = {:.3e})",
-                fan.z
-            )));
+            return Err(bad(Invalid::Deviation {
+                what: "fan direction",
+                rule: "horizontal",
+                symbol: "f_z",
+                value: fan.z,
+            }));
         }
         if !(fan.dot(&n).abs() <= PLANE_TOLERANCE) {
-            return Err(bad(format!(
-                "fan direction is not in the plane (f·n = {:.3e})",
-                fan.dot(&n)
-            )));
+            return Err(bad(Invalid::Deviation {
+                what: "fan direction",
+                rule: "in the plane",
+                symbol: "f·n",
+                value: fan.dot(&n),
+            }));
         }
         let e = Vector3::z().cross(&n) / s;
         let sign = if fan.dot(&e) >= 0.0 { 1.0 } else { -1.0 };
@@ -114,7 +128,9 @@ impl FanPlane {
         if !(en > 1e-6) || !en.is_finite() {
             return Err(SensorError::InvalidPlane {
                 fan: 0,
-                reason: "normal is parallel to the spin axis z_T or not finite".into(),
+                reason: Box::new(Invalid::Required(
+                    "normal is parallel to the spin axis z_T or not finite",
+                )),
             });
         }
         let f = e / en * if sign >= 0.0 { 1.0 } else { -1.0 };
@@ -289,10 +305,11 @@ impl ScanTiming {
     fn check(&self) -> Result<(), SensorError> {
         if !(self.period > 0.0) || !self.period.is_finite() {
             return Err(SensorError::InvalidTiming {
-                reason: format!(
-                    "revolution period {} s is not positive and finite",
-                    self.period
-                ),
+                reason: Box::new(Invalid::NotPositiveAndFinite {
+                    what: "revolution period",
+                    value: self.period,
+                    unit: "s",
+                }),
             });
         }
         Ok(())
@@ -303,7 +320,7 @@ impl ScanTiming {
         self.check()?;
         if !t_sync.is_finite() || !t.is_finite() {
             return Err(SensorError::InvalidTiming {
-                reason: "sync or sweep time is not finite".into(),
+                reason: Box::new(Invalid::Required("sync or sweep time is not finite")),
             });
         }
         let th = (TAU * (t - t_sync) / self.period).rem_euclid(TAU);
@@ -315,7 +332,7 @@ impl ScanTiming {
         self.check()?;
         if !t_sync.is_finite() || !theta.is_finite() {
             return Err(SensorError::InvalidTiming {
-                reason: "sync time or angle is not finite".into(),
+                reason: Box::new(Invalid::Required("sync time or angle is not finite")),
             });
         }
         Ok(t_sync + theta.rem_euclid(TAU) / TAU * self.period)

@@ -122,7 +122,7 @@ pub use network::TrackedNetwork;
 pub use tracker::{InitialPose, SteadyState, TiltCalibration, Tracker, MAX_FANS};
 pub(crate) use types::stand_jacobian;
 pub use types::{
-    stand_covariance, stand_error, Determined, Epoch, ItemTest, Observability, ReferenceReceiver,
-    StandMotion, StandSigma, Sweep, TiltUse, TrackedPose, TrackerError, TrackerOptions,
-    TrackingStatus,
+    stand_covariance, stand_error, Determined, Epoch, ItemTest, NoSteadyState, Observability,
+    ReferenceReceiver, StandMotion, StandSigma, Sweep, TiltFailure, TiltUse, TrackedPose,
+    TrackerError, TrackerOptions, TrackingStatus,
 };

@@ -8,6 +8,7 @@ use crate::lsq::{self, LeastSquares, NormalEquations};
 use crate::quality::ModelTest;
 use crate::sensors::{Inclinometer, ReadingFault, SweepModel, TiltSensorModel};
 use crate::stats::chi2_upper_quantile;
+use crate::Invalid;
 use nalgebra::{Matrix2, Matrix3, Matrix4, Matrix6, SMatrix, Vector2, Vector3, Vector4, Vector6};
 use std::sync::Arc;
 
@@ -281,19 +282,29 @@ impl<M: SweepModel, S: TiltSensorModel> Tracker<M, S> {
     ) -> Result<Self, TrackerError> {
         options.validate()?;
         motion.validate()?;
-        let setup = |item: &'static str, reason: String| TrackerError::BadSetup { item, reason };
+        let setup = |item: &'static str, reason: Invalid| TrackerError::BadSetup { item, reason };
         let fans = model.fan_count();
         if fans == 0 || fans > MAX_FANS {
             return Err(setup(
                 "transmitter",
-                format!("{fans} fans (1 to {MAX_FANS} supported)"),
+                Invalid::UnsupportedCount {
+                    found: fans,
+                    what: "fans",
+                    min: 1,
+                    max: MAX_FANS,
+                },
             ));
         }
         let s = model.scan_angle_sigma();
         if !(s > 0.0) || !s.is_finite() {
             return Err(setup(
                 "transmitter",
-                format!("scan-angle σ {s} is not a positive number"),
+                Invalid::Breaks {
+                    what: "scan-angle σ",
+                    value: s,
+                    unit: "",
+                    rule: "not a positive number",
+                },
             ));
         }
         for (i, r) in references.iter().enumerate() {
@@ -304,15 +315,15 @@ impl<M: SweepModel, S: TiltSensorModel> Tracker<M, S> {
                 });
             }
         }
-        check_psd(&tilt.covariance).map_err(|r| setup("R_TS covariance", r))?;
+        check_psd(&tilt.covariance, "").map_err(|r| setup("R_TS covariance", r))?;
         let p = &initial.pose;
         if !initial.time.is_finite() {
-            return Err(setup("initial time", "not finite".into()));
+            return Err(setup("initial time", Invalid::NotFinite { what: "" }));
         }
         if p.translation.iter().any(|v| !v.is_finite())
             || p.rotation.matrix().iter().any(|v| !v.is_finite())
         {
-            return Err(setup("initial pose", "not finite".into()));
+            return Err(setup("initial pose", Invalid::NotFinite { what: "" }));
         }
         let c = &initial.covariance;
         if c.iter().any(|v| !v.is_finite())
@@ -321,7 +332,10 @@ impl<M: SweepModel, S: TiltSensorModel> Tracker<M, S> {
         {
             return Err(setup(
                 "initial covariance",
-                "not a finite symmetric positive definite matrix".into(),
+                Invalid::Lacks {
+                    what: "",
+                    property: "a finite symmetric positive definite matrix",
+                },
             ));
         }
         let k = references.len();
@@ -447,7 +461,7 @@ impl<M: SweepModel, S: TiltSensorModel> Tracker<M, S> {
 
     /// Takes the tilt sensor back in (after it or `R_TS` was recalibrated).
     pub fn readmit_tilt_sensor(&mut self, tilt: TiltCalibration) -> Result<(), TrackerError> {
-        check_psd(&tilt.covariance).map_err(|reason| TrackerError::BadSetup {
+        check_psd(&tilt.covariance, "").map_err(|reason| TrackerError::BadSetup {
             item: "R_TS covariance",
             reason,
         })?;
@@ -794,7 +808,10 @@ impl<M: SweepModel, S: TiltSensorModel> Tracker<M, S> {
             self.on = on;
             return Err(TrackerError::BadSetup {
                 item: "covariance",
-                reason: "the propagated covariance is not positive definite".into(),
+                reason: Invalid::Lacks {
+                    what: "the propagated covariance",
+                    property: "positive definite",
+                },
             });
         };
         let prior_pose = self.pose;
@@ -1139,9 +1156,11 @@ impl<M: SweepModel, S: TiltSensorModel> Tracker<M, S> {
     /// variance grows without bound) or `dt` is not positive, or a reference is out of
     /// reach.
     pub fn steady_state(&self, dt: f64, with_tilt: bool) -> Result<SteadyState, TrackerError> {
-        let no = |reason: String| TrackerError::NoSteadyState { reason };
+        let no = |reason: NoSteadyState| TrackerError::NoSteadyState {
+            reason: Box::new(reason),
+        };
         if !(dt > 0.0) || !dt.is_finite() {
-            return Err(no(format!("dt = {dt} is not positive")));
+            return Err(no(NoSteadyState::BadInterval { dt }));
         }
         let mut info = Matrix6::zeros();
         let s2 = self.model.scan_angle_sigma().powi(2);
@@ -1156,7 +1175,12 @@ impl<M: SweepModel, S: TiltSensorModel> Tracker<M, S> {
                 let (_, g) = self
                     .model
                     .scan_angle_with_gradient(m, &p)
-                    .map_err(|e| no(format!("reference {}: {e}", rf.id)))?;
+                    .map_err(|source| {
+                        no(NoSteadyState::Reference {
+                            id: rf.id.to_string(),
+                            source,
+                        })
+                    })?;
                 let rg = r.transpose() * g;
                 let var = s2 + rg.dot(&(rf.covariance * rg));
                 let jr = q.cross(&g);
@@ -1166,13 +1190,16 @@ impl<M: SweepModel, S: TiltSensorModel> Tracker<M, S> {
         }
         if with_tilt && !self.tilt_excluded {
             let u_s = self.r_ts * r.column(2);
-            let reading = self
-                .sensor
-                .reading_from_up(&u_s)
-                .map_err(|e| no(format!("tilt sensor: {e}")))?;
-            let t = self
-                .tilt_obs(&reading, 0)
-                .map_err(|e| no(format!("tilt sensor: {e}")))?;
+            let reading = self.sensor.reading_from_up(&u_s).map_err(|e| {
+                no(NoSteadyState::TiltSensor {
+                    reason: TiltFailure::Reading(e),
+                })
+            })?;
+            let t = self.tilt_obs(&reading, 0).map_err(|e| {
+                no(NoSteadyState::TiltSensor {
+                    reason: TiltFailure::Fault(e),
+                })
+            })?;
             let on = [true];
             let obs = [];
             let problem = EpochProblem {
@@ -1198,7 +1225,7 @@ impl<M: SweepModel, S: TiltSensorModel> Tracker<M, S> {
                 .map(|c| c.inverse() + info)
                 .and_then(|a| a.cholesky())
                 .map(|c| c.inverse())
-                .ok_or_else(|| no("the covariance is not positive definite".into()))?;
+                .ok_or_else(|| no(NoSteadyState::NotPositiveDefinite))?;
             let next = (next + next.transpose()) * 0.5;
             let change = (0..6)
                 .map(|k| ((next[(k, k)] - p[(k, k)]) / next[(k, k)]).abs())
@@ -1211,8 +1238,6 @@ impl<M: SweepModel, S: TiltSensorModel> Tracker<M, S> {
                 });
             }
         }
-        Err(no(
-            "the Riccati iteration does not converge: some component is not observed".into(),
-        ))
+        Err(no(NoSteadyState::NotConverging))
     }
 }

@@ -2,7 +2,8 @@
 
 use crate::frames::{Point, Pose, H, T};
 use crate::quality::{ModelTest, DEFAULT_SIGNIFICANCE};
-use crate::sensors::ReadingFault;
+use crate::sensors::{ReadingFault, SensorError};
+use crate::Invalid;
 use nalgebra::{Matrix3, Matrix6, Vector3};
 use std::fmt;
 use std::sync::Arc;
@@ -37,32 +38,39 @@ impl ReferenceReceiver {
     /// # Errors
     /// [`TrackerError::BadReference`] naming the receiver and the reason.
     pub fn validate(&self) -> Result<(), TrackerError> {
-        let bad = |reason: &str| TrackerError::BadReference {
+        let bad = |reason: Invalid| TrackerError::BadReference {
             id: self.id.to_string(),
-            reason: reason.into(),
+            reason,
         };
         if self.id.trim().is_empty() {
-            return Err(bad("empty id"));
+            return Err(bad(Invalid::Required("empty id")));
         }
         if !self.position.is_finite() {
-            return Err(bad("position is not finite"));
+            return Err(bad(Invalid::NotFinite { what: "position" }));
         }
-        check_psd(&self.covariance).map_err(|r| bad(&format!("covariance {r}")))
+        check_psd(&self.covariance, "covariance").map_err(bad)
     }
 }
 
-/// `Ok` for a finite, symmetric, positive semidefinite 3×3 matrix; the reason otherwise.
-pub(crate) fn check_psd(c: &Matrix3<f64>) -> Result<(), String> {
+/// `Ok` for a finite, symmetric, positive semidefinite 3×3 matrix; the reason about
+/// `what` (empty: the item the error names) otherwise.
+pub(crate) fn check_psd(c: &Matrix3<f64>, what: &'static str) -> Result<(), Invalid> {
     if c.iter().any(|v| !v.is_finite()) {
-        return Err("is not finite".into());
+        return Err(Invalid::NotFinite { what });
     }
     let scale = c.abs().max().max(f64::MIN_POSITIVE);
     if (c - c.transpose()).abs().max() > 1e-9 * scale {
-        return Err("is not symmetric".into());
+        return Err(Invalid::Lacks {
+            what,
+            property: "symmetric",
+        });
     }
     let min = c.symmetric_eigenvalues().min();
     if min < -1e-9 * scale {
-        return Err(format!("is not positive semidefinite (eigenvalue {min:e})"));
+        return Err(Invalid::NotPositiveSemidefinite {
+            what,
+            eigenvalue: Some(min),
+        });
     }
     Ok(())
 }
@@ -172,19 +180,21 @@ impl TrackerOptions {
         crate::quality::check_significance(self.significance).map_err(|reason| {
             TrackerError::BadOption {
                 item: "significance",
-                reason: reason.to_string(),
+                reason: Invalid::NotProbability {
+                    value: reason.value,
+                },
             }
         })?;
         if self.persistence == 0 {
             return Err(TrackerError::BadOption {
                 item: "persistence",
-                reason: "must be at least 1 epoch".into(),
+                reason: Invalid::Required("must be at least 1 epoch"),
             });
         }
         if self.max_iterations == 0 {
             return Err(TrackerError::BadOption {
                 item: "max_iterations",
-                reason: "must be at least 1".into(),
+                reason: Invalid::Required("must be at least 1"),
             });
         }
         Ok(())
@@ -545,7 +555,7 @@ pub enum TrackerError {
         /// The setting.
         item: &'static str,
         /// Why.
-        reason: String,
+        reason: Invalid,
     },
     /// A motion density out of its domain.
     #[error("stand motion density {item}: {value} is not a finite number ≥ 0")]
@@ -561,7 +571,7 @@ pub enum TrackerError {
         /// The receiver.
         id: String,
         /// Why.
-        reason: String,
+        reason: Invalid,
     },
     /// Two references (or two sweeps of one epoch) with one id.
     #[error("reference receiver {id} given twice")]
@@ -609,7 +619,7 @@ pub enum TrackerError {
         /// What.
         item: &'static str,
         /// Why.
-        reason: String,
+        reason: Invalid,
     },
     /// A network names a transmitter it does not have.
     #[error("transmitter {id} is not in the tracked network")]
@@ -627,7 +637,55 @@ pub enum TrackerError {
     /// bound).
     #[error("no steady-state covariance: {reason}")]
     NoSteadyState {
-        /// Why.
-        reason: String,
+        /// Why (boxed: the error stays small).
+        reason: Box<NoSteadyState>,
     },
+}
+
+/// Why [`Tracker::steady_state`](super::Tracker::steady_state) finds no steady-state
+/// covariance (the Riccati iteration `P ← ((P + Q)⁻¹ + Λ)⁻¹` has no fixed point or
+/// cannot start).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum NoSteadyState {
+    /// The epoch interval is not positive (or not finite).
+    #[error("dt = {dt} is not positive")]
+    BadInterval {
+        /// The interval given, seconds.
+        dt: f64,
+    },
+    /// A reference receiver the transmitter's model does not reach.
+    #[error("reference {id}: {source}")]
+    Reference {
+        /// The receiver.
+        id: String,
+        /// The model's reason.
+        source: SensorError,
+    },
+    /// The tilt sensor gives no observation at the pose.
+    #[error("tilt sensor: {reason}")]
+    TiltSensor {
+        /// The sensor's reason, as it prints.
+        reason: TiltFailure,
+    },
+    /// An iterate lost positive definiteness.
+    #[error("the covariance is not positive definite")]
+    NotPositiveDefinite,
+    /// The iteration does not converge: some component is not observed and its
+    /// variance grows without bound.
+    #[error("the Riccati iteration does not converge: some component is not observed")]
+    NotConverging,
+}
+
+/// The tilt sensor's refusal in [`NoSteadyState::TiltSensor`]: an up vector it cannot
+/// read, or a reading it faults.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum TiltFailure {
+    /// The up vector has no reading.
+    #[error("{0}")]
+    Reading(SensorError),
+    /// The reading is faulted.
+    #[error("{0}")]
+    Fault(crate::sensors::ReadingFault),
 }
