@@ -13,7 +13,9 @@
 //! `CompensationError::Setting` (boxed; the monitor's filter is
 //! `CompensationError::Filter` with its `FilterError`); `TrackerError::{BadOption,
 //! BadReference, BadSetup}`, and `TrackerError::NoSteadyState` with the typed
-//! `tracking::NoSteadyState`. The simulator, planning, io (and orientation, owned
+//! `tracking::NoSteadyState`; `PlanningError::Solver` carries the typed
+//! `planning::SolverFailure` (with the solver's `ConicStatus`). The simulator, planning's
+//! other errors, io (and orientation, owned
 //! elsewhere) still carry a `reason: String` in some errors. Convert them by replacing
 //! the field's type with [`Invalid`] (keep the field's name; box it where the error
 //! must stay small) and each `format!` with the variant that says the same thing:

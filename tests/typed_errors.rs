@@ -508,3 +508,39 @@ fn tracking_references_and_options() {
         "tracker option persistence: must be at least 1 epoch"
     );
 }
+
+// ---- planning -----------------------------------------------------------------------
+
+/// The conic solver's failures are an enum with the solver's status as an enum (not
+/// its debug string); the message is the one the command line prints. (A failing
+/// Clarabel solve cannot be provoked through the public API: the designs it is given
+/// are feasible by construction, so the values are built here.)
+#[test]
+fn planning_solver_status() {
+    use wmps::planning::{ConicStatus, PlanningError, SolverFailure};
+    let cases = [
+        (
+            SolverFailure::Stopped(ConicStatus::MaxIterations),
+            "design solver: MaxIterations",
+        ),
+        (
+            SolverFailure::Stopped(ConicStatus::AlmostDualInfeasible),
+            "design solver: AlmostDualInfeasible",
+        ),
+        (SolverFailure::SetupFailed, "design solver: setup failed"),
+        (
+            SolverFailure::NonFiniteSolution,
+            "design solver: non-finite solution",
+        ),
+        (SolverFailure::ZeroWeights, "design solver: zero weights"),
+        (
+            SolverFailure::SingularInformation,
+            "design solver: singular information at the solution",
+        ),
+    ];
+    for (failure, message) in cases {
+        let e = PlanningError::Solver(failure);
+        assert_eq!(e.to_string(), message);
+        assert!(matches!(e, PlanningError::Solver(f) if f == failure));
+    }
+}

@@ -1,7 +1,7 @@
 //! The convex design over candidates and its rounding (see the module docs of
 //! [`planning`](super)).
 
-use super::{Criterion, PlanningError};
+use super::{ConicStatus, Criterion, PlanningError, SolverFailure};
 use crate::linalg::csc;
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
@@ -314,24 +314,28 @@ impl Design<'_> {
             ..DefaultSettings::default()
         };
         let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings)
-            .map_err(|_| PlanningError::Solver("setup failed".into()))?;
+            .map_err(|_| PlanningError::Solver(SolverFailure::SetupFailed))?;
         solver.solve();
         match solver.solution.status {
             SolverStatus::Solved | SolverStatus::AlmostSolved => {}
-            other => return Err(PlanningError::Solver(format!("{other:?}"))),
+            other => {
+                return Err(PlanningError::Solver(SolverFailure::Stopped(
+                    ConicStatus::from_clarabel(other),
+                )))
+            }
         }
         let x = &solver.solution.x;
         if x.iter().any(|v| !v.is_finite()) {
-            return Err(PlanningError::Solver("non-finite solution".into()));
+            return Err(PlanningError::Solver(SolverFailure::NonFiniteSolution));
         }
         let mut w: Vec<f64> = x[iw..iw + k].iter().map(|v| v.max(0.0)).collect();
         let s: f64 = w.iter().sum();
         if !(s > 0.0) {
-            return Err(PlanningError::Solver("zero weights".into()));
+            return Err(PlanningError::Solver(SolverFailure::ZeroWeights));
         }
         w.iter_mut().for_each(|v| *v /= s);
         self.relaxed(w, solver.solution.iterations as usize)
-            .ok_or_else(|| PlanningError::Solver("singular information at the solution".into()))
+            .ok_or(PlanningError::Solver(SolverFailure::SingularInformation))
     }
 
     /// Efficient rounding (Pukelsheim & Rieder 1992) of `w` to `n` points (indices,

@@ -133,7 +133,7 @@ pub enum PlanningError {
     Undetermined(&'static str),
     /// The conic solver failed (its status).
     #[error("design solver: {0}")]
-    Solver(String),
+    Solver(SolverFailure),
     /// The exact prediction's calibration problem failed.
     #[error("exact prediction: {0}")]
     Calibration(#[from] CalibrationError),
@@ -148,6 +148,91 @@ pub enum PlanningError {
         /// Why.
         reason: String,
     },
+}
+
+/// Why the conic solver (Clarabel) gave no design: [`PlanningError::Solver`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[non_exhaustive]
+pub enum SolverFailure {
+    /// The problem could not be set up (bad dimensions or data).
+    #[error("setup failed")]
+    SetupFailed,
+    /// The solver stopped with a status other than solved.
+    #[error("{0}")]
+    Stopped(ConicStatus),
+    /// The solver returned a non-finite point.
+    #[error("non-finite solution")]
+    NonFiniteSolution,
+    /// The solution's design weights sum to zero.
+    #[error("zero weights")]
+    ZeroWeights,
+    /// The information matrix of the solution's design is singular.
+    #[error("singular information at the solution")]
+    SingularInformation,
+}
+
+/// The conic solver's termination status (Clarabel's `SolverStatus`, mirrored so that
+/// the crate's API does not depend on the solver's version); `Display` is its name.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[non_exhaustive]
+pub enum ConicStatus {
+    /// Not solved yet.
+    #[error("Unsolved")]
+    Unsolved,
+    /// Solved to the tolerances.
+    #[error("Solved")]
+    Solved,
+    /// The primal problem is infeasible.
+    #[error("PrimalInfeasible")]
+    PrimalInfeasible,
+    /// The dual problem is infeasible.
+    #[error("DualInfeasible")]
+    DualInfeasible,
+    /// Solved to reduced tolerances.
+    #[error("AlmostSolved")]
+    AlmostSolved,
+    /// Primal infeasible to reduced tolerances.
+    #[error("AlmostPrimalInfeasible")]
+    AlmostPrimalInfeasible,
+    /// Dual infeasible to reduced tolerances.
+    #[error("AlmostDualInfeasible")]
+    AlmostDualInfeasible,
+    /// The iteration limit was reached.
+    #[error("MaxIterations")]
+    MaxIterations,
+    /// The time limit was reached.
+    #[error("MaxTime")]
+    MaxTime,
+    /// A numerical error stopped the solver.
+    #[error("NumericalError")]
+    NumericalError,
+    /// The solver made too little progress.
+    #[error("InsufficientProgress")]
+    InsufficientProgress,
+    /// A user callback stopped the solver.
+    #[error("CallbackTerminated")]
+    CallbackTerminated,
+}
+
+impl ConicStatus {
+    /// Clarabel's status in the crate's terms.
+    pub(crate) fn from_clarabel(s: clarabel::solver::SolverStatus) -> Self {
+        use clarabel::solver::SolverStatus as S;
+        match s {
+            S::Unsolved => Self::Unsolved,
+            S::Solved => Self::Solved,
+            S::PrimalInfeasible => Self::PrimalInfeasible,
+            S::DualInfeasible => Self::DualInfeasible,
+            S::AlmostSolved => Self::AlmostSolved,
+            S::AlmostPrimalInfeasible => Self::AlmostPrimalInfeasible,
+            S::AlmostDualInfeasible => Self::AlmostDualInfeasible,
+            S::MaxIterations => Self::MaxIterations,
+            S::MaxTime => Self::MaxTime,
+            S::NumericalError => Self::NumericalError,
+            S::InsufficientProgress => Self::InsufficientProgress,
+            S::CallbackTerminated => Self::CallbackTerminated,
+        }
+    }
 }
 
 /// A posture: the tilt `t` of the spin axis from the vertical and its azimuth `a`, so

@@ -41,7 +41,7 @@
 //! `φ(chosen) / bound − 1 ≥ 0`. The naive choice for comparison: the K candidates
 //! nearest to the transmitter's origin.
 
-use super::PlanningError;
+use super::{ConicStatus, PlanningError, SolverFailure};
 use crate::frames::{skew, Pose, Rotation, H, I, T};
 use crate::linalg::csc;
 use crate::sensors::{SweepModel, TiltSensorModel};
@@ -475,7 +475,7 @@ impl ReferenceDesign {
             ..DefaultSettings::default()
         };
         let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings)
-            .map_err(|_| PlanningError::Solver("setup failed".into()))?;
+            .map_err(|_| PlanningError::Solver(SolverFailure::SetupFailed))?;
         solver.solve();
         match solver.solution.status {
             SolverStatus::Solved | SolverStatus::AlmostSolved => {}
@@ -484,11 +484,15 @@ impl ReferenceDesign {
                     "no {k} of them determine the criterion's pose components"
                 )))
             }
-            other => return Err(PlanningError::Solver(format!("{other:?}"))),
+            other => {
+                return Err(PlanningError::Solver(SolverFailure::Stopped(
+                    ConicStatus::from_clarabel(other),
+                )))
+            }
         }
         let x = &solver.solution.x;
         if x.iter().any(|v| !v.is_finite()) {
-            return Err(PlanningError::Solver("non-finite solution".into()));
+            return Err(PlanningError::Solver(SolverFailure::NonFiniteSolution));
         }
         let w: Vec<f64> = x[iw..iw + n].iter().map(|v| v.clamp(0.0, 1.0)).collect();
         let degenerate = || bad(format!("no {k} of them determine the pose"));
