@@ -14,8 +14,9 @@
 //! `CompensationError::Filter` with its `FilterError`); `TrackerError::{BadOption,
 //! BadReference, BadSetup}`, and `TrackerError::NoSteadyState` with the typed
 //! `tracking::NoSteadyState`; `PlanningError::Solver` carries the typed
-//! `planning::SolverFailure` (with the solver's `ConicStatus`). The simulator, planning's
-//! other errors, io (and orientation, owned
+//! `planning::SolverFailure` (with the solver's `ConicStatus`), `PlanningError::BadSetting`
+//! a boxed `Invalid` (the tilt sensor's refusal is `PlanningError::TiltSensor`). The
+//! simulator, planning's `BadCandidates` and `Network`, io (and orientation, owned
 //! elsewhere) still carry a `reason: String` in some errors. Convert them by replacing
 //! the field's type with [`Invalid`] (keep the field's name; box it where the error
 //! must stay small) and each `format!` with the variant that says the same thing:
@@ -340,6 +341,39 @@ pub enum Invalid {
         /// The property it lacks.
         property: &'static str,
     },
+    /// `{found}: {rule}` ("1: at least 2 are needed for a spread"): a count below the
+    /// fixed rule's minimum.
+    CountBreaks {
+        /// How many were given.
+        found: usize,
+        /// The rule, as a fixed sentence.
+        rule: &'static str,
+    },
+    /// `{value} is not in 1..={count} ({what})`: a count or index beyond a list's length.
+    NotInCount {
+        /// The value given.
+        value: usize,
+        /// The list's length.
+        count: usize,
+        /// The list ("the candidates").
+        what: &'static str,
+    },
+    /// `"{given}" is not {choices}`: a name that is none of the choices (the name
+    /// echoed as given: it is data, not a reason).
+    UnknownName {
+        /// The name given.
+        given: String,
+        /// The choices ("yaw, a or d").
+        choices: &'static str,
+    },
+    /// `({heading}, {position}) must be finite, ≥ 0 and not both zero`: a criterion's
+    /// two weights.
+    Weights {
+        /// The heading weight given.
+        heading: f64,
+        /// The position weight given.
+        position: f64,
+    },
     /// `the stable threshold {stable:.3e} rad is not below the recalibration limit
     /// {limit:.3e} rad`: a monitor's thresholds out of order.
     ThresholdOrder {
@@ -544,6 +578,15 @@ impl fmt::Display for Invalid {
                 subject(f, what)?;
                 write!(f, "not {property}")
             }
+            Invalid::CountBreaks { found, rule } => write!(f, "{found}: {rule}"),
+            Invalid::NotInCount { value, count, what } => {
+                write!(f, "{value} is not in 1..={count} ({what})")
+            }
+            Invalid::UnknownName { given, choices } => write!(f, "\"{given}\" is not {choices}"),
+            Invalid::Weights { heading, position } => write!(
+                f,
+                "({heading}, {position}) must be finite, ≥ 0 and not both zero"
+            ),
             Invalid::ThresholdOrder { stable, limit } => write!(
                 f,
                 "the stable threshold {stable:.3e} rad is not below the recalibration limit \
@@ -857,6 +900,35 @@ mod tests {
                 "not symmetric",
             ),
             (
+                Invalid::CountBreaks {
+                    found: 1,
+                    rule: "at least 2 are needed for a spread",
+                },
+                "1: at least 2 are needed for a spread",
+            ),
+            (
+                Invalid::NotInCount {
+                    value: 7,
+                    count: 5,
+                    what: "the candidates",
+                },
+                "7 is not in 1..=5 (the candidates)",
+            ),
+            (
+                Invalid::UnknownName {
+                    given: "e".into(),
+                    choices: "yaw, a or d",
+                },
+                "\"e\" is not yaw, a or d",
+            ),
+            (
+                Invalid::Weights {
+                    heading: -1.0,
+                    position: 0.0,
+                },
+                "(-1, 0) must be finite, ≥ 0 and not both zero",
+            ),
+            (
                 Invalid::ThresholdOrder {
                     stable: 2e-5,
                     limit: 1e-5,
@@ -872,7 +944,7 @@ mod tests {
         assert!(seen.iter().all(|&b| b), "a variant has no case: {seen:?}");
     }
 
-    const VARIANTS: usize = 39;
+    const VARIANTS: usize = 43;
 
     /// The variant's number: an exhaustive match, so that a new variant must be added
     /// here (and then to the cases above, or the test fails).
@@ -917,6 +989,10 @@ mod tests {
             Invalid::NoAttitude { .. } => 36,
             Invalid::Lacks { .. } => 37,
             Invalid::ThresholdOrder { .. } => 38,
+            Invalid::CountBreaks { .. } => 39,
+            Invalid::NotInCount { .. } => 40,
+            Invalid::Weights { .. } => 41,
+            Invalid::UnknownName { .. } => 42,
         }
     }
 }

@@ -544,3 +544,35 @@ fn planning_solver_status() {
         assert!(matches!(e, PlanningError::Solver(f) if f == failure));
     }
 }
+
+/// A planning setting out of its domain carries the typed reason.
+#[test]
+fn planning_settings() {
+    use wmps::planning::{baseline_sigma, PlanningError};
+    use wmps::sim::RigConfig;
+    let e = baseline_sigma(&RigConfig::default(), 6, 0.1, true, 1, 0).unwrap_err();
+    let message = e.to_string();
+    match e {
+        PlanningError::BadSetting { item, reason } => {
+            assert_eq!(item, "baseline draws");
+            assert_eq!(*reason, Invalid::Required("0: need at least one"));
+            assert_eq!(message, "baseline draws: 0: need at least one");
+        }
+        other => panic!("{other:?}"),
+    }
+}
+
+/// An unknown criterion's name is echoed as data in a typed reason.
+#[test]
+fn planning_criterion_name() {
+    use wmps::planning::{Criterion, PlanningError};
+    let e = "e".parse::<Criterion>().unwrap_err();
+    assert_eq!(e.to_string(), "criterion: \"e\" is not yaw, a or d");
+    match e {
+        PlanningError::BadSetting { item, reason } => {
+            assert_eq!(item, "criterion");
+            assert!(matches!(*reason, Invalid::UnknownName { ref given, .. } if given == "e"));
+        }
+        other => panic!("{other:?}"),
+    }
+}

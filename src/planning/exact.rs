@@ -9,6 +9,7 @@ use crate::par::*;
 use crate::sim::montecarlo::{euler_errors, trial_seed};
 use crate::sim::rig::{Rig, RigSetup, SimTiltSensor, SimTransmitter};
 use crate::sim::RigConfig;
+use crate::Invalid;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::f64::consts::{PI, TAU};
@@ -102,7 +103,7 @@ pub fn baseline_sigma(
     if draws == 0 {
         return Err(PlanningError::BadSetting {
             item: "baseline draws",
-            reason: "0: need at least one".into(),
+            reason: Box::new(Invalid::Required("0: need at least one")),
         });
     }
     let mut acc = [0.0; 3];
@@ -137,7 +138,10 @@ pub fn monte_carlo_spread(
     if trials < 2 {
         return Err(PlanningError::BadSetting {
             item: "trials",
-            reason: format!("{trials}: at least 2 are needed for a spread"),
+            reason: Box::new(Invalid::CountBreaks {
+                found: trials,
+                rule: "at least 2 are needed for a spread",
+            }),
         });
     }
     let cfg = rig.clone().with_mechanical(mechanical);

@@ -98,8 +98,9 @@ pub use references::{
 
 use crate::calibration::CalibrationError;
 use crate::frames::{skew, EulerZyx, Rotation, I, T};
-use crate::sensors::{Inclinometer, TiltReading, TiltSensorModel};
+use crate::sensors::{Inclinometer, SensorError, TiltReading, TiltSensorModel};
 use crate::sim::{RigConfig, SimError};
+use crate::Invalid;
 use design::Design;
 use nalgebra::{Matrix2, Matrix3, Matrix3x2, Vector3};
 use std::f64::consts::{PI, TAU};
@@ -125,8 +126,14 @@ pub enum PlanningError {
     BadSetting {
         /// The setting.
         item: &'static str,
-        /// Why.
-        reason: String,
+        /// Why (boxed: the error stays small).
+        reason: Box<Invalid>,
+    },
+    /// The tilt sensor refuses the attitude at the design's pose.
+    #[error("tilt sensor: {source}")]
+    TiltSensor {
+        /// The sensor's reason.
+        source: SensorError,
     },
     /// The candidates (with the fixed parts) do not determine R_TI.
     #[error("the candidates and fixed postures do not determine R_TI ({0})")]
@@ -305,7 +312,10 @@ impl std::str::FromStr for Criterion {
             "d" => Ok(Criterion::D),
             other => Err(PlanningError::BadSetting {
                 item: "criterion",
-                reason: format!("\"{other}\" is not yaw, a or d"),
+                reason: Box::new(Invalid::UnknownName {
+                    given: other.to_string(),
+                    choices: "yaw, a or d",
+                }),
             }),
         }
     }
@@ -367,7 +377,10 @@ impl PostureModel {
         if e.min() < -1e-12 * e.amax().max(1e-300) {
             return Err(PlanningError::BadSetting {
                 item: "rotation covariance",
-                reason: "not positive semidefinite".into(),
+                reason: Box::new(Invalid::Lacks {
+                    what: "",
+                    property: "positive semidefinite",
+                }),
             });
         }
         for (item, s) in [
@@ -380,7 +393,12 @@ impl PostureModel {
             if !(s > 0.0) {
                 return Err(PlanningError::BadSetting {
                     item,
-                    reason: format!("{s} is not a positive σ"),
+                    reason: Box::new(Invalid::Breaks {
+                        what: "",
+                        value: s,
+                        unit: "",
+                        rule: "not a positive σ",
+                    }),
                 });
             }
         }
@@ -640,9 +658,9 @@ fn criterion_columns(
         .r_ti
         .euler_zyx()
         .jacobian_left()
-        .ok_or(PlanningError::BadSetting {
+        .ok_or_else(|| PlanningError::BadSetting {
             item: "r_ti",
-            reason: "at gimbal lock (pitch ±90°)".into(),
+            reason: Box::new(Invalid::Required("at gimbal lock (pitch ±90°)")),
         })?;
     let row = |k: usize| j.row(k).transpose();
     Ok(match criterion {

@@ -46,6 +46,7 @@ use crate::frames::{skew, Pose, Rotation, H, I, T};
 use crate::linalg::csc;
 use crate::sensors::{SweepModel, TiltSensorModel};
 use crate::tracking::ReferenceReceiver;
+use crate::Invalid;
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettings, DefaultSolver, IPSolver, SolverStatus,
@@ -165,7 +166,10 @@ impl ReferenceDesign {
         if !(sigma.is_finite() && sigma > 0.0) {
             return Err(PlanningError::BadSetting {
                 item: "scan angle sigma",
-                reason: format!("{sigma} is not a positive finite angle"),
+                reason: Box::new(Invalid::NotPositiveFinite {
+                    value: sigma,
+                    what: "angle",
+                }),
             });
         }
         let (wh, wp) = match criterion {
@@ -179,9 +183,7 @@ impl ReferenceDesign {
                 {
                     return Err(PlanningError::BadSetting {
                         item: "criterion weights",
-                        reason: format!(
-                            "({heading}, {position}) must be finite, ≥ 0 and not both zero"
-                        ),
+                        reason: Box::new(Invalid::Weights { heading, position }),
                     });
                 }
                 (heading, position)
@@ -222,18 +224,9 @@ impl ReferenceDesign {
         if let Some(t) = tilt {
             let u = r.column(2).into_owned();
             let u_s = t.rotation.matrix() * u;
-            let fault = |e: String| PlanningError::BadSetting {
-                item: "tilt sensor",
-                reason: e,
-            };
-            let reading = t
-                .sensor
-                .reading_from_up(&u_s)
-                .map_err(|e| fault(e.to_string()))?;
-            let up = t
-                .sensor
-                .up_vector(&reading)
-                .map_err(|e| fault(e.to_string()))?;
+            let fault = |source| PlanningError::TiltSensor { source };
+            let reading = t.sensor.reading_from_up(&u_s).map_err(fault)?;
+            let up = t.sensor.up_vector(&reading).map_err(fault)?;
             let us = up.direction;
             let e = if us.x.abs() < 0.9 {
                 Vector3::x()
@@ -253,7 +246,10 @@ impl ReferenceDesign {
             let winv = s2
                 .try_inverse()
                 .filter(|w| w.iter().all(|v| v.is_finite()))
-                .ok_or_else(|| fault("singular up-vector covariance".into()))?;
+                .ok_or_else(|| PlanningError::BadSetting {
+                    item: "tilt sensor",
+                    reason: Box::new(Invalid::Required("singular up-vector covariance")),
+                })?;
             let rt = t.rotation.matrix().transpose();
             let c = [u.cross(&(rt * b1)), u.cross(&(rt * b2))];
             for i in 0..2 {
@@ -555,7 +551,11 @@ impl ReferenceDesign {
         if k == 0 || k > n {
             return Err(PlanningError::BadSetting {
                 item: "references K",
-                reason: format!("{k} is not in 1..={n} (the candidates)"),
+                reason: Box::new(Invalid::NotInCount {
+                    value: k,
+                    count: n,
+                    what: "the candidates",
+                }),
             });
         }
         // the relaxation is feasible only if all candidates together determine the pose
