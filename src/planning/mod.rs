@@ -98,8 +98,9 @@ pub use references::{
 
 use crate::calibration::CalibrationError;
 use crate::frames::{skew, EulerZyx, Rotation, I, T};
-use crate::sensors::{Inclinometer, TiltReading, TiltSensorModel};
+use crate::sensors::{Inclinometer, SensorError, TiltReading, TiltSensorModel};
 use crate::sim::{RigConfig, SimError};
+use crate::Invalid;
 use design::Design;
 use nalgebra::{Matrix2, Matrix3, Matrix3x2, Vector3};
 use std::f64::consts::{PI, TAU};
@@ -125,15 +126,21 @@ pub enum PlanningError {
     BadSetting {
         /// The setting.
         item: &'static str,
-        /// Why.
-        reason: String,
+        /// Why (boxed: the error stays small).
+        reason: Box<Invalid>,
+    },
+    /// The tilt sensor refuses the attitude at the design's pose.
+    #[error("tilt sensor: {source}")]
+    TiltSensor {
+        /// The sensor's reason.
+        source: SensorError,
     },
     /// The candidates (with the fixed parts) do not determine R_TI.
     #[error("the candidates and fixed postures do not determine R_TI ({0})")]
     Undetermined(&'static str),
     /// The conic solver failed (its status).
     #[error("design solver: {0}")]
-    Solver(String),
+    Solver(SolverFailure),
     /// The exact prediction's calibration problem failed.
     #[error("exact prediction: {0}")]
     Calibration(#[from] CalibrationError),
@@ -148,6 +155,91 @@ pub enum PlanningError {
         /// Why.
         reason: String,
     },
+}
+
+/// Why the conic solver (Clarabel) gave no design: [`PlanningError::Solver`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[non_exhaustive]
+pub enum SolverFailure {
+    /// The problem could not be set up (bad dimensions or data).
+    #[error("setup failed")]
+    SetupFailed,
+    /// The solver stopped with a status other than solved.
+    #[error("{0}")]
+    Stopped(ConicStatus),
+    /// The solver returned a non-finite point.
+    #[error("non-finite solution")]
+    NonFiniteSolution,
+    /// The solution's design weights sum to zero.
+    #[error("zero weights")]
+    ZeroWeights,
+    /// The information matrix of the solution's design is singular.
+    #[error("singular information at the solution")]
+    SingularInformation,
+}
+
+/// The conic solver's termination status (Clarabel's `SolverStatus`, mirrored so that
+/// the crate's API does not depend on the solver's version); `Display` is its name.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[non_exhaustive]
+pub enum ConicStatus {
+    /// Not solved yet.
+    #[error("Unsolved")]
+    Unsolved,
+    /// Solved to the tolerances.
+    #[error("Solved")]
+    Solved,
+    /// The primal problem is infeasible.
+    #[error("PrimalInfeasible")]
+    PrimalInfeasible,
+    /// The dual problem is infeasible.
+    #[error("DualInfeasible")]
+    DualInfeasible,
+    /// Solved to reduced tolerances.
+    #[error("AlmostSolved")]
+    AlmostSolved,
+    /// Primal infeasible to reduced tolerances.
+    #[error("AlmostPrimalInfeasible")]
+    AlmostPrimalInfeasible,
+    /// Dual infeasible to reduced tolerances.
+    #[error("AlmostDualInfeasible")]
+    AlmostDualInfeasible,
+    /// The iteration limit was reached.
+    #[error("MaxIterations")]
+    MaxIterations,
+    /// The time limit was reached.
+    #[error("MaxTime")]
+    MaxTime,
+    /// A numerical error stopped the solver.
+    #[error("NumericalError")]
+    NumericalError,
+    /// The solver made too little progress.
+    #[error("InsufficientProgress")]
+    InsufficientProgress,
+    /// A user callback stopped the solver.
+    #[error("CallbackTerminated")]
+    CallbackTerminated,
+}
+
+impl ConicStatus {
+    /// Clarabel's status in the crate's terms.
+    pub(crate) fn from_clarabel(s: clarabel::solver::SolverStatus) -> Self {
+        use clarabel::solver::SolverStatus as S;
+        match s {
+            S::Unsolved => Self::Unsolved,
+            S::Solved => Self::Solved,
+            S::PrimalInfeasible => Self::PrimalInfeasible,
+            S::DualInfeasible => Self::DualInfeasible,
+            S::AlmostSolved => Self::AlmostSolved,
+            S::AlmostPrimalInfeasible => Self::AlmostPrimalInfeasible,
+            S::AlmostDualInfeasible => Self::AlmostDualInfeasible,
+            S::MaxIterations => Self::MaxIterations,
+            S::MaxTime => Self::MaxTime,
+            S::NumericalError => Self::NumericalError,
+            S::InsufficientProgress => Self::InsufficientProgress,
+            S::CallbackTerminated => Self::CallbackTerminated,
+        }
+    }
 }
 
 /// A posture: the tilt `t` of the spin axis from the vertical and its azimuth `a`, so
@@ -220,7 +312,10 @@ impl std::str::FromStr for Criterion {
             "d" => Ok(Criterion::D),
             other => Err(PlanningError::BadSetting {
                 item: "criterion",
-                reason: format!("\"{other}\" is not yaw, a or d"),
+                reason: Box::new(Invalid::UnknownName {
+                    given: other.to_string(),
+                    choices: "yaw, a or d",
+                }),
             }),
         }
     }
@@ -282,7 +377,10 @@ impl PostureModel {
         if e.min() < -1e-12 * e.amax().max(1e-300) {
             return Err(PlanningError::BadSetting {
                 item: "rotation covariance",
-                reason: "not positive semidefinite".into(),
+                reason: Box::new(Invalid::Lacks {
+                    what: "",
+                    property: "positive semidefinite",
+                }),
             });
         }
         for (item, s) in [
@@ -295,7 +393,12 @@ impl PostureModel {
             if !(s > 0.0) {
                 return Err(PlanningError::BadSetting {
                     item,
-                    reason: format!("{s} is not a positive σ"),
+                    reason: Box::new(Invalid::Breaks {
+                        what: "",
+                        value: s,
+                        unit: "",
+                        rule: "not a positive σ",
+                    }),
                 });
             }
         }
@@ -555,9 +658,9 @@ fn criterion_columns(
         .r_ti
         .euler_zyx()
         .jacobian_left()
-        .ok_or(PlanningError::BadSetting {
+        .ok_or_else(|| PlanningError::BadSetting {
             item: "r_ti",
-            reason: "at gimbal lock (pitch ±90°)".into(),
+            reason: Box::new(Invalid::Required("at gimbal lock (pitch ±90°)")),
         })?;
     let row = |k: usize| j.row(k).transpose();
     Ok(match criterion {
