@@ -4,9 +4,11 @@
 //! # Information per candidate
 //! With the transmitter at `(R_HT, t_HT)` and the tracker's left perturbation `(δ, ε)`
 //! ([`crate::tracking`]), a reference at `p` in H with survey covariance `Σ_k` gives,
-//! per fan m, the whitened row `a_km = ((R p) × g, g) / s_km`, `g = ∂θ_m/∂p_T` at
-//! `p_T = R p + t`, `s_km² = σ_θ² + (Rᵀg)ᵀ Σ_k (Rᵀg)` (the tracker's rows). Its
-//! information is `A_k A_kᵀ` (`A_k = [a_k1 … a_kM]`, 6 × M). The tilt sensor, if
+//! per fan m, the row `j_km = ((R p) × g, g)`, `g = ∂θ_m/∂p_T` at `p_T = R p + t`; its
+//! M angles have the covariance `C_k = σ_θ² I + [h_aᵀ Σ_k h_b]` (`h = Rᵀg`: the survey
+//! error is common to the fans), `C_k = L Lᵀ`, and the rows whitened together (the
+//! tracker's rows) are `A_kᵀ = L⁻¹ [j_k1 … j_kM]ᵀ`. Its information is `A_k A_kᵀ`
+//! (6 × M). The tilt sensor, if
 //! used, adds the fixed `M_0 = A_0 A_0ᵀ` from its two rows `(u_T × R_TSᵀ b_i, 0)` whitened
 //! by `(b_1, b_2)ᵀ Σ_u (b_1, b_2)` (`Σ_u` the sensor's up-vector covariance plus
 //! `[u]× Σ_TS [u]×ᵀ`), as in the tracker's epoch.
@@ -197,7 +199,11 @@ impl ReferenceDesign {
                 .map_err(|e| bad(format!("{k} ({}): {e}", c.id)))?;
             let q = r * c.position.coords();
             let p = q + pose.translation;
-            let mut a = DMatrix::zeros(6, fans);
+            // Unwhitened rows (in units of σ_θ) and the angles' covariance
+            // C = I + [h_aᵀ Σ_k h_b] / σ_θ² (h = R_HTᵀ g; the survey error is common to
+            // the fans), then A_k = Jᵀ L⁻ᵀ with C = L Lᵀ.
+            let mut jm = DMatrix::zeros(6, fans);
+            let mut h = Vec::with_capacity(fans);
             for m in 0..fans {
                 let (_, g) = model.scan_angle_with_gradient(m, &p).map_err(|e| {
                     bad(format!(
@@ -206,14 +212,30 @@ impl ReferenceDesign {
                         m + 1
                     ))
                 })?;
-                let rg = r.transpose() * g;
-                let s = (1.0 + rg.dot(&(c.covariance * rg)) / (sigma * sigma)).sqrt();
-                let jr = q.cross(&g) / s;
-                let col = Vector6::new(jr[0], jr[1], jr[2], g[0] / s, g[1] / s, g[2] / s);
+                h.push(r.transpose() * g);
+                let jr = q.cross(&g);
+                let col = Vector6::new(jr[0], jr[1], jr[2], g[0], g[1], g[2]);
                 if !col.iter().all(|v| v.is_finite()) {
                     return Err(bad(format!("{k} ({}): non-finite gradient", c.id)));
                 }
-                a.set_column(m, &col);
+                jm.set_column(m, &col);
+            }
+            let cm = DMatrix::from_fn(fans, fans, |i, j| {
+                f64::from(u8::from(i == j)) + h[i].dot(&(c.covariance * h[j])) / (sigma * sigma)
+            });
+            let a = match cm.cholesky() {
+                Some(ch) => {
+                    // A = Jᵀ L⁻ᵀ ⇔ L Aᵀ = J (row by row: solve L x = J_row).
+                    let at = ch
+                        .l()
+                        .solve_lower_triangular(&jm.transpose())
+                        .ok_or_else(|| bad(format!("{k} ({}): singular angle covariance", c.id)))?;
+                    at.transpose()
+                }
+                None => return Err(bad(format!("{k} ({}): singular angle covariance", c.id))),
+            };
+            if !a.iter().all(|v| v.is_finite()) {
+                return Err(bad(format!("{k} ({}): non-finite gradient", c.id)));
             }
             factors.push(a);
             distance.push((c.position.coords() - origin).norm());

@@ -29,9 +29,28 @@
 //! `[u]× Σ_TS [u]×ᵀ` from R_TS's). Jacobians: `∂θ/∂δ = (R p) × g`, `∂θ/∂ε = g`,
 //! `∂u_S/∂δ = −R_TS [u_T]×`. The a-posteriori covariance is the inverse Hessian.
 //!
-//! The survey covariances of the references and R_TS's are taken as independent from
-//! epoch to epoch: right for each epoch's test, but a constant survey error is a bias
-//! that averaging does not remove (the reported σ then are those of the noise).
+//! # Survey and calibration errors
+//! The weights above take the survey covariances of the references and R_TS's as new
+//! at every epoch: right for each epoch's tests, but a survey error is the same at
+//! every epoch, a bias that averaging does not remove. The reported covariance
+//! ([`TrackedPose::covariance`], [`Tracker::covariance`]) is therefore not the
+//! filter's `P` but the covariance of the estimate's actual error with those errors
+//! `b` constant (a consider covariance): with `J`, `G = ∂r/∂b` the whitened rows of the
+//! items used, `D` the rows' own noise (`σ_θ² / σ²_km` per angle, the reading's part of
+//! `Σ_u`), `M = P⁺ (P + Q)⁻¹` (zero for an epoch solved without its prior) and
+//! `U = P⁺ Jᵀ G`,
+//!
+//! ```text
+//!   e⁺ = M e⁻ − U b + P⁺ Jᵀ n
+//!   A⁺ = M A⁻ Mᵀ + P⁺JᵀDJP⁺ + U Σ_b Uᵀ − M X⁻ Uᵀ − U X⁻ᵀ Mᵀ,   X⁺ = M X⁻ − U Σ_b
+//! ```
+//!
+//! (`A = E[e eᵀ]`, `A⁻ = A + Q`; `X = E[e bᵀ]`, 6 × (3K + 3); `Σ_b` the survey
+//! covariances and R_TS's). With every such covariance zero, `A = P`. Re-admitting a
+//! re-surveyed reference or a recalibrated sensor starts its part of `X` at zero.
+//! Checked by a seeded NEES over runs that draw the survey and R_TS errors once each
+//! (`tests/tracking_consider.rs`): without it the NEES was 26–28 instead of 6 at 30 µm
+//! of survey error.
 //!
 //! # Tests (Teunissen 2000; [`crate::quality`])
 //! - The epoch's model test: `Ω` = the MAP cost, the normalised innovation squared,
@@ -75,7 +94,8 @@
 //! fewer than six determined the status is [`TrackingStatus::Degraded`] and the σ of
 //! the prior's components grow as `√(q t)` ([`TrackedPose::sigma`] in the stand's
 //! terms). [`Tracker::steady_state`] gives the filter's steady-state covariance (the
-//! bound for the configuration).
+//! bound for the configuration with exact surveys; with survey errors the floor their
+//! bias sets comes on top, see above).
 //!
 //! # Example
 //! ```

@@ -8,7 +8,9 @@ use crate::lsq::{self, LeastSquares, NormalEquations};
 use crate::quality::ModelTest;
 use crate::sensors::{Inclinometer, ReadingFault, SweepModel, TiltSensorModel};
 use crate::stats::chi2_upper_quantile;
-use nalgebra::{Matrix2, Matrix3, Matrix4, Matrix6, SMatrix, Vector2, Vector3, Vector4, Vector6};
+use nalgebra::{
+    Matrix2, Matrix3, Matrix4, Matrix6, Matrix6xX, SMatrix, Vector2, Vector3, Vector4, Vector6,
+};
 use std::sync::Arc;
 
 /// The most fans a tracked transmitter may have (a reference's test is at most 4-dof).
@@ -96,6 +98,9 @@ struct TiltObs {
     c: [Vector3<f64>; 2],
     /// `L⁻¹`, `L Lᵀ` the 2×2 covariance of `(b_1, b_2)ᵀ u_S`.
     winv: Matrix2<f64>,
+    /// The part of `L Lᵀ` that is the reading's own noise (without `R_TS`'s), for the
+    /// consider covariance.
+    reading: Matrix2<f64>,
     item: usize,
 }
 
@@ -128,26 +133,137 @@ struct EpochProblem<'a, M> {
     trial: Vec<Row>,
 }
 
+/// One reference's angles whitened together: with `e_m` the angle residuals, `J_m`
+/// their Jacobians in `(δ, ε)` and `h_m = R_HTᵀ g_m` their gradients in the reference's
+/// H coordinates, the covariance of the epoch's angle errors is
+/// `C = σ_θ² I + [h_aᵀ Σ_k h_b]` (the survey error is common to the reference's fans),
+/// `C = L Lᵀ`, and the rows are `L⁻¹ e`, `L⁻¹ J`, `L⁻¹ [h_mᵀ]` (the last for the
+/// consider covariance), with `L⁻¹` kept.
+#[derive(Debug, Clone, Copy)]
+struct ReferenceBlock {
+    n: usize,
+    r: [f64; MAX_FANS],
+    j: [Vector6<f64>; MAX_FANS],
+    g: [Vector3<f64>; MAX_FANS],
+    /// `L⁻¹` (lower triangular).
+    linv: [[f64; MAX_FANS]; MAX_FANS],
+}
+
+/// [`ReferenceBlock`] of the angles `group` (one reference's, at most [`MAX_FANS`]) at
+/// the pose `x`; `None` where an angle cannot be evaluated or `C` is not positive
+/// definite.
+#[allow(clippy::needless_range_loop)] // triangular index arithmetic
+fn reference_block<M: SweepModel>(
+    model: &M,
+    sigma2: f64,
+    rf: &ReferenceReceiver,
+    x: &Pose<H, T>,
+    group: &[AngleObs],
+) -> Option<ReferenceBlock> {
+    let r = x.rotation.matrix();
+    let q = r * rf.position.coords();
+    let p = q + x.translation;
+    let n = group.len().min(MAX_FANS);
+    let mut e = [0.0; MAX_FANS];
+    let mut j = [Vector6::zeros(); MAX_FANS];
+    let mut h = [Vector3::zeros(); MAX_FANS];
+    for (a, o) in group[..n].iter().enumerate() {
+        let (theta, g) = model.scan_angle_with_gradient(o.fan, &p).ok()?;
+        h[a] = r.transpose() * g;
+        let jr = q.cross(&g);
+        j[a] = Vector6::new(jr[0], jr[1], jr[2], g[0], g[1], g[2]);
+        e[a] = wrap_angle(theta - o.theta);
+    }
+    // C and its Cholesky factor.
+    let mut l = [[0.0; MAX_FANS]; MAX_FANS];
+    for a in 0..n {
+        let sh = rf.covariance * h[a];
+        for b in 0..=a {
+            let mut c = h[b].dot(&sh);
+            if a == b {
+                c += sigma2;
+            }
+            for k in 0..b {
+                c -= l[a][k] * l[b][k];
+            }
+            if a == b {
+                if !(c > 0.0) {
+                    return None;
+                }
+                l[a][a] = c.sqrt();
+            } else {
+                l[a][b] = c / l[b][b];
+            }
+        }
+    }
+    // L⁻¹ by forward substitution, then the whitened rows.
+    let mut linv = [[0.0; MAX_FANS]; MAX_FANS];
+    for c in 0..n {
+        for a in c..n {
+            let mut v = if a == c { 1.0 } else { 0.0 };
+            for k in c..a {
+                v -= l[a][k] * linv[k][c];
+            }
+            linv[a][c] = v / l[a][a];
+        }
+    }
+    let mut out = ReferenceBlock {
+        n,
+        r: [0.0; MAX_FANS],
+        j: [Vector6::zeros(); MAX_FANS],
+        g: [Vector3::zeros(); MAX_FANS],
+        linv,
+    };
+    for a in 0..n {
+        for b in 0..=a {
+            let w = linv[a][b];
+            out.r[a] += w * e[b];
+            out.j[a] += j[b] * w;
+            out.g[a] += h[b] * w;
+        }
+    }
+    Some(out)
+}
+
 impl<M: SweepModel> EpochProblem<'_, M> {
     /// Calls `sink(item, r, J)` with every whitened observation row at `x`; `None`
-    /// where an angle cannot be evaluated.
+    /// where an angle cannot be evaluated. A reference's angles are whitened together
+    /// ([`reference_block`]): its survey error is common to them.
     #[inline]
     fn rows(&self, x: &Pose<H, T>, mut sink: impl FnMut(usize, f64, &Vector6<f64>)) -> Option<()> {
         let r = x.rotation.matrix();
-        for o in self.obs {
+        let mut i = 0;
+        while i < self.obs.len() {
+            let o = &self.obs[i];
+            let mut end = i + 1;
+            while end < self.obs.len() && self.obs[end].item == o.item {
+                end += 1;
+            }
+            let group = &self.obs[i..end];
+            i = end;
             if !self.every && !self.on[o.item] {
                 continue;
             }
             let rf = &self.refs[o.slot];
-            let q = r * rf.position.coords();
-            let p = q + x.translation;
-            let (theta, g) = self.model.scan_angle_with_gradient(o.fan, &p).ok()?;
-            let rg = r.transpose() * g;
-            let var = self.sigma2 + rg.dot(&(rf.covariance * rg));
-            let w = 1.0 / var.sqrt();
-            let jr = q.cross(&g) * w;
-            let j = Vector6::new(jr[0], jr[1], jr[2], g[0] * w, g[1] * w, g[2] * w);
-            sink(o.item, wrap_angle(theta - o.theta) * w, &j);
+            if rf.covariance == Matrix3::zeros() || group.len() == 1 {
+                // Exact survey or one angle: each angle on its own.
+                let q = r * rf.position.coords();
+                let p = q + x.translation;
+                for o in group {
+                    let (theta, g) = self.model.scan_angle_with_gradient(o.fan, &p).ok()?;
+                    let rg = r.transpose() * g;
+                    let var = self.sigma2 + rg.dot(&(rf.covariance * rg));
+                    let w = 1.0 / var.sqrt();
+                    let jr = q.cross(&g) * w;
+                    let j = Vector6::new(jr[0], jr[1], jr[2], g[0] * w, g[1] * w, g[2] * w);
+                    sink(o.item, wrap_angle(theta - o.theta) * w, &j);
+                }
+            } else {
+                let b = reference_block(self.model, self.sigma2, rf, x, group)?;
+                for a in 0..b.n {
+                    sink(o.item, b.r[a], &b.j[a]);
+                }
+            }
         }
         if let Some(t) = self.tilt {
             if self.every || self.on[t.item] {
@@ -233,7 +349,18 @@ pub struct Tracker<M: SweepModel, S: TiltSensorModel = Inclinometer> {
     motion: StandMotion,
     options: TrackerOptions,
     pose: Pose<H, T>,
+    /// The filter's covariance (scan noise and survey and `R_TS` errors taken as
+    /// independent per epoch): what weights the prior.
     cov: Matrix6<f64>,
+    /// The covariance of the estimate's actual error, with the survey and `R_TS` errors
+    /// constant over time (the consider covariance, `Tracker::consider`); equal to
+    /// `cov` when every such covariance is zero.
+    actual: Matrix6<f64>,
+    /// `E[e bᵀ]`: the estimate's error against the considered errors `b` (each
+    /// reference's survey error, then `R_TS`'s φ), 6 × (3K + 3).
+    cross: Matrix6xX<f64>,
+    /// Whether any survey or `R_TS` covariance is non-zero (else `actual = cov`).
+    consider: bool,
     time: f64,
     moved: Vec<bool>,
     counts: Vec<usize>,
@@ -344,7 +471,7 @@ impl<M: SweepModel, S: TiltSensorModel> Tracker<M, S> {
                 }
             })
             .collect();
-        Ok(Self {
+        let mut tracker = Self {
             model,
             sensor,
             r_ts: *tilt.rotation.matrix(),
@@ -356,6 +483,9 @@ impl<M: SweepModel, S: TiltSensorModel> Tracker<M, S> {
             options,
             pose: initial.pose,
             cov: (c + c.transpose()) * 0.5,
+            actual: (c + c.transpose()) * 0.5,
+            cross: Matrix6xX::zeros(3 * k + 3),
+            consider: false,
             time: initial.time,
             tilt_count: 0,
             tilt_excluded: false,
@@ -372,7 +502,15 @@ impl<M: SweepModel, S: TiltSensorModel> Tracker<M, S> {
             items: Vec::with_capacity(k + 1),
             on: Vec::with_capacity(k + 1),
             seen: vec![false; k],
-        })
+        };
+        tracker.consider = tracker.any_considered();
+        Ok(tracker)
+    }
+
+    /// Whether a survey or the `R_TS` calibration has a non-zero covariance.
+    fn any_considered(&self) -> bool {
+        self.refs.iter().any(|r| r.covariance != Matrix3::zeros())
+            || self.r_ts_cov != Matrix3::zeros()
     }
 
     /// The transmitter model.
@@ -385,9 +523,11 @@ impl<M: SweepModel, S: TiltSensorModel> Tracker<M, S> {
         &self.pose
     }
 
-    /// Its covariance (of `(δ, ε)`).
+    /// Its covariance (of `(δ, ε)`): that of the estimate's actual error, with the
+    /// references' survey errors and `R_TS`'s error constant over time (the consider
+    /// covariance of [`TrackedPose::covariance`]).
     pub fn covariance(&self) -> &Matrix6<f64> {
-        &self.cov
+        &self.actual
     }
 
     /// The time of the current estimate, s.
@@ -442,6 +582,9 @@ impl<M: SweepModel, S: TiltSensorModel> Tracker<M, S> {
         self.refs[slot] = reference;
         self.moved[slot] = false;
         self.counts[slot] = 0;
+        // A new survey: its error is independent of the estimate's so far.
+        self.cross.columns_mut(3 * slot, 3).fill(0.0);
+        self.consider = self.any_considered();
         Ok(())
     }
 
@@ -455,6 +598,9 @@ impl<M: SweepModel, S: TiltSensorModel> Tracker<M, S> {
         self.r_ts_cov = tilt.covariance;
         self.tilt_excluded = false;
         self.tilt_count = 0;
+        let k = self.refs.len();
+        self.cross.columns_mut(3 * k, 3).fill(0.0);
+        self.consider = self.any_considered();
         Ok(())
     }
 
@@ -500,18 +646,23 @@ impl<M: SweepModel, S: TiltSensorModel> Tracker<M, S> {
         let b2 = u.cross(&b1);
         let ux = skew(&u);
         let cov = up.covariance + ux * self.r_ts_cov * ux.transpose();
-        let s2 = Matrix2::new(
-            b1.dot(&(cov * b1)),
-            b1.dot(&(cov * b2)),
-            b2.dot(&(cov * b1)),
-            b2.dot(&(cov * b2)),
-        );
+        let project = |c: &Matrix3<f64>| {
+            Matrix2::new(
+                b1.dot(&(c * b1)),
+                b1.dot(&(c * b2)),
+                b2.dot(&(c * b1)),
+                b2.dot(&(c * b2)),
+            )
+        };
+        let s2 = project(&cov);
+        let reading = project(&up.covariance);
         let l = s2.cholesky().ok_or(ReadingFault::Refused)?.l();
         let winv = l.try_inverse().ok_or(ReadingFault::Refused)?;
         let rt = self.r_ts.transpose();
         Ok(TiltObs {
             c: [rt * b1, rt * b2],
             winv,
+            reading,
             item,
         })
     }
@@ -787,7 +938,8 @@ impl<M: SweepModel, S: TiltSensorModel> Tracker<M, S> {
         on.resize(n_items, true);
 
         // Prediction.
-        let prior_cov = self.cov + self.process_noise(&self.pose, dt);
+        let q_dt = self.process_noise(&self.pose, dt);
+        let prior_cov = self.cov + q_dt;
         let prior_cov = (prior_cov + prior_cov.transpose()) * 0.5;
         let Some(info) = prior_cov.cholesky().map(|c| c.inverse()) else {
             self.items = items;
@@ -1102,8 +1254,19 @@ impl<M: SweepModel, S: TiltSensorModel> Tracker<M, S> {
         } else {
             TrackingStatus::Degraded
         };
+        let covariance = if !self.consider {
+            sol.covariance
+        } else if sol.generation == 0 {
+            // Nothing solved: the prediction.
+            let a = self.actual + q_dt;
+            (a + a.transpose()) * 0.5
+        } else {
+            let prior = (!knocked).then_some(&info);
+            self.consider_update(&on, tilt_obs.as_ref(), &sol, prior, &(self.actual + q_dt))
+        };
         self.pose = sol.pose;
         self.cov = sol.covariance;
+        self.actual = covariance;
         self.time = time;
         self.items = items;
         self.on = on;
@@ -1111,7 +1274,7 @@ impl<M: SweepModel, S: TiltSensorModel> Tracker<M, S> {
         Ok(TrackedPose {
             time,
             pose: sol.pose,
-            covariance: sol.covariance,
+            covariance,
             model_test,
             item_tests,
             status,
@@ -1125,6 +1288,141 @@ impl<M: SweepModel, S: TiltSensorModel> Tracker<M, S> {
             },
             iterations,
         })
+    }
+
+    /// The consider covariance of the solution `sol` of an epoch (module docs of
+    /// [`crate::tracking`], "Survey and calibration errors"): the filter weights each
+    /// epoch as if the references' survey errors and `R_TS`'s error were new at every
+    /// epoch, but they are the same at every epoch. With `e` the estimate's error, `b`
+    /// those errors (`Σ_b` block-diagonal: the survey covariances, then `R_TS`'s), the
+    /// whitened rows `J` (m × 6) of the items used, `G = ∂r/∂b` (m × 3K+3), `D` the
+    /// covariance of the rows' own noise (`σ_θ² w²` per angle, the reading's 2×2),
+    /// `P⁺` the solve's covariance and `Λ` the prior's information (zero for an epoch
+    /// solved alone), the linearised update `e⁺ = M e⁻ − U b + P⁺Jᵀ n` with
+    /// `M = P⁺Λ`, `U = P⁺JᵀG` gives
+    ///
+    /// `A⁺ = M A⁻ Mᵀ + P⁺JᵀDJP⁺ + U Σ_b Uᵀ − M X⁻ Uᵀ − U X⁻ᵀ Mᵀ`, `X⁺ = M X⁻ − U Σ_b`,
+    ///
+    /// `A = E[e eᵀ]`, `X = E[e bᵀ]` (A⁻ = A + Q, X⁻ = X: the random walk leaves `b`
+    /// alone). With `Σ_b = 0` it is the filter's own `P⁺`.
+    #[allow(clippy::needless_range_loop)] // block index arithmetic
+    fn consider_update(
+        &mut self,
+        on: &[bool],
+        tilt: Option<&TiltObs>,
+        sol: &Solved,
+        prior_info: Option<&Matrix6<f64>>,
+        a_prior: &Matrix6<f64>,
+    ) -> Matrix6<f64> {
+        let k = self.refs.len();
+        let nb = 3 * k + 3;
+        let p = &sol.covariance;
+        let x = &sol.pose;
+        let r = x.rotation.matrix();
+        let s2 = self.model.scan_angle_sigma().powi(2);
+        // V D Vᵀ and U = Σ_i (P j_i) g_iᵀ.
+        let mut vdv = Matrix6::zeros();
+        let mut u = Matrix6xX::<f64>::zeros(nb);
+        let mut i = 0;
+        while i < self.obs.len() {
+            let o = self.obs[i];
+            let mut end = i + 1;
+            while end < self.obs.len() && self.obs[end].item == o.item {
+                end += 1;
+            }
+            let group = &self.obs[i..end];
+            i = end;
+            if !on[o.item] {
+                continue;
+            }
+            let rf = &self.refs[o.slot];
+            if rf.covariance == Matrix3::zeros() || group.len() == 1 {
+                let q = r * rf.position.coords();
+                let pt = q + x.translation;
+                for o in group {
+                    let Ok((_, g)) = self.model.scan_angle_with_gradient(o.fan, &pt) else {
+                        continue;
+                    };
+                    let rg = r.transpose() * g;
+                    let var = s2 + rg.dot(&(rf.covariance * rg));
+                    let w = 1.0 / var.sqrt();
+                    let jr = q.cross(&g) * w;
+                    let j = Vector6::new(jr[0], jr[1], jr[2], g[0] * w, g[1] * w, g[2] * w);
+                    let v = p * j;
+                    vdv += v * v.transpose() * (s2 * w * w);
+                    let gw = rg * w;
+                    for c in 0..3 {
+                        u.column_mut(3 * o.slot + c).axpy(gw[c], &v, 1.0);
+                    }
+                }
+            } else if let Some(b) = reference_block(&self.model, s2, rf, x, group) {
+                let mut v = [Vector6::zeros(); MAX_FANS];
+                for a in 0..b.n {
+                    v[a] = p * b.j[a];
+                    for c in 0..3 {
+                        u.column_mut(3 * o.slot + c).axpy(b.g[a][c], &v[a], 1.0);
+                    }
+                }
+                // D = σ² L⁻¹ L⁻ᵀ.
+                for a in 0..b.n {
+                    for c in 0..b.n {
+                        let d: f64 =
+                            (0..b.n).map(|k| b.linv[a][k] * b.linv[c][k]).sum::<f64>() * s2;
+                        vdv += v[a] * v[c].transpose() * d;
+                    }
+                }
+            }
+        }
+        if let Some(t) = tilt.filter(|t| on[t.item]) {
+            let uu = r.column(2).into_owned();
+            let a = uu.cross(&t.c[0]);
+            let b = uu.cross(&t.c[1]);
+            // The sensor-frame basis b_k = R_TS c_k and the up vector s = R_TS u.
+            let su = self.r_ts * uu;
+            let sb = [
+                su.cross(&(self.r_ts * t.c[0])),
+                su.cross(&(self.r_ts * t.c[1])),
+            ];
+            let mut v = [Vector6::zeros(); 2];
+            for (kk, vk) in v.iter_mut().enumerate() {
+                let (w0, w1) = (t.winv[(kk, 0)], t.winv[(kk, 1)]);
+                let jr = a * w0 + b * w1;
+                *vk = p * Vector6::new(jr[0], jr[1], jr[2], 0.0, 0.0, 0.0);
+                let gk = sb[0] * w0 + sb[1] * w1;
+                for c in 0..3 {
+                    let mut col = u.column_mut(3 * k + c);
+                    col.axpy(gk[c], vk, 1.0);
+                }
+            }
+            let d = t.winv * t.reading * t.winv.transpose();
+            for a_ in 0..2 {
+                for b_ in 0..2 {
+                    vdv += v[a_] * v[b_].transpose() * d[(a_, b_)];
+                }
+            }
+        }
+        // U Σ_b, block by block.
+        let mut us = Matrix6xX::<f64>::zeros(nb);
+        for blk in 0..=k {
+            let sigma = if blk < k {
+                self.refs[blk].covariance
+            } else {
+                self.r_ts_cov
+            };
+            let ub = u.columns(3 * blk, 3) * sigma;
+            us.columns_mut(3 * blk, 3).copy_from(&ub);
+        }
+        let mut a: Matrix6<f64> = vdv + &us * u.transpose();
+        let x_prior = &self.cross;
+        if let Some(l) = prior_info {
+            let m = p * l;
+            let mxu: Matrix6<f64> = m * (x_prior * u.transpose());
+            a += m * a_prior * m.transpose() - mxu - mxu.transpose();
+            self.cross = m * x_prior - us;
+        } else {
+            self.cross = -us;
+        }
+        (a + a.transpose()) * 0.5
     }
 
     /// The steady-state covariance of this filter at the current pose, epochs every
@@ -1157,11 +1455,35 @@ impl<M: SweepModel, S: TiltSensorModel> Tracker<M, S> {
                     .model
                     .scan_angle_with_gradient(m, &p)
                     .map_err(|e| no(format!("reference {}: {e}", rf.id)))?;
+                if rf.covariance != Matrix3::zeros() && self.model.fan_count() > 1 {
+                    continue;
+                }
                 let rg = r.transpose() * g;
                 let var = s2 + rg.dot(&(rf.covariance * rg));
                 let jr = q.cross(&g);
                 let j = Vector6::new(jr[0], jr[1], jr[2], g[0], g[1], g[2]);
                 info += j * j.transpose() / var;
+            }
+            if rf.covariance != Matrix3::zeros() && self.model.fan_count() > 1 {
+                // The fans together (their survey error is common).
+                let group: Vec<AngleObs> = (0..self.model.fan_count())
+                    .map(|fan| AngleObs {
+                        slot,
+                        fan,
+                        theta: 0.0,
+                        item: 0,
+                    })
+                    .collect();
+                let b =
+                    reference_block(&self.model, s2, rf, &self.pose, &group).ok_or_else(|| {
+                        no(format!(
+                            "reference {}: its angles' covariance is singular",
+                            rf.id
+                        ))
+                    })?;
+                for a in 0..b.n {
+                    info += b.j[a] * b.j[a].transpose();
+                }
             }
         }
         if with_tilt && !self.tilt_excluded {

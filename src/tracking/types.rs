@@ -439,7 +439,9 @@ pub struct TrackedPose {
     /// `(R_HT, t_HT)`.
     pub pose: Pose<H, T>,
     /// 6×6 covariance of the left perturbation `(δ, ε)`, `R = exp([δ]×) R̂`,
-    /// `t = t̂ + ε` (δ in T; the crate's convention).
+    /// `t = t̂ + ε` (δ in T; the crate's convention): of the estimate's actual error,
+    /// the references' survey errors and R_TS's error taken as constant over time
+    /// (the consider covariance; module docs of [`crate::tracking`]).
     pub covariance: Matrix6<f64>,
     /// The epoch's model test: `Ω` = the MAP cost (prior term plus observations), the
     /// normalised innovation squared, χ² with as many degrees of freedom as the epoch
