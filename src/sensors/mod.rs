@@ -94,6 +94,7 @@
 //! use wmps::nalgebra::{DMatrix, Matrix3, Matrix3xX, Vector3};
 //! use wmps::sensors::{Accelerometer, AccelerometerReading, SensorError, TiltSensorModel};
 //! use wmps::sensors::{UpVector, ARCSEC};
+//! use wmps::Invalid;
 //!
 //! #[derive(Debug, Clone)]
 //! struct Plumb {
@@ -108,7 +109,7 @@
 //!     fn validate(&self, r: &AccelerometerReading) -> Result<(), SensorError> {
 //!         let n = r.magnitude();
 //!         if !(n.is_finite() && (n - 1.0).abs() < 1e-3 && r.az > 0.0) {
-//!             let reason = format!("|u| = {n}, u_z = {}: not an upright unit vector", r.az);
+//!             let reason = Box::new(Invalid::Required("an upright unit vector"));
 //!             return Err(SensorError::BadAttitude { reason });
 //!         }
 //!         Ok(())
