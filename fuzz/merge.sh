@@ -16,7 +16,7 @@ for t in "$@"; do
     for d in "corpus/$t" "$WORK/$t"; do
         find "$d" -maxdepth 1 -type f -size -2049c | while read -r f; do
             b=$(basename "$f")
-            echo "$b" | grep -Eq '^[0-9a-f]{40}$' && cp "$f" "$m/in/$b"
+            if echo "$b" | grep -Eq '^[0-9a-f]{40}$'; then cp "$f" "$m/in/$b"; fi
         done
     done
     nice -n 15 "$BIN/$t" -merge=1 -set_cover_merge=1 -max_len=16384 -timeout=10 \
