@@ -134,6 +134,41 @@ struct EpochProblem<'a, M> {
     trial: Vec<Row>,
 }
 
+/// One angle's whitened row on its own (an exactly surveyed reference, or one angle of
+/// it): `w = 1/√(σ_θ² + hᵀ Σ_k h)`, `h = R_HTᵀ g`; the residual `w·wrap(θ − θ_obs)`, the
+/// Jacobian `w·((R p) × g, g)` and, for the consider covariance, `w·h`.
+struct AngleRow {
+    r: f64,
+    j: Vector6<f64>,
+    g: Vector3<f64>,
+    w: f64,
+}
+
+/// [`AngleRow`] of `o` at the reference's `q = R_HT p_H` and `p = q + t_HT`; `None`
+/// where the fan cannot sweep it.
+#[inline]
+fn angle_row<M: SweepModel>(
+    model: &M,
+    sigma2: f64,
+    rf: &ReferenceReceiver,
+    r: &Matrix3<f64>,
+    q: &Vector3<f64>,
+    p: &Vector3<f64>,
+    o: &AngleObs,
+) -> Option<AngleRow> {
+    let (theta, g) = model.scan_angle_with_gradient(o.fan, p).ok()?;
+    let rg = r.transpose() * g;
+    let var = sigma2 + rg.dot(&(rf.covariance * rg));
+    let w = 1.0 / var.sqrt();
+    let jr = q.cross(&g) * w;
+    Some(AngleRow {
+        r: wrap_angle(theta - o.theta) * w,
+        j: Vector6::new(jr[0], jr[1], jr[2], g[0] * w, g[1] * w, g[2] * w),
+        g: rg * w,
+        w,
+    })
+}
+
 /// One reference's angles whitened together: with `e_m` the angle residuals, `J_m`
 /// their Jacobians in `(δ, ε)` and `h_m = R_HTᵀ g_m` their gradients in the reference's
 /// H coordinates, the covariance of the epoch's angle errors is
@@ -251,13 +286,8 @@ impl<M: SweepModel> EpochProblem<'_, M> {
                 let q = r * rf.position.coords();
                 let p = q + x.translation;
                 for o in group {
-                    let (theta, g) = self.model.scan_angle_with_gradient(o.fan, &p).ok()?;
-                    let rg = r.transpose() * g;
-                    let var = self.sigma2 + rg.dot(&(rf.covariance * rg));
-                    let w = 1.0 / var.sqrt();
-                    let jr = q.cross(&g) * w;
-                    let j = Vector6::new(jr[0], jr[1], jr[2], g[0] * w, g[1] * w, g[2] * w);
-                    sink(o.item, wrap_angle(theta - o.theta) * w, &j);
+                    let a = angle_row(self.model, self.sigma2, rf, r, &q, &p, o)?;
+                    sink(o.item, a.r, &a.j);
                 }
             } else {
                 let b = reference_block(self.model, self.sigma2, rf, x, group)?;
@@ -1357,19 +1387,13 @@ impl<M: SweepModel, S: TiltSensorModel> Tracker<M, S> {
                 let q = r * rf.position.coords();
                 let pt = q + x.translation;
                 for o in group {
-                    let Ok((_, g)) = self.model.scan_angle_with_gradient(o.fan, &pt) else {
+                    let Some(a) = angle_row(&self.model, s2, rf, r, &q, &pt, o) else {
                         continue;
                     };
-                    let rg = r.transpose() * g;
-                    let var = s2 + rg.dot(&(rf.covariance * rg));
-                    let w = 1.0 / var.sqrt();
-                    let jr = q.cross(&g) * w;
-                    let j = Vector6::new(jr[0], jr[1], jr[2], g[0] * w, g[1] * w, g[2] * w);
-                    let v = p * j;
-                    vdv += v * v.transpose() * (s2 * w * w);
-                    let gw = rg * w;
+                    let v = p * a.j;
+                    vdv += v * v.transpose() * (s2 * a.w * a.w);
                     for c in 0..3 {
-                        u.column_mut(3 * o.slot + c).axpy(gw[c], &v, 1.0);
+                        u.column_mut(3 * o.slot + c).axpy(a.g[c], &v, 1.0);
                     }
                 }
             } else if let Some(b) = reference_block(&self.model, s2, rf, x, group) {
